@@ -1,0 +1,27 @@
+"""The ``irlkit`` command line: one Typer app, one module per command group."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="irlkit",
+    help="Inverse reinforcement learning: recover the rewards under which behaviour is optimal.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+
+
+@app.callback()
+def _root() -> None:
+    """Inverse reinforcement learning: recover the rewards under which behaviour is optimal."""
+
+
+# Each command module registers itself on `app` when imported. Keep one import per module here.
+from irlkit.cli import gridworld as _gridworld  # noqa: E402, F401
+
+
+def main() -> None:
+    """Entry point of the ``irlkit`` console script."""
+    app()
