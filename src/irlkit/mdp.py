@@ -121,7 +121,9 @@ def policy_transitions(mdp: FiniteMDP, policy: IntArray) -> FloatArray:
     return mdp.P[pi, np.arange(mdp.n_states)]
 
 
-def evaluate_policy(mdp: FiniteMDP, policy: IntArray, reward: FloatArray | None = None) -> FloatArray:
+def evaluate_policy(
+    mdp: FiniteMDP, policy: IntArray, reward: FloatArray | None = None
+) -> FloatArray:
     """Exact ``V^pi`` of shape ``(S,)`` from ``(I - gamma P_pi) V = R`` by an LU solve."""
     R = _reward_of(mdp, reward)
     P_pi = policy_transitions(mdp, policy)

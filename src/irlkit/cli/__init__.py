@@ -12,7 +12,6 @@ app = typer.Typer(
 )
 
 
-
 @app.callback()
 def _root() -> None:
     """Inverse reinforcement learning: recover the rewards under which behaviour is optimal."""
