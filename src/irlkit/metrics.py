@@ -8,6 +8,7 @@ Undefined quantities (the correlation of a constant landscape) are ``None``, nev
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -163,3 +164,99 @@ def spearman(a: FloatArray, b: FloatArray) -> float | None:
     if x.shape != y.shape:
         raise ValueError(f"spearman needs equal shapes; got {x.shape} and {y.shape}")
     return pearson(_ranks(x), _ranks(y))
+
+
+TransitionReward = Callable[[FloatArray, NDArray[np.int64], FloatArray], FloatArray]
+
+
+def state_reward_as_transition(reward: Callable[[FloatArray], FloatArray]) -> TransitionReward:
+    """Turn a state reward ``R(s)`` (paid for the state occupied) into ``R(s, a, s') = R(s)``."""
+
+    def transition_reward(s: FloatArray, a: NDArray[np.int64], s_next: FloatArray) -> FloatArray:
+        del a, s_next
+        return np.asarray(reward(s), dtype=np.float64)
+
+    return transition_reward
+
+
+def epic_canonical(
+    reward: TransitionReward,
+    s: FloatArray,
+    a: NDArray[np.int64],
+    s_next: FloatArray,
+    *,
+    gamma: float,
+    state_samples: FloatArray,
+    next_state_samples: FloatArray,
+    action_samples: NDArray[np.int64],
+    chunk: int = 4096,
+) -> FloatArray:
+    """EPIC's canonically shaped reward (Gleave et al. 2021, eq. 4) at transitions ``(B,)``.
+
+    ``C(R)(s, a, s') = R(s, a, s') + E[gamma R(s', A, S') - R(s, A, S') - gamma R(S, A, S')]`` with
+    ``S, S' ~ D_S`` and ``A ~ D_A`` estimated from the ``M`` given samples (the same samples for
+    every reward compared, so potential shaping cancels exactly). ``state_samples`` and
+    ``next_state_samples`` are ``(M, n)``, ``action_samples`` ``(M,)``.
+    """
+    s = np.asarray(s, dtype=np.float64)
+    s_next = np.asarray(s_next, dtype=np.float64)
+    S = np.asarray(state_samples, dtype=np.float64)
+    S2 = np.asarray(next_state_samples, dtype=np.float64)
+    A = np.asarray(action_samples, dtype=np.int64)
+    M = S.shape[0]
+    if S2.shape != S.shape or A.shape != (M,):
+        raise ValueError(
+            f"state_samples {S.shape}, next_state_samples {S2.shape} and action_samples "
+            f"{A.shape} must have M rows each"
+        )
+    base = np.asarray(reward(s, a, s_next), dtype=np.float64)
+    if base.shape != (s.shape[0],):
+        raise ValueError(f"reward returned shape {base.shape}; expected ({s.shape[0]},)")
+
+    def mean_from(origins: FloatArray) -> FloatArray:
+        out = np.empty(origins.shape[0])
+        step = max(1, chunk // max(M, 1))
+        for i in range(0, origins.shape[0], step):
+            o = origins[i : i + step]
+            rep = np.repeat(o, M, axis=0)
+            vals = reward(rep, np.tile(A, o.shape[0]), np.tile(S2, (o.shape[0], 1)))
+            out[i : i + step] = np.asarray(vals, dtype=np.float64).reshape(o.shape[0], M).mean(1)
+        return out
+
+    from_next = mean_from(s_next)
+    from_here = mean_from(s)
+    overall = float(np.mean(reward(S, A, S2)))
+    return base + gamma * from_next - from_here - gamma * overall
+
+
+def epic_distance(
+    reward_a: TransitionReward,
+    reward_b: TransitionReward,
+    s: FloatArray,
+    a: NDArray[np.int64],
+    s_next: FloatArray,
+    *,
+    gamma: float,
+    state_samples: FloatArray,
+    next_state_samples: FloatArray,
+    action_samples: NDArray[np.int64],
+) -> float | None:
+    """The EPIC pseudometric ``sqrt((1 - rho) / 2)`` between two rewards (Gleave et al. 2021).
+
+    ``rho`` is the Pearson correlation of the canonicalised rewards over the coverage
+    transitions ``(s, a, s_next)``. It is 0 for a reward and any potential-shaped, positively
+    rescaled copy, and 1 for a reward and its negation. ``None`` when a canonicalised reward is
+    constant over the coverage transitions (the distance is then undefined).
+    """
+    kw = {
+        "gamma": gamma,
+        "state_samples": state_samples,
+        "next_state_samples": next_state_samples,
+        "action_samples": action_samples,
+    }
+    ca = epic_canonical(reward_a, s, a, s_next, **kw)  # type: ignore[arg-type]
+    cb = epic_canonical(reward_b, s, a, s_next, **kw)  # type: ignore[arg-type]
+    rho = pearson(ca, cb)
+    if rho is None:
+        return None
+    return float(np.sqrt(max(0.0, (1.0 - rho) / 2.0)))
