@@ -45,14 +45,23 @@ class BatchedEnv(Protocol):
     planners use. ``max_episode_steps`` is Gymnasium's time limit (``None`` for none).
     """
 
-    name: str
-    gym_id: str | None
-    state_dim: int
-    n_actions: int
-    state_low: FloatArray
-    state_high: FloatArray
-    max_episode_steps: int | None
-    deterministic: bool
+    # Read-only members, so that frozen dataclasses (and plain attributes) implement them.
+    @property
+    def name(self) -> str: ...
+    @property
+    def gym_id(self) -> str | None: ...
+    @property
+    def state_dim(self) -> int: ...
+    @property
+    def n_actions(self) -> int: ...
+    @property
+    def state_low(self) -> FloatArray: ...
+    @property
+    def state_high(self) -> FloatArray: ...
+    @property
+    def max_episode_steps(self) -> int | None: ...
+    @property
+    def deterministic(self) -> bool: ...
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
@@ -62,6 +71,10 @@ class BatchedEnv(Protocol):
 
     def reset(self, rng: np.random.Generator, n: int) -> FloatArray:
         """``(n, state_dim)`` start states drawn from the task's start distribution."""
+        ...
+
+    def is_terminal(self, states: FloatArray) -> BoolArray:
+        """``(B,)`` True where a state is terminal (``step`` reports ``terminated`` entering it)."""
         ...
 
     def obs_to_state(self, obs: FloatArray) -> FloatArray:
@@ -173,7 +186,7 @@ def run_episodes(
         raise ValueError(f"max_steps must be >= 0; got {limit}")
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma must be in [0, 1]; got {gamma}")
-    gen = np.random.default_rng(rng) if isinstance(rng, int) else rng
+    gen = np.random.default_rng(int(rng)) if isinstance(rng, int | np.integer) else rng
     if gen is None and not env.deterministic:
         raise ValueError(f"{env.name} is stochastic: run_episodes needs rng")
     B = states.shape[0]

@@ -1,0 +1,138 @@
+"""Batched MountainCar-v0: Gymnasium 1.x's dynamics, bit for bit, over a batch of states."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
+
+#: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
+FORCE = 0.001
+#: Gravity's pull along the slope per step (Gymnasium's ``gravity``); the slope term is
+#: ``cos(3 * position) * -GRAVITY``.
+GRAVITY = 0.0025
+#: Speed limit, in position units per step (Gymnasium's ``max_speed``).
+MAX_SPEED = 0.07
+#: Left wall and right edge of the track, in position units.
+MIN_POSITION = -1.2
+MAX_POSITION = 0.6
+#: The flag: an episode ends once the position reaches it with velocity >= ``GOAL_VELOCITY``.
+GOAL_POSITION = 0.5
+GOAL_VELOCITY = 0.0
+#: Start positions are uniform on ``[START_LOW, START_HIGH]`` with velocity 0.
+START_LOW = -0.6
+START_HIGH = -0.4
+#: Gymnasium's time limit for ``MountainCar-v0``.
+MAX_EPISODE_STEPS = 200
+
+#: Rows per chunk of the batched step: small enough that temporaries stay in cache.
+_CHUNK = 8192
+
+
+def mountaincar_step(
+    states: FloatArray, actions: IntArray
+) -> tuple[FloatArray, np.ndarray, FloatArray]:
+    """One step of MountainCar-v0 for a batch, in Gymnasium's arithmetic order.
+
+    Args:
+        states: ``(B, 2)`` float64 (position, velocity).
+        actions: ``(B,)`` int in {0, 1, 2} (push left, no push, push right).
+
+    Returns:
+        ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
+        including the terminating one (Gymnasium's ``reward = -1.0`` is unconditional).
+    """
+    B = states.shape[0]
+    out = np.empty((B, 2), dtype=np.float64)
+    terminated = np.empty(B, dtype=np.bool_)
+    for lo in range(0, B, _CHUNK):
+        hi = min(lo + _CHUNK, B)
+        p = states[lo:hi, 0]
+        # velocity += (action - 1) * force + cos(3 * position) * (-gravity)
+        push = (actions[lo:hi] - 1) * FORCE
+        slope = np.multiply(3, p)
+        np.cos(slope, out=slope)
+        slope *= -GRAVITY
+        push += slope
+        v = np.add(states[lo:hi, 1], push, out=push)
+        np.clip(v, -MAX_SPEED, MAX_SPEED, out=v)
+        pos = np.add(p, v, out=slope)
+        np.clip(pos, MIN_POSITION, MAX_POSITION, out=pos)
+        # The left wall is inelastic: at the wall, a leftward velocity becomes 0.
+        v[(pos == MIN_POSITION) & (v < 0)] = 0.0
+        np.greater_equal(pos, GOAL_POSITION, out=terminated[lo:hi])
+        terminated[lo:hi] &= v >= GOAL_VELOCITY
+        out[lo:hi, 0] = pos
+        out[lo:hi, 1] = v
+    return out, terminated, np.full(B, -1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class MountainCar:
+    """Gymnasium's ``MountainCar-v0`` as pure batched dynamics.
+
+    **Observation / internal state**: ``(position, velocity)`` in
+    ``[-1.2, 0.6] x [-0.07, 0.07]``; Gymnasium's observation is the same pair rounded to float32,
+    the internal state keeps float64.
+
+    **Actions**: 0 push left, 1 no push, 2 push right.
+
+    **Dynamics** (one step, as Gymnasium computes it)::
+
+        velocity += (action - 1) * FORCE + cos(3 * position) * (-GRAVITY)
+        velocity = clip(velocity, -MAX_SPEED, MAX_SPEED)
+        position = clip(position + velocity, MIN_POSITION, MAX_POSITION)
+        if position == MIN_POSITION and velocity < 0: velocity = 0
+
+    **Reward**: -1 on every step, the terminating step included.
+
+    **Episode end**: terminated when ``position >= 0.5`` and ``velocity >= 0``; Gymnasium's
+    ``TimeLimit`` truncates after 200 steps (``max_episode_steps``; never reported as terminated).
+
+    **Start**: position uniform on ``[-0.6, -0.4]``, velocity 0.
+    """
+
+    name: str = "mountaincar"
+    gym_id: str | None = "MountainCar-v0"
+    state_dim: int = 2
+    n_actions: int = 3
+    state_low: FloatArray = field(default_factory=lambda: np.array([MIN_POSITION, -MAX_SPEED]))
+    state_high: FloatArray = field(default_factory=lambda: np.array([MAX_POSITION, MAX_SPEED]))
+    max_episode_steps: int | None = MAX_EPISODE_STEPS
+    deterministic: bool = True
+
+    def step(
+        self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
+    ) -> StepResult:
+        """Advance every state by its action (``rng`` is ignored: no randomness)."""
+        states = check_states(states, self.state_dim, self.name)
+        actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
+        next_states, terminated, reward = mountaincar_step(states, actions)
+        return StepResult(next_states, terminated, reward)
+
+    def reset(self, rng: np.random.Generator, n: int) -> FloatArray:
+        """``(n, 2)`` start states: position U[-0.6, -0.4], velocity 0.
+
+        With ``rng = numpy.random.default_rng(seed)`` and ``n = 1`` this is exactly the state of
+        Gymnasium's ``reset(seed=seed)``.
+        """
+        if n < 0:
+            raise ValueError(f"n must be >= 0; got {n}")
+        states = np.zeros((n, 2))
+        states[:, 0] = rng.uniform(START_LOW, START_HIGH, size=n)
+        return states
+
+    def is_terminal(self, states: FloatArray) -> np.ndarray:
+        """``(B,)`` True where ``position >= 0.5`` and ``velocity >= 0`` (the goal)."""
+        states = check_states(states, self.state_dim, self.name)
+        return (states[:, 0] >= GOAL_POSITION) & (states[:, 1] >= GOAL_VELOCITY)
+
+    def obs_to_state(self, obs: FloatArray) -> FloatArray:
+        """Gymnasium observations ``(B, 2)`` to float64 internal states (the same pair)."""
+        return check_states(obs, 2, f"{self.name} observation").astype(np.float64, copy=True)
+
+    def state_to_obs(self, states: FloatArray) -> FloatArray:
+        """Internal states ``(B, 2)`` to observations (a float64 copy; Gymnasium's are float32)."""
+        return check_states(states, self.state_dim, self.name).astype(np.float64, copy=True)
