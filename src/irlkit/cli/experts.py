@@ -1,0 +1,224 @@
+"""`irlkit clone`, `irlkit evaluate` and `irlkit demos generate`: experts and behaviour cloning."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from irlkit.cli import app
+from irlkit.envs.base import BatchedEnv, BatchedPolicy
+
+demos_app = typer.Typer(help="Synthetic demonstrations.", no_args_is_help=True)
+app.add_typer(demos_app, name="demos")
+
+#: Built-in experts by name (``evaluate`` and ``demos generate``).
+EXPERTS = ("planner", "heuristic")
+#: Episode limit and discount for tasks without a time limit (NR00's continuous grid: 30, 0.9).
+UNLIMITED_STEPS = 30
+UNLIMITED_GAMMA = 0.9
+
+
+def _make_env(name: str) -> BatchedEnv:
+    from irlkit.envs import make
+
+    try:
+        return make(name)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="ENV") from exc
+
+
+def builtin_expert(expert: str, env: BatchedEnv) -> BatchedPolicy:
+    """The built-in expert ``"planner"`` or ``"heuristic"`` for ``env``.
+
+    ``planner`` is :func:`irlkit.planning.planner_expert` (for Acrobot, the chosen expert
+    :func:`irlkit.planning.acrobot_expert`); ``heuristic`` is the energy-pumping controller of
+    MountainCar (push along the velocity) or Acrobot (the ``"dtheta1"`` rule, which reaches the
+    goal from every start), none for the continuous grid.
+    """
+    from irlkit import policies
+    from irlkit.planning import acrobot_expert, planner_expert
+
+    if expert == "planner":
+        if env.name == "acrobot":
+            return acrobot_expert(env)
+        return planner_expert(env.name, env=env)
+    if expert == "heuristic":
+        if env.name == "mountaincar":
+            return policies.MountainCarEnergyPolicy()
+        if env.name == "acrobot":
+            return policies.AcrobotEnergyPolicy("dtheta1")
+        raise ValueError(f"no heuristic expert for {env.name!r}; use 'planner'")
+    raise ValueError(f"unknown expert {expert!r}; choose one of {EXPERTS}")
+
+
+def _policy_from(spec: str, env: BatchedEnv) -> tuple[BatchedPolicy, str]:
+    if spec in EXPERTS:
+        return builtin_expert(spec, env), spec
+    from irlkit.cloning import ClonedPolicy
+
+    path = Path(spec)
+    if not path.exists():
+        raise typer.BadParameter(
+            f"{spec}: neither a cloned-policy folder nor a built-in expert {EXPERTS}",
+            param_hint="POLICY",
+        )
+    cloned = ClonedPolicy.load(path)
+    trained_on = cloned.metadata_.get("env_id")
+    if trained_on is not None and env.gym_id is not None and trained_on != env.gym_id:
+        raise typer.BadParameter(
+            f"{spec} was cloned on {trained_on}, not {env.gym_id}", param_hint="--env"
+        )
+    return cloned.as_policy(env), str(path)
+
+
+def _hidden(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError as exc:
+        raise typer.BadParameter(f"{text!r} is not a comma-separated list of widths") from exc
+    if not sizes or any(s < 1 for s in sizes):
+        raise typer.BadParameter(
+            f"{text!r}: widths must be positive integers", param_hint="--hidden"
+        )
+    return sizes
+
+
+@app.command()
+def clone(
+    demos: Annotated[str, typer.Argument(help="Demonstrations: FILE.npz or a Minari dataset.")],
+    out: Annotated[Path, typer.Option(help="Folder to write the cloned policy to.")],
+    hidden: Annotated[str, typer.Option(help="Hidden layer widths, comma-separated.")] = "64,64",
+    seed: Annotated[int, typer.Option(help="Seed of the split and the initialisation.")] = 0,
+    max_iter: Annotated[int, typer.Option(min=1, help="MLPClassifier epochs.")] = 500,
+    force: Annotated[bool, typer.Option(help="Replace an existing --out folder.")] = False,
+) -> None:
+    """Train a behaviour-cloned policy (MLP on Gymnasium observations) and save it."""
+    from irlkit.cloning import ClonedPolicy, trajectory_arrays
+    from irlkit.data import load_demonstrations
+
+    sizes = _hidden(hidden)
+    if out.exists() and not force:
+        raise typer.BadParameter(f"{out} exists; pass --force to replace it", param_hint="--out")
+    data = load_demonstrations(demos)
+    X, y = trajectory_arrays(data.trajectories)
+    policy = ClonedPolicy(sizes, seed=seed, max_iter=max_iter).fit(X, y)
+    policy.save(
+        out,
+        overwrite=force,
+        env_id=data.env_id,
+        demonstrations=str(demos),
+        n_episodes=len(data),
+    )
+    typer.echo(
+        f"cloned {len(data)} episodes ({X.shape[0]} steps, env {data.env_id}): "
+        f"held-out accuracy {policy.test_accuracy_:.3f}, training accuracy "
+        f"{policy.train_accuracy_:.3f}; saved to {out}"
+    )
+
+
+@app.command()
+def evaluate(
+    policy: Annotated[
+        str,
+        typer.Argument(help="A cloned-policy folder, or a built-in expert: planner, heuristic."),
+    ],
+    env: Annotated[str, typer.Option(help="mountaincar, acrobot or continuous-grid.")],
+    episodes: Annotated[int, typer.Option(min=1, help="Episodes from sampled starts.")] = 1000,
+    seed: Annotated[int, typer.Option(help="Seed of the start states (and env noise).")] = 0,
+    max_steps: Annotated[
+        int | None,
+        typer.Option(
+            min=1, help=f"Episode limit (default: Gymnasium's; {UNLIMITED_STEPS} if none)."
+        ),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Run a policy from sampled start states: success rate, mean return, mean length.
+
+    Returns are undiscounted, except on tasks without a time limit (the continuous grid), where
+    they are discounted by 0.9 over 30 steps, as in NR00.
+    """
+    from irlkit.envs import run_episodes
+
+    task = _make_env(env)
+    pol, label = _policy_from(policy, task)
+    limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
+    gamma = 1.0 if task.max_episode_steps is not None else UNLIMITED_GAMMA
+    rng = np.random.default_rng(seed)
+    starts = task.reset(rng, episodes)
+    stats = run_episodes(task, pol, starts, max_steps=limit, rng=rng, gamma=gamma)
+    result = {
+        "env": task.name,
+        "policy": label,
+        "episodes": episodes,
+        "seed": seed,
+        "max_steps": limit,
+        "gamma": gamma,
+        "success_rate": stats.success_rate,
+        "mean_return": stats.mean_return,
+        "mean_length": stats.mean_length,
+    }
+    if as_json:
+        typer.echo(json.dumps(result, sort_keys=True))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{label} on {task.name} ({episodes} episodes, seed {seed})")
+    for col in ("success rate", "mean return", "mean length"):
+        table.add_column(col, justify="right")
+    table.add_row(
+        f"{stats.success_rate:.3f}", f"{stats.mean_return:.2f}", f"{stats.mean_length:.1f}"
+    )
+    Console().print(table)
+
+
+@demos_app.command("generate")
+def generate(
+    env: Annotated[str, typer.Argument(help="mountaincar, acrobot or continuous-grid.")],
+    out: Annotated[str, typer.Option(help="FILE.npz, a Minari dataset id, or a folder.")],
+    expert: Annotated[str, typer.Option(help="planner or heuristic.")] = "planner",
+    episodes: Annotated[int, typer.Option(min=1, help="Episodes to record.")] = 20,
+    epsilon: Annotated[
+        float, typer.Option(min=0.0, max=1.0, help="Probability of a random action per step.")
+    ] = 0.0,
+    seed: Annotated[int, typer.Option(help="Seed of starts, random actions and noise.")] = 0,
+    max_steps: Annotated[
+        int | None,
+        typer.Option(
+            min=1, help=f"Episode limit (default: Gymnasium's; {UNLIMITED_STEPS} if none)."
+        ),
+    ] = None,
+) -> None:
+    """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata."""
+    from irlkit.cloning import expert_trajectories
+    from irlkit.data import save_demonstrations
+
+    if expert not in EXPERTS:
+        raise typer.BadParameter(f"choose one of {EXPERTS}", param_hint="--expert")
+    task = _make_env(env)
+    try:
+        pol = builtin_expert(expert, task)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--expert") from exc
+    limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
+    trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
+    meta = {
+        "synthetic": True,
+        "expert": expert,
+        "env": task.name,
+        "epsilon": epsilon,
+        "seed": seed,
+        "max_steps": limit,
+    }
+    where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta)
+    done = sum(t.terminated for t in trajs)
+    steps = sum(len(t) for t in trajs)
+    typer.echo(
+        f"{episodes} episodes of the {expert} expert on {task.name} ({done} reached the goal, "
+        f"{steps} steps) saved to {where}"
+    )

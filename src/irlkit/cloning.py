@@ -1,0 +1,416 @@
+"""Behaviour cloning: an MLP classifier from Gymnasium observations to actions, run in numpy.
+
+Inputs are Gymnasium observations (what demonstrations store; for Acrobot that is
+``cos/sin`` of both angles and the two velocities, so angles never jump at ``+-pi``), standardised
+with the training mean and standard deviation. Training uses scikit-learn's ``MLPClassifier``;
+afterwards the weights are exported to a pure-numpy forward pass (no dropout or other randomness),
+which reproduces ``MLPClassifier.predict`` exactly. Saved as ``weights.npz`` (no pickle) plus
+``config.json`` in one folder, written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.special import expit
+
+from irlkit._io import atomic_dir, write_json
+from irlkit.data.trajectory import Trajectory
+from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
+
+__all__ = ["ClonedPolicy", "expert_trajectories", "mlp_forward", "trajectory_arrays"]
+
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "weights.npz"
+FORMAT = "irlkit.cloned-policy/1"
+_ACTIVATIONS = ("relu", "tanh", "logistic", "identity")
+
+
+def _hidden(z: FloatArray, activation: str) -> FloatArray:
+    if activation == "relu":
+        return np.maximum(z, 0.0, out=z)
+    if activation == "tanh":
+        return np.tanh(z, out=z)
+    if activation == "logistic":
+        return expit(z, out=z)
+    return z
+
+
+def mlp_forward(
+    x: FloatArray,
+    coefs: Sequence[FloatArray],
+    intercepts: Sequence[FloatArray],
+    activation: str = "relu",
+) -> FloatArray:
+    """Output-layer scores of an MLP, in ``MLPClassifier``'s arithmetic order.
+
+    Args:
+        x: ``(B, n_in)`` (already standardised) inputs.
+        coefs: weight matrices, ``coefs[i]`` of shape ``(n_i, n_{i+1})``.
+        intercepts: biases, ``intercepts[i]`` of shape ``(n_{i+1},)``.
+        activation: hidden activation (``relu``, ``tanh``, ``logistic``, ``identity``).
+
+    Returns:
+        ``(B, n_out)`` pre-activation scores of the output layer.
+    """
+    z = np.asarray(x, dtype=np.float64)
+    for i, (W, b) in enumerate(zip(coefs, intercepts, strict=True)):
+        z = z @ W
+        z += b
+        if i < len(coefs) - 1:
+            z = _hidden(z, activation)
+    return z
+
+
+def _decide(scores: FloatArray, classes: IntArray) -> IntArray:
+    """Classes from output scores: argmax (softmax output) or ``logistic > 0.5`` (two classes)."""
+    if scores.shape[1] == 1:  # binary: MLPClassifier's logistic output thresholded at 0.5
+        p = expit(scores[:, 0])
+        return classes[(p > 0.5).astype(np.int64)]
+    # Softmax is monotone, but MLPClassifier takes the argmax of the normalised probabilities;
+    # computing them the same way keeps ties (and rounding) identical.
+    tmp = scores - scores.max(axis=1, keepdims=True)
+    e = np.exp(tmp)
+    e /= e.sum(axis=1, keepdims=True)
+    return classes[np.argmax(e, axis=1)]
+
+
+class ClonedPolicy:
+    """A behaviour-cloned policy (scikit-learn style: ``__init__`` stores, ``fit`` returns self).
+
+    Args:
+        hidden_layer_sizes: widths of the hidden layers.
+        activation: hidden activation of ``MLPClassifier``.
+        test_fraction: share of the samples held out to measure accuracy (split by sample).
+        max_iter: ``MLPClassifier`` epochs.
+        alpha: L2 penalty of ``MLPClassifier``.
+        seed: seeds the split and the network's initialisation.
+
+    Learned attributes: ``mean_``/``scale_`` ``(n_in,)`` standardisation, ``coefs_``,
+    ``intercepts_``, ``classes_`` ``(K,)``, ``train_accuracy_``, ``test_accuracy_``,
+    ``n_samples_``. After ``fit`` (or :meth:`load`), :meth:`predict` maps observations to actions
+    with the pure-numpy forward pass; ``as_policy(env)`` wraps it for internal states.
+    """
+
+    deterministic = True
+
+    def __init__(
+        self,
+        hidden_layer_sizes: Sequence[int] = (64, 64),
+        *,
+        activation: str = "relu",
+        test_fraction: float = 0.2,
+        max_iter: int = 500,
+        alpha: float = 1e-4,
+        seed: int = 0,
+    ) -> None:
+        self.hidden_layer_sizes = tuple(hidden_layer_sizes)
+        self.activation = activation
+        self.test_fraction = test_fraction
+        self.max_iter = max_iter
+        self.alpha = alpha
+        self.seed = seed
+
+    def _sklearn(self) -> Any:
+        try:
+            from sklearn.neural_network import MLPClassifier
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError(
+                "behaviour cloning needs scikit-learn: pip install 'irlkit[bc]'"
+            ) from exc
+        return MLPClassifier(
+            hidden_layer_sizes=self.hidden_layer_sizes,
+            activation=self.activation,
+            alpha=self.alpha,
+            max_iter=self.max_iter,
+            random_state=self.seed,
+        )
+
+    def fit(self, observations: FloatArray, actions: IntArray) -> ClonedPolicy:
+        """Train on ``observations`` ``(M, n_in)`` and integer ``actions`` ``(M,)``."""
+        X = np.asarray(observations, dtype=np.float64)
+        y = np.asarray(actions)
+        if X.ndim != 2:
+            raise ValueError(f"observations must have shape (M, n_in); got {X.shape}")
+        if y.shape != (X.shape[0],):
+            raise ValueError(f"actions must have shape ({X.shape[0]},); got {y.shape}")
+        if not np.issubdtype(y.dtype, np.integer):
+            raise ValueError(f"actions must be integers; got dtype {y.dtype}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError("observations contain NaN or infinite values")
+        if self.activation not in _ACTIVATIONS:
+            raise ValueError(f"activation must be one of {_ACTIVATIONS}; got {self.activation!r}")
+        if not 0.0 <= self.test_fraction < 1.0:
+            raise ValueError(f"test_fraction must be in [0, 1); got {self.test_fraction}")
+        if np.unique(y).size < 2:
+            raise ValueError("actions hold a single class; cloning needs at least two")
+        rng = np.random.default_rng(self.seed)
+        order = rng.permutation(X.shape[0])
+        n_test = round(self.test_fraction * X.shape[0])
+        test, train = order[:n_test], order[n_test:]
+        mean = X[train].mean(axis=0)
+        scale = X[train].std(axis=0)
+        scale[scale == 0] = 1.0
+        clf = self._sklearn()
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+
+        from threadpoolctl import threadpool_limits
+
+        # The network's matrices are tiny: a multi-threaded BLAS spends its time synchronising
+        # (measured 6x slower with two threads on this kind of machine), so train on one.
+        with warnings.catch_warnings(), threadpool_limits(limits=1):
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            clf.fit((X[train] - mean) / scale, y[train])
+        self.mean_ = mean
+        self.scale_ = scale
+        self.coefs_ = [np.asarray(c, dtype=np.float64) for c in clf.coefs_]
+        self.intercepts_ = [np.asarray(b, dtype=np.float64) for b in clf.intercepts_]
+        self.classes_ = np.asarray(clf.classes_, dtype=np.int64)
+        self.n_samples_ = int(X.shape[0])
+        self.train_accuracy_ = float(np.mean(self.predict(X[train]) == y[train]))
+        self.test_accuracy_ = (
+            float(np.mean(self.predict(X[test]) == y[test])) if n_test else float("nan")
+        )
+        self.estimator_ = clf
+        self.metadata_: dict[str, Any] = {}
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "coefs_"):
+            raise ValueError("ClonedPolicy is not fitted: call fit(...) or ClonedPolicy.load(path)")
+
+    def standardise(self, observations: FloatArray) -> FloatArray:
+        """``(B, n_in)`` inputs as the network sees them."""
+        self._check_fitted()
+        X = np.asarray(observations, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.mean_.shape[0]:
+            raise ValueError(
+                f"observations must have shape (B, {self.mean_.shape[0]}); got {X.shape}"
+            )
+        out: FloatArray = (X - self.mean_) / self.scale_
+        return out
+
+    def predict(self, observations: FloatArray) -> IntArray:
+        """``(B,)`` int64 actions for Gymnasium observations ``(B, n_in)``; deterministic."""
+        scores = mlp_forward(
+            self.standardise(observations), self.coefs_, self.intercepts_, self.activation
+        )
+        return _decide(scores, self.classes_)
+
+    def as_policy(self, env: BatchedEnv) -> _StatePolicy:
+        """A batched policy on ``env``'s internal states (converted to observations first)."""
+        self._check_fitted()
+        return _StatePolicy(self, env)
+
+    # ----------------------------------------------------------------- persistence
+    def save(self, path: str | Path, *, overwrite: bool = False, **metadata: Any) -> Path:
+        """Write folder ``path`` with ``config.json`` and ``weights.npz``, atomically."""
+        self._check_fitted()
+        arrays: dict[str, FloatArray | IntArray] = {
+            "mean": self.mean_,
+            "scale": self.scale_,
+            "classes": self.classes_,
+        }
+        for i, (W, b) in enumerate(zip(self.coefs_, self.intercepts_, strict=True)):
+            arrays[f"coef_{i}"] = W
+            arrays[f"intercept_{i}"] = b
+        config = {
+            "format": FORMAT,
+            "activation": self.activation,
+            "hidden_layer_sizes": list(self.hidden_layer_sizes),
+            "n_layers": len(self.coefs_),
+            "n_inputs": int(self.mean_.shape[0]),
+            "classes": self.classes_.tolist(),
+            "alpha": self.alpha,
+            "max_iter": self.max_iter,
+            "seed": self.seed,
+            "test_fraction": self.test_fraction,
+            "n_samples": self.n_samples_,
+            "train_accuracy": self.train_accuracy_,
+            "test_accuracy": self.test_accuracy_,
+            "metadata": metadata,
+        }
+        with atomic_dir(path, overwrite=overwrite) as tmp:
+            np.savez(tmp / WEIGHTS_FILE, allow_pickle=False, **arrays)
+            write_json(tmp / CONFIG_FILE, config)
+        return Path(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> ClonedPolicy:
+        """Read a folder written by :meth:`save`; ``ValueError`` naming the file and field."""
+        path = Path(path)
+        cfg_path, w_path = path / CONFIG_FILE, path / WEIGHTS_FILE
+        for p in (cfg_path, w_path):
+            if not p.is_file():
+                raise ValueError(
+                    f"{p}: missing (a cloned policy is a folder with {CONFIG_FILE} "
+                    f"and {WEIGHTS_FILE})"
+                )
+        try:
+            cfg = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{cfg_path}: not valid JSON ({exc})") from exc
+        if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
+            raise ValueError(f"{cfg_path}: field 'format' must be {FORMAT!r}")
+        for key in ("activation", "hidden_layer_sizes", "n_layers", "n_inputs", "classes"):
+            if key not in cfg:
+                raise ValueError(f"{cfg_path}: missing field {key!r}")
+        if cfg["activation"] not in _ACTIVATIONS:
+            raise ValueError(f"{cfg_path}: field 'activation' must be one of {_ACTIVATIONS}")
+        n_layers, n_in = int(cfg["n_layers"]), int(cfg["n_inputs"])
+        try:
+            with np.load(w_path, allow_pickle=False) as data:
+                arrays = {k: np.asarray(data[k]) for k in data.files}
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{w_path}: cannot read as npz without pickle ({exc})") from exc
+        names = ["mean", "scale", "classes"]
+        names += [f"{k}_{i}" for i in range(n_layers) for k in ("coef", "intercept")]
+        for name in names:
+            if name not in arrays:
+                raise ValueError(f"{w_path}: missing array {name!r}")
+        classes = arrays["classes"]
+        n_out = 1 if classes.shape[0] == 2 else classes.shape[0]
+        expect: dict[str, tuple[int, ...]] = {"mean": (n_in,), "scale": (n_in,)}
+        width = n_in
+        for i in range(n_layers):
+            nxt = int(arrays[f"intercept_{i}"].shape[0]) if i < n_layers - 1 else n_out
+            expect[f"coef_{i}"] = (width, nxt)
+            expect[f"intercept_{i}"] = (nxt,)
+            width = nxt
+        for name, shape in expect.items():
+            if arrays[name].shape != shape:
+                raise ValueError(
+                    f"{w_path}: array {name!r} has shape {arrays[name].shape}; expected {shape}"
+                )
+            if not np.all(np.isfinite(arrays[name])):
+                raise ValueError(f"{w_path}: array {name!r} has NaN or infinite values")
+        if classes.ndim != 1 or classes.tolist() != list(cfg["classes"]):
+            raise ValueError(f"{w_path}: array 'classes' does not match {cfg_path} field 'classes'")
+        obj = cls(
+            tuple(int(h) for h in cfg["hidden_layer_sizes"]),
+            activation=str(cfg["activation"]),
+            test_fraction=float(cfg.get("test_fraction", 0.2)),
+            max_iter=int(cfg.get("max_iter", 500)),
+            alpha=float(cfg.get("alpha", 1e-4)),
+            seed=int(cfg.get("seed", 0)),
+        )
+        obj.mean_ = arrays["mean"].astype(np.float64)
+        obj.scale_ = arrays["scale"].astype(np.float64)
+        obj.classes_ = classes.astype(np.int64)
+        obj.coefs_ = [arrays[f"coef_{i}"].astype(np.float64) for i in range(n_layers)]
+        obj.intercepts_ = [arrays[f"intercept_{i}"].astype(np.float64) for i in range(n_layers)]
+        obj.n_samples_ = int(cfg.get("n_samples", 0))
+        nan = float("nan")
+        obj.train_accuracy_ = float(cfg.get("train_accuracy") or nan)
+        obj.test_accuracy_ = float(cfg.get("test_accuracy") or nan)
+        obj.metadata_ = dict(cfg.get("metadata") or {})
+        return obj
+
+
+class _StatePolicy:
+    """A cloned policy applied to internal states of ``env``: ``(B, state_dim) -> (B,)``."""
+
+    deterministic = True
+
+    def __init__(self, cloned: ClonedPolicy, env: BatchedEnv) -> None:
+        self.cloned = cloned
+        self.env = env
+
+    def __call__(self, states: FloatArray) -> IntArray:
+        return self.cloned.predict(self.env.state_to_obs(states))
+
+
+def expert_trajectories(
+    env: BatchedEnv,
+    policy: Callable[[FloatArray], IntArray],
+    n_episodes: int,
+    *,
+    rng: np.random.Generator | int,
+    epsilon: float = 0.0,
+    max_steps: int | None = None,
+) -> list[Trajectory]:
+    """Run ``n_episodes`` of ``policy`` on ``env`` as one batch and record them as trajectories.
+
+    At each step, with probability ``epsilon``, the action is replaced by a uniformly random one
+    (the recorded action is the one taken). Episodes end when a step terminates
+    (``terminated=True``) or at ``max_steps`` (default ``env.max_episode_steps``), where they are
+    ``truncated`` as Gymnasium's ``TimeLimit`` does. Observations are Gymnasium observations
+    (``env.state_to_obs``) in the dtype of the Gymnasium observation space (float32 for
+    MountainCar and Acrobot, as Gymnasium returns them).
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1; got {n_episodes}")
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be in [0, 1]; got {epsilon}")
+    horizon = env.max_episode_steps if max_steps is None else max_steps
+    if horizon is None or horizon < 1:
+        raise ValueError(f"env {env.name!r} has no time limit: pass max_steps >= 1")
+    gen = np.random.default_rng(rng)
+    states = env.reset(gen, n_episodes)
+    obs_dtype = _observation_dtype(env)
+    obs = [env.state_to_obs(states).astype(obs_dtype)]
+    acts: list[IntArray] = []
+    rews: list[FloatArray] = []
+    running = np.ones(n_episodes, dtype=bool)
+    length = np.zeros(n_episodes, dtype=np.int64)
+    terminated = np.zeros(n_episodes, dtype=bool)
+    for _ in range(horizon):  # loop over time steps of the batched rollout
+        if not running.any():
+            break
+        a = np.asarray(policy(states), dtype=np.int64)
+        explore = gen.random(n_episodes) < epsilon
+        a = np.where(explore, gen.integers(0, env.n_actions, n_episodes), a)
+        res = env.step(states, a, gen if not env.deterministic else None)
+        states = np.where(running[:, None], res.next_states, states)
+        acts.append(a)
+        rews.append(np.asarray(res.reward, dtype=np.float64))
+        obs.append(env.state_to_obs(states).astype(obs_dtype))
+        length += running
+        terminated |= running & np.asarray(res.terminated, dtype=bool)
+        running &= ~np.asarray(res.terminated, dtype=bool)
+    obs_all, act_all, rew_all = np.stack(obs), np.stack(acts), np.stack(rews)
+    return [
+        Trajectory(
+            observations=obs_all[: length[i] + 1, i],
+            actions=act_all[: length[i], i],
+            rewards=rew_all[: length[i], i],
+            terminated=bool(terminated[i]),
+            truncated=bool(not terminated[i]),
+            action_space=env.n_actions,
+        )
+        for i in range(n_episodes)
+    ]
+
+
+def _observation_dtype(env: BatchedEnv) -> type[np.floating[Any]]:
+    """float32 where the env's Gymnasium observation space is float32, else float64."""
+    if env.gym_id is None:
+        return np.float64
+    import gymnasium
+
+    try:
+        gym_env = gymnasium.make(env.gym_id)
+    except Exception:  # an id that is not registered: keep full precision
+        return np.float64
+    try:
+        dtype = getattr(gym_env.observation_space, "dtype", None)
+    finally:
+        gym_env.close()
+    return np.float32 if dtype == np.float32 else np.float64
+
+
+def trajectory_arrays(trajectories: Sequence[Trajectory]) -> tuple[FloatArray, IntArray]:
+    """Stack the (observation, action) pairs of ``trajectories``: ``(M, n_in)`` and ``(M,)``."""
+    if not trajectories:
+        raise ValueError("no trajectories to learn from")
+    X = np.concatenate([np.asarray(t.obs_t, dtype=np.float64) for t in trajectories])
+    y = np.concatenate([np.asarray(t.actions) for t in trajectories])
+    if X.ndim != 2:
+        raise ValueError(f"observations must be vectors; got rows of shape {X.shape[1:]}")
+    return X, y.astype(np.int64)

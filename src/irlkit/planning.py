@@ -1,0 +1,482 @@
+"""Value iteration on a regular grid over a continuous state box, for any reward: the planner.
+
+The model of a batched env is built once (:meth:`GridModel.build`): every grid node is stepped
+under every action with ``env.step`` and each successor is written as a multilinear interpolation
+over the grid, giving one sparse matrix ``T`` of shape ``(A*N, N)`` (row ``a*N + i`` is node ``i``
+under action ``a``). Successors that *terminate* get a zero row (terminal states are absorbing
+with value 0), so each value-iteration sweep under any reward is one sparse mat-vec::
+
+    Q[a, i] = R(node_i) + gamma * (T @ V)[a*N + i],        V = max_a Q
+
+``R`` is a reward on states, paid for the state occupied (the convention of :mod:`irlkit.mdp`).
+``reward="task"`` plans for the env's own step reward instead (``Q = r(s, a) + gamma T V``).
+Re-planning under a new reward reuses the model. Periodic dimensions (angles) wrap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
+
+RewardFn = Callable[[FloatArray], FloatArray]
+
+__all__ = [
+    "PLANNER_DEFAULTS",
+    "Grid",
+    "GridModel",
+    "GridPolicy",
+    "PlanResult",
+    "acrobot_expert",
+    "bellman_backup",
+    "interpolation_weights",
+    "plan",
+    "planner_expert",
+]
+
+
+def interpolation_weights(
+    points: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    shape: tuple[int, ...],
+    periodic: NDArray[np.bool_],
+) -> tuple[IntArray, FloatArray]:
+    """Multilinear interpolation of ``points`` over a regular grid.
+
+    Args:
+        points: ``(M, n)`` query points.
+        low, high: ``(n,)`` box. A non-periodic dimension has ``shape[d]`` nodes from ``low`` to
+            ``high`` inclusive, and points outside are clipped to the box. A periodic dimension has
+            ``shape[d]`` nodes on ``[low, high)`` (``high`` is ``low`` again) and points wrap.
+        shape: nodes per dimension, each >= 2.
+        periodic: ``(n,)`` which dimensions wrap.
+
+    Returns:
+        ``(idx, w)``, both ``(M, 2**n)``: flat (C-order) node indices and non-negative weights that
+        sum to 1 per row; ``sum_k w[m, k] * f[idx[m, k]]`` interpolates ``f`` at ``points[m]``.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    n = len(shape)
+    if pts.ndim != 2 or pts.shape[1] != n:
+        raise ValueError(f"points must have shape (M, {n}); got {pts.shape}")
+    lower = np.empty((pts.shape[0], n), dtype=np.int64)
+    upper = np.empty((pts.shape[0], n), dtype=np.int64)
+    frac = np.empty((pts.shape[0], n))
+    for d in range(n):  # loop over dimensions, not states
+        size = shape[d]
+        if periodic[d]:
+            h = (high[d] - low[d]) / size
+            u = np.mod((pts[:, d] - low[d]) / h, size)
+            i0 = np.minimum(np.floor(u).astype(np.int64), size - 1)
+            lower[:, d] = i0
+            upper[:, d] = (i0 + 1) % size
+        else:
+            h = (high[d] - low[d]) / (size - 1)
+            u = np.clip((pts[:, d] - low[d]) / h, 0.0, size - 1)
+            i0 = np.minimum(np.floor(u).astype(np.int64), size - 2)
+            lower[:, d] = i0
+            upper[:, d] = i0 + 1
+        frac[:, d] = np.clip(u - i0, 0.0, 1.0)
+    strides = np.array([int(np.prod(shape[d + 1 :])) for d in range(n)], dtype=np.int64)
+    corners = 2**n
+    idx = np.zeros((pts.shape[0], corners), dtype=np.int64)
+    w = np.ones((pts.shape[0], corners))
+    for c in range(corners):  # loop over the 2**n corners of a cell
+        for d in range(n):
+            if (c >> d) & 1:
+                idx[:, c] += upper[:, d] * strides[d]
+                w[:, c] *= frac[:, d]
+            else:
+                idx[:, c] += lower[:, d] * strides[d]
+                w[:, c] *= 1.0 - frac[:, d]
+    return idx, w
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A regular grid over a state box (see :func:`interpolation_weights` for the node layout)."""
+
+    low: FloatArray
+    high: FloatArray
+    shape: tuple[int, ...]
+    periodic: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        low = np.asarray(self.low, dtype=np.float64).reshape(-1)
+        high = np.asarray(self.high, dtype=np.float64).reshape(-1)
+        shape = tuple(int(s) for s in self.shape)
+        n = len(shape)
+        periodic = np.asarray(self.periodic, dtype=bool).reshape(-1)
+        if low.shape != (n,) or high.shape != (n,) or periodic.shape != (n,):
+            raise ValueError(
+                f"low, high and periodic must have {n} entries (one per grid dimension); got "
+                f"{low.shape[0]}, {high.shape[0]}, {periodic.shape[0]}"
+            )
+        if any(s < 2 for s in shape):
+            raise ValueError(f"grid_shape needs at least 2 nodes per dimension; got {shape}")
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+            raise ValueError(f"grid box must be finite with high > low; got low={low}, high={high}")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+        object.__setattr__(self, "shape", shape)
+        object.__setattr__(self, "periodic", periodic)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.prod(self.shape))
+
+    def axes(self) -> list[FloatArray]:
+        """Node coordinates along each dimension."""
+        out = []
+        for d, size in enumerate(self.shape):
+            if self.periodic[d]:
+                out.append(self.low[d] + (self.high[d] - self.low[d]) * np.arange(size) / size)
+            else:
+                out.append(np.linspace(self.low[d], self.high[d], size))
+        return out
+
+    def nodes(self) -> FloatArray:
+        """``(N, n)`` node coordinates in flat C order."""
+        mesh = np.meshgrid(*self.axes(), indexing="ij")
+        return np.stack([m.reshape(-1) for m in mesh], axis=1)
+
+    def weights(self, points: FloatArray) -> tuple[IntArray, FloatArray]:
+        """``(idx, w)`` of shape ``(M, 2**n)`` interpolating at ``points`` ``(M, n)``."""
+        return interpolation_weights(points, self.low, self.high, self.shape, self.periodic)
+
+    def interpolate(self, values: FloatArray, points: FloatArray) -> FloatArray:
+        """Interpolate node values ``(N,)`` or ``(K, N)`` at ``points`` ``(M, n)``.
+
+        Returns ``(M,)`` or ``(M, K)``.
+        """
+        idx, w = self.weights(points)
+        vals = np.asarray(values, dtype=np.float64)
+        if vals.ndim == 1:
+            return np.einsum("mc,mc->m", w, vals[idx])
+        return np.einsum("mc,kmc->mk", w, vals[:, idx])
+
+
+def _periodic_of(env: BatchedEnv, periodic: Sequence[bool] | None) -> NDArray[np.bool_]:
+    if periodic is not None:
+        return np.asarray(periodic, dtype=bool)
+    attr = getattr(env, "periodic", None)
+    if attr is not None:
+        return np.asarray(attr, dtype=bool)
+    out = np.zeros(env.state_dim, dtype=bool)
+    if env.name == "acrobot":  # theta1, theta2 are angles in [-pi, pi)
+        out[:2] = True
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class GridModel:
+    """The grid discretisation of a batched env: successor interpolation built once.
+
+    Attributes:
+        env: the batched env the model was built from.
+        grid: node layout.
+        transitions: ``(A*N, N)`` CSR; row ``a*N + i`` interpolates the non-terminated successors
+            of node ``i`` under action ``a`` (averaged over ``n_samples``); its sum is the
+            probability of not terminating.
+        terminal_prob: ``(A, N)`` probability that the step from node ``i`` under ``a`` terminates.
+        step_reward: ``(A, N)`` mean env reward of that step (for ``reward="task"``).
+    """
+
+    env: BatchedEnv
+    grid: Grid
+    transitions: sp.csr_matrix
+    terminal_prob: FloatArray
+    step_reward: FloatArray
+
+    @property
+    def n_actions(self) -> int:
+        return int(self.terminal_prob.shape[0])
+
+    @property
+    def n_nodes(self) -> int:
+        return self.grid.n_nodes
+
+    @classmethod
+    def build(
+        cls,
+        env: BatchedEnv,
+        grid_shape: Sequence[int],
+        low: FloatArray | Sequence[float] | None = None,
+        high: FloatArray | Sequence[float] | None = None,
+        n_samples: int = 1,
+        rng: np.random.Generator | int | None = None,
+        periodic: Sequence[bool] | None = None,
+    ) -> GridModel:
+        """Step every node under every action with ``env.step`` and interpolate the successors.
+
+        ``low``/``high`` default to ``env.state_low``/``env.state_high``. A stochastic env (e.g.
+        the continuous grid) needs ``rng`` (a Generator or int seed) and averages ``n_samples``
+        sampled successors per node and action; a deterministic env uses one. ``periodic``
+        defaults to ``env.periodic`` if the env has it, else the two angles for ``"acrobot"``.
+        """
+        shape = tuple(int(s) for s in grid_shape)
+        if len(shape) != env.state_dim:
+            raise ValueError(
+                f"grid_shape has {len(shape)} entries; env {env.name!r} has state_dim "
+                f"{env.state_dim}"
+            )
+        lo = np.asarray(env.state_low if low is None else low, dtype=np.float64)
+        hi = np.asarray(env.state_high if high is None else high, dtype=np.float64)
+        grid = Grid(lo, hi, shape, _periodic_of(env, periodic))
+        if n_samples < 1:
+            raise ValueError(f"n_samples must be >= 1; got {n_samples}")
+        gen: np.random.Generator | None = None
+        if not env.deterministic:
+            if rng is None:
+                raise ValueError(f"env {env.name!r} is stochastic: pass rng (Generator or seed)")
+            gen = np.random.default_rng(rng)
+        else:
+            n_samples = 1
+        nodes = grid.nodes()
+        N, A = grid.n_nodes, env.n_actions
+        rows: list[IntArray] = []
+        cols: list[IntArray] = []
+        vals: list[FloatArray] = []
+        term = np.zeros((A, N))
+        rew = np.zeros((A, N))
+        for a in range(A):  # loop over actions and samples; every node is stepped at once
+            actions = np.full(N, a, dtype=np.int64)
+            for _ in range(n_samples):
+                res = env.step(nodes, actions, gen)
+                idx, w = grid.weights(res.next_states)
+                keep = (~np.asarray(res.terminated, dtype=bool)).astype(np.float64) / n_samples
+                rows.append(np.repeat(a * N + np.arange(N), idx.shape[1]))
+                cols.append(idx.reshape(-1))
+                vals.append((w * keep[:, None]).reshape(-1))
+                term[a] += np.asarray(res.terminated, dtype=np.float64) / n_samples
+                rew[a] += np.asarray(res.reward, dtype=np.float64) / n_samples
+        T = sp.coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(A * N, N)
+        ).tocsr()
+        T.eliminate_zeros()
+        return cls(env=env, grid=grid, transitions=T, terminal_prob=term, step_reward=rew)
+
+    def state_reward(self, reward: RewardFn) -> FloatArray:
+        """``(N,)`` a state-reward function evaluated at the nodes, validated."""
+        r = np.asarray(reward(self.grid.nodes()), dtype=np.float64)
+        if r.shape != (self.n_nodes,):
+            raise ValueError(
+                f"reward returned shape {r.shape} for {self.n_nodes} states; expected "
+                f"({self.n_nodes},)"
+            )
+        if not np.all(np.isfinite(r)):
+            raise ValueError("reward returned NaN or infinite values")
+        return r
+
+
+class GridPolicy:
+    """Greedy policy of a planned Q: interpolate ``Q`` at any states, take the argmax.
+
+    Ties (equal interpolated Q, e.g. where every action is equally good) go to the lowest action
+    index, as ``numpy.argmax`` does. Calling it is batched: ``(B, n) -> (B,)`` int64.
+    """
+
+    deterministic = True
+
+    def __init__(self, grid: Grid, q: FloatArray) -> None:
+        self.grid = grid
+        self.q = np.asarray(q, dtype=np.float64)  # (A, N)
+
+    def q_values(self, states: FloatArray) -> FloatArray:
+        """``(B, A)`` interpolated action values."""
+        return self.grid.interpolate(self.q, states)
+
+    def __call__(self, states: FloatArray) -> IntArray:
+        return np.argmax(self.q_values(states), axis=1).astype(np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """Result of :func:`plan`.
+
+    Attributes:
+        values: ``(N,)`` optimal node values. q: ``(A, N)`` node action values.
+        policy: the greedy :class:`GridPolicy`. iterations: sweeps used.
+        bellman_residual: ``max |max_a Q(V) - V|`` over the nodes at the returned ``values``.
+    """
+
+    values: FloatArray
+    q: FloatArray
+    policy: GridPolicy
+    iterations: int
+    bellman_residual: float
+
+    def value_at(self, states: FloatArray) -> FloatArray:
+        """``(B,)`` interpolated optimal values at ``states``."""
+        return self.policy.grid.interpolate(self.values, states)
+
+
+def bellman_backup(
+    T: sp.csr_matrix, reward: FloatArray, V: FloatArray, gamma: float, n_actions: int
+) -> FloatArray:
+    """``(A, N)`` one backup ``reward + gamma * (T @ V)``; ``reward`` is ``(N,)`` or ``(A, N)``."""
+    return reward + gamma * (T @ V).reshape(n_actions, -1)
+
+
+def plan(
+    model: GridModel,
+    reward: RewardFn | Literal["task"] = "task",
+    gamma: float = 0.99,
+    tol: float = 1e-6,
+    max_iterations: int = 100_000,
+    progress: bool = False,
+) -> PlanResult:
+    """Optimal values and the greedy policy of ``model`` under ``reward`` by value iteration.
+
+    Args:
+        model: a :class:`GridModel`.
+        reward: a state reward ``(B, n) -> (B,)`` paid for the state occupied, or ``"task"`` for
+            the env's own step reward (-1 per step until termination for MountainCar/Acrobot).
+        gamma: discount in ``(0, 1]``; with 1 the task must end from every node (shortest path).
+        tol: stop when a sweep changes no value by more than ``tol`` (sup norm).
+        max_iterations: sweeps allowed; ``RuntimeError`` if not converged by then.
+        progress: show a rich progress bar.
+    """
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1]; got {gamma}")
+    if tol <= 0:
+        raise ValueError(f"tol must be > 0; got {tol}")
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations must be >= 1; got {max_iterations}")
+    if isinstance(reward, str):
+        if reward != "task":
+            raise ValueError(f"reward must be a function of states or 'task'; got {reward!r}")
+        R = model.step_reward
+    else:
+        R = model.state_reward(reward)
+    T, A = model.transitions, model.n_actions
+    V = np.zeros(model.n_nodes)
+    it, delta = 0, np.inf
+    converged = False
+    bar = None
+    if progress:
+        from rich.progress import Progress
+
+        bar = Progress(transient=True)
+        bar.start()
+        task = bar.add_task("value iteration", total=None)
+    try:
+        for it in range(1, max_iterations + 1):  # noqa: B007 - the sweep count is reported
+            V_new = bellman_backup(T, R, V, gamma, A).max(axis=0)
+            delta = float(np.max(np.abs(V_new - V)))
+            V = V_new
+            if bar is not None:
+                bar.update(task, advance=1, description=f"value iteration (change {delta:.2e})")
+            if delta <= tol:
+                converged = True
+                break
+    finally:
+        if bar is not None:
+            bar.stop()
+    if not converged:
+        raise RuntimeError(
+            f"value iteration did not converge in {max_iterations} sweeps (last change {delta:.3g})"
+        )
+    q = bellman_backup(T, R, V, gamma, A)
+    residual = float(np.max(np.abs(q.max(axis=0) - V)))
+    return PlanResult(
+        values=V,
+        q=q,
+        policy=GridPolicy(model.grid, q),
+        iterations=it,
+        bellman_residual=residual,
+    )
+
+
+#: Default discretisation and discount of the planner expert per task (see :func:`planner_expert`).
+#: MountainCar: 150x150 over the whole box (NR00 used 120x120). Acrobot: 21^4 with the velocity box
+#: narrowed to +-8 and +-16 rad/s (states beyond are clipped to it when interpolating), which
+#: plans better than the full +-4pi, +-9pi box at the same size. The continuous grid: 50x50 as in
+#: NR00 section 5, successors averaged over sampled noise.
+PLANNER_DEFAULTS: dict[str, dict[str, object]] = {
+    "mountaincar": {"grid_shape": (150, 150), "gamma": 0.99},
+    "acrobot": {
+        "grid_shape": (21, 21, 21, 21),
+        "low": (-np.pi, -np.pi, -8.0, -16.0),
+        "high": (np.pi, np.pi, 8.0, 16.0),
+        "gamma": 0.99,
+    },
+    "continuous-grid": {"grid_shape": (50, 50), "gamma": 0.9, "n_samples": 16},
+}
+
+
+def _canonical(env_name: str) -> str:
+    key = env_name.strip().lower()
+    aliases = {
+        "mountaincar-v0": "mountaincar",
+        "acrobot-v1": "acrobot",
+        "continuous_grid": "continuous-grid",
+    }
+    key = aliases.get(key, key)
+    if key not in PLANNER_DEFAULTS:
+        raise ValueError(
+            f"unknown environment {env_name!r} for the planner; known: {sorted(PLANNER_DEFAULTS)}"
+        )
+    return key
+
+
+def planner_expert(
+    env_name: str,
+    *,
+    env: BatchedEnv | None = None,
+    seed: int = 0,
+    tol: float = 1e-6,
+    **overrides: object,
+) -> GridPolicy:
+    """The planner's policy for the true task reward of ``env_name``.
+
+    ``env_name`` is "mountaincar", "acrobot" or "continuous-grid"; the defaults are
+    :data:`PLANNER_DEFAULTS` (``grid_shape``, ``low``, ``high``, ``gamma``, ``n_samples`` can be
+    overridden by keyword). ``env`` defaults to ``irlkit.envs.make(env_name)``; ``seed`` drives
+    the successor samples of a stochastic env. Nothing is cached, on disk or in memory.
+    """
+    key = _canonical(env_name)
+    if env is None:
+        from irlkit.envs import make
+
+        env = make(key)
+    cfg: dict[str, object] = {**PLANNER_DEFAULTS[key], **overrides}
+    unknown = set(cfg) - {"grid_shape", "low", "high", "gamma", "n_samples"}
+    if unknown:
+        raise ValueError(f"unknown planner settings {sorted(unknown)}")
+    model = GridModel.build(
+        env,
+        cfg["grid_shape"],  # type: ignore[arg-type]
+        low=cfg.get("low"),  # type: ignore[arg-type]
+        high=cfg.get("high"),  # type: ignore[arg-type]
+        n_samples=int(cfg.get("n_samples", 1)),  # type: ignore[call-overload]
+        rng=seed,
+    )
+    return plan(model, "task", gamma=float(cfg["gamma"]), tol=tol).policy  # type: ignore[arg-type]
+
+
+def acrobot_expert(
+    env: BatchedEnv | None = None, kind: Literal["planner", "controller"] = "planner"
+) -> BatchedPolicy:
+    """irlkit's Acrobot expert: the planner (21^4 grid, see :data:`PLANNER_DEFAULTS`).
+
+    Measured over 1000 standard starts (seed 0): the planner reaches the goal every time in 78.7
+    steps on average; the energy-pumping controller
+    :class:`irlkit.policies.AcrobotEnergyPolicy` in 85.6 (rule ``"dtheta1"``) or 89.9 (rule
+    ``"dtheta2"``), also every time. So the planner is the default; it takes a few seconds to
+    build and plan. ``kind="controller"`` returns the ``"dtheta1"`` controller instead.
+    """
+    if kind == "controller":
+        from irlkit.policies import AcrobotEnergyPolicy
+
+        return AcrobotEnergyPolicy("dtheta1")
+    if kind != "planner":
+        raise ValueError(f"kind must be 'planner' or 'controller'; got {kind!r}")
+    return planner_expert("acrobot", env=env)

@@ -1,0 +1,246 @@
+"""Tests of the grid planner: interpolation, exact values on small problems, the experts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from irlkit.envs import run_episodes
+from irlkit.envs.base import StepResult
+from irlkit.envs.mountaincar import MountainCar
+from irlkit.mdp import FiniteMDP, value_iteration
+from irlkit.planning import (
+    Grid,
+    GridModel,
+    GridPolicy,
+    interpolation_weights,
+    plan,
+    planner_expert,
+)
+
+
+class Walk:
+    """1-D walk on [0, 1]: actions move by -h, 0, +h (h = one node spacing); ends at x >= 1.
+
+    With ``noise``, the move is +-h/2 off with equal probability (a stochastic env).
+    """
+
+    name = "walk"
+    gym_id = None
+    state_dim = 1
+    n_actions = 3
+    max_episode_steps = 100
+
+    def __init__(self, n_nodes: int = 11, noise: bool = False) -> None:
+        self.h = 1.0 / (n_nodes - 1)
+        self.noise = noise
+        self.deterministic = not noise
+        self.state_low = np.array([0.0])
+        self.state_high = np.array([1.0])
+
+    def step(self, states, actions, rng=None):
+        move = (np.asarray(actions) - 1) * self.h
+        if self.noise:
+            move = move + rng.choice([-0.5, 0.5], size=move.shape) * self.h
+        x = np.clip(states[:, 0] + move, 0.0, 1.0)
+        term = x >= 1.0 - 1e-12
+        return StepResult(x[:, None], term, np.full(x.shape, -1.0))
+
+    def reset(self, rng, n):
+        return np.zeros((n, 1))
+
+    def obs_to_state(self, obs):
+        return np.asarray(obs, dtype=np.float64)
+
+    def state_to_obs(self, states):
+        return np.asarray(states, dtype=np.float64)
+
+
+# ------------------------------------------------------------------ interpolation
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(-2.0, 3.0), min_size=3, max_size=3),
+    st.integers(2, 6),
+    st.integers(2, 6),
+    st.integers(2, 6),
+)
+def test_interpolation_reproduces_affine_functions(coef, n0, n1, n2):
+    grid = Grid(np.array([-1.0, 0.0, 2.0]), np.array([1.0, 0.5, 5.0]), (n0, n1, n2), [0, 0, 0])
+    nodes = grid.nodes()
+    f = nodes @ np.array(coef) + 0.7
+    pts = np.random.default_rng(n0 * 100 + n1 * 10 + n2).uniform(grid.low, grid.high, (50, 3))
+    _, w = grid.weights(pts)
+    assert np.all(w >= 0)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(grid.interpolate(f, pts), pts @ np.array(coef) + 0.7, atol=1e-10)
+
+
+def test_interpolation_exact_at_nodes_and_clipped_outside():
+    grid = Grid(np.array([0.0, -1.0]), np.array([1.0, 1.0]), (4, 3), [False, False])
+    f = np.arange(12.0) ** 2
+    np.testing.assert_allclose(grid.interpolate(f, grid.nodes()), f, atol=1e-12)
+    outside = np.array([[-5.0, -9.0], [7.0, 9.0]])
+    np.testing.assert_allclose(grid.interpolate(f, outside), [f[0], f[-1]])
+
+
+def test_periodic_dimension_wraps():
+    low, high = np.array([-np.pi]), np.array([np.pi])
+    # 8 nodes on [-pi, pi); the value between the last node and -pi again mixes nodes 7 and 0
+    f = np.arange(8.0)
+    x_last = -np.pi + 7 * 2 * np.pi / 8
+    mid = np.array([[x_last + np.pi / 8]])
+    idx, w = interpolation_weights(mid, low, high, (8,), np.array([True]))
+    assert sorted(idx[0].tolist()) == [0, 7]
+    np.testing.assert_allclose(w[0], [0.5, 0.5])
+    grid = Grid(low, high, (8,), [True])
+    pts = np.array([[0.3], [0.3 + 2 * np.pi], [0.3 - 4 * np.pi]])
+    vals = grid.interpolate(f, pts)
+    np.testing.assert_allclose(vals, vals[0])
+
+
+def test_grid_rejects_bad_shapes():
+    with pytest.raises(ValueError, match="at least 2 nodes"):
+        Grid(np.zeros(1), np.ones(1), (1,), [False])
+    with pytest.raises(ValueError, match="high > low"):
+        Grid(np.ones(1), np.ones(1), (3,), [False])
+    with pytest.raises(ValueError, match="grid_shape has 2 entries"):
+        GridModel.build(Walk(), (5, 5))
+
+
+# ------------------------------------------------------------------ value iteration
+
+
+def test_walk_values_are_steps_to_goal():
+    env = Walk(11)
+    model = GridModel.build(env, (11,))
+    res = plan(model, "task", gamma=1.0, tol=1e-12)
+    x = model.grid.nodes()[:, 0]
+    steps = np.round((1.0 - x) / env.h)
+    # task reward: -1 per step, the terminating one included; nodes at the goal still take a step
+    np.testing.assert_allclose(res.values, -np.maximum(steps, 1.0), atol=1e-9)
+    assert res.bellman_residual <= 1e-12
+    assert res.iterations <= 12
+    np.testing.assert_array_equal(res.policy(model.grid.nodes()[:-1]), 2)
+
+
+def test_state_reward_matches_finite_mdp_value_iteration():
+    env = Walk(9, noise=True)
+    model = GridModel.build(env, (9,), n_samples=64, rng=3)
+    N, A = model.n_nodes, model.n_actions
+    # reference: the same model as a FiniteMDP with one extra absorbing terminal state
+    P = np.zeros((A, N + 1, N + 1))
+    P[:, :N, :N] = model.transitions.toarray().reshape(A, N, N)
+    P[:, :N, N] = model.terminal_prob
+    P[:, N, N] = 1.0
+    reward = lambda s: np.sin(3 * s[:, 0]) - 0.5  # noqa: E731
+    R = np.append(reward(model.grid.nodes()), 0.0)
+    ref = value_iteration(FiniteMDP(P, 0.9), R, tol=1e-12)
+    res = plan(model, reward, gamma=0.9, tol=1e-12)
+    np.testing.assert_allclose(res.values, ref.V[:N], atol=1e-9)
+    np.testing.assert_allclose(res.q.T, ref.Q[:N], atol=1e-9)
+
+
+def test_stochastic_model_is_seeded():
+    env = Walk(9, noise=True)
+    a = GridModel.build(env, (9,), n_samples=8, rng=5)
+    b = GridModel.build(env, (9,), n_samples=8, rng=5)
+    c = GridModel.build(env, (9,), n_samples=8, rng=6)
+    assert (a.transitions != b.transitions).nnz == 0
+    assert (a.transitions != c.transitions).nnz > 0
+    with pytest.raises(ValueError, match="stochastic"):
+        GridModel.build(env, (9,))
+
+
+def test_bad_rewards_are_rejected():
+    model = GridModel.build(Walk(5), (5,))
+    with pytest.raises(ValueError, match="shape"):
+        plan(model, lambda s: np.zeros(3))
+    with pytest.raises(ValueError, match="NaN"):
+        plan(model, lambda s: np.full(s.shape[0], np.nan))
+    with pytest.raises(ValueError, match="gamma"):
+        plan(model, "task", gamma=1.5)
+    with pytest.raises(RuntimeError, match="did not converge"):
+        plan(model, "task", gamma=0.999, max_iterations=3)
+
+
+def test_ties_go_to_the_lowest_action():
+    grid = Grid(np.zeros(1), np.ones(1), (3,), [False])
+    q = np.array([[1.0, 1.0, 2.0], [1.0, 0.0, 2.0]])  # (A=2, N=3)
+    pol = GridPolicy(grid, q)
+    np.testing.assert_array_equal(pol(np.array([[0.0], [0.5], [1.0]])), [0, 0, 0])
+    assert pol.deterministic
+
+
+# ------------------------------------------------------------------ experts
+
+
+def test_mountaincar_planner_reaches_goal_from_1000_starts():
+    env = MountainCar()
+    policy = planner_expert("mountaincar", env=env)
+    stats = run_episodes(env, policy, env.reset(np.random.default_rng(0), 1000))
+    assert stats.success_rate == 1.0
+    assert stats.mean_length <= 110
+
+
+def test_replanning_reuses_the_model_and_follows_the_reward():
+    env = MountainCar()
+    model = GridModel.build(env, (60, 60))
+    # reward for staying in the left valley: the car should avoid the goal entirely
+    left = plan(model, lambda s: (s[:, 0] < -0.5).astype(float), gamma=0.95)
+    stats = run_episodes(env, left.policy, env.reset(np.random.default_rng(1), 200))
+    assert stats.success_rate == 0.0
+    task = plan(model, "task", gamma=0.99)
+    stats = run_episodes(env, task.policy, env.reset(np.random.default_rng(1), 200))
+    assert stats.success_rate == 1.0
+
+
+@pytest.mark.slow
+def test_acrobot_planner_expert():
+    from irlkit.envs.acrobot import Acrobot
+    from irlkit.planning import acrobot_expert
+
+    env = Acrobot()
+    stats = run_episodes(env, acrobot_expert(env), env.reset(np.random.default_rng(0), 1000))
+    assert stats.success_rate >= 0.99
+    assert stats.mean_length <= 100
+
+
+def test_continuous_grid_planner_is_as_good_as_heading_for_the_corner():
+    from irlkit.envs import ContinuousGrid
+
+    env = ContinuousGrid()
+    policy = planner_expert("continuous-grid", env=env)
+    starts = env.reset(np.random.default_rng(0), 2000)
+
+    def corner(s):  # north or east, whichever coordinate is further from the goal square
+        return np.where(s[:, 1] < s[:, 0], 0, 1).astype(np.int64)
+
+    def rand(s):
+        return np.random.default_rng(9).integers(0, 4, s.shape[0])
+
+    ret = {}
+    for name, pol in [("planner", policy), ("corner", corner), ("random", rand)]:
+        stats = run_episodes(env, pol, starts, max_steps=30, rng=1, gamma=0.9)
+        ret[name] = stats.mean_return
+    assert ret["planner"] >= ret["corner"] - 0.02
+    assert ret["planner"] > ret["random"] + 3.0
+    # away from the goal square the plan heads north or east
+    far = starts[(starts[:, 0] < 0.6) & (starts[:, 1] < 0.6)]
+    assert np.all(np.isin(policy(far), [0, 1]))
+
+
+def test_planner_expert_arguments_are_checked():
+    with pytest.raises(ValueError, match="unknown environment"):
+        planner_expert("pong")
+    with pytest.raises(ValueError, match="unknown planner settings"):
+        planner_expert("mountaincar", resolution=3)
+    from irlkit.planning import acrobot_expert
+    from irlkit.policies import AcrobotEnergyPolicy
+
+    assert isinstance(acrobot_expert(kind="controller"), AcrobotEnergyPolicy)
+    with pytest.raises(ValueError, match="kind"):
+        acrobot_expert(kind="oracle")  # type: ignore[arg-type]
