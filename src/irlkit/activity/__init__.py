@@ -1,0 +1,48 @@
+"""The reward behind computer activity: ActivityWatch import, rules, timeline, MDP and personas."""
+
+from irlkit.activity.analysis import AnalysisConfig, AnalysisResult, analyze, analyze_buckets
+from irlkit.activity.categories import (
+    CategoryRule,
+    GroupMap,
+    RulesError,
+    categorize,
+    default_rules,
+    default_rules_text,
+    load_rules,
+    parse_rules,
+)
+from irlkit.activity.export import ActivityFormatError, Bucket, buckets_from_json, load_export
+from irlkit.activity.model import ActivityData, ActivitySpace, build_mdp, observe
+from irlkit.activity.personas import PERSONAS, Persona, get_persona, simulate_export
+from irlkit.activity.report import write_run
+from irlkit.activity.timeline import Timeline, build_timeline
+
+__all__ = [
+    "PERSONAS",
+    "ActivityData",
+    "ActivityFormatError",
+    "ActivitySpace",
+    "AnalysisConfig",
+    "AnalysisResult",
+    "Bucket",
+    "CategoryRule",
+    "GroupMap",
+    "Persona",
+    "RulesError",
+    "Timeline",
+    "analyze",
+    "analyze_buckets",
+    "buckets_from_json",
+    "build_mdp",
+    "build_timeline",
+    "categorize",
+    "default_rules",
+    "default_rules_text",
+    "get_persona",
+    "load_export",
+    "load_rules",
+    "observe",
+    "parse_rules",
+    "simulate_export",
+    "write_run",
+]

@@ -1,0 +1,288 @@
+"""Synthetic personas: people with a known reward on the activity MDP, and the ActivityWatch
+exports their minute-by-minute choices generate.
+
+What "true reward" means. A persona has a reward ``theta`` (nats per minute) on the reward states
+``(group, stretch bucket)`` of :class:`~irlkit.activity.model.ActivitySpace` with groups Work,
+Entertainment, Other, one-minute steps and the default buckets 0-5, 5-15, 15-30, 30-60, 60+. At
+every minute of a session it picks the group of the next minute from the discounted
+maximum-causal-entropy (soft-optimal) policy of that reward in the activity MDP, whose dynamics
+(stretch length + 1 on staying, 0 on switching) are the MDP's own. Sessions begin at set hours
+(with jitter) and end at set lengths; events are written so that the default category rules map
+every minute back to the persona's group. The first bucket of every group carries a settling-in
+cost (a negative reward), which is what makes stretches last. So the analysis' model contains the
+persona exactly, and recovery is well posed up to the invariance a state reward keeps: adding a
+constant to every reward state (compare after centring). The analysis must use the persona's
+discount (0.95).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from irlkit.activity.export import events_to_json
+from irlkit.activity.model import ActivitySpace
+from irlkit.irl.maxent import mce_soft_vi
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+GROUPS = ("Work", "Entertainment", "Other")
+PERSONA_GAMMA = 0.95
+
+
+@dataclass(frozen=True)
+class Persona:
+    """A synthetic person.
+
+    Attributes:
+        name: short id used by ``irlkit activity simulate --persona``.
+        description: one line, plain language.
+        reward: per group (Work, Entertainment, Other) the reward of the 5 stretch buckets.
+        start: probability of each group at the start of a session.
+        sessions: (start hour, length in hours) of each daily session, local time.
+        jitter_minutes: uniform jitter of session starts and lengths (+-).
+        utc_offset_hours: the zone of the exported timestamps.
+        gamma: discount per minute of the persona's planning.
+    """
+
+    name: str
+    description: str
+    reward: dict[str, tuple[float, float, float, float, float]]
+    start: tuple[float, float, float] = (0.7, 0.2, 0.1)
+    sessions: tuple[tuple[float, float], ...] = ((9.0, 3.5), (13.5, 4.0))
+    jitter_minutes: float = 20.0
+    utc_offset_hours: float = 1.0
+    gamma: float = PERSONA_GAMMA
+    space: ActivitySpace = field(default_factory=lambda: ActivitySpace(GROUPS))
+
+    def theta(self) -> FloatArray:
+        """``(15,)`` the true reward on the reward states, ordered as the space's."""
+        return np.concatenate([np.asarray(self.reward[g], dtype=np.float64) for g in GROUPS])
+
+    def policy(self) -> FloatArray:
+        """``(S, 3)`` the persona's soft-optimal policy in the activity MDP."""
+        r = self.space.features() @ self.theta()
+        return mce_soft_vi(self.space.transitions(), r, self.gamma).pi
+
+
+PERSONAS: dict[str, Persona] = {
+    p.name: p
+    for p in (
+        Persona(
+            "fading-focus",
+            "works well for 15-45 minutes, then focus fades; a 5-15 minute entertainment break "
+            "restores it",
+            {
+                "Work": (-1.0, 1.0, 1.3, 0.6, -0.8),
+                "Entertainment": (-1.0, 1.6, -0.4, -1.5, -2.0),
+                "Other": (-1.5, 0.1, -1.0, -1.6, -2.1),
+            },
+        ),
+        Persona(
+            "deep-worker",
+            "warms up slowly and grows into long stretches of work; breaks are short",
+            {
+                "Work": (-1.2, 0.3, 1.0, 1.6, 0.0),
+                "Entertainment": (-1.2, 1.25, -0.6, -1.6, -2.2),
+                "Other": (-1.6, 0.1, -1.1, -1.7, -2.3),
+            },
+            start=(0.8, 0.1, 0.1),
+        ),
+        Persona(
+            "distractible",
+            "enjoys entertainment and drifts back to it; work pays off only in short bursts",
+            {
+                "Work": (-0.6, 1.1, 0.5, -0.3, -1.0),
+                "Entertainment": (-0.6, 1.3, 0.4, -0.6, -1.5),
+                "Other": (-1.2, 0.2, -0.8, -1.4, -2.0),
+            },
+            start=(0.5, 0.4, 0.1),
+            sessions=((10.0, 3.0), (14.0, 3.5), (20.0, 2.0)),
+            utc_offset_hours=-5.0,
+        ),
+    )
+}
+
+
+def get_persona(name: str) -> Persona:
+    """The shipped persona called ``name``."""
+    try:
+        return PERSONAS[name]
+    except KeyError:
+        raise ValueError(f"unknown persona {name!r}; choose one of {', '.join(PERSONAS)}") from None
+
+
+def simulate_groups(
+    persona: Persona, days: int, rng: np.random.Generator
+) -> list[tuple[int, float, IntArray]]:
+    """The persona's minute-by-minute groups: ``(day, session start hour, groups (L,))`` items.
+
+    Each session slot is rolled out for all days at once (a loop over minutes only).
+    """
+    if days < 1:
+        raise ValueError(f"days must be >= 1; got {days}")
+    sp = persona.space
+    pi = persona.policy()
+    cum = np.cumsum(pi, axis=1)
+    out: list[tuple[int, float, IntArray]] = []
+    J = persona.jitter_minutes
+    for start_h, length_h in persona.sessions:
+        starts = start_h + rng.uniform(-J, J, size=days) / 60.0
+        lengths = np.maximum(np.round(length_h * 60 + rng.uniform(-J, J, size=days)), 10).astype(
+            np.int64
+        )
+        L = int(lengths.max())
+        g = rng.choice(3, size=days, p=np.asarray(persona.start))
+        m = np.zeros(days, dtype=np.int64)
+        traj = np.empty((days, L), dtype=np.int64)
+        for t in range(L):
+            traj[:, t] = g
+            s = sp.state_index(g, m, np.zeros(days, dtype=np.int64))
+            u = rng.random(days)
+            a = np.minimum((u[:, None] > cum[s]).sum(axis=1), 2)
+            m = np.where(a == g, np.minimum(m + 1, sp.cap), 0)
+            g = a
+        for d in range(days):
+            out.append((d, float(starts[d]), traj[d, : lengths[d]]))
+    out.sort(key=lambda x: (x[0], x[1]))
+    return out
+
+
+# Realistic apps and pages per group: (app, window title, url or "" for a native app).
+CATALOG: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "Work": (
+        ("Code", "model.py - irlkit - Visual Studio Code", ""),
+        ("Code", "test_timeline.py - irlkit - Visual Studio Code", ""),
+        ("gnome-terminal-server", "Terminal - pytest -q", ""),
+        (
+            "Firefox",
+            "Pull requests · irlkit/irlkit · GitHub",
+            "https://github.com/irlkit/irlkit/pulls",
+        ),
+        (
+            "Firefox",
+            "python - numpy searchsorted - Stack Overflow",
+            "https://stackoverflow.com/questions/1",
+        ),
+        ("Slack", "#research | Lab - Slack", ""),
+        ("Firefox", "Inbox - mail.google.com", "https://mail.google.com/mail/u/0/"),
+        ("Firefox", "[2405.01234] Inverse RL - arxiv.org", "https://arxiv.org/abs/2405.01234"),
+        ("Obsidian", "notes - Obsidian", ""),
+    ),
+    "Entertainment": (
+        ("Firefox", "Cats being cats - YouTube", "https://www.youtube.com/watch?v=cats"),
+        ("Firefox", "r/aww - Reddit", "https://www.reddit.com/r/aww/"),
+        ("Spotify", "Spotify Premium", ""),
+        ("Firefox", "Hacker News", "https://news.ycombinator.com/"),
+        ("steam", "Steam", ""),
+        ("Firefox", "Netflix", "https://www.netflix.com/browse"),
+    ),
+    "Other": (
+        ("org.gnome.Nautilus", "Downloads - Files", ""),
+        ("gnome-control-center", "Settings", ""),
+        ("Firefox", "Amazon.com: headphones", "https://www.amazon.com/s?k=headphones"),
+    ),
+}
+
+
+def _session_events(
+    t_start: float, groups: IntArray, rng: np.random.Generator
+) -> tuple[list[tuple[float, float, str, str]], list[tuple[float, float, str, str]]]:
+    """Window and web events ``(start, duration, a, b)`` for one session of minute groups."""
+    windows: list[tuple[float, float, str, str]] = []
+    web: list[tuple[float, float, str, str]] = []
+    change = np.flatnonzero(np.diff(groups)) + 1
+    bounds = np.concatenate([[0], change, [groups.size]])
+    for i in range(bounds.size - 1):
+        g = GROUPS[int(groups[bounds[i]])]
+        a = t_start + 60.0 * bounds[i]
+        end = t_start + 60.0 * bounds[i + 1]
+        items = CATALOG[g]
+        while a < end - 1e-6:
+            d = min(float(rng.exponential(100.0)) + 5.0, end - a)
+            app, title, url = items[int(rng.integers(len(items)))]
+            if url:
+                windows.append((a, d, app, f"{title} — Mozilla Firefox"))
+                web.append((a, d, url, title))
+            else:
+                windows.append((a, d, app, title))
+            a += d
+    return windows, web
+
+
+def simulate_export(
+    persona: Persona, days: int, seed: int | np.random.Generator, *, rust: bool = False
+) -> dict[str, Any]:
+    """An ActivityWatch full export (window, web and AFK buckets) of ``days`` days of ``persona``.
+
+    Day 0 is 2025-03-03 (a Monday) in the persona's zone; every day is a working day.
+    """
+    rng = np.random.default_rng(seed)
+    sessions = simulate_groups(persona, days, rng)
+    day0 = 1740960000.0  # 2025-03-03T00:00:00Z
+    off = persona.utc_offset_hours * 3600.0
+    win: list[tuple[float, float, str, str]] = []
+    web: list[tuple[float, float, str, str]] = []
+    afk: list[tuple[float, float, str]] = []
+    prev_end: float | None = None
+    for d, start_h, groups in sessions:
+        t0 = day0 + d * 86400.0 + start_h * 3600.0 - off
+        t0 = np.floor(t0 / 60.0) * 60.0 + float(rng.uniform(0.0, 25.0))
+        w, b = _session_events(t0, groups, rng)
+        win += w
+        web += b
+        end = t0 + 60.0 * groups.size
+        if prev_end is not None:
+            afk.append((prev_end, t0 - prev_end, "afk"))
+        afk.append((t0, end - t0, "not-afk"))
+        prev_end = end
+    host = f"{persona.name}-laptop"
+    buckets = {
+        f"aw-watcher-window_{host}": events_to_json(
+            f"aw-watcher-window_{host}",
+            "currentwindow",
+            [e[0] for e in win],
+            [e[1] for e in win],
+            [{"app": e[2], "title": e[3]} for e in win],
+            hostname=host,
+            utc_offset=off,
+            client="aw-watcher-window",
+            rust=rust,
+        ),
+        f"aw-watcher-web-firefox_{host}": events_to_json(
+            f"aw-watcher-web-firefox_{host}",
+            "web.tab.current",
+            [e[0] for e in web],
+            [e[1] for e in web],
+            [
+                {"url": e[2], "title": e[3], "audible": False, "incognito": False, "tabCount": 7}
+                for e in web
+            ],
+            hostname=host,
+            utc_offset=off,
+            client="aw-client-web",
+            rust=rust,
+        ),
+        f"aw-watcher-afk_{host}": events_to_json(
+            f"aw-watcher-afk_{host}",
+            "afkstatus",
+            [e[0] for e in afk],
+            [e[1] for e in afk],
+            [{"status": e[2]} for e in afk],
+            hostname=host,
+            utc_offset=off,
+            client="aw-watcher-afk",
+            rust=rust,
+        ),
+    }
+    return {"buckets": buckets}
+
+
+def persona_table(names: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """``(name, description)`` of the shipped personas."""
+    return [(p.name, p.description) for n, p in PERSONAS.items() if names is None or n in names]

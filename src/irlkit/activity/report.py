@@ -1,0 +1,192 @@
+"""The activity run folder: config.json, metrics.json, figures and report.md, written atomically."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
+from irlkit.activity.analysis import AnalysisResult, config_dict
+
+FIGURES = ("reward.png", "policy.png", "time.png")
+
+
+def _nanmean(a: np.ndarray) -> np.ndarray:
+    """Mean over the last axis ignoring NaN; all-NaN rows give NaN without a warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.asarray(np.nanmean(a, axis=-1), dtype=np.float64)
+
+
+def reward_figure(res: AnalysisResult) -> Figure:
+    """Reward by group and stretch bucket, with bootstrap intervals (and the truth if known)."""
+    sp = res.space
+    K, H = sp.n_buckets, sp.hour_blocks
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.add_subplot()
+    x = np.arange(K)
+    shape = (sp.n_groups, K, H)
+    # States seen fewer than min_visits times are not drawn: their reward is the L2 prior's.
+    seen = res.visits >= res.config.min_visits
+    masked = [np.where(seen, a, np.nan) for a in (res.theta, res.lower, res.upper)]
+    th, lo, hi = (_nanmean(a.reshape(shape)) for a in masked)
+    for g, name in enumerate(sp.groups):
+        off = (g - (sp.n_groups - 1) / 2) * 0.12
+        # The full-data estimate can sit outside a percentile interval: clip the bars at 0.
+        yerr = np.vstack([th[g] - lo[g], hi[g] - th[g]])
+        yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
+        ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name)
+        if res.truth is not None:
+            truth = np.where(seen, res.truth, np.nan).reshape(shape)
+            ax.plot(x + off, _nanmean(truth)[g], "kx", ms=6)
+    ax.set_xticks(x, sp.bucket_labels())
+    ax.set_xlabel("minutes in the current stretch")
+    ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
+    level = int(100 * res.config.level)
+    title = f"Recovered reward ({res.config.method}), {level}% bootstrap intervals"
+    ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
+    ax.axhline(0.0, color="0.8", lw=0.8)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def policy_figure(res: AnalysisResult) -> Figure:
+    """Probability of switching away from each group by minutes in the stretch: data and model."""
+    sp = res.space
+    g, _m, _h = sp.decode()
+    n_s = np.bincount(res.data.states, minlength=sp.n_states).astype(np.float64)
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.add_subplot()
+    minutes = np.arange(sp.n_minutes) * sp.step_minutes
+    for gi, name in enumerate(sp.groups):
+        sel = g == gi
+        w = n_s[sel].reshape(sp.n_minutes, sp.hour_blocks)
+        stay_emp = res.policy[sel, gi].reshape(sp.n_minutes, sp.hour_blocks)
+        stay_mod = res.model_policy[sel, gi].reshape(sp.n_minutes, sp.hour_blocks)
+        tot = w.sum(axis=1)
+        seen = tot >= max(res.config.min_visits, 1)
+        emp = 1.0 - (stay_emp * w).sum(axis=1) / np.maximum(tot, 1e-12)
+        mod = 1.0 - (stay_mod * (w + 1e-12)).sum(axis=1) / np.maximum(
+            tot + 1e-12 * sp.hour_blocks, 1e-12
+        )
+        line = ax.plot(minutes[seen], emp[seen], "o", ms=3, label=f"{name} (data)")[0]
+        ax.plot(minutes, mod, "-", color=line.get_color(), lw=1, label=f"{name} (model)")
+    ax.set_xlabel("minutes in the current stretch")
+    ax.set_ylabel("P(switch at the next step)")
+    ax.set_title(
+        "Switching policy: observed and soft-optimal under the recovered reward", fontsize=9
+    )
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def time_figure(res: AnalysisResult) -> Figure:
+    """Minutes spent per group and local hour of day, averaged over days."""
+    sp, tl = res.space, res.timeline
+    days = max(np.unique(tl.day).size, 1)
+    M = np.zeros((sp.n_groups, 24))
+    np.add.at(M, (tl.group, tl.hour), sp.step_minutes / days)
+    fig = Figure(figsize=(7, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    bottom = np.zeros(24)
+    for gi, name in enumerate(sp.groups):
+        ax.bar(np.arange(24), M[gi], bottom=bottom, label=name)
+        bottom += M[gi]
+    ax.set_xlabel("hour of day (local)")
+    ax.set_ylabel("minutes per day")
+    ax.set_xticks(range(0, 24, 2))
+    ax.legend(fontsize=8)
+    ax.set_title("Time spent per group and hour", fontsize=9)
+    return fig
+
+
+def report_markdown(res: AnalysisResult) -> str:
+    """``report.md``: what was run, the summary, figures, and the reward table."""
+    sp = res.space
+    names = sp.reward_state_names()
+    lines = [
+        "# Activity IRL report",
+        "",
+        f"Method: `{res.config.method}` (discount {res.config.gamma} per "
+        f"{sp.step_minutes:g}-minute step), {res.config.bootstrap} bootstrap resamples over days.",
+        "",
+        "## Summary",
+        "",
+        res.summary,
+        "",
+        "## Figures",
+        "",
+        "![reward](figures/reward.png)",
+        "",
+        "![policy](figures/policy.png)",
+        "",
+        "![time](figures/time.png)",
+        "",
+        "## Reward by state",
+        "",
+        "Rewards are per step, centred on the states seen at least "
+        f"{res.config.min_visits} times (a state reward is identified only up to a constant).",
+        "",
+        "| state | visits | reward | interval |" + (" truth |" if res.truth is not None else ""),
+        "| --- | ---: | ---: | --- |" + (" ---: |" if res.truth is not None else ""),
+    ]
+    for i, n in enumerate(names):
+        row = (
+            f"| {n} | {int(res.visits[i])} | {res.theta[i]:+.3f} | "
+            f"[{res.lower[i]:+.3f}, {res.upper[i]:+.3f}] |"
+        )
+        if res.truth is not None:
+            row += f" {res.truth[i]:+.3f} |"
+        lines.append(row)
+    lines += [
+        "",
+        "## Metrics",
+        "",
+        "```json",
+        to_json(_short_metrics(res.metrics)).strip(),
+        "```",
+        "",
+    ]
+    lines += [
+        "Notes: titles and URLs were used only to categorise events; no output contains them.",
+        "The LP method uses the most likely action in each state as a deterministic expert.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _short_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in metrics.items() if not k.startswith(("reward_", "visits_"))}
+
+
+def write_run(
+    res: AnalysisResult,
+    out: str | os.PathLike[str],
+    *,
+    inputs: list[str],
+    overwrite: bool = False,
+) -> Path:
+    """Write the run folder ``out`` (built under a temporary name, then renamed)."""
+    from irlkit import __version__
+
+    out = Path(out)
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        cfg = {
+            "command": "activity",
+            "inputs": inputs,
+            "version": __version__,
+            **config_dict(res.config),
+        }
+        write_json(tmp / "config.json", cfg)
+        write_json(tmp / "metrics.json", res.metrics)
+        figs = tmp / "figures"
+        figs.mkdir()
+        for name, make in zip(FIGURES, (reward_figure, policy_figure, time_figure), strict=True):
+            make(res).savefig(figs / name, dpi=110)
+        atomic_write_text(tmp / "report.md", report_markdown(res))
+    return out
