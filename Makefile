@@ -20,7 +20,7 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/irlkit gridworld
+	$(BIN)/irlkit run mountaincar
 
 lint: $(STAMP_DEV)
 	$(BIN)/ruff check src tests benchmarks

@@ -305,3 +305,13 @@ def test_concat_stacks_features_and_names() -> None:
     assert c.names == a.names + b.names
     with pytest.raises(ValueError, match="feature map"):
         Concat((a, "not a map"))  # type: ignore[arg-type]
+
+
+def test_step_grid_projection_equals_dense_product() -> None:
+    grid = StepGrid.from_bounds((-1.0, -2.0), (1.0, 2.0), (3, 4), dims=(0, 1))
+    rng = np.random.default_rng(8)
+    states = rng.uniform(-1.5, 2.5, size=(500, 2))  # some outside the box
+    W = rng.normal(size=(grid.n_features, 3))
+    np.testing.assert_allclose(grid.project(states, W), grid(states) @ W, atol=1e-12)
+    with pytest.raises(ValueError, match="weights must have shape"):
+        grid.project(states, W[:5])

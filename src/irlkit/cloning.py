@@ -10,6 +10,7 @@ which reproduces ``MLPClassifier.predict`` exactly. Saved as ``weights.npz`` (no
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -77,6 +78,14 @@ def _decide(scores: FloatArray, classes: IntArray) -> IntArray:
     e = np.exp(tmp)
     e /= e.sum(axis=1, keepdims=True)
     return classes[np.argmax(e, axis=1)]
+
+
+@functools.cache
+def _blas_controller() -> Any:
+    """One threadpoolctl controller for the process (creating one inspects every library)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 class ClonedPolicy:
@@ -159,7 +168,6 @@ class ClonedPolicy:
         import warnings
 
         from sklearn.exceptions import ConvergenceWarning
-
         from threadpoolctl import threadpool_limits
 
         # The network's matrices are tiny: a multi-threaded BLAS spends its time synchronising
@@ -197,7 +205,15 @@ class ClonedPolicy:
         return out
 
     def predict(self, observations: FloatArray) -> IntArray:
-        """``(B,)`` int64 actions for Gymnasium observations ``(B, n_in)``; deterministic."""
+        """``(B,)`` int64 actions for Gymnasium observations ``(B, n_in)``; deterministic.
+
+        The forward pass runs with a single BLAS thread: its matrices are small, and a
+        multi-threaded BLAS made it 6x slower here (it is called once per step of every rollout).
+        """
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return self._predict(observations)
+
+    def _predict(self, observations: FloatArray) -> IntArray:
         scores = mlp_forward(
             self.standardise(observations), self.coefs_, self.intercepts_, self.activation
         )

@@ -249,6 +249,21 @@ class StepGrid:
         out[rows, cell[rows]] = 0.0
         return out
 
+    def project(self, states: FloatArray, weights: FloatArray) -> FloatArray:
+        """``features(states) @ weights`` for ``weights`` ``(d, K)``, without the ``(B, d)`` array.
+
+        A state in cell ``c`` has every feature -1 but the ``c``-th, so its projection is
+        ``weights[c] - weights.sum(0)`` (``-weights.sum(0)`` outside the box): ``O(B K)``.
+        """
+        W = np.asarray(weights, dtype=np.float64)
+        if W.ndim != 2 or W.shape[0] != self.n_features:
+            raise ValueError(f"weights must have shape ({self.n_features}, K); got {W.shape}")
+        cell = self.cell_index(states)
+        out = np.broadcast_to(-W.sum(axis=0), (cell.size, W.shape[1])).copy()
+        rows = np.flatnonzero(cell >= 0)
+        out[rows] += W[cell[rows]]
+        return out
+
 
 # --------------------------------------------------------------------------------------------
 # Gaussian radial basis functions (NR00 section 4 and 5)

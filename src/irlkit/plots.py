@@ -78,3 +78,56 @@ def lambda_sweep(
         ax.text(lambda0, ax.get_ylim()[1], " lambda0", va="top", fontsize=8, color="0.3")
     ax.set_title("Finite-state LP: objective and reward norm against lambda")
     return fig
+
+
+def field_heatmaps(
+    panels: Sequence[tuple[str, NDArray[np.float64]]],
+    *,
+    extent: tuple[float, float, float, float],
+    xlabel: str,
+    ylabel: str,
+    suptitle: str | None = None,
+    cmap: str = "viridis",
+) -> Figure:
+    """Side-by-side heatmaps of 2-D fields ``Z[iy, ix]`` over ``extent = (x0, x1, y0, y1)``."""
+    n = len(panels)
+    fig = Figure(figsize=(4.4 * n, 3.8), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for ax, (title, Z) in zip(axes, panels, strict=True):
+        im = ax.imshow(
+            np.asarray(Z),
+            origin="lower",
+            extent=extent,
+            aspect="auto",
+            cmap=cmap,
+            interpolation="nearest",
+        )
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        fig.colorbar(im, ax=ax, shrink=0.85)
+    if suptitle:
+        fig.suptitle(suptitle)
+    return fig
+
+
+def line_panels(
+    x: NDArray[np.float64],
+    panels: Sequence[tuple[str, NDArray[np.float64], str]],
+    *,
+    xlabel: str,
+    suptitle: str | None = None,
+) -> Figure:
+    """Side-by-side line plots ``(title, y, ylabel)`` over a shared ``x``."""
+    n = len(panels)
+    fig = Figure(figsize=(4.4 * n, 3.4), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for i, (ax, (title, y, ylabel)) in enumerate(zip(axes, panels, strict=True)):
+        ax.plot(x, y, color=f"C{i}")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    if suptitle:
+        fig.suptitle(suptitle)
+    return fig

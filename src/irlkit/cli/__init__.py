@@ -18,7 +18,11 @@ def _root() -> None:
 
 
 # Each command module registers itself on `app` when imported. Keep one import per module here.
+from irlkit.cli import activity as _activity  # noqa: E402, F401
+from irlkit.cli import experts as _experts  # noqa: E402, F401
 from irlkit.cli import gridworld as _gridworld  # noqa: E402, F401
+from irlkit.cli import record as _record  # noqa: E402, F401
+from irlkit.cli import run as _run  # noqa: E402, F401
 
 
 def main() -> None:

@@ -17,12 +17,15 @@ index from the solution vector ``x = (alpha, b)``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from irlkit.envs.base import BatchedEnv, BatchedPolicy
+from irlkit.features import FeatureMap
 from irlkit.irl._lp import solve_lp
 
 FloatArray = NDArray[np.float64]
@@ -91,6 +94,9 @@ class SampledLPResult:
         status: HiGHS's status message.
         max_violation: the certificate: the largest violation of any row or bound.
         penalty: the factor ``c`` of ``p(x) = min(x, c x)``.
+        certificate: for the structured solver, its
+            :class:`~irlkit.irl.sampled_solver.SampledLPCertificate` (exact lower and upper
+            bounds on the optimum); None for plain HiGHS, whose status is its certificate.
     """
 
     alpha: FloatArray
@@ -104,6 +110,7 @@ class SampledLPResult:
     status: str
     max_violation: float
     penalty: float
+    certificate: Any = None
 
     @property
     def satisfied_fraction(self) -> float:
@@ -197,3 +204,153 @@ def solve_sampled_lp(
         max_violation=viol,
         penalty=float(penalty),
     )
+
+
+#: Solvers of eq. 13: the structured interior point method (certified; the default) and plain
+#: HiGHS on the whole LP.
+SOLVERS = ("structured", "highs")
+
+
+def solve_eq13(
+    beta: FloatArray,
+    *,
+    penalty: float = 2.0,
+    solver: str = "structured",
+    method: str = "highs",
+) -> SampledLPResult:
+    """Solve eq. 13 with ``solver``: ``"structured"`` (:mod:`irlkit.irl.sampled_solver`, which
+    falls back to HiGHS if it cannot certify its answer) or ``"highs"`` (:func:`solve_sampled_lp`
+    with HiGHS ``method``)."""
+    if solver == "highs":
+        return solve_sampled_lp(beta, penalty=penalty, method=method)
+    if solver != "structured":
+        raise ValueError(f"solver must be one of {SOLVERS}; got {solver!r}")
+    from irlkit.irl.sampled_solver import solve_sampled_structured
+
+    result, certificate = solve_sampled_structured(beta, penalty=penalty)
+    return replace(result, certificate=certificate)
+
+
+@dataclass(frozen=True, eq=False)
+class LinearReward:
+    """``R(s) = features(s) @ alpha``: a reward in the span of a feature basis, batched.
+
+    Calling it maps states ``(B, n)`` to rewards ``(B,)``. ``max_abs`` bounds ``|R|`` (for
+    horizons), from ``sum_i |alpha_i| * features.max_abs``.
+    """
+
+    features: FeatureMap
+    alpha: FloatArray
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.alpha, dtype=np.float64)
+        if a.shape != (self.features.n_features,):
+            raise ValueError(
+                f"alpha has shape {a.shape}; the basis has {self.features.n_features} functions"
+            )
+        object.__setattr__(self, "alpha", a)
+
+    def __call__(self, states: FloatArray) -> FloatArray:
+        return np.asarray(self.features(states) @ self.alpha, dtype=np.float64)
+
+    @property
+    def max_abs(self) -> float:
+        return float(np.sum(np.abs(self.alpha)) * self.features.max_abs)
+
+    def __neg__(self) -> LinearReward:
+        return LinearReward(self.features, -self.alpha)
+
+
+@dataclass
+class SampledLPIRL:
+    """NR00 section 4 / the seed's eq. 13 as an estimator.
+
+    ``fit(env, policy, features, states)`` estimates the expert's value under every basis at
+    every successor of every sampled state by exact batched rollouts
+    (:func:`irlkit.values.successor_values`), forms ``beta``, and solves the LP.
+    :meth:`fit_values` takes precomputed successor values instead (from TD, Monte Carlo, or a
+    finite model).
+
+    Args:
+        gamma: discount of the value basis.
+        penalty: ``c`` in ``p(x) = min(x, c x)`` (2 in NR00 and the seed report).
+        horizon: rollout horizon; default NR00's ``H_eps`` for ``eps``.
+        eps: tolerance of the default horizon.
+        n_samples: successors sampled per (state, action) in stochastic envs (required there).
+        solver: ``"structured"`` (the certified interior point method, default) or ``"highs"``.
+        method: HiGHS method when ``solver="highs"``.
+        seed: seeds the successor samples of stochastic envs.
+
+    Attributes (after fitting):
+        alpha_: ``(d,)`` reward weights.
+        reward_: :class:`LinearReward` with ``alpha_``.
+        result_: :class:`SampledLPResult` (objective, margins, certificate, counts).
+        successor_values_: ``(n, A, d)`` the value basis at every successor.
+        beta_: ``(n, A - 1, d)``.
+        expert_actions_: ``(n,)``.
+    """
+
+    gamma: float = 0.99
+    penalty: float = 2.0
+    horizon: int | None = None
+    eps: float = 1e-3
+    n_samples: int | None = None
+    solver: str = "structured"
+    method: str = "highs"
+    seed: int = 0
+
+    alpha_: FloatArray = field(init=False, repr=False)
+    reward_: LinearReward = field(init=False, repr=False)
+    result_: SampledLPResult = field(init=False, repr=False)
+    successor_values_: FloatArray = field(init=False, repr=False)
+    beta_: FloatArray = field(init=False, repr=False)
+    expert_actions_: IntArray = field(init=False, repr=False)
+
+    def fit(
+        self,
+        env: BatchedEnv,
+        policy: BatchedPolicy,
+        features: FeatureMap,
+        states: FloatArray,
+        *,
+        progress: bool = False,
+    ) -> SampledLPIRL:
+        """Estimate the value basis by rollouts at ``states`` ``(n, state_dim)`` and solve."""
+        from irlkit.values import successor_values
+
+        x = np.asarray(states, dtype=np.float64)
+        succ = successor_values(
+            env,
+            policy,
+            features,
+            x,
+            gamma=self.gamma,
+            horizon=self.horizon,
+            n_samples=self.n_samples,
+            rng=np.random.default_rng(self.seed),
+            eps=self.eps,
+            progress=progress,
+        )
+        return self.fit_values(succ, policy(x), features)
+
+    def fit_values(
+        self, successor_values: FloatArray, expert_actions: IntArray, features: FeatureMap
+    ) -> SampledLPIRL:
+        """Solve from precomputed successor values ``(n, A, d)`` and expert actions ``(n,)``."""
+        succ = np.asarray(successor_values, dtype=np.float64)
+        if succ.ndim != 3 or succ.shape[2] != features.n_features:
+            raise ValueError(
+                f"successor_values has shape {succ.shape}; expected (n, A, "
+                f"{features.n_features}) for this basis"
+            )
+        pi = _check_actions(expert_actions, succ.shape[0], succ.shape[1])
+        beta = beta_from_successor_values(succ, pi)
+        self.result_ = solve_eq13(
+            beta, penalty=self.penalty, solver=self.solver, method=self.method
+        )
+        self.successor_values_ = succ
+        self.beta_ = beta
+        self.expert_actions_ = pi
+        self.alpha_ = self.result_.alpha
+        self.reward_ = LinearReward(features, self.alpha_)
+        return self

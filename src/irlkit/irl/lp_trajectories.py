@@ -26,7 +26,7 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.features import FeatureMap
-from irlkit.irl.lp_sampled import LinearReward, SampledLPResult, solve_sampled_lp
+from irlkit.irl.lp_sampled import LinearReward, SampledLPResult, solve_eq13
 
 __all__ = [
     "Planner",
@@ -65,7 +65,7 @@ def trajectory_beta(values: FloatArray) -> FloatArray:
     """``(k - 1, 1, d)``: ``V(pi*) - V(pi_j)`` per basis, from values ``(k, d)`` (row 0 = expert).
 
     This is the sampled-state LP's ``beta`` with one "state" per compared policy and a single
-    alternative, so :func:`irlkit.irl.lp_sampled.solve_sampled_lp` solves NR00 section 5's LP.
+    alternative, so :func:`irlkit.irl.lp_sampled.solve_eq13` solves NR00 section 5's LP.
     """
     V = np.asarray(values, dtype=np.float64)
     if V.ndim != 2 or V.shape[0] < 2:
@@ -76,13 +76,15 @@ def trajectory_beta(values: FloatArray) -> FloatArray:
     return (V[0][None, :] - V[1:])[:, None, :]
 
 
-def solve_trajectory_lp(values: FloatArray, *, penalty: float = 2.0) -> SampledLPResult:
+def solve_trajectory_lp(
+    values: FloatArray, *, penalty: float = 2.0, solver: str = "structured"
+) -> SampledLPResult:
     """NR00 section 5's LP over the policies with values ``(k, d)`` (row 0 the expert).
 
     ``result.margins[j, 0]`` is ``alpha @ (V(pi*) - V(pi_{j+1}))``; ``result.objective`` is
-    ``sum_j p(margin_j)``.
+    ``sum_j p(margin_j)``. ``solver`` as in :func:`irlkit.irl.lp_sampled.solve_eq13`.
     """
-    return solve_sampled_lp(trajectory_beta(values), penalty=penalty)
+    return solve_eq13(trajectory_beta(values), penalty=penalty, solver=solver)
 
 
 @dataclass
@@ -97,6 +99,7 @@ class TrajectoryLPIRL:
         penalty: ``c`` of ``p(x) = min(x, c x)`` (NR00: 2).
         common_random_numbers: evaluate every policy from the same starts with the same noise
             stream (default); otherwise each evaluation draws fresh starts and noise.
+        solver: ``"structured"`` (certified interior point, default) or ``"highs"``.
         seed: seeds start states, the dynamics' noise and the default random first policy.
 
     Attributes (after ``fit``):
@@ -118,6 +121,7 @@ class TrajectoryLPIRL:
     n_iterations: int = 25
     penalty: float = 2.0
     common_random_numbers: bool = True
+    solver: str = "structured"
     seed: int = 0
 
     alpha_: FloatArray = field(init=False, repr=False)
@@ -192,7 +196,7 @@ class TrajectoryLPIRL:
         try:
             for it in range(1, self.n_iterations + 1):
                 V = np.asarray(values)  # (k, d)
-                res = solve_trajectory_lp(V, penalty=self.penalty)
+                res = solve_trajectory_lp(V, penalty=self.penalty, solver=self.solver)
                 reward = LinearReward(features, res.alpha)
                 new_policy = planner(reward)
                 if not callable(new_policy):

@@ -1,0 +1,245 @@
+"""The Acrobot experiment, where the seed report failed: step bases over theta1 x theta2, an expert
+cloned from demonstrations of irlkit's Acrobot expert, exact rollout values, on-policy S0."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from irlkit import plots
+from irlkit._io import atomic_dir, write_json
+from irlkit.envs.acrobot import Acrobot
+from irlkit.envs.base import FloatArray
+from irlkit.experiments._sampled import (
+    VALUE_ESTIMATORS,
+    PipelineResult,
+    Setup,
+    Stages,
+    cloned_expert,
+    run_pipeline,
+    true_state_reward,
+)
+from irlkit.experiments.report import write_report
+from irlkit.features import StepGrid
+from irlkit.irl.samplers import demonstration_states, on_policy_states
+from irlkit.planning import PLANNER_DEFAULTS, GridModel
+from irlkit.runs import config_record
+
+
+@dataclass(frozen=True)
+class AcrobotConfig:
+    """Settings of ``irlkit run acrobot``.
+
+    Attributes:
+        n_cells: step bases per angle over [-pi, pi] (12 gives 0.52-rad cells, about the
+            report's 0.5; d = n_cells ** 2).
+        values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
+        demos: demonstrations to clone the expert from; default synthetic episodes of
+            :func:`irlkit.planning.acrobot_expert`.
+        n_demo_episodes: synthetic episodes when ``demos`` is not given.
+        sampler: S0 from ``on-policy`` states (the cloned expert with ``epsilon`` random actions)
+            or from the ``demos``. (Uniform states over the velocity box give the trivial
+            alpha = 0: the expert's choices there carry no information.)
+        epsilon: random-action probability of the on-policy sampler.
+        n_states, n_heldout: |S0| and the held-out states (same sampler, not in S0).
+        gamma: discount of the value basis and of the improvement step. 0.95 (a horizon
+            H_eps of about 200 steps, over twice the expert's episode) keeps the rollouts of the
+            improved policies affordable: each of their decisions runs rollouts to H_eps.
+        penalty: c in p(x) = min(x, c x).
+        reoptimize: also re-optimise a policy from scratch with the 4-D planner under each reward
+            (minutes per reward at the default 21^4 grid).
+        planner_grid: nodes per dimension of that planner.
+        n_eval, n_improved: start states for the re-optimised / improved policies.
+        n_control: start states for each control's improved policy (they run the full time
+            limit, so they cost the most).
+        n_random: random rewards in the control.
+        seed: seeds everything.
+    """
+
+    n_cells: int = 12
+    values: str = "rollout"
+    demos: str | None = None
+    n_demo_episodes: int = 20
+    sampler: str = "on-policy"
+    epsilon: float = 0.2
+    n_states: int = 5000
+    n_heldout: int = 1000
+    gamma: float = 0.95
+    penalty: float = 2.0
+    reoptimize: bool = False
+    planner_grid: int = 21
+    n_eval: int = 1000
+    n_improved: int = 1000
+    n_control: int = 100
+    n_random: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.values not in VALUE_ESTIMATORS:
+            raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {self.values!r}")
+        if self.sampler not in ("on-policy", "demos"):
+            raise ValueError(f"sampler must be on-policy or demos; got {self.sampler!r}")
+        if self.n_cells < 1:
+            raise ValueError(f"n_cells must be >= 1; got {self.n_cells}")
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> AcrobotConfig:
+        """A small variant for tests and CI."""
+        base: dict[str, Any] = {
+            "n_cells": 6,
+            "n_states": 500,
+            "n_heldout": 200,
+            "n_eval": 100,
+            "n_improved": 50,
+            "n_control": 20,
+            "n_random": 2,
+        }
+        return cls(**{**base, **overrides})
+
+
+@dataclass
+class AcrobotResult:
+    """The metrics and run folder of an Acrobot run."""
+
+    metrics: dict[str, Any]
+    pipeline: PipelineResult
+    out: Path | None
+
+
+def angle_grid(n: int = 73) -> tuple[FloatArray, tuple[int, int]]:
+    """States on an ``n x n`` grid over (theta1, theta2), velocities 0, for landscapes."""
+    t = np.linspace(-np.pi, np.pi, n)
+    T1, T2 = np.meshgrid(t, t)
+    states = np.column_stack([T1.ravel(), T2.ravel(), np.zeros(n * n), np.zeros(n * n)])
+    return states, (n, n)
+
+
+def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = False) -> AcrobotResult:
+    """Run the Acrobot experiment and write its run folder."""
+    from irlkit.planning import acrobot_expert
+
+    t0 = time.perf_counter()
+    env = Acrobot()
+    rng = np.random.default_rng(config.seed)
+    st = Stages(progress)
+    features = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), config.n_cells, dims=(0, 1))
+    with st.stage("teacher (irlkit's Acrobot expert)"):
+        teacher = acrobot_expert(env) if config.demos is None else None
+    with st.stage("behaviour cloning"):
+        expert, info, trajectories = cloned_expert(
+            env, teacher, demos=config.demos, n_episodes=config.n_demo_episodes, rng=rng
+        )
+    with st.stage("sampling S0 and held-out states"):
+        if config.sampler == "on-policy":
+            pool = on_policy_states(
+                env, expert, config.n_states + config.n_heldout, rng, epsilon=config.epsilon
+            )
+        else:
+            pool = demonstration_states(
+                env, [t.observations for t in trajectories], config.n_states + config.n_heldout, rng
+            )
+        S0, heldout = pool[: config.n_states], pool[config.n_states :]
+    model = None
+    if config.reoptimize:
+        with st.stage(f"planner model {config.planner_grid}^4"):
+            defaults = PLANNER_DEFAULTS["acrobot"]
+            model = GridModel.build(
+                env,
+                (config.planner_grid,) * 4,
+                low=defaults["low"],  # type: ignore[arg-type]
+                high=defaults["high"],  # type: ignore[arg-type]
+            )
+    starts = env.reset(rng, max(config.n_eval, config.n_improved, config.n_control))
+    landscape, shape = angle_grid()
+    setup = Setup(
+        name="acrobot",
+        env=env,
+        features=features,
+        expert=expert,
+        expert_info=info,
+        S0=S0,
+        heldout=heldout,
+        gamma=config.gamma,
+        penalty=config.penalty,
+        values=config.values,
+        improved_starts=starts[: config.n_improved],
+        control_starts=starts[: config.n_control],
+        reoptimized_starts=starts[: config.n_eval],
+        model=model,
+        plan_gamma=config.gamma,
+        n_random=config.n_random,
+        landscape_states=landscape,
+        rng=rng,
+        stages=st,
+    )
+    result = run_pipeline(setup, progress=progress)
+    metrics = result.metrics
+    metrics["seconds"] = time.perf_counter() - t0
+    metrics["stage_seconds"] = dict(st.seconds)
+    res = AcrobotResult(metrics=metrics, pipeline=result, out=None)
+    if out is not None:
+        res.out = _write(out, config, env, res, landscape, shape)
+    return res
+
+
+def _write(
+    out: Path,
+    config: AcrobotConfig,
+    env: Acrobot,
+    res: AcrobotResult,
+    landscape: FloatArray,
+    shape: tuple[int, int],
+) -> Path:
+    fitted = res.pipeline.fitted
+    m = res.metrics
+    truth = true_state_reward(env)(landscape).reshape(shape)
+    mine = fitted.reward_(landscape).reshape(shape)
+
+    def corr(key: str) -> str:
+        v = m.get(key)
+        return "undefined" if v is None else f"{v:.3f}"
+
+    with atomic_dir(out) as tmp:
+        write_json(tmp / "config.json", config_record(config, experiment="acrobot"))
+        write_json(tmp / "metrics.json", m)
+        figs = tmp / "figures"
+        figs.mkdir()
+        plots.save_figure(
+            plots.field_heatmaps(
+                [
+                    ("true reward (report's Fig. 7)", truth),
+                    (
+                        f"recovered (Fig. 8): Pearson {corr('pearson_true')}, "
+                        f"EPIC {corr('epic_true')}",
+                        mine,
+                    ),
+                ],
+                extent=(-np.pi, np.pi, -np.pi, np.pi),
+                xlabel="theta1",
+                ylabel="theta2",
+                suptitle="Acrobot reward landscapes (velocities 0)",
+            ),
+            figs / "landscapes.png",
+        )
+        write_report(
+            tmp / "report.md",
+            title="acrobot: sampled-state LP IRL",
+            intro=(
+                f"Acrobot-v1 with {config.n_cells}x{config.n_cells} step bases over theta1 x "
+                f"theta2, the expert cloned from {info_source(m)}, value basis by "
+                f"{config.values}, |S0| = {config.n_states} {config.sampler} states, gamma "
+                f"{config.gamma}. The seed report's recovered reward looked random; a reward is "
+                "judged here by the behaviour it produces."
+            ),
+            metrics=m,
+            figures=[("landscapes.png", "Reward landscapes")],
+        )
+    return out
+
+
+def info_source(metrics: dict[str, Any]) -> str:
+    return str(metrics.get("expert_source", "demonstrations"))

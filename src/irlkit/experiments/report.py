@@ -1,0 +1,77 @@
+"""``report.md`` for the continuous experiments: what was run, the figures, the metrics."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from irlkit._io import atomic_write_text
+
+#: The metrics shown in summaries, in order, with a plain-words label.
+SUMMARY_KEYS: tuple[tuple[str, str], ...] = (
+    ("expert_success_rate", "expert: success rate"),
+    ("expert_mean_length", "expert: mean episode length"),
+    ("reoptimized_success_rate", "re-optimised: success rate"),
+    ("reoptimized_mean_length", "re-optimised: mean length"),
+    ("improved_success_rate", "improved: success rate"),
+    ("improved_mean_length", "improved: mean length"),
+    ("control_negated_reoptimized_success_rate", "control, negated, re-optimised: success"),
+    ("control_negated_improved_success_rate", "control, negated, improved: success"),
+    ("control_random_reoptimized_success_rate", "control, random, re-optimised: success"),
+    ("control_random_improved_success_rate", "control, random, improved: success"),
+    ("heldout_constraint_satisfaction", "held-out constraint satisfaction"),
+    ("policy_agreement", "policy agreement (held-out)"),
+    ("epic_true", "EPIC distance to the true reward"),
+    ("pearson_true", "Pearson with the true landscape"),
+    ("spearman_true", "Spearman with the true landscape"),
+    ("lp_objective", "LP objective"),
+    ("lp_max_violation", "LP certificate (max violation)"),
+    ("n_states", "states in S0 that gave constraints"),
+    ("n_states_dropped", "states dropped (all-zero rows)"),
+    ("seconds", "seconds"),
+)
+
+
+def fmt(value: Any) -> str:
+    """A metric as text; undefined values say so."""
+    if value is None:
+        return "undefined"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if value != value:  # NaN
+            return "undefined"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def metrics_table(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+    """``(label, value)`` rows of the summary metrics present in ``metrics``."""
+    return [(label, fmt(metrics[key])) for key, label in SUMMARY_KEYS if key in metrics]
+
+
+def write_report(
+    path: Path,
+    *,
+    title: str,
+    intro: str,
+    metrics: dict[str, Any],
+    figures: Sequence[tuple[str, str]],
+) -> Path:
+    """Write ``report.md`` with the intro, the metrics table and the figures."""
+    lines = [f"# {title}", "", intro, "", "| metric | value |", "|---|---|"]
+    lines += [f"| {label} | {value} |" for label, value in metrics_table(metrics)]
+    lines += [
+        "",
+        "The re-optimised policy is the planner's optimum under the recovered reward; the "
+        "improved policy is one step of policy improvement over the expert under it. Both run on "
+        "the true task. The controls (the negated reward, random rewards from the same basis) "
+        "must do clearly worse for the recovered reward to count as working.",
+        "",
+    ]
+    for name, caption in figures:
+        lines += [f"![{caption}](figures/{name})", ""]
+    return atomic_write_text(path, "\n".join(lines))

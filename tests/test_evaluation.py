@@ -1,0 +1,76 @@
+"""Tests of irlkit.evaluation: improved policies, joint runs, tie handling, held-out checks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from irlkit.envs.base import run_episodes
+from irlkit.envs.mountaincar import MountainCar
+from irlkit.evaluation import (
+    ImprovedPolicy,
+    behaviour,
+    greedy_keep_expert,
+    improved_behaviours,
+    random_basis_rewards,
+)
+from irlkit.experiments.mountaincar import step_bases
+from irlkit.irl.lp_sampled import LinearReward
+from irlkit.policies import MountainCarEnergyPolicy
+
+
+def test_greedy_keeps_expert_on_ties() -> None:
+    q = np.array([[1.0, 1.0, 0.0], [0.0, 2.0, 1.0], [3.0, 3.0, 3.0]])
+    expert = np.array([1, 2, 0])
+    np.testing.assert_array_equal(greedy_keep_expert(q, expert), [1, 1, 0])
+
+
+def test_improvement_over_heuristic_under_task_like_reward() -> None:
+    """All step bases at alpha = 1 give a constant reward per non-terminal step: the task's
+    reward scaled. One step of improvement over the energy heuristic must not be worse, and the
+    negated reward (which pays for staying away from the flag) must be much worse."""
+    env = MountainCar()
+    rng = np.random.default_rng(0)
+    starts = env.reset(rng, 40)
+    heuristic = MountainCarEnergyPolicy()
+    feats = step_bases(0.2, False)
+    task_like = LinearReward(feats, np.ones(feats.n_features))
+    base = behaviour(env, heuristic, starts)
+    better, worse = improved_behaviours(
+        env,
+        heuristic,
+        feats,
+        np.stack([task_like.alpha, -task_like.alpha]),
+        [starts, starts],
+        gamma=0.99,
+    )
+    assert better.success_rate == 1.0
+    assert better.mean_length <= base.mean_length
+    assert worse.success_rate < 0.5
+    # The single-reward policy object agrees with the joint run up to exact ties, which the
+    # scalar and the per-basis sums may round differently.
+    single = run_episodes(env, ImprovedPolicy(env, heuristic, task_like, gamma=0.99), starts)
+    assert abs(single.mean_length - better.mean_length) <= 0.02 * better.mean_length
+    assert single.success_rate == better.success_rate
+
+
+def test_random_rewards_are_seeded_and_in_the_box() -> None:
+    feats = step_bases(0.2, False)
+    a = random_basis_rewards(feats, 3, np.random.default_rng(4))
+    b = random_basis_rewards(feats, 3, np.random.default_rng(4))
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.alpha, y.alpha)
+        assert np.all(np.abs(x.alpha) <= 1)
+    assert not np.array_equal(a[0].alpha, a[1].alpha)
+
+
+def test_projected_rewards_match_linear_rewards() -> None:
+    from irlkit.evaluation import ProjectedRewards
+
+    feats = step_bases(0.2, False)
+    rng = np.random.default_rng(3)
+    alphas = rng.uniform(-1, 1, size=(4, feats.n_features))
+    states = MountainCar().reset(rng, 50)
+    proj = ProjectedRewards(feats, alphas)
+    assert proj.n_features == 4 and proj.max_abs == feats.max_abs
+    expected = np.column_stack([LinearReward(feats, a)(states) for a in alphas])
+    np.testing.assert_allclose(proj(states), expected, atol=1e-12)

@@ -1,0 +1,97 @@
+"""End-to-end runs of the sampled-state LP experiments in their quick variants (CI)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from irlkit.cli import app
+from irlkit.experiments.acrobot import AcrobotConfig
+from irlkit.experiments.acrobot import run as run_acrobot
+from irlkit.experiments.mountaincar import (
+    MountainCarConfig,
+    MountainCarNR00Config,
+    step_bases,
+)
+from irlkit.experiments.mountaincar import run as run_mountaincar
+
+REQUIRED = {
+    "reoptimized_success_rate",
+    "reoptimized_mean_length",
+    "improved_success_rate",
+    "improved_mean_length",
+    "control_negated_improved_success_rate",
+    "control_random_improved_success_rate",
+    "policy_agreement",
+    "heldout_constraint_satisfaction",
+    "epic_true",
+    "pearson_true",
+    "spearman_true",
+    "lp_objective",
+    "n_states",
+    "seconds",
+}
+
+
+def test_step_bases_cover_the_range_or_the_seed_exact_eight() -> None:
+    full = step_bases(0.2, False)
+    assert full.n_features == 9 and full.edges[0][-1] == 0.6
+    seed = step_bases(0.2, True)
+    assert seed.n_features == 8 and seed.edges[0][-1] == pytest.approx(0.4)
+
+
+@pytest.mark.slow
+def test_mountaincar_quick_run_recovers_a_working_reward(tmp_path) -> None:
+    res = run_mountaincar(MountainCarConfig.quick(), tmp_path / "mc")
+    m = res.metrics
+    assert REQUIRED <= set(m)
+    assert m["lp_max_violation"] <= 1e-7
+    # The recovered reward works and the controls do not.
+    assert m["reoptimized_success_rate"] >= 0.95
+    assert m["control_negated_reoptimized_success_rate"] <= 0.1
+    for name in (
+        "config.json",
+        "metrics.json",
+        "report.md",
+        "figures/reward.png",
+        "figures/value_function.png",
+    ):
+        assert (tmp_path / "mc" / name).is_file(), name
+    on_disk = json.loads((tmp_path / "mc/metrics.json").read_text())
+    assert on_disk["n_states"] == m["n_states"]
+
+
+@pytest.mark.slow
+def test_mountaincar_nr00_quick_and_cli(tmp_path) -> None:
+    runner = CliRunner()
+    out = tmp_path / "nr00"
+    result = runner.invoke(app, ["run", "mountaincar-nr00", "--quick", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["experiment"] == "mountaincar-nr00" and m["n_features"] == 26
+    assert m["expert"] == "planner"
+    config = json.loads((out / "config.json").read_text())
+    assert config["config"]["task"] == "steps"
+
+
+@pytest.mark.slow
+def test_acrobot_quick_run(tmp_path) -> None:
+    res = run_acrobot(AcrobotConfig.quick(), tmp_path / "ac")
+    m = res.metrics
+    assert REQUIRED <= set(m)
+    assert m["reoptimized_success_rate"] is None  # no 4-D planner in the quick variant
+    assert m["lp_max_violation"] <= 1e-7
+    assert (tmp_path / "ac/figures/landscapes.png").is_file()
+
+
+def test_bad_configs_are_named() -> None:
+    with pytest.raises(ValueError, match="values must be one of"):
+        MountainCarConfig(values="magic")
+    with pytest.raises(ValueError, match="sampler"):
+        MountainCarConfig(sampler="everywhere")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="task"):
+        MountainCarNR00Config(task="hills")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="n_cells"):
+        AcrobotConfig(n_cells=0)
