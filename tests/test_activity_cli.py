@@ -165,3 +165,35 @@ def test_rules_groups_and_hour_blocks(tmp_path: Path) -> None:
     )
     assert res.exit_code == 2 and "field 'regex'" in res.output
     assert not (tmp_path / "r2").exists()
+
+
+def test_existing_out_is_refused_before_the_analysis(tmp_path: Path, monkeypatch) -> None:
+    import irlkit.activity.analysis as analysis
+
+    export = tmp_path / "e.json"
+    res = runner.invoke(
+        app,
+        ["activity", "simulate", "--persona", "deep-worker", "--days", "2", "--out", str(export)],
+    )
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    real_analyze = analysis.analyze
+    calls: list[object] = []
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(args)
+        return real_analyze(*args, **kwargs)
+
+    monkeypatch.setattr(analysis, "analyze", spy)
+    args = ["activity", str(export), "--bootstrap", "0", "--no-progress", "--out", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    assert "exists" in res.output and "--overwrite" in res.output
+    assert calls == []  # refused before any analysis
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    res = runner.invoke(app, [*args, "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert len(calls) == 1
+    assert not (out / "keep.txt").exists() and (out / "metrics.json").exists()

@@ -142,3 +142,14 @@ def test_clone_of_acrobot_expert_succeeds():
     bc = ClonedPolicy((32, 32), max_iter=300, seed=0).fit(*trajectory_arrays(trajs))
     stats = run_episodes(env, bc.as_policy(env), env.reset(np.random.default_rng(2), 500))
     assert stats.success_rate >= 0.9
+
+
+def test_saved_zero_accuracy_loads_as_zero_and_missing_as_nan(tmp_path):
+    X, y = _blobs(2)
+    bc = ClonedPolicy((4,), max_iter=20).fit(X, y)
+    bc.train_accuracy_, bc.test_accuracy_ = 0.0, 0.0
+    loaded = ClonedPolicy.load(bc.save(tmp_path / "zero"))
+    assert loaded.train_accuracy_ == 0.0 and loaded.test_accuracy_ == 0.0
+    bc.test_accuracy_ = float("nan")  # written as JSON null
+    loaded = ClonedPolicy.load(bc.save(tmp_path / "nan"))
+    assert loaded.train_accuracy_ == 0.0 and np.isnan(loaded.test_accuracy_)

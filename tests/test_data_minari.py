@@ -265,3 +265,27 @@ def test_missing_minari_gives_install_hint(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setitem(sys.modules, "minari", None)
     with pytest.raises(ImportError, match=r"pip install 'irlkit\[minari\]'"):
         import_minari()
+
+
+def test_failed_swap_puts_the_old_dataset_back(root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    save_demonstrations("swap-v0", _acrobot_trajs(9, [2]), env_id="Acrobot-v1")
+    real = os.replace
+    calls: list[tuple[str, str]] = []
+
+    def fail_on_second_swap_step(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        calls.append((str(src), str(dst)))
+        if ".irlkit-tmp-" in str(src):  # built -> final, after final was moved aside
+            raise OSError("rename failed")
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", fail_on_second_swap_step)
+    with pytest.raises(OSError, match="rename failed"):
+        save_demonstrations(
+            "swap-v0", _acrobot_trajs(10, [4, 4]), env_id="Acrobot-v1", overwrite=True
+        )
+    monkeypatch.setattr(os, "replace", real)
+    moved_aside = [i for i, (_, dst) in enumerate(calls) if ".swap-v0.old-" in dst]
+    failed = [i for i, (src, _) in enumerate(calls) if ".irlkit-tmp-" in src]
+    assert moved_aside and failed == [moved_aside[0] + 1]  # the swap's second replace failed
+    assert [len(t) for t in load_demonstrations("swap-v0")] == [2]
+    assert sorted(os.listdir(root)) == ["swap-v0"]

@@ -295,3 +295,17 @@ def test_save_refuses_bad_input(tmp_path: Path) -> None:
         save_demonstrations(tmp_path / "x.npz", trajs, env_id=None, overwrite=False)
     with pytest.raises(ValueError, match="metadata must be JSON"):
         save_demonstrations(tmp_path / "m.npz", trajs, env_id=None, metadata={"f": {1, 2}})
+
+
+@pytest.mark.parametrize("name", ["demo.dat", "demo", "demo.npz.part"])
+def test_save_npz_to_any_suffix_round_trips_and_leaves_no_stray_files(
+    tmp_path: Path, name: str
+) -> None:
+    trajs = _mountaincar_trajs(7, [4, 2])
+    path = save_npz(tmp_path / name, Demonstrations(tuple(trajs), env_id="MountainCar-v0"))
+    assert path == tmp_path / name
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    demos = load_npz(path, action_space=3)
+    assert demos.env_id == "MountainCar-v0" and len(demos) == 2
+    for a, b in zip(trajs, demos, strict=True):
+        _assert_same(a, b)

@@ -40,6 +40,11 @@ def test_run_folder_and_metrics(tmp_path) -> None:
         assert r["evd"] <= 1e-6
         assert r["max_violation"] <= 1e-7
     assert metrics["results"][1]["pearson_true"] >= 0.9
+    # Agreement and EVD with ties broken toward the expert would also pass for R = 0: the auto
+    # reward must be nonzero and leave no tie the expert could lose by.
+    auto = metrics["results"][1]
+    assert auto["l1_norm"] > 1e-3
+    assert auto["evd_worst_tie"] <= 1e-6
     config = json.loads((out / "config.json").read_text())
     assert config["config"]["gamma"] == 0.9 and config["experiment"] == "gridworld"
     # no temporary leftovers

@@ -12,6 +12,7 @@ from irlkit.experiments.gridworld import expert_policy
 from irlkit.irl.lp_finite import (
     ZERO_REWARD_NORM,
     FiniteLPIRL,
+    find_phase_transition,
     margin_matrix,
     solve_finite_lp,
 )
@@ -57,6 +58,12 @@ def test_phase_transition(grid) -> None:
     assert above.l1_norm <= ZERO_REWARD_NORM
     below = solve_finite_lp(mdp, pi, lam=lam0 * 0.99)
     assert below.l1_norm > 1e-3
+
+
+def test_phase_transition_search_gives_up_with_the_lambda_reached(grid) -> None:
+    mdp, pi = grid  # lambda0 is about 7: 2 solves (lam = 0, 1) are not enough
+    with pytest.raises(RuntimeError, match=r"no lambda up to 1\.0 makes the reward vanish in 2"):
+        find_phase_transition(mdp, pi, max_evaluations=2)
 
 
 def test_margin_matrix_matches_q_differences(grid) -> None:

@@ -249,3 +249,51 @@ def test_sparse_and_dense_solves_agree() -> None:
     np.testing.assert_allclose(solve_discounted(K, 0.9, b, transpose=True), dense_t, atol=1e-10)
     d = discounted_visitation(K, np.full(S, 1 / S), 0.9)
     assert d.sum() == pytest.approx(1 / (1 - 0.9))
+
+
+def test_history_reuses_the_last_evaluation(monkeypatch: pytest.MonkeyPatch) -> None:
+    import irlkit.irl.maxent as me
+
+    rng = np.random.default_rng(8)
+    S, A = 5, 2
+    P = random_mdp(rng, S, A)
+    N = rng.integers(1, 9, size=(S, A, S)).astype(float)
+    calls = [0]
+    iterates: list[np.ndarray] = []
+    nfev = [0]
+    real_objective, real_minimize = me.discounted_objective, me.minimize
+
+    def counting_objective(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls[0] += 1
+        return real_objective(*args, **kwargs)
+
+    def recording_minimize(fun, x0, callback, **kwargs):  # type: ignore[no-untyped-def]
+        def cb(xk):  # type: ignore[no-untyped-def]
+            iterates.append(np.array(xk))
+            callback(xk)
+
+        res = real_minimize(fun, x0, callback=cb, **kwargs)
+        nfev[0] = res.nfev
+        return res
+
+    monkeypatch.setattr(me, "discounted_objective", counting_objective)
+    monkeypatch.setattr(me, "minimize", recording_minimize)
+    est = MaxCausalEntIRL(l2=0.1).fit(FiniteMDP(P, 0.9), N)
+    assert est.n_iter_ >= 2 and len(est.history_) == est.n_iter_ + 1 == len(iterates) + 1
+    # one evaluation for history_[0], then only the optimiser's own: none for the callback
+    assert calls[0] == 1 + nfev[0]
+    for h, th in zip(est.history_[1:], iterates, strict=True):
+        loss, _ = real_objective(th, P, 0.9, state_action_features(None, S, A), N, "mce")
+        assert h == pytest.approx(loss + 0.05 * float(th @ th), rel=1e-9)
+    assert est.history_[-1] == pytest.approx(est.objective_, rel=1e-12)
+
+
+def test_state_rewards_must_be_finite() -> None:
+    P = np.ones((2, 3, 3)) / 3
+    for bad in (np.array([0.0, np.nan, 1.0]), np.array([np.inf, 0.0, 0.0])):
+        with pytest.raises(ValueError, match="NaN or infinite"):
+            mce_soft_vi(P, bad, 0.9)
+        with pytest.raises(ValueError, match="NaN or infinite"):
+            maxent_soft_vi(P, bad, 0.9)
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        mce_soft_vi(P, np.full((3, 2), np.nan), 0.9)

@@ -51,6 +51,9 @@ class Walk:
     def reset(self, rng, n):
         return np.zeros((n, 1))
 
+    def is_terminal(self, states):
+        return states[:, 0] >= 1.0 - 1e-12
+
     def obs_to_state(self, obs):
         return np.asarray(obs, dtype=np.float64)
 
@@ -120,8 +123,9 @@ def test_walk_values_are_steps_to_goal():
     res = plan(model, "task", gamma=1.0, tol=1e-12)
     x = model.grid.nodes()[:, 0]
     steps = np.round((1.0 - x) / env.h)
-    # task reward: -1 per step, the terminating one included; nodes at the goal still take a step
-    np.testing.assert_allclose(res.values, -np.maximum(steps, 1.0), atol=1e-9)
+    # task reward: -1 per step, the terminating one included; the goal node is terminal: worth 0
+    np.testing.assert_allclose(res.values, -steps, atol=1e-9)
+    assert res.values[-1] == 0.0 and np.all(res.q[:, -1] == 0.0)
     assert res.bellman_residual <= 1e-12
     assert res.iterations <= 12
     np.testing.assert_array_equal(res.policy(model.grid.nodes()[:-1]), 2)
@@ -138,6 +142,9 @@ def test_state_reward_matches_finite_mdp_value_iteration():
     P[:, N, N] = 1.0
     reward = lambda s: np.sin(3 * s[:, 0]) - 0.5  # noqa: E731
     R = np.append(reward(model.grid.nodes()), 0.0)
+    # the goal node x = 1 is terminal: absorbing, no reward (the extra state in all but name)
+    np.testing.assert_array_equal(model.terminal_nodes, np.arange(N) == N - 1)
+    R[N - 1] = 0.0
     ref = value_iteration(FiniteMDP(P, 0.9), R, tol=1e-12)
     res = plan(model, reward, gamma=0.9, tol=1e-12)
     np.testing.assert_allclose(res.values, ref.V[:N], atol=1e-9)
@@ -184,6 +191,41 @@ def test_mountaincar_planner_reaches_goal_from_1000_starts():
     stats = run_episodes(env, policy, env.reset(np.random.default_rng(0), 1000))
     assert stats.success_rate == 1.0
     assert stats.mean_length <= 110
+
+
+def test_mountaincar_terminal_nodes_are_worth_zero():
+    env = MountainCar()
+    model = GridModel.build(env, (40, 40))
+    nodes = model.grid.nodes()
+    goal = env.is_terminal(nodes)
+    assert goal.sum() > 0
+    np.testing.assert_array_equal(model.terminal_nodes, goal)
+    A, N = model.n_actions, model.n_nodes
+    rows = model.transitions.toarray().reshape(A, N, N)
+    assert np.all(rows[:, goal, :] == 0.0)
+    np.testing.assert_array_equal(model.terminal_prob[:, goal], 1.0)
+    for reward in ("task", lambda s: 1.0 + s[:, 0] ** 2):
+        res = plan(model, reward, gamma=0.95)
+        assert np.all(res.values[goal] == 0.0)
+        assert np.all(res.q[:, goal] == 0.0)
+        assert np.all(res.values[~goal] != 0.0)
+
+
+def test_planner_env_names_resolve_through_irlkit_envs():
+    from irlkit.envs import canonical_name
+
+    for alias, key in [
+        ("MountainCar-v0", "mountaincar"),
+        (" acrobot-v1 ", "acrobot"),
+        ("irlkit/ContinuousGrid-v0", "continuous-grid"),
+        ("continuous_grid", "continuous-grid"),
+        ("continuous-grid", "continuous-grid"),
+    ]:
+        assert canonical_name(alias) == key
+    with pytest.raises(ValueError, match="unknown environment 'pong'"):
+        canonical_name("pong")
+    policy = planner_expert("irlkit/ContinuousGrid-v0", grid_shape=(4, 4), n_samples=1)
+    assert policy.q.shape == (4, 16)
 
 
 def test_replanning_reuses_the_model_and_follows_the_reward():

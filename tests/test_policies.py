@@ -69,3 +69,11 @@ def test_epsilon_greedy() -> None:
     assert abs(np.mean(EpsilonGreedy(base, 1.0, 3, 6)(states) == 0) - 1 / 3) < 0.01
     with pytest.raises(ValueError, match="epsilon"):
         EpsilonGreedy(base, 1.5, 3, 0)
+
+
+def test_random_and_epsilon_greedy_declare_themselves_stochastic() -> None:
+    base = MountainCarEnergyPolicy()
+    assert RandomPolicy(3, 0).deterministic is False
+    assert EpsilonGreedy(base, 0.1, 3, 0).deterministic is False
+    assert EpsilonGreedy(base, 0.0, 3, 0).deterministic is True  # no attribute: deterministic
+    assert EpsilonGreedy(RandomPolicy(3, 1), 0.0, 3, 0).deterministic is False

@@ -143,3 +143,19 @@ def test_unfitted_and_bad_settings_raise():
         Reinforce(feats, gamma=2.0).fit(env)
     pol = SoftmaxPolicy(feats, np.zeros((4, 2)), greedy=True)
     np.testing.assert_array_equal(pol(np.zeros((3, 1))), 0)  # ties to the lowest action
+
+
+def test_sampling_policy_requires_a_seed_or_generator():
+    env = Chain()
+    feats = RBFFeatures(env.state_low, env.state_high, 3)
+    agent = Reinforce(feats, n_iterations=2, batch_size=4, seed=0).fit(env)
+    s = np.zeros((5, 1))
+    with pytest.raises(ValueError, match="rng"):
+        agent.policy()(s)
+    with pytest.raises(ValueError, match="rng"):
+        SoftmaxPolicy(feats, np.zeros_like(agent.theta_))(s)
+    with pytest.raises(ValueError, match="rng"):
+        SoftmaxPolicy(feats, np.zeros_like(agent.theta_), rng=1.5)  # type: ignore[arg-type]
+    assert agent.policy().probs(s).shape == (5, 2)  # probabilities need no generator
+    gen_a, gen_b = np.random.default_rng(11), np.random.default_rng(11)
+    np.testing.assert_array_equal(agent.policy(rng=gen_a)(s), agent.policy(rng=gen_b)(s))

@@ -310,6 +310,37 @@ def test_bad_input_and_unreached_gap() -> None:
     assert rel(res.objective, solve_sampled_lp(beta).objective) <= 1e-9
 
 
+def test_fallback_status_reports_the_ipm_gap_and_an_honest_certificate() -> None:
+    beta = np.random.default_rng(0).random(size=(50, 2, 4)) + 0.1
+    kw = {"max_iter": 1, "polish": False}
+    _, ipm = solve_sampled_structured(beta, require=1e9, **kw)  # the IPM alone, no fallback
+    assert not ipm.fallback and ipm.relative_gap > 1e-3
+    res, cert = solve_sampled_structured(beta, require=1e-12, **kw)
+    assert cert.fallback
+    assert f"stalled at gap {ipm.relative_gap:.2e}" in res.status
+    # HiGHS's alpha, certified by the IPM's (valid) dual bound
+    assert cert.upper == ipm.upper and cert.lower == res.objective
+    assert cert.lower >= ipm.lower and cert.upper >= cert.lower
+    assert cert.relative_gap == ss._rel_gap(cert.lower, cert.upper)
+    assert cert.relative_gap < ipm.relative_gap
+    assert f"certified relative gap {cert.relative_gap:.2e}" in res.status
+
+
+def test_fallback_without_a_valid_bound_says_uncertified(monkeypatch: pytest.MonkeyPatch) -> None:
+    beta = np.random.default_rng(1).random(size=(30, 2, 3)) + 0.1
+    real_ipm = ss._ipm
+
+    def broken_ipm(*args, **kwargs):  # type: ignore[no-untyped-def]
+        alpha, y, lo, up, it = real_ipm(*args, **kwargs)
+        return alpha, np.full_like(y, np.nan), lo, up, it  # a dual that bounds nothing
+
+    monkeypatch.setattr(ss, "_ipm", broken_ipm)
+    res, cert = solve_sampled_structured(beta, polish=False)
+    assert cert.fallback and math.isinf(cert.upper) and math.isinf(cert.relative_gap)
+    assert "uncertified" in res.status and "certified relative gap" not in res.status
+    assert rel(res.objective, solve_sampled_lp(beta).objective) <= 1e-9
+
+
 def test_zero_optimum_is_certified_without_fallback() -> None:
     """Every state paired with its mirror image: f(alpha) <= 0, alpha = 0 optimal, all rows tied
     there (the degenerate LP that pipeline-built Acrobot LPs turned out to be)."""

@@ -14,7 +14,7 @@ from irlkit.envs.base import StepResult
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.features import GaussianGrid, StepGrid, Tabular, TileCoding
 from irlkit.mdp import FiniteMDP, evaluate_policy
-from irlkit.policies import MountainCarEnergyPolicy
+from irlkit.policies import EpsilonGreedy, MountainCarEnergyPolicy, RandomPolicy
 from irlkit.values import (
     TD0,
     GradientMC,
@@ -525,3 +525,21 @@ def test_learned_estimators_track_rollouts_on_mountaincar() -> None:
         assert rmse < 0.25 * flat, (cls.__name__, rmse, flat)
         assert rel_rmse(got, exact) < 0.10
         assert np.all(got.std(axis=0)[exact.std(axis=0) > 1] > 0.5)  # the V_i are not flat
+
+
+def test_stochastic_policies_demand_several_rollouts_on_a_deterministic_env() -> None:
+    env, base = MountainCar(), MountainCarEnergyPolicy()
+    phi = GaussianGrid.from_bounds(-1.2, 0.6, 5)
+    states = np.array([[-0.5, 0.0], [0.0, 0.01], [-1.0, -0.02]])
+    for pol in (EpsilonGreedy(base, 0.2, 3, 0), RandomPolicy(3, 0)):
+        with pytest.raises(ValueError, match="n_rollouts"):
+            rollout_values(env, pol, phi, states, gamma=0.9, horizon=30)
+        with pytest.raises(ValueError, match="n_samples"):
+            successor_values(env, pol, phi, states, gamma=0.9, horizon=30)
+    eg = EpsilonGreedy(base, 0.2, 3, 0)
+    got = rollout_values(env, eg, phi, states, gamma=0.9, horizon=30, n_rollouts=4, rng=0)
+    assert got.shape == (3, phi.n_features) and np.all(np.isfinite(got))
+    # epsilon = 0 is the wrapped (deterministic) policy: one exact rollout, same numbers.
+    exact = rollout_values(env, base, phi, states, gamma=0.9, horizon=30)
+    zero = rollout_values(env, EpsilonGreedy(base, 0.0, 3, 0), phi, states, gamma=0.9, horizon=30)
+    np.testing.assert_array_equal(zero, exact)

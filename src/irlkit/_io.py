@@ -93,18 +93,40 @@ def atomic_dir(path: str | os.PathLike[str], *, overwrite: bool = False) -> Iter
     """Build a folder under a temporary name and rename it to ``path`` when the block succeeds.
 
     A crash leaves only a hidden ``.NAME.*.tmp`` folder, never a half-written ``path``. With
-    ``overwrite``, an existing ``path`` is replaced; otherwise it is an error.
+    ``overwrite``, an existing ``path`` is first renamed aside (``.NAME.*.old``), the new folder
+    renamed into place, and only then the old one deleted, so a crash in between keeps the old
+    folder. Without ``overwrite`` an existing ``path`` is an error, checked before the block and
+    again before the rename, and nothing already there is ever deleted.
     """
     path = Path(path)
-    if path.exists() and not overwrite:
+    if _exists(path) and not overwrite:
         raise FileExistsError(f"{path} exists; choose another --out or remove it")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
-        if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
+        aside: Path | None = None
+        if _exists(path):
+            if not overwrite:
+                raise FileExistsError(f"{path} appeared while it was being written; left as is")
+            aside = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+            os.rmdir(aside)  # only the unique name is wanted
+            os.rename(path, aside)
+        try:
+            os.replace(tmp, path)
+        except BaseException:
+            if aside is not None:
+                os.rename(aside, path)  # put the old folder back
+            raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    if aside is not None:
+        if aside.is_dir() and not aside.is_symlink():
+            shutil.rmtree(aside)
+        else:
+            aside.unlink()
+
+
+def _exists(path: Path) -> bool:
+    return path.exists() or path.is_symlink()

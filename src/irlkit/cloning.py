@@ -129,7 +129,7 @@ class ClonedPolicy:
             from sklearn.neural_network import MLPClassifier
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise ImportError(
-                "behaviour cloning needs scikit-learn: pip install 'irlkit[bc]'"
+                "behaviour cloning needs scikit-learn: pip install scikit-learn"
             ) from exc
         return MLPClassifier(
             hidden_layer_sizes=self.hidden_layer_sizes,
@@ -322,9 +322,10 @@ class ClonedPolicy:
         obj.coefs_ = [arrays[f"coef_{i}"].astype(np.float64) for i in range(n_layers)]
         obj.intercepts_ = [arrays[f"intercept_{i}"].astype(np.float64) for i in range(n_layers)]
         obj.n_samples_ = int(cfg.get("n_samples", 0))
-        nan = float("nan")
-        obj.train_accuracy_ = float(cfg.get("train_accuracy") or nan)
-        obj.test_accuracy_ = float(cfg.get("test_accuracy") or nan)
+        # A missing accuracy (JSON null: NaN was written) is NaN; 0.0 stays 0.0.
+        train_acc, test_acc = cfg.get("train_accuracy"), cfg.get("test_accuracy")
+        obj.train_accuracy_ = float("nan") if train_acc is None else float(train_acc)
+        obj.test_accuracy_ = float("nan") if test_acc is None else float(test_acc)
         obj.metadata_ = dict(cfg.get("metadata") or {})
         return obj
 

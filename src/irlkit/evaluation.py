@@ -183,32 +183,36 @@ def behaviour(
     return Behaviour(stats.success_rate, stats.mean_length, stats.mean_return)
 
 
-def heldout_checks(
+def improved_q(
     env: BatchedEnv,
     expert: BatchedPolicy,
-    reward: RewardFn,
+    features: Any,
+    alphas: FloatArray,
     states: FloatArray,
+    owner: IntArray,
     *,
     gamma: float,
     horizon: int | None = None,
     n_samples: int | None = None,
-    seed: int = 0,
-) -> dict[str, float]:
-    """On held-out states: how often the expert's action is best under ``reward``.
+    rng: np.random.Generator | None = None,
+) -> FloatArray:
+    """``(B, A)``: at each state, the value under the expert of every action's successor for the
+    reward ``features @ alphas[owner[b]]`` (one rollout batch for all rewards; terminating
+    successors are worth 0)."""
+    from irlkit.values import successor_values
 
-    ``heldout_constraint_satisfaction`` is the fraction of states where every margin
-    ``V_R(next(s, pi(s))) - V_R(next(s, a))`` is ``>= 0`` (ties allowed, relative 1e-9);
-    ``improved_agreement`` the fraction where the improved policy keeps the expert's action
-    (the same test, kept under its own name for reports).
-    """
-    improved = ImprovedPolicy(
-        env, expert, reward, gamma=gamma, horizon=horizon, n_samples=n_samples, seed=seed
-    )
-    q = improved.q_values(states)
-    ea = expert(states)
-    chosen = greedy_keep_expert(q, ea)
-    satisfied = float(np.mean(chosen == ea))
-    return {"heldout_constraint_satisfaction": satisfied, "improved_agreement": satisfied}
+    rewards = ProjectedRewards(features, np.asarray(alphas, dtype=np.float64))
+    succ = successor_values(
+        env,
+        expert,
+        rewards,
+        states,
+        gamma=gamma,
+        horizon=horizon,
+        n_samples=n_samples,
+        rng=rng,
+    )  # (B, A, K): every reward's value at every successor
+    return np.asarray(succ[np.arange(states.shape[0]), :, owner], dtype=np.float64)
 
 
 def improved_behaviours(
@@ -234,14 +238,11 @@ def improved_behaviours(
     alone, since the rollouts' depth, not their number, sets the time; the rollouts carry the
     ``K`` rewards (:class:`ProjectedRewards`), not the ``d`` bases.
     """
-    from irlkit.values import successor_values
-
     A = np.asarray(alphas, dtype=np.float64)
     if A.ndim != 2 or A.shape[1] != features.n_features or A.shape[0] != len(starts):
         raise ValueError(
             f"alphas must have shape ({len(starts)}, {features.n_features}); got {A.shape}"
         )
-    rewards = ProjectedRewards(features, A)
     states = np.concatenate([np.asarray(s, dtype=np.float64) for s in starts])
     owner = np.repeat(np.arange(len(starts)), [len(s) for s in starts])
     N = states.shape[0]
@@ -258,17 +259,18 @@ def improved_behaviours(
         if idx.size == 0:
             break
         x = states[idx]
-        succ = successor_values(
+        q = improved_q(
             env,
             expert,
-            rewards,
+            features,
+            A,
             x,
+            owner[idx],
             gamma=gamma,
             horizon=horizon,
-            n_samples=n_samples if not env.deterministic else None,
+            n_samples=n_samples,
             rng=rng,
-        )  # (L, A, K): every reward's value at every successor
-        q = succ[np.arange(idx.size), :, owner[idx]]
+        )
         actions = greedy_keep_expert(q, expert(x))
         res = env.step(x, actions, rng)
         states[idx] = res.next_states

@@ -4,7 +4,8 @@ The model of a batched env is built once (:meth:`GridModel.build`): every grid n
 under every action with ``env.step`` and each successor is written as a multilinear interpolation
 over the grid, giving one sparse matrix ``T`` of shape ``(A*N, N)`` (row ``a*N + i`` is node ``i``
 under action ``a``). Successors that *terminate* get a zero row (terminal states are absorbing
-with value 0), so each value-iteration sweep under any reward is one sparse mat-vec::
+with value 0), and so do nodes that are themselves terminal (``env.is_terminal``), whose value is
+pinned to 0. Each value-iteration sweep under any reward is one sparse mat-vec::
 
     Q[a, i] = R(node_i) + gamma * (T @ V)[a*N + i],        V = max_a Q
 
@@ -185,8 +186,12 @@ class GridModel:
         transitions: ``(A*N, N)`` CSR; row ``a*N + i`` interpolates the non-terminated successors
             of node ``i`` under action ``a`` (averaged over ``n_samples``); its sum is the
             probability of not terminating.
-        terminal_prob: ``(A, N)`` probability that the step from node ``i`` under ``a`` terminates.
+        terminal_prob: ``(A, N)`` probability that the step from node ``i`` under ``a`` terminates
+            (1 at terminal nodes).
         step_reward: ``(A, N)`` mean env reward of that step (for ``reward="task"``).
+        terminal_nodes: ``(N,)`` True at nodes that are terminal states (``env.is_terminal``):
+            their transition rows are zero and :func:`plan` pins their value to 0. ``None``
+            (a model assembled by hand) means no node is terminal.
     """
 
     env: BatchedEnv
@@ -194,6 +199,7 @@ class GridModel:
     transitions: sp.csr_matrix
     terminal_prob: FloatArray
     step_reward: FloatArray
+    terminal_nodes: NDArray[np.bool_] | None = None
 
     @property
     def n_actions(self) -> int:
@@ -241,6 +247,12 @@ class GridModel:
             n_samples = 1
         nodes = grid.nodes()
         N, A = grid.n_nodes, env.n_actions
+        at_goal = np.asarray(env.is_terminal(nodes), dtype=bool).reshape(-1)
+        if at_goal.shape != (N,):
+            raise ValueError(
+                f"env {env.name!r} is_terminal returned shape {at_goal.shape} for {N} nodes"
+            )
+        live = (~at_goal).astype(np.float64)
         rows: list[IntArray] = []
         cols: list[IntArray] = []
         vals: list[FloatArray] = []
@@ -251,17 +263,24 @@ class GridModel:
             for _ in range(n_samples):
                 res = env.step(nodes, actions, gen)
                 idx, w = grid.weights(res.next_states)
-                keep = (~np.asarray(res.terminated, dtype=bool)).astype(np.float64) / n_samples
+                keep = (~np.asarray(res.terminated, dtype=bool)) * live / n_samples
                 rows.append(np.repeat(a * N + np.arange(N), idx.shape[1]))
                 cols.append(idx.reshape(-1))
                 vals.append((w * keep[:, None]).reshape(-1))
-                term[a] += np.asarray(res.terminated, dtype=np.float64) / n_samples
+                term[a] += np.maximum(np.asarray(res.terminated, np.float64), at_goal) / n_samples
                 rew[a] += np.asarray(res.reward, dtype=np.float64) / n_samples
         T = sp.coo_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(A * N, N)
         ).tocsr()
         T.eliminate_zeros()
-        return cls(env=env, grid=grid, transitions=T, terminal_prob=term, step_reward=rew)
+        return cls(
+            env=env,
+            grid=grid,
+            transitions=T,
+            terminal_prob=term,
+            step_reward=rew,
+            terminal_nodes=at_goal,
+        )
 
     def state_reward(self, reward: RewardFn) -> FloatArray:
         """``(N,)`` a state-reward function evaluated at the nodes, validated."""
@@ -339,6 +358,7 @@ def plan(
         model: a :class:`GridModel`.
         reward: a state reward ``(B, n) -> (B,)`` paid for the state occupied, or ``"task"`` for
             the env's own step reward (-1 per step until termination for MountainCar/Acrobot).
+            Either is zeroed at ``model.terminal_nodes``, so their values and Q are exactly 0.
         gamma: discount in ``(0, 1]``; with 1 the task must end from every node (shortest path).
         tol: stop when a sweep changes no value by more than ``tol`` (sup norm).
         max_iterations: sweeps allowed; ``RuntimeError`` if not converged by then.
@@ -356,6 +376,8 @@ def plan(
         R = model.step_reward
     else:
         R = model.state_reward(reward)
+    if model.terminal_nodes is not None and np.any(model.terminal_nodes):
+        R = np.where(model.terminal_nodes, 0.0, R)  # (N,) or (A, N): terminal states pay nothing
     T, A = model.transitions, model.n_actions
     V = np.zeros(model.n_nodes)
     it, delta = 0, np.inf
@@ -413,13 +435,12 @@ PLANNER_DEFAULTS: dict[str, dict[str, object]] = {
 
 
 def _canonical(env_name: str) -> str:
-    key = env_name.strip().lower()
-    aliases = {
-        "mountaincar-v0": "mountaincar",
-        "acrobot-v1": "acrobot",
-        "continuous_grid": "continuous-grid",
-    }
-    key = aliases.get(key, key)
+    from irlkit.envs import canonical_name
+
+    try:
+        key = canonical_name(env_name)
+    except ValueError:
+        key = env_name
     if key not in PLANNER_DEFAULTS:
         raise ValueError(
             f"unknown environment {env_name!r} for the planner; known: {sorted(PLANNER_DEFAULTS)}"
@@ -437,7 +458,8 @@ def planner_expert(
 ) -> GridPolicy:
     """The planner's policy for the true task reward of ``env_name``.
 
-    ``env_name`` is "mountaincar", "acrobot" or "continuous-grid"; the defaults are
+    ``env_name`` is "mountaincar", "acrobot" or "continuous-grid", or any alias
+    :func:`irlkit.envs.canonical_name` accepts (e.g. "irlkit/ContinuousGrid-v0"); the defaults are
     :data:`PLANNER_DEFAULTS` (``grid_shape``, ``low``, ``high``, ``gamma``, ``n_samples`` can be
     overridden by keyword). ``env`` defaults to ``irlkit.envs.make(env_name)``; ``seed`` drives
     the successor samples of a stochastic env. Nothing is cached, on disk or in memory.

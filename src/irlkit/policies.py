@@ -68,7 +68,12 @@ class RandomPolicy:
     Args:
         n_actions: number of actions.
         rng: a ``numpy.random.Generator`` (shared, advanced by each call) or an int seed.
+
+    ``deterministic`` is False, so Monte Carlo values (:mod:`irlkit.values`) average several
+    rollouts per state.
     """
+
+    deterministic = False
 
     def __init__(self, n_actions: int, rng: np.random.Generator | int) -> None:
         if int(n_actions) < 1:
@@ -94,6 +99,9 @@ class EpsilonGreedy:
         epsilon: probability in ``[0, 1]`` of acting at random, independently per state.
         n_actions: number of actions.
         rng: a ``numpy.random.Generator`` or an int seed.
+
+    ``deterministic`` is False when ``epsilon > 0``; with ``epsilon == 0`` it is the wrapped
+    policy's ``deterministic`` (True when the policy has no such attribute).
     """
 
     def __init__(
@@ -113,6 +121,7 @@ class EpsilonGreedy:
         self.epsilon = float(epsilon)
         self.n_actions = int(n_actions)
         self.rng = _generator(rng, "EpsilonGreedy")
+        self.deterministic = self.epsilon == 0.0 and bool(getattr(policy, "deterministic", True))
 
     def __call__(self, states: FloatArray) -> IntArray:
         """``(B, n)`` states -> ``(B,)`` actions; draws ``B`` coins and ``B`` random actions."""

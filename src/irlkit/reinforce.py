@@ -114,7 +114,8 @@ class SoftmaxPolicy:
     """A linear softmax policy over ``features``.
 
     With ``greedy=True`` it takes the most probable action (ties to the lowest index) and is
-    deterministic; otherwise it samples with its own generator ``rng`` (a Generator or seed).
+    deterministic; otherwise it samples with its own generator ``rng`` (a Generator or seed),
+    which sampling requires (``probs`` works without one).
     """
 
     def __init__(
@@ -129,7 +130,7 @@ class SoftmaxPolicy:
         self.theta = np.asarray(theta, dtype=np.float64)
         self.greedy = greedy
         self.deterministic = greedy
-        self._rng = np.random.default_rng(rng)
+        self._rng = _optional_generator(rng)
 
     def probs(self, states: FloatArray) -> FloatArray:
         """``(B, A)`` action probabilities."""
@@ -139,7 +140,23 @@ class SoftmaxPolicy:
         p = self.probs(states)
         if self.greedy:
             return np.argmax(p, axis=1).astype(np.int64)
+        if self._rng is None:
+            raise ValueError(
+                "SoftmaxPolicy: sampling needs rng (a numpy.random.Generator or an int seed); "
+                "pass rng=... or use greedy=True"
+            )
         return _sample(p, self._rng)
+
+
+def _optional_generator(rng: np.random.Generator | int | None) -> np.random.Generator | None:
+    """``rng`` as a Generator (an int seeds a new one); ``None`` stays ``None`` (no OS entropy)."""
+    if rng is None or isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise ValueError(
+        f"SoftmaxPolicy: rng must be a numpy.random.Generator or an int seed; got {rng!r}"
+    )
 
 
 def _sample(p: FloatArray, rng: np.random.Generator) -> IntArray:
@@ -248,7 +265,10 @@ class Reinforce:
     def policy(
         self, *, greedy: bool = False, rng: np.random.Generator | int | None = None
     ) -> SoftmaxPolicy:
-        """The learned policy (sampling with ``rng``, or greedy and deterministic)."""
+        """The learned policy (sampling with ``rng``, or greedy and deterministic).
+
+        A sampling policy (``greedy=False``) needs ``rng`` (a Generator or int seed) to be called.
+        """
         if not hasattr(self, "theta_"):
             raise ValueError("Reinforce is not fitted: call fit(env) first")
         return SoftmaxPolicy(self.features, self.theta_, greedy=greedy, rng=rng)

@@ -107,6 +107,11 @@ def _resolve_horizon(
 
 
 def _is_stochastic(env: BatchedEnv, policy: BatchedPolicy) -> bool:
+    """True if the env or the policy is stochastic.
+
+    A policy without a ``deterministic`` attribute counts as deterministic (the planner's and
+    cloned policies, plain functions); stochastic policies must set ``deterministic = False``.
+    """
     return not bool(env.deterministic) or not bool(getattr(policy, "deterministic", True))
 
 
@@ -255,7 +260,7 @@ def rollout_values(
     Args:
         env: batched simulator.
         policy: ``states (L, n) -> actions (L,)``; a ``deterministic = False`` attribute marks a
-            stochastic policy.
+            stochastic policy (without the attribute it counts as deterministic).
         features: the reward bases ``phi`` (``d = features.n_features``).
         states: ``(B, n)`` queried states.
         gamma: discount in ``[0, 1]``.

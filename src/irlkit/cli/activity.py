@@ -84,12 +84,17 @@ def analyze_cmd(
         utc_offset_hours=utc_offset,
         persona=persona,
     )
+    target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
+    if (target.exists() or target.is_symlink()) and not overwrite:  # before the long analysis
+        typer.echo(
+            f"error: {target} exists; choose another --out, remove it or pass --overwrite", err=True
+        )
+        raise typer.Exit(2)
     try:
         res = analyze([str(p) for p in export], config, progress=progress)
     except (ValueError, FileExistsError) as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
-    target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
     try:
         write_run(res, target, inputs=[str(p) for p in export], overwrite=overwrite)
     except FileExistsError as e:

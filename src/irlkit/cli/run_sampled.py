@@ -1,4 +1,8 @@
-"""`irlkit run mountaincar | mountaincar-nr00 | acrobot`: the sampled-state LP experiments."""
+"""`irlkit run mountaincar | mountaincar-nr00 | acrobot`: the sampled-state LP experiments.
+
+Options left unset take the experiment config's documented default (or its quick variant's
+with ``--quick``); only the options given on the command line override it.
+"""
 
 from __future__ import annotations
 
@@ -26,102 +30,104 @@ def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> Non
     console.print(f"run folder: {out}")
 
 
-def _config(cls: Any, quick: bool, **kwargs: Any) -> Any:
+def _config(cls: Any, quick: bool, **given: Any) -> Any:
+    """The config from the options actually given (``None`` means not given)."""
+    kwargs = {k: v for k, v in given.items() if v is not None}
     try:
         return cls.quick(**kwargs) if quick else cls(**kwargs)
-    except ValueError as err:
+    except (TypeError, ValueError) as err:
         raise typer.BadParameter(str(err)) from None
 
 
 @run_app.command("mountaincar")
 def mountaincar(
-    values: str = typer.Option("rollout", help="Value basis: rollout, td0, td1 or gradient-mc."),
+    values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
-    sampler: str = typer.Option("uniform", help="S0: uniform, on-policy or demos."),
-    n_states: int = typer.Option(5000, "--states", help="|S0|."),
-    step_width: float = typer.Option(0.2, help="Width of the step bases over position."),
+    sampler: str | None = typer.Option(None, help="S0: uniform (default), on-policy or demos."),
+    n_states: int | None = typer.Option(None, "--states", help="|S0| (default 5000)."),
+    step_width: float | None = typer.Option(None, help="Width of the step bases (0.2)."),
     seed_exact: bool = typer.Option(False, help="The seed's literal 8 steps over [-1.2, 0.4]."),
-    gamma: float = typer.Option(0.99, help="Discount of the value basis."),
-    penalty: float = typer.Option(2.0, help="c in p(x) = min(x, c x)."),
-    seed: int = typer.Option(0, help="Seeds everything."),
+    gamma: float | None = typer.Option(None, help="Discount of the value basis (0.99)."),
+    penalty: float | None = typer.Option(None, help="c in p(x) = min(x, c x) (2)."),
+    seed: int | None = typer.Option(None, help="Seeds everything (0)."),
     quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
     out: Path | None = typer.Option(None, help="Run folder (default runs/mountaincar-TIME)."),
 ) -> None:
     """The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13."""
     from irlkit.experiments import mountaincar as exp
 
-    kwargs: dict[str, Any] = {
-        "values": values,
-        "demos": demos,
-        "sampler": sampler,
-        "step_width": step_width,
-        "seed_exact": seed_exact,
-        "gamma": gamma,
-        "penalty": penalty,
-        "seed": seed,
-    }
-    if not quick:
-        kwargs["n_states"] = n_states
-    config = _config(exp.MountainCarConfig, quick, **kwargs)
+    config = _config(
+        exp.MountainCarConfig,
+        quick,
+        values=values,
+        demos=demos,
+        sampler=sampler,
+        n_states=n_states,
+        step_width=step_width,
+        seed_exact=seed_exact or None,
+        gamma=gamma,
+        penalty=penalty,
+        seed=seed,
+    )
     res = exp.run(config, out or default_run_dir("mountaincar"), progress=True)
     _print_summary("mountaincar", res.metrics, res.out)
 
 
 @run_app.command("mountaincar-nr00")
 def mountaincar_nr00(
-    task: str = typer.Option("steps", help="NR00's task: steps (-1 per step) or bump."),
-    n_gaussians: int = typer.Option(26, help="Gaussian bases over position."),
+    task: str | None = typer.Option(None, help="NR00's task: steps (default) or bump."),
+    n_gaussians: int | None = typer.Option(None, help="Gaussian bases over position (26)."),
     sigma: float | None = typer.Option(None, help="Their width (default: one centre spacing)."),
-    n_states: int = typer.Option(5000, "--states", help="|S0| (uniform)."),
-    gamma: float = typer.Option(0.99, help="Discount."),
-    seed: int = typer.Option(0, help="Seeds everything."),
+    n_states: int | None = typer.Option(None, "--states", help="|S0|, uniform (5000)."),
+    gamma: float | None = typer.Option(None, help="Discount (0.99)."),
+    seed: int | None = typer.Option(None, help="Seeds everything (0)."),
     quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
     out: Path | None = typer.Option(None, help="Run folder."),
 ) -> None:
     """NR00 section 4 on MountainCar: 26 Gaussians, the 120x120 planner's expert."""
     from irlkit.experiments import mountaincar as exp
 
-    kwargs: dict[str, Any] = {
-        "task": task,
-        "n_gaussians": n_gaussians,
-        "sigma": sigma,
-        "gamma": gamma,
-        "seed": seed,
-    }
-    if not quick:
-        kwargs["n_states"] = n_states
-    config = _config(exp.MountainCarNR00Config, quick, **kwargs)
+    config = _config(
+        exp.MountainCarNR00Config,
+        quick,
+        task=task,
+        n_gaussians=n_gaussians,
+        sigma=sigma,
+        n_states=n_states,
+        gamma=gamma,
+        seed=seed,
+    )
     res = exp.run(config, out or default_run_dir("mountaincar-nr00"), progress=True)
-    _print_summary(f"mountaincar-nr00 ({task})", res.metrics, res.out)
+    _print_summary(f"mountaincar-nr00 ({config.task})", res.metrics, res.out)
 
 
 @run_app.command("acrobot")
 def acrobot(
-    values: str = typer.Option("rollout", help="Value basis: rollout, td0, td1 or gradient-mc."),
+    values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
-    sampler: str = typer.Option("on-policy", help="S0: on-policy or demos."),
-    n_cells: int = typer.Option(12, help="Step bases per angle (d = n_cells^2)."),
-    n_states: int = typer.Option(5000, "--states", help="|S0|."),
-    gamma: float = typer.Option(0.99, help="Discount of the value basis."),
+    sampler: str | None = typer.Option(None, help="S0: on-policy (default) or demos."),
+    n_cells: int | None = typer.Option(None, help="Step bases per angle, d = n_cells^2 (12)."),
+    n_states: int | None = typer.Option(None, "--states", help="|S0| (5000)."),
+    gamma: float | None = typer.Option(None, help="Discount of the value basis (0.99)."),
     reoptimize: bool = typer.Option(False, help="Also re-optimise with the 4-D planner (slow)."),
-    seed: int = typer.Option(0, help="Seeds everything."),
+    seed: int | None = typer.Option(None, help="Seeds everything (0)."),
     quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
     out: Path | None = typer.Option(None, help="Run folder."),
 ) -> None:
     """Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13."""
     from irlkit.experiments import acrobot as exp
 
-    kwargs: dict[str, Any] = {
-        "values": values,
-        "demos": demos,
-        "sampler": sampler,
-        "gamma": gamma,
-        "reoptimize": reoptimize,
-        "seed": seed,
-    }
-    if not quick:
-        kwargs["n_states"] = n_states
-        kwargs["n_cells"] = n_cells
-    config = _config(exp.AcrobotConfig, quick, **kwargs)
+    config = _config(
+        exp.AcrobotConfig,
+        quick,
+        values=values,
+        demos=demos,
+        sampler=sampler,
+        n_cells=n_cells,
+        n_states=n_states,
+        gamma=gamma,
+        reoptimize=reoptimize or None,
+        seed=seed,
+    )
     res = exp.run(config, out or default_run_dir("acrobot"), progress=True)
     _print_summary("acrobot", res.metrics, res.out)

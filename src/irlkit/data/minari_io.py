@@ -123,7 +123,12 @@ def _swap_into_place(built: Path, final: Path, *, overwrite: bool) -> None:
             raise FileExistsError(f"{final}: a dataset already exists; pass overwrite=True")
         old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
         os.replace(final, old / final.name)
-        os.replace(built, final)
+        try:
+            os.replace(built, final)
+        except BaseException:
+            os.replace(old / final.name, final)  # put the old dataset back before re-raising
+            shutil.rmtree(old, ignore_errors=True)
+            raise
         shutil.rmtree(old, ignore_errors=True)
     else:
         final.parent.mkdir(parents=True, exist_ok=True)

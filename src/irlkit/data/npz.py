@@ -48,7 +48,7 @@ REQUIRED_KEYS = ("obs", "acts", "terminal", "indices")
 
 
 def save_npz(path: str | os.PathLike[str], demos: Demonstrations) -> Path:
-    """Write ``demos`` to ``path`` (an ``.npz`` file) atomically; returns the path."""
+    """Write ``demos`` to ``path`` atomically in npz format (any suffix); returns the path."""
     path = Path(path)
     trajs = check_trajectories(demos.trajectories)
     lengths = np.array([len(t) for t in trajs], dtype=np.int64)
@@ -65,8 +65,10 @@ def save_npz(path: str | os.PathLike[str], demos: Demonstrations) -> Path:
     }
     if trajs[0].rewards is not None:
         arrays["rews"] = np.concatenate([t.rewards for t in trajs if t.rewards is not None])
-    with atomic_path(path) as tmp:
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+    # Through an open handle: given a name, numpy would append ".npz" to one without that suffix
+    # and the (empty) temporary would be renamed onto ``path``.
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     return path
 
 

@@ -27,27 +27,40 @@ register_gym_env()
 
 _FACTORIES: dict[str, Callable[[], BatchedEnv]] = {
     "mountaincar": MountainCar,
-    "mountaincar-v0": MountainCar,
     "acrobot": Acrobot,
-    "acrobot-v1": Acrobot,
     "continuous-grid": ContinuousGrid,
-    "irlkit/continuousgrid-v0": ContinuousGrid,
+}
+
+#: Accepted spellings (lower case) of each canonical env name.
+_ALIASES: dict[str, str] = {
+    "mountaincar": "mountaincar",
+    "mountaincar-v0": "mountaincar",
+    "acrobot": "acrobot",
+    "acrobot-v1": "acrobot",
+    "continuous-grid": "continuous-grid",
+    "continuous_grid": "continuous-grid",
+    "irlkit/continuousgrid-v0": "continuous-grid",
 }
 
 
-def make(name: str) -> BatchedEnv:
-    """The batched env called ``name`` (case-insensitive).
+def canonical_name(name: str) -> str:
+    """The canonical name ("mountaincar", "acrobot", "continuous-grid") of an env alias.
 
-    Accepts "mountaincar", "acrobot", "continuous-grid" and the Gymnasium ids "MountainCar-v0",
-    "Acrobot-v1", "irlkit/ContinuousGrid-v0".
+    Case-insensitive; accepts the canonical names, "continuous_grid" and the Gymnasium ids
+    "MountainCar-v0", "Acrobot-v1", "irlkit/ContinuousGrid-v0". ``ValueError`` otherwise.
     """
     key = name.strip().lower()
-    if key not in _FACTORIES:
+    if key not in _ALIASES:
         raise ValueError(
             f"unknown environment {name!r}; known: mountaincar, acrobot, continuous-grid, "
             "MountainCar-v0, Acrobot-v1, irlkit/ContinuousGrid-v0"
         )
-    return _FACTORIES[key]()
+    return _ALIASES[key]
+
+
+def make(name: str) -> BatchedEnv:
+    """The batched env called ``name`` (any alias :func:`canonical_name` accepts)."""
+    return _FACTORIES[canonical_name(name)]()
 
 
 __all__ = [
@@ -59,6 +72,7 @@ __all__ = [
     "EpisodeStats",
     "MountainCar",
     "StepResult",
+    "canonical_name",
     "continuous_grid_reward",
     "make",
     "run_episodes",

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import (
-    ImprovedPolicy,
     behaviour,
     greedy_keep_expert,
     improved_behaviours,
+    improved_q,
     random_basis_rewards,
 )
 from irlkit.features import FeatureMap
@@ -82,6 +82,7 @@ def value_basis(
     rng: np.random.Generator,
     n_episodes: int = 200,
     epsilon: float = 0.1,
+    horizon: int | None = None,
     progress: bool = False,
 ) -> FloatArray:
     """``(n, A, d)`` the value basis at every successor of ``states``, by ``estimator``.
@@ -94,7 +95,9 @@ def value_basis(
     from irlkit.values import TD0, GradientMC, TDLambda, collect_transitions, successor_values
 
     if estimator == "rollout":
-        return successor_values(env, expert, features, states, gamma=gamma, progress=progress)
+        return successor_values(
+            env, expert, features, states, gamma=gamma, horizon=horizon, progress=progress
+        )
     if estimator not in VALUE_ESTIMATORS:
         raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {estimator!r}")
     from irlkit.policies import EpsilonGreedy
@@ -134,6 +137,8 @@ def evaluate(
     n_random: int,
     landscape_states: FloatArray,
     stages: Stages,
+    true_reward: RewardFn,
+    horizon: int | None = None,
 ) -> dict[str, Any]:
     """Every metric of a recovered reward (see the README's metrics table).
 
@@ -155,6 +160,7 @@ def evaluate(
             np.stack([r.alpha for r in rewards]),
             [improved_starts] + [control_starts] * (len(rewards) - 1),
             gamma=gamma,
+            horizon=horizon,
             seed=seed,
         )
     for name, b in zip(names, imp, strict=True):
@@ -185,12 +191,21 @@ def evaluate(
         out[f"control_random_{key}_each"] = each
 
     with stages.stage("held-out checks"):
-        improved = ImprovedPolicy(env, expert, recovered, gamma=gamma, seed=seed)
-        q = improved.q_values(heldout)
         expert_actions = expert(heldout)
+        q = improved_q(
+            env,
+            expert,
+            features,
+            recovered.alpha[None, :],
+            heldout,
+            np.zeros(heldout.shape[0], dtype=np.int64),
+            gamma=gamma,
+            horizon=horizon,
+            rng=rng,
+        )
         chosen = greedy_keep_expert(q, expert_actions)
+        # The improved policy keeps the expert's action exactly where every margin is >= 0.
         out["heldout_constraint_satisfaction"] = float(np.mean(chosen == expert_actions))
-        out["policy_agreement_improved"] = float(np.mean(chosen == expert_actions))
         out["policy_agreement_reoptimized"] = (
             float(np.mean(reoptimized(heldout) == expert_actions))
             if reoptimized is not None
@@ -199,12 +214,12 @@ def evaluate(
         out["policy_agreement"] = (
             out["policy_agreement_reoptimized"]
             if out["policy_agreement_reoptimized"] is not None
-            else out["policy_agreement_improved"]
+            else out["heldout_constraint_satisfaction"]
         )
         out["n_heldout"] = int(heldout.shape[0])
     with stages.stage("EPIC and correlations"):
-        out["epic_true"] = epic_true(env, recovered, gamma=gamma, rng=rng)
-        truth = true_state_reward(env)(landscape_states)
+        out["epic_true"] = epic_true(env, recovered, true_reward, gamma=gamma, rng=rng)
+        truth = true_reward(landscape_states)
         mine = recovered(landscape_states)
         out["pearson_true"] = pearson(mine, truth)
         out["spearman_true"] = spearman(mine, truth)
@@ -214,13 +229,14 @@ def evaluate(
 def epic_true(
     env: BatchedEnv,
     reward: RewardFn,
+    true_reward: RewardFn,
     *,
     gamma: float,
     rng: np.random.Generator,
     n_transitions: int = 2000,
     n_samples: int = 256,
 ) -> float | None:
-    """EPIC distance between ``reward`` and the task's reward.
+    """EPIC distance between ``reward`` and ``true_reward``.
 
     Coverage distribution: ``s`` uniform over the env's state box (terminal states included),
     ``a`` uniform, ``s' = next(s, a)`` (``s' = s`` when ``s`` is terminal: absorbing); ``D_S``
@@ -238,7 +254,7 @@ def epic_true(
 
     return epic_distance(
         state_reward_as_transition(paid(reward)),
-        state_reward_as_transition(true_state_reward(env)),
+        state_reward_as_transition(paid(true_reward)),
         s,
         a,
         s_next,
@@ -247,12 +263,6 @@ def epic_true(
         next_state_samples=rng.uniform(lo, hi, size=(n_samples, env.state_dim)),
         action_samples=rng.integers(0, env.n_actions, size=n_samples),
     )
-
-
-def random_actions_share(actions: IntArray, n_actions: int) -> list[float]:
-    """Share of each action in ``actions`` (for reports of what the expert does)."""
-    counts = np.bincount(np.asarray(actions, dtype=np.int64), minlength=n_actions)
-    return (counts / max(1, counts.sum())).tolist()
 
 
 __all__ = [
@@ -289,6 +299,8 @@ class Setup:
     landscape_states: FloatArray
     rng: np.random.Generator
     stages: Stages
+    true_reward: RewardFn
+    horizon: int | None = None
 
 
 @dataclass
@@ -297,7 +309,6 @@ class PipelineResult:
 
     fitted: SampledLPIRL
     metrics: dict[str, Any]
-    expert_behaviour: dict[str, float]
 
 
 def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
@@ -312,6 +323,7 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
             estimator=setup.values,
             gamma=setup.gamma,
             rng=setup.rng,
+            horizon=setup.horizon,
             progress=progress,
         )
     with st.stage("LP (eq. 13)"):
@@ -339,6 +351,9 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
         "n_features": setup.features.n_features,
         "s0_constraint_satisfaction": fitted.result_.satisfied_fraction,
         "alpha": fitted.alpha_.tolist(),
+        # alpha = 0 is always feasible with objective 0: the LP found no reward in the span
+        # under which the expert's choices are better than the alternatives overall.
+        "lp_trivial": bool(np.all(np.abs(fitted.alpha_) <= 1e-9)),
         **setup.expert_info,
     }
     metrics.update(
@@ -358,13 +373,11 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
             n_random=setup.n_random,
             landscape_states=setup.landscape_states,
             stages=st,
+            true_reward=setup.true_reward,
+            horizon=setup.horizon,
         )
     )
-    return PipelineResult(
-        fitted=fitted,
-        metrics=metrics,
-        expert_behaviour={"success_rate": eb.success_rate, "mean_length": eb.mean_length},
-    )
+    return PipelineResult(fitted=fitted, metrics=metrics)
 
 
 def cloned_expert(
@@ -375,6 +388,7 @@ def cloned_expert(
     n_episodes: int,
     rng: np.random.Generator,
     hidden: tuple[int, ...] = (64, 64),
+    teacher_name: str = "planner",
 ) -> tuple[BatchedPolicy, dict[str, Any], list[Any]]:
     """A behaviour-cloned expert: from a user's demonstrations (``demos``), else from
     ``n_episodes`` synthetic episodes of ``teacher``. Returns the policy, a description, and the
@@ -393,7 +407,7 @@ def cloned_expert(
         if teacher is None:
             raise ValueError("no demonstrations and no teacher to make synthetic ones")
         trajectories = expert_trajectories(env, teacher, n_episodes, rng=rng)
-        source = f"{n_episodes} synthetic planner episodes"
+        source = f"{n_episodes} synthetic {teacher_name} episodes"
     obs, acts = trajectory_arrays(trajectories)
     cloned = ClonedPolicy(hidden, seed=int(rng.integers(2**31))).fit(obs, acts)
     info = {

@@ -13,7 +13,7 @@ import numpy as np
 from irlkit import plots
 from irlkit._io import atomic_dir, write_json
 from irlkit.envs.acrobot import Acrobot
-from irlkit.envs.base import FloatArray
+from irlkit.envs.base import BatchedPolicy, FloatArray
 from irlkit.experiments._sampled import (
     VALUE_ESTIMATORS,
     PipelineResult,
@@ -27,6 +27,7 @@ from irlkit.experiments.report import write_report
 from irlkit.features import StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states
 from irlkit.planning import PLANNER_DEFAULTS, GridModel
+from irlkit.policies import AcrobotEnergyPolicy
 from irlkit.runs import config_record
 
 
@@ -38,17 +39,24 @@ class AcrobotConfig:
         n_cells: step bases per angle over [-pi, pi] (12 gives 0.52-rad cells, about the
             report's 0.5; d = n_cells ** 2).
         values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
-        demos: demonstrations to clone the expert from; default synthetic episodes of
-            :func:`irlkit.planning.acrobot_expert`.
+        teacher: whose synthetic episodes the expert is cloned from when ``demos`` is not
+            given: ``planner`` (:func:`irlkit.planning.acrobot_expert`, irlkit's Acrobot expert)
+            or ``controller`` (the energy-pumping :class:`irlkit.policies.AcrobotEnergyPolicy`).
+        demos: demonstrations to clone the expert from (a user's or a recording).
         n_demo_episodes: synthetic episodes when ``demos`` is not given.
         sampler: S0 from ``on-policy`` states (the cloned expert with ``epsilon`` random actions)
             or from the ``demos``. (Uniform states over the velocity box give the trivial
             alpha = 0: the expert's choices there carry no information.)
-        epsilon: random-action probability of the on-policy sampler.
+        epsilon: random-action probability of the on-policy sampler. 0 by default: with 0.2
+            the states off the expert's path, where it acts poorly, outweigh the rest and the LP
+            returns alpha = 0 (measured at gamma 0.97 and 0.99).
         n_states, n_heldout: |S0| and the held-out states (same sampler, not in S0).
-        gamma: discount of the value basis and of the improvement step. 0.95 (a horizon
-            H_eps of about 200 steps, over twice the expert's episode) keeps the rollouts of the
-            improved policies affordable: each of their decisions runs rollouts to H_eps.
+        gamma: discount of the value basis and of the improvement step. With 0.95 the
+            expert's values are flat (gamma^80 is 0.017) and the LP returns alpha = 0; 0.99 keeps
+            "reaching the goal sooner" visible.
+        horizon: rollout horizon. Default 500, Acrobot's time limit: gamma^500 < 0.007, and
+            NR00's H_eps (1146 steps at gamma 0.99) would make every decision of the improved
+            policies more than twice as expensive for a tail the task never runs.
         penalty: c in p(x) = min(x, c x).
         reoptimize: also re-optimise a policy from scratch with the 4-D planner under each reward
             (minutes per reward at the default 21^4 grid).
@@ -62,13 +70,15 @@ class AcrobotConfig:
 
     n_cells: int = 12
     values: str = "rollout"
+    teacher: str = "planner"
     demos: str | None = None
     n_demo_episodes: int = 20
     sampler: str = "on-policy"
-    epsilon: float = 0.2
+    epsilon: float = 0.0
     n_states: int = 5000
     n_heldout: int = 1000
-    gamma: float = 0.95
+    gamma: float = 0.99
+    horizon: int | None = 500
     penalty: float = 2.0
     reoptimize: bool = False
     planner_grid: int = 21
@@ -83,6 +93,8 @@ class AcrobotConfig:
             raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {self.values!r}")
         if self.sampler not in ("on-policy", "demos"):
             raise ValueError(f"sampler must be on-policy or demos; got {self.sampler!r}")
+        if self.teacher not in ("planner", "controller"):
+            raise ValueError(f"teacher must be planner or controller; got {self.teacher!r}")
         if self.n_cells < 1:
             raise ValueError(f"n_cells must be >= 1; got {self.n_cells}")
 
@@ -91,12 +103,14 @@ class AcrobotConfig:
         """A small variant for tests and CI."""
         base: dict[str, Any] = {
             "n_cells": 6,
+            "teacher": "controller",
             "n_states": 500,
             "n_heldout": 200,
-            "n_eval": 100,
-            "n_improved": 50,
-            "n_control": 20,
+            "n_eval": 30,
+            "n_improved": 30,
+            "n_control": 10,
             "n_random": 2,
+            "horizon": 100,
         }
         return cls(**{**base, **overrides})
 
@@ -127,11 +141,22 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
     rng = np.random.default_rng(config.seed)
     st = Stages(progress)
     features = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), config.n_cells, dims=(0, 1))
-    with st.stage("teacher (irlkit's Acrobot expert)"):
-        teacher = acrobot_expert(env) if config.demos is None else None
+    teacher: BatchedPolicy | None = None
+    with st.stage(f"teacher ({config.teacher})"):
+        if config.demos is None:
+            teacher = (
+                acrobot_expert(env)
+                if config.teacher == "planner"
+                else AcrobotEnergyPolicy("dtheta1")
+            )
     with st.stage("behaviour cloning"):
         expert, info, trajectories = cloned_expert(
-            env, teacher, demos=config.demos, n_episodes=config.n_demo_episodes, rng=rng
+            env,
+            teacher,
+            demos=config.demos,
+            n_episodes=config.n_demo_episodes,
+            rng=rng,
+            teacher_name=config.teacher,
         )
     with st.stage("sampling S0 and held-out states"):
         if config.sampler == "on-policy":
@@ -175,6 +200,8 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
         landscape_states=landscape,
         rng=rng,
         stages=st,
+        true_reward=true_state_reward(env),
+        horizon=config.horizon,
     )
     result = run_pipeline(setup, progress=progress)
     metrics = result.metrics

@@ -83,7 +83,14 @@ class MountainCarConfig:
             raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {self.values!r}")
         if self.sampler not in ("uniform", "on-policy", "demos"):
             raise ValueError(f"sampler must be uniform, on-policy or demos; got {self.sampler!r}")
-        for name in ("n_states", "n_heldout", "n_eval", "n_improved", "n_demo_episodes"):
+        for name in (
+            "n_states",
+            "n_heldout",
+            "n_eval",
+            "n_improved",
+            "n_control",
+            "n_demo_episodes",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.step_width <= 0:
@@ -143,6 +150,9 @@ class MountainCarNR00Config:
             raise ValueError(f"n_gaussians must be >= 1; got {self.n_gaussians}")
         if self.sigma is not None and not self.sigma > 0:
             raise ValueError(f"sigma must be > 0; got {self.sigma}")
+        for name in ("n_states", "n_heldout", "n_eval", "n_improved", "n_control"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
 
     @classmethod
     def quick(cls, **overrides: Any) -> MountainCarNR00Config:
@@ -187,19 +197,21 @@ def _positions() -> FloatArray:
     return np.column_stack([x, np.zeros_like(x)])
 
 
-def _sample_S0(
+def _sample_pool(
     env: MountainCar,
-    expert: Any,
+    expert: BatchedPolicy,
     sampler: str,
     n: int,
     rng: np.random.Generator,
     epsilon: float,
-    demos: Any = None,
+    demos: list[FloatArray] | None,
 ) -> FloatArray:
+    """``n`` distinct states from ``sampler``; the caller splits them into S0 and held-out."""
     if sampler == "uniform":
         return uniform_states(env, n, rng)
     if sampler == "on-policy":
         return on_policy_states(env, expert, n, rng, epsilon=epsilon)
+    assert demos is not None
     return demonstration_states(env, demos, n, rng)
 
 
@@ -229,8 +241,7 @@ def run(
             (X_LOW,), (X_HIGH,), config.n_gaussians, dims=(0,), sigma=sigma
         )
         expert, info = teacher, {"expert": "planner", "expert_source": "planner"}
-        S0 = uniform_states(env, config.n_states, rng)
-        heldout = uniform_states(env, config.n_heldout, rng)
+        pool = uniform_states(env, config.n_states + config.n_heldout, rng)
         values = "rollout"
     else:
         features = step_bases(config.step_width, config.seed_exact)
@@ -239,11 +250,18 @@ def run(
                 env, teacher, demos=config.demos, n_episodes=config.n_demo_episodes, rng=rng
             )
         demo_obs = [t.observations for t in trajectories]
-        S0 = _sample_S0(env, expert, config.sampler, config.n_states, rng, config.epsilon, demo_obs)
-        heldout = _sample_S0(
-            env, expert, config.sampler, config.n_heldout, rng, config.epsilon, demo_obs
+        pool = _sample_pool(
+            env,
+            expert,
+            config.sampler,
+            config.n_states + config.n_heldout,
+            rng,
+            config.epsilon,
+            demo_obs,
         )
         values = config.values
+    # One pool, split: the held-out states are never in S0.
+    S0, heldout = pool[: config.n_states], pool[config.n_states :]
     starts = env.reset(rng, max(config.n_eval, config.n_improved, config.n_control))
     setup = Setup(
         name=name,
@@ -265,23 +283,47 @@ def run(
         landscape_states=_positions(),
         rng=rng,
         stages=st,
+        true_reward=bump_reward if bump else true_state_reward(env),
     )
     result = run_pipeline(setup, progress=progress)
     metrics = result.metrics
     if bump:
-        from irlkit.metrics import pearson, spearman
-
-        truth = bump_reward(_positions())
-        rec = result.fitted.reward_(_positions())
-        metrics["pearson_true"] = pearson(rec, truth)
-        metrics["spearman_true"] = spearman(rec, truth)
+        # The bump task never asks for the flag: success rates above only describe reaching it.
+        # What counts is the discounted bump reward the policies collect.
         metrics["task"] = "bump"
+        metrics.update(
+            _bump_returns(env, expert, result, model, starts[: config.n_eval], config.gamma)
+        )
     metrics["seconds"] = time.perf_counter() - t0
     metrics["stage_seconds"] = dict(st.seconds)
     res = MountainCarResult(metrics=metrics, pipeline=result, out=None)
     if out is not None:
         res.out = _write(out, config, name, env, expert, features, res)
     return res
+
+
+def _bump_returns(
+    env: MountainCar,
+    expert: BatchedPolicy,
+    result: PipelineResult,
+    model: GridModel,
+    starts: FloatArray,
+    gamma: float,
+) -> dict[str, float]:
+    """Mean discounted bump reward from ``starts`` of the expert and of the policies planned
+    for the recovered reward and its negation."""
+    from irlkit.values import rollout_values
+
+    feature = RewardFeature(bump_reward, 2, 1.0)
+    recovered = result.fitted.reward_
+    out: dict[str, float] = {}
+    for key, policy in (
+        ("expert_true_return", expert),
+        ("reoptimized_true_return", plan(model, recovered, gamma=gamma).policy),
+        ("control_negated_reoptimized_true_return", plan(model, -recovered, gamma=gamma).policy),
+    ):
+        out[key] = float(rollout_values(env, policy, feature, starts, gamma=gamma)[:, 0].mean())
+    return out
 
 
 def _write(
@@ -315,7 +357,7 @@ def _write(
         V[live] = rollout_values(env, expert, feat, grid[live], gamma=config.gamma)[:, 0]
         plots.save_figure(
             plots.field_heatmaps(
-                [("expert's value under the true reward", V.reshape(X.shape))],
+                [("expert's value under the task's -1 per step", V.reshape(X.shape))],
                 extent=(X_LOW, X_HIGH, -0.07, 0.07),
                 xlabel="position",
                 ylabel="velocity",

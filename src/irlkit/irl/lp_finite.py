@@ -184,7 +184,9 @@ def find_phase_transition(
         evaluations += 1
         lo, hi = hi, 2.0 * hi
         if evaluations >= max_evaluations:
-            raise RuntimeError("no lambda up to {hi} makes the reward vanish")
+            raise RuntimeError(
+                f"no lambda up to {lo} makes the reward vanish in {max_evaluations} LP solves"
+            )
     evaluations += 1
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)

@@ -72,14 +72,14 @@ class SoftSolution:
 def as_sa_reward(reward: FloatArray, n_states: int, n_actions: int) -> FloatArray:
     """A state ``(S,)`` or state-action ``(S, A)`` reward as ``(S, A)``."""
     r = np.asarray(reward, dtype=np.float64)
-    if r.shape == (n_states,):
-        return np.broadcast_to(r[:, None], (n_states, n_actions)).copy()
-    if r.shape != (n_states, n_actions):
+    if r.shape not in ((n_states,), (n_states, n_actions)):
         raise ValueError(
             f"reward has shape {r.shape}; expected ({n_states},) or ({n_states}, {n_actions})"
         )
     if not np.all(np.isfinite(r)):
         raise ValueError("reward contains NaN or infinite entries")
+    if r.ndim == 1:
+        return np.broadcast_to(r[:, None], (n_states, n_actions)).copy()
     return r
 
 
@@ -510,9 +510,13 @@ class _SoftIRL:
         d = phi.shape[2]
         lam = float(self.l2)
 
+        last: list[tuple[FloatArray, float]] = []  # the last point evaluated and its objective
+
         def objective(th: FloatArray) -> tuple[float, FloatArray]:
             loss, grad = f(th)
-            return loss + 0.5 * lam * float(th @ th), grad + lam * th
+            value = loss + 0.5 * lam * float(th @ th)
+            last[:] = [(np.array(th, dtype=np.float64), value)]
+            return value, grad + lam * th
 
         theta0 = np.zeros(d) if self.theta0 is None else np.asarray(self.theta0, dtype=np.float64)
         if theta0.shape != (d,):
@@ -520,7 +524,11 @@ class _SoftIRL:
         history: list[float] = [objective(theta0)[0]]
 
         def record(xk: FloatArray) -> None:
-            history.append(objective(xk)[0])
+            # L-BFGS-B reports the accepted iterate, its last evaluation: reuse that value
+            if last and np.array_equal(last[0][0], xk):
+                history.append(last[0][1])
+            else:
+                history.append(objective(xk)[0])
 
         res = minimize(
             objective,

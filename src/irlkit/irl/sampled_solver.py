@@ -69,7 +69,10 @@ class SampledLPCertificate:
         polished: True when the polish LP's vertex replaced the interior point ``alpha``.
         polish_states: states that kept their rows in the polish LP (0 when not run).
         fallback: True when the interior point gap stayed above ``require`` and plain HiGHS
-            solved the LP instead (``alpha`` is HiGHS's; ``upper`` is still the IPM's bound).
+            solved the LP instead: ``alpha`` and ``lower`` are then HiGHS's, ``upper`` is still
+            the IPM's dual bound and ``relative_gap`` compares the two; when that bound is not
+            valid (not finite, or below ``lower``) ``upper`` and ``relative_gap`` are ``inf``
+            and the status says "uncertified".
     """
 
     lower: float
@@ -556,7 +559,9 @@ def solve_sampled_structured(
             tied when the restriction is built.
         max_polish_states: skip the polish when more states than this would keep their rows.
         fallback: the HiGHS method (``"highs-ipm"``, ``"highs-ds"``, ``"highs"``) that solves the
-            plain LP when the certified gap stays above ``require``; None raises instead.
+            plain LP when the certified gap stays above ``require`` (or is NaN); None raises
+            instead. The fallback's answer is certified against the IPM's dual bound (see
+            :class:`SampledLPCertificate`) and its gap is not checked against ``require``.
         chunk: states per block of the Gram product (temporaries about ``chunk * (A-1) d * 8`` B).
         blas_threads: BLAS threads during the solve (None: unchanged). One is the default: the
             ``d x d`` products are small, and on a shared two-core machine a multithreaded BLAS
@@ -620,8 +625,10 @@ def solve_sampled_structured(
                 if f_cand >= lower - 1e-12 * max(1.0, abs(lower)):
                     alpha, lower, polished = cand, f_cand, True
     gap = _rel_gap(lower, upper)
+    ipm_gap = gap  # the interior point method's own gap, for the status message
     used_fallback = False
-    if gap > require:
+    certified = True
+    if not gap <= require:  # NaN (a broken bound) falls back too
         if fallback is None:
             raise LPError(
                 f"structured solver stopped at relative gap {gap:.3g} > {require:.3g} after "
@@ -629,8 +636,14 @@ def solve_sampled_structured(
             )
         ref = solve_sampled_lp(beta, penalty=penalty, method=fallback)
         alpha = np.clip(ref.alpha, -1.0, 1.0)
-        lower = float(primal_value(sub, alpha, float(penalty)).sum())
-        gap, used_fallback = _rel_gap(lower, upper), True
+        lower = float(primal_value(sub, alpha, float(penalty)).sum())  # HiGHS's objective, exact
+        used_fallback = True
+        # the IPM's dual bound still certifies HiGHS's alpha if it is a valid bound on it
+        certified = bool(np.isfinite(upper)) and upper >= lower - 1e-12 * max(1.0, abs(lower))
+        if certified:
+            gap = max(_rel_gap(lower, upper), 0.0)
+        else:
+            upper, gap = np.inf, np.inf
     margins = beta @ alpha
     rows = _row_values(margins[idx], coefs)
     b[idx] = rows.min(axis=1)
@@ -650,7 +663,10 @@ def solve_sampled_structured(
         f"{', polished vertex' if polished else ''})"
     )
     if used_fallback:
-        status = f"optimal (plain HiGHS {fallback} after the IPM stalled at gap {gap:.2e})"
+        bound = f"certified relative gap {gap:.2e}" if certified else "uncertified: no valid bound"
+        status = (
+            f"optimal (plain HiGHS {fallback} after the IPM stalled at gap {ipm_gap:.2e}; {bound})"
+        )
     result = SampledLPResult(
         alpha=alpha,
         objective=lower,

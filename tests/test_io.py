@@ -1,0 +1,166 @@
+"""Tests of atomic file output: files and folders appear whole or not at all."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from irlkit import _io
+from irlkit._io import atomic_dir, atomic_path, atomic_write_text, to_json, write_json
+
+
+def _listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def _fail_replace(monkeypatch: pytest.MonkeyPatch) -> None:
+    def boom(src: object, dst: object) -> None:
+        raise OSError("simulated crash at the rename")
+
+    monkeypatch.setattr(_io.os, "replace", boom)
+
+
+# ------------------------------------------------------------------ files
+
+
+def test_atomic_write_text_writes_and_leaves_no_temporary(tmp_path: Path) -> None:
+    out = tmp_path / "sub" / "a.txt"
+    assert atomic_write_text(out, "héllo\n") == out
+    assert out.read_bytes() == "héllo\n".encode()
+    atomic_write_text(out, "second")
+    assert out.read_text(encoding="utf-8") == "second"
+    assert _listing(out.parent) == ["a.txt"]
+
+
+def test_atomic_write_text_failure_keeps_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "a.txt"
+    out.write_text("old")
+    _fail_replace(monkeypatch)
+    with pytest.raises(OSError, match="simulated"):
+        atomic_write_text(out, "new")
+    assert out.read_text() == "old"
+    assert _listing(tmp_path) == ["a.txt"]
+
+
+def test_write_json_is_deterministic_and_writes_nan_as_null(tmp_path: Path) -> None:
+    a = {"b": [1.0, math.nan, np.float64(np.inf)], "a": np.int64(3), "c": np.array([1, 2])}
+    b = {"c": np.array([1, 2]), "a": 3, "b": (1.0, None, None)}
+    write_json(tmp_path / "a.json", a)
+    write_json(tmp_path / "b.json", b)
+    text = (tmp_path / "a.json").read_text()
+    assert text == (tmp_path / "b.json").read_text() == to_json(a)
+    assert json.loads(text) == {"a": 3, "b": [1.0, None, None], "c": [1, 2]}
+    assert "NaN" not in text and "Infinity" not in text
+    assert list(json.loads(text)) == ["a", "b", "c"]
+    with pytest.raises(TypeError, match="object"):
+        to_json({"x": object()})
+
+
+def test_atomic_path_success_and_failure(tmp_path: Path) -> None:
+    out = tmp_path / "arr.npz"
+    with atomic_path(out) as tmp:
+        assert tmp.suffix == ".npz" and tmp.parent == tmp_path
+        np.savez(tmp, x=np.arange(3))
+    with np.load(out, allow_pickle=False) as z:
+        np.testing.assert_array_equal(z["x"], np.arange(3))
+    bad = tmp_path / "bad.npz"
+    with pytest.raises(RuntimeError, match="writer failed"), atomic_path(bad) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("writer failed")
+    assert not bad.exists()
+    assert _listing(tmp_path) == ["arr.npz"]
+
+
+# ------------------------------------------------------------------ folders
+
+
+def test_atomic_dir_success_and_failure(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    with atomic_dir(out) as tmp:
+        assert tmp != out and not out.exists()
+        (tmp / "x.txt").write_text("1")
+    assert _listing(out) == ["x.txt"]
+    assert _listing(tmp_path) == ["run"]
+    with pytest.raises(FileExistsError, match="exists"), atomic_dir(out):
+        pass  # pragma: no cover - never entered
+    other = tmp_path / "other"
+    with pytest.raises(ValueError, match="block failed"), atomic_dir(other) as tmp:
+        (tmp / "half.txt").write_text("x")
+        raise ValueError("block failed")
+    assert not other.exists()
+    assert _listing(tmp_path) == ["run"]
+
+
+def test_atomic_dir_overwrite_replaces_and_cleans_up(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    with atomic_dir(out, overwrite=True) as tmp:
+        assert (out / "old.txt").exists()  # the old folder stays until the new one is done
+        (tmp / "new.txt").write_text("new")
+    assert _listing(out) == ["new.txt"]
+    assert _listing(tmp_path) == ["run"]  # no .old or .tmp left behind
+    # a plain file in the way is replaced too
+    target = tmp_path / "file"
+    target.write_text("f")
+    with atomic_dir(target, overwrite=True) as tmp:
+        (tmp / "y").write_text("y")
+    assert _listing(target) == ["y"]
+
+
+def test_atomic_dir_overwrite_failed_rename_keeps_the_old_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    _fail_replace(monkeypatch)
+    with pytest.raises(OSError, match="simulated"), atomic_dir(out, overwrite=True) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert (out / "old.txt").read_text() == "old"
+    assert _listing(tmp_path) == ["run"]
+
+
+def test_atomic_dir_overwrite_keeps_the_old_folder_on_disk_until_the_new_one_is_in_place(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    seen: dict[str, str] = {}
+
+    def snapshot_then_fail(src: object, dst: object) -> None:
+        # the moment a hard crash would hit: the old content must be somewhere on disk
+        for p in tmp_path.rglob("old.txt"):
+            seen[p.parent.name] = p.read_text()
+        raise OSError("simulated crash at the rename")
+
+    monkeypatch.setattr(_io.os, "replace", snapshot_then_fail)
+    with pytest.raises(OSError, match="simulated"), atomic_dir(out, overwrite=True) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert list(seen.values()) == ["old"]
+    (aside,) = seen
+    assert aside.startswith(".run.") and aside.endswith(".old")
+    assert (out / "old.txt").read_text() == "old"  # and it is put back after the failure
+    assert _listing(tmp_path) == ["run"]
+
+
+def test_atomic_dir_without_overwrite_never_deletes_what_appeared(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(FileExistsError, match="appeared"), atomic_dir(out) as tmp:
+        (tmp / "mine.txt").write_text("mine")
+        out.mkdir()  # someone else created it meanwhile (empty: rename would replace it)
+        (out / "theirs.txt").write_text("theirs")
+    assert _listing(out) == ["theirs.txt"]
+    assert _listing(tmp_path) == ["run"]
+    empty = tmp_path / "empty"
+    with pytest.raises(FileExistsError, match="appeared"), atomic_dir(empty) as tmp:
+        (tmp / "mine.txt").write_text("mine")
+        empty.mkdir()
+    assert _listing(empty) == []
