@@ -26,6 +26,8 @@ REQUIRED = {
     "control_random_improved_success_rate",
     "policy_agreement",
     "heldout_constraint_satisfaction",
+    "heldout_strict_satisfaction",
+    "lp_trivial",
     "epic_true",
     "pearson_true",
     "spearman_true",
@@ -51,6 +53,8 @@ def test_mountaincar_quick_run_recovers_a_working_reward(tmp_path) -> None:
     # The recovered reward works and the controls do not.
     assert m["reoptimized_success_rate"] >= 0.95
     assert m["control_negated_reoptimized_success_rate"] <= 0.1
+    assert not m["lp_trivial"]
+    assert 0.0 <= m["heldout_strict_satisfaction"] <= m["heldout_constraint_satisfaction"]
     for name in (
         "config.json",
         "metrics.json",

@@ -17,6 +17,7 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import (
+    TIE_RTOL,
     behaviour,
     greedy_keep_expert,
     improved_behaviours,
@@ -206,6 +207,13 @@ def evaluate(
         chosen = greedy_keep_expert(q, expert_actions)
         # The improved policy keeps the expert's action exactly where every margin is >= 0.
         out["heldout_constraint_satisfaction"] = float(np.mean(chosen == expert_actions))
+        # Ties satisfy the constraints too (alpha = 0 satisfies them everywhere); the strict
+        # share counts only states where the expert's action is better than every other.
+        others = q.copy()
+        others[np.arange(q.shape[0]), expert_actions] = -np.inf
+        gap = q[np.arange(q.shape[0]), expert_actions] - others.max(axis=1)
+        scale = np.maximum(1.0, np.abs(q).max(axis=1))
+        out["heldout_strict_satisfaction"] = float(np.mean(gap > TIE_RTOL * scale))
         out["policy_agreement_reoptimized"] = (
             float(np.mean(reoptimized(heldout) == expert_actions))
             if reoptimized is not None

@@ -21,6 +21,8 @@ SUMMARY_KEYS: tuple[tuple[str, str], ...] = (
     ("control_random_reoptimized_success_rate", "control, random, re-optimised: success"),
     ("control_random_improved_success_rate", "control, random, improved: success"),
     ("heldout_constraint_satisfaction", "held-out constraint satisfaction"),
+    ("heldout_strict_satisfaction", "held-out: expert strictly best"),
+    ("lp_trivial", "LP returned alpha = 0"),
     ("policy_agreement", "policy agreement (held-out)"),
     ("epic_true", "EPIC distance to the true reward"),
     ("pearson_true", "Pearson with the true landscape"),
