@@ -33,6 +33,19 @@ from irlkit.runs import config_record
 X_LOW, X_HIGH = -1.2, 0.6
 
 
+#: What the quick variants (tests, CI) change: fewer states, episodes and controls, a coarser
+#: planner.
+QUICK: dict[str, Any] = {
+    "n_states": 600,
+    "n_heldout": 200,
+    "n_eval": 100,
+    "n_improved": 50,
+    "n_control": 20,
+    "n_random": 2,
+    "planner_grid": 80,
+}
+
+
 @dataclass(frozen=True)
 class MountainCarConfig:
     """Settings of ``irlkit run mountaincar`` (the seed report's experiment, done right).
@@ -99,16 +112,7 @@ class MountainCarConfig:
     @classmethod
     def quick(cls, **overrides: Any) -> MountainCarConfig:
         """A small variant for tests and CI."""
-        base: dict[str, Any] = {
-            "n_states": 600,
-            "n_heldout": 200,
-            "n_eval": 100,
-            "n_improved": 50,
-            "n_control": 20,
-            "n_random": 2,
-            "planner_grid": 80,
-        }
-        return cls(**{**base, **overrides})
+        return cls(**{**QUICK, **overrides})
 
 
 @dataclass(frozen=True)
@@ -157,16 +161,7 @@ class MountainCarNR00Config:
     @classmethod
     def quick(cls, **overrides: Any) -> MountainCarNR00Config:
         """A small variant for tests and CI."""
-        base: dict[str, Any] = {
-            "n_states": 600,
-            "n_heldout": 200,
-            "n_eval": 100,
-            "n_improved": 50,
-            "n_control": 20,
-            "n_random": 2,
-            "planner_grid": 80,
-        }
-        return cls(**{**base, **overrides})
+        return cls(**{**QUICK, **overrides})
 
 
 def step_bases(width: float, seed_exact: bool) -> StepGrid:

@@ -135,14 +135,8 @@ def sampled_lp_objective(beta: FloatArray, alpha: FloatArray, penalty: float = 2
     return float(np.sum(np.min(penalised(beta @ alpha, penalty), axis=1)))
 
 
-def solve_sampled_lp(
-    beta: FloatArray,
-    *,
-    penalty: float = 2.0,
-    method: str = "highs",
-    time_limit: float | None = None,
-) -> SampledLPResult:
-    """Solve eq. 13 for ``beta`` of shape ``(n, A - 1, d)`` with plain HiGHS (module docstring)."""
+def check_beta(beta: FloatArray, penalty: float) -> FloatArray:
+    """Validate eq. 13's inputs: ``beta`` ``(n, A - 1, d)`` finite with ``d >= 1``, penalty >= 1."""
     beta = np.asarray(beta, dtype=np.float64)
     if beta.ndim != 3:
         raise ValueError(f"beta must have shape (n, A - 1, d); got {beta.shape}")
@@ -151,9 +145,21 @@ def solve_sampled_lp(
         raise ValueError(f"beta has NaN or infinite entries (first at state {i})")
     if not np.isfinite(penalty) or penalty < 1:
         raise ValueError(f"penalty must be a finite number >= 1; got {penalty}")
-    n, K, d = beta.shape
-    if d == 0:
+    if beta.shape[2] == 0:
         raise ValueError("beta has no basis functions (d = 0)")
+    return beta
+
+
+def solve_sampled_lp(
+    beta: FloatArray,
+    *,
+    penalty: float = 2.0,
+    method: str = "highs",
+    time_limit: float | None = None,
+) -> SampledLPResult:
+    """Solve eq. 13 for ``beta`` of shape ``(n, A - 1, d)`` with plain HiGHS (module docstring)."""
+    beta = check_beta(beta, penalty)
+    n, K, d = beta.shape
     used = np.any(np.abs(beta) > ZERO_ROW_ATOL, axis=(1, 2))
     idx = np.flatnonzero(used)
     m = idx.size

@@ -36,7 +36,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from irlkit.irl._lp import LPError, solve_lp
-from irlkit.irl.lp_sampled import ZERO_ROW_ATOL, SampledLPResult, solve_sampled_lp
+from irlkit.irl.lp_sampled import ZERO_ROW_ATOL, SampledLPResult, check_beta, solve_sampled_lp
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -517,20 +517,6 @@ def _dual_polish(beta: FloatArray, coefs: FloatArray, y: FloatArray, rounds: int
     return y
 
 
-def _check_beta(beta: FloatArray, penalty: float) -> FloatArray:
-    beta = np.asarray(beta, dtype=np.float64)
-    if beta.ndim != 3:
-        raise ValueError(f"beta must have shape (n, A - 1, d); got {beta.shape}")
-    if not np.all(np.isfinite(beta)):
-        i = int(np.argmax(~np.isfinite(beta).reshape(beta.shape[0], -1).all(axis=1)))
-        raise ValueError(f"beta has NaN or infinite entries (first at state {i})")
-    if not np.isfinite(penalty) or penalty < 1:
-        raise ValueError(f"penalty must be a finite number >= 1; got {penalty}")
-    if beta.shape[2] == 0:
-        raise ValueError("beta has no basis functions (d = 0)")
-    return beta
-
-
 def solve_sampled_structured(
     beta: FloatArray,
     *,
@@ -572,7 +558,7 @@ def solve_sampled_structured(
         The :class:`SampledLPResult` (``objective`` is ``f(alpha)``, the certificate's lower
         bound) and its :class:`SampledLPCertificate`.
     """
-    beta = _check_beta(beta, penalty)
+    beta = check_beta(beta, penalty)
     if not tol > 0 or not require > 0 or max_iter < 1 or chunk < 1:
         raise ValueError("tol and require must be > 0; max_iter and chunk must be >= 1")
     n, K, d = beta.shape
