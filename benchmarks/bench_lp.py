@@ -44,14 +44,16 @@ from irlkit.values import successor_values
 SIZES = (5_000, 10_000, 20_000, 50_000)
 PROBLEMS = ("acrobot12", "acrobot16", "mountaincar26")
 GAMMA = 0.99
-EPSILON = 0.2  # probability of a random action while sampling states
+# Probability of a random action while sampling states. 0, as in the Acrobot experiment: with
+# 0.2 the Acrobot LPs are trivial (alpha = 0 optimal, objective 0), which is no test of a solver.
+EPSILON = 0.0
 SAMPLE_STEPS = 200  # steps per sampling episode (Acrobot's expert needs about 90)
 
 
 def _problem(name: str) -> tuple[Any, Any, Any]:
     """(env, expert, reward basis). Acrobot's expert pushes along link 1's swing (the "dtheta1"
-    rule reaches the goal from every start); with the "dtheta2" rule these LPs came out trivial
-    (``alpha = 0`` optimal, every row tied: a degenerate LP, tested separately)."""
+    rule reaches the goal from every start). With states sampled without random actions its LPs
+    have nonzero optima (objective in the thousands at 5,000 states)."""
     if name == "acrobot12":
         grid = StepGrid.from_bounds(-math.pi, math.pi, 12, dims=(0, 1))
         return Acrobot(), AcrobotEnergyPolicy("dtheta1"), grid
@@ -89,7 +91,7 @@ def sample_on_policy(
 
 def build_beta(name: str, n: int, cache: Path, seed: int = 0) -> np.ndarray:
     """``beta`` ``(n, 2, d)`` for a problem, built by the pipeline (cached as npz in ``cache``)."""
-    path = cache / f"irlkit_bench_lp_v3_{name}_{n}_{seed}.npz"
+    path = cache / f"irlkit_bench_lp_v4_{name}_{n}_{seed}.npz"
     if path.exists():
         with np.load(path, allow_pickle=False) as f:
             return np.asarray(f["beta"])
@@ -175,7 +177,7 @@ def run(
     for name in problems:
         for n in sizes:
             beta = build_beta(name, n, cache)
-            path = cache / f"irlkit_bench_lp_v3_{name}_{n}_0.npz"
+            path = cache / f"irlkit_bench_lp_v4_{name}_{n}_0.npz"
             ours = time_irlkit(beta)
             row: dict[str, Any] = {"problem": name, "n_states": n, "d": beta.shape[2]}
             row["irlkit"] = ours

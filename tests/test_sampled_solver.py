@@ -113,9 +113,11 @@ def pipeline_beta(name: str, n: int) -> np.ndarray:
     from irlkit.values import successor_values
 
     rng = np.random.default_rng(0)
+    # Random actions while sampling make the Acrobot LP trivial (alpha = 0); none are taken there.
+    explore = 0.0 if name == "acrobot" else 0.2
     if name == "acrobot":
         env = Acrobot()
-        features = StepGrid.from_bounds(-math.pi, math.pi, 6, dims=(0, 1))
+        features = StepGrid.from_bounds(-math.pi, math.pi, 12, dims=(0, 1))
 
         def expert(s: np.ndarray) -> np.ndarray:
             return np.where(s[:, 3] > 0, 2, 0).astype(np.int64)
@@ -132,20 +134,23 @@ def pipeline_beta(name: str, n: int) -> np.ndarray:
     for _ in range(60):
         seen.append(cur.copy())
         act = expert(cur)
-        rand = rng.random(64) < 0.2
+        rand = rng.random(64) < explore
         act[rand] = rng.integers(0, 3, size=int(rand.sum()))
         out = env.step(cur, act)
         cur = out.next_states
         cur[out.terminated] = env.reset(rng, int(out.terminated.sum()))
     pool = np.concatenate(seen)
     states = pool[rng.choice(pool.shape[0], size=n, replace=False)]
-    V = successor_values(env, expert, features, states, gamma=0.95)
+    V = successor_values(env, expert, features, states, gamma=0.99)
     return beta_from_successor_values(V, expert(states))
 
 
 @pytest.mark.parametrize(("name", "n"), [("acrobot", 300), ("mountaincar", 300)])
 def test_pipeline_lps_agree_with_highs(name: str, n: int) -> None:
-    assert_agrees(pipeline_beta(name, n))
+    beta = pipeline_beta(name, n)
+    # a real LP with a nonzero optimum, not the trivial alpha = 0
+    assert solve_sampled_lp(beta).objective > 1.0
+    assert_agrees(beta)
 
 
 def test_degenerate_cases() -> None:
