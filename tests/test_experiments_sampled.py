@@ -99,3 +99,12 @@ def test_bad_configs_are_named() -> None:
         MountainCarNR00Config(task="hills")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="n_cells"):
         AcrobotConfig(n_cells=0)
+    # every experiment checks its counts, Acrobot's included
+    with pytest.raises(ValueError, match="n_control must be >= 1"):
+        AcrobotConfig(n_control=0)
+    with pytest.raises(ValueError, match="n_states must be >= 1"):
+        MountainCarNR00Config(n_states=0)
+    with pytest.raises(ValueError, match="teacher must be one of planner, controller"):
+        AcrobotConfig(teacher="human")
+    with pytest.raises(ValueError, match="horizon"):
+        AcrobotConfig(horizon=0)

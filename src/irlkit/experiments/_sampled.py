@@ -35,6 +35,32 @@ RewardFn = Callable[[FloatArray], FloatArray]
 VALUE_ESTIMATORS = ("rollout", "td0", "td1", "gradient-mc")
 
 
+#: Count fields of the experiment configs that must be at least 1.
+COUNT_FIELDS = (
+    "n_states",
+    "n_heldout",
+    "n_eval",
+    "n_improved",
+    "n_control",
+    "n_demo_episodes",
+    "n_cells",
+    "n_gaussians",
+)
+
+
+def check_config(config: Any, **choices: tuple[str, ...]) -> None:
+    """Validate an experiment config: every count field it has is >= 1, and each field named in
+    ``choices`` holds one of its allowed values (``ValueError`` naming the field otherwise)."""
+    for name in COUNT_FIELDS:
+        value = getattr(config, name, None)
+        if value is not None and value < 1:
+            raise ValueError(f"{name} must be >= 1; got {value}")
+    for name, allowed in choices.items():
+        value = getattr(config, name)
+        if value not in allowed:
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+
+
 class Stages:
     """Timing of the pipeline's stages, with an optional rich progress display."""
 

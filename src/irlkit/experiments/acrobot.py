@@ -19,6 +19,7 @@ from irlkit.experiments._sampled import (
     PipelineResult,
     Setup,
     Stages,
+    check_config,
     cloned_expert,
     run_pipeline,
     true_state_reward,
@@ -89,14 +90,14 @@ class AcrobotConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.values not in VALUE_ESTIMATORS:
-            raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {self.values!r}")
-        if self.sampler not in ("on-policy", "demos"):
-            raise ValueError(f"sampler must be on-policy or demos; got {self.sampler!r}")
-        if self.teacher not in ("planner", "controller"):
-            raise ValueError(f"teacher must be planner or controller; got {self.teacher!r}")
-        if self.n_cells < 1:
-            raise ValueError(f"n_cells must be >= 1; got {self.n_cells}")
+        check_config(
+            self,
+            values=VALUE_ESTIMATORS,
+            sampler=("on-policy", "demos"),
+            teacher=("planner", "controller"),
+        )
+        if self.horizon is not None and self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1 or None; got {self.horizon}")
 
     @classmethod
     def quick(cls, **overrides: Any) -> AcrobotConfig:

@@ -20,6 +20,7 @@ from irlkit.experiments._sampled import (
     PipelineResult,
     Setup,
     Stages,
+    check_config,
     cloned_expert,
     run_pipeline,
     true_state_reward,
@@ -92,20 +93,7 @@ class MountainCarConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.values not in VALUE_ESTIMATORS:
-            raise ValueError(f"values must be one of {VALUE_ESTIMATORS}; got {self.values!r}")
-        if self.sampler not in ("uniform", "on-policy", "demos"):
-            raise ValueError(f"sampler must be uniform, on-policy or demos; got {self.sampler!r}")
-        for name in (
-            "n_states",
-            "n_heldout",
-            "n_eval",
-            "n_improved",
-            "n_control",
-            "n_demo_episodes",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        check_config(self, values=VALUE_ESTIMATORS, sampler=("uniform", "on-policy", "demos"))
         if self.step_width <= 0:
             raise ValueError(f"step_width must be > 0; got {self.step_width}")
 
@@ -148,15 +136,9 @@ class MountainCarNR00Config:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.task not in ("steps", "bump"):
-            raise ValueError(f"task must be 'steps' or 'bump'; got {self.task!r}")
-        if self.n_gaussians < 1:
-            raise ValueError(f"n_gaussians must be >= 1; got {self.n_gaussians}")
+        check_config(self, task=("steps", "bump"))
         if self.sigma is not None and not self.sigma > 0:
             raise ValueError(f"sigma must be > 0; got {self.sigma}")
-        for name in ("n_states", "n_heldout", "n_eval", "n_improved", "n_control"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
 
     @classmethod
     def quick(cls, **overrides: Any) -> MountainCarNR00Config:
