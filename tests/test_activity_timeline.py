@@ -5,10 +5,12 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from irlkit.activity.categories import GroupMap, parse_rules
+from irlkit.activity import timeline
+from irlkit.activity.categories import GroupMap, categorize, parse_rules
 from irlkit.activity.export import Bucket
 from irlkit.activity.model import (
     ActivitySpace,
@@ -18,7 +20,7 @@ from irlkit.activity.model import (
     stretch_lengths,
     transition_counts_of,
 )
-from irlkit.activity.timeline import build_timeline, interval_coverage
+from irlkit.activity.timeline import _event_groups, build_timeline, interval_coverage
 
 T0 = 1_740_996_000.0  # 2025-03-03T10:00:00Z
 RULES = parse_rules(
@@ -61,6 +63,32 @@ def test_interval_coverage_matches_brute_force(iv: list[tuple[float, float]], wi
         ]
     )
     np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(["Code", "Spotify", "Files", ""]), st.sampled_from(["a", "b"])),
+        min_size=1,
+        max_size=40,
+    ),
+    st.booleans(),
+)
+def test_groups_per_distinct_strings_equal_groups_per_event(
+    rows: list[tuple[str, str]], titles: bool
+) -> None:
+    apps = [a for a, _ in rows]
+    data = {"app": apps, "title": [t for _, t in rows]} if titles else {"app": apps}
+    b = bucket(
+        "currentwindow", [(i, 1, {k: v[i] for k, v in data.items()}) for i in range(len(rows))]
+    )
+    gmap = GroupMap.from_mapping()
+    per_event = gmap.assign(categorize(RULES, list(zip(*data.values(), strict=True))))
+    np.testing.assert_array_equal(_event_groups(b, ("app", "title"), RULES, gmap), per_event)
+    # Combined codes are renumbered before a product could pass the limit (2**62 normally).
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(timeline, "_COMBINED_CODES_LIMIT", 3)
+        np.testing.assert_array_equal(_event_groups(b, ("app", "title"), RULES, gmap), per_event)
 
 
 def test_web_inside_browser_afk_removed_and_sessions() -> None:

@@ -11,7 +11,13 @@ from irlkit.activity.categories import (
     load_rules,
     parse_rules,
 )
-from irlkit.activity.export import ActivityFormatError, Bucket, buckets_from_json, load_export
+from irlkit.activity.export import (
+    ActivityFormatError,
+    Bucket,
+    TextColumn,
+    buckets_from_json,
+    load_export,
+)
 from irlkit.activity.model import ActivityData, ActivitySpace, build_mdp, observe
 from irlkit.activity.personas import PERSONAS, Persona, get_persona, simulate_export
 from irlkit.activity.report import write_run
@@ -29,6 +35,7 @@ __all__ = [
     "GroupMap",
     "Persona",
     "RulesError",
+    "TextColumn",
     "Timeline",
     "analyze",
     "analyze_buckets",

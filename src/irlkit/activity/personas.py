@@ -17,14 +17,18 @@ discount (0.95).
 
 from __future__ import annotations
 
+import json
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from irlkit.activity.export import events_to_json
+from irlkit._io import atomic_path
+from irlkit.activity.export import CHUNK_EVENTS, events_to_json
 from irlkit.activity.model import ActivitySpace
 from irlkit.irl.maxent import mce_soft_vi
 
@@ -286,3 +290,42 @@ def simulate_export(
 def persona_table(names: Sequence[str] | None = None) -> list[tuple[str, str]]:
     """``(name, description)`` of the shipped personas."""
     return [(p.name, p.description) for n, p in PERSONAS.items() if names is None or n in names]
+
+
+def write_window_export(
+    path: str | os.PathLike[str],
+    apps: Sequence[tuple[str, str]],
+    which: IntArray,
+    *,
+    step: float = 30.0,
+    t0: float = 1735689600.0,
+    bucket_id: str = "aw-watcher-window_h",
+) -> Path:
+    """Write a plain full export for scale tests and benchmarks: one window bucket whose event
+    ``i`` starts at ``t0 + step * i`` (UTC; default 2025-01-01), lasts ``step`` seconds and shows
+    ``apps[which[i]]`` (an ``(app, title)`` pair), newest first as the server writes it.
+
+    Written a chunk of events at a time (memory independent of the number of events), atomically.
+    """
+    which = np.asarray(which, dtype=np.int64)
+    n = which.size
+    datas = [json.dumps({"app": a, "title": t}) for a, t in apps]
+    start = np.datetime64(int(t0 * 1e6), "us")
+    first = np.datetime_as_string(start, unit="s")
+    head = {"id": bucket_id, "type": "currentwindow", "client": "c", "hostname": "h"}
+    header = json.dumps(head)[:-1] + f', "created": "{first}+00:00", "events": ['
+    with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(f'{{"buckets": {{{json.dumps(bucket_id)}: {header}')
+        for hi in range(n, 0, -CHUNK_EVENTS):
+            idx = np.arange(hi - 1, max(hi - CHUNK_EVENTS, 0) - 1, -1)
+            us = np.round(idx * step * 1e6).astype(np.int64)
+            stamps = np.datetime_as_string(start + us.astype("timedelta64[us]"), unit="us")
+            fh.write(", " if hi < n else "")
+            fh.write(
+                ", ".join(
+                    f'{{"timestamp": "{ts}+00:00", "duration": {step!r}, "data": {datas[w]}}}'
+                    for ts, w in zip(stamps.tolist(), which[idx].tolist(), strict=True)
+                )
+            )
+        fh.write("]}}}")
+    return Path(path)

@@ -15,7 +15,8 @@ Construction (all vectorised over events and steps):
 5. Sessions: a gap of at least ``session_gap`` seconds between active steps starts a new session;
    shorter gaps are dropped (the stretch continues across them).
 
-Titles and URLs are read only for categorising; a :class:`Timeline` holds no text but group names.
+Titles and URLs are read only for categorising, once per distinct string (pair); a
+:class:`Timeline` holds no text but group names.
 """
 
 from __future__ import annotations
@@ -80,9 +81,32 @@ def interval_coverage(start: FloatArray, end: FloatArray, edges: FloatArray) -> 
     return np.maximum(np.diff(C), 0.0)
 
 
-def _texts(b: Bucket, keys: Sequence[str]) -> list[tuple[str, ...]]:
+#: Combined codes of several text columns stay at most this (int64 room to spare).
+_COMBINED_CODES_LIMIT = 2**62
+
+
+def _event_groups(
+    b: Bucket, keys: Sequence[str], rules: Sequence[CategoryRule], gmap: GroupMap
+) -> IntArray:
+    """``(E,)`` the group of each event of ``b``, categorised by its strings of ``keys``.
+
+    Each distinct combination of strings is categorised once (not once per event): the key
+    columns' codes are combined into one integer per event, numbered densely again whenever the
+    next product could overflow.
+    """
     cols = [b.data[k] for k in keys if k in b.data]
-    return list(zip(*cols, strict=True)) if cols else [()] * b.n_events
+    combo = np.zeros(b.n_events, dtype=np.int64)
+    for c in cols:
+        if combo.size and (int(combo.max()) + 1) * len(c.values) > _COMBINED_CODES_LIMIT:
+            combo = np.unique(combo, return_inverse=True)[1].reshape(-1)
+        combo = combo * len(c.values) + c.codes
+    _, first, inverse = np.unique(combo, return_index=True, return_inverse=True)
+    # The strings of each distinct combination, read at its first event.
+    picks = (
+        zip(*(c.codes[first].tolist() for c in cols), strict=True) if cols else [()] * first.size
+    )
+    texts = [tuple(c.values[k] for c, k in zip(cols, codes, strict=True)) for codes in picks]
+    return gmap.assign(categorize(rules, texts))[inverse.reshape(-1)]
 
 
 def build_timeline(
@@ -120,12 +144,13 @@ def build_timeline(
     w_start = np.concatenate([b.start for b in windows])
     w_end = np.concatenate([b.end for b in windows])
     w_off = np.concatenate([b.utc_offset for b in windows])
-    w_texts = [t for b in windows for t in _texts(b, ("app", "title"))]
-    w_group = gmap.assign(categorize(rules, w_texts))
-    apps = [a for b in windows for a in b.data["app"]]
-    is_browser = {a: bool(browser.search(a)) for a in set(apps)}
-    w_browser = np.fromiter((is_browser[a] for a in apps), dtype=bool, count=len(apps))
-    del w_texts, apps
+    w_group = np.concatenate([_event_groups(b, ("app", "title"), rules, gmap) for b in windows])
+    w_browser = np.concatenate(
+        [
+            b.data["app"].lookup(np.array([bool(browser.search(a)) for a in b.data["app"].values]))
+            for b in windows
+        ]
+    )
 
     t0 = np.floor(w_start.min() / step) * step
     t1 = np.ceil(w_end.max() / step) * step
@@ -147,9 +172,7 @@ def build_timeline(
     if webs:
         web_start = np.concatenate([b.start for b in webs]) + rel
         web_end = np.concatenate([b.end for b in webs]) + rel
-        web_texts = [t for b in webs for t in _texts(b, ("title", "url"))]
-        web_group = gmap.assign(categorize(rules, web_texts))
-        del web_texts
+        web_group = np.concatenate([_event_groups(b, ("title", "url"), rules, gmap) for b in webs])
         web = np.stack(
             [
                 interval_coverage(web_start[web_group == g], web_end[web_group == g], edges)
@@ -167,7 +190,8 @@ def build_timeline(
     for b in afks:
         if "status" not in b.data:
             raise ActivityFormatError("no event has it", bucket=b.id, field_name="status")
-        away = np.array([s == "afk" for s in b.data["status"]], dtype=bool)
+        status = b.data["status"]
+        away = status.lookup(np.array([s == "afk" for s in status.values], dtype=bool))
         afk_cov += interval_coverage(b.start[away] + rel, b.end[away] + rel, edges)
 
     active = (window_total >= 0.5 * step) & (afk_cov < 0.5 * step)
