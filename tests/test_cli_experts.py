@@ -96,3 +96,14 @@ def test_bad_arguments_fail_with_a_message(tmp_path):
     )
     assert result.exit_code != 0
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_evaluate_rollout_expert_is_no_slower_than_the_planner(tmp_path):
+    args = ["--env", "mountaincar", "--episodes", "60", "--seed", "5", "--json"]
+    planner = json.loads(_ok(["evaluate", "planner", *args]))
+    rollout = json.loads(_ok(["evaluate", "rollout", *args]))
+    assert rollout["success_rate"] == 1.0
+    # one step of exact lookahead over the planner cannot lose on a deterministic task
+    assert rollout["mean_length"] <= planner["mean_length"]
+    result = runner.invoke(app, ["evaluate", "rollout", "--env", "continuous-grid"])
+    assert result.exit_code != 0 and "no rollout expert" in result.output

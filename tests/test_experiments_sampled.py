@@ -27,6 +27,7 @@ REQUIRED = {
     "policy_agreement",
     "heldout_constraint_satisfaction",
     "heldout_strict_satisfaction",
+    "expert_true_reward_satisfaction",
     "lp_trivial",
     "epic_true",
     "pearson_true",
@@ -87,6 +88,7 @@ def test_acrobot_quick_run(tmp_path) -> None:
     assert REQUIRED <= set(m)
     assert m["reoptimized_success_rate"] is None  # no 4-D planner in the quick variant
     assert m["lp_max_violation"] <= 1e-7
+    assert 0.0 <= m["expert_true_reward_satisfaction"] <= 1.0
     assert (tmp_path / "ac/figures/landscapes.png").is_file()
 
 
@@ -100,11 +102,18 @@ def test_bad_configs_are_named() -> None:
     with pytest.raises(ValueError, match="n_cells"):
         AcrobotConfig(n_cells=0)
     # every experiment checks its counts, Acrobot's included
-    with pytest.raises(ValueError, match="n_control must be >= 1"):
-        AcrobotConfig(n_control=0)
+    with pytest.raises(ValueError, match="n_control must be >= 0"):
+        AcrobotConfig(n_control=-1)
     with pytest.raises(ValueError, match="n_states must be >= 1"):
         MountainCarNR00Config(n_states=0)
     with pytest.raises(ValueError, match="teacher must be one of planner, controller"):
         AcrobotConfig(teacher="human")
     with pytest.raises(ValueError, match="horizon"):
         AcrobotConfig(horizon=0)
+    with pytest.raises(ValueError, match="expert must be one of rollout, cloned"):
+        AcrobotConfig(expert="oracle")
+    with pytest.raises(ValueError, match="expert='cloned'"):
+        AcrobotConfig(demos="play.npz")  # demonstrations are cloned, not rolled out
+    with pytest.raises(ValueError, match="sampler='demos'"):
+        AcrobotConfig(sampler="demos")
+    assert AcrobotConfig(demos="play.npz", expert="cloned").expert == "cloned"

@@ -286,3 +286,85 @@ def test_planner_expert_arguments_are_checked():
     assert isinstance(acrobot_expert(kind="controller"), AcrobotEnergyPolicy)
     with pytest.raises(ValueError, match="kind"):
         acrobot_expert(kind="oracle")  # type: ignore[arg-type]
+
+
+def _steps_to_goal(env, policy, states, limit):
+    """Steps each state needs to terminate under ``policy`` (``limit + 1`` if it does not)."""
+    x = np.array(states, dtype=np.float64)
+    steps = np.full(x.shape[0], limit + 1)
+    live = np.ones(x.shape[0], dtype=bool)
+    rng = np.random.default_rng(0)
+    for t in range(limit):
+        idx = np.flatnonzero(live)
+        if idx.size == 0:
+            break
+        res = env.step(x[idx], policy(x[idx]), rng)
+        x[idx] = res.next_states
+        done = idx[res.terminated]
+        steps[done] = t + 1
+        live[done] = False
+    return steps
+
+
+def test_rollout_expert_takes_the_action_after_which_the_base_finishes_soonest():
+    from irlkit.envs.mountaincar import MountainCar
+    from irlkit.planning import rollout_expert
+
+    env = MountainCar()
+
+    def pump(s):  # push the way the car moves: reaches the goal from every start
+        return np.where(s[:, 1] >= 0, 2, 0).astype(np.int64)
+
+    expert = rollout_expert(env, pump, gamma=0.99, horizon=400)
+    states = env.reset(np.random.default_rng(3), 200)
+    states[:, 1] = np.random.default_rng(4).uniform(-0.03, 0.03, 200)
+    chosen = expert(states)
+    # independent reference: each action's successor, then the base's steps to the goal from it
+    A = env.n_actions
+    succ = env.step(np.repeat(states, A, 0), np.tile(np.arange(A), 200), None)
+    left = _steps_to_goal(env, pump, succ.next_states, 400).reshape(200, A)
+    left = np.where(succ.terminated.reshape(200, A), 0, left)
+    assert np.all(left[np.arange(200), chosen] == left.min(axis=1))
+    # where several actions finish equally soon, the base's own action is kept
+    tie = (left == left.min(axis=1, keepdims=True)).sum(axis=1) > 1
+    base_is_best = left[np.arange(200), pump(states)] == left.min(axis=1)
+    assert np.any(tie & base_is_best)
+    np.testing.assert_array_equal(chosen[tie & base_is_best], pump(states)[tie & base_is_best])
+    assert np.any(chosen != pump(states))  # it is not the base itself
+
+
+@pytest.mark.slow
+def test_rollout_expert_is_near_optimal_where_the_planner_is_not():
+    """The LP's constraints ask for an expert whose action is best under its own values: under the
+    task's reward the Acrobot planner passes that in under 60% of its states, its rollout expert
+    in at least 80%, and it is faster."""
+    from irlkit.envs.acrobot import Acrobot
+    from irlkit.evaluation import greedy_keep_expert
+    from irlkit.irl.samplers import on_policy_states
+    from irlkit.planning import acrobot_expert, rollout_expert
+    from irlkit.values import successor_values
+
+    env = Acrobot()
+    planner = acrobot_expert(env)
+    expert = rollout_expert(env, planner)
+
+    def task(s):
+        return np.where(env.is_terminal(s), 0.0, -1.0)
+
+    from irlkit.evaluation import RewardFeature
+
+    share = {}
+    for name, pol in [("planner", planner), ("rollout", expert)]:
+        states = on_policy_states(env, pol, 60, np.random.default_rng(1), n_episodes=4)
+        q = successor_values(
+            env, pol, RewardFeature(task, 4, 1.0), states, gamma=0.99, horizon=500
+        )[:, :, 0]
+        acts = pol(states)
+        share[name] = float(np.mean(greedy_keep_expert(q, acts) == acts))
+    assert share["planner"] < 0.6
+    assert share["rollout"] >= 0.8
+    starts = env.reset(np.random.default_rng(2), 30)
+    assert (
+        run_episodes(env, expert, starts).mean_length
+        < run_episodes(env, planner, starts).mean_length
+    )

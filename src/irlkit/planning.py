@@ -39,6 +39,7 @@ __all__ = [
     "interpolation_weights",
     "plan",
     "planner_expert",
+    "rollout_expert",
 ]
 
 
@@ -485,7 +486,8 @@ def planner_expert(
 
 
 def acrobot_expert(
-    env: BatchedEnv | None = None, kind: Literal["planner", "controller"] = "planner"
+    env: BatchedEnv | None = None,
+    kind: Literal["planner", "controller", "rollout"] = "planner",
 ) -> BatchedPolicy:
     """irlkit's Acrobot expert: the planner (21^4 grid, see :data:`PLANNER_DEFAULTS`).
 
@@ -493,12 +495,49 @@ def acrobot_expert(
     steps on average; the energy-pumping controller
     :class:`irlkit.policies.AcrobotEnergyPolicy` in 85.6 (rule ``"dtheta1"``) or 89.9 (rule
     ``"dtheta2"``), also every time. So the planner is the default; it takes a few seconds to
-    build and plan. ``kind="controller"`` returns the ``"dtheta1"`` controller instead.
+    build and plan. ``kind="controller"`` returns the ``"dtheta1"`` controller instead, and
+    ``kind="rollout"`` the planner improved by exact rollouts (:func:`rollout_expert`).
     """
     if kind == "controller":
         from irlkit.policies import AcrobotEnergyPolicy
 
         return AcrobotEnergyPolicy("dtheta1")
+    if kind == "rollout":
+        if env is None:
+            from irlkit.envs import make
+
+            env = make("acrobot")
+        return rollout_expert(env, planner_expert("acrobot", env=env))
     if kind != "planner":
-        raise ValueError(f"kind must be 'planner' or 'controller'; got {kind!r}")
+        raise ValueError(f"kind must be 'planner', 'controller' or 'rollout'; got {kind!r}")
     return planner_expert("acrobot", env=env)
+
+
+def rollout_expert(
+    env: BatchedEnv,
+    base: BatchedPolicy,
+    *,
+    gamma: float = 0.99,
+    horizon: int | None = 500,
+) -> BatchedPolicy:
+    """The rollout algorithm (Bertsekas): ``base`` improved by one step of exact lookahead.
+
+    For tasks that pay -1 per step until termination (MountainCar, Acrobot). At each state it
+    takes the action whose successor has the highest task value under ``base``, found by running
+    ``base`` from every successor: the action after which ``base`` finishes soonest, ``base``'s
+    own action on ties. Deterministic and batched, but each decision runs ``n_actions``
+    rollouts of ``base`` (up to ``horizon`` steps), so it costs about ``n_actions`` episodes of
+    ``base``.
+
+    Why it exists: IRL's constraints ask that the expert's action be best under its own values.
+    On Acrobot the 21^4 planner (78.7 steps) and its clones pass that test under the task's own
+    reward in fewer than half of their on-policy states; the rollout expert of that planner
+    (about 65 steps) passes it in about 90% (see ``irlkit run acrobot``'s
+    ``expert_true_reward_satisfaction``).
+    """
+    from irlkit.evaluation import ImprovedPolicy
+
+    def task_reward(states: FloatArray) -> FloatArray:
+        return np.where(env.is_terminal(states), 0.0, -1.0)
+
+    return ImprovedPolicy(env, base, task_reward, gamma=gamma, horizon=horizon, bound=1.0)

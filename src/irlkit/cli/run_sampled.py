@@ -104,12 +104,35 @@ def mountaincar_nr00(
 @run_app.command("acrobot")
 def acrobot(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
-    demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
+    expert: str | None = typer.Option(
+        None,
+        help="rollout (default: the planner improved by exact lookahead) or cloned "
+        "(from --demos, else from synthetic episodes of --teacher).",
+    ),
+    teacher: str | None = typer.Option(
+        None, help="With --expert cloned: planner (default) or controller."
+    ),
+    demos: str | None = typer.Option(
+        None, help="Demonstrations to clone (npz or Minari); implies --expert cloned."
+    ),
     sampler: str | None = typer.Option(None, help="S0: on-policy (default) or demos."),
     n_cells: int | None = typer.Option(None, help="Step bases per angle, d = n_cells^2 (12)."),
-    n_states: int | None = typer.Option(None, "--states", help="|S0| (5000)."),
+    n_states: int | None = typer.Option(None, "--states", help="|S0| (2000)."),
+    n_heldout: int | None = typer.Option(None, "--heldout", help="Held-out states (300)."),
+    n_improved: int | None = typer.Option(
+        None, "--improved", help="Starts for the improved policy (100)."
+    ),
+    n_control: int | None = typer.Option(
+        None,
+        "--controls",
+        help="Starts for each control's improved policy (0: judged by re-optimisation only).",
+    ),
     gamma: float | None = typer.Option(None, help="Discount of the value basis (0.99)."),
-    reoptimize: bool = typer.Option(False, help="Also re-optimise with the 4-D planner (slow)."),
+    reoptimize: bool | None = typer.Option(
+        None,
+        "--reoptimize/--no-reoptimize",
+        help="Re-optimise each reward with the 4-D planner (on by default).",
+    ),
     seed: int | None = typer.Option(None, help="Seeds everything (0)."),
     quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
     out: Path | None = typer.Option(None, help="Run folder."),
@@ -117,16 +140,23 @@ def acrobot(
     """Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13."""
     from irlkit.experiments import acrobot as exp
 
+    if demos is not None and expert is None:
+        expert = "cloned"
     config = _config(
         exp.AcrobotConfig,
         quick,
         values=values,
+        expert=expert,
+        teacher=teacher,
         demos=demos,
         sampler=sampler,
         n_cells=n_cells,
         n_states=n_states,
+        n_heldout=n_heldout,
+        n_improved=n_improved,
+        n_control=n_control,
         gamma=gamma,
-        reoptimize=reoptimize or None,
+        reoptimize=reoptimize,
         seed=seed,
     )
     res = exp.run(config, out or default_run_dir("acrobot"), progress=True)

@@ -18,16 +18,18 @@ import numpy as np
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import (
     TIE_RTOL,
+    ProjectedRewards,
+    RewardFeature,
     behaviour,
     greedy_keep_expert,
     improved_behaviours,
-    improved_q,
     random_basis_rewards,
 )
-from irlkit.features import FeatureMap
+from irlkit.features import Concat, FeatureMap
 from irlkit.irl.lp_sampled import LinearReward, SampledLPIRL
 from irlkit.metrics import epic_distance, pearson, spearman, state_reward_as_transition
 from irlkit.planning import GridModel, plan
+from irlkit.values import successor_values
 
 RewardFn = Callable[[FloatArray], FloatArray]
 
@@ -48,13 +50,19 @@ COUNT_FIELDS = (
 )
 
 
+#: Count fields that may be 0: no control starts skips the controls' improved policies.
+ZERO_ALLOWED = ("n_control",)
+
+
 def check_config(config: Any, **choices: tuple[str, ...]) -> None:
-    """Validate an experiment config: every count field it has is >= 1, and each field named in
-    ``choices`` holds one of its allowed values (``ValueError`` naming the field otherwise)."""
+    """Validate an experiment config: every count field it has is >= 1 (``n_control`` >= 0),
+    and each field named in ``choices`` holds one of its allowed values (``ValueError`` naming
+    the field otherwise)."""
     for name in COUNT_FIELDS:
         value = getattr(config, name, None)
-        if value is not None and value < 1:
-            raise ValueError(f"{name} must be >= 1; got {value}")
+        least = 0 if name in ZERO_ALLOWED else 1
+        if value is not None and value < least:
+            raise ValueError(f"{name} must be >= {least}; got {value}")
     for name, allowed in choices.items():
         value = getattr(config, name)
         if value not in allowed:
@@ -179,20 +187,24 @@ def evaluate(
     rewards: list[LinearReward] = [recovered, -recovered, *randoms]
     names = ["", "control_negated_", *[f"control_random{i}_" for i in range(n_random)]]
     out: dict[str, Any] = {}
-    with stages.stage(f"improved policies of {len(rewards)} rewards"):
+    # With no control starts only the recovered reward's improved policy is run (the controls'
+    # improved_* are then None): an expensive expert can still be judged by re-optimisation.
+    n_imp = len(rewards) if control_starts.shape[0] else 1
+    with stages.stage(f"improved policies of {n_imp} rewards"):
         imp = improved_behaviours(
             env,
             expert,
             features,
-            np.stack([r.alpha for r in rewards]),
-            [improved_starts] + [control_starts] * (len(rewards) - 1),
+            np.stack([r.alpha for r in rewards[:n_imp]]),
+            [improved_starts] + [control_starts] * (n_imp - 1),
             gamma=gamma,
             horizon=horizon,
             seed=seed,
         )
-    for name, b in zip(names, imp, strict=True):
-        out[f"{name}improved_success_rate"] = b.success_rate
-        out[f"{name}improved_mean_length"] = b.mean_length
+    for i, name in enumerate(names):
+        b = imp[i] if i < n_imp else None
+        out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
+        out[f"{name}improved_mean_length"] = None if b is None else b.mean_length
     reoptimized: BatchedPolicy | None = None
     for name, r in zip(names, rewards, strict=True):
         if model is None:
@@ -219,20 +231,24 @@ def evaluate(
 
     with stages.stage("held-out checks"):
         expert_actions = expert(heldout)
-        q = improved_q(
-            env,
-            expert,
-            features,
-            recovered.alpha[None, :],
-            heldout,
-            np.zeros(heldout.shape[0], dtype=np.int64),
-            gamma=gamma,
-            horizon=horizon,
-            rng=rng,
+        # One rollout batch values the recovered reward and the true one at every successor.
+        both = Concat(
+            (
+                ProjectedRewards(features, recovered.alpha[None, :]),
+                RewardFeature(true_reward, env.state_dim, float(features.max_abs)),
+            )
         )
+        succ = successor_values(env, expert, both, heldout, gamma=gamma, horizon=horizon, rng=rng)
+        q = succ[:, :, 0]
         chosen = greedy_keep_expert(q, expert_actions)
         # The improved policy keeps the expert's action exactly where every margin is >= 0.
         out["heldout_constraint_satisfaction"] = float(np.mean(chosen == expert_actions))
+        # The same test under the true reward: how near optimal the expert is in the sense the
+        # LP's constraints ask. Where it is low, a reward that explains the expert's choices
+        # must differ from the task's, and improving on the expert under it misleads.
+        out["expert_true_reward_satisfaction"] = float(
+            np.mean(greedy_keep_expert(succ[:, :, 1], expert_actions) == expert_actions)
+        )
         # Ties satisfy the constraints too (alpha = 0 satisfies them everywhere); the strict
         # share counts only states where the expert's action is better than every other.
         others = q.copy()

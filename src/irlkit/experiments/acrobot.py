@@ -1,5 +1,6 @@
-"""The Acrobot experiment, where the seed report failed: step bases over theta1 x theta2, an expert
-cloned from demonstrations of irlkit's Acrobot expert, exact rollout values, on-policy S0."""
+"""The Acrobot experiment, where the seed report failed: step bases over theta1 x theta2, exact
+rollout values, on-policy S0, and an expert that is either the rollout expert (the planner
+improved by exact lookahead, the default) or cloned from demonstrations."""
 
 from __future__ import annotations
 
@@ -40,10 +41,21 @@ class AcrobotConfig:
         n_cells: step bases per angle over [-pi, pi] (12 gives 0.52-rad cells, about the
             report's 0.5; d = n_cells ** 2).
         values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
-        teacher: whose synthetic episodes the expert is cloned from when ``demos`` is not
-            given: ``planner`` (:func:`irlkit.planning.acrobot_expert`, irlkit's Acrobot expert)
-            or ``controller`` (the energy-pumping :class:`irlkit.policies.AcrobotEnergyPolicy`).
-        demos: demonstrations to clone the expert from (a user's or a recording).
+        expert: ``rollout`` (default): the 21^4 planner improved by one step of exact lookahead
+            (:func:`irlkit.planning.rollout_expert`, about 65 steps); ``cloned``: a network
+            cloned from demonstrations (``demos``, else synthetic episodes of ``teacher``).
+            The LP needs an expert whose action is best under its own values: measured under
+            the task's reward on held-out states, the rollout expert's is in about 90% of them,
+            the planner's and its clones' in under half, and then no reward in the span explains
+            the clone and the improved policy misleads. The rollout expert costs about 3
+            episodes of the planner per decision, so the counts below are sized for it
+            (about 35 minutes on two cores); a cloned expert runs them in minutes.
+        teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
+            ``cloned`` and ``demos`` is not given: ``planner``
+            (:func:`irlkit.planning.acrobot_expert`) or ``controller`` (the energy-pumping
+            :class:`irlkit.policies.AcrobotEnergyPolicy`).
+        demos: demonstrations to clone the expert from (a user's or a recording); needs
+            ``expert="cloned"``.
         n_demo_episodes: synthetic episodes when ``demos`` is not given.
         sampler: S0 from ``on-policy`` states (the cloned expert with ``epsilon`` random actions)
             or from the ``demos``. (Uniform states over the velocity box give the trivial
@@ -60,32 +72,38 @@ class AcrobotConfig:
             policies more than twice as expensive for a tail the task never runs.
         penalty: c in p(x) = min(x, c x).
         reoptimize: also re-optimise a policy from scratch with the 4-D planner under each reward
-            (minutes per reward at the default 21^4 grid).
+            (the recovered one and every control), run from ``n_eval`` starts. On by default:
+            it does not run the expert, so it is the controls' cheap test.
         planner_grid: nodes per dimension of that planner.
         n_eval, n_improved: start states for the re-optimised / improved policies.
-        n_control: start states for each control's improved policy (they run the full time
-            limit, so they cost the most).
+        n_control: start states for each control's improved policy. 0 by default: the
+            controls' improved policies seldom end before the 500-step limit, and each of their
+            steps runs the rollout expert from every successor, which is about 3 episodes of the
+            planner per expert decision: hours on two cores. The controls are then judged by
+            re-optimisation (``control_*_reoptimized_*``); with ``expert="cloned"`` they are
+            cheap (e.g. 100).
         n_random: random rewards in the control.
         seed: seeds everything.
     """
 
     n_cells: int = 12
     values: str = "rollout"
+    expert: str = "rollout"
     teacher: str = "planner"
     demos: str | None = None
     n_demo_episodes: int = 20
     sampler: str = "on-policy"
     epsilon: float = 0.0
-    n_states: int = 5000
-    n_heldout: int = 1000
+    n_states: int = 2000
+    n_heldout: int = 300
     gamma: float = 0.99
     horizon: int | None = 500
     penalty: float = 2.0
-    reoptimize: bool = False
+    reoptimize: bool = True
     planner_grid: int = 21
     n_eval: int = 1000
-    n_improved: int = 1000
-    n_control: int = 100
+    n_improved: int = 100
+    n_control: int = 0
     n_random: int = 5
     seed: int = 0
 
@@ -95,7 +113,12 @@ class AcrobotConfig:
             values=VALUE_ESTIMATORS,
             sampler=("on-policy", "demos"),
             teacher=("planner", "controller"),
+            expert=("rollout", "cloned"),
         )
+        if self.demos is not None and self.expert != "cloned":
+            raise ValueError("demos are cloned into the expert: pass expert='cloned' with them")
+        if self.sampler == "demos" and self.expert != "cloned":
+            raise ValueError("sampler='demos' draws S0 from demonstrations: needs expert='cloned'")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon must be >= 1 or None; got {self.horizon}")
 
@@ -104,6 +127,8 @@ class AcrobotConfig:
         """A small variant for tests and CI."""
         base: dict[str, Any] = {
             "n_cells": 6,
+            "expert": "cloned",
+            "reoptimize": False,
             "teacher": "controller",
             "n_states": 500,
             "n_heldout": 200,
@@ -143,22 +168,31 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
     st = Stages(progress)
     features = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), config.n_cells, dims=(0, 1))
     teacher: BatchedPolicy | None = None
-    with st.stage(f"teacher ({config.teacher})"):
-        if config.demos is None:
-            teacher = (
-                acrobot_expert(env)
-                if config.teacher == "planner"
-                else AcrobotEnergyPolicy("dtheta1")
+    trajectories: list[Any] = []
+    if config.expert == "rollout":
+        with st.stage("rollout expert (planner + exact lookahead)"):
+            expert = acrobot_expert(env, kind="rollout")
+            info: dict[str, Any] = {
+                "expert": "rollout",
+                "expert_source": "the 21^4 planner improved by one step of exact lookahead",
+            }
+    else:
+        with st.stage(f"teacher ({config.teacher})"):
+            if config.demos is None:
+                teacher = (
+                    acrobot_expert(env)
+                    if config.teacher == "planner"
+                    else AcrobotEnergyPolicy("dtheta1")
+                )
+        with st.stage("behaviour cloning"):
+            expert, info, trajectories = cloned_expert(
+                env,
+                teacher,
+                demos=config.demos,
+                n_episodes=config.n_demo_episodes,
+                rng=rng,
+                teacher_name=config.teacher,
             )
-    with st.stage("behaviour cloning"):
-        expert, info, trajectories = cloned_expert(
-            env,
-            teacher,
-            demos=config.demos,
-            n_episodes=config.n_demo_episodes,
-            rng=rng,
-            teacher_name=config.teacher,
-        )
     with st.stage("sampling S0 and held-out states"):
         if config.sampler == "on-policy":
             pool = on_policy_states(
