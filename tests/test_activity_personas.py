@@ -63,7 +63,10 @@ def test_recovery_on_fading_focus_30_days(tmp_path: Path) -> None:
 def test_recovery_with_bootstrap_every_persona(name: str) -> None:
     p = get_persona(name)
     buckets = buckets_from_json(simulate_export(p, 30, 21))
-    res = analyze_buckets(buckets, AnalysisConfig(bootstrap=3, persona=name, seed=1))
+    config = AnalysisConfig(
+        bootstrap=3, persona=name, seed=1, break_edges=p.space.break_edges
+    )  # the persona's own space (needs-real-breaks carries the previous stretch)
+    res = analyze_buckets(buckets, config)
     m = res.metrics
     assert m["spearman_true"] >= 0.9, m
     assert 0.0 <= m["interval_coverage_true"] <= 1.0

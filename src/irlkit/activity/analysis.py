@@ -57,6 +57,11 @@ class AnalysisConfig:
         utc_offset_hours: fixes local time (None: the timestamps' own zones).
         persona: if the export was made by ``simulate``, the persona whose true reward the
             metrics compare with (used after fitting only).
+        break_edges: previous-stretch bucket edges in minutes (e.g. 0, 5, 15), or None (off):
+            the state then also carries how long the stretch before lasted (for Work: the break
+            before it), so the summary can say how long a break must be (see
+            :mod:`irlkit.activity.model`).
+        break_span: how many first stretch buckets the previous-stretch bucket enters.
     """
 
     method: str = "mce"
@@ -74,6 +79,8 @@ class AnalysisConfig:
     seed: int = 0
     utc_offset_hours: float | None = None
     persona: str | None = None
+    break_edges: tuple[float, ...] | None = None
+    break_span: int = 1
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -84,6 +91,18 @@ class AnalysisConfig:
             raise ValueError("bootstrap and min_visits must be >= 0")
         if not 0.0 < self.level < 1.0:
             raise ValueError(f"level must be in (0, 1); got {self.level}")
+        self.space(GroupMap.parse(list(self.groups)).names)  # the space's own checks
+
+    def space(self, groups: tuple[str, ...]) -> ActivitySpace:
+        """The activity space of this configuration for the group names ``groups``."""
+        return ActivitySpace(
+            groups,
+            self.step_minutes,
+            tuple(self.edges),
+            self.hour_blocks,
+            None if self.break_edges is None else tuple(self.break_edges),
+            self.break_span,
+        )
 
 
 @dataclass(eq=False)
@@ -104,6 +123,8 @@ class AnalysisResult:
     truth: FloatArray | None
     metrics: dict[str, Any] = field(default_factory=dict)
     summary: str = ""
+    #: ``(B, R)`` the centred reward of each bootstrap resample (B = 0 without bootstrap).
+    samples: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 def centre(theta: FloatArray, mask: NDArray[np.bool_]) -> FloatArray:
@@ -149,6 +170,7 @@ def analyze_buckets(
     config.validate()
     rules = default_rules() if config.rules is None else load_rules(config.rules)
     gmap = GroupMap.parse(list(config.groups))
+    space = config.space(gmap.names)
     timeline = build_timeline(
         buckets,
         rules=rules,
@@ -157,7 +179,6 @@ def analyze_buckets(
         session_gap=60.0 * config.session_gap_minutes,
         utc_offset_hours=config.utc_offset_hours,
     )
-    space = ActivitySpace(gmap.names, config.step_minutes, tuple(config.edges), config.hour_blocks)
     data = observe(timeline, space)
     if data.states.size == 0:
         raise ValueError("the timeline has no pair of consecutive steps to learn from")
@@ -185,6 +206,18 @@ def analyze_buckets(
     truth = None
     if config.persona is not None:
         persona = get_persona(config.persona)
+        if persona.space.break_edges != space.break_edges:
+            want = persona.space.break_edges
+            raise ValueError(
+                f"persona {config.persona!r} is defined "
+                + ("without --break-edges" if want is None else f"with --break-edges {_csv(want)}")
+                + "; this analysis has "
+                + (
+                    "no --break-edges"
+                    if space.break_edges is None
+                    else f"--break-edges {_csv(space.break_edges)}"
+                )
+            )
         if persona.space != space:
             raise ValueError(
                 f"persona {config.persona!r} is defined on {persona.space}; "
@@ -204,6 +237,7 @@ def analyze_buckets(
         policy,
         model_policy,
         truth,
+        samples=boot,
     )
     res.metrics = _metrics(res, buckets)
     res.summary = summarize(res)
@@ -285,7 +319,211 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
             inside = (res.truth >= res.lower) & (res.truth <= res.upper)
             m["interval_coverage_true"] = float(inside[well].mean()) if well.any() else float("nan")
         m["n_states_compared"] = int(well.sum())
+    eff = break_effect(res)
+    if eff is not None:
+        m["break_restores_minutes"] = eff.minutes
+        if eff.truth is not None:
+            m["break_restores_minutes_true"] = eff.minutes_true
     return m
+
+
+#: A previous-stretch bucket "restores" work if starting work after it is worth within this
+#: fraction of the reward's range (over the states seen min_visits times) of the best bucket's,
+#: or, with a bootstrap, if the interval of its difference from the best reaches 0.
+RESTORE_FRACTION = 0.1
+
+
+@dataclass(frozen=True)
+class BreakEffect:
+    """The reward of the first stretch bucket of the first group (Work) by previous-stretch
+    bucket ``p`` (P,): ``value`` (visit-weighted over hour blocks), ``lower``/``upper`` (bootstrap,
+    NaN without), ``visits``, ``seen`` (visited ``min_visits`` times), ``restores`` (about the
+    best: see :data:`RESTORE_FRACTION`), ``first`` the shortest seen bucket that restores (None if
+    fewer than two are seen) and ``minutes`` its lower edge; the same from the truth (``truth``,
+    ``first_true``, ``minutes_true``; "about its best" is within the fraction there) when a
+    persona is compared."""
+
+    value: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+    visits: FloatArray
+    seen: NDArray[np.bool_]
+    restores: NDArray[np.bool_]
+    first: int | None
+    minutes: float | None
+    truth: FloatArray | None = None
+    first_true: int | None = None
+    minutes_true: float | None = None
+
+
+def _first_restoring(seen: NDArray[np.bool_], ok: NDArray[np.bool_]) -> int | None:
+    """The smallest seen bucket that is ``ok`` (None: fewer than two buckets seen)."""
+    idx = np.flatnonzero(seen & ok)
+    if np.count_nonzero(seen) < 2 or idx.size == 0:
+        return None
+    return int(idx[0])
+
+
+@dataclass(frozen=True)
+class PreviousProfile:
+    """One stretch bucket's reward by previous-stretch bucket (P,): ``value`` (visit-weighted
+    over hour blocks, NaN where unseen), ``lower``/``upper`` (bootstrap percentiles of the same
+    average; NaN without), ``truth`` (or None), ``visits`` of the states seen ``min_visits``
+    times, ``seen``, and ``weights`` (P, R) the average's weights on the reward states."""
+
+    value: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+    truth: FloatArray | None
+    visits: FloatArray
+    seen: NDArray[np.bool_]
+    weights: FloatArray
+
+
+def previous_profile(res: AnalysisResult, group: int, bucket: int) -> PreviousProfile:
+    """The reward of stretch bucket ``bucket`` of group ``group`` by previous-stretch bucket
+    (``bucket`` must be below ``break_span``)."""
+    sp = res.space
+    if sp.break_edges is None or not 0 <= bucket < sp.break_span:
+        raise ValueError(f"stretch bucket {bucket} does not depend on the previous stretch")
+    g, k, p, _h = sp.reward_index()
+    P, R = sp.n_previous, sp.n_reward_states
+    well = res.visits >= res.config.min_visits
+    sel = np.flatnonzero((g == group) & (k == bucket))
+    W = np.zeros((P, R))
+    W[p[sel], sel] = np.where(well[sel], res.visits[sel], 0.0)
+    visits = W.sum(axis=1)
+    seen = visits > 0
+    A = W / np.where(seen, visits, 1.0)[:, None]
+    value = np.where(seen, A @ res.theta, np.nan)
+    lower = upper = np.full(P, np.nan)
+    if res.samples.shape[0]:
+        q = (1.0 - res.config.level) / 2.0
+        sv = res.samples @ A.T  # (B, P)
+        lower = np.where(seen, np.quantile(sv, q, axis=0), np.nan)
+        upper = np.where(seen, np.quantile(sv, 1.0 - q, axis=0), np.nan)
+    truth = None if res.truth is None else np.where(seen, A @ res.truth, np.nan)
+    return PreviousProfile(value, lower, upper, truth, visits, seen, A)
+
+
+def break_effect(res: AnalysisResult) -> BreakEffect | None:
+    """How long a break must be, from the recovered reward (None without ``break_edges``)."""
+    sp = res.space
+    if sp.break_edges is None:
+        return None
+    prof = previous_profile(res, 0, 0)
+    seen, value = prof.seen, prof.value
+    well = res.visits >= res.config.min_visits
+    span = float(np.ptp(res.theta[well])) if well.any() else 0.0
+    restores = np.zeros(sp.n_previous, dtype=bool)
+    first = None
+    if seen.any():
+        best = int(np.flatnonzero(seen)[np.argmax(value[seen])])
+        restores = seen & (value >= value[best] - RESTORE_FRACTION * span)
+        if res.samples.shape[0]:
+            q = (1.0 - res.config.level) / 2.0
+            sv = res.samples @ prof.weights.T  # (B, P)
+            diff_hi = np.quantile(sv - sv[:, best : best + 1], 1.0 - q, axis=0)
+            restores |= seen & (diff_hi >= 0.0)
+        first = _first_restoring(seen, restores)
+    first_true = None
+    truth = prof.truth
+    if truth is not None and res.truth is not None and seen.any():
+        t_tol = RESTORE_FRACTION * float(np.ptp(res.truth[well]))
+        first_true = _first_restoring(seen, seen & (truth >= np.nanmax(truth) - t_tol))
+    edges = sp.break_edges
+    return BreakEffect(
+        value=value,
+        lower=prof.lower,
+        upper=prof.upper,
+        visits=prof.visits,
+        seen=seen,
+        restores=restores,
+        first=first,
+        minutes=None if first is None else float(edges[first]),
+        truth=truth,
+        first_true=first_true,
+        minutes_true=None if first_true is None else float(edges[first_true]),
+    )
+
+
+def _break_sentences(res: AnalysisResult, eff: BreakEffect | None) -> list[str]:
+    """The summary's sentences about how long a break must be."""
+    sp = res.space
+    work = sp.groups[0]
+    if eff is None:
+        return [
+            "The model restarts the stretch at every switch, so it cannot tell how long a break "
+            "must be; --break-edges (e.g. 0,5,15) adds the length of the previous stretch to "
+            "the state."
+        ]
+    prev = sp.break_labels()
+    first_lab = sp.bucket_labels()[0]
+    if eff.first is None:
+        return [
+            f"Too few {work} starts were seen {res.config.min_visits} times after breaks of "
+            f"different lengths ({', '.join(prev)} min) to tell how long a break must be."
+        ]
+    level = round(100 * res.config.level)
+    how = f"within {100 * RESTORE_FRACTION:.0f}% of the reward's range" + (
+        f" or within the {level}% bootstrap interval of the difference"
+        if res.samples.shape[0]
+        else ""
+    )
+    note = (
+        f"(A break is the stretch before, in any other group; a session start counts as "
+        f'{prev[-1]} min. "About its best": {how}.)'
+    )
+    seen = np.flatnonzero(eff.seen)
+    f = eff.first
+    best = float(np.nanmax(eff.value))
+
+    def worth(i: int) -> str:
+        iv = f" [{eff.lower[i]:+.2f}, {eff.upper[i]:+.2f}]" if np.isfinite(eff.lower[i]) else ""
+        return f"{eff.value[i]:+.2f}{iv} after {prev[i]} min"
+
+    shorter = [int(i) for i in seen if i < f]
+    longer_bad = [int(i) for i in seen if i > f and not eff.restores[i]]
+    rare = [prev[i] for i in range(f) if not eff.seen[i]]
+    if not shorter and not rare and not longer_bad:
+        text = (
+            f"How long the break was does not change the value of starting {work}: after every "
+            f"break length seen ({', '.join(prev[i] for i in seen)} min) its first {first_lab} "
+            f"minutes are worth about its best ({best:+.2f} per minute)"
+        )
+    else:
+        text = (
+            f"Starting {work} after a break of "
+            + (f"{prev[f]} minutes" if longer_bad else f"at least {eff.minutes:g} minutes")
+            + f" is worth about its best ({best:+.2f} per minute in its first {first_lab} "
+            "minutes)"
+        )
+        if shorter:
+            text += "; after shorter breaks it is worth less: " + ", ".join(
+                worth(i) for i in shorter
+            )
+        if longer_bad:
+            text += "; after longer ones less again: " + ", ".join(worth(i) for i in longer_bad)
+        if rare:
+            text += (
+                f"; breaks of {', '.join(rare)} min are too rare to judge (fewer than "
+                f"{res.config.min_visits} visits)"
+            )
+    lines = [text + ". " + note]
+    if eff.truth is not None:
+        lines.append(
+            "The persona's true reward: "
+            + (
+                "too few break lengths seen to compare."
+                if eff.minutes_true is None
+                else f"at least {eff.minutes_true:g} minutes."
+            )
+        )
+    return lines
+
+
+def _csv(edges: Sequence[float]) -> str:
+    return ",".join(f"{x:g}" for x in edges)
 
 
 def _median_stretch(tl: Timeline, g: int, between: int | None = None) -> float:
@@ -315,14 +553,26 @@ def _minutes(x: float) -> str:
     return f"{x:.0f} minute" + ("" if round(x) == 1 else "s")
 
 
+def _by_bucket(
+    theta: FloatArray, visits: FloatArray, well: NDArray[np.bool_], sp: ActivitySpace
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """``(G, K)`` reward per group and stretch bucket (the mean over hour blocks; over the
+    previous-stretch buckets weighted by visits) and whether any of its states is ``well`` seen."""
+    g, k, p, _h = sp.reward_index()
+    gk = g * sp.n_buckets + k
+    n = sp.n_groups * sp.n_buckets
+    w = np.where(p < 0, 1.0, visits + 1e-12)
+    th = np.bincount(gk, weights=w * theta, minlength=n) / np.bincount(gk, weights=w, minlength=n)
+    ok = np.bincount(gk, weights=well.astype(np.float64), minlength=n) > 0
+    return th.reshape(sp.n_groups, sp.n_buckets), ok.reshape(sp.n_groups, sp.n_buckets)
+
+
 def summarize(res: AnalysisResult) -> str:
     """Plain-language sentences about the first group (work) and the second (the break)."""
     sp, tl = res.space, res.timeline
-    K, H = sp.n_buckets, sp.hour_blocks
     labels = sp.bucket_labels()
     well = res.visits >= res.config.min_visits
-    th = res.theta.reshape(sp.n_groups, K, H).mean(axis=2)
-    ok = np.asarray(well.reshape(sp.n_groups, K, H).any(axis=2), dtype=bool)
+    th, ok = _by_bucket(res.theta, res.visits, well, sp)
     work, brk = sp.groups[0], sp.groups[1]
     lines = []
     total = tl.n_steps * sp.step_minutes
@@ -353,10 +603,15 @@ def summarize(res: AnalysisResult) -> str:
         lines.append(f"The median {work} stretch lasts {_minutes(med_work)}.")
     if np.isfinite(med_break):
         lines.append(
-            f"The median {brk} break between two {work} stretches lasts {_minutes(med_break)}, "
-            f"after which {work} starts again from its fresh state ({labels[0]} min, "
-            f"reward {th[0, 0]:+.2f})."
+            f"The median {brk} break between two {work} stretches lasts {_minutes(med_break)}"
+            + (
+                "."
+                if sp.has_breaks
+                else f", after which {work} starts again from its fresh state ({labels[0]} min, "
+                f"reward {th[0, 0]:+.2f})."
+            )
         )
+    lines += _break_sentences(res, break_effect(res))
     if res.metrics.get("spearman_true") is not None:
         lines.append(
             f"Against the persona's true reward: Spearman {res.metrics['spearman_true']:.3f} over "
@@ -385,4 +640,5 @@ def config_dict(config: AnalysisConfig) -> dict[str, Any]:
     d = asdict(config)
     d["edges"] = list(config.edges)
     d["groups"] = list(config.groups)
+    d["break_edges"] = None if config.break_edges is None else list(config.break_edges)
     return d

@@ -13,6 +13,11 @@ cost (a negative reward), which is what makes stretches last. So the analysis' m
 persona exactly, and recovery is well posed up to the invariance a state reward keeps: adding a
 constant to every reward state (compare after centring). The analysis must use the persona's
 discount (0.95).
+
+A persona may also live in a space with the previous-stretch component (``break_edges``, see
+:mod:`irlkit.activity.model`): its reward then depends on how long the stretch before lasted (for
+Work, the break before it), the simulation tracks that bucket exactly as the MDP does (a session
+starts after a long break), and the analysis must use the same ``--break-edges`` to compare.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ IntArray = NDArray[np.int64]
 
 GROUPS = ("Work", "Entertainment", "Other")
 PERSONA_GAMMA = 0.95
+#: The previous-stretch buckets of the ``needs-real-breaks`` persona (minutes).
+BREAK_PERSONA_EDGES = (0.0, 5.0, 10.0, 20.0)
 
 
 @dataclass(frozen=True)
@@ -46,17 +53,21 @@ class Persona:
     Attributes:
         name: short id used by ``irlkit activity simulate --persona``.
         description: one line, plain language.
-        reward: per group (Work, Entertainment, Other) the reward of the 5 stretch buckets.
+        reward: per group (Work, Entertainment, Other) the reward of its reward states in the
+            space's order: the 5 stretch buckets; with ``space.break_edges`` the first bucket is
+            split by previous-stretch bucket (``P + 4`` values, the first ``P`` the 0-5 minutes
+            after a previous stretch in each break bucket).
         start: probability of each group at the start of a session.
         sessions: (start hour, length in hours) of each daily session, local time.
         jitter_minutes: uniform jitter of session starts and lengths (+-).
         utc_offset_hours: the zone of the exported timestamps.
         gamma: discount per minute of the persona's planning.
+        space: the activity space the persona lives in (default: the analysis' default).
     """
 
     name: str
     description: str
-    reward: dict[str, tuple[float, float, float, float, float]]
+    reward: dict[str, tuple[float, ...]]
     start: tuple[float, float, float] = (0.7, 0.2, 0.1)
     sessions: tuple[tuple[float, float], ...] = ((9.0, 3.5), (13.5, 4.0))
     jitter_minutes: float = 20.0
@@ -64,8 +75,23 @@ class Persona:
     gamma: float = PERSONA_GAMMA
     space: ActivitySpace = field(default_factory=lambda: ActivitySpace(GROUPS))
 
+    def __post_init__(self) -> None:
+        if tuple(self.space.groups) != GROUPS or self.space.hour_blocks != 1:
+            raise ValueError(
+                f"persona {self.name!r}: the space must have the groups {GROUPS} and no hours"
+            )
+        if set(self.reward) != set(GROUPS):
+            raise ValueError(f"persona {self.name!r}: reward needs the groups {GROUPS}")
+        per = self.space.n_reward_states // len(GROUPS)
+        for g in GROUPS:
+            if len(self.reward[g]) != per:
+                raise ValueError(
+                    f"persona {self.name!r}: {g} has {len(self.reward[g])} rewards; its space "
+                    f"has {per} reward states per group"
+                )
+
     def theta(self) -> FloatArray:
-        """``(15,)`` the true reward on the reward states, ordered as the space's."""
+        """``(R,)`` the true reward on the reward states, ordered as the space's."""
         return np.concatenate([np.asarray(self.reward[g], dtype=np.float64) for g in GROUPS])
 
     def policy(self) -> FloatArray:
@@ -109,6 +135,18 @@ PERSONAS: dict[str, Persona] = {
             sessions=((10.0, 3.0), (14.0, 3.5), (20.0, 2.0)),
             utc_offset_hours=-5.0,
         ),
+        Persona(
+            "needs-real-breaks",
+            "work fades after about half an hour; after a break shorter than 10 minutes the "
+            "first minutes of work are worth much less (analyse with --break-edges 0,5,10,20)",
+            {
+                # first bucket by previous stretch 0-5, 5-10, 10-20, 20+ min; then 5-15 ... 60+
+                "Work": (-2.0, -1.2, -0.5, -0.5, 1.2, 1.3, 0.4, -0.8),
+                "Entertainment": (-0.7, -0.6, -0.4, -0.2, 0.4, -0.6, -1.5, -2.0),
+                "Other": (-1.5, -1.5, -1.5, -1.5, 0.1, -1.0, -1.6, -2.1),
+            },
+            space=ActivitySpace(GROUPS, break_edges=BREAK_PERSONA_EDGES),
+        ),
     )
 }
 
@@ -143,13 +181,18 @@ def simulate_groups(
         L = int(lengths.max())
         g = rng.choice(3, size=days, p=np.asarray(persona.start))
         m = np.zeros(days, dtype=np.int64)
+        # previous-stretch bucket: a session starts after a long break (unused without breaks)
+        p = np.full(days, sp.session_start_previous, dtype=np.int64)
+        h0 = np.zeros(days, dtype=np.int64)
         traj = np.empty((days, L), dtype=np.int64)
         for t in range(L):
             traj[:, t] = g
-            s = sp.state_index(g, m, np.zeros(days, dtype=np.int64))
+            s = sp.state_index(g, m, h0, p if sp.has_breaks else None)
             u = rng.random(days)
             a = np.minimum((u[:, None] > cum[s]).sum(axis=1), 2)
-            m = np.where(a == g, np.minimum(m + 1, sp.cap), 0)
+            stay = a == g
+            p = np.where(stay, p, sp.previous_bucket(m + 1))  # m is exact up to the cap
+            m = np.where(stay, np.minimum(m + 1, sp.cap), 0)
             g = a
         for d in range(days):
             out.append((d, float(starts[d]), traj[d, : lengths[d]]))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -11,30 +11,40 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
-from irlkit.activity.analysis import AnalysisResult, config_dict
+from irlkit.activity.analysis import AnalysisResult, config_dict, previous_profile
 
 FIGURES = ("reward.png", "policy.png", "time.png")
+#: Written too when the space carries the previous stretch (``break_edges``).
+BREAK_FIGURE = "break.png"
 
 
-def _nanmean(a: np.ndarray) -> np.ndarray:
-    """Mean over the last axis ignoring NaN; all-NaN rows give NaN without a warning."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.asarray(np.nanmean(a, axis=-1), dtype=np.float64)
+def _by_group_bucket(res: AnalysisResult, values: np.ndarray) -> np.ndarray:
+    """``(G, K)`` mean of a reward-state array over hour blocks (plain) and previous-stretch
+    buckets (weighted by visits), ignoring NaN (all-NaN cells give NaN)."""
+    sp = res.space
+    g, k, p, _h = sp.reward_index()
+    gk = g * sp.n_buckets + k
+    n = sp.n_groups * sp.n_buckets
+    w = np.where(p < 0, 1.0, res.visits)
+    ok = np.isfinite(values) & (w > 0)
+    num = np.bincount(gk[ok], weights=(w * values)[ok], minlength=n)
+    den = np.bincount(gk[ok], weights=w[ok], minlength=n)
+    out = np.full(n, np.nan)
+    np.divide(num, den, out=out, where=den > 0)
+    return out.reshape(sp.n_groups, sp.n_buckets)
 
 
 def reward_figure(res: AnalysisResult) -> Figure:
     """Reward by group and stretch bucket, with bootstrap intervals (and the truth if known)."""
     sp = res.space
-    K, H = sp.n_buckets, sp.hour_blocks
     fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.add_subplot()
-    x = np.arange(K)
-    shape = (sp.n_groups, K, H)
+    x = np.arange(sp.n_buckets)
     # States seen fewer than min_visits times are not drawn: their reward is the L2 prior's.
+    # Hour blocks and previous-stretch buckets are averaged (see break.png for the latter).
     seen = res.visits >= res.config.min_visits
     masked = [np.where(seen, a, np.nan) for a in (res.theta, res.lower, res.upper)]
-    th, lo, hi = (_nanmean(a.reshape(shape)) for a in masked)
+    th, lo, hi = (_by_group_bucket(res, a) for a in masked)
     for g, name in enumerate(sp.groups):
         off = (g - (sp.n_groups - 1) / 2) * 0.12
         # The full-data estimate can sit outside a percentile interval: clip the bars at 0.
@@ -42,8 +52,8 @@ def reward_figure(res: AnalysisResult) -> Figure:
         yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
         ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name)
         if res.truth is not None:
-            truth = np.where(seen, res.truth, np.nan).reshape(shape)
-            ax.plot(x + off, _nanmean(truth)[g], "kx", ms=6)
+            truth = _by_group_bucket(res, np.where(seen, res.truth, np.nan))
+            ax.plot(x + off, truth[g], "kx", ms=6)
     ax.set_xticks(x, sp.bucket_labels())
     ax.set_xlabel("minutes in the current stretch")
     ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
@@ -58,21 +68,23 @@ def reward_figure(res: AnalysisResult) -> Figure:
 def policy_figure(res: AnalysisResult) -> Figure:
     """Probability of switching away from each group by minutes in the stretch: data and model."""
     sp = res.space
-    g, _m, _h = sp.decode()
+    g, m, _h = sp.decode()
+    M = sp.n_minutes
     n_s = np.bincount(res.data.states, minlength=sp.n_states).astype(np.float64)
     fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.add_subplot()
-    minutes = np.arange(sp.n_minutes) * sp.step_minutes
+    minutes = np.arange(M) * sp.step_minutes
     for gi, name in enumerate(sp.groups):
+        # pooled over hour blocks and previous-stretch buckets, weighted by visits
         sel = g == gi
-        w = n_s[sel].reshape(sp.n_minutes, sp.hour_blocks)
-        stay_emp = res.policy[sel, gi].reshape(sp.n_minutes, sp.hour_blocks)
-        stay_mod = res.model_policy[sel, gi].reshape(sp.n_minutes, sp.hour_blocks)
-        tot = w.sum(axis=1)
+        w = n_s[sel]
+        stay_emp, stay_mod = res.policy[sel, gi], res.model_policy[sel, gi]
+        tot = np.bincount(m[sel], weights=w, minlength=M)
+        members = np.bincount(m[sel], minlength=M)
         seen = tot >= max(res.config.min_visits, 1)
-        emp = 1.0 - (stay_emp * w).sum(axis=1) / np.maximum(tot, 1e-12)
-        mod = 1.0 - (stay_mod * (w + 1e-12)).sum(axis=1) / np.maximum(
-            tot + 1e-12 * sp.hour_blocks, 1e-12
+        emp = 1.0 - np.bincount(m[sel], weights=stay_emp * w, minlength=M) / np.maximum(tot, 1e-12)
+        mod = 1.0 - np.bincount(m[sel], weights=stay_mod * (w + 1e-12), minlength=M) / np.maximum(
+            tot + 1e-12 * members, 1e-12
         )
         line = ax.plot(minutes[seen], emp[seen], "o", ms=3, label=f"{name} (data)")[0]
         ax.plot(minutes, mod, "-", color=line.get_color(), lw=1, label=f"{name} (model)")
@@ -83,6 +95,55 @@ def policy_figure(res: AnalysisResult) -> Figure:
     )
     ax.legend(fontsize=7, ncol=2)
     return fig
+
+
+def break_figure(res: AnalysisResult) -> Figure:
+    """The reward of each group's first stretch bucket(s) by the length of the stretch before
+    (for Work: the break before it), with bootstrap intervals (and the truth if known)."""
+    sp = res.space
+    prev = sp.break_labels()
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.add_subplot()
+    x = np.arange(sp.n_previous)
+    labels = sp.bucket_labels()
+    n_lines = sp.n_groups * sp.break_span
+    for i, (gi, k) in enumerate((gi, k) for gi in range(sp.n_groups) for k in range(sp.break_span)):
+        prof = previous_profile(res, gi, k)
+        off = (i - (n_lines - 1) / 2) * 0.08
+        yerr = np.vstack([prof.value - prof.lower, prof.upper - prof.value])
+        yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
+        ax.errorbar(
+            x + off,
+            prof.value,
+            yerr=yerr,
+            marker="o",
+            capsize=3,
+            lw=2.0 if gi == 0 else 1.0,
+            label=f"{sp.groups[gi]} {labels[k]} min",
+        )
+        if prof.truth is not None:
+            ax.plot(x + off, prof.truth, "kx", ms=6)
+    ax.set_xticks(x, prev)
+    ax.set_xlabel(
+        f"minutes of the stretch before (for Work: the break); a session start counts as {prev[-1]}"
+    )
+    ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
+    level = int(100 * res.config.level)
+    title = f"First minutes of a stretch by the one before, {level}% bootstrap intervals"
+    ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
+    ax.axhline(0.0, color="0.8", lw=0.8)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def figures(res: AnalysisResult) -> list[tuple[str, Callable[[AnalysisResult], Figure]]]:
+    """``(file name, maker)`` of the run's figures."""
+    out: list[tuple[str, Callable[[AnalysisResult], Figure]]] = list(
+        zip(FIGURES, (reward_figure, policy_figure, time_figure), strict=True)
+    )
+    if res.space.has_breaks:
+        out.append((BREAK_FIGURE, break_figure))
+    return out
 
 
 def time_figure(res: AnalysisResult) -> Figure:
@@ -121,12 +182,7 @@ def report_markdown(res: AnalysisResult) -> str:
         "",
         "## Figures",
         "",
-        "![reward](figures/reward.png)",
-        "",
-        "![policy](figures/policy.png)",
-        "",
-        "![time](figures/time.png)",
-        "",
+        *(line for name, _ in figures(res) for line in (f"![{name[:-4]}](figures/{name})", "")),
         "## Reward by state",
         "",
         "Rewards are per step, centred on the states seen at least "
@@ -186,7 +242,7 @@ def write_run(
         write_json(tmp / "metrics.json", res.metrics)
         figs = tmp / "figures"
         figs.mkdir()
-        for name, make in zip(FIGURES, (reward_figure, policy_figure, time_figure), strict=True):
+        for name, make in figures(res):
             make(res).savefig(figs / name, dpi=110)
         atomic_write_text(tmp / "report.md", report_markdown(res))
     return out

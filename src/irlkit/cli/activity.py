@@ -45,6 +45,22 @@ def _parse_step(text: str) -> float:
         raise typer.BadParameter(f"{text!r} is not a step like 1m or 30s") from None
 
 
+def _parse_edges(text: str | None) -> tuple[float, ...] | None:
+    """'0,5,15' (minutes) -> (0.0, 5.0, 15.0); None or '' -> None."""
+    if text is None or not text.strip():
+        return None
+    out = []
+    for i, tok in enumerate(text.split(",")):
+        try:
+            out.append(float(tok))
+        except ValueError:
+            raise typer.BadParameter(
+                f"item {i} ({tok.strip()!r}) of {text!r} is not a number of minutes; "
+                "expected e.g. 0,5,15"
+            ) from None
+    return tuple(out)
+
+
 @activity_app.command("analyze")
 def analyze_cmd(
     export: list[Path] = typer.Argument(..., help="ActivityWatch export(s): JSON or CSV."),
@@ -64,6 +80,15 @@ def analyze_cmd(
         None, help="Local time = UTC + this many hours (default: the timestamps' own zones)."
     ),
     persona: str | None = typer.Option(None, help="Compare with this persona's true reward."),
+    break_edges: str | None = typer.Option(
+        None,
+        help="Minutes, e.g. 0,5,15: the state also carries the length of the previous stretch "
+        "(for Work, the break before it) in these buckets, so the summary can say how long a "
+        "break must be. Off by default.",
+    ),
+    break_span: int = typer.Option(
+        1, help="How many first stretch buckets the previous stretch's length enters."
+    ),
     out: Path | None = typer.Option(None, help="Run folder (default runs/activity-TIMESTAMP)."),
     overwrite: bool = typer.Option(False, help="Replace an existing --out folder."),
     progress: bool = typer.Option(True, help="Show progress."),
@@ -73,6 +98,8 @@ def analyze_cmd(
     from irlkit.activity.report import write_run
 
     config = AnalysisConfig(
+        break_edges=_parse_edges(break_edges),
+        break_span=break_span,
         method=method,
         rules=None if rules is None else str(rules),
         groups=tuple(groups),
@@ -84,6 +111,11 @@ def analyze_cmd(
         utc_offset_hours=utc_offset,
         persona=persona,
     )
+    try:
+        config.validate()  # bad options fail before the export is read
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
     target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
     if (target.exists() or target.is_symlink()) and not overwrite:  # before the long analysis
         typer.echo(
