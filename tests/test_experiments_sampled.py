@@ -90,6 +90,18 @@ def test_acrobot_quick_run(tmp_path) -> None:
     assert m["lp_max_violation"] <= 1e-7
     assert 0.0 <= m["expert_true_reward_satisfaction"] <= 1.0
     assert (tmp_path / "ac/figures/landscapes.png").is_file()
+    assert (
+        "the expert cloned from 20 synthetic controller episodes"
+        in (tmp_path / "ac/report.md").read_text()
+    )
+
+
+def test_acrobot_report_names_the_rollout_expert_as_such() -> None:
+    from irlkit.experiments.acrobot import expert_phrase
+
+    rollout = {"expert": "rollout", "expert_source": "the 21^4 planner improved by lookahead"}
+    assert expert_phrase(rollout) == "is the 21^4 planner improved by lookahead"
+    assert expert_phrase({"expert": "cloned", "expert_source": "x.npz"}) == "cloned from x.npz"
 
 
 def test_bad_configs_are_named() -> None:

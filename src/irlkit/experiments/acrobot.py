@@ -49,7 +49,7 @@ class AcrobotConfig:
             the planner's and its clones' in under half, and then no reward in the span explains
             the clone and the improved policy misleads. The rollout expert costs about 3
             episodes of the planner per decision, so the counts below are sized for it
-            (about 35 minutes on two cores); a cloned expert runs them in minutes.
+            (about 23 minutes on two cores); a cloned expert runs them in minutes.
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
             ``cloned`` and ``demos`` is not given: ``planner``
             (:func:`irlkit.planning.acrobot_expert`) or ``controller`` (the energy-pumping
@@ -292,7 +292,7 @@ def _write(
             title="acrobot: sampled-state LP IRL",
             intro=(
                 f"Acrobot-v1 with {config.n_cells}x{config.n_cells} step bases over theta1 x "
-                f"theta2, the expert cloned from {info_source(m)}, value basis by "
+                f"theta2, the expert {expert_phrase(m)}, value basis by "
                 f"{config.values}, |S0| = {config.n_states} {config.sampler} states, gamma "
                 f"{config.gamma}. The seed report's recovered reward looked random; a reward is "
                 "judged here by the behaviour it produces."
@@ -303,5 +303,9 @@ def _write(
     return out
 
 
-def info_source(metrics: dict[str, Any]) -> str:
-    return str(metrics.get("expert_source", "demonstrations"))
+def expert_phrase(metrics: dict[str, Any]) -> str:
+    """How the report names the expert: the rollout expert, or what it was cloned from."""
+    source = str(metrics.get("expert_source", "demonstrations"))
+    if metrics.get("expert") == "rollout":
+        return f"is {source}"
+    return f"cloned from {source}"
