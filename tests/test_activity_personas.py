@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,7 +11,13 @@ import pytest
 
 from irlkit.activity.analysis import AnalysisConfig, analyze, analyze_buckets
 from irlkit.activity.export import buckets_from_json
-from irlkit.activity.personas import PERSONAS, get_persona, simulate_export, simulate_groups
+from irlkit.activity.personas import (
+    PERSONAS,
+    SESSION_GAP_MINUTES,
+    get_persona,
+    simulate_export,
+    simulate_groups,
+)
 from irlkit.activity.timeline import build_timeline
 
 
@@ -91,3 +98,33 @@ def test_maxent_and_lp_methods_run() -> None:
     pytest.importorskip("irlkit.irl.lp_finite")
     lp = analyze_buckets(buckets, AnalysisConfig(method="lp", bootstrap=0, persona=p.name))
     assert lp.theta.shape == (15,) and np.all(np.isfinite(lp.theta))
+
+
+@pytest.mark.parametrize("name", sorted(PERSONAS))
+def test_timeline_keeps_the_simulated_sessions_apart(name: str) -> None:
+    # deep-worker, 30 days, seed 7 once ended a morning session 9 minutes before the afternoon
+    # one: the timeline (15-minute session gap) joined them and read the afternoon's fresh Work
+    # start as minute 24 of the morning's last Work stretch, a departure the persona cannot make.
+    p = get_persona(name)
+    items = simulate_groups(p, 30, np.random.default_rng(7))
+    tl = build_timeline(buckets_from_json(simulate_export(p, 30, 7)))
+    assert tl.n_sessions == len(items)
+    np.testing.assert_array_equal(np.bincount(tl.session), [g.size for _, _, g in items])
+    np.testing.assert_array_equal(tl.group, np.concatenate([g for _, _, g in items]))
+
+
+def test_close_sessions_end_early_and_too_close_ones_are_refused() -> None:
+    base = get_persona("deep-worker")
+    # the first session would end at 12:30, 6 minutes before the second starts
+    close = dataclasses.replace(base, sessions=((9.0, 3.5), (12.6, 1.0)), jitter_minutes=0.0)
+    items = simulate_groups(close, 2, np.random.default_rng(0))
+    first = [g.size for _, h, g in items if h == 9.0]
+    gap = 12.6 * 60 - 9.0 * 60 - np.array(first)
+    assert np.all(gap >= SESSION_GAP_MINUTES) and max(first) < 210
+    assert [g.size for _, h, g in items if h == 12.6] == [60, 60]
+    tl = build_timeline(buckets_from_json(simulate_export(close, 2, 0)))
+    assert tl.n_sessions == 4
+    assert SESSION_GAP_MINUTES == AnalysisConfig().session_gap_minutes
+    tight = dataclasses.replace(base, sessions=((9.0, 1.0), (9.2, 1.0)), jitter_minutes=0.0)
+    with pytest.raises(ValueError, match=r"'deep-worker': on day 0 .* less than 15 minutes apart"):
+        simulate_groups(tight, 1, np.random.default_rng(0))

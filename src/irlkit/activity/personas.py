@@ -44,6 +44,10 @@ GROUPS = ("Work", "Entertainment", "Other")
 PERSONA_GAMMA = 0.95
 #: The previous-stretch buckets of the ``needs-real-breaks`` persona (minutes).
 BREAK_PERSONA_EDGES = (0.0, 5.0, 10.0, 20.0)
+#: The analysis' default session gap (minutes): a day's sessions are simulated at least this far
+#: apart (a session ends early if needed), or the timeline would join them into one session and
+#: read the next session's fresh start as the previous stretch going on.
+SESSION_GAP_MINUTES = 15.0
 
 
 @dataclass(frozen=True)
@@ -197,7 +201,32 @@ def simulate_groups(
         for d in range(days):
             out.append((d, float(starts[d]), traj[d, : lengths[d]]))
     out.sort(key=lambda x: (x[0], x[1]))
-    return out
+    return _keep_sessions_apart(persona, out)
+
+
+def _keep_sessions_apart(
+    persona: Persona, items: list[tuple[int, float, IntArray]]
+) -> list[tuple[int, float, IntArray]]:
+    """End each session (sorted ``(day, start hour, groups)`` items) early enough that the next
+    one of its day starts at least ``SESSION_GAP_MINUTES`` later, counted in whole exported
+    minutes (starts are floored to the minute on export; one minute of margin for that)."""
+    if len(items) < 2:
+        return items
+    day = np.array([d for d, _, _ in items])
+    start = np.array([h for _, h, _ in items])
+    length = np.array([g.size for _, _, g in items])
+    room = np.full(length.shape, np.inf)
+    gap = np.floor((start[1:] - start[:-1]) * 60.0) - SESSION_GAP_MINUTES - 1.0
+    room[:-1] = np.where(day[1:] == day[:-1], gap, np.inf)
+    bad = np.flatnonzero(room < 1)
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"persona {persona.name!r}: on day {day[i]} the session at {start[i]:.3f} h and the "
+            f"next at {start[i + 1]:.3f} h are less than {SESSION_GAP_MINUTES:g} minutes apart"
+        )
+    keep = np.minimum(length, room).astype(np.int64)
+    return [(d, h, g[:k]) for (d, h, g), k in zip(items, keep.tolist(), strict=True)]
 
 
 # Realistic apps and pages per group: (app, window title, url or "" for a native app).
