@@ -60,6 +60,27 @@ DEFAULT_EDGES: tuple[float, ...] = (0.0, 5.0, 15.0, 30.0, 60.0)
 MAX_STATES = 3000
 
 
+def _unpack(
+    index: IntArray, hours: int, per_group: int, n_split: int, n_previous: int
+) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """``(g, j, p, h)`` of flat indices laid out as group, then the first ``n_split`` positions
+    times ``n_previous`` previous buckets, then the remaining positions (``p = -1``), then the
+    hour block fastest. States (positions = steps) and reward states (= buckets) share it."""
+    h = index % hours
+    rest = index // hours
+    local = rest % per_group
+    g = rest // per_group
+    split = local < n_split * n_previous
+    j = np.where(split, local // n_previous, n_split + local - n_split * n_previous)
+    p = np.where(split, local % n_previous, -1)
+    return (
+        g.astype(np.int64),
+        j.astype(np.int64),
+        p.astype(np.int64),
+        h.astype(np.int64),
+    )
+
+
 @dataclass(frozen=True)
 class ActivitySpace:
     """The state space. ``groups`` names, ``step_minutes`` per step, bucket ``edges`` (minutes,
@@ -223,20 +244,12 @@ class ActivitySpace:
 
     def decode_all(self) -> tuple[IntArray, IntArray, IntArray, IntArray]:
         """``(g, m, p, h)`` of every state, each (S,); ``p`` is -1 where it is not carried."""
-        s = np.arange(self.n_states)
-        h = s % self.hour_blocks
-        rest = s // self.hour_blocks
-        local = rest % self._per_group
-        g = rest // self._per_group
-        c, P = self.n_carry, self.n_previous
-        carried = local < c * P
-        m = np.where(carried, local // P, c + local - c * P)
-        p = np.where(carried, local % P, -1)
-        return (
-            g.astype(np.int64),
-            m.astype(np.int64),
-            p.astype(np.int64),
-            h.astype(np.int64),
+        return _unpack(
+            np.arange(self.n_states),
+            self.hour_blocks,
+            self._per_group,
+            self.n_carry,
+            self.n_previous,
         )
 
     def reward_state_of(self) -> IntArray:
@@ -250,20 +263,12 @@ class ActivitySpace:
     def reward_index(self) -> tuple[IntArray, IntArray, IntArray, IntArray]:
         """``(g, k, p, h)`` of every reward state, each (R,): group, stretch bucket, previous
         bucket (-1 where the reward does not depend on it) and hour block."""
-        r = np.arange(self.n_reward_states)
-        h = r % self.hour_blocks
-        rest = r // self.hour_blocks
-        local = rest % self._reward_per_group
-        g = rest // self._reward_per_group
-        span, P = self._span, self.n_previous
-        split = local < span * P
-        k = np.where(split, local // P, span + local - span * P)
-        p = np.where(split, local % P, -1)
-        return (
-            g.astype(np.int64),
-            k.astype(np.int64),
-            p.astype(np.int64),
-            h.astype(np.int64),
+        return _unpack(
+            np.arange(self.n_reward_states),
+            self.hour_blocks,
+            self._reward_per_group,
+            self._span,
+            self.n_previous,
         )
 
     def features(self) -> FloatArray:
