@@ -19,8 +19,8 @@ import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import run_episodes
-from irlkit.evaluation import RewardFeature, greedy_keep_expert
-from irlkit.experiments._sampled import cloned_expert, true_state_reward
+from irlkit.evaluation import RewardFeature, greedy_keep_expert, task_state_reward
+from irlkit.experiments._sampled import cloned_expert
 from irlkit.irl.samplers import on_policy_states
 from irlkit.planning import acrobot_expert, rollout_expert
 from irlkit.values import successor_values
@@ -41,7 +41,7 @@ def main() -> None:
         "clone of 20 planner episodes": clone,
         "rollout expert (planner + exact lookahead)": rollout_expert(env, planner),
     }
-    task = RewardFeature(true_state_reward(env), env.state_dim, 1.0)
+    task = RewardFeature(task_state_reward(env), env.state_dim, 1.0)
     starts = env.reset(rng, args.starts)
     rows = []
     for name, policy in experts.items():

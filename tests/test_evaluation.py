@@ -74,3 +74,14 @@ def test_projected_rewards_match_linear_rewards() -> None:
     assert proj.n_features == 4 and proj.max_abs == feats.max_abs
     expected = np.column_stack([LinearReward(feats, a)(states) for a in alphas])
     np.testing.assert_allclose(proj(states), expected, atol=1e-12)
+
+
+def test_task_state_reward_pays_minus_one_until_termination():
+    from irlkit.envs.mountaincar import MountainCar
+    from irlkit.evaluation import task_state_reward
+    from irlkit.experiments._sampled import true_state_reward
+
+    env = MountainCar()
+    states = np.array([[-0.5, 0.0], [0.49, 0.01], [0.5, 0.0], [0.6, 0.07]])
+    np.testing.assert_array_equal(task_state_reward(env)(states), [-1.0, -1.0, 0.0, 0.0])
+    assert true_state_reward is task_state_reward

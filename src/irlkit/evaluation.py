@@ -25,6 +25,19 @@ RewardFn = Callable[[FloatArray], FloatArray]
 TIE_RTOL = 1e-9
 
 
+def task_state_reward(env: BatchedEnv) -> RewardFn:
+    """The task's reward as a state reward: -1 in every non-terminal state, 0 in terminal ones.
+
+    MountainCar and Acrobot pay -1 for every step until the episode terminates; as a reward of
+    the state occupied, with terminal states absorbing and worth nothing, that is this function.
+    """
+
+    def reward(states: FloatArray) -> FloatArray:
+        return np.where(env.is_terminal(states), 0.0, -1.0)
+
+    return reward
+
+
 @dataclass(frozen=True, eq=False)
 class RewardFeature:
     """A scalar reward seen as a one-function feature map, so rollouts value it directly."""

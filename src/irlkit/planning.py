@@ -531,13 +531,12 @@ def rollout_expert(
 
     Why it exists: IRL's constraints ask that the expert's action be best under its own values.
     On Acrobot the 21^4 planner (78.7 steps) and its clones pass that test under the task's own
-    reward in fewer than half of their on-policy states; the rollout expert of that planner
-    (about 65 steps) passes it in about 90% (see ``irlkit run acrobot``'s
+    reward in about half of their on-policy states; the rollout expert of that planner
+    (about 65 steps) passes it in 92-94% (see ``irlkit run acrobot``'s
     ``expert_true_reward_satisfaction``).
     """
-    from irlkit.evaluation import ImprovedPolicy
+    from irlkit.evaluation import ImprovedPolicy, task_state_reward
 
-    def task_reward(states: FloatArray) -> FloatArray:
-        return np.where(env.is_terminal(states), 0.0, -1.0)
-
-    return ImprovedPolicy(env, base, task_reward, gamma=gamma, horizon=horizon, bound=1.0)
+    return ImprovedPolicy(
+        env, base, task_state_reward(env), gamma=gamma, horizon=horizon, bound=1.0
+    )

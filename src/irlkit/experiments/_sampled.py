@@ -24,6 +24,7 @@ from irlkit.evaluation import (
     greedy_keep_expert,
     improved_behaviours,
     random_basis_rewards,
+    task_state_reward,
 )
 from irlkit.features import Concat, FeatureMap
 from irlkit.irl.lp_sampled import LinearReward, SampledLPIRL
@@ -93,17 +94,8 @@ class Stages:
         self.seconds[name] = time.perf_counter() - t0
 
 
-def true_state_reward(env: BatchedEnv) -> RewardFn:
-    """The task's reward as a state reward: -1 in every non-terminal state, 0 in terminal ones.
-
-    MountainCar and Acrobot pay -1 for every step until the episode terminates; as a reward of
-    the state occupied, with terminal states absorbing and worth nothing, that is this function.
-    """
-
-    def reward(states: FloatArray) -> FloatArray:
-        return np.where(env.is_terminal(states), 0.0, -1.0)
-
-    return reward
+#: The task's reward as a state reward (-1 until termination, 0 in terminal states).
+true_state_reward = task_state_reward
 
 
 def value_basis(
@@ -127,7 +119,7 @@ def value_basis(
     expert with ``epsilon`` random actions from the start distribution, then predict at the
     successors; terminating successors are worth 0.
     """
-    from irlkit.values import TD0, GradientMC, TDLambda, collect_transitions, successor_values
+    from irlkit.values import TD0, GradientMC, TDLambda, collect_transitions
 
     if estimator == "rollout":
         return successor_values(
