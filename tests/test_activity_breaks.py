@@ -318,7 +318,9 @@ def test_summary_without_breaks_says_why_not() -> None:
 def test_maxent_and_lp_run_with_breaks() -> None:
     p = get_persona(BREAKS)
     buckets = buckets_from_json(simulate_export(p, 12, 3))
-    cfg = AnalysisConfig(bootstrap=0, persona=BREAKS, break_edges=BREAK_PERSONA_EDGES)
+    cfg = AnalysisConfig(
+        bootstrap=0, persona=BREAKS, break_edges=BREAK_PERSONA_EDGES, intervals="bootstrap"
+    )  # the fits are the point here, not the intervals
     me = analyze_buckets(buckets, dataclasses.replace(cfg, method="maxent"))
     assert me.metrics["spearman_true"] >= 0.85
     pytest.importorskip("irlkit.irl.lp_finite")

@@ -139,6 +139,8 @@ def test_rules_groups_and_hour_blocks(tmp_path: Path) -> None:
             "2",
             "--bootstrap",
             "0",
+            "--intervals",
+            "bootstrap",
             "--no-progress",
             "--out",
             str(out),

@@ -61,8 +61,13 @@ def test_recovery_on_fading_focus_30_days(tmp_path: Path) -> None:
     res = analyze(path, AnalysisConfig(bootstrap=0, persona="fading-focus"))
     assert res.metrics["spearman_true"] >= 0.9
     assert res.metrics["n_states_compared"] >= 7
-    assert "interval_coverage_true" not in res.metrics
+    # no resamples: no bootstrap intervals; the profile-likelihood ones need none
+    assert "bootstrap_interval_coverage_true" not in res.metrics
+    assert res.metrics["interval_method"] == "profile"
+    assert res.metrics["interval_coverage_true"] == res.metrics["profile_interval_coverage_true"]
+    assert res.metrics["interval_coverage_true"] > 0.5  # most states
     assert "after about" in res.summary
+    assert "of the profile intervals cover the truth" in res.summary
 
 
 @pytest.mark.slow
@@ -76,15 +81,20 @@ def test_recovery_with_bootstrap_every_persona(name: str) -> None:
     res = analyze_buckets(buckets, config)
     m = res.metrics
     assert m["spearman_true"] >= 0.9, m
-    assert 0.0 <= m["interval_coverage_true"] <= 1.0
-    assert np.all(res.lower <= res.upper + 1e-12)
+    assert 0.0 <= m["bootstrap_interval_coverage_true"] <= 1.0
+    assert m["profile_interval_coverage_true"] > 0.5, m  # most states
+    well = res.visits >= config.min_visits
+    assert np.all(res.lower[well] <= res.upper[well] + 1e-12)
+    assert np.all(res.bootstrap_lower <= res.bootstrap_upper + 1e-12)
 
 
 def test_bootstrap_same_seed_same_intervals() -> None:
     buckets = buckets_from_json(simulate_export(get_persona("deep-worker"), 6, 2))
-    a = analyze_buckets(buckets, AnalysisConfig(bootstrap=2, seed=1))
-    b = analyze_buckets(buckets, AnalysisConfig(bootstrap=2, seed=1))
-    c = analyze_buckets(buckets, AnalysisConfig(bootstrap=2, seed=2))
+    cfg = AnalysisConfig(bootstrap=2, seed=1, intervals="bootstrap")
+    a = analyze_buckets(buckets, cfg)
+    b = analyze_buckets(buckets, cfg)
+    c = analyze_buckets(buckets, dataclasses.replace(cfg, seed=2))
+    assert np.all(np.isnan(a.profile_lower))  # not shown, not computed
     np.testing.assert_array_equal(a.lower, b.lower)
     np.testing.assert_array_equal(a.upper, b.upper)
     assert not np.array_equal(a.upper, c.upper)
@@ -93,7 +103,9 @@ def test_bootstrap_same_seed_same_intervals() -> None:
 def test_maxent_and_lp_methods_run() -> None:
     p = get_persona("fading-focus")
     buckets = buckets_from_json(simulate_export(p, 8, 4))
-    me = analyze_buckets(buckets, AnalysisConfig(method="maxent", bootstrap=0, persona=p.name))
+    me = analyze_buckets(
+        buckets, AnalysisConfig(method="maxent", bootstrap=0, persona=p.name, intervals="bootstrap")
+    )
     assert me.metrics["spearman_true"] >= 0.8
     pytest.importorskip("irlkit.irl.lp_finite")
     lp = analyze_buckets(buckets, AnalysisConfig(method="lp", bootstrap=0, persona=p.name))
@@ -128,3 +140,88 @@ def test_close_sessions_end_early_and_too_close_ones_are_refused() -> None:
     tight = dataclasses.replace(base, sessions=((9.0, 1.0), (9.2, 1.0)), jitter_minutes=0.0)
     with pytest.raises(ValueError, match=r"'deep-worker': on day 0 .* less than 15 minutes apart"):
         simulate_groups(tight, 1, np.random.default_rng(0))
+
+
+def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_threshold(
+    tmp_path: Path,
+) -> None:
+    """An independent check of the profile intervals: refit with one centred reward held at
+    an interval end (the others free, L-BFGS-B); the best log-likelihood there is exactly the
+    threshold below the maximum, and holding it beyond the end costs more."""
+    from scipy.optimize import minimize
+    from scipy.stats import chi2
+
+    from irlkit.activity.model import transition_counts_of
+    from irlkit.irl.maxent import discounted_objective, state_action_features
+
+    path = tmp_path / "ff.json"
+    path.write_text(json.dumps(simulate_export(get_persona("fading-focus"), 8, 5)))
+    cfg = AnalysisConfig(bootstrap=0)
+    res = analyze(path, cfg)
+    assert res.config.interval_method == "profile"
+    well = res.visits >= cfg.min_visits
+    idx = np.flatnonzero(well)
+    counts = transition_counts_of(res.data)
+    n = counts.sum()
+    phi = state_action_features(res.space.features(), res.mdp.n_states, res.mdp.n_actions)
+
+    def nll(th: np.ndarray) -> tuple[float, np.ndarray]:
+        loss, g = discounted_objective(th, res.mdp.P, res.mdp.gamma, phi, counts, "mce")
+        return n * loss + 0.5 * cfg.l2 * th @ th, n * g + cfg.l2 * th
+
+    w = well / well.sum()
+
+    def held(j: int, value: float) -> float:
+        # theta_j is set so that theta_j - w @ theta == value; the rest are free
+        k = np.ones(res.space.n_reward_states, dtype=bool)
+        k[j] = False
+
+        def full(z: np.ndarray) -> np.ndarray:
+            th = np.zeros(res.space.n_reward_states)
+            th[k] = z
+            th[j] = (value + w[k] @ z) / (1.0 - w[j])
+            return th
+
+        def f(z: np.ndarray) -> tuple[float, np.ndarray]:
+            v, g = nll(full(z))
+            return v, g[k] + g[j] * w[k] / (1.0 - w[j])
+
+        r = minimize(f, np.zeros(k.sum()), jac=True, method="L-BFGS-B", options={"gtol": 1e-9})
+        return float(r.fun)
+
+    f0 = minimize(nll, np.zeros(res.space.n_reward_states), jac=True, method="L-BFGS-B").fun
+    q = chi2.ppf(cfg.level, 1) / 2.0
+    for j in idx[:3]:
+        for end, out in ((res.profile_lower[j], -0.05), (res.profile_upper[j], 0.05)):
+            assert held(j, end) - f0 == pytest.approx(q, abs=0.02)
+            assert held(j, end + out) - f0 > q + 0.01
+    assert np.all(res.lower[idx] == res.profile_lower[idx])
+    assert np.all(np.isnan(res.profile_lower[~well]))
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"intervals": "wald"}, "intervals must be one of auto, profile, bootstrap"),
+        ({"intervals": "profile", "method": "lp"}, "profile intervals need a likelihood"),
+        ({"l2": -1.0}, "l2 must be >= 0"),
+    ],
+)
+def test_bad_interval_options(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        AnalysisConfig(**kw).validate()
+
+
+def test_auto_intervals_follow_the_method() -> None:
+    assert AnalysisConfig().interval_method == "profile"
+    assert AnalysisConfig(method="maxent").interval_method == "profile"
+    assert AnalysisConfig(method="lp").interval_method == "bootstrap"
+    assert AnalysisConfig(intervals="bootstrap").interval_method == "bootstrap"
+
+
+def test_the_prior_does_not_grow_with_the_data() -> None:
+    from irlkit.activity.analysis import per_step_l2
+
+    counts = np.ones((4, 3, 4))
+    assert per_step_l2(0.1, counts) * counts.sum() == pytest.approx(0.1)
+    assert per_step_l2(0.1, 2 * counts) == pytest.approx(per_step_l2(0.1, counts) / 2)

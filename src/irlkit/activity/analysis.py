@@ -27,12 +27,15 @@ from irlkit.activity.model import (
 from irlkit.activity.personas import get_persona
 from irlkit.activity.timeline import Timeline, build_timeline
 from irlkit.irl.maxent import MaxCausalEntIRL, MaxEntIRL, mce_soft_vi
+from irlkit.irl.profile import ProfileIntervals, profile_intervals
 from irlkit.mdp import FiniteMDP
 from irlkit.metrics import pearson, spearman
 
 FloatArray = NDArray[np.float64]
 Method = Literal["maxent", "mce", "lp"]
 METHODS: tuple[str, ...] = ("maxent", "mce", "lp")
+#: ``auto``: profile-likelihood intervals for MaxEnt and MCE, bootstrap ones for the LP.
+INTERVALS: tuple[str, ...] = ("auto", "profile", "bootstrap")
 
 
 @dataclass(frozen=True)
@@ -49,9 +52,22 @@ class AnalysisConfig:
         hour_blocks: blocks of the day in the state (1 = no hour of day).
         session_gap_minutes: a gap at least this long starts a new session.
         gamma: discount per step of the modelled person.
-        l2: L2 weight of the MaxEnt/MCE objective (mean log-likelihood per step).
-        bootstrap: resamples over days for the intervals (0 = none).
-        level: the intervals' coverage (0.9 = 5th to 95th percentile).
+        l2: precision of a Gaussian prior on each reward (nats^-2): ``l2 / 2 * |theta|^2`` is
+            added to the total negative log-likelihood of MaxEnt/MCE. Its weight does not grow
+            with the data, so its pull towards 0 fades as days accumulate (0.1 is a prior
+            standard deviation of about 3 nats per step).
+        intervals: which intervals the figures, report and summary show: ``profile``
+            (likelihood ratio, :mod:`irlkit.irl.profile`), ``bootstrap`` (percentiles of the
+            resamples over days) or ``auto`` (profile for maxent and mce, bootstrap for lp).
+            Bootstrap intervals are computed whenever ``bootstrap`` > 0 (the break-length
+            sentences use them), profile ones when shown; ``metrics.json`` has the coverage of
+            each computed kind. Where nobody
+            leaves a state its reward is pinned from one side only; the resamples then all land
+            near the estimate and percentile intervals miss the truth (measured on the
+            ``needs-real-breaks`` persona), while the likelihood ratio sees the flat side.
+        bootstrap: resamples over days for the bootstrap intervals (0 = none; shown
+            bootstrap intervals are then NaN).
+        level: the intervals' coverage (0.9: 5th to 95th percentile; chi2_1 at 0.9).
         min_visits: reward states seen fewer times are left out of rankings and summaries.
         seed: seeds the bootstrap.
         utc_offset_hours: fixes local time (None: the timestamps' own zones).
@@ -72,7 +88,8 @@ class AnalysisConfig:
     hour_blocks: int = 1
     session_gap_minutes: float = 15.0
     gamma: float = 0.95
-    l2: float = 1e-4
+    l2: float = 0.1
+    intervals: str = "auto"
     bootstrap: int = 50
     level: float = 0.9
     min_visits: int = 20
@@ -91,7 +108,22 @@ class AnalysisConfig:
             raise ValueError("bootstrap and min_visits must be >= 0")
         if not 0.0 < self.level < 1.0:
             raise ValueError(f"level must be in (0, 1); got {self.level}")
+        if self.l2 < 0:
+            raise ValueError(f"l2 must be >= 0; got {self.l2}")
+        if self.intervals not in INTERVALS:
+            raise ValueError(
+                f"intervals must be one of {', '.join(INTERVALS)}; got {self.intervals!r}"
+            )
+        if self.intervals == "profile" and self.method == "lp":
+            raise ValueError("profile intervals need a likelihood: use --method mce or maxent")
         self.space(GroupMap.parse(list(self.groups)).names)  # the space's own checks
+
+    @property
+    def interval_method(self) -> str:
+        """``profile`` or ``bootstrap``: what ``auto`` means for this method."""
+        if self.intervals != "auto":
+            return self.intervals
+        return "bootstrap" if self.method == "lp" else "profile"
 
     def space(self, groups: tuple[str, ...]) -> ActivitySpace:
         """The activity space of this configuration for the group names ``groups``."""
@@ -125,6 +157,15 @@ class AnalysisResult:
     summary: str = ""
     #: ``(B, R)`` the centred reward of each bootstrap resample (B = 0 without bootstrap).
     samples: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: Both kinds of interval, ``(R,)`` each, NaN where not computed (``lower``/``upper`` are
+    #: one of them: :attr:`AnalysisConfig.interval_method`). Profile intervals are computed for
+    #: the states seen ``min_visits`` times; ``profile_open`` marks those with an end at the
+    #: search box (the likelihood barely constrains that side).
+    bootstrap_lower: FloatArray = field(default_factory=lambda: np.zeros(0))
+    bootstrap_upper: FloatArray = field(default_factory=lambda: np.zeros(0))
+    profile_lower: FloatArray = field(default_factory=lambda: np.zeros(0))
+    profile_upper: FloatArray = field(default_factory=lambda: np.zeros(0))
+    profile_open: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
 def centre(theta: FloatArray, mask: NDArray[np.bool_]) -> FloatArray:
@@ -160,6 +201,63 @@ def fit_reward(
     raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
 
 
+def per_step_l2(l2: float, counts: FloatArray) -> float:
+    """The estimators' L2 weight (on the mean log-likelihood per step) of a prior of precision
+    ``l2`` on the total log-likelihood of ``counts``."""
+    return float(l2) / max(float(np.sum(counts)), 1.0)
+
+
+def reward_profile_intervals(
+    mdp: FiniteMDP,
+    space: ActivitySpace,
+    counts: FloatArray,
+    config: AnalysisConfig,
+    theta: FloatArray,
+    well: NDArray[np.bool_],
+    *,
+    progress: bool = False,
+) -> ProfileIntervals:
+    """Likelihood-ratio intervals of the centred reward of each ``well`` state.
+
+    The likelihood is the one the reward was fitted by (MaxEnt or MCE, total nats, with the
+    prior of :attr:`AnalysisConfig.l2`); each contrast is a state's reward minus the mean over
+    ``well`` states, as the reported reward is.
+    """
+    from irlkit.irl.maxent import discounted_objective, state_action_features
+
+    if config.method not in ("mce", "maxent"):
+        raise ValueError(f"profile intervals need method mce or maxent; got {config.method!r}")
+    phi = state_action_features(space.features(), mdp.n_states, mdp.n_actions)
+    n = float(np.sum(counts))
+    lam = float(config.l2)
+    cache: dict[str, FloatArray] = {}
+    kind: Literal["mce", "maxent"] = "mce" if config.method == "mce" else "maxent"
+
+    def nll(th: FloatArray) -> tuple[float, FloatArray]:
+        loss, grad = discounted_objective(th, mdp.P, mdp.gamma, phi, counts, kind, cache)
+        return n * loss + 0.5 * lam * float(th @ th), n * grad + lam * th
+
+    idx = np.flatnonzero(well)
+    C = np.eye(space.n_reward_states)[idx] - well / well.sum()
+    ctx: Any = None
+    on_step: Callable[[], None] | None = None
+    if progress:
+        from rich.progress import Progress
+
+        ctx = Progress(transient=True)
+        ctx.start()
+        task = ctx.add_task("profile-likelihood intervals", total=idx.size)
+
+        def on_step() -> None:
+            ctx.advance(task)
+
+    try:
+        return profile_intervals(nll, theta, C, level=config.level, on_step=on_step)
+    finally:
+        if ctx is not None:
+            ctx.stop()
+
+
 def analyze_buckets(
     buckets: Sequence[Bucket],
     config: AnalysisConfig,
@@ -184,7 +282,7 @@ def analyze_buckets(
         raise ValueError("the timeline has no pair of consecutive steps to learn from")
     mdp = build_mdp(data, config.gamma)
     counts = transition_counts_of(data)
-    theta = fit_reward(mdp, space, counts, config.method, l2=config.l2)
+    theta = fit_reward(mdp, space, counts, config.method, l2=per_step_l2(config.l2, counts))
     rs = space.reward_state_of()
     visits = np.bincount(rs, weights=data.visits, minlength=space.n_reward_states).astype(
         np.float64
@@ -195,10 +293,22 @@ def analyze_buckets(
     boot = _bootstrap(data, mdp, space, config, theta, well, progress=progress)
     q = (1.0 - config.level) / 2.0
     if boot.shape[0]:
-        lower = np.quantile(boot, q, axis=0)
-        upper = np.quantile(boot, 1.0 - q, axis=0)
+        b_lower = np.quantile(boot, q, axis=0)
+        b_upper = np.quantile(boot, 1.0 - q, axis=0)
     else:
-        lower = upper = np.full_like(theta_c, np.nan)
+        b_lower = b_upper = np.full_like(theta_c, np.nan)
+    p_lower = np.full_like(theta_c, np.nan)
+    p_upper = np.full_like(theta_c, np.nan)
+    p_open = np.zeros(theta_c.shape, dtype=bool)
+    if config.interval_method == "profile" and well.any():
+        prof = reward_profile_intervals(mdp, space, counts, config, theta, well, progress=progress)
+        idx = np.flatnonzero(well)
+        p_lower[idx], p_upper[idx] = prof.lower, prof.upper
+        p_open[idx] = prof.open_lower | prof.open_upper
+    if config.interval_method == "profile":
+        lower, upper = p_lower, p_upper
+    else:
+        lower, upper = b_lower, b_upper
 
     n_sa = counts.sum(axis=2)
     policy = estimate_policy(n_sa)
@@ -238,6 +348,11 @@ def analyze_buckets(
         model_policy,
         truth,
         samples=boot,
+        bootstrap_lower=b_lower,
+        bootstrap_upper=b_upper,
+        profile_lower=p_lower,
+        profile_upper=p_upper,
+        profile_open=p_open,
     )
     res.metrics = _metrics(res, buckets)
     res.summary = summarize(res)
@@ -278,7 +393,14 @@ def _bootstrap(
             pick = rng.integers(0, days.size, size=days.size)
             w = np.bincount(pick, minlength=days.size).astype(np.float64)[day_idx]
             counts = transition_counts_of(data, w)
-            th = fit_reward(mdp, space, counts, config.method, l2=config.l2, theta0=theta)
+            th = fit_reward(
+                mdp,
+                space,
+                counts,
+                config.method,
+                l2=per_step_l2(config.l2, counts),
+                theta0=theta,
+            )
             out[b] = centre(th, well)
             step()
     finally:
@@ -300,6 +422,8 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         "n_reward_states": sp.n_reward_states,
         "n_reward_states_visited": int(well.sum()),
         "method": res.config.method,
+        "interval_method": res.config.interval_method,
+        "profile_open_intervals": int(np.sum(res.profile_open & well)),
     }
     minutes = np.bincount(tl.group, minlength=sp.n_groups) * sp.step_minutes
     for g, name in enumerate(sp.groups):
@@ -309,15 +433,27 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         m[f"reward_{key}"] = float(res.theta[i])
         m[f"reward_{key}_lower"] = float(res.lower[i])
         m[f"reward_{key}_upper"] = float(res.upper[i])
+        for kind in ("bootstrap", "profile"):
+            m[f"reward_{key}_{kind}_lower"] = float(getattr(res, f"{kind}_lower")[i])
+            m[f"reward_{key}_{kind}_upper"] = float(getattr(res, f"{kind}_upper")[i])
         m[f"visits_{key}"] = int(res.visits[i])
     if res.truth is not None:
         t, e = res.truth[well], res.theta[well]
         m["spearman_true"] = spearman(e, t) if e.size > 1 else None
         m["pearson_true"] = pearson(e, t) if e.size > 1 else None
         m["max_abs_error_true"] = float(np.max(np.abs(e - t))) if e.size else float("nan")
-        if res.config.bootstrap:
-            inside = (res.truth >= res.lower) & (res.truth <= res.upper)
-            m["interval_coverage_true"] = float(inside[well].mean()) if well.any() else float("nan")
+        for kind in ("", "bootstrap_", "profile_"):
+            lo, hi = (
+                (res.lower, res.upper)
+                if not kind
+                else (
+                    getattr(res, f"{kind}lower"),
+                    getattr(res, f"{kind}upper"),
+                )
+            )
+            if well.any() and np.all(np.isfinite(lo[well])):
+                inside = (res.truth >= lo) & (res.truth <= hi)
+                m[f"{kind}interval_coverage_true"] = float(inside[well].mean())
         m["n_states_compared"] = int(well.sum())
     eff = break_effect(res)
     if eff is not None:
@@ -567,6 +703,12 @@ def _by_bucket(
     return th.reshape(sp.n_groups, sp.n_buckets), ok.reshape(sp.n_groups, sp.n_buckets)
 
 
+def _other_coverage(res: AnalysisResult) -> str:
+    other = "bootstrap" if res.config.interval_method == "profile" else "profile"
+    cov = res.metrics.get(f"{other}_interval_coverage_true")
+    return "" if cov is None else f" ({other}: {100 * cov:.0f}%)"
+
+
 def summarize(res: AnalysisResult) -> str:
     """Plain-language sentences about the first group (work) and the second (the break)."""
     sp, tl = res.space, res.timeline
@@ -617,8 +759,10 @@ def summarize(res: AnalysisResult) -> str:
             f"Against the persona's true reward: Spearman {res.metrics['spearman_true']:.3f} over "
             f"{res.metrics['n_states_compared']} states"
             + (
-                f", {100 * res.metrics['interval_coverage_true']:.0f}% of intervals cover "
-                "the truth."
+                f", {100 * res.metrics['interval_coverage_true']:.0f}% of the "
+                f"{res.config.interval_method} intervals cover the truth"
+                + _other_coverage(res)
+                + "."
                 if "interval_coverage_true" in res.metrics
                 else "."
             )

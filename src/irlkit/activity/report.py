@@ -18,6 +18,10 @@ FIGURES = ("reward.png", "policy.png", "time.png")
 BREAK_FIGURE = "break.png"
 
 
+#: How each kind of interval is named in figures and reports.
+INTERVAL_NAMES = {"profile": "profile-likelihood", "bootstrap": "bootstrap"}
+
+
 def _by_group_bucket(res: AnalysisResult, values: np.ndarray) -> np.ndarray:
     """``(G, K)`` mean of a reward-state array over hour blocks (plain) and previous-stretch
     buckets (weighted by visits), ignoring NaN (all-NaN cells give NaN)."""
@@ -58,7 +62,8 @@ def reward_figure(res: AnalysisResult) -> Figure:
     ax.set_xlabel("minutes in the current stretch")
     ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
     level = int(100 * res.config.level)
-    title = f"Recovered reward ({res.config.method}), {level}% bootstrap intervals"
+    kind = INTERVAL_NAMES[res.config.interval_method]
+    title = f"Recovered reward ({res.config.method}), {level}% {kind} intervals"
     ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
     ax.axhline(0.0, color="0.8", lw=0.8)
     ax.legend(fontsize=8)
@@ -170,11 +175,14 @@ def report_markdown(res: AnalysisResult) -> str:
     """``report.md``: what was run, the summary, figures, and the reward table."""
     sp = res.space
     names = sp.reward_state_names()
+    kinds = [k for k in ("profile", "bootstrap") if np.isfinite(getattr(res, f"{k}_lower")).any()]
     lines = [
         "# Activity IRL report",
         "",
         f"Method: `{res.config.method}` (discount {res.config.gamma} per "
-        f"{sp.step_minutes:g}-minute step), {res.config.bootstrap} bootstrap resamples over days.",
+        f"{sp.step_minutes:g}-minute step), {res.config.bootstrap} bootstrap resamples over days; "
+        f"the figures and summary show the {INTERVAL_NAMES[res.config.interval_method]} "
+        f"intervals ({int(100 * res.config.level)}%).",
         "",
         "## Summary",
         "",
@@ -186,16 +194,25 @@ def report_markdown(res: AnalysisResult) -> str:
         "## Reward by state",
         "",
         "Rewards are per step, centred on the states seen at least "
-        f"{res.config.min_visits} times (a state reward is identified only up to a constant).",
+        f"{res.config.min_visits} times (a state reward is identified only up to a constant). "
+        "Profile-likelihood intervals are computed for those states only; an open one reached "
+        "the search box on a side the data barely constrain.",
         "",
-        "| state | visits | reward | interval |" + (" truth |" if res.truth is not None else ""),
-        "| --- | ---: | ---: | --- |" + (" ---: |" if res.truth is not None else ""),
+        "| state | visits | reward |"
+        + "".join(f" {INTERVAL_NAMES[k]} interval |" for k in kinds)
+        + (" truth |" if res.truth is not None else ""),
+        "| --- | ---: | ---: |"
+        + " --- |" * len(kinds)
+        + (" ---: |" if res.truth is not None else ""),
     ]
     for i, n in enumerate(names):
-        row = (
-            f"| {n} | {int(res.visits[i])} | {res.theta[i]:+.3f} | "
-            f"[{res.lower[i]:+.3f}, {res.upper[i]:+.3f}] |"
-        )
+        row = f"| {n} | {int(res.visits[i])} | {res.theta[i]:+.3f} |"
+        for k in kinds:
+            lo, hi = getattr(res, f"{k}_lower")[i], getattr(res, f"{k}_upper")[i]
+            cell = f"[{lo:+.3f}, {hi:+.3f}]" if np.isfinite(lo) else "-"
+            if k == "profile" and res.profile_open[i]:
+                cell += " (open)"
+            row += f" {cell} |"
         if res.truth is not None:
             row += f" {res.truth[i]:+.3f} |"
         lines.append(row)

@@ -74,6 +74,11 @@ def analyze_cmd(
     method: str = typer.Option("mce", help="maxent, mce or lp."),
     gamma: float = typer.Option(0.95, help="Discount per step."),
     hour_blocks: int = typer.Option(1, help="Blocks of the day in the state (1 = none)."),
+    intervals: str = typer.Option(
+        "auto",
+        help="Intervals shown: profile (likelihood ratio), bootstrap, or auto (profile for "
+        "maxent and mce, bootstrap for lp).",
+    ),
     bootstrap: int = typer.Option(50, help="Bootstrap resamples over days."),
     seed: int = typer.Option(0, help="Seed of the bootstrap."),
     utc_offset: float | None = typer.Option(
@@ -106,6 +111,7 @@ def analyze_cmd(
         step_minutes=_parse_step(step),
         hour_blocks=hour_blocks,
         gamma=gamma,
+        intervals=intervals,
         bootstrap=bootstrap,
         seed=seed,
         utc_offset_hours=utc_offset,
