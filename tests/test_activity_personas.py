@@ -225,3 +225,13 @@ def test_the_prior_does_not_grow_with_the_data() -> None:
     counts = np.ones((4, 3, 4))
     assert per_step_l2(0.1, counts) * counts.sum() == pytest.approx(0.1)
     assert per_step_l2(0.1, 2 * counts) == pytest.approx(per_step_l2(0.1, counts) / 2)
+
+
+def test_progress_bars_change_nothing() -> None:
+    buckets = buckets_from_json(simulate_export(get_persona("fading-focus"), 4, 1))
+    cfg = AnalysisConfig(bootstrap=2)
+    quiet = analyze_buckets(buckets, cfg)
+    shown = analyze_buckets(buckets, cfg, progress=True)
+    for name in ("theta", "profile_lower", "profile_upper", "bootstrap_lower", "bootstrap_upper"):
+        np.testing.assert_array_equal(getattr(quiet, name), getattr(shown, name))
+    assert np.isfinite(shown.profile_lower).any() and np.isfinite(shown.bootstrap_lower).any()

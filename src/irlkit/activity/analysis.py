@@ -4,7 +4,8 @@ bootstrap intervals over days -> metrics and a plain-language summary."""
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -201,6 +202,19 @@ def fit_reward(
     raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
 
 
+@contextmanager
+def _progress(label: str, total: int, enabled: bool) -> Iterator[Callable[[], None]]:
+    """A transient rich progress bar of ``total`` steps (or nothing): yields "advance one"."""
+    if not enabled:
+        yield lambda: None
+        return
+    from rich.progress import Progress
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task(label, total=total)
+        yield lambda: bar.advance(task)
+
+
 def per_step_l2(l2: float, counts: FloatArray) -> float:
     """The estimators' L2 weight (on the mean log-likelihood per step) of a prior of precision
     ``l2`` on the total log-likelihood of ``counts``."""
@@ -239,23 +253,8 @@ def reward_profile_intervals(
 
     idx = np.flatnonzero(well)
     C = np.eye(space.n_reward_states)[idx] - well / well.sum()
-    ctx: Any = None
-    on_step: Callable[[], None] | None = None
-    if progress:
-        from rich.progress import Progress
-
-        ctx = Progress(transient=True)
-        ctx.start()
-        task = ctx.add_task("profile-likelihood intervals", total=idx.size)
-
-        def on_step() -> None:
-            ctx.advance(task)
-
-    try:
-        return profile_intervals(nll, theta, C, level=config.level, on_step=on_step)
-    finally:
-        if ctx is not None:
-            ctx.stop()
+    with _progress("profile-likelihood intervals", idx.size, progress) as step:
+        return profile_intervals(nll, theta, C, level=config.level, on_step=step)
 
 
 def analyze_buckets(
@@ -376,19 +375,7 @@ def _bootstrap(
     if B == 0:
         return out
     rng = np.random.default_rng(config.seed)
-    step: Callable[[], None] = lambda: None  # noqa: E731
-    ctx: Any = None
-    if progress:
-        from rich.progress import Progress
-
-        ctx = Progress(transient=True)
-        ctx.start()
-        task = ctx.add_task("bootstrap over days", total=B)
-
-        def step() -> None:
-            ctx.advance(task)
-
-    try:
+    with _progress("bootstrap over days", B, progress) as step:
         for b in range(B):
             pick = rng.integers(0, days.size, size=days.size)
             w = np.bincount(pick, minlength=days.size).astype(np.float64)[day_idx]
@@ -403,9 +390,6 @@ def _bootstrap(
             )
             out[b] = centre(th, well)
             step()
-    finally:
-        if ctx is not None:
-            ctx.stop()
     return out
 
 
