@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from irlkit.envs import Acrobot, make, run_episodes
-from irlkit.envs.acrobot import MAX_VEL_1, MAX_VEL_2, gym_square
+from irlkit.envs.acrobot import _POW_DIRECT_SIZE, MAX_VEL_1, MAX_VEL_2, gym_square
 
 
 def _gym_steps(states: np.ndarray, actions: np.ndarray):
@@ -103,6 +103,12 @@ def test_gym_square_is_numpy_scalar_power() -> None:
     assert np.array_equal(gym_square(x[::2]), expected[::2])
     tiny = np.array([0.0, -0.0, 1e-200, -3e-160, 2.0**-511, 1e-155, 1.0])  # subnormal squares
     assert np.array_equal(gym_square(tiny), np.array([np.float64(v) ** 2 for v in tiny]))
+    # the same squares inside an array large enough to take the integer test, not pow outright
+    padded = np.concatenate([tiny, rng.uniform(-30, 30, 1000)])
+    assert padded.size > _POW_DIRECT_SIZE
+    assert np.array_equal(gym_square(padded), np.array([np.float64(v) ** 2 for v in padded]))
+    small = x[:100]  # squared by pow outright
+    assert np.array_equal(gym_square(small), expected[:100])
     huge = rng.uniform(-1, 1, 2000) * 1e100  # past the integer shortcut's range
     assert np.array_equal(gym_square(huge), np.array([np.float64(v) ** 2 for v in huge]))
 

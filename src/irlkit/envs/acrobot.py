@@ -80,6 +80,8 @@ _SQRT2_SIGNIFICAND = np.uint64(6369051672525773)
 _HALF_WIDTH = int((0.5 - _POW_MARGIN) * 2.0**53)
 _CANDIDATE_LOW = np.uint64((1 << 52) - _HALF_WIDTH)
 _CANDIDATE_SPAN = np.uint64(2 * _HALF_WIDTH)
+#: Arrays up to this size are squared by ``pow`` outright (faster than the test below this size).
+_POW_DIRECT_SIZE = 256
 
 
 def gym_square(x: FloatArray) -> FloatArray:
@@ -95,9 +97,9 @@ def gym_square(x: FloatArray) -> FloatArray:
     Args:
         x: finite float64 array of any shape.
     """
+    if x.size <= _POW_DIRECT_SIZE:  # few squares: pow itself is cheaper than the bit test
+        return np.float_power(x, 2.0)
     p = x * x
-    if p.size == 0:
-        return p
     if p.max() >= _POW_SAFE_LIMIT:
         return np.float_power(x, np.full(x.shape, 2.0))
     m = x.view(np.uint64) & _MANTISSA
