@@ -368,3 +368,109 @@ def test_rollout_expert_is_near_optimal_where_the_planner_is_not():
         run_episodes(env, expert, starts).mean_length
         < run_episodes(env, planner, starts).mean_length
     )
+
+
+def test_interpolation_weights_match_a_per_point_reference():
+    """Every corner's node and weight, against a plain loop over points, corners and dimensions
+    (a periodic and two clipped dimensions, points inside, outside and on the box's faces)."""
+    rng = np.random.default_rng(5)
+    shape = (5, 4, 3)
+    periodic = np.array([False, True, False])
+    low, high = np.array([-1.0, -np.pi, 0.0]), np.array([2.0, np.pi, 0.5])
+    pts = rng.uniform(low - 1.0, high + 1.0, size=(300, 3))
+    pts[:10] = low
+    pts[10:20] = high
+    idx, w = interpolation_weights(pts, low, high, shape, periodic)
+    for m, p in enumerate(pts):
+        lower, upper, frac = [], [], []
+        for d, size in enumerate(shape):
+            if periodic[d]:
+                h = (high[d] - low[d]) / size
+                u = ((p[d] - low[d]) / h) % size
+                i0 = min(int(np.floor(u)), size - 1)
+                lower.append(i0)
+                upper.append((i0 + 1) % size)
+            else:
+                h = (high[d] - low[d]) / (size - 1)
+                u = min(max((p[d] - low[d]) / h, 0.0), size - 1)
+                i0 = min(int(np.floor(u)), size - 2)
+                lower.append(i0)
+                upper.append(i0 + 1)
+            frac.append(min(max(u - i0, 0.0), 1.0))
+        for c in range(8):
+            node, weight = 0, 1.0
+            for d in range(3):
+                up = (c >> d) & 1
+                node = node * shape[d] + (upper[d] if up else lower[d])
+                weight *= frac[d] if up else 1.0 - frac[d]
+            assert idx[m, c] == node
+            assert w[m, c] == weight  # the same products in the same order: bit for bit
+
+
+def test_racing_rollout_expert_chooses_as_the_full_valuation_does():
+    """RolloutExpert stops each state's race at the first finish; ImprovedPolicy under the task's
+    reward values every successor in full. They must choose the same actions, also with a short
+    horizon, where rollouts that do not end in time tie and the base's action is kept."""
+    from irlkit.envs.acrobot import Acrobot
+    from irlkit.evaluation import ImprovedPolicy, task_state_reward
+    from irlkit.planning import RolloutExpert, rollout_expert
+    from irlkit.policies import AcrobotEnergyPolicy
+
+    def pump(s):
+        return np.where(s[:, 1] >= 0, 2, 0).astype(np.int64)
+
+    cases = [
+        (MountainCar(), pump, np.random.default_rng(3)),
+        (Acrobot(), AcrobotEnergyPolicy("dtheta1"), np.random.default_rng(4)),
+    ]
+    for env, base, rng in cases:
+        states = rng.uniform(env.state_low, env.state_high, size=(120, env.state_dim))
+        starts = env.reset(rng, 40)
+        if env.name == "mountaincar":  # starts at rest are all the pump's: give them speed
+            starts[:, 1] = rng.uniform(-0.03, 0.03, 40)
+        states = np.concatenate([states[~env.is_terminal(states)], starts])
+        for horizon in (300, 12):
+            racing = rollout_expert(env, base, gamma=0.99, horizon=horizon)
+            assert isinstance(racing, RolloutExpert)
+            full = ImprovedPolicy(
+                env, base, task_state_reward(env), gamma=0.99, horizon=horizon, bound=1.0
+            )
+            chosen = racing(states)
+            np.testing.assert_array_equal(chosen, full(states))
+            if horizon == 300:
+                assert np.any(chosen != base(states))
+        # the winners' finish times are exact; with 12 steps some states tie every action
+        finish = RolloutExpert(env, base, horizon=12).finish_times(states)
+        A = env.n_actions
+        succ = env.step(np.repeat(states, A, 0), np.tile(np.arange(A), states.shape[0]), None)
+        left = _steps_to_goal(env, base, succ.next_states, 11).reshape(-1, A)
+        left = np.where(succ.terminated.reshape(-1, A), 0, np.minimum(left, 12))
+        np.testing.assert_array_equal(finish.min(axis=1), left.min(axis=1))
+        winners = finish == finish.min(axis=1, keepdims=True)
+        np.testing.assert_array_equal(finish[winners], left[winners])
+        assert np.any(finish.min(axis=1) == 12)
+    assert RolloutExpert(MountainCar(), pump).finish_times(np.zeros((0, 2))).shape == (0, 3)
+
+
+def test_racing_rollout_expert_arguments_are_checked():
+    from irlkit.envs.continuous_grid import ContinuousGrid
+    from irlkit.evaluation import ImprovedPolicy
+    from irlkit.planning import RolloutExpert, rollout_expert
+
+    def stay(s):
+        return np.zeros(s.shape[0], dtype=np.int64)
+
+    env = MountainCar()
+    with pytest.raises(ValueError, match="gamma"):
+        RolloutExpert(env, stay, gamma=0.0)
+    with pytest.raises(ValueError, match="horizon"):
+        RolloutExpert(env, stay, horizon=0)
+    with pytest.raises(ValueError, match="explicit horizon"):
+        RolloutExpert(env, stay, gamma=1.0, horizon=None)
+    assert RolloutExpert(env, stay, horizon=None).horizon > 500  # H_eps at gamma 0.99
+    with pytest.raises(ValueError, match="shape"):
+        RolloutExpert(env, stay)(np.zeros((3, 4)))
+    noisy = ContinuousGrid()
+    with pytest.raises(ValueError, match="deterministic env"):
+        RolloutExpert(noisy, stay)
+    assert isinstance(rollout_expert(noisy, stay), ImprovedPolicy)

@@ -34,6 +34,7 @@ __all__ = [
     "GridModel",
     "GridPolicy",
     "PlanResult",
+    "RolloutExpert",
     "acrobot_expert",
     "bellman_backup",
     "interpolation_weights",
@@ -68,36 +69,26 @@ def interpolation_weights(
     n = len(shape)
     if pts.ndim != 2 or pts.shape[1] != n:
         raise ValueError(f"points must have shape (M, {n}); got {pts.shape}")
-    lower = np.empty((pts.shape[0], n), dtype=np.int64)
-    upper = np.empty((pts.shape[0], n), dtype=np.int64)
-    frac = np.empty((pts.shape[0], n))
-    for d in range(n):  # loop over dimensions, not states
-        size = shape[d]
-        if periodic[d]:
-            h = (high[d] - low[d]) / size
-            u = np.mod((pts[:, d] - low[d]) / h, size)
-            i0 = np.minimum(np.floor(u).astype(np.int64), size - 1)
-            lower[:, d] = i0
-            upper[:, d] = (i0 + 1) % size
-        else:
-            h = (high[d] - low[d]) / (size - 1)
-            u = np.clip((pts[:, d] - low[d]) / h, 0.0, size - 1)
-            i0 = np.minimum(np.floor(u).astype(np.int64), size - 2)
-            lower[:, d] = i0
-            upper[:, d] = i0 + 1
-        frac[:, d] = np.clip(u - i0, 0.0, 1.0)
+    size = np.asarray(shape, dtype=np.int64)
+    wrap = np.asarray(periodic, dtype=bool)
+    lo = np.asarray(low, dtype=np.float64)
+    # node spacing: a periodic dimension has `size` gaps around the circle, others size - 1
+    h = (np.asarray(high, dtype=np.float64) - lo) / np.where(wrap, size, size - 1)
+    u = (pts - lo) / h
+    u = np.where(wrap, np.mod(u, size), np.clip(u, 0.0, size - 1))
+    lower = np.minimum(np.floor(u).astype(np.int64), np.where(wrap, size - 1, size - 2))
+    upper = np.where(wrap, (lower + 1) % size, lower + 1)
+    frac = np.clip(u - lower, 0.0, 1.0)
     strides = np.array([int(np.prod(shape[d + 1 :])) for d in range(n)], dtype=np.int64)
-    corners = 2**n
-    idx = np.zeros((pts.shape[0], corners), dtype=np.int64)
-    w = np.ones((pts.shape[0], corners))
-    for c in range(corners):  # loop over the 2**n corners of a cell
-        for d in range(n):
-            if (c >> d) & 1:
-                idx[:, c] += upper[:, d] * strides[d]
-                w[:, c] *= frac[:, d]
-            else:
-                idx[:, c] += lower[:, d] * strides[d]
-                w[:, c] *= 1.0 - frac[:, d]
+    # corner c takes the upper node along dimension d where bit d of c is set
+    bits = (np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1  # (2**n, n)
+    dims = np.broadcast_to(np.arange(n), bits.shape)
+    ends = np.stack([lower * strides, upper * strides], axis=2)  # (M, n, 2)
+    idx = ends[:, dims, bits].sum(axis=2)  # (M, 2**n)
+    factors = np.stack([1.0 - frac, frac], axis=2)[:, dims, bits]  # (M, 2**n, n)
+    w = factors[:, :, 0].copy()
+    for d in range(1, n):  # left to right over the dimensions, as a running product
+        w *= factors[:, :, d]
     return idx, w
 
 
@@ -525,9 +516,12 @@ def rollout_expert(
     For tasks that pay -1 per step until termination (MountainCar, Acrobot). At each state it
     takes the action whose successor has the highest task value under ``base``, found by running
     ``base`` from every successor: the action after which ``base`` finishes soonest, ``base``'s
-    own action on ties. Deterministic and batched, but each decision runs ``n_actions``
-    rollouts of ``base`` (up to ``horizon`` steps), so it costs about ``n_actions`` episodes of
-    ``base``.
+    own action on ties. Deterministic and batched.
+
+    With a deterministic env and ``base`` it is a :class:`RolloutExpert`, which races the
+    successors' rollouts and stops each state's race when its first rollout ends. Otherwise
+    (sampled successors) it is an :class:`irlkit.evaluation.ImprovedPolicy` under the task's
+    state reward, which values every successor in full. Both choose the same actions.
 
     Why it exists: IRL's constraints ask that the expert's action be best under its own values.
     On Acrobot the 21^4 planner (78.7 steps) and its clones pass that test under the task's own
@@ -535,8 +529,112 @@ def rollout_expert(
     (about 65 steps) passes it in 92-94% (see ``irlkit run acrobot``'s
     ``expert_true_reward_satisfaction``).
     """
+    if env.deterministic and bool(getattr(base, "deterministic", True)):
+        return RolloutExpert(env, base, gamma=gamma, horizon=horizon)
     from irlkit.evaluation import ImprovedPolicy, task_state_reward
 
     return ImprovedPolicy(
         env, base, task_state_reward(env), gamma=gamma, horizon=horizon, bound=1.0
     )
+
+
+class RolloutExpert:
+    """The rollout algorithm for a deterministic env and base policy, by racing the rollouts.
+
+    Under a reward of -1 per step until termination, the value of a successor under ``base`` is
+    ``-(1 - gamma**T) / (1 - gamma)`` for the ``T`` non-terminal states ``base`` passes through
+    from it (``T`` is capped at ``horizon``; a successor that terminates has ``T = 0``). That is
+    decreasing in ``T``, so the best action is the one whose rollout ends first. All
+    ``n_actions`` rollouts of a state run side by side, and the state is decided at the first
+    step where one of them ends: the actions whose rollouts end at that step tie for the best,
+    and ``base``'s action wins the tie if it is among them, else the lowest index. A state none
+    of whose rollouts ends within the horizon ties every action, so ``base``'s is taken.
+
+    These are the actions of ``ImprovedPolicy(env, base, task_state_reward(env), ...)``, at a
+    fraction of the cost: a state costs as many steps as its *fastest* successor needs, not its
+    slowest, and decided states leave the batch. (Values at distinct ``T`` differ by at least
+    ``gamma**horizon``; ``ImprovedPolicy`` would merge them into a tie only past its tolerance,
+    ``TIE_RTOL / (1 - gamma)``: 1e-7 at gamma 0.99, against 0.0066 at the default horizon.)
+
+    Args:
+        env: deterministic batched env (``env.deterministic``).
+        base: deterministic batched policy ``(B, n) -> (B,)``.
+        gamma: discount in ``(0, 1]`` (any such value ranks the actions alike; it is checked and
+            kept for the record).
+        horizon: steps of the rollouts, counting the successor; ``None`` gives NR00's
+            ``H_eps`` for ``gamma`` and ``|R| <= 1`` (``gamma < 1`` only).
+    """
+
+    deterministic = True
+
+    def __init__(
+        self,
+        env: BatchedEnv,
+        base: BatchedPolicy,
+        *,
+        gamma: float = 0.99,
+        horizon: int | None = 500,
+    ) -> None:
+        from irlkit.values import horizon_for
+
+        if not env.deterministic:
+            raise ValueError(f"RolloutExpert needs a deterministic env; {env.name!r} is not")
+        if not bool(getattr(base, "deterministic", True)):
+            raise ValueError("RolloutExpert needs a deterministic base policy")
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1]; got {gamma}")
+        if horizon is None:
+            if gamma >= 1.0:
+                raise ValueError("gamma = 1 needs an explicit horizon (H_eps is infinite)")
+            horizon = horizon_for(gamma, 1e-3, 1.0)
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer; got {horizon}")
+        self.env = env
+        self.base = base
+        self.gamma = float(gamma)
+        self.horizon = int(horizon)
+
+    def finish_times(self, states: FloatArray) -> IntArray:
+        """``(B, A)``: how many non-terminal states ``base`` passes through after each action.
+
+        Exact for the actions whose rollouts end first (the race's winners); every other entry
+        is ``horizon``, meaning only "later" (the race stops at the first finish).
+        """
+        x = np.asarray(states, dtype=np.float64)
+        L, A, n = x.shape[0], int(self.env.n_actions), x.shape[1] if x.ndim == 2 else 0
+        if x.ndim != 2 or n != self.env.state_dim:
+            raise ValueError(
+                f"states must have shape (B, {self.env.state_dim}); got {np.shape(states)}"
+            )
+        H = self.horizon
+        finish = np.full((L, A), H, dtype=np.int64)
+        if L == 0:
+            return finish
+        res = self.env.step(np.repeat(x, A, axis=0), np.tile(np.arange(A, dtype=np.int64), L))
+        ended = np.asarray(res.terminated, dtype=bool).reshape(L, A)
+        finish[ended] = 0
+        active = np.flatnonzero(~ended.any(axis=1))  # states still racing
+        cur = res.next_states.reshape(L, A, n)[active].reshape(-1, n)
+        for t in range(1, H):  # loop over time steps; every racing rollout steps at once
+            if active.size == 0:
+                break
+            step = self.env.step(cur, np.asarray(self.base(cur), dtype=np.int64))
+            ended = np.asarray(step.terminated, dtype=bool).reshape(-1, A)
+            won = ended.any(axis=1)
+            if won.any():
+                finish[active[won]] = np.where(ended[won], t, H)
+                active = active[~won]
+                cur = step.next_states.reshape(-1, A, n)[~won].reshape(-1, n)
+            else:
+                cur = step.next_states
+        return finish
+
+    def __call__(self, states: FloatArray) -> IntArray:
+        x = np.asarray(states, dtype=np.float64)
+        finish = self.finish_times(x)
+        if finish.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64)
+        base_actions = np.asarray(self.base(x), dtype=np.int64)
+        tied = finish == finish.min(axis=1, keepdims=True)
+        keep = tied[np.arange(finish.shape[0]), base_actions]
+        return np.where(keep, base_actions, np.argmax(tied, axis=1)).astype(np.int64)
