@@ -129,3 +129,30 @@ def test_bad_configs_are_named() -> None:
     with pytest.raises(ValueError, match="sampler='demos'"):
         AcrobotConfig(sampler="demos")
     assert AcrobotConfig(demos="play.npz", expert="cloned").expert == "cloned"
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot", "continuous-grid", "gridworld"])
+def test_an_existing_run_folder_is_refused_before_any_work(tmp_path, monkeypatch, name) -> None:
+    """The folder check comes first: a long run must not end in an error it could have given at
+    once. The env (or MDP) constructors are replaced by a trap that fails if the work starts."""
+    import irlkit.experiments.acrobot as acrobot
+    import irlkit.experiments.continuous_grid as grid
+    import irlkit.experiments.gridworld as gridworld
+    import irlkit.experiments.mountaincar as mountaincar
+
+    def trap(*args, **kwargs):
+        raise AssertionError("the experiment started before checking its run folder")
+
+    module, ctor, config = {
+        "mountaincar": (mountaincar, "MountainCar", mountaincar.MountainCarConfig.quick()),
+        "acrobot": (acrobot, "Acrobot", AcrobotConfig.quick()),
+        "continuous-grid": (grid, "ContinuousGrid", grid.ContinuousGridConfig()),
+        "gridworld": (gridworld, "nr00_gridworld", gridworld.GridworldConfig()),
+    }[name]
+    monkeypatch.setattr(module, ctor, trap)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="exists"):
+        module.run(config, out)  # type: ignore[attr-defined]
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]

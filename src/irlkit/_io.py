@@ -88,6 +88,16 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         raise
 
 
+def check_free(path: str | os.PathLike[str] | None, *, overwrite: bool = False) -> None:
+    """Refuse an existing run folder *before* the work that would fill it (``None`` passes).
+
+    :func:`atomic_dir` checks again when it writes; this check only saves a long run whose
+    results could not be written.
+    """
+    if path is not None and not overwrite and _exists(Path(path)):
+        raise FileExistsError(f"{path} exists; choose another --out or remove it")
+
+
 @contextmanager
 def atomic_dir(path: str | os.PathLike[str], *, overwrite: bool = False) -> Iterator[Path]:
     """Build a folder under a temporary name and rename it to ``path`` when the block succeeds.
@@ -99,8 +109,7 @@ def atomic_dir(path: str | os.PathLike[str], *, overwrite: bool = False) -> Iter
     again before the rename, and nothing already there is ever deleted.
     """
     path = Path(path)
-    if _exists(path) and not overwrite:
-        raise FileExistsError(f"{path} exists; choose another --out or remove it")
+    check_free(path, overwrite=overwrite)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:

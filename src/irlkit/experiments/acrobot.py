@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, write_json
+from irlkit._io import atomic_dir, check_free, write_json
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import BatchedPolicy, FloatArray
 from irlkit.experiments._sampled import (
@@ -162,6 +162,7 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
     """Run the Acrobot experiment and write its run folder."""
     from irlkit.planning import acrobot_expert
 
+    check_free(out)  # before the work, not after it
     t0 = time.perf_counter()
     env = Acrobot()
     rng = np.random.default_rng(config.seed)

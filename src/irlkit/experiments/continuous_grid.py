@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from matplotlib.figure import Figure
 
 from irlkit import plots
-from irlkit._io import atomic_dir, atomic_write_text, write_json
+from irlkit._io import atomic_dir, atomic_write_text, check_free, write_json
 from irlkit.envs.base import BatchedPolicy, FloatArray, IntArray
 from irlkit.envs.continuous_grid import (
     MOVES,
@@ -212,6 +212,7 @@ def run(
     config: ContinuousGridConfig, out: Path | None = None, *, progress: bool = False
 ) -> ContinuousGridResult:
     """Plan the true policy, run the trajectory LP ``config.runs`` times, write the run folder."""
+    check_free(out)  # before the work, not after it
     t0 = time.perf_counter()
     env = ContinuousGrid()
     if config.noise_samples > 0:

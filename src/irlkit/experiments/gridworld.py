@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, atomic_write_text, write_json
+from irlkit._io import atomic_dir, atomic_write_text, check_free, write_json
 from irlkit.envs.gridworld import DEFAULT_GAMMA, DEFAULT_NOISE, nr00_gridworld
 from irlkit.irl.lp_finite import FiniteLPIRL, solve_finite_lp
 from irlkit.mdp import FiniteMDP, value_iteration
@@ -82,6 +82,7 @@ class GridworldResult:
 
 def run(config: GridworldConfig, out: Path | None = None) -> GridworldResult:
     """Solve the grid world, recover its reward for each lambda, and write the run folder."""
+    check_free(out)  # before the work, not after it
     mdp = nr00_gridworld(config.size, gamma=config.gamma, noise=config.noise)
     assert mdp.reward is not None
     rng = np.random.default_rng(config.seed)

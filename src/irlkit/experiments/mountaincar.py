@@ -11,7 +11,7 @@ from typing import Any, Literal
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, write_json
+from irlkit._io import atomic_dir, check_free, write_json
 from irlkit.envs.base import BatchedPolicy, FloatArray
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.evaluation import RewardFeature
@@ -199,6 +199,7 @@ def run(
     progress: bool = False,
 ) -> MountainCarResult:
     """Run a MountainCar experiment and write its run folder."""
+    check_free(out)  # before the work, not after it
     t0 = time.perf_counter()
     name = "mountaincar-nr00" if isinstance(config, MountainCarNR00Config) else "mountaincar"
     env = MountainCar()
