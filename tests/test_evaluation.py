@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from irlkit.envs.base import run_episodes
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.evaluation import (
     ImprovedPolicy,
     behaviour,
+    greedy_by_index,
     greedy_keep_expert,
     improved_behaviours,
     random_basis_rewards,
@@ -22,6 +24,32 @@ def test_greedy_keeps_expert_on_ties() -> None:
     q = np.array([[1.0, 1.0, 0.0], [0.0, 2.0, 1.0], [3.0, 3.0, 3.0]])
     expert = np.array([1, 2, 0])
     np.testing.assert_array_equal(greedy_keep_expert(q, expert), [1, 1, 0])
+
+
+def test_greedy_by_index_takes_the_lowest_tied_action() -> None:
+    q = np.array([[1.0, 1.0, 0.0], [0.0, 2.0, 2.0], [3.0, 3.0, 3.0], [-5.0, -5.0 + 1e-12, -4.0]])
+    np.testing.assert_array_equal(greedy_by_index(q), [0, 1, 0, 2])
+    near = np.array([[100.0, 100.0 + 1e-8, 99.0]])  # within TIE_RTOL of the best: a tie
+    np.testing.assert_array_equal(greedy_by_index(near), [0])
+
+
+def test_ties_decide_what_a_constant_reward_is_credited_with() -> None:
+    """A zero reward ties every action everywhere. Ties kept for the expert turn its improved
+    policy into the expert (it reaches the flag); ties by index push left forever (it never
+    does), so the improved policy of a reward that says nothing cannot pass."""
+    env = MountainCar()
+    starts = env.reset(np.random.default_rng(1), 20)
+    heuristic = MountainCarEnergyPolicy()
+    feats = step_bases(0.2, False)
+    zero = np.zeros((1, feats.n_features))
+    (kept,) = improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99, ties="expert")
+    base = behaviour(env, heuristic, starts)
+    assert kept.success_rate == base.success_rate == 1.0
+    assert kept.mean_length == base.mean_length
+    (blind,) = improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99)
+    assert blind.success_rate == 0.0
+    with pytest.raises(ValueError, match="ties"):
+        improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99, ties="best")  # type: ignore[arg-type]
 
 
 def test_improvement_over_heuristic_under_task_like_reward() -> None:

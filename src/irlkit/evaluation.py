@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -165,6 +165,18 @@ class ImprovedPolicy:
         return greedy_keep_expert(self.q_values(x), self.expert(x))
 
 
+def greedy_by_index(q: FloatArray) -> IntArray:
+    """Argmax of ``q`` ``(B, A)`` per row, the lowest action index among the ties for the best.
+
+    Ties are values within ``TIE_RTOL`` (relative) of the row's best, as in
+    :func:`greedy_keep_expert`, but no action is preferred for being the expert's.
+    """
+    best = q.max(axis=1)
+    scale = np.maximum(1.0, np.abs(q).max(axis=1))
+    tied = q >= (best - TIE_RTOL * scale)[:, None]
+    return np.argmax(tied, axis=1).astype(np.int64)
+
+
 def greedy_keep_expert(q: FloatArray, expert_actions: IntArray) -> IntArray:
     """Argmax of ``q`` ``(B, A)`` per row, the expert's action wherever it ties for the best."""
     best = q.max(axis=1)
@@ -240,6 +252,7 @@ def improved_behaviours(
     n_samples: int | None = None,
     seed: int = 0,
     max_steps: int | None = None,
+    ties: Literal["index", "expert"] = "index",
 ) -> list[Behaviour]:
     """The one-step-improved policies of several linear rewards, run on the true task together.
 
@@ -247,10 +260,21 @@ def improved_behaviours(
     episodes of all rewards step as one batch: at each step one
     :func:`~irlkit.values.successor_values` call values every reward at every live episode's
     successors under the expert, and each episode takes the action that is best for its own
-    reward (the expert's on ties). Running them together costs about as much as the slowest
-    alone, since the rollouts' depth, not their number, sets the time; the rollouts carry the
-    ``K`` rewards (:class:`ProjectedRewards`), not the ``d`` bases.
+    reward.
+
+    ``ties`` says which of several best actions is taken. ``"index"`` (the default) takes the
+    lowest action index, blind to the expert: a reward is then credited only with what its own
+    values choose. ``"expert"`` keeps the expert's action wherever it ties for the best (the
+    rollout algorithm's rule, as :class:`ImprovedPolicy`). That rule lends the expert's skill to
+    every reward that ties: a constant reward's improved policy *is* the expert, and a control
+    reward's improved policy takes the expert's action in all its tied states.
+
+    Running the rewards together costs about as much as the slowest alone, since the rollouts'
+    depth, not their number, sets the time; the rollouts carry the ``K`` rewards
+    (:class:`ProjectedRewards`), not the ``d`` bases.
     """
+    if ties not in ("index", "expert"):
+        raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
     A = np.asarray(alphas, dtype=np.float64)
     if A.ndim != 2 or A.shape[1] != features.n_features or A.shape[0] != len(starts):
         raise ValueError(
@@ -284,7 +308,10 @@ def improved_behaviours(
             n_samples=n_samples,
             rng=rng,
         )
-        actions = greedy_keep_expert(q, expert(x))
+        if ties == "expert":
+            actions = greedy_keep_expert(q, expert(x))
+        else:
+            actions = greedy_by_index(q)
         res = env.step(x, actions, rng)
         states[idx] = res.next_states
         returns[idx] += res.reward

@@ -193,6 +193,8 @@ def evaluate(
             horizon=horizon,
             seed=seed,
         )
+    # Ties go to the lowest action index, not to the expert (see improved_behaviours).
+    out["improved_ties"] = "index"
     for i, name in enumerate(names):
         b = imp[i] if i < n_imp else None
         out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
