@@ -48,6 +48,14 @@ def test_ties_decide_what_a_constant_reward_is_credited_with() -> None:
     assert kept.mean_length == base.mean_length
     (blind,) = improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99)
     assert blind.success_rate == 0.0
+    # the single-reward policy object follows the same two rules
+    nothing = LinearReward(feats, zero[0])
+    policy = ImprovedPolicy(env, heuristic, nothing, gamma=0.99, ties="index")
+    np.testing.assert_array_equal(policy(starts), np.zeros(starts.shape[0]))
+    kept_policy = ImprovedPolicy(env, heuristic, nothing, gamma=0.99)
+    np.testing.assert_array_equal(kept_policy(starts), heuristic(starts))
+    with pytest.raises(ValueError, match="ties"):
+        ImprovedPolicy(env, heuristic, nothing, gamma=0.99, ties="any")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="ties"):
         improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99, ties="best")  # type: ignore[arg-type]
 

@@ -114,8 +114,12 @@ class ImprovedPolicy:
     """One step of policy improvement over ``expert`` under ``reward`` (batched, deterministic).
 
     At state ``s`` it takes ``argmax_a E[V_R^expert(next(s, a))]`` (a terminating successor is
-    worth 0; ``R(s)`` itself is common to every action), keeping the expert's action on ties.
-    Values come from :func:`irlkit.values.successor_values` rollouts.
+    worth 0; ``R(s)`` itself is common to every action). Values come from
+    :func:`irlkit.values.successor_values` rollouts.
+
+    ``ties="expert"`` (the default) keeps the expert's action wherever it ties for the best, the
+    rule of policy iteration and of the rollout algorithm; ``ties="index"`` takes the lowest
+    tied action index, the rule :func:`improved_behaviours` measures rewards with.
     """
 
     deterministic = True
@@ -131,7 +135,11 @@ class ImprovedPolicy:
         n_samples: int | None = None,
         seed: int = 0,
         bound: float | None = None,
+        ties: Literal["expert", "index"] = "expert",
     ) -> None:
+        if ties not in ("index", "expert"):
+            raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
+        self.ties = ties
         self.env = env
         self.expert = expert
         rng = np.random.default_rng(seed)
@@ -162,6 +170,8 @@ class ImprovedPolicy:
         x = np.asarray(states, dtype=np.float64)
         if x.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)
+        if self.ties == "index":
+            return greedy_by_index(self.q_values(x))
         return greedy_keep_expert(self.q_values(x), self.expert(x))
 
 
