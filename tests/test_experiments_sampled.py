@@ -156,3 +156,33 @@ def test_an_existing_run_folder_is_refused_before_any_work(tmp_path, monkeypatch
     with pytest.raises(FileExistsError, match="exists"):
         module.run(config, out)  # type: ignore[attr-defined]
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_landscapes_compare_rewards_as_the_mdp_pays_them() -> None:
+    """The task's reward in the step basis (alpha = 1 in every cell) is -1 everywhere as a
+    function, also inside the goal region, where the truth is 0 because nothing is paid there.
+    Compared as functions the recovered landscape is constant (no correlation is defined);
+    compared as paid, it is the truth scaled, correlation 1."""
+    import numpy as np
+
+    from irlkit.envs.acrobot import Acrobot
+    from irlkit.evaluation import task_state_reward
+    from irlkit.experiments._sampled import paid_reward
+    from irlkit.experiments.acrobot import angle_grid
+    from irlkit.features import StepGrid
+    from irlkit.irl.lp_sampled import LinearReward
+    from irlkit.metrics import pearson, spearman
+
+    env = Acrobot()
+    states, _ = angle_grid()
+    terminal = env.is_terminal(states)
+    assert 0 < terminal.sum() < terminal.size
+    basis = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 12, dims=(0, 1))
+    recovered = LinearReward(basis, 143.0 * np.ones(basis.n_features))
+    truth = task_state_reward(env)
+    assert pearson(recovered(states), truth(states)) is None
+    mine, true = paid_reward(env, recovered, states), paid_reward(env, truth, states)
+    np.testing.assert_array_equal(mine[terminal], 0.0)
+    np.testing.assert_array_equal(mine[~terminal], recovered(states)[~terminal])
+    assert pearson(mine, true) == pytest.approx(1.0)
+    assert spearman(mine, true) == pytest.approx(1.0)

@@ -263,11 +263,21 @@ def evaluate(
         out["n_heldout"] = int(heldout.shape[0])
     with stages.stage("EPIC and correlations"):
         out["epic_true"] = epic_true(env, recovered, true_reward, gamma=gamma, rng=rng)
-        truth = true_reward(landscape_states)
-        mine = recovered(landscape_states)
+        truth = paid_reward(env, true_reward, landscape_states)
+        mine = paid_reward(env, recovered, landscape_states)
         out["pearson_true"] = pearson(mine, truth)
         out["spearman_true"] = spearman(mine, truth)
     return out
+
+
+def paid_reward(env: BatchedEnv, reward: RewardFn, states: FloatArray) -> FloatArray:
+    """``reward`` at ``states`` as the MDP pays it: 0 in terminal states, which pay nothing.
+
+    The landscapes (figures, ``pearson_true``, ``spearman_true``) compare rewards this way, as
+    EPIC does: a reward's value in a terminal state is never paid, so it cannot be wrong there.
+    """
+    r = np.asarray(reward(states), dtype=np.float64)
+    return np.where(np.asarray(env.is_terminal(states), dtype=bool), 0.0, r)
 
 
 def epic_true(

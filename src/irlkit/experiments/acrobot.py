@@ -22,6 +22,7 @@ from irlkit.experiments._sampled import (
     Stages,
     check_config,
     cloned_expert,
+    paid_reward,
     run_pipeline,
     true_state_reward,
 )
@@ -47,9 +48,11 @@ class AcrobotConfig:
             The LP needs an expert whose action is best under its own values: measured under
             the task's reward on held-out states, the rollout expert's is in about 90% of them,
             the planner's and its clones' in under half, and then no reward in the span explains
-            the clone and the improved policy misleads. The rollout expert costs about 3
-            episodes of the planner per decision, so the counts below are sized for it
-            (about 23 minutes on two cores); a cloned expert runs them in minutes.
+            the clone and the improved policy misleads. A decision of the rollout expert runs
+            the planner from its three successors until the first of them finishes
+            (:class:`irlkit.planning.RolloutExpert`), so the counts below are sized for it
+            (about 24 minutes on one core, nearly all of it the controls' improved policies);
+            a cloned expert runs them in about 8.
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
             ``cloned`` and ``demos`` is not given: ``planner``
             (:func:`irlkit.planning.acrobot_expert`) or ``controller`` (the energy-pumping
@@ -76,12 +79,12 @@ class AcrobotConfig:
             it does not run the expert, so it is the controls' cheap test.
         planner_grid: nodes per dimension of that planner.
         n_eval, n_improved: start states for the re-optimised / improved policies.
-        n_control: start states for each control's improved policy. 0 by default: the
-            controls' improved policies seldom end before the 500-step limit, and each of their
-            steps runs the rollout expert from every successor, which is about 3 episodes of the
-            planner per expert decision: hours on two cores. The controls are then judged by
-            re-optimisation (``control_*_reoptimized_*``); with ``expert="cloned"`` they are
-            cheap (e.g. 100).
+        n_control: start states for each control's improved policy (10). The controls'
+            improved policies seldom end before the 500-step limit, and each of their steps
+            runs the rollout expert from every successor, so with that expert they take about
+            22 minutes for 10 starts; with ``expert="cloned"`` they are cheap (e.g. 100). 0
+            skips them (their ``improved_*`` are then ``None``) and leaves the controls to
+            re-optimisation (``control_*_reoptimized_*``).
         n_random: random rewards in the control.
         seed: seeds everything.
     """
@@ -103,7 +106,7 @@ class AcrobotConfig:
     planner_grid: int = 21
     n_eval: int = 1000
     n_improved: int = 100
-    n_control: int = 0
+    n_control: int = 10
     n_random: int = 5
     seed: int = 0
 
@@ -259,8 +262,8 @@ def _write(
 ) -> Path:
     fitted = res.pipeline.fitted
     m = res.metrics
-    truth = true_state_reward(env)(landscape).reshape(shape)
-    mine = fitted.reward_(landscape).reshape(shape)
+    truth = paid_reward(env, true_state_reward(env), landscape).reshape(shape)
+    mine = paid_reward(env, fitted.reward_, landscape).reshape(shape)
 
     def corr(key: str) -> str:
         v = m.get(key)
@@ -284,7 +287,7 @@ def _write(
                 extent=(-np.pi, np.pi, -np.pi, np.pi),
                 xlabel="theta1",
                 ylabel="theta2",
-                suptitle="Acrobot reward landscapes (velocities 0)",
+                suptitle="Acrobot reward landscapes (velocities 0; terminal states pay 0)",
             ),
             figs / "landscapes.png",
         )

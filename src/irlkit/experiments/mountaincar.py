@@ -22,6 +22,7 @@ from irlkit.experiments._sampled import (
     Stages,
     check_config,
     cloned_expert,
+    paid_reward,
     run_pipeline,
     true_state_reward,
 )
@@ -316,7 +317,7 @@ def _write(
     fitted = res.pipeline.fitted
     pos = _positions()
     bump = isinstance(config, MountainCarNR00Config) and config.task == "bump"
-    truth = bump_reward(pos) if bump else true_state_reward(env)(pos)
+    truth = paid_reward(env, bump_reward if bump else true_state_reward(env), pos)
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment=name))
         write_json(tmp / "metrics.json", res.metrics)
@@ -349,8 +350,8 @@ def _write(
                 [
                     ("true reward", truth, "R(x)"),
                     (
-                        f"recovered reward ({features.n_features} bases)",
-                        fitted.reward_(pos),
+                        f"recovered reward ({features.n_features} bases; 0 where terminal)",
+                        paid_reward(env, fitted.reward_, pos),
                         "R(x)",
                     ),
                 ],
