@@ -125,7 +125,7 @@ def acrobot(
     n_control: int | None = typer.Option(
         None,
         "--controls",
-        help="Starts for each control's improved policy (0: judged by re-optimisation only).",
+        help="Starts for each control's improved policy (10; 0: judged by re-optimisation only).",
     ),
     gamma: float | None = typer.Option(None, help="Discount of the value basis (0.99)."),
     reoptimize: bool | None = typer.Option(

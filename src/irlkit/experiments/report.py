@@ -69,7 +69,8 @@ def write_report(
     lines += [
         "",
         "The re-optimised policy is the planner's optimum under the recovered reward; the "
-        "improved policy is one step of policy improvement over the expert under it. Both run on "
+        "improved policy is one step of policy improvement over the expert under it (ties go to "
+        "the lowest action index, not to the expert's action). Both run on "
         "the true task. The controls (the negated reward, random rewards from the same basis) "
         "must do clearly worse for the recovered reward to count as working.",
         "",
