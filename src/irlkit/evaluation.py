@@ -15,13 +15,14 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray, run_episodes
 from irlkit.irl.lp_sampled import LinearReward
 
 RewardFn = Callable[[FloatArray], FloatArray]
 
-#: Successor values within this relative distance of the best count as ties (the expert wins).
+#: Successor values within this relative distance of the best count as ties for the best.
 TIE_RTOL = 1e-9
 
 
@@ -137,8 +138,7 @@ class ImprovedPolicy:
         bound: float | None = None,
         ties: Literal["expert", "index"] = "expert",
     ) -> None:
-        if ties not in ("index", "expert"):
-            raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
+        _check_ties(ties)
         self.ties = ties
         self.env = env
         self.expert = expert
@@ -170,9 +170,7 @@ class ImprovedPolicy:
         x = np.asarray(states, dtype=np.float64)
         if x.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)
-        if self.ties == "index":
-            return greedy_by_index(self.q_values(x))
-        return greedy_keep_expert(self.q_values(x), self.expert(x))
+        return _improved_actions(self.q_values(x), self.ties, self.expert, x)
 
 
 def greedy_by_index(q: FloatArray) -> IntArray:
@@ -181,18 +179,34 @@ def greedy_by_index(q: FloatArray) -> IntArray:
     Ties are values within ``TIE_RTOL`` (relative) of the row's best, as in
     :func:`greedy_keep_expert`, but no action is preferred for being the expert's.
     """
+    return np.argmax(_tied_for_best(q), axis=1).astype(np.int64)
+
+
+def _tied_for_best(q: FloatArray) -> NDArray[np.bool_]:
+    """``(B, A)``: the actions within ``TIE_RTOL`` (relative to the row's scale) of the best."""
     best = q.max(axis=1)
     scale = np.maximum(1.0, np.abs(q).max(axis=1))
-    tied = q >= (best - TIE_RTOL * scale)[:, None]
-    return np.argmax(tied, axis=1).astype(np.int64)
+    return np.asarray(q >= (best - TIE_RTOL * scale)[:, None])
+
+
+def _check_ties(ties: str) -> None:
+    if ties not in ("index", "expert"):
+        raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
+
+
+def _improved_actions(
+    q: FloatArray, ties: str, expert: BatchedPolicy, states: FloatArray
+) -> IntArray:
+    """The improved policy's actions from ``q`` under the tie rule ``ties``."""
+    if ties == "expert":
+        return greedy_keep_expert(q, expert(states))
+    return greedy_by_index(q)
 
 
 def greedy_keep_expert(q: FloatArray, expert_actions: IntArray) -> IntArray:
     """Argmax of ``q`` ``(B, A)`` per row, the expert's action wherever it ties for the best."""
-    best = q.max(axis=1)
-    scale = np.maximum(1.0, np.abs(q).max(axis=1))
     ea = np.asarray(expert_actions, dtype=np.int64)
-    keep = q[np.arange(q.shape[0]), ea] >= best - TIE_RTOL * scale
+    keep = _tied_for_best(q)[np.arange(q.shape[0]), ea]
     return np.where(keep, ea, np.argmax(q, axis=1)).astype(np.int64)
 
 
@@ -283,8 +297,7 @@ def improved_behaviours(
     depth, not their number, sets the time; the rollouts carry the ``K`` rewards
     (:class:`ProjectedRewards`), not the ``d`` bases.
     """
-    if ties not in ("index", "expert"):
-        raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
+    _check_ties(ties)
     A = np.asarray(alphas, dtype=np.float64)
     if A.ndim != 2 or A.shape[1] != features.n_features or A.shape[0] != len(starts):
         raise ValueError(
@@ -318,10 +331,7 @@ def improved_behaviours(
             n_samples=n_samples,
             rng=rng,
         )
-        if ties == "expert":
-            actions = greedy_keep_expert(q, expert(x))
-        else:
-            actions = greedy_by_index(q)
+        actions = _improved_actions(q, ties, expert, x)
         res = env.step(x, actions, rng)
         states[idx] = res.next_states
         returns[idx] += res.reward
