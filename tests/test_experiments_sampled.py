@@ -22,6 +22,7 @@ REQUIRED = {
     "reoptimized_mean_length",
     "improved_success_rate",
     "improved_mean_length",
+    "improved_ties",
     "control_negated_improved_success_rate",
     "control_random_improved_success_rate",
     "policy_agreement",

@@ -89,10 +89,12 @@ def gym_square(x: FloatArray) -> FloatArray:
 
     Gymnasium squares scalars (``dtheta2**2``), which numpy sends to libm's ``pow``; that is not
     always the correctly rounded ``x * x`` that an array's ``x ** 2`` gives (about 1 square in
-    1,000 differs by one ULP). Calling ``pow`` everywhere is slow, so the bits that rounding
-    ``x * x`` discards are computed exactly in integers (the low bits of the 53-bit significand
-    squared, modulo 2**64) and only the squares whose exact value lies within
-    ``0.5 - _POW_MARGIN`` ULP of a rounding midpoint (about 6%) go through ``pow``.
+    1,000 differs by one ULP). Calling ``pow`` on a large array is slow, so the bits that
+    rounding ``x * x`` discards are computed exactly in integers (the low bits of the 53-bit
+    significand squared, modulo 2**64) and only the squares whose exact value lies within
+    ``0.5 - _POW_MARGIN`` ULP of a rounding midpoint (about 6%) go through ``pow``. Arrays of up
+    to ``_POW_DIRECT_SIZE`` squares, where that test costs more than it saves, all go through
+    ``pow``.
 
     Args:
         x: finite float64 array of any shape.

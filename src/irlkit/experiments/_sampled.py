@@ -11,7 +11,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -50,6 +50,10 @@ COUNT_FIELDS = (
     "n_gaussians",
 )
 
+
+#: Tie rule of the improved policies: the lowest action index, never the expert's action for
+#: being the expert's (see :func:`irlkit.evaluation.improved_behaviours`).
+IMPROVED_TIES: Literal["index"] = "index"
 
 #: Count fields that may be 0: no control starts skips the controls' improved policies.
 ZERO_ALLOWED = ("n_control",)
@@ -192,9 +196,9 @@ def evaluate(
             gamma=gamma,
             horizon=horizon,
             seed=seed,
+            ties=IMPROVED_TIES,
         )
-    # Ties go to the lowest action index, not to the expert (see improved_behaviours).
-    out["improved_ties"] = "index"
+    out["improved_ties"] = IMPROVED_TIES
     for i, name in enumerate(names):
         b = imp[i] if i < n_imp else None
         out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
