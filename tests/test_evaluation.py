@@ -14,6 +14,7 @@ from irlkit.evaluation import (
     greedy_keep_expert,
     improved_behaviours,
     random_basis_rewards,
+    tied_for_best,
 )
 from irlkit.experiments.mountaincar import step_bases
 from irlkit.irl.lp_sampled import LinearReward
@@ -31,6 +32,15 @@ def test_greedy_by_index_takes_the_lowest_tied_action() -> None:
     np.testing.assert_array_equal(greedy_by_index(q), [0, 1, 0, 2])
     near = np.array([[100.0, 100.0 + 1e-8, 99.0]])  # within TIE_RTOL of the best: a tie
     np.testing.assert_array_equal(greedy_by_index(near), [0])
+
+
+def test_tied_for_best_marks_every_action_within_the_tolerance() -> None:
+    q = np.array([[1.0, 1.0, 0.0], [-300.0, -300.0 + 1e-8, -299.9], [2.0, 2.0, 2.0]])
+    np.testing.assert_array_equal(
+        tied_for_best(q), [[True, True, False], [False, False, True], [True, True, True]]
+    )
+    near = np.array([[-300.0, -300.0 + 1e-8, -400.0]])  # 1e-8 apart at scale 300: a tie
+    np.testing.assert_array_equal(tied_for_best(near), [[True, True, False]])
 
 
 def test_ties_decide_what_a_constant_reward_is_credited_with() -> None:

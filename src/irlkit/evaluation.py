@@ -179,10 +179,10 @@ def greedy_by_index(q: FloatArray) -> IntArray:
     Ties are values within ``TIE_RTOL`` (relative) of the row's best, as in
     :func:`greedy_keep_expert`, but no action is preferred for being the expert's.
     """
-    return np.argmax(_tied_for_best(q), axis=1).astype(np.int64)
+    return np.argmax(tied_for_best(q), axis=1).astype(np.int64)
 
 
-def _tied_for_best(q: FloatArray) -> NDArray[np.bool_]:
+def tied_for_best(q: FloatArray) -> NDArray[np.bool_]:
     """``(B, A)``: the actions within ``TIE_RTOL`` (relative to the row's scale) of the best."""
     best = q.max(axis=1)
     scale = np.maximum(1.0, np.abs(q).max(axis=1))
@@ -206,7 +206,7 @@ def _improved_actions(
 def greedy_keep_expert(q: FloatArray, expert_actions: IntArray) -> IntArray:
     """Argmax of ``q`` ``(B, A)`` per row, the expert's action wherever it ties for the best."""
     ea = np.asarray(expert_actions, dtype=np.int64)
-    keep = _tied_for_best(q)[np.arange(q.shape[0]), ea]
+    keep = tied_for_best(q)[np.arange(q.shape[0]), ea]
     return np.where(keep, ea, np.argmax(q, axis=1)).astype(np.int64)
 
 
