@@ -20,7 +20,7 @@ import json
 import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
-from irlkit.evaluation import greedy_by_index, improved_q, tied_for_best
+from irlkit.evaluation import improved_behaviours, tied_for_best
 from irlkit.features import StepGrid
 from irlkit.planning import acrobot_expert
 
@@ -35,30 +35,31 @@ def main() -> None:
     expert = acrobot_expert(env, kind="rollout")
     basis = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 12, dims=(0, 1))
     negated = -np.ones((1, basis.n_features))
-    x = env.reset(np.random.default_rng(args.seed), args.starts)
+    starts = env.reset(np.random.default_rng(args.seed), args.starts)
     N, H = args.starts, args.max_steps
-    live = np.ones(N, dtype=bool)
     length = np.zeros(N, dtype=np.int64)
+    reached = np.zeros(N, dtype=bool)
     n_tied = np.full((N, H), -1)  # actions tied for the best at each step (-1: episode over)
     is_expert = np.full((N, H), -1)
-    for t in range(H):  # loop over time steps; every live episode steps at once
-        idx = np.flatnonzero(live)
-        if idx.size == 0:
-            break
-        s = x[idx]
-        q = improved_q(
-            env, expert, basis, negated, s, np.zeros(idx.size, int), gamma=0.99, horizon=500
-        )
-        actions = greedy_by_index(q)
+
+    def record(
+        idx: np.ndarray,
+        states: np.ndarray,
+        q: np.ndarray,
+        actions: np.ndarray,
+        terminated: np.ndarray,
+    ) -> None:
+        t = length[idx[0]]  # every live episode has run the same number of steps
         n_tied[idx, t] = tied_for_best(q).sum(axis=1)
-        is_expert[idx, t] = actions == expert(s)
-        step = env.step(s, actions, None)
-        x[idx] = step.next_states
+        is_expert[idx, t] = actions == expert(states)
         length[idx] += 1
-        live[idx[np.asarray(step.terminated, dtype=bool)]] = False
+        reached[idx[terminated]] = True
         if t % 50 == 0:
-            print(f"step {t}: {int(live.sum())} of {N} episodes still running", flush=True)
-    reached = ~live
+            print(f"step {t}: {idx.size} of {N} episodes running", flush=True)
+
+    improved_behaviours(
+        env, expert, basis, negated, [starts], gamma=0.99, horizon=500, max_steps=H, on_step=record
+    )
     out = {"starts": N, "reached_goal": int(reached.sum()), "episodes": []}
     for i in range(N):
         seen = n_tied[i] >= 0

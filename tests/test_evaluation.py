@@ -56,8 +56,15 @@ def test_ties_decide_what_a_constant_reward_is_credited_with() -> None:
     base = behaviour(env, heuristic, starts)
     assert kept.success_rate == base.success_rate == 1.0
     assert kept.mean_length == base.mean_length
-    (blind,) = improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99)
+    seen: list[tuple[int, int, int]] = []
+
+    def watch(idx, states, q, actions, terminated):
+        assert states.shape == (idx.size, 2) and q.shape == (idx.size, 3)
+        seen.append((idx.size, int(np.sum(actions == 0)), int(np.sum(terminated))))
+
+    (blind,) = improved_behaviours(env, heuristic, feats, zero, [starts], gamma=0.99, on_step=watch)
     assert blind.success_rate == 0.0
+    assert len(seen) == env.max_episode_steps and all(n == k == 20 and d == 0 for n, k, d in seen)
     # the single-reward policy object follows the same two rules
     nothing = LinearReward(feats, zero[0])
     policy = ImprovedPolicy(env, heuristic, nothing, gamma=0.99, ties="index")

@@ -22,6 +22,9 @@ from irlkit.irl.lp_sampled import LinearReward
 
 RewardFn = Callable[[FloatArray], FloatArray]
 
+#: ``on_step(idx, states, q, actions, terminated)`` of :func:`improved_behaviours`.
+StepObserver = Callable[[IntArray, FloatArray, FloatArray, IntArray, NDArray[np.bool_]], None]
+
 #: Successor values within this relative distance of the best count as ties for the best.
 TIE_RTOL = 1e-9
 
@@ -277,6 +280,7 @@ def improved_behaviours(
     seed: int = 0,
     max_steps: int | None = None,
     ties: Literal["index", "expert"] = "index",
+    on_step: StepObserver | None = None,
 ) -> list[Behaviour]:
     """The one-step-improved policies of several linear rewards, run on the true task together.
 
@@ -292,6 +296,10 @@ def improved_behaviours(
     rollout algorithm's rule, as :class:`ImprovedPolicy`). That rule lends the expert's skill to
     every reward that ties: a constant reward's improved policy *is* the expert, and a control
     reward's improved policy takes the expert's action in all its tied states.
+
+    ``on_step(idx, states, q, actions, terminated)``, if given, sees every step: the indices
+    of the live episodes (into the concatenated ``starts``), their states, their ``(L, A)``
+    action values, the actions taken and which of them ended the episode.
 
     Running the rewards together costs about as much as the slowest alone, since the rollouts'
     depth, not their number, sets the time; the rollouts carry the ``K`` rewards
@@ -337,6 +345,8 @@ def improved_behaviours(
         returns[idx] += res.reward
         lengths[idx] += 1
         done = np.asarray(res.terminated, dtype=bool)
+        if on_step is not None:
+            on_step(idx, x, q, actions, done)
         success[idx[done]] = True
         live[idx[done]] = False
     out = []
