@@ -9,7 +9,7 @@ the best and whether the action taken is the expert's. An episode that reaches t
 a stretch where all three actions tie was carried there by the dynamics: from such states every
 action reaches the goal in the same number of steps.
 
-    python scripts/acrobot_negated_control.py [--starts 20] [--seed 1]   # about 25 min
+    python scripts/acrobot_negated_control.py [--starts 20] [--seed 1]   # about 27 min
 """
 
 from __future__ import annotations
