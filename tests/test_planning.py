@@ -470,6 +470,8 @@ def test_racing_rollout_expert_arguments_are_checked():
     assert RolloutExpert(env, stay, horizon=None).horizon > 500  # H_eps at gamma 0.99
     with pytest.raises(ValueError, match="shape"):
         RolloutExpert(env, stay)(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="shape"):
+        RolloutExpert(env, stay)(np.zeros(2))  # one state without its batch axis
     noisy = ContinuousGrid()
     with pytest.raises(ValueError, match="deterministic env"):
         RolloutExpert(noisy, stay)

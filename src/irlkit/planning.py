@@ -601,11 +601,10 @@ class RolloutExpert:
         is ``horizon``, meaning only "later" (the race stops at the first finish).
         """
         x = np.asarray(states, dtype=np.float64)
-        L, A, n = x.shape[0], int(self.env.n_actions), x.shape[1] if x.ndim == 2 else 0
-        if x.ndim != 2 or n != self.env.state_dim:
-            raise ValueError(
-                f"states must have shape (B, {self.env.state_dim}); got {np.shape(states)}"
-            )
+        if x.ndim != 2 or x.shape[1] != self.env.state_dim:
+            raise ValueError(f"states must have shape (B, {self.env.state_dim}); got {x.shape}")
+        L, n = x.shape
+        A = int(self.env.n_actions)
         H = self.horizon
         finish = np.full((L, A), H, dtype=np.int64)
         if L == 0:
