@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -142,12 +143,14 @@ def test_close_sessions_end_early_and_too_close_ones_are_refused() -> None:
         simulate_groups(tight, 1, np.random.default_rng(0))
 
 
+@pytest.mark.parametrize("method", ["mce", "maxent"])
 def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_threshold(
-    tmp_path: Path,
+    tmp_path: Path, method: Literal["mce", "maxent"]
 ) -> None:
-    """An independent check of the profile intervals: refit with one centred reward held at
-    an interval end (the others free, L-BFGS-B); the best log-likelihood there is exactly the
-    threshold below the maximum, and holding it beyond the end costs more."""
+    """An independent check of the profile intervals of either likelihood: refit with one
+    centred reward held at an interval end (the others free, L-BFGS-B); the best
+    log-likelihood there is exactly the threshold below the maximum, and holding it beyond the
+    end costs more."""
     from scipy.optimize import minimize
     from scipy.stats import chi2
 
@@ -156,7 +159,7 @@ def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_thresh
 
     path = tmp_path / "ff.json"
     path.write_text(json.dumps(simulate_export(get_persona("fading-focus"), 8, 5)))
-    cfg = AnalysisConfig(bootstrap=0)
+    cfg = AnalysisConfig(bootstrap=0, method=method)
     res = analyze(path, cfg)
     assert res.config.interval_method == "profile"
     well = res.visits >= cfg.min_visits
@@ -166,7 +169,7 @@ def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_thresh
     phi = state_action_features(res.space.features(), res.mdp.n_states, res.mdp.n_actions)
 
     def nll(th: np.ndarray) -> tuple[float, np.ndarray]:
-        loss, g = discounted_objective(th, res.mdp.P, res.mdp.gamma, phi, counts, "mce")
+        loss, g = discounted_objective(th, res.mdp.P, res.mdp.gamma, phi, counts, method)
         return n * loss + 0.5 * cfg.l2 * th @ th, n * g + cfg.l2 * th
 
     w = well / well.sum()
