@@ -8,6 +8,7 @@ import pytest
 from irlkit.envs.base import run_episodes
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.evaluation import (
+    Behaviour,
     ImprovedPolicy,
     behaviour,
     greedy_by_index,
@@ -99,6 +100,8 @@ def test_improvement_over_heuristic_under_task_like_reward() -> None:
     assert better.success_rate == 1.0
     assert better.mean_length <= base.mean_length
     assert worse.success_rate < 0.5
+    assert base.n_episodes == better.n_episodes == worse.n_episodes == 40
+    assert better.n_successes == 40
     # The single-reward policy object agrees with the joint run up to exact ties, which the
     # scalar and the per-basis sums may round differently.
     single = run_episodes(env, ImprovedPolicy(env, heuristic, task_like, gamma=0.99), starts)
@@ -138,3 +141,29 @@ def test_task_state_reward_pays_minus_one_until_termination():
     states = np.array([[-0.5, 0.0], [0.49, 0.01], [0.5, 0.0], [0.6, 0.07]])
     np.testing.assert_array_equal(task_state_reward(env)(states), [-1.0, -1.0, 0.0, 0.0])
     assert true_state_reward is task_state_reward
+
+
+def _wilson(k: int, n: int, z: float) -> tuple[float, float]:
+    """The Wilson score interval written out (Wilson 1927, as in Brown, Cai & DasGupta 2001)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return centre - half, centre + half
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 10), (4, 30), (6, 50), (50, 50)])
+def test_success_interval_is_the_wilson_interval(k: int, n: int) -> None:
+    b = Behaviour(k / n, 100.0, -100.0, n)
+    assert b.n_successes == k
+    lo, hi = b.success_interval(0.95)
+    want = _wilson(k, n, 1.959963984540054)
+    assert lo == pytest.approx(max(want[0], 0.0), abs=1e-12)
+    assert hi == pytest.approx(min(want[1], 1.0), abs=1e-12)
+    lo90, hi90 = b.success_interval(0.9)
+    assert lo <= lo90 <= hi90 <= hi
+
+
+def test_success_interval_of_no_episodes_and_bad_level() -> None:
+    assert Behaviour(float("nan"), float("nan"), float("nan"), 0).success_interval() == (0.0, 1.0)
+    with pytest.raises(ValueError, match="level must be in"):
+        Behaviour(0.5, 1.0, 1.0, 2).success_interval(1.0)

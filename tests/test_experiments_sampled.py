@@ -52,6 +52,11 @@ def test_mountaincar_quick_run_recovers_a_working_reward(tmp_path) -> None:
     m = res.metrics
     assert REQUIRED <= set(m)
     assert m["lp_max_violation"] <= 1e-7
+    for name in ("", "control_negated_"):
+        for kind in ("improved", "reoptimized"):
+            lo, hi = m[f"{name}{kind}_success_interval"]
+            assert lo <= m[f"{name}{kind}_success_rate"] <= hi and hi - lo > 0
+    assert m["control_negated_improved_episodes"] == MountainCarConfig.quick().n_control
     # The recovered reward works and the controls do not.
     assert m["reoptimized_success_rate"] >= 0.95
     assert m["control_negated_reoptimized_success_rate"] <= 0.1
@@ -187,3 +192,22 @@ def test_landscapes_compare_rewards_as_the_mdp_pays_them() -> None:
     np.testing.assert_array_equal(mine[~terminal], recovered(states)[~terminal])
     assert pearson(mine, true) == pytest.approx(1.0)
     assert spearman(mine, true) == pytest.approx(1.0)
+
+
+def test_summary_shows_intervals_and_undefined_values() -> None:
+    from irlkit.experiments.report import metrics_table
+
+    rows = dict(
+        metrics_table(
+            {
+                "control_negated_improved_success_interval": [0.0, 0.27753],
+                "control_negated_improved_episodes": 10,
+                "pearson_true": float("nan"),
+                "reoptimized_success_rate": None,
+            }
+        )
+    )
+    assert rows["control, negated, improved: 95% interval"] == "0 to 0.2775"
+    assert rows["control, negated, improved: episodes"] == "10"
+    assert rows["Pearson with the true landscape"] == "undefined"
+    assert rows["re-optimised: success rate"] == "undefined"

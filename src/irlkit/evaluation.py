@@ -16,6 +16,7 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.stats import binomtest
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray, run_episodes
 from irlkit.irl.lp_sampled import LinearReward
@@ -220,6 +221,22 @@ class Behaviour:
     success_rate: float
     mean_length: float
     mean_return: float
+    n_episodes: int
+
+    @property
+    def n_successes(self) -> int:
+        """Episodes that reached the goal."""
+        return round(self.success_rate * self.n_episodes) if self.n_episodes else 0
+
+    def success_interval(self, level: float = 0.95) -> tuple[float, float]:
+        """Wilson score interval of the success rate at ``level``: how far a rate measured on
+        this many episodes can be trusted (``(0, 1)`` for no episodes)."""
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"level must be in (0, 1); got {level}")
+        if self.n_episodes == 0:
+            return (0.0, 1.0)
+        ci = binomtest(self.n_successes, self.n_episodes).proportion_ci(level, method="wilson")
+        return (float(ci.low), float(ci.high))
 
 
 def behaviour(
@@ -232,7 +249,7 @@ def behaviour(
 ) -> Behaviour:
     """Run ``policy`` from ``starts`` on the true task (Gymnasium's time limit by default)."""
     stats = run_episodes(env, policy, starts, rng=np.random.default_rng(seed), max_steps=max_steps)
-    return Behaviour(stats.success_rate, stats.mean_length, stats.mean_return)
+    return Behaviour(stats.success_rate, stats.mean_length, stats.mean_return, stats.success.size)
 
 
 def improved_q(
@@ -357,6 +374,7 @@ def improved_behaviours(
                 float(np.mean(success[mine])),
                 float(np.mean(lengths[mine])),
                 float(np.mean(returns[mine])),
+                int(np.sum(mine)),
             )
         )
     return out

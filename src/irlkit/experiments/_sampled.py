@@ -18,6 +18,7 @@ import numpy as np
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import (
     TIE_RTOL,
+    Behaviour,
     ProjectedRewards,
     RewardFeature,
     behaviour,
@@ -203,11 +204,17 @@ def evaluate(
         b = imp[i] if i < n_imp else None
         out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
         out[f"{name}improved_mean_length"] = None if b is None else b.mean_length
+        if i < 2:  # the recovered reward and its negation: how far their rates can be trusted
+            out[f"{name}improved_episodes"] = 0 if b is None else b.n_episodes
+            out[f"{name}improved_success_interval"] = None if b is None else interval(b)
     reoptimized: BatchedPolicy | None = None
     for name, r in zip(names, rewards, strict=True):
         if model is None:
             out[f"{name}reoptimized_success_rate"] = None
             out[f"{name}reoptimized_mean_length"] = None
+            if name in ("", "control_negated_"):
+                out[f"{name}reoptimized_episodes"] = 0
+                out[f"{name}reoptimized_success_interval"] = None
             continue
         with stages.stage(f"re-optimised policy ({name or 'recovered'})"):
             policy = plan(model, r, gamma=plan_gamma).policy
@@ -216,6 +223,9 @@ def evaluate(
             reoptimized = policy
         out[f"{name}reoptimized_success_rate"] = b.success_rate
         out[f"{name}reoptimized_mean_length"] = b.mean_length
+        if name in ("", "control_negated_"):
+            out[f"{name}reoptimized_episodes"] = b.n_episodes
+            out[f"{name}reoptimized_success_interval"] = interval(b)
     for key in (
         "improved_success_rate",
         "improved_mean_length",
@@ -272,6 +282,15 @@ def evaluate(
         out["pearson_true"] = pearson(mine, truth)
         out["spearman_true"] = spearman(mine, truth)
     return out
+
+
+#: The confidence level of the ``*_success_interval`` metrics (Wilson score intervals).
+SUCCESS_LEVEL = 0.95
+
+
+def interval(b: Behaviour) -> list[float]:
+    """``[low, high]``: the Wilson interval of ``b``'s success rate at :data:`SUCCESS_LEVEL`."""
+    return list(b.success_interval(SUCCESS_LEVEL))
 
 
 def paid_reward(env: BatchedEnv, reward: RewardFn, states: FloatArray) -> FloatArray:
@@ -393,6 +412,7 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
     metrics: dict[str, Any] = {
         "experiment": setup.name,
         "expert_success_rate": eb.success_rate,
+        "expert_success_interval": interval(eb),
         "expert_mean_length": eb.mean_length,
         "lp_objective": fitted.result_.objective,
         "lp_max_violation": fitted.result_.max_violation,

@@ -16,8 +16,11 @@ SUMMARY_KEYS: tuple[tuple[str, str], ...] = (
     ("reoptimized_mean_length", "re-optimised: mean length"),
     ("improved_success_rate", "improved: success rate"),
     ("improved_mean_length", "improved: mean length"),
+    ("improved_success_interval", "improved: success, 95% interval"),
     ("control_negated_reoptimized_success_rate", "control, negated, re-optimised: success"),
     ("control_negated_improved_success_rate", "control, negated, improved: success"),
+    ("control_negated_improved_success_interval", "control, negated, improved: 95% interval"),
+    ("control_negated_improved_episodes", "control, negated, improved: episodes"),
     ("control_random_reoptimized_success_rate", "control, random, re-optimised: success"),
     ("control_random_improved_success_rate", "control, random, improved: success"),
     ("heldout_constraint_satisfaction", "held-out constraint satisfaction"),
@@ -47,6 +50,8 @@ def fmt(value: Any) -> str:
         if value != value:  # NaN
             return "undefined"
         return f"{value:.4g}"
+    if isinstance(value, (list, tuple)) and len(value) == 2:  # an interval
+        return f"{fmt(value[0])} to {fmt(value[1])}"
     return str(value)
 
 
