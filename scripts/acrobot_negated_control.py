@@ -7,7 +7,8 @@ expert needs longest (ties to the lowest action index, as the experiment's impro
 This runs that policy from standard starts and records at every step how many actions tie for
 the best and whether the action taken is the expert's. An episode that reaches the goal through
 a stretch where all three actions tie was carried there by the dynamics: from such states every
-action reaches the goal in the same number of steps.
+action reaches the goal in the same number of steps. It prints JSON (progress goes to standard
+error), with the 95% Wilson interval of the share of episodes that reach the goal.
 
     python scripts/acrobot_negated_control.py [--starts 20] [--seed 1]   # about 27 min
 """
@@ -16,8 +17,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
+from scipy.stats import binomtest
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.evaluation import improved_behaviours, tied_for_best
@@ -55,12 +58,19 @@ def main() -> None:
         length[idx] += 1
         reached[idx[terminated]] = True
         if t % 50 == 0:
-            print(f"step {t}: {idx.size} of {N} episodes running", flush=True)
+            print(f"step {t}: {idx.size} of {N} episodes running", file=sys.stderr, flush=True)
 
     improved_behaviours(
         env, expert, basis, negated, [starts], gamma=0.99, horizon=500, max_steps=H, on_step=record
     )
-    out = {"starts": N, "reached_goal": int(reached.sum()), "episodes": []}
+    ci = binomtest(int(reached.sum()), N).proportion_ci(0.95, method="wilson")
+    out = {
+        "starts": N,
+        "seed": args.seed,
+        "reached_goal": int(reached.sum()),
+        "success_interval_95": [float(ci.low), float(ci.high)],
+        "episodes": [],
+    }
     for i in range(N):
         seen = n_tied[i] >= 0
         ties, same = n_tied[i][seen], is_expert[i][seen]
