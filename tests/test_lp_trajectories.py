@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -104,6 +104,8 @@ def test_trajectory_beta_and_lp_by_hand() -> None:
     arrays(np.float64, st.tuples(st.integers(2, 5), st.integers(1, 4)), elements=st.floats(-3, 3)),
     st.integers(0, 2**31 - 1),
 )
+# A subnormal value once made the interior point's step bound overflow (found by this test).
+@example(values=np.array([[2.22507386e-311, 1.0], [0.0, 0.0]]), seed=0)
 def test_lp_is_optimal_over_the_box(values: np.ndarray, seed: int) -> None:
     """The LP's objective equals NR00's objective at its alpha and beats any alpha in the box."""
     res = solve_trajectory_lp(values)

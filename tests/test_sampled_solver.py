@@ -220,6 +220,19 @@ def test_bounds_bracket_the_optimum(seed: int, n: int, K: int, d: int, penalty: 
     assert cert.lower <= ref.objective + scale <= cert.upper + 2 * scale
 
 
+def test_subnormal_entries_solve_without_overflow() -> None:
+    """Entries near 1e-313 once made the step bounds ``-x / dx`` overflow, in the interior point
+    method and in the dual polish (cases found by random search); the answer must match HiGHS."""
+    t = 2.22507386e-313
+    polish = np.full((5, 2, 2), t)
+    polish[0] = [[-1.0, 2.0], [1.0, t]]
+    polish[4, 0, 1] = -1.0
+    for beta in (np.array([[[t, 1.0]]]), polish):
+        res, _ = solve_sampled_structured(beta)
+        ref = solve_sampled_lp(beta)
+        assert rel(res.objective, ref.objective) <= 1e-7
+
+
 def test_bound_functions_by_hand() -> None:
     beta = np.array([[[1.0, 0.0], [0.0, 1.0]], [[-1.0, 2.0], [0.0, 0.0]]])  # (2, 2, 2)
     alpha = np.array([0.5, -1.0])

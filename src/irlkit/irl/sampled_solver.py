@@ -231,11 +231,21 @@ def _direction(
     }
 
 
-def _max_step(x: FloatArray, dx: FloatArray) -> float:
+def _step_bound(x: FloatArray, dx: FloatArray) -> float:
+    """The longest step along ``dx`` that keeps ``x`` (>= 0) non-negative (inf if unbounded).
+
+    A subnormal ``dx`` (data with entries near 1e-308 give them) makes ``-x / dx`` overflow to
+    inf; that is then no bound, as for a positive ``dx``.
+    """
     neg = dx < 0
     if not neg.any():
-        return 1.0
-    return float(min(1.0, np.min(-x[neg] / dx[neg])))
+        return float("inf")
+    with np.errstate(over="ignore"):
+        return float(np.min(-x[neg] / dx[neg]))
+
+
+def _max_step(x: FloatArray, dx: FloatArray) -> float:
+    return min(1.0, _step_bound(x, dx))
 
 
 def _steps(state: dict[str, FloatArray], dv: dict[str, FloatArray]) -> tuple[float, float]:
@@ -509,8 +519,7 @@ def _dual_polish(beta: FloatArray, coefs: FloatArray, y: FloatArray, rounds: int
         lam = scipy.linalg.cho_solve(_factor(M), -g)
         t = _row_values(beta @ lam, coefs)
         dy = y * (t - np.sum(y * t, axis=1, keepdims=True))
-        neg = dy < 0
-        step = 1.0 if not neg.any() else min(1.0, 0.99 * float(np.min(-y[neg] / dy[neg])))
+        step = min(1.0, 0.99 * _step_bound(y, dy))
         y = np.maximum(y + step * dy, 0.0)
         y = y / y.sum(axis=1, keepdims=True)
     del ar
