@@ -20,7 +20,6 @@ import json
 import sys
 
 import numpy as np
-from scipy.stats import binomtest
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.evaluation import improved_behaviours, tied_for_best
@@ -60,15 +59,14 @@ def main() -> None:
         if t % 50 == 0:
             print(f"step {t}: {idx.size} of {N} episodes running", file=sys.stderr, flush=True)
 
-    improved_behaviours(
+    (result,) = improved_behaviours(
         env, expert, basis, negated, [starts], gamma=0.99, horizon=500, max_steps=H, on_step=record
     )
-    ci = binomtest(int(reached.sum()), N).proportion_ci(0.95, method="wilson")
     out = {
         "starts": N,
         "seed": args.seed,
-        "reached_goal": int(reached.sum()),
-        "success_interval_95": [float(ci.low), float(ci.high)],
+        "reached_goal": result.n_successes,
+        "success_interval_95": list(result.success_interval(0.95)),
         "episodes": [],
     }
     for i in range(N):

@@ -204,7 +204,7 @@ def evaluate(
         b = imp[i] if i < n_imp else None
         out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
         out[f"{name}improved_mean_length"] = None if b is None else b.mean_length
-        if i < 2:  # the recovered reward and its negation: how far their rates can be trusted
+        if name in WITH_INTERVAL:
             out[f"{name}improved_episodes"] = 0 if b is None else b.n_episodes
             out[f"{name}improved_success_interval"] = None if b is None else interval(b)
     reoptimized: BatchedPolicy | None = None
@@ -212,7 +212,7 @@ def evaluate(
         if model is None:
             out[f"{name}reoptimized_success_rate"] = None
             out[f"{name}reoptimized_mean_length"] = None
-            if name in ("", "control_negated_"):
+            if name in WITH_INTERVAL:
                 out[f"{name}reoptimized_episodes"] = 0
                 out[f"{name}reoptimized_success_interval"] = None
             continue
@@ -223,7 +223,7 @@ def evaluate(
             reoptimized = policy
         out[f"{name}reoptimized_success_rate"] = b.success_rate
         out[f"{name}reoptimized_mean_length"] = b.mean_length
-        if name in ("", "control_negated_"):
+        if name in WITH_INTERVAL:
             out[f"{name}reoptimized_episodes"] = b.n_episodes
             out[f"{name}reoptimized_success_interval"] = interval(b)
     for key in (
@@ -286,6 +286,9 @@ def evaluate(
 
 #: The confidence level of the ``*_success_interval`` metrics (Wilson score intervals).
 SUCCESS_LEVEL = 0.95
+#: The rewards whose success rates get an interval and an episode count: the recovered reward
+#: and its negation (the random control is a mean over draws).
+WITH_INTERVAL = ("", "control_negated_")
 
 
 def interval(b: Behaviour) -> list[float]:
