@@ -31,16 +31,31 @@ TIE_RTOL = 1e-9
 
 
 def task_state_reward(env: BatchedEnv) -> RewardFn:
-    """The task's reward as a state reward: -1 in every non-terminal state, 0 in terminal ones.
+    """The task's reward as a state reward, 0 in terminal states (absorbing, worth nothing).
 
-    MountainCar and Acrobot pay -1 for every step until the episode terminates; as a reward of
-    the state occupied, with terminal states absorbing and worth nothing, that is this function.
+    An env that states its reward on states (``env.state_reward(states)``, as the Gymnasium
+    adapter does: the env's own step reward) gives that one. Otherwise the task pays -1 for every
+    step until the episode terminates (MountainCar and Acrobot); as a reward of the state
+    occupied that is -1 in every non-terminal state.
     """
+    own = getattr(env, "state_reward", None)
+    if callable(own):
+
+        def paid(states: FloatArray) -> FloatArray:
+            r = np.asarray(own(states), dtype=np.float64)
+            return np.where(env.is_terminal(states), 0.0, r)
+
+        return paid
 
     def reward(states: FloatArray) -> FloatArray:
         return np.where(env.is_terminal(states), 0.0, -1.0)
 
     return reward
+
+
+def pays_unit_cost(env: BatchedEnv) -> bool:
+    """Whether ``env``'s task pays -1 per step until termination (no own ``state_reward``)."""
+    return not callable(getattr(env, "state_reward", None))
 
 
 @dataclass(frozen=True, eq=False)

@@ -430,14 +430,9 @@ def _canonical(env_name: str) -> str:
     from irlkit.envs import canonical_name
 
     try:
-        key = canonical_name(env_name)
+        return canonical_name(env_name)
     except ValueError:
-        key = env_name
-    if key not in PLANNER_DEFAULTS:
-        raise ValueError(
-            f"unknown environment {env_name!r} for the planner; known: {sorted(PLANNER_DEFAULTS)}"
-        )
-    return key
+        return env_name
 
 
 def planner_expert(
@@ -453,18 +448,34 @@ def planner_expert(
     ``env_name`` is "mountaincar", "acrobot" or "continuous-grid", or any alias
     :func:`irlkit.envs.canonical_name` accepts (e.g. "irlkit/ContinuousGrid-v0"); the defaults are
     :data:`PLANNER_DEFAULTS` (``grid_shape``, ``low``, ``high``, ``gamma``, ``n_samples`` can be
-    overridden by keyword). ``env`` defaults to ``irlkit.envs.make(env_name)``; ``seed`` drives
-    the successor samples of a stochastic env. Nothing is cached, on disk or in memory.
+    overridden by keyword). Any other env is planned when it is given as ``env``: its defaults
+    are ``env.planner_defaults`` where it has them (the Gymnasium adapter's presets), else the
+    keywords, which must then include ``grid_shape`` (``gamma`` defaults to 0.99). ``env``
+    defaults to ``irlkit.envs.make(env_name)``; ``seed`` drives the successor samples of a
+    stochastic env. Nothing is cached, on disk or in memory.
     """
     key = _canonical(env_name)
     if env is None:
         from irlkit.envs import make
 
-        env = make(key)
-    cfg: dict[str, object] = {**PLANNER_DEFAULTS[key], **overrides}
+        try:
+            env = make(key)
+        except ValueError:
+            raise ValueError(
+                f"unknown environment {env_name!r} for the planner; known: "
+                f"{sorted(PLANNER_DEFAULTS)}, or pass env= (any BatchedEnv) with grid_shape="
+            ) from None
+    defaults: dict[str, object] = dict(PLANNER_DEFAULTS.get(key, {}))
+    if not defaults:
+        defaults = {"gamma": 0.99, **dict(getattr(env, "planner_defaults", None) or {})}
+    cfg: dict[str, object] = {**defaults, **overrides}
     unknown = set(cfg) - {"grid_shape", "low", "high", "gamma", "n_samples"}
     if unknown:
         raise ValueError(f"unknown planner settings {sorted(unknown)}")
+    if "grid_shape" not in cfg:
+        raise ValueError(
+            f"no planner defaults for {env_name!r}: pass grid_shape= (nodes per state dimension)"
+        )
     model = GridModel.build(
         env,
         cfg["grid_shape"],  # type: ignore[arg-type]
@@ -513,15 +524,17 @@ def rollout_expert(
 ) -> BatchedPolicy:
     """The rollout algorithm (Bertsekas): ``base`` improved by one step of exact lookahead.
 
-    For tasks that pay -1 per step until termination (MountainCar, Acrobot). At each state it
-    takes the action whose successor has the highest task value under ``base``, found by running
-    ``base`` from every successor: the action after which ``base`` finishes soonest, ``base``'s
-    own action on ties. Deterministic and batched.
+    At each state it takes the action whose successor has the highest task value under
+    ``base``, found by running ``base`` from every successor. Deterministic and batched.
 
-    With a deterministic env and ``base`` it is a :class:`RolloutExpert`, which races the
-    successors' rollouts and stops each state's race when its first rollout ends. Otherwise
-    (sampled successors) it is an :class:`irlkit.evaluation.ImprovedPolicy` under the task's
-    state reward, which values every successor in full. Both choose the same actions.
+    For a task that pays -1 per step until termination (MountainCar, Acrobot) with a
+    deterministic env and ``base``, that is the action after which ``base`` finishes soonest,
+    and it is a :class:`RolloutExpert`, which races the successors' rollouts and stops each
+    state's race when its first rollout ends. Otherwise (sampled successors, or an env that pays
+    its own reward, ``env.state_reward``, such as the Gymnasium adapter's) it is an
+    :class:`irlkit.evaluation.ImprovedPolicy` under
+    :func:`irlkit.evaluation.task_state_reward`, which values every successor in full. Both
+    choose the same actions where both apply.
 
     Why it exists: IRL's constraints ask that the expert's action be best under its own values.
     On Acrobot the 21^4 planner (78.7 steps) and its clones pass that test under the task's own
@@ -529,12 +542,18 @@ def rollout_expert(
     (about 65 steps) passes it in 92-94% (see ``irlkit run acrobot``'s
     ``expert_true_reward_satisfaction``).
     """
-    if env.deterministic and bool(getattr(base, "deterministic", True)):
-        return RolloutExpert(env, base, gamma=gamma, horizon=horizon)
-    from irlkit.evaluation import ImprovedPolicy, task_state_reward
+    from irlkit.evaluation import ImprovedPolicy, pays_unit_cost, task_state_reward
 
+    unit = pays_unit_cost(env)
+    if unit and env.deterministic and bool(getattr(base, "deterministic", True)):
+        return RolloutExpert(env, base, gamma=gamma, horizon=horizon)
     return ImprovedPolicy(
-        env, base, task_state_reward(env), gamma=gamma, horizon=horizon, bound=1.0
+        env,
+        base,
+        task_state_reward(env),
+        gamma=gamma,
+        horizon=horizon,
+        bound=1.0 if unit else None,
     )
 
 
@@ -575,10 +594,16 @@ class RolloutExpert:
         gamma: float = 0.99,
         horizon: int | None = 500,
     ) -> None:
+        from irlkit.evaluation import pays_unit_cost
         from irlkit.values import horizon_for
 
         if not env.deterministic:
             raise ValueError(f"RolloutExpert needs a deterministic env; {env.name!r} is not")
+        if not pays_unit_cost(env):
+            raise ValueError(
+                f"RolloutExpert assumes -1 per step until termination; {env.name!r} pays its own "
+                "reward (env.state_reward): use rollout_expert, which values it in full"
+            )
         if not bool(getattr(base, "deterministic", True)):
             raise ValueError("RolloutExpert needs a deterministic base policy")
         if not 0.0 < gamma <= 1.0:

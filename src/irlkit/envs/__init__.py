@@ -21,6 +21,7 @@ from irlkit.envs.continuous_grid import (
     continuous_grid_reward,
     register_gym_env,
 )
+from irlkit.envs.gymnasium_adapter import GymnasiumEnv, from_gymnasium
 from irlkit.envs.mountaincar import MountainCar
 
 register_gym_env()
@@ -43,24 +44,55 @@ _ALIASES: dict[str, str] = {
 }
 
 
-def canonical_name(name: str) -> str:
-    """The canonical name ("mountaincar", "acrobot", "continuous-grid") of an env alias.
+def register(name: str, factory: Callable[[], BatchedEnv], *aliases: str) -> None:
+    """Make ``factory`` reachable as ``make(name)`` (and under each alias), for every command.
 
-    Case-insensitive; accepts the canonical names, "continuous_grid" and the Gymnasium ids
-    "MountainCar-v0", "Acrobot-v1", "irlkit/ContinuousGrid-v0". ``ValueError`` otherwise.
+    ``name`` is the canonical name (as :func:`canonical_name` returns it); names are
+    case-insensitive. Registering a name again replaces it.
     """
     key = name.strip().lower()
-    if key not in _ALIASES:
-        raise ValueError(
-            f"unknown environment {name!r}; known: mountaincar, acrobot, continuous-grid, "
-            "MountainCar-v0, Acrobot-v1, irlkit/ContinuousGrid-v0"
-        )
-    return _ALIASES[key]
+    if not key:
+        raise ValueError("an environment needs a non-empty name")
+    _FACTORIES[key] = factory
+    for alias in (key, *aliases):
+        _ALIASES[alias.strip().lower()] = key
+
+
+def _gymnasium_id(name: str) -> str | None:
+    """``name`` itself if it is a registered Gymnasium id (exact spelling), else ``None``."""
+    import gymnasium as gym
+
+    return name if name in gym.registry else None
+
+
+def canonical_name(name: str) -> str:
+    """The canonical name of an env alias: a registered name ("mountaincar", "acrobot",
+    "continuous-grid", or one added with :func:`register`), or a Gymnasium id.
+
+    Case-insensitive for registered names; accepts "continuous_grid" and the Gymnasium ids
+    "MountainCar-v0", "Acrobot-v1", "irlkit/ContinuousGrid-v0". Any other registered Gymnasium
+    id (exact spelling, e.g. "CartPole-v1") is its own canonical name and :func:`make` wraps
+    it with :func:`from_gymnasium`. ``ValueError`` otherwise.
+    """
+    key = name.strip().lower()
+    if key in _ALIASES:
+        return _ALIASES[key]
+    gym_id = _gymnasium_id(name.strip())
+    if gym_id is not None:
+        return gym_id
+    raise ValueError(
+        f"unknown environment {name!r}; known: {', '.join(sorted(_FACTORIES))}, "
+        "MountainCar-v0, Acrobot-v1, irlkit/ContinuousGrid-v0, or any Gymnasium id whose state "
+        "can be set (e.g. CartPole-v1, Pendulum-v1)"
+    )
 
 
 def make(name: str) -> BatchedEnv:
     """The batched env called ``name`` (any alias :func:`canonical_name` accepts)."""
-    return _FACTORIES[canonical_name(name)]()
+    key = canonical_name(name)
+    if key in _FACTORIES:
+        return _FACTORIES[key]()
+    return from_gymnasium(key)
 
 
 __all__ = [
@@ -70,10 +102,13 @@ __all__ = [
     "ContinuousGrid",
     "ContinuousGridEnv",
     "EpisodeStats",
+    "GymnasiumEnv",
     "MountainCar",
     "StepResult",
     "canonical_name",
     "continuous_grid_reward",
+    "from_gymnasium",
     "make",
+    "register",
     "run_episodes",
 ]
