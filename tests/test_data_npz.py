@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -48,19 +49,6 @@ def _mountaincar_trajs(seed: int, lengths: list[int]) -> list[Trajectory]:
     return trajs
 
 
-def _imitation_legacy_split(path: Path) -> list[dict[str, np.ndarray]]:
-    """The splitting that imitation's legacy ``types.load`` does on an npz (minus ``infos``)."""
-    data = np.load(path, allow_pickle=False)
-    num = len(data["indices"])
-    obs = np.split(data["obs"], data["indices"] + np.arange(num) + 1)
-    acts = np.split(data["acts"], data["indices"])
-    rews = np.split(data["rews"], data["indices"])
-    return [
-        {"obs": o, "acts": a, "rews": r, "terminal": t}
-        for o, a, r, t in zip(obs, acts, rews, data["terminal"], strict=True)
-    ]
-
-
 def _assert_same(a: Trajectory, b: Trajectory) -> None:
     np.testing.assert_array_equal(a.observations, b.observations)
     assert a.observations.dtype == b.observations.dtype
@@ -87,19 +75,19 @@ def test_round_trip_through_save_demonstrations(tmp_path: Path) -> None:
     assert load_demonstrations(str(path), env_id="MountainCar-v0").n_steps == 13
 
 
-def test_file_matches_imitation_legacy_layout(tmp_path: Path) -> None:
+def test_file_carries_the_infos_key_imitation_splits_without_pickle(tmp_path: Path) -> None:
+    """imitation 1.0.1's loader splits ``infos`` unconditionally (checked against imitation
+    itself by ``scripts/imitation_interop.py load``); irlkit writes it as JSON text per step."""
     trajs = _mountaincar_trajs(1, [3, 4, 2])
     path = save_demonstrations(tmp_path / "d.npz", trajs, env_id="MountainCar-v0")
     with np.load(path, allow_pickle=False) as data:
         np.testing.assert_array_equal(data["indices"], [3, 7])
         assert data["obs"].shape == (3 + 4 + 2 + 3, 2)
         assert data["terminal"].dtype == np.bool_
-        assert "infos" not in data.files
-    for ours, theirs in zip(trajs, _imitation_legacy_split(path), strict=True):
-        np.testing.assert_array_equal(ours.observations, theirs["obs"])
-        np.testing.assert_array_equal(ours.actions, theirs["acts"])
-        np.testing.assert_array_equal(ours.rewards, theirs["rews"])  # type: ignore[arg-type]
-        assert ours.terminated == bool(theirs["terminal"])
+        infos = data["infos"]
+        assert infos.dtype.kind == "U" and infos.shape == (9,)
+        assert [json.loads(str(x)) for x in infos] == [{}] * 9
+    assert [len(t) for t in load_demonstrations(path)] == [3, 4, 2]
 
 
 def test_reads_plain_imitation_file(tmp_path: Path) -> None:

@@ -26,6 +26,7 @@ from typing import Any, Literal
 import gymnasium as gym
 
 from irlkit.data import minari_io
+from irlkit.data.imitation_io import is_imitation_folder, load_imitation
 from irlkit.data.npz import load_npz, save_npz
 from irlkit.data.trajectory import DatasetError, Demonstrations, Trajectory
 
@@ -139,7 +140,8 @@ def load_demonstrations(
     env_id: str | None = None,
     root: str | os.PathLike[str] | None = None,
 ) -> Demonstrations:
-    """Load an npz file or a Minari dataset (see the module docstring's rule).
+    """Load an npz file, a Minari dataset or an imitation ``datasets`` folder (see the module
+    docstring's rule; a folder holding ``state.json`` and ``dataset_info.json`` is imitation's).
 
     With ``env_id``, the data must come from that environment (else `DatasetError`). When the
     dataset's env is a registered Gymnasium env, observation shapes and actions are checked
@@ -149,6 +151,9 @@ def load_demonstrations(
     kind, where = resolve_path(path)
     if kind == "npz":
         demos = load_npz(where)
+    elif kind == "folder" and is_imitation_folder(where):
+        # imitation's own format stores no env id: the one asked for is the one recorded.
+        demos = load_imitation(where, env_id=env_id)
     elif kind == "folder":
         demos = minari_io.load_minari(folder=Path(where))
     else:

@@ -1,6 +1,6 @@
 """Demonstrations as npz in the `imitation` library's legacy layout, plus irlkit's own keys.
 
-Layout (``n`` episodes, ``T_i`` steps each; the first five keys are imitation's):
+Layout (``n`` episodes, ``T_i`` steps each; the first six keys are imitation's):
 
 =========================  ==============================  =====================================
 key                        shape, dtype                    meaning
@@ -10,6 +10,7 @@ key                        shape, dtype                    meaning
 ``terminal``               ``(n,)`` bool                   Gymnasium's ``terminated``
 ``indices``                ``(n - 1,)`` int64              split points of ``acts`` (cumsum T_i)
 ``rews``                   ``(sum(T_i),)`` float64         rewards (absent when not recorded)
+``infos``                  ``(sum(T_i),)`` str             per-step info, JSON text (``"{}"``)
 ``irlkit_format``          ``()`` str                      ``"irlkit-npz-1"``
 ``irlkit_truncated``       ``(n,)`` bool                   Gymnasium's ``truncated``
 ``irlkit_env_id``          ``()`` str                      Gymnasium id, ``""`` for none
@@ -17,10 +18,13 @@ key                        shape, dtype                    meaning
 ``irlkit_episode_meta``    ``(n,)`` str                    per-episode metadata as JSON
 =========================  ==============================  =====================================
 
-imitation's legacy reader splits ``obs`` at ``indices + arange(n - 1) + 1`` and ``acts``/``rews``
-at ``indices``, exactly as here. irlkit never writes imitation's ``infos`` key (an object array
-that needs pickle); files from imitation that carry it are read with the key ignored. Everything is
-loaded with ``allow_pickle=False``.
+imitation's legacy reader (``imitation.data.serialize.load`` in imitation 1.0.1) splits ``obs``
+at ``indices + arange(n - 1) + 1`` and ``acts``/``infos``/``rews`` at ``indices``, exactly as
+here; ``scripts/imitation_interop.py load`` checks a file with imitation itself. imitation wrote
+``infos`` as an object array of dicts (which needs pickle); irlkit writes it as text, one JSON
+object per step, which imitation loads as that text (``"{}"``, not ``{}``) and which reads with
+``allow_pickle=False``. An object ``infos`` in a file from elsewhere is ignored, never unpickled.
+Everything is loaded with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
@@ -57,6 +61,9 @@ def save_npz(path: str | os.PathLike[str], demos: Demonstrations) -> Path:
         "acts": np.concatenate([t.actions for t in trajs]),
         "terminal": np.array([t.terminated for t in trajs], dtype=np.bool_),
         "indices": np.cumsum(lengths)[:-1].astype(np.int64),
+        # imitation's loader splits this key unconditionally; one JSON object per step, as text,
+        # so that it loads without pickle.
+        "infos": np.full(int(lengths.sum()), "{}"),
         "irlkit_format": np.array(FORMAT),
         "irlkit_truncated": np.array([t.truncated for t in trajs], dtype=np.bool_),
         "irlkit_env_id": np.array(demos.env_id or ""),
