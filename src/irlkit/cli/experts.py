@@ -218,6 +218,10 @@ def generate(
         raise typer.BadParameter(str(exc), param_hint="--expert") from exc
     limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
     trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
+    # A discretised continuous action is saved as the env's own action value (Pendulum's torque).
+    from irlkit.envs.gymnasium_adapter import with_env_actions
+
+    trajs = with_env_actions(task, trajs)
     meta = {
         "synthetic": True,
         "expert": expert,

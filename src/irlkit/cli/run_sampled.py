@@ -161,3 +161,36 @@ def acrobot(
     )
     res = exp.run(config, out or default_run_dir("acrobot"), progress=True)
     _print_summary("acrobot", res.metrics, res.out)
+
+
+@run_app.command("gym")
+def gym(
+    env_id: str = typer.Argument(help="A Gymnasium id whose state can be set (CartPole-v1, ...)."),
+    demos: str | None = typer.Option(None, help="Demonstrations to clone (default: the planner)."),
+    n_levels: int | None = typer.Option(None, help="Values per continuous action dimension (5)."),
+    n_cells: int | None = typer.Option(None, help="Step bases per covered dimension (8)."),
+    n_states: int | None = typer.Option(None, "--states", help="|S0| (300)."),
+    gamma: float | None = typer.Option(None, help="Discount (0.99)."),
+    n_eval: int | None = typer.Option(None, "--eval", help="Starts per re-optimised policy (100)."),
+    seed: int | None = typer.Option(None, help="Seeds everything (0)."),
+    quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
+    out: Path | None = typer.Option(None, help="Run folder (default runs/gym-ENV-TIME)."),
+) -> None:
+    """Any state-settable Gymnasium env: step bases, the planner, eq. 13, re-optimised controls."""
+    from irlkit.experiments import gym as exp
+
+    config = _config(
+        exp.GymConfig,
+        quick,
+        env_id=env_id,
+        demos=demos,
+        n_levels=n_levels,
+        n_cells=n_cells,
+        n_states=n_states,
+        gamma=gamma,
+        n_eval=n_eval,
+        seed=seed,
+    )
+    slug = env_id.replace("/", "-")
+    res = exp.run(config, out or default_run_dir(f"gym-{slug}"), progress=True)
+    _print_summary(f"gym {env_id}", res.metrics, res.out)

@@ -50,7 +50,14 @@ StateGetter = Callable[[Any], FloatArray]
 StateSetter = Callable[[Any, FloatArray], None]
 StatesFn = Callable[[FloatArray], FloatArray]
 
-__all__ = ["PRESETS", "GymnasiumEnv", "StateNotSettableError", "from_gymnasium"]
+__all__ = [
+    "PRESETS",
+    "GymnasiumEnv",
+    "StateNotSettableError",
+    "from_gymnasium",
+    "with_action_indices",
+    "with_env_actions",
+]
 
 
 class StateNotSettableError(TypeError):
@@ -239,6 +246,41 @@ class GymnasiumEnv:
                 f"{self.name}: is_terminal returned shape {out.shape} for {states.shape[0]} states"
             )
         return out
+
+    @property
+    def continuous_actions(self) -> bool:
+        """Whether the env's actions are continuous values (a discretised ``Box``)."""
+        return bool(self.actions) and isinstance(self.actions[0], np.ndarray)
+
+    def env_actions(self, indices: IntArray) -> np.ndarray:
+        """The env's own actions of action indices: ``(T,)`` ints, or ``(T, *shape)`` values."""
+        idx = check_actions(np.asarray(indices), len(indices), self.n_actions, self.name)
+        if not self.continuous_actions:
+            return np.array([self.actions[i] for i in idx], dtype=np.int64)
+        return np.stack([self.actions[i] for i in idx]) if idx.size else np.zeros((0,))
+
+    def action_indices(self, env_actions: np.ndarray) -> IntArray:
+        """Action indices of the env's own actions; continuous ones go to the nearest level.
+
+        ``ValueError`` for a discrete action the env does not have.
+        """
+        acts = np.asarray(env_actions)
+        if not self.continuous_actions:
+            table = {int(a): i for i, a in enumerate(self.actions)}
+            flat = acts.reshape(-1)
+            bad = [int(a) for a in flat if int(a) not in table or a != int(a)]
+            if bad:
+                raise ValueError(f"{self.name}: action {bad[0]} is not one of {sorted(table)}")
+            return np.array([table[int(a)] for a in flat], dtype=np.int64)
+        levels = np.stack([np.asarray(a, dtype=np.float64).reshape(-1) for a in self.actions])
+        rows = acts.reshape(acts.shape[0], -1).astype(np.float64)
+        if rows.shape[1] != levels.shape[1]:
+            raise ValueError(
+                f"{self.name}: actions have {rows.shape[1]} values each; the env's have "
+                f"{levels.shape[1]}"
+            )
+        dist = ((rows[:, None, :] - levels[None, :, :]) ** 2).sum(axis=2)
+        return np.argmin(dist, axis=1).astype(np.int64)
 
     def state_reward(self, states: FloatArray) -> FloatArray:
         """``(B,)`` the env's reward as a reward on states: the mean over actions of the reward
@@ -448,3 +490,36 @@ def from_gymnasium(
         state_to_obs=state_to_obs or preset.state_to_obs,
         planner_defaults=planner_defaults if planner_defaults is not None else preset.planner,
     )
+
+
+def _rebuilt(trajectories: Any, convert: Callable[[np.ndarray], np.ndarray]) -> list[Any]:
+    from irlkit.data.trajectory import Trajectory
+
+    return [
+        Trajectory(
+            observations=t.observations,
+            actions=convert(np.asarray(t.actions)),
+            rewards=t.rewards,
+            terminated=t.terminated,
+            truncated=t.truncated,
+            metadata=t.metadata,
+        )
+        for t in trajectories
+    ]
+
+
+def with_env_actions(env: Any, trajectories: Any) -> list[Any]:
+    """``trajectories`` with action indices replaced by the env's own actions (torques), as a
+    Gymnasium env records them; unchanged for envs without :meth:`GymnasiumEnv.env_actions`
+    or with discrete actions."""
+    if not isinstance(env, GymnasiumEnv) or not env.continuous_actions:
+        return list(trajectories)
+    return _rebuilt(trajectories, env.env_actions)
+
+
+def with_action_indices(env: Any, trajectories: Any) -> list[Any]:
+    """The inverse of :func:`with_env_actions`: the env's own actions as action indices
+    (continuous ones to the nearest level), for cloning a discrete-action expert."""
+    if not isinstance(env, GymnasiumEnv) or not env.continuous_actions:
+        return list(trajectories)
+    return _rebuilt(trajectories, env.action_indices)

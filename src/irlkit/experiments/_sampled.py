@@ -482,7 +482,9 @@ def cloned_expert(
         loaded = load_demonstrations(demos)
         if loaded.env_id is not None and env.gym_id is not None and loaded.env_id != env.gym_id:
             raise ValueError(f"{demos} holds {loaded.env_id} demonstrations, not {env.gym_id}")
-        trajectories = list(loaded.trajectories)
+        from irlkit.envs.gymnasium_adapter import with_action_indices
+
+        trajectories = with_action_indices(env, loaded.trajectories)
         source = f"demonstrations from {demos}"
     else:
         if teacher is None:

@@ -12,6 +12,10 @@ from irlkit._io import atomic_write_text
 SUMMARY_KEYS: tuple[tuple[str, str], ...] = (
     ("expert_success_rate", "expert: success rate"),
     ("expert_mean_length", "expert: mean episode length"),
+    ("expert_mean_return", "expert: mean return"),
+    ("reoptimized_mean_return", "re-optimised: mean return"),
+    ("control_negated_reoptimized_mean_return", "control, negated, re-optimised: mean return"),
+    ("control_random_reoptimized_mean_return", "control, random, re-optimised: mean return"),
     ("reoptimized_success_rate", "re-optimised: success rate"),
     ("reoptimized_mean_length", "re-optimised: mean length"),
     ("improved_success_rate", "improved: success rate"),
