@@ -110,14 +110,16 @@ def test_quick_run_writes_the_run_folder(quick_run) -> None:
         "figures",
         "metrics.json",
         "report.md",
+        "timings.json",
     ]
     assert sorted(p.name for p in (out / "figures").iterdir()) == ["disagreement.png", "reward.png"]
     record = json.loads((out / "config.json").read_text())
     assert record["experiment"] == "continuous-grid"
     assert record["config"] == dataclasses.asdict(cfg)
     m = json.loads((out / "metrics.json").read_text())
-    for key in ("lp_objective", "n_states", "seconds", "disagreement", "final_disagreement"):
+    for key in ("lp_objective", "n_states", "disagreement", "final_disagreement"):
         assert key in m
+    assert json.loads((out / "timings.json").read_text())["seconds"] > 0
     assert m["n_states"] == cfg.held_out
     assert len(m["disagreement"]) == cfg.iterations and len(m["runs"]) == cfg.runs
     d = np.array([r["disagreement"] for r in m["runs"]])

@@ -11,6 +11,11 @@ from typing import Any
 import numpy as np
 
 import irlkit
+from irlkit._io import write_json
+
+#: Wall-clock keys of a run's metrics: written to ``timings.json``, not ``metrics.json``, so that
+#: repeating a run (``irlkit run --config``) gives a byte-identical ``metrics.json``.
+TIMING_KEYS = ("seconds", "stage_seconds")
 
 
 def default_run_dir(name: str, root: str | Path = "runs") -> Path:
@@ -31,3 +36,82 @@ def config_record(config: Any, *, experiment: str) -> dict[str, Any]:
         "numpy_version": np.__version__,
         "python_version": platform.python_version(),
     }
+
+
+def write_metrics(folder: str | Path, metrics: dict[str, Any]) -> Path:
+    """``folder/metrics.json`` (everything but the wall-clock times) and ``folder/timings.json``
+    (the :data:`TIMING_KEYS` present). Returns the metrics file."""
+    folder = Path(folder)
+    timings = {k: metrics[k] for k in TIMING_KEYS if k in metrics}
+    if timings:
+        write_json(folder / "timings.json", timings)
+    return write_json(
+        folder / "metrics.json", {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
+    )
+
+
+#: The experiments a ``config.json`` can name: module and config class (``irlkit run --config``).
+EXPERIMENTS: dict[str, tuple[str, str]] = {
+    "mountaincar": ("irlkit.experiments.mountaincar", "MountainCarConfig"),
+    "mountaincar-nr00": ("irlkit.experiments.mountaincar", "MountainCarNR00Config"),
+    "acrobot": ("irlkit.experiments.acrobot", "AcrobotConfig"),
+    "continuous-grid": ("irlkit.experiments.continuous_grid", "ContinuousGridConfig"),
+    "gridworld": ("irlkit.experiments.gridworld", "GridworldConfig"),
+    "gym": ("irlkit.experiments.gym", "GymConfig"),
+}
+
+
+def load_run_config(path: str | Path) -> tuple[str, Any]:
+    """``(experiment, config)`` from a run folder's ``config.json`` (or the folder itself).
+
+    JSON lists become tuples where the config field is a tuple. ``ValueError`` naming the file
+    and the field for an unknown experiment, an unknown or invalid field.
+    """
+    import importlib
+    import json
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "config.json"
+    try:
+        record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such config file") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(record, dict) or "experiment" not in record or "config" not in record:
+        raise ValueError(f"{path}: needs the keys 'experiment' and 'config' (a run's config.json)")
+    name = record["experiment"]
+    if name not in EXPERIMENTS:
+        raise ValueError(f"{path}: unknown experiment {name!r}; known: {sorted(EXPERIMENTS)}")
+    module, cls_name = EXPERIMENTS[name]
+    cls = getattr(importlib.import_module(module), cls_name)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    given = record["config"]
+    if not isinstance(given, dict):
+        raise ValueError(f"{path}: 'config' must be an object of fields")
+    unknown = sorted(set(given) - set(fields))
+    if unknown:
+        raise ValueError(f"{path}: {name} has no field(s) {unknown}")
+    kwargs = {
+        k: tuple(v) if isinstance(v, list) and "tuple" in str(fields[k].type) else v
+        for k, v in given.items()
+    }
+    try:
+        return name, cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def repeat_run(path: str | Path, out: str | Path | None = None, *, progress: bool = False) -> Any:
+    """Run again the experiment a ``config.json`` describes, into ``out`` (default a new
+    ``runs/NAME-TIME``). Same config, same seed: the same ``metrics.json``, byte for byte."""
+    import importlib
+    import inspect
+
+    name, config = load_run_config(path)
+    module = importlib.import_module(EXPERIMENTS[name][0])
+    target = Path(out) if out is not None else default_run_dir(name)
+    if "progress" in inspect.signature(module.run).parameters:
+        return module.run(config, target, progress=progress)
+    return module.run(config, target)

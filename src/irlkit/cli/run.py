@@ -2,15 +2,47 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from irlkit.cli import app
 
 run_app = typer.Typer(
-    help="Run an experiment: mountaincar, mountaincar-nr00, acrobot, continuous-grid.",
+    help="Run an experiment: mountaincar, mountaincar-nr00, acrobot, continuous-grid, gym; or "
+    "repeat one with --config runs/X/config.json.",
     no_args_is_help=True,
 )
 app.add_typer(run_app, name="run")
+
+
+@run_app.callback(invoke_without_command=True)
+def _run(
+    ctx: typer.Context,
+    config: Path | None = typer.Option(
+        None, help="Repeat the run this config.json (or run folder) describes."
+    ),
+    out: Path | None = typer.Option(None, help="With --config: the new run folder."),
+) -> None:
+    """Run an experiment, or repeat one from its config.json (same metrics.json, byte for byte)."""
+    if ctx.invoked_subcommand is not None:
+        if config is not None or out is not None:
+            raise typer.BadParameter(
+                "--config/--out before a command: give --out after the command, or --config alone"
+            )
+        return
+    if config is None:
+        typer.echo(ctx.get_help())
+        raise typer.Exit(0)
+    from irlkit.runs import repeat_run
+
+    try:
+        res = repeat_run(config, out, progress=True)
+    except (ValueError, FileNotFoundError) as exc:
+        raise typer.BadParameter(str(exc), param_hint="--config") from None
+    where = getattr(res, "out", None)
+    typer.echo(f"repeated {config}: run folder {where}")
+
 
 # One module per experiment registers its command on `run_app` when imported.
 from irlkit.cli import run_continuous_grid as _run_continuous_grid  # noqa: E402, F401

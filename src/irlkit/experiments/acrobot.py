@@ -31,7 +31,7 @@ from irlkit.features import StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states
 from irlkit.planning import PLANNER_DEFAULTS, GridModel
 from irlkit.policies import AcrobotEnergyPolicy
-from irlkit.runs import config_record
+from irlkit.runs import config_record, write_metrics
 
 
 @dataclass(frozen=True)
@@ -271,7 +271,7 @@ def _write(
 
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment="acrobot"))
-        write_json(tmp / "metrics.json", m)
+        write_metrics(tmp, m)
         figs = tmp / "figures"
         figs.mkdir()
         plots.save_figure(

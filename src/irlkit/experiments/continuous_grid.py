@@ -25,7 +25,7 @@ from irlkit.features import GaussianGrid
 from irlkit.irl.lp_sampled import LinearReward
 from irlkit.irl.lp_trajectories import TrajectoryLPIRL
 from irlkit.planning import Grid, GridModel, GridPolicy, plan
-from irlkit.runs import config_record
+from irlkit.runs import config_record, write_metrics
 
 #: An action counts as optimal when its true Q is within this of the best (see ``disagreement``).
 STRICT_TOLERANCE = 1e-9
@@ -347,7 +347,7 @@ def _write_run(
 ) -> Path:
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment="continuous-grid"))
-        write_json(tmp / "metrics.json", result.metrics)
+        write_metrics(tmp, result.metrics)
         figs = tmp / "figures"
         figs.mkdir()
         plots.save_figure(disagreement_figure(result.metrics, config), figs / "disagreement.png")

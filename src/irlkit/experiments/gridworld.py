@@ -14,7 +14,7 @@ from irlkit.envs.gridworld import DEFAULT_GAMMA, DEFAULT_NOISE, nr00_gridworld
 from irlkit.irl.lp_finite import FiniteLPIRL, solve_finite_lp
 from irlkit.mdp import FiniteMDP, value_iteration
 from irlkit.metrics import expected_value_difference, maximisers, pearson, policy_agreement
-from irlkit.runs import config_record
+from irlkit.runs import config_record, write_metrics
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ def _write_run(out: Path, config: GridworldConfig, mdp: FiniteMDP, result: Gridw
     assert mdp.reward is not None
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment="gridworld"))
-        write_json(tmp / "metrics.json", result.metrics)
+        write_metrics(tmp, result.metrics)
         figs = tmp / "figures"
         figs.mkdir()
         panels = [("true reward", mdp.reward.reshape(size, size))]

@@ -30,7 +30,7 @@ from irlkit.irl.lp_sampled import LinearReward, SampledLPIRL
 from irlkit.irl.samplers import on_policy_states
 from irlkit.metrics import pearson, spearman
 from irlkit.planning import GridModel, plan
-from irlkit.runs import config_record
+from irlkit.runs import config_record, write_metrics
 from irlkit.values import successor_values
 
 __all__ = ["GymConfig", "GymResult", "PeriodicSteps", "run"]
@@ -303,7 +303,7 @@ def _write(
     m = res.metrics
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment="gym"))
-        write_json(tmp / "metrics.json", m)
+        write_metrics(tmp, m)
         figs = tmp / "figures"
         figs.mkdir()
         plots.save_figure(

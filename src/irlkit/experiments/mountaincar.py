@@ -30,7 +30,7 @@ from irlkit.experiments.report import metrics_table, write_report
 from irlkit.features import FeatureMap, GaussianGrid, StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states, uniform_states
 from irlkit.planning import GridModel, plan
-from irlkit.runs import config_record
+from irlkit.runs import config_record, write_metrics
 
 X_LOW, X_HIGH = -1.2, 0.6
 
@@ -320,7 +320,7 @@ def _write(
     truth = paid_reward(env, bump_reward if bump else true_state_reward(env), pos)
     with atomic_dir(out) as tmp:
         write_json(tmp / "config.json", config_record(config, experiment=name))
-        write_json(tmp / "metrics.json", res.metrics)
+        write_metrics(tmp, res.metrics)
         figs = tmp / "figures"
         figs.mkdir()
         # The report's Fig. 4: the expert's value under the true reward over (x, v).
