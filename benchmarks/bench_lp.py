@@ -3,7 +3,7 @@
 The LPs are built by the pipeline itself: on-policy sampled states (the expert with random
 actions, from Gymnasium's start distribution), successor values by exact rollouts
 (:func:`irlkit.values.successor_values`) and ``beta`` by
-:func:`irlkit.irl.lp_sampled.beta_from_successor_values`. Problems:
+:func:`irlkit.irl.eq13.beta_from_successor_values`. Problems:
 
 - ``acrobot12``: Acrobot, 12 x 12 step grid over ``theta1 x theta2`` (d = 144);
 - ``acrobot16``: the finer 16 x 16 grid (d = 256);
@@ -36,7 +36,7 @@ from irlkit._io import atomic_path
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.features import GaussianGrid, StepGrid
-from irlkit.irl.lp_sampled import beta_from_successor_values, sampled_lp_objective, solve_sampled_lp
+from irlkit.irl.eq13 import beta_from_successor_values, sampled_lp_objective, solve_sampled_lp
 from irlkit.irl.sampled_solver import solve_sampled_structured
 from irlkit.policies import AcrobotEnergyPolicy, MountainCarEnergyPolicy
 from irlkit.values import successor_values

@@ -1,9 +1,9 @@
 """Benchmark: the racing rollout expert against the same expert valued in full, Acrobot.
 
 The rollout expert (:func:`irlkit.planning.rollout_expert`) improves the 21^4 planner by one
-step of exact lookahead. :class:`irlkit.planning.RolloutExpert` races each state's three
+step of exact lookahead. :class:`irlkit.improve.RolloutExpert` races each state's three
 rollouts and stops at the first finish; the reference is the definition itself,
-:class:`irlkit.evaluation.ImprovedPolicy` under the task's reward, which runs every rollout to
+:class:`irlkit.improve.ImprovedPolicy` under the task's reward, which runs every rollout to
 its end (or the horizon). Both run the same episodes from the same standard starts, and then
 decide at the same off-policy states (uniform over the angle box, velocities within +-2 rad/s);
 the actions must be identical.
@@ -23,8 +23,9 @@ import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import run_episodes
-from irlkit.evaluation import ImprovedPolicy, task_state_reward
-from irlkit.planning import RolloutExpert, planner_expert
+from irlkit.improve import ImprovedPolicy, RolloutExpert
+from irlkit.planning import planner_expert
+from irlkit.rewards import task_state_reward
 
 
 def main(argv: list[str] | None = None) -> int:

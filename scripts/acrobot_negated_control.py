@@ -22,8 +22,9 @@ import sys
 import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
-from irlkit.evaluation import improved_behaviours, tied_for_best
+from irlkit.evaluation import improved_behaviours
 from irlkit.features import StepGrid
+from irlkit.improve import tied_for_best
 from irlkit.planning import acrobot_expert
 
 

@@ -7,19 +7,11 @@ import pytest
 
 from irlkit.envs.base import run_episodes
 from irlkit.envs.mountaincar import MountainCar
-from irlkit.evaluation import (
-    Behaviour,
-    ImprovedPolicy,
-    behaviour,
-    greedy_by_index,
-    greedy_keep_expert,
-    improved_behaviours,
-    random_basis_rewards,
-    tied_for_best,
-)
+from irlkit.evaluation import Behaviour, behaviour, improved_behaviours, random_basis_rewards
 from irlkit.experiments.mountaincar import step_bases
-from irlkit.irl.lp_sampled import LinearReward
+from irlkit.improve import ImprovedPolicy, greedy_by_index, greedy_keep_expert, tied_for_best
 from irlkit.policies import MountainCarEnergyPolicy
+from irlkit.rewards import LinearReward
 
 
 def test_greedy_keeps_expert_on_ties() -> None:
@@ -120,7 +112,7 @@ def test_random_rewards_are_seeded_and_in_the_box() -> None:
 
 
 def test_projected_rewards_match_linear_rewards() -> None:
-    from irlkit.evaluation import ProjectedRewards
+    from irlkit.rewards import ProjectedRewards
 
     feats = step_bases(0.2, False)
     rng = np.random.default_rng(3)
@@ -134,8 +126,8 @@ def test_projected_rewards_match_linear_rewards() -> None:
 
 def test_task_state_reward_pays_minus_one_until_termination():
     from irlkit.envs.mountaincar import MountainCar
-    from irlkit.evaluation import task_state_reward
     from irlkit.experiments._sampled import true_state_reward
+    from irlkit.rewards import task_state_reward
 
     env = MountainCar()
     states = np.array([[-0.5, 0.0], [0.49, 0.01], [0.5, 0.0], [0.6, 0.07]])

@@ -172,12 +172,10 @@ def test_landscapes_compare_rewards_as_the_mdp_pays_them() -> None:
     import numpy as np
 
     from irlkit.envs.acrobot import Acrobot
-    from irlkit.evaluation import task_state_reward
-    from irlkit.experiments._sampled import paid_reward
     from irlkit.experiments.acrobot import angle_grid
     from irlkit.features import StepGrid
-    from irlkit.irl.lp_sampled import LinearReward
     from irlkit.metrics import pearson, spearman
+    from irlkit.rewards import LinearReward, paid_reward, task_state_reward
 
     env = Acrobot()
     states, _ = angle_grid()

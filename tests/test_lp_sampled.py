@@ -8,14 +8,14 @@ import scipy.linalg
 
 from irlkit.envs.gridworld import nr00_gridworld
 from irlkit.experiments.gridworld import expert_policy
-from irlkit.irl.lp_finite import solve_finite_lp
-from irlkit.irl.lp_sampled import (
+from irlkit.irl.eq13 import (
     beta_from_successor_values,
     non_expert_actions,
     penalised,
     sampled_lp_objective,
     solve_sampled_lp,
 )
+from irlkit.irl.lp_finite import solve_finite_lp
 from irlkit.mdp import FiniteMDP, policy_transitions
 from irlkit.metrics import policy_agreement
 

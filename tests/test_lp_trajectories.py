@@ -13,7 +13,7 @@ from hypothesis.extra.numpy import arrays
 from irlkit.envs.base import StepResult
 from irlkit.envs.continuous_grid import ContinuousGrid
 from irlkit.features import GaussianGrid, Tabular
-from irlkit.irl.lp_sampled import LinearReward, sampled_lp_objective
+from irlkit.irl.eq13 import sampled_lp_objective
 from irlkit.irl.lp_trajectories import (
     TrajectoryLPIRL,
     monte_carlo_values,
@@ -21,6 +21,7 @@ from irlkit.irl.lp_trajectories import (
     trajectory_beta,
 )
 from irlkit.planning import GridModel, plan
+from irlkit.rewards import LinearReward
 
 N_CHAIN = 5
 

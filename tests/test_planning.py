@@ -339,7 +339,7 @@ def test_rollout_expert_is_near_optimal_where_the_planner_is_not():
     task's reward the Acrobot planner passes that in under 60% of its states, its rollout expert
     in at least 80%, and it is faster."""
     from irlkit.envs.acrobot import Acrobot
-    from irlkit.evaluation import greedy_keep_expert
+    from irlkit.improve import greedy_keep_expert
     from irlkit.irl.samplers import on_policy_states
     from irlkit.planning import acrobot_expert, rollout_expert
     from irlkit.values import successor_values
@@ -351,7 +351,7 @@ def test_rollout_expert_is_near_optimal_where_the_planner_is_not():
     def task(s):
         return np.where(env.is_terminal(s), 0.0, -1.0)
 
-    from irlkit.evaluation import RewardFeature
+    from irlkit.rewards import RewardFeature
 
     share = {}
     for name, pol in [("planner", planner), ("rollout", expert)]:
@@ -412,9 +412,10 @@ def test_racing_rollout_expert_chooses_as_the_full_valuation_does():
     reward values every successor in full. They must choose the same actions, also with a short
     horizon, where rollouts that do not end in time tie and the base's action is kept."""
     from irlkit.envs.acrobot import Acrobot
-    from irlkit.evaluation import ImprovedPolicy, task_state_reward
-    from irlkit.planning import RolloutExpert, rollout_expert
+    from irlkit.improve import ImprovedPolicy, RolloutExpert
+    from irlkit.planning import rollout_expert
     from irlkit.policies import AcrobotEnergyPolicy
+    from irlkit.rewards import task_state_reward
 
     def pump(s):
         return np.where(s[:, 1] >= 0, 2, 0).astype(np.int64)
@@ -454,8 +455,8 @@ def test_racing_rollout_expert_chooses_as_the_full_valuation_does():
 
 def test_racing_rollout_expert_arguments_are_checked():
     from irlkit.envs.continuous_grid import ContinuousGrid
-    from irlkit.evaluation import ImprovedPolicy
-    from irlkit.planning import RolloutExpert, rollout_expert
+    from irlkit.improve import ImprovedPolicy, RolloutExpert
+    from irlkit.planning import rollout_expert
 
     def stay(s):
         return np.zeros(s.shape[0], dtype=np.int64)

@@ -14,7 +14,7 @@ from irlkit.envs.gridworld import nr00_gridworld
 from irlkit.experiments.gridworld import expert_policy
 from irlkit.irl import sampled_solver as ss
 from irlkit.irl._lp import LPError
-from irlkit.irl.lp_sampled import (
+from irlkit.irl.eq13 import (
     beta_from_successor_values,
     penalised,
     sampled_lp_objective,

@@ -19,199 +19,13 @@ from numpy.typing import NDArray
 from scipy.stats import binomtest
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray, run_episodes
-from irlkit.irl.lp_sampled import LinearReward
-
-RewardFn = Callable[[FloatArray], FloatArray]
+from irlkit.improve import check_ties, improved_actions, improved_q
+from irlkit.rewards import (
+    LinearReward,
+)
 
 #: ``on_step(idx, states, q, actions, terminated)`` of :func:`improved_behaviours`.
 StepObserver = Callable[[IntArray, FloatArray, FloatArray, IntArray, NDArray[np.bool_]], None]
-
-#: Successor values within this relative distance of the best count as ties for the best.
-TIE_RTOL = 1e-9
-
-
-def task_state_reward(env: BatchedEnv) -> RewardFn:
-    """The task's reward as a state reward: -1 in every non-terminal state, 0 in terminal ones.
-
-    MountainCar and Acrobot pay -1 for every step until the episode terminates; as a reward of
-    the state occupied, with terminal states absorbing and worth nothing, that is this function.
-    """
-
-    def reward(states: FloatArray) -> FloatArray:
-        return np.where(env.is_terminal(states), 0.0, -1.0)
-
-    return reward
-
-
-@dataclass(frozen=True, eq=False)
-class RewardFeature:
-    """A scalar reward seen as a one-function feature map, so rollouts value it directly."""
-
-    reward: RewardFn
-    state_dim: int
-    bound: float
-
-    @property
-    def n_features(self) -> int:
-        return 1
-
-    @property
-    def dims(self) -> tuple[int, ...]:
-        return tuple(range(self.state_dim))
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return ("R",)
-
-    @property
-    def max_abs(self) -> float:
-        return max(self.bound, 1e-12)
-
-    def __call__(self, states: FloatArray) -> FloatArray:
-        return np.asarray(self.reward(states), dtype=np.float64)[:, None]
-
-
-@dataclass(frozen=True, eq=False)
-class ProjectedRewards:
-    """``K`` linear rewards ``features @ alphas[k]`` seen as one ``K``-function feature map.
-
-    Rollouts then accumulate ``(B, K)`` sums instead of the ``(B, d)`` basis. ``max_abs`` is the
-    basis's own, so the default horizon is the one the value basis was estimated with. Feature
-    maps with a ``project(states, W)`` method (step grids) skip the ``(B, d)`` array entirely.
-    """
-
-    features: Any
-    alphas: FloatArray
-
-    @property
-    def n_features(self) -> int:
-        return int(self.alphas.shape[0])
-
-    @property
-    def dims(self) -> tuple[int, ...]:
-        return tuple(self.features.dims)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(f"R{k}" for k in range(self.n_features))
-
-    @property
-    def max_abs(self) -> float:
-        return float(self.features.max_abs)
-
-    def __call__(self, states: FloatArray) -> FloatArray:
-        W = np.asarray(self.alphas, dtype=np.float64).T  # (d, K)
-        project = getattr(self.features, "project", None)
-        if project is not None:
-            return np.asarray(project(states, W), dtype=np.float64)
-        return np.asarray(self.features(states) @ W, dtype=np.float64)
-
-
-def reward_bound(reward: RewardFn, env: BatchedEnv, rng: np.random.Generator) -> float:
-    """``max |R|``: exact for a :class:`LinearReward`, else estimated on 4096 box samples."""
-    if isinstance(reward, LinearReward):
-        return reward.max_abs
-    probe = rng.uniform(env.state_low, env.state_high, size=(4096, env.state_dim))
-    return float(np.max(np.abs(reward(probe))))
-
-
-class ImprovedPolicy:
-    """One step of policy improvement over ``expert`` under ``reward`` (batched, deterministic).
-
-    At state ``s`` it takes ``argmax_a E[V_R^expert(next(s, a))]`` (a terminating successor is
-    worth 0; ``R(s)`` itself is common to every action). Values come from
-    :func:`irlkit.values.successor_values` rollouts.
-
-    ``ties="expert"`` (the default) keeps the expert's action wherever it ties for the best, the
-    rule of policy iteration and of the rollout algorithm; ``ties="index"`` takes the lowest
-    tied action index, the rule :func:`improved_behaviours` measures rewards with.
-    """
-
-    deterministic = True
-
-    def __init__(
-        self,
-        env: BatchedEnv,
-        expert: BatchedPolicy,
-        reward: RewardFn,
-        *,
-        gamma: float,
-        horizon: int | None = None,
-        n_samples: int | None = None,
-        seed: int = 0,
-        bound: float | None = None,
-        ties: Literal["expert", "index"] = "expert",
-    ) -> None:
-        _check_ties(ties)
-        self.ties = ties
-        self.env = env
-        self.expert = expert
-        rng = np.random.default_rng(seed)
-        b = reward_bound(reward, env, rng) if bound is None else bound
-        self.feature = RewardFeature(reward, env.state_dim, b)
-        self.gamma = gamma
-        self.horizon = horizon
-        self.n_samples = n_samples
-        self.rng = rng
-
-    def q_values(self, states: FloatArray) -> FloatArray:
-        """``(B, A)`` the reward's value under the expert at each action's successor."""
-        from irlkit.values import successor_values
-
-        succ = successor_values(
-            self.env,
-            self.expert,
-            self.feature,
-            states,
-            gamma=self.gamma,
-            horizon=self.horizon,
-            n_samples=self.n_samples if not self.env.deterministic else None,
-            rng=self.rng,
-        )
-        return succ[:, :, 0]
-
-    def __call__(self, states: FloatArray) -> IntArray:
-        x = np.asarray(states, dtype=np.float64)
-        if x.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64)
-        return _improved_actions(self.q_values(x), self.ties, self.expert, x)
-
-
-def greedy_by_index(q: FloatArray) -> IntArray:
-    """Argmax of ``q`` ``(B, A)`` per row, the lowest action index among the ties for the best.
-
-    Ties are values within ``TIE_RTOL`` (relative) of the row's best, as in
-    :func:`greedy_keep_expert`, but no action is preferred for being the expert's.
-    """
-    return np.argmax(tied_for_best(q), axis=1).astype(np.int64)
-
-
-def tied_for_best(q: FloatArray) -> NDArray[np.bool_]:
-    """``(B, A)``: the actions within ``TIE_RTOL`` (relative to the row's scale) of the best."""
-    best = q.max(axis=1)
-    scale = np.maximum(1.0, np.abs(q).max(axis=1))
-    return np.asarray(q >= (best - TIE_RTOL * scale)[:, None])
-
-
-def _check_ties(ties: str) -> None:
-    if ties not in ("index", "expert"):
-        raise ValueError(f"ties must be 'index' or 'expert'; got {ties!r}")
-
-
-def _improved_actions(
-    q: FloatArray, ties: str, expert: BatchedPolicy, states: FloatArray
-) -> IntArray:
-    """The improved policy's actions from ``q`` under the tie rule ``ties``."""
-    if ties == "expert":
-        return greedy_keep_expert(q, expert(states))
-    return greedy_by_index(q)
-
-
-def greedy_keep_expert(q: FloatArray, expert_actions: IntArray) -> IntArray:
-    """Argmax of ``q`` ``(B, A)`` per row, the expert's action wherever it ties for the best."""
-    ea = np.asarray(expert_actions, dtype=np.int64)
-    keep = tied_for_best(q)[np.arange(q.shape[0]), ea]
-    return np.where(keep, ea, np.argmax(q, axis=1)).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -252,38 +66,6 @@ def behaviour(
     return Behaviour(stats.success_rate, stats.mean_length, stats.mean_return, stats.success.size)
 
 
-def improved_q(
-    env: BatchedEnv,
-    expert: BatchedPolicy,
-    features: Any,
-    alphas: FloatArray,
-    states: FloatArray,
-    owner: IntArray,
-    *,
-    gamma: float,
-    horizon: int | None = None,
-    n_samples: int | None = None,
-    rng: np.random.Generator | None = None,
-) -> FloatArray:
-    """``(B, A)``: at each state, the value under the expert of every action's successor for the
-    reward ``features @ alphas[owner[b]]`` (one rollout batch for all rewards; terminating
-    successors are worth 0)."""
-    from irlkit.values import successor_values
-
-    rewards = ProjectedRewards(features, np.asarray(alphas, dtype=np.float64))
-    succ = successor_values(
-        env,
-        expert,
-        rewards,
-        states,
-        gamma=gamma,
-        horizon=horizon,
-        n_samples=n_samples,
-        rng=rng,
-    )  # (B, A, K): every reward's value at every successor
-    return np.asarray(succ[np.arange(states.shape[0]), :, owner], dtype=np.float64)
-
-
 def improved_behaviours(
     env: BatchedEnv,
     expert: BatchedPolicy,
@@ -322,7 +104,7 @@ def improved_behaviours(
     depth, not their number, sets the time; the rollouts carry the ``K`` rewards
     (:class:`ProjectedRewards`), not the ``d`` bases.
     """
-    _check_ties(ties)
+    check_ties(ties)
     A = np.asarray(alphas, dtype=np.float64)
     if A.ndim != 2 or A.shape[1] != features.n_features or A.shape[0] != len(starts):
         raise ValueError(
@@ -356,7 +138,7 @@ def improved_behaviours(
             n_samples=n_samples,
             rng=rng,
         )
-        actions = _improved_actions(q, ties, expert, x)
+        actions = improved_actions(q, ties, expert, x)
         res = env.step(x, actions, rng)
         states[idx] = res.next_states
         returns[idx] += res.reward

@@ -34,7 +34,6 @@ __all__ = [
     "GridModel",
     "GridPolicy",
     "PlanResult",
-    "RolloutExpert",
     "acrobot_expert",
     "bellman_backup",
     "interpolation_weights",
@@ -520,7 +519,7 @@ def rollout_expert(
 
     With a deterministic env and ``base`` it is a :class:`RolloutExpert`, which races the
     successors' rollouts and stops each state's race when its first rollout ends. Otherwise
-    (sampled successors) it is an :class:`irlkit.evaluation.ImprovedPolicy` under the task's
+    (sampled successors) it is an :class:`irlkit.improve.ImprovedPolicy` under the task's
     state reward, which values every successor in full. Both choose the same actions.
 
     Why it exists: IRL's constraints ask that the expert's action be best under its own values.
@@ -529,111 +528,12 @@ def rollout_expert(
     (about 65 steps) passes it in 92-94% (see ``irlkit run acrobot``'s
     ``expert_true_reward_satisfaction``).
     """
+    from irlkit.improve import ImprovedPolicy, RolloutExpert
+
     if env.deterministic and bool(getattr(base, "deterministic", True)):
         return RolloutExpert(env, base, gamma=gamma, horizon=horizon)
-    from irlkit.evaluation import ImprovedPolicy, task_state_reward
+    from irlkit.rewards import task_state_reward
 
     return ImprovedPolicy(
         env, base, task_state_reward(env), gamma=gamma, horizon=horizon, bound=1.0
     )
-
-
-class RolloutExpert:
-    """The rollout algorithm for a deterministic env and base policy, by racing the rollouts.
-
-    Under a reward of -1 per step until termination, the value of a successor under ``base`` is
-    ``-(1 - gamma**T) / (1 - gamma)`` for the ``T`` non-terminal states ``base`` passes through
-    from it (``T`` is capped at ``horizon``; a successor that terminates has ``T = 0``). That is
-    decreasing in ``T``, so the best action is the one whose rollout ends first. All
-    ``n_actions`` rollouts of a state run side by side, and the state is decided at the first
-    step where one of them ends: the actions whose rollouts end at that step tie for the best,
-    and ``base``'s action wins the tie if it is among them, else the lowest index. A state none
-    of whose rollouts ends within the horizon ties every action, so ``base``'s is taken.
-
-    These are the actions of ``ImprovedPolicy(env, base, task_state_reward(env), ...)``, at a
-    fraction of the cost: a state costs as many steps as its *fastest* successor needs, not its
-    slowest, and decided states leave the batch. (Values at distinct ``T`` differ by at least
-    ``gamma**horizon``; ``ImprovedPolicy`` would merge them into a tie only past its tolerance,
-    ``TIE_RTOL / (1 - gamma)``: 1e-7 at gamma 0.99, against 0.0066 at the default horizon.)
-
-    Args:
-        env: deterministic batched env (``env.deterministic``).
-        base: deterministic batched policy ``(B, n) -> (B,)``.
-        gamma: discount in ``(0, 1]`` (any such value ranks the actions alike; it is checked and
-            kept for the record).
-        horizon: steps of the rollouts, counting the successor; ``None`` gives NR00's
-            ``H_eps`` for ``gamma`` and ``|R| <= 1`` (``gamma < 1`` only).
-    """
-
-    deterministic = True
-
-    def __init__(
-        self,
-        env: BatchedEnv,
-        base: BatchedPolicy,
-        *,
-        gamma: float = 0.99,
-        horizon: int | None = 500,
-    ) -> None:
-        from irlkit.values import horizon_for
-
-        if not env.deterministic:
-            raise ValueError(f"RolloutExpert needs a deterministic env; {env.name!r} is not")
-        if not bool(getattr(base, "deterministic", True)):
-            raise ValueError("RolloutExpert needs a deterministic base policy")
-        if not 0.0 < gamma <= 1.0:
-            raise ValueError(f"gamma must be in (0, 1]; got {gamma}")
-        if horizon is None:
-            if gamma >= 1.0:
-                raise ValueError("gamma = 1 needs an explicit horizon (H_eps is infinite)")
-            horizon = horizon_for(gamma, 1e-3, 1.0)
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a positive integer; got {horizon}")
-        self.env = env
-        self.base = base
-        self.gamma = float(gamma)
-        self.horizon = int(horizon)
-
-    def finish_times(self, states: FloatArray) -> IntArray:
-        """``(B, A)``: how many non-terminal states ``base`` passes through after each action.
-
-        Exact for the actions whose rollouts end first (the race's winners); every other entry
-        is ``horizon``, meaning only "later" (the race stops at the first finish).
-        """
-        x = np.asarray(states, dtype=np.float64)
-        if x.ndim != 2 or x.shape[1] != self.env.state_dim:
-            raise ValueError(f"states must have shape (B, {self.env.state_dim}); got {x.shape}")
-        L, n = x.shape
-        A = int(self.env.n_actions)
-        H = self.horizon
-        finish = np.full((L, A), H, dtype=np.int64)
-        if L == 0:
-            return finish
-        res = self.env.step(np.repeat(x, A, axis=0), np.tile(np.arange(A, dtype=np.int64), L))
-        ended = np.asarray(res.terminated, dtype=bool).reshape(L, A)
-        finish[ended] = 0
-        active = np.flatnonzero(~ended.any(axis=1))  # states still racing
-        cur = res.next_states.reshape(L, A, n)[active].reshape(-1, n)
-        for t in range(1, H):  # loop over time steps; every racing rollout steps at once
-            if active.size == 0:
-                break
-            step = self.env.step(cur, np.asarray(self.base(cur), dtype=np.int64))
-            ended = np.asarray(step.terminated, dtype=bool).reshape(-1, A)
-            won = ended.any(axis=1)
-            if won.any():
-                finish[active[won]] = np.where(ended[won], t, H)
-                active = active[~won]
-                cur = step.next_states.reshape(-1, A, n)[~won].reshape(-1, n)
-            else:
-                cur = step.next_states
-        return finish
-
-    def __call__(self, states: FloatArray) -> IntArray:
-        x = np.asarray(states, dtype=np.float64)
-        finish = self.finish_times(x)
-        if finish.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64)
-        base_actions = np.asarray(self.base(x), dtype=np.int64)
-        tied = finish == finish.min(axis=1, keepdims=True)
-        keep = tied[np.arange(finish.shape[0]), base_actions]
-        return np.where(keep, base_actions, np.argmax(tied, axis=1)).astype(np.int64)

@@ -8,7 +8,7 @@ negated reward, random rewards from the same basis) -> held-out checks, EPIC, co
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -16,24 +16,21 @@ from typing import Any, Literal
 import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
-from irlkit.evaluation import (
-    TIE_RTOL,
-    Behaviour,
-    ProjectedRewards,
-    RewardFeature,
-    behaviour,
-    greedy_keep_expert,
-    improved_behaviours,
-    random_basis_rewards,
-    task_state_reward,
-)
+from irlkit.evaluation import Behaviour, behaviour, improved_behaviours, random_basis_rewards
 from irlkit.features import Concat, FeatureMap
-from irlkit.irl.lp_sampled import LinearReward, SampledLPIRL
+from irlkit.improve import TIE_RTOL, greedy_keep_expert
+from irlkit.irl.lp_sampled import SampledLPIRL
 from irlkit.metrics import epic_distance, pearson, spearman, state_reward_as_transition
 from irlkit.planning import GridModel, plan
+from irlkit.rewards import (
+    LinearReward,
+    ProjectedRewards,
+    RewardFeature,
+    RewardFn,
+    paid_reward,
+    task_state_reward,
+)
 from irlkit.values import successor_values
-
-RewardFn = Callable[[FloatArray], FloatArray]
 
 #: Names accepted by ``--values``.
 VALUE_ESTIMATORS = ("rollout", "td0", "td1", "gradient-mc")
@@ -296,16 +293,6 @@ def interval(b: Behaviour) -> list[float]:
     return list(b.success_interval(SUCCESS_LEVEL))
 
 
-def paid_reward(env: BatchedEnv, reward: RewardFn, states: FloatArray) -> FloatArray:
-    """``reward`` at ``states`` as the MDP pays it: 0 in terminal states, which pay nothing.
-
-    The landscapes (figures, ``pearson_true``, ``spearman_true``) compare rewards this way, as
-    EPIC does: a reward's value in a terminal state is never paid, so it cannot be wrong there.
-    """
-    r = np.asarray(reward(states), dtype=np.float64)
-    return np.where(np.asarray(env.is_terminal(states), dtype=bool), 0.0, r)
-
-
 def epic_true(
     env: BatchedEnv,
     reward: RewardFn,
@@ -347,7 +334,6 @@ def epic_true(
 
 __all__ = [
     "VALUE_ESTIMATORS",
-    "LinearReward",
     "Stages",
     "epic_true",
     "evaluate",

@@ -22,7 +22,6 @@ from irlkit.experiments._sampled import (
     Stages,
     check_config,
     cloned_expert,
-    paid_reward,
     run_pipeline,
     true_state_reward,
 )
@@ -31,6 +30,7 @@ from irlkit.features import StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states
 from irlkit.planning import PLANNER_DEFAULTS, GridModel
 from irlkit.policies import AcrobotEnergyPolicy
+from irlkit.rewards import paid_reward
 from irlkit.runs import config_record
 
 
@@ -50,7 +50,7 @@ class AcrobotConfig:
             the planner's and its clones' in under half, and then no reward in the span explains
             the clone and the improved policy misleads. A decision of the rollout expert runs
             the planner from its three successors until the first of them finishes
-            (:class:`irlkit.planning.RolloutExpert`), so the counts below are sized for it
+            (:class:`irlkit.improve.RolloutExpert`), so the counts below are sized for it
             (about 24 minutes on one core, nearly all of it the controls' improved policies);
             a cloned expert runs them in about 8.
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is

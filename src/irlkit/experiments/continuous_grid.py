@@ -22,9 +22,9 @@ from irlkit.envs.continuous_grid import (
     continuous_grid_reward,
 )
 from irlkit.features import GaussianGrid
-from irlkit.irl.lp_sampled import LinearReward
 from irlkit.irl.lp_trajectories import TrajectoryLPIRL
 from irlkit.planning import Grid, GridModel, GridPolicy, plan
+from irlkit.rewards import LinearReward
 from irlkit.runs import config_record
 
 #: An action counts as optimal when its true Q is within this of the best (see ``disagreement``).

@@ -14,7 +14,6 @@ from irlkit import plots
 from irlkit._io import atomic_dir, check_free, write_json
 from irlkit.envs.base import BatchedPolicy, FloatArray
 from irlkit.envs.mountaincar import MountainCar
-from irlkit.evaluation import RewardFeature
 from irlkit.experiments._sampled import (
     VALUE_ESTIMATORS,
     PipelineResult,
@@ -22,7 +21,6 @@ from irlkit.experiments._sampled import (
     Stages,
     check_config,
     cloned_expert,
-    paid_reward,
     run_pipeline,
     true_state_reward,
 )
@@ -30,6 +28,7 @@ from irlkit.experiments.report import metrics_table, write_report
 from irlkit.features import FeatureMap, GaussianGrid, StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states, uniform_states
 from irlkit.planning import GridModel, plan
+from irlkit.rewards import RewardFeature, paid_reward
 from irlkit.runs import config_record
 
 X_LOW, X_HIGH = -1.2, 0.6

@@ -3,16 +3,9 @@ solvers, S0 samplers, and maximum (causal) entropy IRL."""
 
 from __future__ import annotations
 
+from irlkit.irl.eq13 import SampledLPResult, beta_from_successor_values, solve_sampled_lp
 from irlkit.irl.lp_finite import FiniteLPIRL, find_phase_transition, solve_finite_lp
-from irlkit.irl.lp_sampled import (
-    SOLVERS,
-    LinearReward,
-    SampledLPIRL,
-    SampledLPResult,
-    beta_from_successor_values,
-    solve_eq13,
-    solve_sampled_lp,
-)
+from irlkit.irl.lp_sampled import SOLVERS, SampledLPIRL, solve_eq13
 from irlkit.irl.lp_trajectories import TrajectoryLPIRL, solve_trajectory_lp
 from irlkit.irl.maxent import MaxCausalEntIRL, MaxEntIRL
 from irlkit.irl.sampled_solver import SampledLPCertificate, solve_sampled_structured
@@ -21,7 +14,6 @@ from irlkit.irl.samplers import demonstration_states, on_policy_states, uniform_
 __all__ = [
     "SOLVERS",
     "FiniteLPIRL",
-    "LinearReward",
     "MaxCausalEntIRL",
     "MaxEntIRL",
     "SampledLPCertificate",

@@ -26,7 +26,9 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.features import FeatureMap
-from irlkit.irl.lp_sampled import LinearReward, SampledLPResult, solve_eq13
+from irlkit.irl.eq13 import SampledLPResult
+from irlkit.irl.lp_sampled import solve_eq13
+from irlkit.rewards import LinearReward
 
 __all__ = [
     "Planner",

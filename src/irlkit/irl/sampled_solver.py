@@ -1,6 +1,6 @@
 """A structured exact solver for the sampled-state LP (eq. 13): an interior point method, certified.
 
-The LP of :mod:`irlkit.irl.lp_sampled` is ``max_alpha f(alpha)`` with
+The LP of :mod:`irlkit.irl.eq13` is ``max_alpha f(alpha)`` with
 
     f(alpha) = sum_s min_r a_r @ alpha,   |alpha_i| <= 1,
 
@@ -36,7 +36,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from irlkit.irl._lp import LPError, solve_lp
-from irlkit.irl.lp_sampled import ZERO_ROW_ATOL, SampledLPResult, check_beta, solve_sampled_lp
+from irlkit.irl.eq13 import ZERO_ROW_ATOL, SampledLPResult, check_beta, solve_sampled_lp
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -544,7 +544,7 @@ def solve_sampled_structured(
     """Solve eq. 13 for ``beta`` ``(n, A - 1, d)`` by the structured IPM (module docstring).
 
     Args:
-        beta: the LP's coefficient vectors, as for :func:`~irlkit.irl.lp_sampled.solve_sampled_lp`.
+        beta: the LP's coefficient vectors, as for :func:`~irlkit.irl.eq13.solve_sampled_lp`.
         penalty: the factor ``c`` of ``p(x) = min(x, c x)`` (``>= 1``).
         tol: the interior point method stops at this relative certificate gap.
         require: raise :class:`~irlkit.irl._lp.LPError` when the final gap is above this.
