@@ -194,8 +194,9 @@ def test_planner_expert_accepts_an_env_it_does_not_know_by_name() -> None:
 
 def test_task_reward_and_rollout_expert_follow_the_envs_reward() -> None:
     from irlkit.envs import MountainCar
-    from irlkit.evaluation import ImprovedPolicy, task_state_reward
-    from irlkit.planning import RolloutExpert, rollout_expert
+    from irlkit.improve import ImprovedPolicy, RolloutExpert
+    from irlkit.planning import rollout_expert
+    from irlkit.rewards import task_state_reward
 
     cart = from_gymnasium("CartPole-v1")
     s = np.array([[0.0, 0.0, 0.0, 0.0], [3.0, 0.0, 0.0, 0.0]])  # the second is terminal

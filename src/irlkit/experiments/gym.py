@@ -22,14 +22,15 @@ from irlkit import plots
 from irlkit._io import atomic_dir, check_free, write_json
 from irlkit.envs.base import BatchedEnv, FloatArray
 from irlkit.envs.gymnasium_adapter import GymnasiumEnv, from_gymnasium
-from irlkit.evaluation import behaviour, random_basis_rewards, task_state_reward
-from irlkit.experiments._sampled import Stages, cloned_expert, epic_true, interval, paid_reward
+from irlkit.evaluation import behaviour, random_basis_rewards
+from irlkit.experiments._sampled import Stages, cloned_expert, epic_true, interval
 from irlkit.experiments.report import write_report
 from irlkit.features import StepGrid
-from irlkit.irl.lp_sampled import LinearReward, SampledLPIRL
+from irlkit.irl.lp_sampled import SampledLPIRL
 from irlkit.irl.samplers import on_policy_states
 from irlkit.metrics import pearson, spearman
 from irlkit.planning import GridModel, plan
+from irlkit.rewards import LinearReward, paid_reward, task_state_reward
 from irlkit.runs import config_record, write_metrics
 from irlkit.values import successor_values
 
