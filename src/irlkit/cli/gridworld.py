@@ -3,32 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
-import typer
 from rich.console import Console
 from rich.table import Table
 
 from irlkit.cli import app
+from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
 
-@app.command()
-def gridworld(
-    lam: list[str] = typer.Option(
-        ["0", "auto"], "--lam", help="L1 weight: a number >= 0 or 'auto'. Repeat for several."
-    ),
-    gamma: float = typer.Option(0.9, help="Discount (not given in NR00)."),
-    rmax: float = typer.Option(1.0, help="Bound on |R| (not given in NR00)."),
-    seed: int = typer.Option(0, help="Seeds the expert's choice among tied optimal actions."),
-    out: Path | None = typer.Option(None, help="Run folder (default runs/gridworld-TIMESTAMP)."),
-) -> None:
-    """Recover the reward of NR00's 5x5 grid world with the finite-state LP (NR00 section 3)."""
+def _execute(config: Any, out: Path | None) -> None:
     from irlkit.experiments import gridworld as exp
 
-    try:
-        config = exp.GridworldConfig(lams=tuple(lam), gamma=gamma, r_max=rmax, seed=seed)
-    except ValueError as err:
-        raise typer.BadParameter(str(err)) from None
     out_dir = out or default_run_dir("gridworld")
     result = exp.run(config, out_dir)
     console = Console()
@@ -39,3 +26,19 @@ def gridworld(
         table.add_row(*row)
     console.print(table)
     console.print(f"run folder: {result.out}")
+
+
+def _register() -> None:
+    from irlkit.experiments.gridworld import GridworldConfig
+
+    config_command(
+        app,
+        "gridworld",
+        GridworldConfig,
+        _execute,
+        doc="Recover the reward of NR00's 5x5 grid world with the finite-state LP (NR00 s. 3).",
+        flags={"lams": "--lam", "r_max": "--rmax"},
+    )
+
+
+_register()
