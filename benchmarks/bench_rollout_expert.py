@@ -1,6 +1,6 @@
 """Benchmark: the racing rollout expert against the same expert valued in full, Acrobot.
 
-The rollout expert (:func:`irlkit.planning.rollout_expert`) improves the 21^4 planner by one
+The rollout expert (:func:`irlkit.experts.rollout_expert`) improves the 21^4 planner by one
 step of exact lookahead. :class:`irlkit.improve.RolloutExpert` races each state's three
 rollouts and stops at the first finish; the reference is the definition itself,
 :class:`irlkit.improve.ImprovedPolicy` under the task's reward, which runs every rollout to
@@ -23,8 +23,8 @@ import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import run_episodes
+from irlkit.experts import planner_expert
 from irlkit.improve import ImprovedPolicy, RolloutExpert
-from irlkit.planning import planner_expert
 from irlkit.rewards import task_state_reward
 
 

@@ -3,7 +3,7 @@
 NR00's mountain-car setting: 26 Gaussian bases over position, ``|S0| = 5000`` states drawn
 uniformly from the state box, the value basis at every action's successor (3 per state, the
 ``(B, A, d)`` tensor the sampled LP needs), ``gamma = 0.99``, horizon ``H_eps`` with
-``eps = 1e-3``. The expert is irlkit's planner (:func:`irlkit.planning.planner_expert`) when it
+``eps = 1e-3``. The expert is irlkit's planner (:func:`irlkit.experts.planner_expert`) when it
 can be imported, else (or with ``--expert energy``) the energy heuristic.
 
 irlkit (:func:`irlkit.values.successor_values`) runs on all states. The reference is the same
@@ -41,7 +41,7 @@ def make_expert(kind: str, env: MountainCar) -> tuple[Any, str, float]:
     t0 = time.perf_counter()
     if kind in ("auto", "planner"):
         try:
-            from irlkit.planning import planner_expert
+            from irlkit.experts import planner_expert
         except ImportError:
             if kind == "planner":
                 raise

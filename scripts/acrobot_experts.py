@@ -20,9 +20,9 @@ import numpy as np
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import run_episodes
 from irlkit.experiments._sampled import cloned_expert
+from irlkit.experts import acrobot_expert, rollout_expert
 from irlkit.improve import greedy_keep_expert
 from irlkit.irl.samplers import on_policy_states
-from irlkit.planning import acrobot_expert, rollout_expert
 from irlkit.rewards import RewardFeature, task_state_reward
 from irlkit.values import successor_values
 

@@ -23,9 +23,9 @@ import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
 from irlkit.evaluation import improved_behaviours
+from irlkit.experts import acrobot_expert
 from irlkit.features import StepGrid
 from irlkit.improve import tied_for_best
-from irlkit.planning import acrobot_expert
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ import pytest
 from irlkit.cloning import ClonedPolicy, expert_trajectories, mlp_forward, trajectory_arrays
 from irlkit.envs import run_episodes
 from irlkit.envs.mountaincar import MountainCar
-from irlkit.planning import planner_expert
+from irlkit.experts import planner_expert
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def test_clone_of_mountaincar_planner_succeeds(mountaincar_demos):
 @pytest.mark.slow
 def test_clone_of_acrobot_expert_succeeds():
     from irlkit.envs.acrobot import Acrobot
-    from irlkit.planning import acrobot_expert
+    from irlkit.experts import acrobot_expert
 
     env = Acrobot()
     trajs = expert_trajectories(env, acrobot_expert(env), 20, rng=1)

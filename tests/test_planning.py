@@ -10,15 +10,9 @@ from hypothesis import strategies as st
 from irlkit.envs import run_episodes
 from irlkit.envs.base import StepResult
 from irlkit.envs.mountaincar import MountainCar
+from irlkit.experts import planner_expert
 from irlkit.mdp import FiniteMDP, value_iteration
-from irlkit.planning import (
-    Grid,
-    GridModel,
-    GridPolicy,
-    interpolation_weights,
-    plan,
-    planner_expert,
-)
+from irlkit.planning import Grid, GridModel, GridPolicy, interpolation_weights, plan
 
 
 class Walk:
@@ -243,7 +237,7 @@ def test_replanning_reuses_the_model_and_follows_the_reward():
 @pytest.mark.slow
 def test_acrobot_planner_expert():
     from irlkit.envs.acrobot import Acrobot
-    from irlkit.planning import acrobot_expert
+    from irlkit.experts import acrobot_expert
 
     env = Acrobot()
     stats = run_episodes(env, acrobot_expert(env), env.reset(np.random.default_rng(0), 1000))
@@ -280,7 +274,7 @@ def test_planner_expert_arguments_are_checked():
         planner_expert("pong")
     with pytest.raises(ValueError, match="unknown planner settings"):
         planner_expert("mountaincar", resolution=3)
-    from irlkit.planning import acrobot_expert
+    from irlkit.experts import acrobot_expert
     from irlkit.policies import AcrobotEnergyPolicy
 
     assert isinstance(acrobot_expert(kind="controller"), AcrobotEnergyPolicy)
@@ -308,7 +302,7 @@ def _steps_to_goal(env, policy, states, limit):
 
 def test_rollout_expert_takes_the_action_after_which_the_base_finishes_soonest():
     from irlkit.envs.mountaincar import MountainCar
-    from irlkit.planning import rollout_expert
+    from irlkit.experts import rollout_expert
 
     env = MountainCar()
 
@@ -339,9 +333,9 @@ def test_rollout_expert_is_near_optimal_where_the_planner_is_not():
     task's reward the Acrobot planner passes that in under 60% of its states, its rollout expert
     in at least 80%, and it is faster."""
     from irlkit.envs.acrobot import Acrobot
+    from irlkit.experts import acrobot_expert, rollout_expert
     from irlkit.improve import greedy_keep_expert
     from irlkit.irl.samplers import on_policy_states
-    from irlkit.planning import acrobot_expert, rollout_expert
     from irlkit.values import successor_values
 
     env = Acrobot()
@@ -412,8 +406,8 @@ def test_racing_rollout_expert_chooses_as_the_full_valuation_does():
     reward values every successor in full. They must choose the same actions, also with a short
     horizon, where rollouts that do not end in time tie and the base's action is kept."""
     from irlkit.envs.acrobot import Acrobot
+    from irlkit.experts import rollout_expert
     from irlkit.improve import ImprovedPolicy, RolloutExpert
-    from irlkit.planning import rollout_expert
     from irlkit.policies import AcrobotEnergyPolicy
     from irlkit.rewards import task_state_reward
 
@@ -455,8 +449,8 @@ def test_racing_rollout_expert_chooses_as_the_full_valuation_does():
 
 def test_racing_rollout_expert_arguments_are_checked():
     from irlkit.envs.continuous_grid import ContinuousGrid
+    from irlkit.experts import rollout_expert
     from irlkit.improve import ImprovedPolicy, RolloutExpert
-    from irlkit.planning import rollout_expert
 
     def stay(s):
         return np.zeros(s.shape[0], dtype=np.int64)

@@ -1,8 +1,12 @@
-"""The ``irlkit`` command line: one Typer app, one module per command group."""
+"""The ``irlkit`` command line: one Typer app per module, composed here."""
 
 from __future__ import annotations
 
 import typer
+
+from irlkit.cli import activity, experts, gridworld, record, run
+
+__all__ = ["app", "main"]
 
 app = typer.Typer(
     name="irlkit",
@@ -17,12 +21,13 @@ def _root() -> None:
     """Inverse reinforcement learning: recover the rewards under which behaviour is optimal."""
 
 
-# Each command module registers itself on `app` when imported. Keep one import per module here.
-from irlkit.cli import activity as _activity  # noqa: E402, F401
-from irlkit.cli import experts as _experts  # noqa: E402, F401
-from irlkit.cli import gridworld as _gridworld  # noqa: E402, F401
-from irlkit.cli import record as _record  # noqa: E402, F401
-from irlkit.cli import run as _run  # noqa: E402, F401
+# The single commands first, then the groups: the order of ``irlkit --help``.
+app.add_typer(experts.app)
+app.add_typer(gridworld.app)
+app.add_typer(record.app)
+app.add_typer(activity.app, name="activity")
+app.add_typer(experts.demos_app, name="demos")
+app.add_typer(run.app, name="run")
 
 
 def main() -> None:

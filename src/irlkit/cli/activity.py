@@ -11,8 +11,6 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperGroup
 
-from irlkit.cli import app
-
 
 class _DefaultAnalyze(TyperGroup):
     """A group whose unknown first word is an EXPORT: ``activity X`` is ``activity analyze X``."""
@@ -23,13 +21,12 @@ class _DefaultAnalyze(TyperGroup):
         return super().parse_args(ctx, args)
 
 
-activity_app = typer.Typer(
+app = typer.Typer(
     cls=_DefaultAnalyze,
     no_args_is_help=True,
     help="Recover the reward behind your computer activity: `irlkit activity EXPORT [OPTIONS]`, "
     "or `simulate` / `personas`.",
 )
-app.add_typer(activity_app, name="activity")
 
 
 def _parse_step(text: str) -> float:
@@ -61,7 +58,7 @@ def _parse_edges(text: str | None) -> tuple[float, ...] | None:
     return tuple(out)
 
 
-@activity_app.command("analyze")
+@app.command("analyze")
 def analyze_cmd(
     export: list[Path] = typer.Argument(..., help="ActivityWatch export(s): JSON or CSV."),
     rules: Path | None = typer.Option(None, help="Category rules (ActivityWatch JSON)."),
@@ -142,7 +139,7 @@ def analyze_cmd(
     typer.echo(f"run folder: {target}")
 
 
-@activity_app.command("simulate")
+@app.command("simulate")
 def simulate_cmd(
     persona: str = typer.Option(..., help="Persona name (see `irlkit activity personas`)."),
     days: int = typer.Option(30, help="Days to simulate."),
@@ -165,7 +162,7 @@ def simulate_cmd(
     typer.echo(f"wrote {out}: {n} events, {days} days of persona {persona!r}")
 
 
-@activity_app.command("personas")
+@app.command("personas")
 def personas_cmd() -> None:
     """List the shipped personas."""
     from irlkit.activity.personas import persona_table

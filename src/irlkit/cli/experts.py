@@ -9,14 +9,12 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from irlkit.cli import app
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
+from irlkit.experts import EXPERTS, builtin_expert
 
+app = typer.Typer()
 demos_app = typer.Typer(help="Synthetic demonstrations.", no_args_is_help=True)
-app.add_typer(demos_app, name="demos")
 
-#: Built-in experts by name (``evaluate`` and ``demos generate``).
-EXPERTS = ("planner", "rollout", "heuristic")
 #: Episode limit and discount for tasks without a time limit (NR00's continuous grid: 30, 0.9).
 UNLIMITED_STEPS = 30
 UNLIMITED_GAMMA = 0.9
@@ -29,38 +27,6 @@ def _make_env(name: str) -> BatchedEnv:
         return make(name)
     except ValueError as exc:
         raise typer.BadParameter(str(exc), param_hint="ENV") from exc
-
-
-def builtin_expert(expert: str, env: BatchedEnv) -> BatchedPolicy:
-    """The built-in expert ``"planner"``, ``"rollout"`` or ``"heuristic"`` for ``env``.
-
-    ``planner`` is :func:`irlkit.planning.planner_expert` (for Acrobot, the chosen expert
-    :func:`irlkit.planning.acrobot_expert`); ``heuristic`` is the energy-pumping controller of
-    MountainCar (push along the velocity) or Acrobot (the ``"dtheta1"`` rule, which reaches the
-    goal from every start), none for the continuous grid. ``rollout`` is the planner improved
-    by one step of exact lookahead (:func:`irlkit.planning.rollout_expert`; MountainCar and
-    Acrobot, about three planner episodes per decision).
-    """
-    from irlkit import policies
-    from irlkit.planning import acrobot_expert, planner_expert
-
-    if expert == "planner":
-        if env.name == "acrobot":
-            return acrobot_expert(env)
-        return planner_expert(env.name, env=env)
-    if expert == "rollout":
-        if env.name not in ("mountaincar", "acrobot"):
-            raise ValueError(f"no rollout expert for {env.name!r}; use 'planner'")
-        from irlkit.planning import rollout_expert
-
-        return rollout_expert(env, builtin_expert("planner", env))
-    if expert == "heuristic":
-        if env.name == "mountaincar":
-            return policies.MountainCarEnergyPolicy()
-        if env.name == "acrobot":
-            return policies.AcrobotEnergyPolicy("dtheta1")
-        raise ValueError(f"no heuristic expert for {env.name!r}; use 'planner'")
-    raise ValueError(f"unknown expert {expert!r}; choose one of {EXPERTS}")
 
 
 def _policy_from(spec: str, env: BatchedEnv) -> tuple[BatchedPolicy, str]:

@@ -8,8 +8,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli import app
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 @app.command()

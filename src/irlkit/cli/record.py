@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from irlkit.cli import app
+app = typer.Typer()
 
 
 class Task(StrEnum):

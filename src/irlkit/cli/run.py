@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import typer
 
-from irlkit.cli import app
+from irlkit.cli import run_continuous_grid, run_sampled
 
-run_app = typer.Typer(
+app = typer.Typer(
     help="Run an experiment: mountaincar, mountaincar-nr00, acrobot, continuous-grid.",
     no_args_is_help=True,
 )
-app.add_typer(run_app, name="run")
-
-# One module per experiment registers its command on `run_app` when imported.
-from irlkit.cli import run_continuous_grid as _run_continuous_grid  # noqa: E402, F401
-from irlkit.cli import run_sampled as _run_sampled  # noqa: E402, F401
+# One module per experiment defines its commands; they are merged into ``irlkit run``.
+app.add_typer(run_continuous_grid.app)
+app.add_typer(run_sampled.app)

@@ -13,8 +13,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
@@ -39,7 +40,7 @@ def _config(cls: Any, quick: bool, **given: Any) -> Any:
         raise typer.BadParameter(str(err)) from None
 
 
-@run_app.command("mountaincar")
+@app.command("mountaincar")
 def mountaincar(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
@@ -73,7 +74,7 @@ def mountaincar(
     _print_summary("mountaincar", res.metrics, res.out)
 
 
-@run_app.command("mountaincar-nr00")
+@app.command("mountaincar-nr00")
 def mountaincar_nr00(
     task: str | None = typer.Option(None, help="NR00's task: steps (default) or bump."),
     n_gaussians: int | None = typer.Option(None, help="Gaussian bases over position (26)."),
@@ -101,7 +102,7 @@ def mountaincar_nr00(
     _print_summary(f"mountaincar-nr00 ({config.task})", res.metrics, res.out)
 
 
-@run_app.command("acrobot")
+@app.command("acrobot")
 def acrobot(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     expert: str | None = typer.Option(

@@ -43,7 +43,7 @@ class AcrobotConfig:
             report's 0.5; d = n_cells ** 2).
         values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
         expert: ``rollout`` (default): the 21^4 planner improved by one step of exact lookahead
-            (:func:`irlkit.planning.rollout_expert`, about 65 steps); ``cloned``: a network
+            (:func:`irlkit.experts.rollout_expert`, about 65 steps); ``cloned``: a network
             cloned from demonstrations (``demos``, else synthetic episodes of ``teacher``).
             The LP needs an expert whose action is best under its own values: measured under
             the task's reward on held-out states, the rollout expert's is in about 90% of them,
@@ -55,7 +55,7 @@ class AcrobotConfig:
             a cloned expert runs them in about 8.
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
             ``cloned`` and ``demos`` is not given: ``planner``
-            (:func:`irlkit.planning.acrobot_expert`) or ``controller`` (the energy-pumping
+            (:func:`irlkit.experts.acrobot_expert`) or ``controller`` (the energy-pumping
             :class:`irlkit.policies.AcrobotEnergyPolicy`).
         demos: demonstrations to clone the expert from (a user's or a recording); needs
             ``expert="cloned"``.
@@ -163,7 +163,7 @@ def angle_grid(n: int = 73) -> tuple[FloatArray, tuple[int, int]]:
 
 def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = False) -> AcrobotResult:
     """Run the Acrobot experiment and write its run folder."""
-    from irlkit.planning import acrobot_expert
+    from irlkit.experts import acrobot_expert
 
     check_free(out)  # before the work, not after it
     t0 = time.perf_counter()
