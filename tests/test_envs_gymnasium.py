@@ -164,7 +164,7 @@ def test_stochastic_env_needs_rng() -> None:
 
 def test_planner_balances_cartpole_and_swings_up_pendulum() -> None:
     """The planner works on the adapter from the env's own box, reward and terminal test."""
-    from irlkit.planning import planner_expert
+    from irlkit.experts import planner_expert
 
     cart = from_gymnasium("CartPole-v1")
     policy = planner_expert("CartPole-v1", env=cart, grid_shape=(7, 7, 15, 15))
@@ -181,7 +181,7 @@ def test_planner_balances_cartpole_and_swings_up_pendulum() -> None:
 
 
 def test_planner_expert_accepts_an_env_it_does_not_know_by_name() -> None:
-    from irlkit.planning import planner_expert
+    from irlkit.experts import planner_expert
 
     env = from_gymnasium("CartPole-v1", name="my-cartpole", planner_defaults={})
     with pytest.raises(ValueError, match="pass grid_shape="):
@@ -194,8 +194,8 @@ def test_planner_expert_accepts_an_env_it_does_not_know_by_name() -> None:
 
 def test_task_reward_and_rollout_expert_follow_the_envs_reward() -> None:
     from irlkit.envs import MountainCar
+    from irlkit.experts import rollout_expert
     from irlkit.improve import ImprovedPolicy, RolloutExpert
-    from irlkit.planning import rollout_expert
     from irlkit.rewards import task_state_reward
 
     cart = from_gymnasium("CartPole-v1")

@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli import app
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 def _execute(config: Any, out: Path | None) -> None:

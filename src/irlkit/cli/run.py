@@ -6,17 +6,19 @@ from pathlib import Path
 
 import typer
 
-from irlkit.cli import app
+from irlkit.cli import run_continuous_grid, run_sampled
 
-run_app = typer.Typer(
+app = typer.Typer(
     help="Run an experiment: mountaincar, mountaincar-nr00, acrobot, continuous-grid, gym; or "
     "repeat one with --config runs/X/config.json.",
     no_args_is_help=True,
 )
-app.add_typer(run_app, name="run")
+# One module per experiment defines its commands; they are merged into ``irlkit run``.
+app.add_typer(run_continuous_grid.app)
+app.add_typer(run_sampled.app)
 
 
-@run_app.callback(invoke_without_command=True)
+@app.callback(invoke_without_command=True)
 def _run(
     ctx: typer.Context,
     config: Path | None = typer.Option(
@@ -42,8 +44,3 @@ def _run(
         raise typer.BadParameter(str(exc), param_hint="--config") from None
     where = getattr(res, "out", None)
     typer.echo(f"repeated {config}: run folder {where}")
-
-
-# One module per experiment registers its command on `run_app` when imported.
-from irlkit.cli import run_continuous_grid as _run_continuous_grid  # noqa: E402, F401
-from irlkit.cli import run_sampled as _run_sampled  # noqa: E402, F401

@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import typer
 from rich.console import Console
 from rich.table import Table
 
 from irlkit.cli._options import config_command
-from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 def _execute(config: Any, out: Path | None) -> None:
@@ -43,7 +45,7 @@ def _register() -> None:
     from irlkit.experiments.continuous_grid import ContinuousGridConfig
 
     config_command(
-        run_app,
+        app,
         "continuous-grid",
         ContinuousGridConfig,
         _execute,

@@ -11,12 +11,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import typer
 from rich.console import Console
 from rich.table import Table
 
 from irlkit.cli._options import config_command
-from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
@@ -50,7 +52,7 @@ def _register() -> None:
     from irlkit.experiments import acrobot, gym, mountaincar
 
     config_command(
-        run_app,
+        app,
         "mountaincar",
         mountaincar.MountainCarConfig,
         _execute("mountaincar", "irlkit.experiments.mountaincar"),
@@ -58,7 +60,7 @@ def _register() -> None:
         flags={"n_states": "--states", "n_heldout": "--heldout"},
     )
     config_command(
-        run_app,
+        app,
         "mountaincar-nr00",
         mountaincar.MountainCarNR00Config,
         _execute(
@@ -76,7 +78,7 @@ def _register() -> None:
         return given
 
     config_command(
-        run_app,
+        app,
         "acrobot",
         acrobot.AcrobotConfig,
         _execute("acrobot", "irlkit.experiments.acrobot"),
@@ -91,7 +93,7 @@ def _register() -> None:
         adjust=demos_mean_cloned,
     )
     config_command(
-        run_app,
+        app,
         "gym",
         gym.GymConfig,
         _execute("gym", "irlkit.experiments.gym", lambda c: f"gym {c.env_id}"),
