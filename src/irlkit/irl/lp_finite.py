@@ -14,7 +14,7 @@ It is written with auxiliary variables ``t_s`` (the per-state minimum) and ``u_s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -230,8 +230,24 @@ class FiniteLPIRL:
     result_: FiniteLPResult = field(init=False, repr=False)
     transition_: PhaseTransition | None = field(init=False, repr=False)
 
-    def fit(self, mdp: FiniteMDP, policy: NDArray[np.int64]) -> FiniteLPIRL:
-        """Recover a reward under which ``policy`` is optimal in ``mdp``; returns ``self``."""
+    def fit(self, mdp: FiniteMDP, expert: Any, features: None = None) -> FiniteLPIRL:
+        """Recover a reward under which the expert is optimal in ``mdp``; returns ``self``.
+
+        ``expert`` is a policy ``(S,)`` of action indices, or
+        :class:`~irlkit.data.Demonstrations` whose observations are state indices (their most
+        frequent action per state; every state must be visited). The finite LP recovers one
+        reward per state: ``features`` must be ``None`` (it is in the signature so that every
+        estimator takes ``(problem, expert, features)``).
+        """
+        from irlkit.irl.inputs import finite_policy, is_demonstrations
+
+        if features is not None:
+            raise ValueError("the finite LP recovers a tabular reward: features must be None")
+        policy = (
+            finite_policy(expert, mdp.n_states, mdp.n_actions)
+            if is_demonstrations(expert)
+            else np.asarray(expert, dtype=np.int64)
+        )
         if isinstance(self.lam, str):
             if self.lam != "auto":
                 raise ValueError(f"lam must be a number >= 0 or 'auto'; got {self.lam!r}")

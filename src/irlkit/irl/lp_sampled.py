@@ -18,10 +18,11 @@ index from the solution vector ``x = (alpha, b)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
+from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
 from irlkit.features import FeatureMap
 from irlkit.irl.eq13 import (
     SampledLPResult,
@@ -99,19 +100,34 @@ class SampledLPIRL:
     successor_values_: FloatArray = field(init=False, repr=False)
     beta_: FloatArray = field(init=False, repr=False)
     expert_actions_: IntArray = field(init=False, repr=False)
+    policy_: Any = field(init=False, repr=False)
 
     def fit(
         self,
         env: BatchedEnv,
-        policy: BatchedPolicy,
+        expert: Any,
         features: FeatureMap,
-        states: FloatArray,
+        states: FloatArray | None = None,
         *,
+        n_states: int = 2000,
         progress: bool = False,
     ) -> SampledLPIRL:
-        """Estimate the value basis by rollouts at ``states`` ``(n, state_dim)`` and solve."""
+        """Estimate the value basis by rollouts at ``states`` ``(n, state_dim)`` and solve.
+
+        ``expert`` is a batched policy, or :class:`~irlkit.data.Demonstrations`, which are
+        cloned into one (:func:`irlkit.irl.inputs.behaviour_policy`, seeded by ``seed``; the
+        clone is kept as ``policy_``). ``states`` default to up to ``n_states`` distinct states
+        the demonstrations visit (required with a policy).
+        """
+        from irlkit.irl.inputs import behaviour_policy, demonstrated_states, is_demonstrations
         from irlkit.values import successor_values
 
+        policy = behaviour_policy(env, expert, seed=self.seed)
+        self.policy_ = policy
+        if states is None:
+            if not is_demonstrations(expert):
+                raise ValueError("with a policy as the expert, pass states (the sampled S0)")
+            states = demonstrated_states(env, expert, n_states, self.seed)
         x = np.asarray(states, dtype=np.float64)
         succ = successor_values(
             env,

@@ -146,7 +146,7 @@ class TrajectoryLPIRL:
     def fit(
         self,
         env: BatchedEnv,
-        expert: BatchedPolicy,
+        expert: Any,
         features: FeatureMap,
         *,
         planner: Planner,
@@ -159,7 +159,8 @@ class TrajectoryLPIRL:
 
         Args:
             env: the batched simulator the trajectories are drawn from.
-            expert: the policy ``pi*`` whose reward is sought.
+            expert: the policy ``pi*`` whose reward is sought, or
+                :class:`~irlkit.data.Demonstrations` (cloned into it, seeded by ``seed``).
             features: the reward basis ``phi`` (``d`` functions).
             planner: ``LinearReward -> policy`` optimal for that reward.
             start_sampler: ``(rng, m) -> (m, state_dim)`` start states from ``D``; default
@@ -170,7 +171,10 @@ class TrajectoryLPIRL:
                 metrics (e.g. disagreement with the true optimal policy) stored in ``history_``.
             progress: show a rich progress bar over the iterations.
         """
+        from irlkit.irl.inputs import behaviour_policy
+
         self._check()
+        expert = behaviour_policy(env, expert, seed=self.seed)
         sampler: StartSampler = env.reset if start_sampler is None else start_sampler
         if initial_policy is None:
             from irlkit.policies import RandomPolicy

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -469,17 +469,33 @@ class _SoftIRL:
         self.gtol = gtol
         self.theta0 = theta0
 
-    def fit(self, mdp: FiniteMDP, counts: FloatArray) -> _SoftIRL:
-        """Fit to observed steps of ``mdp``'s dynamics.
+    def fit(self, mdp: FiniteMDP, expert: Any, features: FloatArray | None = None) -> _SoftIRL:
+        """Fit to the expert's observed steps of ``mdp``'s dynamics.
 
-        ``counts``: discounted (``horizon=None``, ``mdp.gamma``): ``N(s, a, s')`` (S, A, S) (see
-        :func:`transition_counts`; MCE also takes ``N(s, a)`` (S, A)); finite horizon:
-        ``N_t(s, a)`` (T, S, A) with ``T = horizon`` (see :func:`time_indexed_counts`).
+        ``expert``: :class:`~irlkit.data.Demonstrations` whose observations are state indices
+        (their ``N(s, a, s')``; discounted model only), or counts. Discounted (``horizon=None``,
+        ``mdp.gamma``): ``N(s, a, s')`` (S, A, S) (see :func:`transition_counts`; MCE also
+        takes ``N(s, a)`` (S, A)); finite horizon: ``N_t(s, a)`` (T, S, A) with ``T = horizon``
+        (see :func:`time_indexed_counts`).
+
+        ``features``: the reward basis, as in the constructor (``(S, d)`` or ``(S, A, d)``);
+        given here, it replaces the constructor's.
         """
+        from irlkit.irl.inputs import finite_counts, is_demonstrations
+
+        if features is not None:
+            self.features = features
         A, S = mdp.n_actions, mdp.n_states
+        if is_demonstrations(expert):
+            if self.horizon is not None:
+                raise ValueError(
+                    "finite-horizon fitting needs time-indexed counts N_t(s, a) "
+                    "(time_indexed_counts), not demonstrations"
+                )
+            expert = finite_counts(expert, S, A)
         phi = state_action_features(self.features, S, A)
         state_features = self.features is None or np.asarray(self.features).ndim == 2
-        c = np.asarray(counts, dtype=np.float64)
+        c = np.asarray(expert, dtype=np.float64)
         if np.any(~np.isfinite(c)) or np.any(c < 0):
             raise ValueError("counts must be finite and non-negative")
         if self.l2 < 0:
