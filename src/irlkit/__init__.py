@@ -12,8 +12,9 @@ the expert as :class:`Demonstrations` or a policy, and the reward basis.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+TYPE_CHECKING = False  # typing itself is not imported at run time: it would double import time
+if TYPE_CHECKING:
+    from typing import Any
 
 __version__ = "0.1.0"
 
@@ -70,7 +71,8 @@ def __getattr__(name: str) -> Any:
     module = _PUBLIC.get(name)
     if module is None:
         raise AttributeError(f"module 'irlkit' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    # __import__ with a fromlist returns the submodule itself; importlib would cost an import
+    value = getattr(__import__(module, fromlist=[name]), name)
     globals()[name] = value  # later look-ups skip this function
     return value
 
