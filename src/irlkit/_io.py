@@ -13,6 +13,16 @@ from typing import Any
 
 import numpy as np
 
+__all__ = [
+    "atomic_dir",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_free",
+    "to_json",
+    "write_json",
+]
+
 
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.integer):
@@ -95,7 +105,7 @@ def check_free(path: str | os.PathLike[str] | None, *, overwrite: bool = False) 
     results could not be written.
     """
     if path is not None and not overwrite and _exists(Path(path)):
-        raise FileExistsError(f"{path} exists; choose another --out or remove it")
+        raise FileExistsError(f"{path} exists; choose another output path (out) or remove it")
 
 
 @contextmanager

@@ -171,7 +171,7 @@ class ClonedPolicy:
         from threadpoolctl import threadpool_limits
 
         # The network's matrices are tiny: a multi-threaded BLAS spends its time synchronising
-        # (measured 6x slower with two threads on this kind of machine), so train on one.
+        # rather than computing, so train on one thread.
         with warnings.catch_warnings(), threadpool_limits(limits=1):
             warnings.simplefilter("ignore", ConvergenceWarning)
             clf.fit((X[train] - mean) / scale, y[train])
@@ -208,7 +208,8 @@ class ClonedPolicy:
         """``(B,)`` int64 actions for Gymnasium observations ``(B, n_in)``; deterministic.
 
         The forward pass runs with a single BLAS thread: its matrices are small, and a
-        multi-threaded BLAS made it 6x slower here (it is called once per step of every rollout).
+        multi-threaded BLAS spends more time synchronising than computing on them (it is called
+        once per step of every rollout).
         """
         with _blas_controller().limit(limits=1, user_api="blas"):
             return self._predict(observations)

@@ -24,6 +24,14 @@ from irlkit.rewards import (
     LinearReward,
 )
 
+__all__ = [
+    "Behaviour",
+    "StepObserver",
+    "behaviour",
+    "improved_behaviours",
+    "random_basis_rewards",
+]
+
 #: ``on_step(idx, states, q, actions, terminated)`` of :func:`improved_behaviours`.
 StepObserver = Callable[[IntArray, FloatArray, FloatArray, IntArray, NDArray[np.bool_]], None]
 

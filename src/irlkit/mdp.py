@@ -13,6 +13,21 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+__all__ = [
+    "ROW_SUM_TOLERANCE",
+    "FiniteMDP",
+    "FloatArray",
+    "IntArray",
+    "ValueIterationResult",
+    "check_policy",
+    "check_reward",
+    "evaluate_policy",
+    "policy_transitions",
+    "q_from_v",
+    "q_of_policy",
+    "value_iteration",
+]
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 

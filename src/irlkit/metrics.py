@@ -16,6 +16,22 @@ from numpy.typing import NDArray
 
 from irlkit.mdp import FiniteMDP, check_policy, check_reward, evaluate_policy, value_iteration
 
+__all__ = [
+    "TIE_RTOL",
+    "FloatArray",
+    "TransitionReward",
+    "absorbing_mask",
+    "epic_canonical",
+    "epic_distance",
+    "expected_value_difference",
+    "maximisers",
+    "optimal_policy_for",
+    "pearson",
+    "policy_agreement",
+    "spearman",
+    "state_reward_as_transition",
+]
+
 FloatArray = NDArray[np.float64]
 
 #: Q values within this relative distance of the maximum count as tied maximisers.

@@ -12,6 +12,14 @@ from numpy.typing import NDArray
 
 from irlkit._io import atomic_path
 
+__all__ = [
+    "field_heatmaps",
+    "grid_heatmaps",
+    "lambda_sweep",
+    "line_panels",
+    "save_figure",
+]
+
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
     """Write ``fig`` to ``path`` atomically (temporary name, then rename)."""

@@ -11,15 +11,21 @@ from typing import Literal
 
 import numpy as np
 
-from irlkit.envs.base import FloatArray, IntArray, check_states
+from irlkit.envs.base import FloatArray, IntArray, as_generator, check_states
+
+__all__ = [
+    "AcrobotEnergyPolicy",
+    "EpsilonGreedy",
+    "MountainCarEnergyPolicy",
+    "RandomPolicy",
+]
 
 
 def _generator(rng: np.random.Generator | int | None, owner: str) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise ValueError(f"{owner}: rng must be a numpy.random.Generator or an int seed; got {rng!r}")
+    gen = as_generator(rng, owner)
+    if gen is None:
+        raise ValueError(f"{owner}: rng must be a numpy.random.Generator or an int seed; got None")
+    return gen
 
 
 class MountainCarEnergyPolicy:

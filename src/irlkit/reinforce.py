@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
+from irlkit.envs.base import BatchedEnv, FloatArray, IntArray, as_generator
 
 __all__ = [
     "RBFFeatures",
@@ -130,7 +130,7 @@ class SoftmaxPolicy:
         self.theta = np.asarray(theta, dtype=np.float64)
         self.greedy = greedy
         self.deterministic = greedy
-        self._rng = _optional_generator(rng)
+        self._rng = as_generator(rng, "SoftmaxPolicy")
 
     def probs(self, states: FloatArray) -> FloatArray:
         """``(B, A)`` action probabilities."""
@@ -146,17 +146,6 @@ class SoftmaxPolicy:
                 "pass rng=... or use greedy=True"
             )
         return _sample(p, self._rng)
-
-
-def _optional_generator(rng: np.random.Generator | int | None) -> np.random.Generator | None:
-    """``rng`` as a Generator (an int seeds a new one); ``None`` stays ``None`` (no OS entropy)."""
-    if rng is None or isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise ValueError(
-        f"SoftmaxPolicy: rng must be a numpy.random.Generator or an int seed; got {rng!r}"
-    )
 
 
 def _sample(p: FloatArray, rng: np.random.Generator) -> IntArray:

@@ -12,6 +12,11 @@ import numpy as np
 
 import irlkit
 
+__all__ = [
+    "config_record",
+    "default_run_dir",
+]
+
 
 def default_run_dir(name: str, root: str | Path = "runs") -> Path:
     """``runs/NAME-YYYYmmdd-HHMMSS`` in the current folder."""

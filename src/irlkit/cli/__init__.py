@@ -6,7 +6,10 @@ import typer
 
 from irlkit.cli import activity, experts, gridworld, record, run
 
-__all__ = ["app", "main"]
+__all__ = [
+    "app",
+    "main",
+]
 
 app = typer.Typer(
     name="irlkit",

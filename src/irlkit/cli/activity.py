@@ -11,6 +11,8 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperGroup
 
+__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd"]
+
 
 class _DefaultAnalyze(TyperGroup):
     """A group whose unknown first word is an EXPORT: ``activity X`` is ``activity analyze X``."""

@@ -12,6 +12,16 @@ import typer
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.experts import EXPERTS, builtin_expert
 
+__all__ = [
+    "UNLIMITED_GAMMA",
+    "UNLIMITED_STEPS",
+    "app",
+    "clone",
+    "demos_app",
+    "evaluate",
+    "generate",
+]
+
 app = typer.Typer()
 demos_app = typer.Typer(help="Synthetic demonstrations.", no_args_is_help=True)
 

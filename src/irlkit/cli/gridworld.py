@@ -10,6 +10,11 @@ from rich.table import Table
 
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "app",
+    "gridworld",
+]
+
 app = typer.Typer()
 
 

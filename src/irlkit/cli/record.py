@@ -8,6 +8,12 @@ from typing import Annotated
 
 import typer
 
+__all__ = [
+    "Task",
+    "app",
+    "record",
+]
+
 app = typer.Typer()
 
 

@@ -6,6 +6,10 @@ import typer
 
 from irlkit.cli import run_continuous_grid, run_sampled
 
+__all__ = [
+    "app",
+]
+
 app = typer.Typer(
     help="Run an experiment: mountaincar, mountaincar-nr00, acrobot, continuous-grid.",
     no_args_is_help=True,

@@ -12,6 +12,11 @@ from rich.table import Table
 
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "app",
+    "continuous_grid",
+]
+
 app = typer.Typer()
 
 

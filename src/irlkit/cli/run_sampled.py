@@ -15,6 +15,13 @@ from rich.table import Table
 
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "acrobot",
+    "app",
+    "mountaincar",
+    "mountaincar_nr00",
+]
+
 app = typer.Typer()
 
 

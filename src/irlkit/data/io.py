@@ -29,6 +29,14 @@ from irlkit.data import minari_io
 from irlkit.data.npz import load_npz, save_npz
 from irlkit.data.trajectory import DatasetError, Demonstrations, Trajectory
 
+__all__ = [
+    "PathKind",
+    "check_against_env",
+    "load_demonstrations",
+    "resolve_path",
+    "save_demonstrations",
+]
+
 PathKind = Literal["npz", "folder", "id"]
 
 

@@ -37,6 +37,17 @@ from irlkit.data.trajectory import (
     check_trajectories,
 )
 
+__all__ = [
+    "DATASET_ID_RE",
+    "FORMAT",
+    "INSTALL_HINT",
+    "default_root",
+    "import_minari",
+    "is_dataset_id",
+    "load_minari",
+    "save_minari",
+]
+
 FORMAT = "irlkit-minari-1"
 INSTALL_HINT = "Minari support needs the optional extra: pip install 'irlkit[minari]'"
 # Minari's id grammar, with the version required (Minari itself fails on ids without one).

@@ -43,6 +43,13 @@ from irlkit.data.trajectory import (
     check_trajectories,
 )
 
+__all__ = [
+    "FORMAT",
+    "REQUIRED_KEYS",
+    "load_npz",
+    "save_npz",
+]
+
 FORMAT = "irlkit-npz-1"
 REQUIRED_KEYS = ("obs", "acts", "terminal", "indices")
 

@@ -32,6 +32,16 @@ import numpy as np
 from irlkit.data.io import save_demonstrations
 from irlkit.data.trajectory import Trajectory
 
+__all__ = [
+    "ENV_IDS",
+    "INSTALL_HINT",
+    "EpisodeCollector",
+    "arrow_key_map",
+    "import_play",
+    "import_pygame",
+    "record_demonstrations",
+]
+
 INSTALL_HINT = "keyboard recording needs pygame: pip install 'irlkit[record]'"
 LEFT, NOOP, RIGHT = 0, 1, 2
 ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}

@@ -11,6 +11,14 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "ActionSpec",
+    "DatasetError",
+    "Demonstrations",
+    "Trajectory",
+    "check_trajectories",
+]
+
 ActionSpec = gym.spaces.Space[Any] | int | None
 
 

@@ -9,9 +9,41 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "BatchedEnv",
+    "BatchedPolicy",
+    "BoolArray",
+    "EpisodeStats",
+    "FloatArray",
+    "IntArray",
+    "StepResult",
+    "as_generator",
+    "check_actions",
+    "check_states",
+    "run_episodes",
+]
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+
+
+def as_generator(
+    rng: np.random.Generator | int | None, owner: str | None = None
+) -> np.random.Generator | None:
+    """``rng`` as a Generator: an int seeds a new one, a Generator or None is returned unchanged
+    (None never draws OS entropy); anything else is a ``ValueError`` (naming ``owner``, if given).
+
+    The one place irlkit turns an ``rng`` argument into a ``numpy.random.Generator``.
+    """
+    if rng is None or isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    prefix = f"{owner}: " if owner else ""
+    raise ValueError(
+        f"{prefix}rng must be a numpy.random.Generator, an int seed or None; got {rng!r}"
+    )
 
 
 @runtime_checkable
@@ -186,7 +218,7 @@ def run_episodes(
         raise ValueError(f"max_steps must be >= 0; got {limit}")
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma must be in [0, 1]; got {gamma}")
-    gen = np.random.default_rng(int(rng)) if isinstance(rng, int | np.integer) else rng
+    gen = as_generator(rng, "run_episodes")
     if gen is None and not env.deterministic:
         raise ValueError(f"{env.name} is stochastic: run_episodes needs rng")
     B = states.shape[0]

@@ -11,6 +11,20 @@ from gymnasium import spaces
 
 from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
 
+__all__ = [
+    "ACTION_NAMES",
+    "GOAL_LOW",
+    "GYM_ID",
+    "MOVES",
+    "NOISE",
+    "STEP_SIZE",
+    "ContinuousGrid",
+    "ContinuousGridEnv",
+    "continuous_grid_reward",
+    "continuous_grid_step",
+    "register_gym_env",
+]
+
 #: Length of one intended move, in units of the square's side.
 STEP_SIZE = 0.2
 #: Each coordinate gets independent noise uniform on ``[-NOISE, NOISE]`` after the move.

@@ -17,6 +17,15 @@ import numpy as np
 
 from irlkit.mdp import FiniteMDP
 
+__all__ = [
+    "ACTION_NAMES",
+    "DEFAULT_GAMMA",
+    "DEFAULT_NOISE",
+    "MOVES",
+    "move_targets",
+    "nr00_gridworld",
+]
+
 ACTION_NAMES = ("north", "east", "south", "west")
 #: (d_row, d_col) of each action.
 MOVES = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)

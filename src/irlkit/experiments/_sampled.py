@@ -32,7 +32,7 @@ from irlkit.rewards import (
 )
 from irlkit.values import successor_values
 
-#: Names accepted by ``--values``.
+#: Names accepted by the configs' ``values`` field (``--values`` on the command line).
 VALUE_ESTIMATORS = ("rollout", "td0", "td1", "gradient-mc")
 
 

@@ -33,6 +33,14 @@ from irlkit.policies import AcrobotEnergyPolicy
 from irlkit.rewards import paid_reward
 from irlkit.runs import config_record
 
+__all__ = [
+    "AcrobotConfig",
+    "AcrobotResult",
+    "angle_grid",
+    "expert_phrase",
+    "run",
+]
+
 
 @dataclass(frozen=True)
 class AcrobotConfig:
@@ -51,8 +59,9 @@ class AcrobotConfig:
             the clone and the improved policy misleads. A decision of the rollout expert runs
             the planner from its three successors until the first of them finishes
             (:class:`irlkit.improve.RolloutExpert`), so the counts below are sized for it
-            (about 24 minutes on one core, nearly all of it the controls' improved policies);
-            a cloned expert runs them in about 8.
+            (nearly all of the run's time is the controls' improved policies, which a cloned
+            expert runs far faster; ``stage_seconds`` in ``metrics.json`` records what a run
+            took).
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
             ``cloned`` and ``demos`` is not given: ``planner``
             (:func:`irlkit.experts.acrobot_expert`) or ``controller`` (the energy-pumping
@@ -81,8 +90,8 @@ class AcrobotConfig:
         n_eval, n_improved: start states for the re-optimised / improved policies.
         n_control: start states for each control's improved policy (10). The controls'
             improved policies seldom end before the 500-step limit, and each of their steps
-            runs the rollout expert from every successor, so with that expert they take about
-            22 minutes for 10 starts; with ``expert="cloned"`` they are cheap (e.g. 100). 0
+            runs the rollout expert from every successor, so with that expert they dominate
+            the run's time; with ``expert="cloned"`` they are cheap (e.g. 100). 0
             skips them (their ``improved_*`` are then ``None``) and leaves the controls to
             re-optimisation (``control_*_reoptimized_*``).
         n_random: random rewards in the control.

@@ -27,6 +27,24 @@ from irlkit.planning import Grid, GridModel, GridPolicy, plan
 from irlkit.rewards import LinearReward
 from irlkit.runs import config_record
 
+__all__ = [
+    "STRICT_TOLERANCE",
+    "SUMMARY_HEADER",
+    "TARGET",
+    "ContinuousGridConfig",
+    "ContinuousGridResult",
+    "disagreement",
+    "disagreement_figure",
+    "expected_model",
+    "mean_regret",
+    "noise_quadrature",
+    "report_markdown",
+    "reward_figure",
+    "run",
+    "step_with_noise",
+    "summary_rows",
+]
+
 #: An action counts as optimal when its true Q is within this of the best (see ``disagreement``).
 STRICT_TOLERANCE = 1e-9
 #: NR00's target as the tracker states it: disagreement <= 0.10 by iteration 15.

@@ -16,6 +16,17 @@ from irlkit.mdp import FiniteMDP, value_iteration
 from irlkit.metrics import expected_value_difference, maximisers, pearson, policy_agreement
 from irlkit.runs import config_record
 
+__all__ = [
+    "SUMMARY_HEADER",
+    "GridworldConfig",
+    "GridworldResult",
+    "expert_policy",
+    "parse_lambda",
+    "report_markdown",
+    "run",
+    "summary_rows",
+]
+
 
 @dataclass(frozen=True)
 class GridworldConfig:

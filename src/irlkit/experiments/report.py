@@ -8,6 +8,13 @@ from typing import Any
 
 from irlkit._io import atomic_write_text
 
+__all__ = [
+    "SUMMARY_KEYS",
+    "fmt",
+    "metrics_table",
+    "write_report",
+]
+
 #: The metrics shown in summaries, in order, with a plain-words label.
 SUMMARY_KEYS: tuple[tuple[str, str], ...] = (
     ("expert_success_rate", "expert: success rate"),

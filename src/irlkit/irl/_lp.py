@@ -9,6 +9,15 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
+__all__ = [
+    "HIGHS_METHODS",
+    "FloatArray",
+    "LPError",
+    "LPSolution",
+    "max_violation",
+    "solve_lp",
+]
+
 FloatArray = NDArray[np.float64]
 
 #: HiGHS methods accepted by :func:`solve_lp`.

@@ -24,6 +24,17 @@ from numpy.typing import NDArray
 from irlkit.irl._lp import solve_lp
 from irlkit.mdp import FiniteMDP, check_policy, policy_transitions
 
+__all__ = [
+    "ZERO_REWARD_NORM",
+    "FiniteLPIRL",
+    "FiniteLPResult",
+    "FloatArray",
+    "PhaseTransition",
+    "find_phase_transition",
+    "margin_matrix",
+    "solve_finite_lp",
+]
+
 FloatArray = NDArray[np.float64]
 
 #: Rewards with an L1 norm at or below this count as zero (the phase transition's "R = 0").

@@ -32,6 +32,12 @@ from irlkit.irl.eq13 import (
 from irlkit.irl.sampled_solver import solve_sampled_structured
 from irlkit.rewards import LinearReward
 
+__all__ = [
+    "SOLVERS",
+    "SampledLPIRL",
+    "solve_eq13",
+]
+
 #: Solvers of eq. 13: the structured interior point method (certified; the default) and plain
 #: HiGHS on the whole LP.
 SOLVERS = ("structured", "highs")

@@ -51,6 +51,30 @@ from scipy.special import logsumexp
 
 from irlkit.mdp import FiniteMDP
 
+__all__ = [
+    "SPARSE_MAX_DENSITY",
+    "SPARSE_MIN_STATES",
+    "FloatArray",
+    "IntArray",
+    "Kind",
+    "MaxCausalEntIRL",
+    "MaxEntIRL",
+    "SoftSolution",
+    "as_sa_reward",
+    "discounted_objective",
+    "discounted_visitation",
+    "finite_horizon_objective",
+    "maxent_partition_fh",
+    "maxent_soft_vi",
+    "mce_partition_fh",
+    "mce_soft_vi",
+    "solve_discounted",
+    "state_action_features",
+    "time_indexed_counts",
+    "transition_counts",
+    "visitation_fh",
+]
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 

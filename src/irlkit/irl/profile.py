@@ -23,6 +23,13 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.stats import chi2
 
+__all__ = [
+    "FloatArray",
+    "Objective",
+    "ProfileIntervals",
+    "profile_intervals",
+]
+
 FloatArray = NDArray[np.float64]
 Objective = Callable[[FloatArray], tuple[float, FloatArray]]
 

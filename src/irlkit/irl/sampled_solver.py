@@ -559,8 +559,8 @@ def solve_sampled_structured(
             :class:`SampledLPCertificate`) and its gap is not checked against ``require``.
         chunk: states per block of the Gram product (temporaries about ``chunk * (A-1) d * 8`` B).
         blas_threads: BLAS threads during the solve (None: unchanged). One is the default: the
-            ``d x d`` products are small, and on a shared two-core machine a multithreaded BLAS
-            ran them up to 28 times slower (in CPU time) than one thread.
+            ``d x d`` products are small, and a multithreaded BLAS spends more time
+            synchronising than computing on them.
         progress: show a rich progress bar over iterations.
 
     Returns:

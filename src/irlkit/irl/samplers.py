@@ -14,6 +14,13 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 
+__all__ = [
+    "demonstration_states",
+    "on_policy_states",
+    "terminal_mask",
+    "uniform_states",
+]
+
 
 def terminal_mask(env: BatchedEnv, states: FloatArray) -> np.ndarray:
     """``(B,)`` True where ``env`` says a state is terminal (all False if it never terminates)."""

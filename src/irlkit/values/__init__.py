@@ -27,7 +27,6 @@ features).
 from irlkit.values.learned import TD0, GradientMC, TDLambda, Transitions, collect_transitions
 from irlkit.values.rollouts import (
     DEFAULT_MAX_BATCH,
-    as_generator,
     discounted_feature_sums,
     horizon_for,
     rollout_values,
@@ -40,7 +39,6 @@ __all__ = [
     "GradientMC",
     "TDLambda",
     "Transitions",
-    "as_generator",
     "collect_transitions",
     "discounted_feature_sums",
     "horizon_for",

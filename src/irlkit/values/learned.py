@@ -13,9 +13,16 @@ from typing import Any, Literal, Self
 
 import numpy as np
 
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, BoolArray, FloatArray, IntArray
+from irlkit.envs.base import (
+    BatchedEnv,
+    BatchedPolicy,
+    BoolArray,
+    FloatArray,
+    IntArray,
+    as_generator,
+)
 from irlkit.features import FeatureMap, TileCoding, check_states
-from irlkit.values.rollouts import as_generator, check_gamma
+from irlkit.values.rollouts import check_gamma
 
 __all__ = ["TD0", "GradientMC", "TDLambda", "Transitions", "collect_transitions"]
 

@@ -13,12 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, BoolArray, FloatArray
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, BoolArray, FloatArray, as_generator
 from irlkit.features import FeatureMap, check_states
 
 __all__ = [
     "DEFAULT_MAX_BATCH",
-    "as_generator",
     "check_gamma",
     "discounted_feature_sums",
     "horizon_for",
@@ -28,17 +27,6 @@ __all__ = [
 
 #: Trajectories simulated at once: bounds memory at about ``DEFAULT_MAX_BATCH * d * 16`` bytes.
 DEFAULT_MAX_BATCH = 65_536
-
-
-def as_generator(rng: np.random.Generator | int | None) -> np.random.Generator | None:
-    """An int seed as ``numpy.random.default_rng(seed)``; a Generator or None unchanged."""
-    if rng is None or isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise ValueError(
-        f"rng must be a numpy Generator, an int seed or None; got {type(rng).__name__}"
-    )
 
 
 def check_gamma(gamma: float) -> float:

@@ -1,0 +1,204 @@
+"""The package's layers: no import circle, and no import from a later layer to an earlier one.
+
+Every ``import`` and ``from ... import`` of ``irlkit`` modules is read with ``ast``, including the
+imports inside functions (a lazy import is still a dependency). The layers follow the data flow:
+
+    envs, mdp, data -> features -> rewards -> values -> planning -> improve
+    -> policies, cloning, experts, reinforce -> irl -> evaluation, metrics
+    -> activity, experiments -> cli
+
+A module may import from its own layer and from the layers before it. ``irlkit`` (the root
+package), ``_io``, ``runs`` and ``plots`` are utilities any module may import; they import only
+each other. Inside ``activity`` its own sub-order holds as well.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import irlkit
+
+ROOT = Path(irlkit.__file__).parent
+
+#: Layer of each module by its longest matching prefix, in the order of the data flow.
+LAYERS: dict[str, int] = {
+    "irlkit.envs": 0,
+    "irlkit.mdp": 0,
+    "irlkit.data": 0,
+    "irlkit.features": 1,
+    "irlkit.rewards": 2,
+    "irlkit.values": 3,
+    "irlkit.planning": 4,
+    "irlkit.improve": 5,
+    "irlkit.policies": 6,
+    "irlkit.cloning": 6,
+    "irlkit.experts": 6,
+    "irlkit.reinforce": 6,
+    "irlkit.irl": 7,
+    "irlkit.evaluation": 8,
+    "irlkit.metrics": 8,
+    "irlkit.activity": 9,
+    "irlkit.experiments": 9,
+    "irlkit.cli": 10,
+}
+
+#: Utilities usable from any layer.
+UTILITIES = frozenset({"irlkit", "irlkit._io", "irlkit.runs", "irlkit.plots"})
+
+#: The sub-order inside ``activity``: reading the export and the categories, the timeline, the
+#: model, the personas, the analysis, the report. A module of ``activity`` not named here (a new
+#: one) is checked for circles and against the outer layers only.
+ACTIVITY_ORDER: dict[str, int] = {
+    "irlkit.activity.export": 0,
+    "irlkit.activity.categories": 0,
+    "irlkit.activity.timeline": 1,
+    "irlkit.activity.model": 2,
+    "irlkit.activity.personas": 3,
+    "irlkit.activity.analysis": 4,
+    "irlkit.activity.report": 5,
+    "irlkit.activity": 6,
+}
+
+#: Imports that break the rules today and are allowed until another change removes them, as
+#: ``(importer, imported)``. Empty: none does.
+EXCEPTIONS: frozenset[tuple[str, str]] = frozenset()
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def _imports(path: Path, modules: dict[str, Path]) -> set[str]:
+    """The ``irlkit`` modules ``path`` imports, at any depth of its code."""
+    deps: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            deps.update(a.name for a in node.names if a.name.split(".")[0] == "irlkit")
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module.split(".")[0] != "irlkit":
+                continue
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                # ``from pkg import submodule`` depends on the submodule; any other name on pkg.
+                deps.add(sub if sub in modules else node.module)
+    return deps
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = _modules()
+    graph = {}
+    for name, path in modules.items():
+        deps = _imports(path, modules) - {name}
+        unknown = deps - set(modules)
+        assert not unknown, f"{name} imports modules that do not exist: {sorted(unknown)}"
+        graph[name] = deps
+    return graph
+
+
+def _rank(name: str, table: dict[str, int]) -> int | None:
+    best = None
+    for prefix, rank in table.items():
+        if name == prefix or name.startswith(prefix + "."):
+            if best is None or len(prefix) > len(best[0]):
+                best = (prefix, rank)
+    return None if best is None else best[1]
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One circle through each strongly connected component of more than one module."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    comps: list[list[str]] = []
+
+    def visit(v: str) -> None:  # Tarjan's algorithm
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                comps.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return comps
+
+
+def test_every_module_has_a_layer() -> None:
+    missing = [m for m in _graph() if m not in UTILITIES and _rank(m, LAYERS) is None]
+    assert not missing, f"modules without a layer (add them to LAYERS): {missing}"
+
+
+def test_no_import_circle() -> None:
+    cycles = _cycles(_graph())
+    assert not cycles, "import circles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_no_import_from_a_later_layer() -> None:
+    bad = []
+    for importer, deps in sorted(_graph().items()):
+        for imported in sorted(deps):
+            if (importer, imported) in EXCEPTIONS:
+                continue
+            if importer in UTILITIES:
+                if imported not in UTILITIES:
+                    bad.append(f"utility {importer} imports {imported}")
+                continue
+            if imported in UTILITIES:
+                continue
+            a, b = _rank(importer, LAYERS), _rank(imported, LAYERS)
+            if a is not None and b is not None and b > a:
+                bad.append(f"{importer} (layer {a}) imports {imported} (layer {b})")
+            if importer.startswith("irlkit.activity") and imported.startswith("irlkit.activity"):
+                ra, rb = _rank(importer, ACTIVITY_ORDER), _rank(imported, ACTIVITY_ORDER)
+                if importer in ACTIVITY_ORDER and imported in ACTIVITY_ORDER:
+                    assert ra is not None and rb is not None
+                    if rb > ra:
+                        bad.append(f"{importer} imports the later {imported} (activity order)")
+    assert not bad, "imports against the layers:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize(
+    ("graph", "expected"),
+    [
+        ({"a": {"b"}, "b": {"a"}, "c": set()}, [["a", "b"]]),
+        ({"a": {"b"}, "b": {"c"}, "c": set()}, []),
+        ({"a": {"b"}, "b": {"c"}, "c": {"a"}}, [["a", "b", "c"]]),
+    ],
+)
+def test_the_circle_finder_finds_circles(
+    graph: dict[str, set[str]], expected: list[list[str]]
+) -> None:
+    assert _cycles(graph) == expected
+
+
+def test_lazy_imports_count(tmp_path: Path) -> None:
+    """An import inside a function is a dependency too."""
+    src = tmp_path / "m.py"
+    src.write_text("def f():\n    from irlkit.values import horizon_for\n    import irlkit.mdp\n")
+    assert _imports(src, _modules()) == {"irlkit.values", "irlkit.mdp"}
