@@ -10,13 +10,15 @@ from irlkit.irl.maxent import (
     MaxEntIRL,
     discounted_objective,
     finite_horizon_objective,
+    time_indexed_counts,
+    transition_counts,
+)
+from irlkit.irl.soft_bellman import (
     maxent_partition_fh,
     maxent_soft_vi,
     mce_partition_fh,
     mce_soft_vi,
     state_action_features,
-    time_indexed_counts,
-    transition_counts,
     visitation_fh,
 )
 from irlkit.mdp import FiniteMDP
@@ -235,7 +237,7 @@ def test_compare_with_finite_lp_on_nr00_gridworld() -> None:
 
 
 def test_sparse_and_dense_solves_agree() -> None:
-    from irlkit.irl.maxent import SPARSE_MIN_STATES, discounted_visitation, solve_discounted
+    from irlkit.irl.soft_bellman import SPARSE_MIN_STATES, discounted_visitation, solve_discounted
 
     rng = np.random.default_rng(7)
     S = SPARSE_MIN_STATES + 10
