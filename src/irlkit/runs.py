@@ -17,6 +17,16 @@ from irlkit._io import write_json
 #: repeating a run (``irlkit run --config``) gives a byte-identical ``metrics.json``.
 TIMING_KEYS = ("seconds", "stage_seconds")
 
+__all__ = [
+    "EXPERIMENTS",
+    "TIMING_KEYS",
+    "config_record",
+    "default_run_dir",
+    "load_run_config",
+    "repeat_run",
+    "write_metrics",
+]
+
 
 def default_run_dir(name: str, root: str | Path = "runs") -> Path:
     """``runs/NAME-YYYYmmdd-HHMMSS`` in the current folder."""

@@ -12,6 +12,8 @@ from rich.table import Table
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
+__all__ = ["app"]
+
 app = typer.Typer()
 
 

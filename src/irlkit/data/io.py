@@ -30,6 +30,14 @@ from irlkit.data.imitation_io import is_imitation_folder, load_imitation
 from irlkit.data.npz import load_npz, save_npz
 from irlkit.data.trajectory import DatasetError, Demonstrations, Trajectory
 
+__all__ = [
+    "PathKind",
+    "check_against_env",
+    "load_demonstrations",
+    "resolve_path",
+    "save_demonstrations",
+]
+
 PathKind = Literal["npz", "folder", "id"]
 
 

@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["behaviour_policy", "finite_counts", "finite_policy", "is_demonstrations"]
+__all__ = [
+    "behaviour_policy",
+    "demonstrated_states",
+    "finite_counts",
+    "finite_policy",
+    "is_demonstrations",
+]
 
 
 def is_demonstrations(expert: Any) -> bool:
@@ -65,10 +71,10 @@ def _finite_steps(expert: Any, n_states: int, n_actions: int) -> tuple[NDArray[n
 
 def finite_counts(expert: Any, n_states: int, n_actions: int) -> NDArray[np.float64]:
     """``N(s, a, s')`` ``(S, A, S)`` of the demonstrations' steps."""
-    from irlkit.irl.maxent import transition_counts
-
     s, a, t = _finite_steps(expert, n_states, n_actions)
-    return transition_counts(s, a, t, n_states, n_actions)
+    flat = (s * n_actions + a) * n_states + t
+    counts = np.bincount(flat, minlength=n_states * n_actions * n_states)
+    return counts.astype(np.float64).reshape(n_states, n_actions, n_states)
 
 
 def finite_policy(expert: Any, n_states: int, n_actions: int) -> NDArray[np.int64]:
