@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from irlkit.envs.gridworld import nr00_gridworld
 from irlkit.experiments.gridworld import expert_policy
+from irlkit.irl import ipm as core
 from irlkit.irl import sampled_solver as ss
 from irlkit.irl._lp import LPError
 from irlkit.irl.eq13 import (
@@ -263,10 +264,10 @@ def test_newton_direction_matches_dense_kkt_solve() -> None:
         "u": rng.uniform(0.1, 1, d),
         "l": rng.uniform(0.1, 1, d),
     }
-    res = ss._residuals(beta, coefs, state)
+    res = core._residuals(beta, coefs, state)
     w = state["y"] / state["z"]
     S = w.sum(axis=1)
-    fr = ss._Frame(
+    fr = core._Frame(
         w,
         np.argmax(w, 1),
         S,
@@ -275,9 +276,9 @@ def test_newton_direction_matches_dense_kkt_solve() -> None:
         state["l"] / state["zl"],
         (np.empty(0), False),
     )
-    fr.chol = ss._factor(ss._schur(beta, coefs, fr, chunk=3))
+    fr.chol = core._factor(core._schur(beta, coefs, fr, chunk=3))
     rc = (rng.normal(size=(m, J)), rng.normal(size=d), rng.normal(size=d))
-    got = ss._direction(beta, coefs, fr, state, res, rc)
+    got = core._direction(beta, coefs, fr, state, res, rc)
     # dense: G x + z = h with x = (alpha, b); rows -a_r alpha + b_s, then +alpha, -alpha
     A = (beta[:, :, None, :] * coefs[None, None, :, None]).reshape(m * J, d)
     E = np.repeat(np.eye(m), J, axis=0)
