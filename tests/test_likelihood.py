@@ -53,7 +53,7 @@ def test_profile_intervals_cover_at_about_their_level() -> None:
     hits = []
     for seed in range(30):
         x, a, alpha = _synthetic(300, seed=seed)
-        est = LikelihoodIRL(gamma=1.0, level=0.9).fit_values(x, a, feats)
+        est = LikelihoodIRL(gamma=1.0, l2=0.1, level=0.9).fit_values(x, a, feats)
         assert est.converged_
         iv = est.intervals_
         assert iv is not None
@@ -78,15 +78,31 @@ def test_separable_choices_stay_finite() -> None:
     assert np.corrcoef(fit.alpha, alpha)[0, 1] > 0.9
 
 
+def test_cross_validation_prefers_a_strong_prior_when_choices_are_noise() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(600, 3, 3))
+    noise = rng.integers(0, 3, 600)  # choices unrelated to x
+    groups = np.repeat(np.arange(20), 30)
+    feats = StepGrid.from_bounds((0.0,), (1.0,), 3)
+    est = LikelihoodIRL(gamma=1.0, intervals=False).fit_values(x, noise, feats, groups=groups)
+    assert est.cv_scores_ is not None and est.l2_ >= 100.0
+    x2, a2, alpha = _synthetic(600)
+    est2 = LikelihoodIRL(gamma=1.0, intervals=False).fit_values(x2, a2, feats, groups=groups)
+    assert est2.l2_ <= 10.0  # real signal: a weak prior predicts held-out episodes best
+    assert np.corrcoef(est2.alpha_, alpha)[0, 1] > 0.95
+    with pytest.raises(ValueError, match="groups"):
+        LikelihoodIRL(gamma=1.0).fit_values(x2, a2, feats)
+
+
 def test_bad_input_is_named() -> None:
     feats = StepGrid.from_bounds((0.0,), (1.0,), 3)
     x, a, _ = _synthetic(10)
     with pytest.raises(ValueError, match="actions\\[0\\]"):
-        LikelihoodIRL().fit_values(x, np.full(10, 7), feats)
+        LikelihoodIRL(l2=0.1).fit_values(x, np.full(10, 7), feats)
     with pytest.raises(ValueError, match="l2"):
         LikelihoodIRL(l2=0.0).fit_values(x, a, feats)
     with pytest.raises(ValueError, match="successor_values"):
-        LikelihoodIRL().fit_values(x[:, :, :2], a, feats)
+        LikelihoodIRL(l2=0.1).fit_values(x[:, :, :2], a, feats)
     with pytest.raises(ValueError, match="Demonstrations"):
         from irlkit.envs import make
 

@@ -87,3 +87,259 @@ def clone_expert(
     obs, acts = trajectory_arrays(demos.trajectories)
     cloned = ClonedPolicy(hidden, seed=seed).fit(obs, acts)
     return cloned.as_policy(env), float(cloned.test_accuracy_)
+
+
+def demonstrated_values(
+    demos: Any, env: BatchedEnv, features: Any, *, gamma: float, horizon: int | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """``(V, starts)``: the mean over the demonstrated episodes of
+    ``sum_{t < min(T, H)} gamma^t phi(s_t)`` (``(d,)``, the states occupied before the episode
+    ended; the terminal state pays nothing, as in :mod:`irlkit.values`) and the episodes' start
+    states ``(E, n)``."""
+    check_demonstrations(demos, env)
+    sums, starts = [], []
+    for traj in demos.trajectories:
+        s = env.obs_to_state(np.asarray(traj.observations, dtype=np.float64))
+        starts.append(s[0])
+        occupied = s[:-1] if len(traj) else s[:0]
+        if horizon is not None:
+            occupied = occupied[:horizon]
+        live = ~np.asarray(env.is_terminal(occupied), dtype=bool)
+        w = gamma ** np.arange(occupied.shape[0]) * live
+        phi = np.asarray(features(occupied), dtype=np.float64) if occupied.size else None
+        sums.append(w @ phi if phi is not None else np.zeros(features.n_features))
+    return np.mean(sums, axis=0), np.asarray(starts)
+
+
+@dataclass
+class DemoTrajectoryLPIRL:
+    """NR00 section 5 from demonstrations: the expert's basis values are the demonstrated
+    discounted feature sums (no cloned policy), each compared policy is valued from the
+    demonstrated start states by exact rollouts (the tasks are deterministic), and the inner
+    step is the grid planner under the LP's reward.
+
+    Each iteration solves ``max sum_j p(alpha @ (V_demo - V(pi_j)))`` over ``|alpha_i| <= 1``
+    (:func:`irlkit.irl.lp_trajectories.solve_trajectory_lp`), plans for the new reward, and adds
+    the planned policy. The first compared policy is uniformly random (seeded).
+
+    Args:
+        gamma: discount of the values and of the planner.
+        horizon: steps per rollout; default the env's time limit (the demonstrations' own).
+        n_iterations: LP solves, each followed by one planner call.
+        penalty: ``c`` of ``p(x) = min(x, c x)``.
+        solver: eq. 13's solver, ``"structured"`` or ``"highs"``.
+        seed: seeds the random first policy.
+
+    Attributes (after ``fit``): ``alpha_``, ``reward_`` (the last LP's), ``values_`` ``(k, d)``
+    (row 0 the demonstrations), ``history_`` (per iteration: ``alpha``, ``objective``,
+    ``status``, ``max_violation``, ``new_policy_margin``), ``results_``.
+    """
+
+    gamma: float = 0.99
+    horizon: int | None = None
+    n_iterations: int = 10
+    penalty: float = 2.0
+    solver: str = "structured"
+    seed: int = 0
+
+    def fit(
+        self,
+        demos: Any,
+        env: BatchedEnv,
+        features: Any,
+        *,
+        planner: Any,
+        progress: bool = False,
+    ) -> DemoTrajectoryLPIRL:
+        """Run the iterations; ``planner(reward)`` returns a policy optimal for ``reward``."""
+        from irlkit.irl.lp_sampled import LinearReward
+        from irlkit.irl.lp_trajectories import solve_trajectory_lp
+        from irlkit.policies import RandomPolicy
+        from irlkit.values import rollout_values
+
+        if self.n_iterations < 1:
+            raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
+        H = self.horizon if self.horizon is not None else env.max_episode_steps
+        if H is None:
+            raise ValueError(f"{env.name} has no time limit: give horizon")
+        v_demo, starts = demonstrated_values(demos, env, features, gamma=self.gamma, horizon=H)
+
+        def value_of(policy: BatchedPolicy) -> FloatArray:
+            v = rollout_values(
+                env,
+                policy,
+                features,
+                starts,
+                gamma=self.gamma,
+                horizon=H,
+                n_rollouts=1,
+                rng=np.random.default_rng(self.seed),
+            )
+            return np.asarray(v.mean(axis=0), dtype=np.float64)
+
+        first = RandomPolicy(env.n_actions, np.random.default_rng([self.seed, 1]))
+        values = [v_demo, value_of(first)]
+        self.history_: list[dict[str, Any]] = []
+        self.results_: list[Any] = []
+        for it in range(1, self.n_iterations + 1):
+            V = np.asarray(values)
+            res = solve_trajectory_lp(V, penalty=self.penalty, solver=self.solver)
+            reward = LinearReward(features, res.alpha)
+            v_new = value_of(planner(reward))
+            self.history_.append(
+                {
+                    "iteration": it,
+                    "alpha": res.alpha.tolist(),
+                    "objective": res.objective,
+                    "status": res.status,
+                    "max_violation": res.max_violation,
+                    "new_policy_margin": float((V[0] - v_new) @ res.alpha),
+                }
+            )
+            self.results_.append(res)
+            values.append(v_new)
+        self.values_ = np.asarray(values)
+        self.alpha_ = self.results_[-1].alpha
+        self.reward_ = LinearReward(features, self.alpha_)
+        return self
+
+
+def demonstrated_visitation(
+    demos: Any, env: BatchedEnv, grid: Any, *, gamma: float
+) -> tuple[FloatArray, FloatArray]:
+    """``(visits, starts)`` over the nodes of ``grid``: the demonstrated states interpolated
+    onto the grid (multilinear weights), each weighted by ``gamma^t``, summed over an episode and
+    averaged over the episodes; and the start states' interpolation, averaged (``(N,)`` each).
+    Terminal states are not counted (they pay nothing)."""
+    check_demonstrations(demos, env)
+    N = grid.n_nodes
+    visits = np.zeros(N)
+    starts = np.zeros(N)
+    E = len(demos)
+    for traj in demos.trajectories:
+        s = env.obs_to_state(np.asarray(traj.observations, dtype=np.float64))
+        idx, w = grid.weights(s[:1])
+        np.add.at(starts, idx.ravel(), w.ravel() / E)
+        occupied = s[:-1]
+        live = ~np.asarray(env.is_terminal(occupied), dtype=bool)
+        if not live.any():
+            continue
+        disc = (gamma ** np.arange(occupied.shape[0]))[live]
+        idx, w = grid.weights(occupied[live])
+        np.add.at(visits, idx.ravel(), (w * disc[:, None]).ravel() / E)
+    return visits, starts
+
+
+@dataclass
+class GridMCEIRL:
+    """Maximum causal entropy IRL on the planner's grid model of a continuous task.
+
+    The model is :class:`irlkit.planning.GridModel`: ``N`` nodes, the sparse ``(A N, N)``
+    interpolated transition matrix ``T`` (terminating successors leave it: terminal states are
+    absorbing and worth 0). The reward is ``R(node) = features(node) @ alpha``. For a given
+    ``alpha`` the soft Bellman equations
+
+        Q(a, i) = R(i) + gamma (T V)(a N + i),   V(i) = log sum_a exp Q(a, i)
+
+    (``V = 0`` at terminal nodes)
+
+    are solved by soft policy iteration (each step one sparse LU of ``I - gamma T_pi``; warm
+    started from the last policy; until the policy moves by at most ``pi_tol``), the soft policy
+    ``pi(a | i) = exp(Q - V)`` is run from the demonstrated starts (interpolated onto the nodes)
+    to its discounted node visitation ``D`` (``D = mu0 + gamma T_pi^T D``, the same LU), and the
+    convex MCE objective
+
+        L(alpha) = mu0 @ V - alpha @ f_demo + l2 / 2 ||alpha||^2
+        grad L   = f_model - f_demo + l2 alpha
+
+    is minimised by L-BFGS, with ``f = features(nodes)^T D`` and ``f_demo`` from the demonstrated
+    states interpolated onto the nodes (:func:`demonstrated_visitation`). ``converged_`` is True
+    exactly when the largest entry of the final gradient is at most ``gtol`` times the largest
+    entry of ``f_demo``.
+
+    Args:
+        gamma: discount (0.99: the tasks' goal is a few hundred steps away).
+        l2: precision of a Gaussian prior on ``alpha`` (keeps the optimum finite).
+        pi_tol: soft policy iteration stops when no probability moves by more than this.
+        max_policy_iterations: its iteration limit per objective evaluation.
+        gtol: convergence tolerance (relative, above).
+        max_iter: L-BFGS iterations.
+    """
+
+    gamma: float = 0.99
+    l2: float = 1e-3
+    pi_tol: float = 1e-10
+    max_policy_iterations: int = 100
+    gtol: float = 1e-4
+    max_iter: int = 200
+
+    def fit(self, demos: Any, model: Any, features: Any) -> GridMCEIRL:
+        """Fit from :class:`~irlkit.data.Demonstrations` and a ``GridModel`` of their env."""
+        import scipy.sparse as sp
+        from scipy.optimize import minimize
+        from scipy.sparse.linalg import splu
+        from scipy.special import logsumexp
+
+        from irlkit.irl.lp_sampled import LinearReward
+
+        env = model.env
+        grid = model.grid
+        N, A = grid.n_nodes, model.n_actions
+        T = model.transitions.tocsr()
+        term = np.zeros(N, dtype=bool) if model.terminal_nodes is None else model.terminal_nodes
+        Phi = np.asarray(features(grid.nodes()), dtype=np.float64)  # (N, d)
+        Phi[term] = 0.0  # terminal nodes pay nothing
+        g = float(self.gamma)
+        visits, mu0 = demonstrated_visitation(demos, env, grid, gamma=g)
+        f_demo = Phi.T @ visits
+        state: dict[str, Any] = {"pi": np.full((A, N), 1.0 / A), "solves": 0, "evals": 0}
+        eye = sp.identity(N, format="csc")
+
+        def solve(alpha: FloatArray) -> tuple[float, FloatArray]:
+            r = Phi @ alpha
+            pi = state["pi"]  # warm start: the last soft policy
+            for _ in range(self.max_policy_iterations):
+                # soft policy evaluation: V = r + H(pi) + gamma P_pi V, one sparse LU
+                P = sp.hstack([sp.diags(pi[a]) for a in range(A)], format="csr") @ T
+                lu = splu((eye - g * P).tocsc())
+                state["solves"] += 1
+                ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
+                rhs = np.where(term, 0.0, r + ent)
+                V = lu.solve(rhs)
+                Q = r[None, :] + g * (T @ V).reshape(A, N)
+                new = np.exp(Q - logsumexp(Q, axis=0)[None, :])
+                done = float(np.max(np.abs(new - pi))) <= self.pi_tol
+                pi = new
+                if done:
+                    break
+            P = sp.hstack([sp.diags(pi[a]) for a in range(A)], format="csr") @ T
+            lu = splu((eye - g * P).tocsc())
+            ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
+            V = lu.solve(np.where(term, 0.0, r + ent))
+            D = lu.solve(mu0, trans="T")  # D = mu0 + gamma P_pi^T D
+            state["pi"] = pi
+            state["evals"] += 1
+            value = float(mu0 @ V - alpha @ f_demo + 0.5 * self.l2 * alpha @ alpha)
+            grad = Phi.T @ D - f_demo + self.l2 * alpha
+            return value, grad
+
+        res = minimize(
+            solve,
+            np.zeros(Phi.shape[1]),
+            jac=True,
+            method="L-BFGS-B",
+            options={"maxiter": self.max_iter, "gtol": 1e-12, "ftol": 1e-14},
+        )
+        alpha = np.asarray(res.x, dtype=np.float64)
+        _, grad = solve(alpha)
+        scale = max(1e-12, float(np.max(np.abs(f_demo))))
+        self.grad_norm_ = float(np.max(np.abs(grad)) / scale)
+        self.converged_ = bool(self.grad_norm_ <= self.gtol)
+        self.alpha_ = alpha
+        self.reward_ = LinearReward(features, alpha)
+        self.n_iter_ = int(res.nit)
+        self.n_evals_ = int(state["evals"])
+        self.n_solves_ = int(state["solves"])
+        self.message_ = str(res.message)
+        self.demo_features_ = f_demo
+        return self

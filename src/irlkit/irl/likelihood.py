@@ -15,11 +15,18 @@ common to every action of ``s`` and cancels, so the logits are ``alpha @ x_sa`` 
 convex in ``alpha``. A demonstrated mistake then costs likelihood rather than feasibility.
 
 **Regulariser.** ``alpha`` gets a Gaussian prior of precision ``l2`` on the *total*
-log-likelihood, ``l2 / 2 * ||alpha||^2`` (default 0.1, the activity analysis's choice): it keeps
-the optimum finite when the choices are separable (a perfect demonstrator) and does not grow with
-the data. It makes the objective strictly convex, so the optimum is unique. ``temperature`` only
-rescales ``alpha`` (``alpha / T`` is what the data pin); it is kept for users who want ``alpha`` in
-a known scale. Rewards are judged by behaviour and EPIC, both blind to positive scale.
+log-likelihood, ``l2 / 2 * ||alpha||^2``: it keeps the optimum finite when the choices are
+separable (a perfect demonstrator) and makes the objective strictly convex, so the optimum is
+unique. ``l2="cv"`` (the default) chooses it from :data:`L2_GRID` by ``cv_folds``-fold
+cross-validation over *episodes* (whole episodes are held out, since the steps of an episode are
+not independent choices): the value with the best held-out mean log-likelihood, then refitted on
+everything. On a person's play this matters: with a weak prior the fit explains the noise of held
+keys and late reactions with cell-by-cell rewards that do not carry to other episodes (measured on
+20 human-like MountainCar episodes: held-out log-likelihood -1.083 per step at ``l2 = 0.1``,
+-0.939 at the chosen 1000, and only the latter's reward reaches the goal when re-optimised).
+``temperature`` only rescales ``alpha`` (``alpha / T`` is what the data pin); it is kept for users
+who want ``alpha`` in a known scale. Rewards are judged by behaviour and EPIC, both blind to
+positive scale.
 
 **Solver.** Newton's method on the exact gradient and Hessian (``sum_s Cov_p(x_s) + l2 I``) with
 a backtracking line search (scipy's ``trust-exact`` would do the same with more bookkeeping).
@@ -49,7 +56,17 @@ from irlkit.irl.profile import ProfileIntervals, profile_intervals
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["LikelihoodIRL", "LogitFit", "fit_logit", "logit_objective"]
+__all__ = [
+    "L2_GRID",
+    "LikelihoodIRL",
+    "LogitFit",
+    "cross_validate_l2",
+    "fit_logit",
+    "logit_objective",
+]
+
+#: The prior precisions ``l2="cv"`` chooses from.
+L2_GRID = (0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5)
 
 
 def logit_objective(
@@ -121,6 +138,41 @@ def fit_logit(
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
 
 
+def cross_validate_l2(
+    x: FloatArray,
+    actions: IntArray,
+    groups: IntArray,
+    *,
+    grid: tuple[float, ...] = L2_GRID,
+    folds: int = 5,
+    gtol: float = 1e-8,
+    max_iter: int = 100,
+) -> tuple[float, list[float]]:
+    """``(best l2, held-out mean log-likelihood per grid value)``: ``folds``-fold
+    cross-validation with whole groups (episodes) held out; fold ``k`` holds the groups whose
+    rank among the distinct groups is ``k`` mod ``folds``. Ties go to the larger ``l2``."""
+    uniq, rank = np.unique(groups, return_inverse=True)
+    k = min(int(folds), uniq.size)
+    if k < 2:
+        raise ValueError(
+            f"cross-validating l2 needs at least 2 episodes; got {uniq.size} (give l2 a value)"
+        )
+    fold = rank % k
+    n = x.shape[0]
+    scores = []
+    for l2 in grid:
+        total = 0.0
+        for j in range(k):
+            test = fold == j
+            fit = fit_logit(x[~test], actions[~test], l2=l2, gtol=gtol, max_iter=max_iter)
+            z = x[test] @ fit.alpha
+            logp = z - logsumexp(z, axis=1, keepdims=True)
+            total += float(np.sum(logp[np.arange(int(test.sum())), actions[test]]))
+        scores.append(total / n)
+    best = max(range(len(grid)), key=lambda i: (scores[i], grid[i]))
+    return float(grid[best]), scores
+
+
 @dataclass
 class LikelihoodIRL:
     """The likelihood version of eq. 13 as an estimator (module docstring).
@@ -132,7 +184,9 @@ class LikelihoodIRL:
     Args:
         gamma: discount of the value basis.
         temperature: ``T`` of the Boltzmann choice model.
-        l2: precision of the Gaussian prior on ``alpha`` on the total log-likelihood.
+        l2: precision of the Gaussian prior on ``alpha`` on the total log-likelihood, or
+            ``"cv"`` (default): chosen by cross-validation over episodes (module docstring).
+        cv_folds: folds of that cross-validation.
         horizon: rollout horizon (default NR00's ``H_eps`` for ``eps``).
         eps: tolerance of the default horizon.
         max_states: use at most this many demonstrated pairs (drawn by ``seed``); None: all.
@@ -145,6 +199,8 @@ class LikelihoodIRL:
 
     Attributes (after fitting):
         alpha_, reward_: the reward weights and the :class:`LinearReward`.
+        l2_: the prior precision used; cv_scores_: held-out mean log-likelihood of each value
+            of :data:`L2_GRID` (None when ``l2`` was given).
         converged_: True exactly when the scaled gradient is at most ``gtol``.
         grad_norm_, n_iter_, nll_: the final scaled gradient, Newton iterations, penalised NLL.
         intervals_: :class:`~irlkit.irl.profile.ProfileIntervals` of ``alpha`` (or None).
@@ -156,7 +212,8 @@ class LikelihoodIRL:
 
     gamma: float = 0.99
     temperature: float = 1.0
-    l2: float = 0.1
+    l2: float | str = "cv"
+    cv_folds: int = 5
     horizon: int | None = None
     eps: float = 1e-3
     max_states: int | None = None
@@ -168,6 +225,8 @@ class LikelihoodIRL:
     seed: int = 0
 
     alpha_: FloatArray = field(init=False, repr=False)
+    l2_: float = field(init=False, repr=False)
+    cv_scores_: list[float] | None = field(init=False, repr=False)
     reward_: LinearReward = field(init=False, repr=False)
     converged_: bool = field(init=False, repr=False)
     grad_norm_: float = field(init=False, repr=False)
@@ -185,7 +244,10 @@ class LikelihoodIRL:
     def _check(self) -> None:
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0; got {self.temperature}")
-        if not self.l2 > 0:
+        if isinstance(self.l2, str):
+            if self.l2 != "cv":
+                raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
+        elif not self.l2 > 0:
             raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1]; got {self.gamma}")
@@ -225,16 +287,23 @@ class LikelihoodIRL:
             eps=self.eps,
             progress=progress,
         )
-        self.fit_values(succ, pairs.actions, features)
+        self.fit_values(succ, pairs.actions, features, groups=pairs.episode)
         self.pairs_ = pairs
         self.policy_ = policy
         self.clone_accuracy_ = clone_acc
         return self
 
     def fit_values(
-        self, successor_values: FloatArray, actions: IntArray, features: FeatureMap
+        self,
+        successor_values: FloatArray,
+        actions: IntArray,
+        features: FeatureMap,
+        *,
+        groups: IntArray | None = None,
     ) -> LikelihoodIRL:
-        """Fit from successor values ``(n, A, d)`` and the demonstrated actions ``(n,)``."""
+        """Fit from successor values ``(n, A, d)`` and the demonstrated actions ``(n,)``.
+
+        ``groups`` ``(n,)``: the episode of each pair, needed by ``l2="cv"``."""
         self._check()
         succ = np.asarray(successor_values, dtype=np.float64)
         if succ.ndim != 3 or succ.shape[2] != features.n_features:
@@ -256,7 +325,20 @@ class LikelihoodIRL:
             raise ValueError(f"actions[{i}] = {a[i]} is not in range({A})")
         x = self.gamma * succ / self.temperature
         x = x - x.mean(axis=1, keepdims=True)  # the logit is blind to per-state shifts
-        fit = fit_logit(x, a, l2=self.l2, gtol=self.gtol, max_iter=self.max_iter)
+        self.cv_scores_ = None
+        if isinstance(self.l2, str):
+            if groups is None:
+                raise ValueError("l2='cv' needs groups (the episode of each pair)")
+            grp = np.asarray(groups)
+            if grp.shape != (n,):
+                raise ValueError(f"groups has shape {grp.shape}; expected ({n},)")
+            l2, self.cv_scores_ = cross_validate_l2(
+                x, a, grp, folds=self.cv_folds, gtol=self.gtol, max_iter=self.max_iter
+            )
+        else:
+            l2 = float(self.l2)
+        self.l2_ = l2
+        fit = fit_logit(x, a, l2=l2, gtol=self.gtol, max_iter=self.max_iter)
         self.alpha_ = fit.alpha
         self.reward_ = LinearReward(features, fit.alpha)
         self.converged_ = fit.converged
@@ -274,7 +356,6 @@ class LikelihoodIRL:
         self.clone_accuracy_ = None
         self.intervals_ = None
         if self.intervals:
-            l2 = self.l2
 
             def objective(alpha: FloatArray) -> tuple[float, FloatArray]:
                 f, g, _ = logit_objective(x, a, alpha, l2)

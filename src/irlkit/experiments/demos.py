@@ -1,0 +1,460 @@
+"""IRL from demonstrations as they are (a person's play or the human-like demonstrator) on
+MountainCar and Acrobot: four methods, one table, controls that are nulls.
+
+Methods (``--method``):
+
+- ``lp``: the baseline, eq. 13 on the policy cloned from the demonstrations, S0 the
+  demonstrated states, exact rollout values (:class:`irlkit.irl.SampledLPIRL`).
+- ``likelihood``: the same value basis at the same states, the demonstrated actions as
+  Boltzmann-rational choices (:class:`irlkit.irl.likelihood.LikelihoodIRL`).
+- ``trajectory-lp``: NR00 section 5 from the demonstrated returns, the grid planner as the inner
+  step (:class:`irlkit.irl.demo_methods.DemoTrajectoryLPIRL`).
+- ``mce``: maximum causal entropy IRL on the planner's grid model
+  (:class:`irlkit.irl.demo_methods.GridMCEIRL`).
+
+Every recovered reward is judged the same way: the planner optimises a policy under it, which
+runs on the true task from ``n_eval`` starts (success with its Wilson interval, mean length);
+the same for its negation and for ``n_random`` centred random rewards from the same basis
+(:func:`irlkit.controls.centred_random_rewards`, shared by all methods); EPIC to the task's
+reward; and held-out satisfaction: the share of the demonstrated steps of held-out episodes
+whose action is among the best under the re-optimised policy's Q.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from irlkit._io import atomic_dir, check_free, write_json
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
+
+__all__ = ["DEFAULT_METHOD", "METHODS", "DemoRunConfig", "run_demos"]
+
+#: The methods of ``--method`` (``all`` runs each).
+METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
+#: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
+#: see the README).
+DEFAULT_METHOD = {"mountaincar": "mce", "acrobot": "mce"}
+
+
+@dataclass(frozen=True)
+class DemoRunConfig:
+    """Settings of ``irlkit run mountaincar|acrobot --demos D --method M``.
+
+    Attributes:
+        env: ``mountaincar`` or ``acrobot``.
+        demos: the demonstrations (npz or Minari).
+        method: one of :data:`METHODS`, ``all``, or ``default`` (:data:`DEFAULT_METHOD`).
+        heldout_episodes: episodes held out of fitting for held-out satisfaction (0: none;
+            at most a fifth of them, and at least one episode stays for fitting).
+        gamma: discount of the value bases, the planner and the methods.
+        planner_grid: nodes per dimension of the planner (re-optimisation, trajectory-LP);
+            default 150 (MountainCar) or 21 (Acrobot, the 21^4 planner).
+        mce_grid: nodes per dimension of MCE's grid model; default 60 or 9.
+        n_cells: step bases per dimension (MountainCar: cells of width 0.2 over position, 9;
+            Acrobot: 12 per angle).
+        n_states: demonstrated states used by lp and likelihood (all when fewer).
+        trajectory_iterations: iterations of the trajectory LP.
+        n_eval: start states of every re-optimised policy.
+        n_random: centred random rewards in the control.
+        seed: seeds everything.
+    """
+
+    env: str
+    demos: str
+    method: str = "default"
+    heldout_episodes: int = 4
+    gamma: float = 0.99
+    planner_grid: int | None = None
+    mce_grid: int | None = None
+    n_cells: int | None = None
+    n_states: int = 3000
+    trajectory_iterations: int = 10
+    n_eval: int = 1000
+    n_random: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.env not in DEFAULT_METHOD:
+            raise ValueError(f"env must be one of {', '.join(DEFAULT_METHOD)}; got {self.env!r}")
+        allowed = (*METHODS, "all", "default")
+        if self.method not in allowed:
+            raise ValueError(f"method must be one of {', '.join(allowed)}; got {self.method!r}")
+        for name in ("n_states", "trajectory_iterations", "n_eval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.n_random < 0 or self.heldout_episodes < 0:
+            raise ValueError("n_random and heldout_episodes must be >= 0")
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> DemoRunConfig:
+        """A small variant for tests and CI."""
+        base: dict[str, Any] = {
+            "n_eval": 100,
+            "n_random": 2,
+            "n_states": 800,
+            "trajectory_iterations": 4,
+        }
+        env = overrides.get("env")
+        if env == "mountaincar":
+            base.update(planner_grid=80, mce_grid=40)
+        elif env == "acrobot":
+            base.update(planner_grid=15, mce_grid=7, n_cells=6)
+        return cls(**{**base, **overrides})
+
+    def resolved(self) -> DemoRunConfig:
+        """The config with every default filled in."""
+        mc = self.env == "mountaincar"
+        return replace(
+            self,
+            planner_grid=self.planner_grid or (150 if mc else 21),
+            mce_grid=self.mce_grid or (60 if mc else 9),
+            n_cells=self.n_cells or (9 if mc else 12),
+        )
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        if self.method == "all":
+            return METHODS
+        if self.method == "default":
+            return (DEFAULT_METHOD[self.env],)
+        return (self.method,)
+
+
+@dataclass
+class DemoRunResult:
+    """Per-method metrics (``metrics[method]``), the shared ones, and the run folder."""
+
+    metrics: dict[str, dict[str, Any]]
+    shared: dict[str, Any]
+    rewards: dict[str, Any] = field(default_factory=dict)
+    out: Path | None = None
+
+
+def _features(env: BatchedEnv, n_cells: int) -> Any:
+    from irlkit.features import StepGrid
+
+    if env.name == "mountaincar":
+        return StepGrid.from_bounds((-1.2,), (0.6,), n_cells, dims=(0,))
+    return StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), n_cells, dims=(0, 1))
+
+
+def _model(env: BatchedEnv, n: int) -> Any:
+    from irlkit.planning import PLANNER_DEFAULTS, GridModel
+
+    if env.name == "acrobot":
+        d = PLANNER_DEFAULTS["acrobot"]
+        return GridModel.build(env, (n,) * 4, low=d["low"], high=d["high"])  # type: ignore[arg-type]
+    return GridModel.build(env, (n, n))
+
+
+def _split(demos: Any, k: int) -> tuple[Any, Any | None]:
+    from irlkit.data import Demonstrations
+
+    n = len(demos)
+    k = min(k, n // 5)
+    if k == 0:
+        return demos, None
+    fit = Demonstrations(demos.trajectories[: n - k], env_id=demos.env_id, metadata=demos.metadata)
+    held = Demonstrations(demos.trajectories[n - k :], env_id=demos.env_id, metadata=demos.metadata)
+    return fit, held
+
+
+def demonstration_warnings(demos: Any, n_actions: int) -> list[str]:
+    """What makes a set of demonstrations useless for IRL: no episode reaches the goal, or a
+    single action held throughout. Empty when neither holds."""
+    out = []
+    if not any(t.terminated for t in demos.trajectories):
+        out.append(f"none of the {len(demos)} demonstrated episodes reaches the goal")
+    acts = np.concatenate([np.asarray(t.actions).reshape(-1) for t in demos.trajectories])
+    used = np.unique(acts)
+    if used.size <= 1:
+        which = int(used[0]) if used.size else "no"
+        out.append(f"the demonstrations hold a single action ({which}) in all {acts.size} steps")
+    return out
+
+
+def run_demos(
+    config: DemoRunConfig, out: Path | None = None, *, progress: bool = False
+) -> DemoRunResult:
+    """Fit every method of ``config`` and judge each recovered reward (module docstring)."""
+    from irlkit.controls import centred_random_rewards
+    from irlkit.data import load_demonstrations
+    from irlkit.envs import make
+    from irlkit.experiments._sampled import Stages
+    from irlkit.irl.demo_methods import clone_expert
+
+    check_free(out)
+    cfg = config.resolved()
+    assert cfg.planner_grid is not None and cfg.mce_grid is not None and cfg.n_cells is not None
+    env = make(cfg.env)
+    demos = load_demonstrations(cfg.demos)
+    if demos.env_id is not None and env.gym_id is not None and demos.env_id != env.gym_id:
+        raise ValueError(f"{cfg.demos} holds {demos.env_id} demonstrations, not {env.gym_id}")
+    rng = np.random.default_rng(cfg.seed)
+    st = Stages(progress)
+    features = _features(env, cfg.n_cells)
+    fit_demos, held = _split(demos, cfg.heldout_episodes)
+    with st.stage(f"planner model {cfg.planner_grid}^{env.state_dim}"):
+        model = _model(env, cfg.planner_grid)
+    starts = env.reset(rng, cfg.n_eval)
+    box = rng.uniform(env.state_low, env.state_high, size=(8192, env.state_dim))
+    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
+    randoms = centred_random_rewards(features, cfg.n_random, rng, box)
+    shared: dict[str, Any] = {
+        "env": env.name,
+        "demos": cfg.demos,
+        "n_episodes": len(demos),
+        "n_fit_episodes": len(fit_demos),
+        "n_heldout_episodes": 0 if held is None else len(held),
+        "demonstrator_success_rate": float(np.mean([t.terminated for t in demos])),
+        "demonstrator_mean_length": float(np.mean([len(t) for t in demos])),
+        "warnings": demonstration_warnings(demos, env.n_actions),
+        "n_features": features.n_features,
+    }
+    with st.stage(f"{cfg.n_random} centred random controls"):
+        each = [_reoptimised(env, model, r, starts, cfg.gamma) for r in randoms]
+    shared["control_random_reoptimized_success_rate_each"] = [b.success_rate for b in each]
+    shared["control_random_reoptimized_mean_length_each"] = [b.mean_length for b in each]
+    shared["control_random_reoptimized_success_rate"] = (
+        float(np.mean([b.success_rate for b in each])) if each else None
+    )
+    shared["control_random_kind"] = "centred"
+    clone: BatchedPolicy | None = None
+    succ: FloatArray | None = None
+    pairs: Any = None
+    metrics: dict[str, dict[str, Any]] = {}
+    rewards: dict[str, Any] = {}
+    for method in cfg.methods:
+        t0 = time.perf_counter()
+        info: dict[str, Any] = {"method": method}
+        if method in ("lp", "likelihood") and succ is None:
+            from irlkit.irl.demo_methods import DemoPairs, demonstrated_pairs
+            from irlkit.values import successor_values
+
+            with st.stage("clone and value basis at the demonstrated states"):
+                clone, acc = clone_expert(fit_demos, env, seed=int(rng.integers(2**31)))
+                pairs = demonstrated_pairs(fit_demos, env)
+                if len(pairs) > cfg.n_states:
+                    pick = np.sort(rng.choice(len(pairs), cfg.n_states, replace=False))
+                    pairs = DemoPairs(
+                        pairs.states[pick], pairs.actions[pick], pairs.episode[pick], pairs.t[pick]
+                    )
+                succ = successor_values(
+                    env,
+                    clone,
+                    features,
+                    pairs.states,
+                    gamma=cfg.gamma,
+                    horizon=env.max_episode_steps,
+                    progress=progress,
+                )
+            shared["clone_test_accuracy"] = acc
+            shared["value_basis_seconds"] = time.perf_counter() - t0
+        with st.stage(f"fit: {method}"):
+            reward = _fit(method, cfg, env, features, fit_demos, model, clone, succ, pairs, info)
+        rewards[method] = reward
+        with st.stage(f"judge: {method}"):
+            m = _judge(env, model, reward, -reward, starts, cfg.gamma, held, rng)
+        m.update(info)
+        m.update(shared)
+        m["alpha"] = np.asarray(reward.alpha).tolist()
+        m["seconds"] = time.perf_counter() - t0
+        if method in ("lp", "likelihood"):
+            m["seconds_including_value_basis"] = m["seconds"] + (
+                shared["value_basis_seconds"] if method != cfg.methods[0] else 0.0
+            )
+        metrics[method] = m
+    res = DemoRunResult(metrics=metrics, shared=shared, rewards=rewards)
+    if out is not None:
+        res.out = _write(out, cfg, res)
+    return res
+
+
+def _reoptimised(env: BatchedEnv, model: Any, reward: Any, starts: FloatArray, gamma: float) -> Any:
+    from irlkit.evaluation import behaviour
+    from irlkit.planning import plan
+
+    return behaviour(env, plan(model, reward, gamma=gamma).policy, starts)
+
+
+def _fit(
+    method: str,
+    cfg: DemoRunConfig,
+    env: BatchedEnv,
+    features: Any,
+    demos: Any,
+    model: Any,
+    clone: Any,
+    succ: Any,
+    pairs: Any,
+    info: dict[str, Any],
+) -> Any:
+    from irlkit.planning import plan
+
+    if method == "lp":
+        from irlkit.irl.lp_sampled import SampledLPIRL
+
+        lp = SampledLPIRL(gamma=cfg.gamma).fit_values(succ, clone(pairs.states), features)
+        info.update(
+            lp_objective=lp.result_.objective,
+            lp_status=lp.result_.status,
+            lp_max_violation=lp.result_.max_violation,
+            lp_trivial=bool(np.all(np.abs(lp.alpha_) <= 1e-9)),
+            n_states=int(pairs.states.shape[0]),
+        )
+        return lp.reward_
+    if method == "likelihood":
+        from irlkit.irl.likelihood import LikelihoodIRL
+
+        est = LikelihoodIRL(gamma=cfg.gamma, intervals=features.n_features <= 40).fit_values(
+            succ, pairs.actions, features, groups=pairs.episode
+        )
+        info.update(
+            converged=est.converged_,
+            grad_norm=est.grad_norm_,
+            l2=est.l2_,
+            cv_scores=est.cv_scores_,
+            newton_iterations=est.n_iter_,
+            choice_accuracy=est.accuracy_,
+            mean_log_likelihood=est.mean_log_likelihood_,
+            n_states=int(pairs.states.shape[0]),
+        )
+        if est.intervals_ is not None:
+            info["alpha_interval_lower"] = est.intervals_.lower.tolist()
+            info["alpha_interval_upper"] = est.intervals_.upper.tolist()
+            info["alpha_interval_level"] = est.level
+        return est.reward_
+    if method == "trajectory-lp":
+        from irlkit.irl.demo_methods import DemoTrajectoryLPIRL
+
+        tl = DemoTrajectoryLPIRL(gamma=cfg.gamma, n_iterations=cfg.trajectory_iterations).fit(
+            demos, env, features, planner=lambda r: plan(model, r, gamma=cfg.gamma).policy
+        )
+        info.update(
+            iterations=cfg.trajectory_iterations,
+            lp_objective=tl.history_[-1]["objective"],
+            lp_status=tl.history_[-1]["status"],
+            new_policy_margin=tl.history_[-1]["new_policy_margin"],
+        )
+        return tl.reward_
+    from irlkit.irl.demo_methods import GridMCEIRL
+
+    assert cfg.mce_grid is not None
+    mce_model = model if cfg.mce_grid == cfg.planner_grid else _model(env, cfg.mce_grid)
+    est2 = GridMCEIRL(gamma=cfg.gamma).fit(demos, mce_model, features)
+    info.update(
+        converged=est2.converged_,
+        grad_norm=est2.grad_norm_,
+        lbfgs_iterations=est2.n_iter_,
+        mce_grid=cfg.mce_grid,
+        optimizer_message=est2.message_,
+    )
+    return est2.reward_
+
+
+def _judge(
+    env: BatchedEnv,
+    model: Any,
+    reward: Any,
+    negated: Any,
+    starts: FloatArray,
+    gamma: float,
+    held: Any,
+    rng: np.random.Generator,
+) -> dict[str, Any]:
+    from irlkit.evaluation import behaviour, tied_for_best
+    from irlkit.experiments._sampled import epic_true, true_state_reward
+    from irlkit.planning import plan
+
+    out: dict[str, Any] = {}
+    policy = plan(model, reward, gamma=gamma).policy
+    for prefix, pol in (
+        ("", policy),
+        ("control_negated_", plan(model, negated, gamma=gamma).policy),
+    ):
+        b = behaviour(env, pol, starts)
+        out[f"{prefix}reoptimized_success_rate"] = b.success_rate
+        out[f"{prefix}reoptimized_mean_length"] = b.mean_length
+        out[f"{prefix}reoptimized_success_interval"] = list(b.success_interval(0.95))
+        out[f"{prefix}reoptimized_episodes"] = b.n_episodes
+    out["epic_true"] = epic_true(env, reward, true_state_reward(env), gamma=gamma, rng=rng)
+    out["heldout_satisfaction"] = None
+    if held is not None:
+        from irlkit.irl.demo_methods import demonstrated_pairs
+
+        hp = demonstrated_pairs(held, env)
+        best = tied_for_best(policy.q_values(hp.states))
+        out["heldout_satisfaction"] = float(np.mean(best[np.arange(len(hp)), hp.actions]))
+        out["heldout_steps"] = len(hp)
+    return out
+
+
+#: The table's columns: (label, key or callable of the metrics).
+def _row(method: str, m: dict[str, Any]) -> list[str]:
+    from irlkit.experiments.report import fmt
+
+    lo, hi = m["reoptimized_success_interval"]
+    rand = m.get("control_random_reoptimized_success_rate_each", [])
+    return [
+        method,
+        f"{m['reoptimized_success_rate']:.3f} ({lo:.3f} to {hi:.3f})",
+        f"{m['reoptimized_mean_length']:.1f}",
+        f"{m['control_negated_reoptimized_success_rate']:.3f}",
+        f"{fmt(m.get('control_random_reoptimized_success_rate'))} "
+        f"({', '.join(f'{v:.2f}' for v in rand)})",
+        fmt(m.get("epic_true")),
+        fmt(m.get("heldout_satisfaction")),
+        f"{m['seconds']:.0f}",
+    ]
+
+
+HEADER = [
+    "method",
+    "re-optimised success (95% interval)",
+    "mean length",
+    "negated",
+    "centred random: mean (each)",
+    "EPIC",
+    "held-out satisfaction",
+    "seconds",
+]
+
+
+def report_table(metrics: dict[str, dict[str, Any]]) -> str:
+    """The markdown table of every method's metrics."""
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    lines += ["| " + " | ".join(_row(k, m)) + " |" for k, m in metrics.items()]
+    return "\n".join(lines)
+
+
+def _write(out: Path, cfg: DemoRunConfig, res: DemoRunResult) -> Path:
+    from irlkit._io import atomic_write_text
+
+    sh = res.shared
+    with atomic_dir(out) as tmp:
+        write_json(tmp / "config.json", {"experiment": f"{cfg.env}-demos", **asdict(cfg)})
+        for method, m in res.metrics.items():
+            (tmp / method).mkdir()
+            write_json(tmp / method / "metrics.json", m)
+        lines = [
+            f"# {cfg.env}: IRL from demonstrations",
+            "",
+            f"{sh['n_episodes']} demonstrated episodes from `{cfg.demos}` "
+            f"({sh['n_fit_episodes']} fitted, {sh['n_heldout_episodes']} held out); the "
+            f"demonstrator reaches the goal in {sh['demonstrator_success_rate']:.0%} of them, "
+            f"in {sh['demonstrator_mean_length']:.1f} steps on average. Step bases: "
+            f"{sh['n_features']}. Every reward is re-optimised by the {cfg.planner_grid}-node "
+            f"per dimension planner and run from {cfg.n_eval} starts; the random controls are "
+            "centred (no constant left) and shared by all methods.",
+            "",
+        ]
+        for w in sh["warnings"]:
+            lines += [f"**Warning:** {w}.", ""]
+        lines += [report_table(res.metrics), ""]
+        atomic_write_text(tmp / "report.md", "\n".join(lines))
+    return out
