@@ -1,0 +1,71 @@
+"""IRL from demonstrations (irlkit.experiments.demos): every method beats its controls."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from irlkit.data import Demonstrations, save_demonstrations
+from irlkit.envs import make
+from irlkit.experiments.demos import (
+    METHODS,
+    DemoRunConfig,
+    demonstration_warnings,
+    run_demos,
+)
+from irlkit.human import human_trajectories
+
+
+@pytest.fixture(scope="module")
+def mountaincar_demos(tmp_path_factory: pytest.TempPathFactory) -> str:
+    env = make("mountaincar")
+    trajs, meta = human_trajectories(env, 20, seed=0)
+    path = tmp_path_factory.mktemp("demos") / "mc.npz"
+    save_demonstrations(path, trajs, env_id=env.gym_id, metadata=meta)
+    return str(path)
+
+
+def test_every_method_beats_its_controls_on_mountaincar(
+    mountaincar_demos: str, tmp_path: Path
+) -> None:
+    cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="all")
+    res = run_demos(cfg, tmp_path / "run")
+    assert set(res.metrics) == set(METHODS)
+    for method, m in res.metrics.items():
+        negated = m["control_negated_reoptimized_success_rate"]
+        random = m["control_random_reoptimized_success_rate"]
+        assert m["reoptimized_success_rate"] >= 0.8, method
+        assert m["reoptimized_success_rate"] >= max(negated, random) + 0.5, method
+        assert (tmp_path / "run" / method / "metrics.json").exists()
+        saved = json.loads((tmp_path / "run" / method / "metrics.json").read_text())
+        assert saved["method"] == method
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert all(f"| {m} |" in report for m in METHODS)
+    # the random controls are centred draws: nulls here
+    assert res.shared["control_random_kind"] == "centred"
+
+
+def test_warnings_name_useless_demonstrations() -> None:
+    env = make("mountaincar")
+    trajs, _ = human_trajectories(env, 3, seed=0, max_steps=20)  # too short to reach the goal
+    demos = Demonstrations(tuple(trajs), env_id=env.gym_id)
+    assert any("reaches the goal" in w for w in demonstration_warnings(demos, 3))
+    from irlkit.data import Trajectory
+
+    noop = Trajectory(
+        observations=np.zeros((6, 2), dtype=np.float32) - 0.5,
+        actions=np.ones(5, dtype=np.int64),
+        action_space=3,
+    )
+    warned = demonstration_warnings(Demonstrations((noop,)), 3)
+    assert any("single action (1)" in w for w in warned)
+
+
+def test_config_errors_are_named() -> None:
+    with pytest.raises(ValueError, match="method"):
+        DemoRunConfig(env="mountaincar", demos="x.npz", method="gail")
+    with pytest.raises(ValueError, match="env"):
+        DemoRunConfig(env="cartpole", demos="x.npz")
