@@ -107,3 +107,16 @@ def test_bad_input_is_named() -> None:
         from irlkit.envs import make
 
         LikelihoodIRL().fit([1, 2], make("mountaincar"), feats)
+
+
+def test_smooth_prior_is_the_cell_grid_laplacian() -> None:
+    from irlkit.irl.likelihood import SMOOTH_RIDGE, prior_matrix
+
+    feats = StepGrid.from_bounds((0.0, 0.0), (1.0, 1.0), 3, dims=(0, 1))
+    P = prior_matrix(feats, "smooth")
+    L = P - SMOOTH_RIDGE * np.eye(9)
+    assert np.allclose(L @ np.ones(9), 0.0)  # a constant reward costs only the small ridge
+    assert np.allclose([L[4, 4], L[0, 0], L[0, 1], L[0, 4]], [4, 2, -1, 0])
+    assert np.allclose(prior_matrix(feats, "ridge"), np.eye(9))
+    with pytest.raises(ValueError, match="prior"):
+        LikelihoodIRL(prior="lasso").fit_values(*_synthetic(10)[:2], feats)

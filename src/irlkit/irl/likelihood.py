@@ -63,6 +63,7 @@ __all__ = [
     "cross_validate_l2",
     "fit_logit",
     "logit_objective",
+    "prior_matrix",
 ]
 
 #: The prior precisions ``l2="cv"`` chooses from.
@@ -70,23 +71,69 @@ L2_GRID = (0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5)
 
 
 def logit_objective(
-    x: FloatArray, actions: IntArray, alpha: FloatArray, l2: float
+    x: FloatArray,
+    actions: IntArray,
+    alpha: FloatArray,
+    l2: float,
+    prior: FloatArray | None = None,
 ) -> tuple[float, FloatArray, FloatArray]:
     """The penalised negative log-likelihood of the logit, its gradient and its Hessian.
 
-    ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions.
+    ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions; the
+    penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None).
     """
+    P = np.eye(alpha.size) if prior is None else prior
     z = x @ alpha  # (n, A)
     lse = logsumexp(z, axis=1)
     p = np.exp(z - lse[:, None])
     n = x.shape[0]
     chosen = x[np.arange(n), actions]  # (n, d)
-    f = float(np.sum(lse) - np.sum(z[np.arange(n), actions]) + 0.5 * l2 * alpha @ alpha)
+    f = float(np.sum(lse) - np.sum(z[np.arange(n), actions]) + 0.5 * l2 * alpha @ P @ alpha)
     mean = np.einsum("na,nad->nd", p, x)
-    g = mean.sum(axis=0) - chosen.sum(axis=0) + l2 * alpha
+    g = mean.sum(axis=0) - chosen.sum(axis=0) + l2 * (P @ alpha)
     second = np.einsum("na,nad,nae->de", p, x, x, optimize=True)
-    H = second - mean.T @ mean + l2 * np.eye(alpha.size)
+    H = second - mean.T @ mean + l2 * P
     return f, g, H
+
+
+#: The priors on ``alpha``: its squared norm, or the squared differences of neighbouring cells.
+PRIORS = ("ridge", "smooth")
+#: The share of the ridge kept in the smooth prior (so the constant direction stays finite).
+SMOOTH_RIDGE = 1e-2
+
+
+def prior_matrix(features: Any, prior: str) -> FloatArray:
+    """The ``(d, d)`` matrix ``P`` of the penalty ``l2 / 2 * alpha @ P @ alpha``.
+
+    ``"ridge"``: the identity. ``"smooth"``: for a step grid (a feature map with ``edges``), the
+    graph Laplacian of the cells' grid (``sum`` over neighbouring cells of ``(alpha_i -
+    alpha_j)^2``) plus ``SMOOTH_RIDGE`` times the identity: a Gaussian Markov random field that
+    lets the reward's level float and asks that it vary slowly from cell to cell. A constant
+    reward is the smoothest of all, so on tasks whose reward is a constant per step (MountainCar,
+    Acrobot) this prior leans towards the truth: say so when reporting with it. Other feature
+    maps get the ridge.
+    """
+    d = int(features.n_features)
+    if prior == "ridge":
+        return np.eye(d)
+    if prior != "smooth":
+        raise ValueError(f"prior must be one of {PRIORS}; got {prior!r}")
+    edges = getattr(features, "edges", None)
+    if edges is None:
+        return np.eye(d)
+    shape = tuple(len(e) - 1 for e in edges)
+    if int(np.prod(shape)) != d:
+        return np.eye(d)
+    idx = np.arange(d).reshape(shape)
+    L = np.zeros((d, d))
+    for axis in range(len(shape)):
+        a = np.take(idx, np.arange(shape[axis] - 1), axis=axis).ravel()
+        b = np.take(idx, np.arange(1, shape[axis]), axis=axis).ravel()
+        np.add.at(L, (a, a), 1.0)
+        np.add.at(L, (b, b), 1.0)
+        np.add.at(L, (a, b), -1.0)
+        np.add.at(L, (b, a), -1.0)
+    return L + SMOOTH_RIDGE * np.eye(d)
 
 
 @dataclass(frozen=True)
@@ -105,13 +152,14 @@ def fit_logit(
     actions: IntArray,
     *,
     l2: float,
+    prior: FloatArray | None = None,
     gtol: float = 1e-8,
     max_iter: int = 100,
 ) -> LogitFit:
     """Minimise :func:`logit_objective` by damped Newton steps from ``alpha = 0``."""
     n, _, d = x.shape
     alpha = np.zeros(d)
-    f, g, H = logit_objective(x, actions, alpha, l2)
+    f, g, H = logit_objective(x, actions, alpha, l2, prior)
     scale = max(1, n)
     it = 0
     while it < max_iter and np.max(np.abs(g)) / scale > gtol:
@@ -126,14 +174,14 @@ def fit_logit(
         t = 1.0
         while True:
             cand = alpha + t * step
-            fc = logit_objective(x, actions, cand, l2)[0]
+            fc = logit_objective(x, actions, cand, l2, prior)[0]
             if fc <= f + 1e-4 * t * slope or t < 1e-12:
                 break
             t *= 0.5
         if t < 1e-12:
             break
         alpha = cand
-        f, g, H = logit_objective(x, actions, alpha, l2)
+        f, g, H = logit_objective(x, actions, alpha, l2, prior)
     gn = float(np.max(np.abs(g)) / scale)
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
 
@@ -145,6 +193,7 @@ def cross_validate_l2(
     *,
     grid: tuple[float, ...] = L2_GRID,
     folds: int = 5,
+    prior: FloatArray | None = None,
     gtol: float = 1e-8,
     max_iter: int = 100,
 ) -> tuple[float, list[float]]:
@@ -164,7 +213,9 @@ def cross_validate_l2(
         total = 0.0
         for j in range(k):
             test = fold == j
-            fit = fit_logit(x[~test], actions[~test], l2=l2, gtol=gtol, max_iter=max_iter)
+            fit = fit_logit(
+                x[~test], actions[~test], l2=l2, prior=prior, gtol=gtol, max_iter=max_iter
+            )
             z = x[test] @ fit.alpha
             logp = z - logsumexp(z, axis=1, keepdims=True)
             total += float(np.sum(logp[np.arange(int(test.sum())), actions[test]]))
@@ -186,6 +237,7 @@ class LikelihoodIRL:
         temperature: ``T`` of the Boltzmann choice model.
         l2: precision of the Gaussian prior on ``alpha`` on the total log-likelihood, or
             ``"cv"`` (default): chosen by cross-validation over episodes (module docstring).
+        prior: ``"ridge"`` (``||alpha||^2``) or ``"smooth"`` (:func:`prior_matrix`).
         cv_folds: folds of that cross-validation.
         horizon: rollout horizon (default NR00's ``H_eps`` for ``eps``).
         eps: tolerance of the default horizon.
@@ -213,6 +265,7 @@ class LikelihoodIRL:
     gamma: float = 0.99
     temperature: float = 1.0
     l2: float | str = "cv"
+    prior: str = "ridge"
     cv_folds: int = 5
     horizon: int | None = None
     eps: float = 1e-3
@@ -251,6 +304,8 @@ class LikelihoodIRL:
             raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1]; got {self.gamma}")
+        if self.prior not in PRIORS:
+            raise ValueError(f"prior must be one of {PRIORS}; got {self.prior!r}")
         if self.max_states is not None and self.max_states < 1:
             raise ValueError(f"max_states must be >= 1 or None; got {self.max_states}")
 
@@ -325,6 +380,7 @@ class LikelihoodIRL:
             raise ValueError(f"actions[{i}] = {a[i]} is not in range({A})")
         x = self.gamma * succ / self.temperature
         x = x - x.mean(axis=1, keepdims=True)  # the logit is blind to per-state shifts
+        P = prior_matrix(features, self.prior)
         self.cv_scores_ = None
         if isinstance(self.l2, str):
             if groups is None:
@@ -333,12 +389,12 @@ class LikelihoodIRL:
             if grp.shape != (n,):
                 raise ValueError(f"groups has shape {grp.shape}; expected ({n},)")
             l2, self.cv_scores_ = cross_validate_l2(
-                x, a, grp, folds=self.cv_folds, gtol=self.gtol, max_iter=self.max_iter
+                x, a, grp, folds=self.cv_folds, prior=P, gtol=self.gtol, max_iter=self.max_iter
             )
         else:
             l2 = float(self.l2)
         self.l2_ = l2
-        fit = fit_logit(x, a, l2=l2, gtol=self.gtol, max_iter=self.max_iter)
+        fit = fit_logit(x, a, l2=l2, prior=P, gtol=self.gtol, max_iter=self.max_iter)
         self.alpha_ = fit.alpha
         self.reward_ = LinearReward(features, fit.alpha)
         self.converged_ = fit.converged
@@ -358,7 +414,7 @@ class LikelihoodIRL:
         if self.intervals:
 
             def objective(alpha: FloatArray) -> tuple[float, FloatArray]:
-                f, g, _ = logit_objective(x, a, alpha, l2)
+                f, g, _ = logit_objective(x, a, alpha, l2, P)
                 return f, g
 
             box = 10.0 * max(1.0, float(np.max(np.abs(fit.alpha))))
