@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from irlkit.envs.base import FloatArray
-from irlkit.irl.lp_sampled import LinearReward
+from irlkit.rewards import LinearReward
 
 __all__ = ["centred_random_rewards", "constant_direction"]
 

@@ -367,8 +367,9 @@ def _judge(
     held: Any,
     rng: np.random.Generator,
 ) -> dict[str, Any]:
-    from irlkit.evaluation import behaviour, tied_for_best
+    from irlkit.evaluation import behaviour
     from irlkit.experiments._sampled import epic_true, true_state_reward
+    from irlkit.improve import tied_for_best
     from irlkit.planning import plan
 
     out: dict[str, Any] = {}

@@ -152,9 +152,9 @@ class DemoTrajectoryLPIRL:
         progress: bool = False,
     ) -> DemoTrajectoryLPIRL:
         """Run the iterations; ``planner(reward)`` returns a policy optimal for ``reward``."""
-        from irlkit.irl.lp_sampled import LinearReward
         from irlkit.irl.lp_trajectories import solve_trajectory_lp
         from irlkit.policies import RandomPolicy
+        from irlkit.rewards import LinearReward
         from irlkit.values import rollout_values
 
         if self.n_iterations < 1:
@@ -280,7 +280,7 @@ class GridMCEIRL:
         from scipy.sparse.linalg import splu
         from scipy.special import logsumexp
 
-        from irlkit.irl.lp_sampled import LinearReward
+        from irlkit.rewards import LinearReward
 
         env = model.env
         grid = model.grid

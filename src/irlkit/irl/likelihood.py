@@ -50,8 +50,8 @@ from scipy.special import logsumexp
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.features import FeatureMap
 from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
-from irlkit.irl.lp_sampled import LinearReward
 from irlkit.irl.profile import ProfileIntervals, profile_intervals
+from irlkit.rewards import LinearReward
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
