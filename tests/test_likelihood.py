@@ -32,6 +32,7 @@ def test_gradient_and_hessian_are_exact() -> None:
     assert err < 1e-5
     h = 1e-6
     H = logit_objective(x, a, th, 0.1)[2]
+    assert H is not None
     for i in range(3):
         e = np.zeros(3)
         e[i] = h

@@ -76,22 +76,29 @@ def logit_objective(
     alpha: FloatArray,
     l2: float,
     prior: FloatArray | None = None,
-) -> tuple[float, FloatArray, FloatArray]:
+    *,
+    hessian: bool = True,
+) -> tuple[float, FloatArray, FloatArray | None]:
     """The penalised negative log-likelihood of the logit, its gradient and its Hessian.
 
     ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions; the
-    penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None).
+    penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None). The
+    Hessian is None when ``hessian`` is False.
     """
-    P = np.eye(alpha.size) if prior is None else prior
+    n, A, d = x.shape
+    P = np.eye(d) if prior is None else prior
     z = x @ alpha  # (n, A)
     lse = logsumexp(z, axis=1)
     p = np.exp(z - lse[:, None])
-    n = x.shape[0]
-    chosen = x[np.arange(n), actions]  # (n, d)
-    f = float(np.sum(lse) - np.sum(z[np.arange(n), actions]) + 0.5 * l2 * alpha @ P @ alpha)
+    rows = np.arange(n)
+    chosen = x[rows, actions]  # (n, d)
+    f = float(np.sum(lse) - np.sum(z[rows, actions]) + 0.5 * l2 * alpha @ P @ alpha)
     mean = np.einsum("na,nad->nd", p, x)
     g = mean.sum(axis=0) - chosen.sum(axis=0) + l2 * (P @ alpha)
-    second = np.einsum("na,nad,nae->de", p, x, x, optimize=True)
+    if not hessian:
+        return f, g, None
+    flat = x.reshape(n * A, d)
+    second = (flat * p.reshape(n * A, 1)).T @ flat
     H = second - mean.T @ mean + l2 * P
     return f, g, H
 
@@ -147,6 +154,14 @@ class LogitFit:
     converged: bool
 
 
+def _with_hessian(
+    out: tuple[float, FloatArray, FloatArray | None],
+) -> tuple[float, FloatArray, FloatArray]:
+    f, g, H = out
+    assert H is not None
+    return f, g, H
+
+
 def fit_logit(
     x: FloatArray,
     actions: IntArray,
@@ -159,7 +174,7 @@ def fit_logit(
     """Minimise :func:`logit_objective` by damped Newton steps from ``alpha = 0``."""
     n, _, d = x.shape
     alpha = np.zeros(d)
-    f, g, H = logit_objective(x, actions, alpha, l2, prior)
+    f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior))
     scale = max(1, n)
     it = 0
     while it < max_iter and np.max(np.abs(g)) / scale > gtol:
@@ -174,14 +189,14 @@ def fit_logit(
         t = 1.0
         while True:
             cand = alpha + t * step
-            fc = logit_objective(x, actions, cand, l2, prior)[0]
+            fc = logit_objective(x, actions, cand, l2, prior, hessian=False)[0]
             if fc <= f + 1e-4 * t * slope or t < 1e-12:
                 break
             t *= 0.5
         if t < 1e-12:
             break
         alpha = cand
-        f, g, H = logit_objective(x, actions, alpha, l2, prior)
+        f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior))
     gn = float(np.max(np.abs(g)) / scale)
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
 
@@ -414,7 +429,7 @@ class LikelihoodIRL:
         if self.intervals:
 
             def objective(alpha: FloatArray) -> tuple[float, FloatArray]:
-                f, g, _ = logit_objective(x, a, alpha, l2, P)
+                f, g, _ = logit_objective(x, a, alpha, l2, P, hessian=False)
                 return f, g
 
             box = 10.0 * max(1.0, float(np.max(np.abs(fit.alpha))))
