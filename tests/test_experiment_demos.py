@@ -16,7 +16,7 @@ from irlkit.experiments.demos import (
     demonstration_warnings,
     run_demos,
 )
-from irlkit.human import human_trajectories
+from irlkit.experts import human_trajectories
 
 
 @pytest.fixture(scope="module")

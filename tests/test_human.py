@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from irlkit.envs import make
-from irlkit.human import HUMAN_DEFAULTS, HumanLikeParams, HumanLikePolicy, human_trajectories
+from irlkit.experts import HUMAN_DEFAULTS, HumanLikeParams, HumanLikePolicy, human_trajectories
 
 
 @pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
@@ -41,3 +41,27 @@ def test_bad_parameters_are_named() -> None:
         HumanLikeParams(hold=(1, 3), delay=0, slip=1.5, fps=30)
     with pytest.raises(ValueError, match="continuous-grid"):
         HumanLikePolicy("continuous-grid")
+
+
+def test_cli_generates_human_demonstrations_with_their_parameters(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+    from irlkit.data import load_demonstrations
+
+    runner = CliRunner()
+    path = tmp_path / "h.npz"
+    args = ["demos", "generate", "acrobot", "--expert", "human", "--episodes", "5"]
+    result = runner.invoke(app, [*args, "--seed", "2", "--out", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "success rate" in result.output and "mean length" in result.output
+    data = load_demonstrations(path)
+    meta = data.metadata
+    assert meta["expert"] == "human" and meta["demonstrator"] == "human-like"
+    assert meta["hold"] == [2, 4] and meta["delay"] == 2 and meta["slip"] == 0.05
+    assert meta["start_seed"] == 2 and meta["seed"] == 3
+    bad = runner.invoke(app, [*args, "--epsilon", "0.1", "--out", str(tmp_path / "x.npz")])
+    assert bad.exit_code != 0 and "epsilon" in bad.output
+    grid = runner.invoke(app, ["demos", "generate", "continuous-grid", "--expert", "human",
+                               "--out", str(tmp_path / "y.npz")])  # fmt: skip
+    assert grid.exit_code != 0 and "human-like" in grid.output

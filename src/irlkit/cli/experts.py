@@ -158,7 +158,13 @@ def evaluate(
 def generate(
     env: Annotated[str, typer.Argument(help="mountaincar, acrobot or continuous-grid.")],
     out: Annotated[str, typer.Option(help="FILE.npz, a Minari dataset id, or a folder.")],
-    expert: Annotated[str, typer.Option(help="planner or heuristic.")] = "planner",
+    expert: Annotated[
+        str,
+        typer.Option(
+            help="planner, rollout, heuristic, or human (the human-like keyboard player of "
+            "irlkit.experts: held keys, a reaction delay, slips; MountainCar and Acrobot)."
+        ),
+    ] = "planner",
     episodes: Annotated[int, typer.Option(min=1, help="Episodes to record.")] = 20,
     epsilon: Annotated[
         float, typer.Option(min=0.0, max=1.0, help="Probability of a random action per step.")
@@ -171,31 +177,47 @@ def generate(
         ),
     ] = None,
 ) -> None:
-    """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata."""
+    """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata.
+
+    ``--expert human`` plays like a person at a keyboard (:class:`irlkit.experts.HumanLikePolicy`:
+    keys held for a few frames, a reaction delay, occasional slips to no key); its parameters
+    and seed are written to the metadata. It takes no ``--epsilon``: its mistakes are its own.
+    """
     from irlkit.cloning import expert_trajectories
     from irlkit.data import save_demonstrations
 
-    if expert not in EXPERTS:
-        raise typer.BadParameter(f"choose one of {EXPERTS}", param_hint="--expert")
+    if expert not in (*EXPERTS, "human"):
+        raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")
     task = _make_env(env)
-    try:
-        pol = builtin_expert(expert, task)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc), param_hint="--expert") from exc
     limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
-    trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
-    meta = {
-        "synthetic": True,
-        "expert": expert,
-        "env": task.name,
-        "epsilon": epsilon,
-        "seed": seed,
-        "max_steps": limit,
-    }
+    meta: dict[str, object] = {"synthetic": True, "expert": expert, "env": task.name}
+    if expert == "human":
+        from irlkit.experts import human_trajectories
+
+        if epsilon:
+            raise typer.BadParameter(
+                "the human demonstrator makes its own mistakes; --epsilon is not used with it",
+                param_hint="--epsilon",
+            )
+        try:
+            trajs, played = human_trajectories(task, episodes, seed=seed, max_steps=limit)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="ENV") from exc
+        meta.update(played)
+        meta["start_seed"] = seed
+    else:
+        try:
+            pol = builtin_expert(expert, task)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="--expert") from exc
+        trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
+        meta.update(epsilon=epsilon, seed=seed)
+    meta["max_steps"] = limit
     where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta)
     done = sum(t.terminated for t in trajs)
     steps = sum(len(t) for t in trajs)
     typer.echo(
-        f"{episodes} episodes of the {expert} expert on {task.name} ({done} reached the goal, "
-        f"{steps} steps) saved to {where}"
+        f"{episodes} episodes of the {expert} expert on {task.name} ({done} reached the goal: "
+        f"success rate {done / episodes:.3f}; {steps} steps, mean length "
+        f"{steps / episodes:.1f}) saved to {where}"
     )
