@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from irlkit.controls import centred_random_rewards, constant_direction
+from irlkit.evaluation import centred_random_rewards, constant_direction
 from irlkit.features import GaussianGrid, StepGrid
 
 

@@ -69,3 +69,22 @@ def test_config_errors_are_named() -> None:
         DemoRunConfig(env="mountaincar", demos="x.npz", method="gail")
     with pytest.raises(ValueError, match="env"):
         DemoRunConfig(env="cartpole", demos="x.npz")
+
+
+def test_run_refuses_demonstrations_that_never_reach_the_goal(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    path = tmp_path / "short.npz"
+    env = make("mountaincar")
+    trajs, meta = human_trajectories(env, 3, seed=0, max_steps=20)
+    save_demonstrations(path, trajs, env_id=env.gym_id, metadata=meta)
+    runner = CliRunner()
+    result = runner.invoke(app, ["run", "mountaincar", "--demos", str(path), "--quick",
+                                 "--out", str(tmp_path / "run")])  # fmt: skip
+    assert result.exit_code != 0
+    assert "reaches the goal" in result.output and "--force" in result.output
+    assert not (tmp_path / "run").exists()
+    bad = runner.invoke(app, ["run", "acrobot", "--method", "lp"])
+    assert bad.exit_code != 0 and "--demos" in bad.output

@@ -47,10 +47,70 @@ def _config(cls: Any, quick: bool, **given: Any) -> Any:
         raise typer.BadParameter(str(err)) from None
 
 
+METHOD_HELP = (
+    "With --demos: lp (eq. 13 on the cloned policy), trajectory-lp (NR00 s. 5 from the "
+    "demonstrated returns), likelihood (Boltzmann choices), mce (MCE IRL on the planner's "
+    "grid), all (one table), or default (the task's default; see the README)."
+)
+FORCE_HELP = (
+    "Run even when the demonstrations never reach the goal or hold a single action "
+    "(refused otherwise)."
+)
+
+
+def _run_demos(
+    env: str,
+    demos: str | None,
+    method: str | None,
+    force: bool,
+    quick: bool,
+    seed: int | None,
+    out: Path | None,
+) -> None:
+    """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`)."""
+    from irlkit.data import load_demonstrations
+    from irlkit.experiments import demos as exp
+
+    if demos is None:
+        raise typer.BadParameter("--method needs --demos", param_hint="--method")
+    try:
+        loaded = load_demonstrations(demos)
+    except (OSError, ValueError) as err:
+        raise typer.BadParameter(f"{demos}: {err}", param_hint="--demos") from None
+    problems = exp.demonstration_warnings(loaded, 3)
+    console = Console(stderr=True)
+    for text in problems:
+        console.print(f"[bold yellow]warning:[/] {text}")
+    if problems and not force:
+        raise typer.BadParameter(
+            f"{demos}: {'; '.join(problems)}; no reward can be read from such play (pass "
+            "--force to run anyway)",
+            param_hint="--demos",
+        )
+    config = _config(
+        exp.DemoRunConfig,
+        quick,
+        env=env,
+        demos=demos,
+        method=method or "default",
+        seed=seed,
+    )
+    res = exp.run_demos(config, out or default_run_dir(f"{env}-demos"), progress=True)
+    console = Console()
+    console.print(exp.report_table(res.metrics))
+    console.print(f"run folder: {res.out}")
+
+
 @app.command("mountaincar")
 def mountaincar(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
-    demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
+    demos: str | None = typer.Option(
+        None,
+        help="Demonstrations (npz or Minari): IRL from them as they are, by --method "
+        "(irlkit.experiments.demos).",
+    ),
+    method: str | None = typer.Option(None, help=METHOD_HELP),
+    force: bool = typer.Option(False, help=FORCE_HELP),
     sampler: str | None = typer.Option(None, help="S0: uniform (default), on-policy or demos."),
     n_states: int | None = typer.Option(None, "--states", help="|S0| (default 5000)."),
     step_width: float | None = typer.Option(None, help="Width of the step bases (0.2)."),
@@ -61,8 +121,15 @@ def mountaincar(
     quick: bool = typer.Option(False, help="A small, fast variant (for CI)."),
     out: Path | None = typer.Option(None, help="Run folder (default runs/mountaincar-TIME)."),
 ) -> None:
-    """The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13."""
+    """The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13.
+
+    With --demos: IRL from the demonstrations as they are (--method), judged against the
+    negated and centred random rewards."""
     from irlkit.experiments import mountaincar as exp
+
+    if demos is not None or method is not None:
+        _run_demos("mountaincar", demos, method, force, quick, seed, out)
+        return
 
     config = _config(
         exp.MountainCarConfig,
@@ -121,8 +188,12 @@ def acrobot(
         None, help="With --expert cloned: planner (default) or controller."
     ),
     demos: str | None = typer.Option(
-        None, help="Demonstrations to clone (npz or Minari); implies --expert cloned."
+        None,
+        help="Demonstrations (npz or Minari): IRL from them as they are, by --method "
+        "(irlkit.experiments.demos).",
     ),
+    method: str | None = typer.Option(None, help=METHOD_HELP),
+    force: bool = typer.Option(False, help=FORCE_HELP),
     sampler: str | None = typer.Option(None, help="S0: on-policy (default) or demos."),
     n_cells: int | None = typer.Option(None, help="Step bases per angle, d = n_cells^2 (12)."),
     n_states: int | None = typer.Option(None, "--states", help="|S0| (2000)."),
@@ -148,8 +219,9 @@ def acrobot(
     """Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13."""
     from irlkit.experiments import acrobot as exp
 
-    if demos is not None and expert is None:
-        expert = "cloned"
+    if demos is not None or method is not None:
+        _run_demos("acrobot", demos, method, force, quick, seed, out)
+        return
     config = _config(
         exp.AcrobotConfig,
         quick,

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
-from irlkit.evaluation import Behaviour, behaviour, improved_behaviours, random_basis_rewards
+from irlkit.evaluation import Behaviour, behaviour, centred_random_rewards, improved_behaviours
 from irlkit.features import Concat, FeatureMap
 from irlkit.improve import TIE_RTOL, greedy_keep_expert
 from irlkit.irl.lp_sampled import SampledLPIRL
@@ -177,7 +177,11 @@ def evaluate(
     """
     recovered = fitted.reward_
     seed = int(rng.integers(2**31))
-    randoms = random_basis_rewards(features, n_random, rng)
+    # The random controls are centred (no constant left; see centred_random_rewards): uniform
+    # weights over step bases are mostly "every step costs" or "every step pays", not nulls.
+    box = rng.uniform(env.state_low, env.state_high, size=(4096, env.state_dim))
+    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
+    randoms = centred_random_rewards(features, n_random, rng, box)
     rewards: list[LinearReward] = [recovered, -recovered, *randoms]
     names = ["", "control_negated_", *[f"control_random{i}_" for i in range(n_random)]]
     out: dict[str, Any] = {}

@@ -38,7 +38,7 @@ __all__ = ["DEFAULT_METHOD", "METHODS", "DemoRunConfig", "run_demos"]
 METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
 #: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
 #: see the README).
-DEFAULT_METHOD = {"mountaincar": "mce", "acrobot": "mce"}
+DEFAULT_METHOD = {"mountaincar": "trajectory-lp", "acrobot": "trajectory-lp"}
 
 
 @dataclass(frozen=True)
@@ -182,9 +182,9 @@ def run_demos(
     config: DemoRunConfig, out: Path | None = None, *, progress: bool = False
 ) -> DemoRunResult:
     """Fit every method of ``config`` and judge each recovered reward (module docstring)."""
-    from irlkit.controls import centred_random_rewards
     from irlkit.data import load_demonstrations
     from irlkit.envs import make
+    from irlkit.evaluation import centred_random_rewards
     from irlkit.experiments._sampled import Stages
     from irlkit.irl.demo_methods import clone_expert
 
