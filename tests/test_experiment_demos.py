@@ -88,3 +88,29 @@ def test_run_refuses_demonstrations_that_never_reach_the_goal(tmp_path: Path) ->
     assert not (tmp_path / "run").exists()
     bad = runner.invoke(app, ["run", "acrobot", "--method", "lp"])
     assert bad.exit_code != 0 and "--demos" in bad.output
+
+
+def test_trajectory_lp_selects_the_policy_nearest_the_demonstrations() -> None:
+    from irlkit.features import StepGrid
+    from irlkit.irl.demo_methods import DemoTrajectoryLPIRL
+    from irlkit.planning import GridModel, plan
+
+    env = make("mountaincar")
+    trajs, _ = human_trajectories(env, 3, seed=1)
+    demos = Demonstrations(tuple(trajs), env_id=env.gym_id)
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    model = GridModel.build(env, (30, 30))
+
+    def planner(r):
+        return plan(model, r, gamma=0.99).policy
+
+    near = DemoTrajectoryLPIRL(n_iterations=3).fit(demos, env, feats, planner=planner)
+    dist = np.linalg.norm(near.values_[2:] - near.values_[0], axis=1)
+    assert near.selected_ == int(np.argmin(dist))
+    assert np.array_equal(near.alpha_, near.results_[near.selected_].alpha)
+    last = DemoTrajectoryLPIRL(n_iterations=3, select="last").fit(
+        demos, env, feats, planner=planner
+    )
+    assert last.selected_ == 2 and np.array_equal(last.alpha_, near.results_[2].alpha)
+    with pytest.raises(ValueError, match="select"):
+        DemoTrajectoryLPIRL(select="best").fit(demos, env, feats, planner=planner)

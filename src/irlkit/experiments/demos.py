@@ -340,6 +340,7 @@ def _fit(
             lp_objective=tl.history_[-1]["objective"],
             lp_status=tl.history_[-1]["status"],
             new_policy_margin=tl.history_[-1]["new_policy_margin"],
+            selected_iteration=tl.selected_ + 1,
         )
         return tl.reward_
     from irlkit.irl.demo_methods import GridMCEIRL

@@ -122,15 +122,22 @@ class DemoTrajectoryLPIRL:
     (:func:`irlkit.irl.lp_trajectories.solve_trajectory_lp`), plans for the new reward, and adds
     the planned policy. The first compared policy is uniformly random (seeded).
 
+    The LP's reward can alternate from one iteration to the next. ``select="closest"`` (the
+    default) returns the reward of the iteration whose planned policy's basis values are nearest
+    the demonstrated ones (Euclidean; Abbeel & Ng's 2004 choice among the policies found), which
+    uses the demonstrations alone; ``"last"`` returns the last LP's reward, as NR00 do.
+
     Args:
         gamma: discount of the values and of the planner.
         horizon: steps per rollout; default the env's time limit (the demonstrations' own).
         n_iterations: LP solves, each followed by one planner call.
         penalty: ``c`` of ``p(x) = min(x, c x)``.
         solver: eq. 13's solver, ``"structured"`` or ``"highs"``.
+        select: ``"closest"`` or ``"last"`` (above).
         seed: seeds the random first policy.
 
-    Attributes (after ``fit``): ``alpha_``, ``reward_`` (the last LP's), ``values_`` ``(k, d)``
+    Attributes (after ``fit``): ``alpha_``, ``reward_`` (the selected iteration's),
+    ``selected_`` (its index into ``history_``), ``values_`` ``(k, d)``
     (row 0 the demonstrations), ``history_`` (per iteration: ``alpha``, ``objective``,
     ``status``, ``max_violation``, ``new_policy_margin``), ``results_``.
     """
@@ -140,6 +147,7 @@ class DemoTrajectoryLPIRL:
     n_iterations: int = 10
     penalty: float = 2.0
     solver: str = "structured"
+    select: str = "closest"
     seed: int = 0
 
     def fit(
@@ -159,6 +167,8 @@ class DemoTrajectoryLPIRL:
 
         if self.n_iterations < 1:
             raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
+        if self.select not in ("closest", "last"):
+            raise ValueError(f"select must be 'closest' or 'last'; got {self.select!r}")
         H = self.horizon if self.horizon is not None else env.max_episode_steps
         if H is None:
             raise ValueError(f"{env.name} has no time limit: give horizon")
@@ -199,7 +209,12 @@ class DemoTrajectoryLPIRL:
             self.results_.append(res)
             values.append(v_new)
         self.values_ = np.asarray(values)
-        self.alpha_ = self.results_[-1].alpha
+        if self.select == "last":
+            self.selected_ = len(self.results_) - 1
+        else:  # row 2 + i of values_ is the policy planned for iteration i's reward
+            dist = np.linalg.norm(self.values_[2:] - self.values_[0], axis=1)
+            self.selected_ = int(np.argmin(dist))
+        self.alpha_ = self.results_[self.selected_].alpha
         self.reward_ = LinearReward(features, self.alpha_)
         return self
 
