@@ -118,6 +118,8 @@ def config_command(
     argument: str | None = None,
     adjust: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
     skip: tuple[str, ...] = (),
+    extras: dict[str, tuple[Any, Any]] | None = None,
+    intercept: Callable[[dict[str, Any], dict[str, Any], bool, Path | None], bool] | None = None,
 ) -> None:
     """Register ``name`` on ``app`` with one option per field of ``cls`` (plus --quick, --out).
 
@@ -129,6 +131,11 @@ def config_command(
         argument: a field taken as the positional argument instead of an option.
         adjust: rewrites the given values (``None`` = not given) before the config is built.
         skip: fields not offered on the command line.
+        extras: options that are not fields of ``cls``, by parameter name: ``(annotation,
+            typer.Option(...))``.
+        intercept: ``(extras, given, quick, out) -> handled``, called before the config is
+            built with the extras' values and the given fields; when it returns True the
+            command has been handled and ``execute`` is not called.
     """
     spellings = flags or {}
     fields = [f for f in dataclasses.fields(cls) if f.name not in skip]
@@ -150,6 +157,13 @@ def config_command(
         params.append(
             inspect.Parameter(
                 f.name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
+            )
+        )
+    extra = extras or {}
+    for pname, (annotation, info) in extra.items():
+        params.append(
+            inspect.Parameter(
+                pname, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
             )
         )
     has_quick = hasattr(cls, "quick")
@@ -174,10 +188,13 @@ def config_command(
     def command(**kwargs: Any) -> None:
         quick = bool(kwargs.pop("quick", False))
         out = kwargs.pop("out", None)
+        extra_values = {k: kwargs.pop(k) for k in extra}
         given = {
             k: _convert(kinds[k], v, spellings.get(k, "--" + k.replace("_", "-")))
             for k, v in kwargs.items()
         }
+        if intercept is not None and intercept(extra_values, given, quick, out):
+            return
         if adjust is not None:
             given = adjust(given)
         chosen = {k: v for k, v in given.items() if v is not None}

@@ -50,6 +50,81 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
     return execute
 
 
+METHOD_HELP = (
+    "With --demos: lp (eq. 13 on the cloned policy), trajectory-lp (NR00 s. 5 from the "
+    "demonstrated returns), likelihood (Boltzmann choices), mce (MCE IRL on the planner's "
+    "grid), all (one table), or default (the task's default; see the README)."
+)
+FORCE_HELP = (
+    "Run even when the demonstrations never reach the goal or hold a single action "
+    "(refused otherwise)."
+)
+DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
+    "method": (str | None, typer.Option(None, help=METHOD_HELP)),
+    "force": (bool, typer.Option(False, help=FORCE_HELP)),
+}
+
+
+def _run_demos(
+    env: str,
+    demos: str | None,
+    method: str | None,
+    force: bool,
+    quick: bool,
+    seed: int | None,
+    out: Path | None,
+) -> None:
+    """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`)."""
+    from irlkit.data import load_demonstrations
+    from irlkit.experiments import demos as exp
+
+    if demos is None:
+        raise typer.BadParameter("--method needs --demos", param_hint="--method")
+    try:
+        loaded = load_demonstrations(demos)
+    except (OSError, ValueError) as err:
+        raise typer.BadParameter(f"{demos}: {err}", param_hint="--demos") from None
+    problems = exp.demonstration_warnings(loaded, 3)
+    console = Console(stderr=True)
+    for text in problems:
+        console.print(f"[bold yellow]warning:[/] {text}")
+    if problems and not force:
+        raise typer.BadParameter(
+            f"{demos}: {'; '.join(problems)}; no reward can be read from such play (pass "
+            "--force to run anyway)",
+            param_hint="--demos",
+        )
+    kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
+    if seed is not None:
+        kwargs["seed"] = seed
+    try:
+        config = exp.DemoRunConfig.quick(**kwargs) if quick else exp.DemoRunConfig(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise typer.BadParameter(str(err)) from None
+    res = exp.run_demos(config, out or default_run_dir(f"{env}-demos"), progress=True)
+    console = Console()
+    console.print(exp.report_table(res.metrics))
+    console.print(f"run folder: {res.out}")
+
+
+def _demos_intercept(
+    env: str,
+) -> Callable[[dict[str, Any], dict[str, Any], bool, Path | None], bool]:
+    """With --demos or --method the run is IRL from the demonstrations as they are."""
+
+    def intercept(
+        extra: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None
+    ) -> bool:
+        if given.get("demos") is None and extra["method"] is None:
+            return False
+        _run_demos(
+            env, given.get("demos"), extra["method"], extra["force"], quick, given.get("seed"), out
+        )
+        return True
+
+    return intercept
+
+
 def _register() -> None:
     from irlkit.experiments import acrobot, gym, mountaincar
 
@@ -58,8 +133,12 @@ def _register() -> None:
         "mountaincar",
         mountaincar.MountainCarConfig,
         _execute("mountaincar", "irlkit.experiments.mountaincar"),
-        doc="The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13.",
+        doc="The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13. "
+        "With --demos: IRL from the demonstrations as they are (--method), judged against the "
+        "negated and centred random rewards.",
         flags={"n_states": "--states", "n_heldout": "--heldout"},
+        extras=DEMO_OPTIONS,
+        intercept=_demos_intercept("mountaincar"),
     )
     config_command(
         app,
@@ -74,25 +153,22 @@ def _register() -> None:
         flags={"n_states": "--states", "n_heldout": "--heldout"},
     )
 
-    def demos_mean_cloned(given: dict[str, Any]) -> dict[str, Any]:
-        if given.get("demos") is not None and given.get("expert") is None:
-            given["expert"] = "cloned"
-        return given
-
     config_command(
         app,
         "acrobot",
         acrobot.AcrobotConfig,
         _execute("acrobot", "irlkit.experiments.acrobot"),
         doc="Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13. "
-        "--demos implies --expert cloned.",
+        "With --demos: IRL from the demonstrations as they are (--method), judged against the "
+        "negated and centred random rewards.",
         flags={
             "n_states": "--states",
             "n_heldout": "--heldout",
             "n_improved": "--improved",
             "n_control": "--controls",
         },
-        adjust=demos_mean_cloned,
+        extras=DEMO_OPTIONS,
+        intercept=_demos_intercept("acrobot"),
     )
     config_command(
         app,
