@@ -289,3 +289,43 @@ def test_failed_swap_puts_the_old_dataset_back(root: Path, monkeypatch: pytest.M
     assert moved_aside and failed == [moved_aside[0] + 1]  # the swap's second replace failed
     assert [len(t) for t in load_demonstrations("swap-v0")] == [2]
     assert sorted(os.listdir(root)) == ["swap-v0"]
+
+
+def test_an_env_id_with_a_module_part_is_refused_and_nothing_is_imported(root: Path) -> None:
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    save_demonstrations("evil-v0", [traj], env_id=None)
+    storage = minari.load_dataset("evil-v0").storage
+    extra = dict(storage.metadata["irlkit"])
+    extra["env_id"] = "this:Foo-v0"
+    storage.update_metadata({"irlkit": extra})
+    sys.modules.pop("this", None)
+    with pytest.raises(DatasetError, match=r"metadata\.json: env id 'this:Foo-v0' names a"):
+        load_demonstrations("evil-v0")
+    assert "this" not in sys.modules
+
+
+def test_overwrite_replaces_only_a_minari_dataset(tmp_path: Path, root: Path) -> None:
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "todo.txt").write_text("mine")
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    with pytest.raises(FileExistsError, match="not a Minari dataset"):
+        save_demonstrations(folder, [traj], env_id=None, overwrite=True)
+    assert (folder / "todo.txt").read_text() == "mine"
+
+
+def test_metadata_without_spaces_is_refused_before_minari_makes_its_env(root: Path) -> None:
+    # Minari builds missing spaces with gym.make(env_spec), importing the entry point's module
+    import json
+
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    save_demonstrations("spec-v0", [traj], env_id=None)
+    meta_file = root / "spec-v0" / "data" / "metadata.json"
+    meta = json.loads(meta_file.read_text())
+    del meta["observation_space"]
+    meta["env_spec"] = json.dumps({"id": "Foo-v0", "entry_point": "this:Foo"})
+    meta_file.write_text(json.dumps(meta))
+    sys.modules.pop("this", None)
+    with pytest.raises(DatasetError, match=r"metadata\.json: lacks \['observation_space'\]"):
+        load_demonstrations("spec-v0")
+    assert "this" not in sys.modules

@@ -211,7 +211,7 @@ def test_single_pickled_array_file_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "objects.npz"
     with path.open("wb") as fh:
         np.save(fh, np.array([{"a": 1}], dtype=object), allow_pickle=True)
-    with pytest.raises(DatasetError, match=r"objects\.npz: not a readable npz file"):
+    with pytest.raises(DatasetError, match=r"objects\.npz: holds a single array"):
         load_demonstrations(path)
     plain = tmp_path / "plain.npz"
     with plain.open("wb") as fh:

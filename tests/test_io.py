@@ -17,6 +17,13 @@ def _listing(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
+def _old_run(out: Path) -> None:
+    """A run folder as irlkit writes one (its config.json marks it), with an old file."""
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps({"irlkit_version": "0.1.0"}))
+    (out / "old.txt").write_text("old")
+
+
 def _fail_replace(monkeypatch: pytest.MonkeyPatch) -> None:
     def boom(src: object, dst: object) -> None:
         raise OSError("simulated crash at the rename")
@@ -99,27 +106,19 @@ def test_atomic_dir_success_and_failure(tmp_path: Path) -> None:
 
 def test_atomic_dir_overwrite_replaces_and_cleans_up(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "old.txt").write_text("old")
+    _old_run(out)
     with atomic_dir(out, overwrite=True) as tmp:
         assert (out / "old.txt").exists()  # the old folder stays until the new one is done
         (tmp / "new.txt").write_text("new")
     assert _listing(out) == ["new.txt"]
     assert _listing(tmp_path) == ["run"]  # no .old or .tmp left behind
-    # a plain file in the way is replaced too
-    target = tmp_path / "file"
-    target.write_text("f")
-    with atomic_dir(target, overwrite=True) as tmp:
-        (tmp / "y").write_text("y")
-    assert _listing(target) == ["y"]
 
 
 def test_atomic_dir_overwrite_failed_rename_keeps_the_old_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "old.txt").write_text("old")
+    _old_run(out)
     _fail_replace(monkeypatch)
     with pytest.raises(OSError, match="simulated"), atomic_dir(out, overwrite=True) as tmp:
         (tmp / "new.txt").write_text("new")
@@ -131,8 +130,7 @@ def test_atomic_dir_overwrite_keeps_the_old_folder_on_disk_until_the_new_one_is_
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "old.txt").write_text("old")
+    _old_run(out)
     seen: dict[str, str] = {}
 
     def snapshot_then_fail(src: object, dst: object) -> None:
@@ -164,3 +162,123 @@ def test_atomic_dir_without_overwrite_never_deletes_what_appeared(tmp_path: Path
         (tmp / "mine.txt").write_text("mine")
         empty.mkdir()
     assert _listing(empty) == []
+
+
+# ------------------------------------------------------------------ what --overwrite may replace
+
+
+def test_overwrite_never_replaces_a_plain_file(tmp_path: Path) -> None:
+    # `irlkit clone d.npz --out d.npz --force` turned the demonstrations into a folder
+    target = tmp_path / "d.npz"
+    target.write_bytes(b"the user's data")
+    with pytest.raises(FileExistsError, match="not a run folder irlkit wrote"):
+        with atomic_dir(target, overwrite=True) as tmp:
+            (tmp / "y").write_text("y")  # pragma: no cover - never entered
+    assert target.read_bytes() == b"the user's data"
+    assert _listing(tmp_path) == ["d.npz"]
+
+
+def test_overwrite_never_replaces_a_folder_irlkit_did_not_write(tmp_path: Path) -> None:
+    theirs = tmp_path / "thesis"
+    theirs.mkdir()
+    (theirs / "chapter1.tex").write_text("...")
+    (theirs / "config.json").write_text('{"not": "irlkit"}')
+    with (
+        pytest.raises(FileExistsError, match="not a run folder"),
+        atomic_dir(theirs, overwrite=True),
+    ):
+        pass  # pragma: no cover - never entered
+    assert (theirs / "chapter1.tex").exists()
+    link = tmp_path / "link"
+    _old_run(tmp_path / "real")
+    link.symlink_to(tmp_path / "real")
+    with pytest.raises(FileExistsError, match="not a run folder"), atomic_dir(link, overwrite=True):
+        pass  # pragma: no cover - never entered
+    assert link.is_symlink()
+
+
+def test_overwrite_replaces_the_run_folders_irlkit_writes(tmp_path: Path) -> None:
+    configs = [
+        {"irlkit_version": "0.1.0", "experiment": "gridworld"},
+        {"command": "activity", "version": "0.1.0"},
+        {"format": "irlkit.cloned-policy/1"},
+    ]
+    for i, cfg in enumerate(configs):
+        out = tmp_path / f"run{i}"
+        out.mkdir()
+        (out / "config.json").write_text(json.dumps(cfg))
+        assert _io.is_irlkit_folder(out)
+        with atomic_dir(out, overwrite=True) as tmp:
+            (tmp / "new.txt").write_text("new")
+        assert _listing(out) == ["new.txt"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert _io.is_irlkit_folder(empty)
+
+
+def test_check_free_names_the_users_unwritable_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    if _io.os.access(ro, _io.os.W_OK):  # root writes anywhere: pretend the folder is read-only
+        real_access = _io.os.access
+        monkeypatch.setattr(
+            _io.os, "access", lambda p, mode: Path(p) != ro and real_access(p, mode)
+        )
+    try:
+        with pytest.raises(PermissionError, match=r"--out .*ro/run: cannot write in .*ro\b"):
+            _io.check_free(ro / "run")
+        with pytest.raises(PermissionError) as info, atomic_dir(ro / "run"):
+            pass  # pragma: no cover - never entered
+        assert ".tmp" not in str(info.value)
+    finally:
+        ro.chmod(0o755)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027, 0o002])
+def test_files_and_folders_get_the_umasks_permissions(tmp_path: Path, umask: int) -> None:
+    old = _io.os.umask(umask)
+    try:
+        f = write_json(tmp_path / f"a{umask}.json", {"a": 1})
+        with atomic_path(tmp_path / f"b{umask}.npz") as tmp:
+            np.savez(tmp, x=np.arange(2))
+        with atomic_dir(tmp_path / f"run{umask}") as tmp:
+            write_json(tmp / "config.json", {})
+    finally:
+        _io.os.umask(old)
+    assert f.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert (tmp_path / f"b{umask}.npz").stat().st_mode & 0o777 == 0o666 & ~umask
+    assert (tmp_path / f"run{umask}").stat().st_mode & 0o777 == 0o777 & ~umask
+    assert (tmp_path / f"run{umask}" / "config.json").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_file_contents_are_fsynced_before_the_rename(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    events: list[str] = []
+    real_fsync, real_replace = _io.os.fsync, _io.os.replace
+
+    def fsync(fd: int) -> None:
+        events.append("fsync")
+        real_fsync(fd)
+
+    def replace(src: object, dst: object) -> None:
+        events.append("replace")
+        real_replace(src, dst)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(_io.os, "fsync", fsync)
+    monkeypatch.setattr(_io.os, "replace", replace)
+    atomic_write_text(tmp_path / "a.txt", "x")
+    assert events[:2] == ["fsync", "replace"]
+    events.clear()
+    with atomic_path(tmp_path / "b.bin") as tmp:
+        tmp.write_bytes(b"x")
+    assert events[:2] == ["fsync", "replace"]
+
+
+def test_check_free_refuses_an_out_below_a_file(tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(NotADirectoryError, match=r"--out .*file/run: .*file is not a folder"):
+        _io.check_free(tmp_path / "file" / "run")

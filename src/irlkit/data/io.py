@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import os
 import re
+import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -56,12 +57,32 @@ def _folder_dataset_id(folder: Path) -> str:
     return re.sub(r"[^-\w]", "_", name) + "-v0"
 
 
+def check_env_id(env_id: str, *, source: str) -> bool:
+    """Whether ``env_id`` (read from ``source``) is a registered Gymnasium env; never imports.
+
+    An id with a module part (``"module:Env-v0"``) is refused with `DatasetError`: Gymnasium's
+    ``make`` would import that module, so a data file could run code. Other ids are looked up in
+    ``gymnasium.envs.registry`` (a dict); an unregistered one returns False (not checked).
+    """
+    if not isinstance(env_id, str) or not env_id:
+        raise DatasetError(f"{source}: env id must be a non-empty string, got {env_id!r}")
+    if ":" in env_id:
+        raise DatasetError(
+            f"{source}: env id {env_id!r} names a Python module ({env_id.split(':')[0]!r}); "
+            "irlkit never imports modules named in data files"
+        )
+    return env_id in gym.envs.registry
+
+
 @functools.lru_cache(maxsize=32)
 def _env_spaces(env_id: str) -> tuple[gym.Space[Any], gym.Space[Any]] | None:
-    """Observation and action spaces of a registered Gymnasium env, or None if it cannot be made."""
+    """Spaces of a *registered* Gymnasium env, or None if it cannot be made (call
+    :func:`check_env_id` first: only ids found in the registry reach ``gym.make``)."""
+    if ":" in env_id or env_id not in gym.envs.registry:
+        return None
     try:
         env = gym.make(env_id)
-    except Exception:  # unregistered ids, missing optional dependencies of the env
+    except Exception:  # missing optional dependencies of the env
         return None
     try:
         return env.observation_space, env.action_space
@@ -70,7 +91,12 @@ def _env_spaces(env_id: str) -> tuple[gym.Space[Any], gym.Space[Any]] | None:
 
 
 def check_against_env(demos: Demonstrations, env_id: str, *, source: str) -> None:
-    """Check observation shapes and actions of ``demos`` against the Gymnasium env ``env_id``."""
+    """Check observation shapes and actions of ``demos`` against the Gymnasium env ``env_id``.
+
+    Unregistered ids are not checked; an id naming a module is refused (:func:`check_env_id`).
+    """
+    if not check_env_id(env_id, source=source):
+        return
     spaces = _env_spaces(env_id)
     if spaces is None:
         return
@@ -86,6 +112,18 @@ def check_against_env(demos: Demonstrations, env_id: str, *, source: str) -> Non
                 Trajectory(traj.observations, traj.actions, action_space=act_space)
             except ValueError as exc:
                 raise DatasetError(f"{source}: episode {i} ({env_id}): {exc}") from exc
+
+
+def is_irlkit_npz(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a regular npz file holding irlkit's ``irlkit_format`` key."""
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return "irlkit_format.npy" in zf.namelist()
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        return False
 
 
 def save_demonstrations(
@@ -104,8 +142,9 @@ def save_demonstrations(
     is a JSON-able dict (e.g. ``{"synthetic": True, "expert": "planner"}``); given a
     `Demonstrations`, its metadata is used when ``metadata`` is None. ``root`` overrides Minari's
     dataset root for dataset ids. Written atomically: a failure leaves no file or dataset that
-    looks whole. ``overwrite=False`` refuses to replace an existing file or dataset. Returns the
-    file or folder written.
+    looks whole. ``overwrite=False`` refuses to replace an existing file or dataset; with
+    ``overwrite`` only an npz file irlkit wrote (:func:`is_irlkit_npz`) or a Minari dataset folder
+    is replaced, never another file. Returns the file or folder written.
     """
     if isinstance(trajectories, Demonstrations):
         meta = trajectories.metadata if metadata is None else metadata
@@ -117,8 +156,15 @@ def save_demonstrations(
     if env_id is not None:
         check_against_env(demos, env_id, source=where)
     if kind == "npz":
-        if not overwrite and Path(where).exists():
-            raise FileExistsError(f"{where}: exists; pass overwrite=True")
+        target = Path(where)
+        if target.exists() or target.is_symlink():
+            if not overwrite:
+                raise FileExistsError(f"{where}: exists; pass overwrite=True (--overwrite)")
+            if not is_irlkit_npz(target):
+                raise FileExistsError(
+                    f"{where}: exists and is not a demonstrations file irlkit wrote; "
+                    "overwrite replaces only those, so remove it yourself or choose another name"
+                )
         return save_npz(where, demos)
     if kind == "folder":
         folder = Path(where)

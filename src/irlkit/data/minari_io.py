@@ -92,13 +92,8 @@ def _infer_spaces(trajs: tuple[Trajectory, ...]) -> tuple[gym.Space[Any], gym.Sp
 
 
 def _registered(env_id: str | None) -> bool:
-    if env_id is None:
-        return False
-    try:
-        gym.spec(env_id)
-    except gym.error.Error:
-        return False
-    return True
+    """Whether ``env_id`` is in Gymnasium's registry (a dict lookup: nothing is imported)."""
+    return env_id is not None and ":" not in env_id and env_id in gym.envs.registry
 
 
 def _buffers(trajs: tuple[Trajectory, ...]) -> list[Any]:
@@ -117,10 +112,25 @@ def _buffers(trajs: tuple[Trajectory, ...]) -> list[Any]:
     ]
 
 
-def _swap_into_place(built: Path, final: Path, *, overwrite: bool) -> None:
-    if final.exists():
+def is_dataset_folder(path: Path) -> bool:
+    """Whether ``path`` is a Minari dataset folder (holds ``data/main_data.hdf5``), no symlink."""
+    return not path.is_symlink() and path.is_dir() and (path / "data" / "main_data.hdf5").is_file()
+
+
+def _check_replaceable(final: Path, *, overwrite: bool) -> None:
+    if final.exists() or final.is_symlink():
         if not overwrite:
             raise FileExistsError(f"{final}: a dataset already exists; pass overwrite=True")
+        if not is_dataset_folder(final):
+            raise FileExistsError(
+                f"{final}: exists and is not a Minari dataset; overwrite replaces only datasets, "
+                "so remove it yourself or choose another name"
+            )
+
+
+def _swap_into_place(built: Path, final: Path, *, overwrite: bool) -> None:
+    if final.exists():
+        _check_replaceable(final, overwrite=overwrite)
         old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
         os.replace(final, old / final.name)
         try:
@@ -158,8 +168,7 @@ def save_minari(
     final = Path(os.path.abspath(folder)) if folder is not None else base / dataset_id
     if folder is not None:
         base = final.parent
-    if final.exists() and not overwrite:
-        raise FileExistsError(f"{final}: a dataset already exists; pass overwrite=True")
+    _check_replaceable(final, overwrite=overwrite)
     base.mkdir(parents=True, exist_ok=True)
     tmp_root = Path(tempfile.mkdtemp(prefix=".irlkit-tmp-", dir=base))
     try:
@@ -209,6 +218,50 @@ def _copy_namespace_files(tmp_root: Path, root: Path) -> None:
             shutil.copyfile(src, dst)
 
 
+#: Bound on the size of a dataset's ``metadata.json``.
+METADATA_MAX_BYTES = 16 << 20
+
+
+def _check_metadata(path: Path) -> None:
+    """Read ``metadata.json`` before Minari does: Minari makes the env its ``env_spec`` names
+    (importing the module of its ``entry_point``) when the spaces are missing, so that case, and
+    an env id with a module part, are refused."""
+    try:
+        if path.stat().st_size > METADATA_MAX_BYTES:
+            raise DatasetError(f"{path}: over {METADATA_MAX_BYTES} bytes; not a dataset's metadata")
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing (a Minari dataset's metadata)") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise DatasetError(
+            f"{path}: not a readable Minari dataset (its metadata is not JSON: {exc})"
+        ) from None
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{path}: must hold a JSON object")
+    missing = [k for k in ("observation_space", "action_space") if k not in meta]
+    if missing:
+        raise DatasetError(
+            f"{path}: lacks {missing}; Minari would build them by making the env of "
+            "'env_spec', and irlkit never makes envs named in data files"
+        )
+    spec = meta.get("env_spec")
+    env_id = None
+    if isinstance(spec, str):
+        try:
+            parsed = json.loads(spec)
+        except (ValueError, RecursionError) as exc:
+            raise DatasetError(f"{path}: field 'env_spec' is not valid JSON ({exc})") from None
+        env_id = parsed.get("id") if isinstance(parsed, dict) else None
+    irlkit_extra = meta.get("irlkit")
+    ids = [env_id, irlkit_extra.get("env_id") if isinstance(irlkit_extra, dict) else None]
+    for value in ids:
+        if value is not None and (not isinstance(value, str) or ":" in value):
+            raise DatasetError(
+                f"{path}: env id {value!r} names a Python module (or is not text); irlkit "
+                "never imports modules named in data files"
+            )
+
+
 def load_minari(
     *, dataset_id: str | None = None, folder: Path | None = None, root: Path | None = None
 ) -> Demonstrations:
@@ -226,6 +279,7 @@ def load_minari(
     data_file = Path(folder) / "data" / "main_data.hdf5"
     if not data_file.is_file():
         raise FileNotFoundError(f"{folder}: no Minari dataset (missing {data_file})")
+    _check_metadata(folder / "data" / "metadata.json")
     try:
         if dataset_id is not None and root is None:
             dataset = minari.load_dataset(dataset_id)
@@ -275,5 +329,10 @@ def load_minari(
     env_id = extra.get("env_id")
     if env_id is None and dataset.env_spec is not None:
         env_id = dataset.env_spec.id
+    if env_id is not None and (not isinstance(env_id, str) or ":" in env_id):
+        raise DatasetError(
+            f"{data_file}: env id {env_id!r} names a Python module (or is not text); irlkit "
+            "never imports modules named in data files"
+        )
     metadata = extra.get("metadata") or {}
     return Demonstrations(tuple(trajs), env_id=env_id, metadata=metadata)

@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from irlkit._io import atomic_path
+from irlkit._io import NPZ_MAX_BYTES, atomic_path, read_npz
 from irlkit.data.trajectory import (
     ActionSpec,
     DatasetError,
@@ -72,85 +71,66 @@ def save_npz(path: str | os.PathLike[str], demos: Demonstrations) -> Path:
     return path
 
 
-def _read_key(data: Any, key: str, path: Path) -> NDArray[Any]:
-    try:
-        return np.asarray(data[key])
-    except KeyError:
-        raise DatasetError(f"{path}: missing key {key!r}") from None
-    except ValueError as exc:
-        if "allow_pickle" in str(exc):
-            raise DatasetError(
-                f"{path}: key {key!r} holds Python objects that need pickle to load; "
-                "irlkit never unpickles data files"
-            ) from None
-        raise DatasetError(f"{path}: key {key!r} cannot be read: {exc}") from exc
-    except (OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise DatasetError(f"{path}: key {key!r} is corrupted: {exc}") from exc
-    except Exception as exc:  # zlib.error and friends from a damaged archive
-        raise DatasetError(f"{path}: key {key!r} is corrupted: {exc}") from exc
-
-
-def _read_json(data: Any, key: str, path: Path, default: Any) -> Any:
-    if key not in data.files:
+def _read_json(arrays: dict[str, NDArray[Any]], key: str, path: Path, default: Any) -> Any:
+    if key not in arrays:
         return default
-    raw = _read_key(data, key, path)
+    raw = arrays[key]
+    if raw.dtype.kind != "U":
+        raise DatasetError(f"{path}: key {key!r} must hold text, got dtype {raw.dtype}")
     try:
         if raw.ndim == 0:
             return json.loads(str(raw))
-        return [json.loads(str(s)) for s in raw]
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: key {key!r} is not valid JSON: {exc}") from exc
+        return [json.loads(str(s)) for s in raw.ravel()]
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise DatasetError(f"{path}: key {key!r} is not valid JSON: {exc}") from None
 
 
 def load_npz(
     path: str | os.PathLike[str],
     *,
     action_space: ActionSpec = None,
+    max_bytes: int = NPZ_MAX_BYTES,
 ) -> Demonstrations:
     """Read demonstrations written by :func:`save_npz` (or imitation's legacy ``save``).
 
     ``action_space`` (an int ``n_actions`` or a space), when given, checks every action.
     Raises ``FileNotFoundError`` for a missing file and `DatasetError` (a ``ValueError``) naming
-    the file and key for anything unreadable or inconsistent.
+    the file and key for anything unreadable or inconsistent: random bytes, a truncated file,
+    a missing or misshapen key, pickled objects (never unpickled), or arrays over ``max_bytes``
+    uncompressed (1 GiB by default; see :func:`irlkit._io.read_npz`).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such npz file")
-    try:
-        npz = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise DatasetError(f"{path}: not a readable npz file ({exc})") from exc
-    if not hasattr(npz, "files"):
-        raise DatasetError(f"{path}: holds a single array, not an npz archive of named arrays")
-    with npz as data:
-        missing = [k for k in REQUIRED_KEYS if k not in data.files]
-        if missing:
-            raise DatasetError(f"{path}: missing key(s) {missing}; found {sorted(data.files)}")
-        obs = _read_key(data, "obs", path)
-        acts = _read_key(data, "acts", path)
-        terminal = _read_key(data, "terminal", path)
-        indices = _read_key(data, "indices", path)
-        rews = _read_key(data, "rews", path) if "rews" in data.files else None
-        n = int(terminal.shape[0]) if terminal.ndim == 1 else -1
-        if n < 1 or terminal.dtype != np.bool_:
-            raise DatasetError(
-                f"{path}: 'terminal' must be a (n,) bool array with n >= 1, got "
-                f"shape {terminal.shape} dtype {terminal.dtype}"
-            )
-        if "irlkit_truncated" in data.files:
-            truncated = _read_key(data, "irlkit_truncated", path)
-            if truncated.shape != (n,) or truncated.dtype != np.bool_:
-                raise DatasetError(
-                    f"{path}: 'irlkit_truncated' must be a ({n},) bool array, got shape "
-                    f"{truncated.shape} dtype {truncated.dtype}"
-                )
-        else:
-            truncated = np.zeros(n, dtype=np.bool_)
-        env_id = (
-            str(_read_key(data, "irlkit_env_id", path)) if "irlkit_env_id" in data.files else ""
+    data = read_npz(path, max_bytes=max_bytes, error=DatasetError, skip=("infos",))
+    missing = [k for k in REQUIRED_KEYS if k not in data]
+    if missing:
+        raise DatasetError(f"{path}: missing key(s) {missing}; found {sorted(data)}")
+    obs, acts, terminal, indices = (data[k] for k in REQUIRED_KEYS)
+    rews = data.get("rews")
+    n = int(terminal.shape[0]) if terminal.ndim == 1 else -1
+    if n < 1 or terminal.dtype != np.bool_:
+        raise DatasetError(
+            f"{path}: 'terminal' must be a (n,) bool array with n >= 1, got "
+            f"shape {terminal.shape} dtype {terminal.dtype}"
         )
-        metadata = _read_json(data, "irlkit_metadata", path, {})
-        episode_meta = _read_json(data, "irlkit_episode_meta", path, [{}] * n)
+    if "irlkit_truncated" in data:
+        truncated = data["irlkit_truncated"]
+        if truncated.shape != (n,) or truncated.dtype != np.bool_:
+            raise DatasetError(
+                f"{path}: 'irlkit_truncated' must be a ({n},) bool array, got shape "
+                f"{truncated.shape} dtype {truncated.dtype}"
+            )
+    else:
+        truncated = np.zeros(n, dtype=np.bool_)
+    env_id = ""
+    if "irlkit_env_id" in data:
+        raw_id = data["irlkit_env_id"]
+        if raw_id.shape != () or raw_id.dtype.kind != "U":
+            raise DatasetError(f"{path}: 'irlkit_env_id' must be one string, got {raw_id.dtype}")
+        env_id = str(raw_id)
+    metadata = _read_json(data, "irlkit_metadata", path, {})
+    episode_meta = _read_json(data, "irlkit_episode_meta", path, [{}] * n)
     if indices.shape != (n - 1,) or indices.dtype.kind not in "iu":
         raise DatasetError(
             f"{path}: 'indices' must be ({n - 1},) integers for {n} episodes, got shape "
@@ -162,7 +142,8 @@ def load_npz(
         raise DatasetError(f"{path}: 'irlkit_episode_meta' must hold {n} JSON objects")
     if acts.ndim < 1 or obs.ndim < 1:
         raise DatasetError(f"{path}: 'obs' and 'acts' must have a leading time axis")
-    bounds = np.concatenate([[0], indices.astype(np.int64), [acts.shape[0]]])
+    indices = indices.astype(np.int64)
+    bounds = np.concatenate([[0], indices, [acts.shape[0]]])
     if np.any(np.diff(bounds) < 1):
         raise DatasetError(
             f"{path}: 'indices' {indices.tolist()} must strictly increase within "

@@ -1,0 +1,146 @@
+"""Hardening of the demonstration readers: no import from data, bounded reads, one error type."""
+
+from __future__ import annotations
+
+import io
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fuzzing import FUZZ
+from irlkit.data import DatasetError, Trajectory, load_demonstrations, save_demonstrations
+from irlkit.data.npz import load_npz
+
+
+def _traj() -> Trajectory:
+    obs = np.array([[-0.5, 0.0], [-0.49, 0.001], [-0.48, 0.002]], dtype=np.float32)
+    return Trajectory(obs, np.array([2, 2]), np.array([-1.0, -1.0]), truncated=True)
+
+
+def _good_npz(tmp_path: Path) -> bytes:
+    path = save_demonstrations(tmp_path / "good.npz", [_traj(), _traj()], env_id="MountainCar-v0")
+    return path.read_bytes()
+
+
+def _zip(arrays: dict[str, np.ndarray], *, pickle: bool = False) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for k, v in arrays.items():
+            member = io.BytesIO()
+            np.save(member, v, allow_pickle=pickle)
+            zf.writestr(f"{k}.npy", member.getvalue())
+    return buf.getvalue()
+
+
+def test_an_env_id_with_a_module_part_is_refused_and_nothing_is_imported(tmp_path: Path) -> None:
+    # gym.make("this:Foo-v0") imports the module `this` (printing the Zen of Python)
+    path = save_demonstrations(tmp_path / "d.npz", [_traj()], env_id=None)
+    raw = dict(np.load(path, allow_pickle=False))
+    raw["irlkit_env_id"] = np.array("this:Foo-v0")
+    evil = tmp_path / "evil.npz"
+    evil.write_bytes(_zip(raw))
+    sys.modules.pop("this", None)
+    with pytest.raises(DatasetError, match=r"evil\.npz: env id 'this:Foo-v0' names a Python"):
+        load_demonstrations(evil)
+    assert "this" not in sys.modules
+    with pytest.raises(DatasetError, match="names a Python module"):
+        save_demonstrations(tmp_path / "out.npz", [_traj()], env_id="this:Foo-v0")
+    assert "this" not in sys.modules
+
+
+def test_random_bytes_get_irlkits_message_not_numpys_pickle_advice(tmp_path: Path) -> None:
+    junk = tmp_path / "random.npz"
+    junk.write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(DatasetError, match=r"random\.npz: not a readable npz file") as info:
+        load_demonstrations(junk)
+    assert "pickle" not in str(info.value)
+
+
+def test_a_header_claiming_a_huge_array_is_refused_before_allocating(tmp_path: Path) -> None:
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (10**6, 10**6)}
+    )
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("obs.npy", header.getvalue() + b"\0" * 64)
+    path = tmp_path / "huge.npz"
+    path.write_bytes(buf.getvalue())
+    with pytest.raises(DatasetError, match=r"huge\.npz: key 'obs' claims shape .*truncated"):
+        load_npz(path)
+
+
+def test_arrays_over_the_size_limit_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "d.npz"
+    path.write_bytes(_good_npz(tmp_path))
+    with pytest.raises(DatasetError, match=r"over the limit of 100 bytes"):
+        load_npz(path, max_bytes=100)
+
+
+def test_save_with_overwrite_replaces_only_irlkits_own_files(tmp_path: Path) -> None:
+    mine = save_demonstrations(tmp_path / "mine.npz", [_traj()], env_id="MountainCar-v0")
+    save_demonstrations(mine, [_traj(), _traj()], env_id="MountainCar-v0", overwrite=True)
+    assert len(load_demonstrations(mine)) == 2
+    with pytest.raises(FileExistsError, match="pass overwrite"):
+        save_demonstrations(mine, [_traj()], env_id="MountainCar-v0", overwrite=False)
+    theirs = tmp_path / "theirs.npz"
+    np.savez(theirs, x=np.arange(3))
+    with pytest.raises(FileExistsError, match="not a demonstrations file irlkit wrote"):
+        save_demonstrations(theirs, [_traj()], env_id="MountainCar-v0", overwrite=True)
+    with np.load(theirs) as z:
+        assert list(z.files) == ["x"]
+
+
+_KEYS = ["obs", "acts", "terminal", "indices", "rews", "irlkit_truncated", "irlkit_env_id"]
+_KEYS += ["irlkit_metadata", "irlkit_episode_meta", "infos", "other"]
+_DTYPES = ["f4", "f8", "i8", "u8", "i1", "?", "U5", "S3", "c16", "V4", "M8[s]", "m8[s]", "f2"]
+
+
+@st.composite
+def _arrays(draw: st.DrawFn) -> np.ndarray:
+    dtype = np.dtype(draw(st.sampled_from(_DTYPES)))
+    shape = tuple(draw(st.lists(st.integers(0, 4), max_size=3)))
+    n = int(np.prod(shape)) if shape else 1
+    raw = draw(st.binary(min_size=n * dtype.itemsize, max_size=n * dtype.itemsize))
+    return np.frombuffer(raw, dtype=dtype).reshape(shape) if n else np.zeros(shape, dtype)
+
+
+@st.composite
+def _npz_bytes(draw: st.DrawFn, good: bytes) -> bytes:
+    kind = draw(st.sampled_from(["mutate", "truncate", "arrays", "random", "pickle"]))
+    if kind == "random":
+        return draw(st.binary(max_size=600))
+    if kind == "truncate":
+        return good[: draw(st.integers(0, len(good)))]
+    if kind == "mutate":
+        body = bytearray(good)
+        for _ in range(draw(st.integers(1, 8))):
+            body[draw(st.integers(0, len(body) - 1))] = draw(st.integers(0, 255))
+        return bytes(body)
+    keys = draw(st.lists(st.sampled_from(_KEYS), max_size=8, unique=True))
+    if kind == "pickle":
+        objs = np.empty(2, dtype=object)
+        objs[:] = [{"a": 1}, None]
+        return _zip({k: objs for k in keys} or {"obs": objs}, pickle=True)
+    return _zip({k: draw(_arrays()) for k in keys})
+
+
+def test_the_npz_reader_raises_only_its_documented_errors(tmp_path: Path) -> None:
+    good = _good_npz(tmp_path)
+    path = tmp_path / "fuzz.npz"
+
+    @FUZZ
+    @given(data=_npz_bytes(good))
+    def check(data: bytes) -> None:
+        path.write_bytes(data)
+        try:
+            load_demonstrations(path)
+        except DatasetError as exc:
+            assert "fuzz.npz" in str(exc)
+
+    check()
