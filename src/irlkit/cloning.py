@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.special import expit
 
-from irlkit._io import atomic_dir, write_json
+from irlkit._io import atomic_dir, read_npz, write_json
 from irlkit.data.trajectory import Trajectory
 from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
 
@@ -259,7 +259,14 @@ class ClonedPolicy:
 
     @classmethod
     def load(cls, path: str | Path) -> ClonedPolicy:
-        """Read a folder written by :meth:`save`; ``ValueError`` naming the file and field."""
+        """Read a folder written by :meth:`save`; ``ValueError`` naming the file and field.
+
+        Everything is checked against the weights actually present before anything is built:
+        ``n_layers`` must be a positive integer no larger than the ``coef_*`` arrays in
+        ``weights.npz``, the layer widths must match those arrays, ``scale`` must be finite and
+        nonzero, ``classes`` at least two distinct integers; ``weights.npz`` is read within
+        :data:`POLICY_MAX_BYTES` and without pickle. Any other problem is a ``ValueError`` too.
+        """
         path = Path(path)
         cfg_path, w_path = path / CONFIG_FILE, path / WEIGHTS_FILE
         for p in (cfg_path, w_path):
@@ -268,37 +275,56 @@ class ClonedPolicy:
                     f"{p}: missing (a cloned policy is a folder with {CONFIG_FILE} "
                     f"and {WEIGHTS_FILE})"
                 )
-        try:
-            cfg = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{cfg_path}: not valid JSON ({exc})") from exc
-        if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
-            raise ValueError(f"{cfg_path}: field 'format' must be {FORMAT!r}")
-        for key in ("activation", "hidden_layer_sizes", "n_layers", "n_inputs", "classes"):
-            if key not in cfg:
-                raise ValueError(f"{cfg_path}: missing field {key!r}")
-        if cfg["activation"] not in _ACTIVATIONS:
-            raise ValueError(f"{cfg_path}: field 'activation' must be one of {_ACTIVATIONS}")
-        n_layers, n_in = int(cfg["n_layers"]), int(cfg["n_inputs"])
-        try:
-            with np.load(w_path, allow_pickle=False) as data:
-                arrays = {k: np.asarray(data[k]) for k in data.files}
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{w_path}: cannot read as npz without pickle ({exc})") from exc
+        cfg = _read_config(cfg_path)
+        arrays = read_npz(w_path, max_bytes=POLICY_MAX_BYTES)
+        n_coefs = sum(1 for k in arrays if k.startswith("coef_"))
+        n_layers = _config_int(cfg, "n_layers", cfg_path, lo=1, hi=2**62)
+        if n_layers > n_coefs:  # checked against the weights present, before any list is built
+            first = next(i for i in range(n_coefs + 1) if f"coef_{i}" not in arrays)
+            raise ValueError(
+                f"{w_path}: missing array 'coef_{first}' ({cfg_path} field 'n_layers' is "
+                f"{n_layers}; the file holds {n_coefs} coef_ arrays)"
+            )
+        n_in = _config_int(cfg, "n_inputs", cfg_path, lo=1, hi=POLICY_MAX_BYTES // 8)
+        hidden = cfg["hidden_layer_sizes"]
+        if (
+            not isinstance(hidden, list)
+            or len(hidden) != n_layers - 1
+            or not all(_is_int(h) and h >= 1 for h in hidden)
+        ):
+            raise ValueError(
+                f"{cfg_path}: field 'hidden_layer_sizes' must list {n_layers - 1} positive "
+                f"integers (n_layers is {n_layers}); got {_short(hidden)}"
+            )
+        cfg_classes = cfg["classes"]
+        if (
+            not isinstance(cfg_classes, list)
+            or len(cfg_classes) < 2
+            or not all(_is_int(c) for c in cfg_classes)
+            or len(set(cfg_classes)) != len(cfg_classes)
+        ):
+            raise ValueError(
+                f"{cfg_path}: field 'classes' must list at least two distinct integers; "
+                f"got {_short(cfg_classes)}"
+            )
         names = ["mean", "scale", "classes"]
         names += [f"{k}_{i}" for i in range(n_layers) for k in ("coef", "intercept")]
         for name in names:
             if name not in arrays:
                 raise ValueError(f"{w_path}: missing array {name!r}")
+            if arrays[name].dtype.kind not in "biuf":
+                raise ValueError(
+                    f"{w_path}: array {name!r} must be numeric; got dtype {arrays[name].dtype}"
+                )
         classes = arrays["classes"]
+        if classes.ndim != 1 or classes.dtype.kind not in "iu" or classes.tolist() != cfg_classes:
+            raise ValueError(f"{w_path}: array 'classes' does not match {cfg_path} field 'classes'")
         n_out = 1 if classes.shape[0] == 2 else classes.shape[0]
+        widths = [n_in, *(int(h) for h in hidden), n_out]
         expect: dict[str, tuple[int, ...]] = {"mean": (n_in,), "scale": (n_in,)}
-        width = n_in
         for i in range(n_layers):
-            nxt = int(arrays[f"intercept_{i}"].shape[0]) if i < n_layers - 1 else n_out
-            expect[f"coef_{i}"] = (width, nxt)
-            expect[f"intercept_{i}"] = (nxt,)
-            width = nxt
+            expect[f"coef_{i}"] = (widths[i], widths[i + 1])
+            expect[f"intercept_{i}"] = (widths[i + 1],)
         for name, shape in expect.items():
             if arrays[name].shape != shape:
                 raise ValueError(
@@ -306,28 +332,84 @@ class ClonedPolicy:
                 )
             if not np.all(np.isfinite(arrays[name])):
                 raise ValueError(f"{w_path}: array {name!r} has NaN or infinite values")
-        if classes.ndim != 1 or classes.tolist() != list(cfg["classes"]):
-            raise ValueError(f"{w_path}: array 'classes' does not match {cfg_path} field 'classes'")
+        if np.any(arrays["scale"] == 0):
+            i = int(np.flatnonzero(arrays["scale"] == 0)[0])
+            raise ValueError(f"{w_path}: array 'scale' is 0 at index {i}; scales must be nonzero")
         obj = cls(
-            tuple(int(h) for h in cfg["hidden_layer_sizes"]),
+            tuple(int(h) for h in hidden),
             activation=str(cfg["activation"]),
-            test_fraction=float(cfg.get("test_fraction", 0.2)),
-            max_iter=int(cfg.get("max_iter", 500)),
-            alpha=float(cfg.get("alpha", 1e-4)),
-            seed=int(cfg.get("seed", 0)),
+            test_fraction=_config_float(cfg, "test_fraction", cfg_path, 0.2),
+            max_iter=_config_int(cfg, "max_iter", cfg_path, lo=0, hi=2**62, default=500),
+            alpha=_config_float(cfg, "alpha", cfg_path, 1e-4),
+            seed=_config_int(cfg, "seed", cfg_path, lo=-(2**63), hi=2**63 - 1, default=0),
         )
         obj.mean_ = arrays["mean"].astype(np.float64)
         obj.scale_ = arrays["scale"].astype(np.float64)
         obj.classes_ = classes.astype(np.int64)
         obj.coefs_ = [arrays[f"coef_{i}"].astype(np.float64) for i in range(n_layers)]
         obj.intercepts_ = [arrays[f"intercept_{i}"].astype(np.float64) for i in range(n_layers)]
-        obj.n_samples_ = int(cfg.get("n_samples", 0))
+        obj.n_samples_ = _config_int(cfg, "n_samples", cfg_path, lo=0, hi=2**62, default=0)
         # A missing accuracy (JSON null: NaN was written) is NaN; 0.0 stays 0.0.
-        train_acc, test_acc = cfg.get("train_accuracy"), cfg.get("test_accuracy")
-        obj.train_accuracy_ = float("nan") if train_acc is None else float(train_acc)
-        obj.test_accuracy_ = float("nan") if test_acc is None else float(test_acc)
-        obj.metadata_ = dict(cfg.get("metadata") or {})
+        obj.train_accuracy_ = _config_float(cfg, "train_accuracy", cfg_path, float("nan"))
+        obj.test_accuracy_ = _config_float(cfg, "test_accuracy", cfg_path, float("nan"))
+        meta = cfg.get("metadata") or {}
+        if not isinstance(meta, dict):
+            raise ValueError(f"{cfg_path}: field 'metadata' must be a JSON object")
+        obj.metadata_ = dict(meta)
         return obj
+
+
+#: Bound on the size of a cloned policy's ``weights.npz`` arrays (uncompressed) and config.
+POLICY_MAX_BYTES = 256 << 20
+CONFIG_MAX_BYTES = 1 << 20
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _read_config(cfg_path: Path) -> dict[str, Any]:
+    if cfg_path.stat().st_size > CONFIG_MAX_BYTES:
+        raise ValueError(f"{cfg_path}: over {CONFIG_MAX_BYTES} bytes; not a cloned policy's config")
+    try:
+        cfg = json.loads(cfg_path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{cfg_path}: not UTF-8 text ({exc})") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ValueError(f"{cfg_path}: not valid JSON ({exc})") from None
+    if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
+        raise ValueError(f"{cfg_path}: field 'format' must be {FORMAT!r}")
+    for key in ("activation", "hidden_layer_sizes", "n_layers", "n_inputs", "classes"):
+        if key not in cfg:
+            raise ValueError(f"{cfg_path}: missing field {key!r}")
+    if not isinstance(cfg["activation"], str) or cfg["activation"] not in _ACTIVATIONS:
+        raise ValueError(f"{cfg_path}: field 'activation' must be one of {_ACTIVATIONS}")
+    return cfg
+
+
+def _config_int(
+    cfg: dict[str, Any], key: str, cfg_path: Path, *, lo: int, hi: int, default: int | None = None
+) -> int:
+    value: Any = cfg.get(key, default)
+    if not _is_int(value) or not lo <= value <= hi:
+        raise ValueError(
+            f"{cfg_path}: field {key!r} must be an integer in [{lo}, {hi}]; got {_short(value)}"
+        )
+    return int(value)
+
+
+def _config_float(cfg: dict[str, Any], key: str, cfg_path: Path, default: float) -> float:
+    value = cfg.get(key)
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{cfg_path}: field {key!r} must be a number; got {_short(value)}")
+    return float(value)
 
 
 class _StatePolicy:
