@@ -69,3 +69,21 @@ def test_bad_policy_named() -> None:
         evaluate_policy(mdp, np.array([0, 1, 0]))
     with pytest.raises(ValueError, match=r"policy\[1\] = 5 is not an action"):
         evaluate_policy(mdp, np.array([0, 5]))
+
+
+def test_float32_rows_off_by_rounding_are_accepted_and_renormalised() -> None:
+    rng = np.random.default_rng(3)
+    P = rng.random((2, 7, 7)).astype(np.float32)
+    P /= P.sum(axis=2, keepdims=True)  # float32 rows: off from 1 by a few 1e-8
+    off = np.abs(P.astype(np.float64).sum(axis=2) - 1.0).max()
+    assert 1e-9 < off < 1e-6
+    mdp = FiniteMDP(P, 0.9, initial=np.full(7, 1 / 7, dtype=np.float32))
+    np.testing.assert_allclose(mdp.P.sum(axis=2), 1.0, atol=1e-15)
+    bad = P.astype(np.float64)
+    bad[0, 0, 0] += 3e-8  # float64 rows keep the strict tolerance
+    with pytest.raises(ValueError, match=r"P\[0, 0\] sums to"):
+        FiniteMDP(bad, 0.9)
+    far = P.copy()
+    far[1, 2, 0] += np.float32(1e-4)
+    with pytest.raises(ValueError, match=r"P\[1, 2\] sums to .*tolerance 9.54e-07"):
+        FiniteMDP(far, 0.9)

@@ -8,6 +8,7 @@ state the agent is in, so ``V = R + gamma * P_pi V`` (NR00's convention).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -19,12 +20,23 @@ IntArray = NDArray[np.int64]
 ROW_SUM_TOLERANCE = 1e-9
 
 
+def row_sum_tolerance(dtype: np.dtype[Any] | type) -> float:
+    """How far a probability row stored in ``dtype`` may sum from 1: 1e-9 for float64, else
+    eight units of that precision (float32: 9.5e-7), since storing each entry rounds it."""
+    dt = np.dtype(dtype)
+    if dt.kind != "f":
+        return ROW_SUM_TOLERANCE
+    return max(ROW_SUM_TOLERANCE, 8.0 * float(np.finfo(dt).eps))
+
+
 @dataclass(frozen=True, eq=False)
 class FiniteMDP:
     """A finite MDP with state rewards.
 
     Attributes:
-        P: ``(A, S, S)`` transition tensor; every row ``P[a, s]`` sums to 1 within 1e-9.
+        P: ``(A, S, S)`` transition tensor; every row ``P[a, s]`` sums to 1 within 1e-9 (for
+            float64 input; lower precision gets :func:`row_sum_tolerance` of its dtype, and its
+            rows are renormalised in float64).
         gamma: discount in ``[0, 1)``.
         initial: ``(S,)`` start distribution (uniform when not given).
         reward: ``(S,)`` state reward, optional (IRL problems have none).
@@ -37,7 +49,9 @@ class FiniteMDP:
     state_names: tuple[str, ...] | None = field(default=None)
 
     def __post_init__(self) -> None:
-        P = np.asarray(self.P, dtype=np.float64)
+        raw = np.asarray(self.P)
+        tol = row_sum_tolerance(raw.dtype)
+        P = raw.astype(np.float64)
         if P.ndim != 3 or P.shape[1] != P.shape[2]:
             raise ValueError(f"P must have shape (A, S, S); got {P.shape}")
         if P.shape[0] < 1 or P.shape[1] < 1:
@@ -48,12 +62,12 @@ class FiniteMDP:
             a, s, t = np.argwhere(P < 0)[0]
             raise ValueError(f"P[{a}, {s}, {t}] = {P[a, s, t]} is negative")
         sums = P.sum(axis=2)
-        bad = np.abs(sums - 1.0) > ROW_SUM_TOLERANCE
+        bad = np.abs(sums - 1.0) > tol
         if bad.any():
             a, s = np.argwhere(bad)[0]
-            raise ValueError(
-                f"P[{a}, {s}] sums to {sums[a, s]!r}, not 1 (tolerance {ROW_SUM_TOLERANCE})"
-            )
+            raise ValueError(f"P[{a}, {s}] sums to {sums[a, s]!r}, not 1 (tolerance {tol:.3g})")
+        if tol > ROW_SUM_TOLERANCE:
+            P = P / sums[:, :, None]
         gamma = float(self.gamma)
         if not 0.0 <= gamma < 1.0:
             raise ValueError(f"gamma must be in [0, 1); got {self.gamma}")
@@ -63,10 +77,16 @@ class FiniteMDP:
         if self.initial is None:
             object.__setattr__(self, "initial", np.full(S, 1.0 / S))
         else:
-            init = np.asarray(self.initial, dtype=np.float64)
+            raw_init = np.asarray(self.initial)
+            init = raw_init.astype(np.float64)
             if init.shape != (S,):
                 raise ValueError(f"initial must have shape ({S},); got {init.shape}")
-            if np.any(init < 0) or abs(init.sum() - 1.0) > ROW_SUM_TOLERANCE:
+            init_tol = row_sum_tolerance(raw_init.dtype)
+            if (
+                not np.all(np.isfinite(init))
+                or np.any(init < 0)
+                or abs(init.sum() - 1.0) > init_tol
+            ):
                 raise ValueError("initial must be a probability distribution (>= 0, sums to 1)")
             object.__setattr__(self, "initial", init)
         if self.reward is not None:
