@@ -138,3 +138,27 @@ def test_property_expert_optimal_for_some_reward(problem, lam) -> None:
     assert est.result_.max_violation <= 1e-7
     Q = value_iteration(mdp, est.reward_).Q
     assert maximisers(Q, rtol=1e-7)[np.arange(mdp.n_states), pi].all()
+
+
+def _swap_mdp() -> tuple[FiniteMDP, np.ndarray]:
+    """Two states; action 0 stays, action 1 moves to the other state. The expert always moves,
+    which is optimal only when both states are worth the same (a constant reward)."""
+    stay = np.eye(2)
+    move = np.array([[0.0, 1.0], [1.0, 0.0]])
+    return FiniteMDP(np.stack([stay, move]), 0.9), np.array([1, 1])
+
+
+def test_a_constant_answer_is_flagged_degenerate() -> None:
+    mdp, policy = _swap_mdp()
+    est = FiniteLPIRL(lam=0.0).fit(mdp, policy)
+    assert "Optimal" in est.result_.status
+    assert np.ptp(est.reward_) < 1e-9  # every policy is optimal under this reward
+    assert est.degenerate_ and est.result_.degenerate
+    grid = nr00_gridworld(gamma=0.9)
+    assert not FiniteLPIRL(lam=0.0).fit(grid, value_iteration(grid).policy).degenerate_
+
+
+def test_auto_lambda_raises_when_no_non_degenerate_reward_exists() -> None:
+    mdp, policy = _swap_mdp()
+    with pytest.raises(ValueError, match="no non-degenerate reward exists"):
+        FiniteLPIRL(lam="auto").fit(mdp, policy)

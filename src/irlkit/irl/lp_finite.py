@@ -28,6 +28,10 @@ FloatArray = NDArray[np.float64]
 
 #: Rewards with an L1 norm at or below this count as zero (the phase transition's "R = 0").
 ZERO_REWARD_NORM = 1e-8
+#: A solution is degenerate when its summed minimum margin is at most this times ``r_max * S``:
+#: no state then prefers the expert's action strictly (a constant reward, under which every
+#: policy is optimal, is the typical case), so the reward says nothing about the policy.
+DEGENERATE_MARGIN = 1e-7
 
 
 def margin_matrix(
@@ -67,6 +71,9 @@ class FiniteLPResult:
         status: HiGHS's status message.
         max_violation: the certificate: the largest violation of any constraint or bound.
         min_margin: ``(S,)`` the expert's smallest margin over a deviation in each state.
+        degenerate: True when no state prefers the expert's action strictly (summed minimum
+            margin at most ``DEGENERATE_MARGIN * r_max * S``): e.g. a constant or zero reward,
+            under which every policy is optimal. "Optimal" then certifies nothing about the policy.
     """
 
     reward: FloatArray
@@ -77,6 +84,7 @@ class FiniteLPResult:
     status: str
     max_violation: float
     min_margin: FloatArray
+    degenerate: bool = False
 
 
 def solve_finite_lp(
@@ -126,6 +134,7 @@ def _solve(
     np.minimum.at(min_margin, owner, margins)
     sum_min = float(np.sum(min_margin))
     l1 = float(np.sum(np.abs(R)))
+    degenerate = sum_min <= DEGENERATE_MARGIN * r_max * S
     return FiniteLPResult(
         reward=R,
         lam=lam,
@@ -135,6 +144,7 @@ def _solve(
         status=sol.status,
         max_violation=sol.max_violation,
         min_margin=min_margin,
+        degenerate=bool(degenerate),
     )
 
 
@@ -164,8 +174,9 @@ def find_phase_transition(
     """Bisect for ``lambda0``, above which the LP's solution is ``R = 0``.
 
     The bracket starts at ``[0, 1]`` and doubles its upper end until the reward vanishes, then
-    halves until ``hi - lo <= rtol * hi``. Raises ``ValueError`` when even ``lam = 0`` gives R = 0
-    (the expert is optimal only for the trivial reward, so there is no transition).
+    halves until ``hi - lo <= rtol * hi``. Raises ``ValueError`` when even ``lam = 0`` gives a
+    degenerate answer (R = 0 or a constant: the expert is optimal for no reward that prefers its
+    actions anywhere, so there is no transition to find), after one solve.
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1); got {rtol}")
@@ -177,8 +188,13 @@ def find_phase_transition(
         return res.l1_norm <= ZERO_REWARD_NORM
 
     evaluations = 1
-    if is_zero(0.0):
-        raise ValueError("the LP gives R = 0 even at lam = 0: the expert is optimal only for R = 0")
+    first = _solve(M, owner, S, lam=0.0, r_max=r_max, method=method)
+    if first.degenerate or first.l1_norm <= ZERO_REWARD_NORM:
+        raise ValueError(
+            "no non-degenerate reward exists: at lam = 0 the LP's best reward makes no state "
+            f"prefer the expert's action (summed minimum margin {first.sum_min_margin:.3g}); the "
+            "policy is optimal only for constant rewards, under which every policy is optimal"
+        )
     lo, hi = 0.0, 1.0
     while not is_zero(hi):
         evaluations += 1
@@ -217,6 +233,8 @@ class FiniteLPIRL:
         lam_: the lambda used.
         lambda0_: the phase transition estimate (``None`` unless ``lam="auto"``).
         result_: the full :class:`FiniteLPResult`.
+        degenerate_: ``result_.degenerate``: True when the reward makes no state prefer the
+            expert's action (a constant reward, say); ``lam="auto"`` raises instead.
     """
 
     lam: float | Literal["auto"] = 0.0
@@ -229,6 +247,7 @@ class FiniteLPIRL:
     lambda0_: float | None = field(init=False, repr=False)
     result_: FiniteLPResult = field(init=False, repr=False)
     transition_: PhaseTransition | None = field(init=False, repr=False)
+    degenerate_: bool = field(init=False, repr=False)
 
     def fit(self, mdp: FiniteMDP, policy: NDArray[np.int64]) -> FiniteLPIRL:
         """Recover a reward under which ``policy`` is optimal in ``mdp``; returns ``self``."""
@@ -247,5 +266,6 @@ class FiniteLPIRL:
             self.transition_ = None
         self.result_ = solve_finite_lp(mdp, policy, lam=lam, r_max=self.r_max, method=self.method)
         self.reward_ = self.result_.reward
+        self.degenerate_ = self.result_.degenerate
         self.lam_ = lam
         return self
