@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import irlkit.irl.maxent as me
 from irlkit.irl.maxent import (
     MaxCausalEntIRL,
     MaxEntIRL,
@@ -152,7 +153,7 @@ def test_discounted_recovery_from_expected_counts(cls: type) -> None:
         q = maxent_soft_vi(P, r_true, 0.9).joint
         assert q is not None
         N = mass[:, None, None] * q
-    est = cls(gtol=1e-12).fit(mdp, N)
+    est = cls(gtol=1e-12, l2=0.0).fit(mdp, N)
     np.testing.assert_allclose(_centre(est.reward_), _centre(r_true), atol=1e-5)
     assert est.converged_
     assert est.history_[-1] <= est.history_[0]
@@ -167,7 +168,9 @@ def test_finite_horizon_recovery_matches_feature_expectations() -> None:
     init = np.full(S, 1 / S)
     sol = mce_partition_fh(P, feats @ theta_true, T)
     counts = 500.0 * visitation_fh(P, sol.pi, init)
-    est = MaxCausalEntIRL(features=feats, horizon=T, gtol=1e-12).fit(FiniteMDP(P, 0.9), counts)
+    est = MaxCausalEntIRL(features=feats, horizon=T, gtol=1e-12, l2=0.0, gamma=1.0).fit(
+        FiniteMDP(P, 0.9), counts
+    )
     np.testing.assert_allclose(est.theta_, theta_true, atol=1e-5)
     assert est.policy_.shape == (T, S, A)
 
@@ -252,7 +255,6 @@ def test_sparse_and_dense_solves_agree() -> None:
 
 
 def test_history_reuses_the_last_evaluation(monkeypatch: pytest.MonkeyPatch) -> None:
-    import irlkit.irl.maxent as me
 
     rng = np.random.default_rng(8)
     S, A = 5, 2
@@ -297,3 +299,69 @@ def test_state_rewards_must_be_finite() -> None:
             maxent_soft_vi(P, bad, 0.9)
     with pytest.raises(ValueError, match="NaN or infinite"):
         mce_soft_vi(P, np.full((3, 2), np.nan), 0.9)
+
+
+def _gridworld_demos(T: int = 10, n: int = 100) -> tuple[FiniteMDP, np.ndarray]:
+    """``n`` sampled trajectories of NR00's grid world under its deterministic expert."""
+    from irlkit.envs.gridworld import nr00_gridworld
+    from irlkit.mdp import value_iteration
+
+    mdp = nr00_gridworld(gamma=0.9)
+    pi = value_iteration(mdp).policy
+    rng = np.random.default_rng(0)
+    S, A = mdp.n_states, mdp.n_actions
+    states, actions = np.zeros((n, T), dtype=np.int64), np.zeros((n, T), dtype=np.int64)
+    for ep in range(n):
+        s = int(rng.integers(S))
+        for t in range(T):
+            states[ep, t], actions[ep, t] = s, pi[s]
+            s = int(rng.choice(S, p=mdp.P[pi[s], s]))
+    return mdp, time_indexed_counts(states, actions, S, A)
+
+
+def test_the_default_keeps_rewards_bounded_and_a_diverging_fit_is_not_converged() -> None:
+    mdp, counts = _gridworld_demos()
+    free = MaxCausalEntIRL(horizon=10, l2=0.0).fit(mdp, counts)
+    assert free.reward_range_ > 1e6  # the unregularised fit drifts toward infinity
+    assert not free.converged_ and "no finite maximiser" in free.message_
+    est = MaxCausalEntIRL(horizon=10).fit(mdp, counts)  # default l2 = DEFAULT_L2 > 0
+    assert est.l2 == me.DEFAULT_L2 > 0
+    assert est.converged_ and est.grad_norm_ <= est.tol
+    assert np.all(np.isfinite(est.reward_)) and est.reward_range_ < me.MAX_REWARD_RANGE
+    assert est.policy_[counts > 0].min() > 0  # every demonstrated action keeps probability > 0
+
+
+def test_converged_means_a_small_gradient_whatever_lbfgs_says(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    rng = np.random.default_rng(4)
+    P = random_mdp(rng, 6, 3)
+    N = 1000.0 * mce_soft_vi(P, rng.normal(size=6), 0.9).pi[:, :, None] * P.transpose(1, 0, 2)
+    real_minimize = me.minimize
+
+    def abnormal(*args, **kwargs):  # type: ignore[no-untyped-def]
+        res = real_minimize(*args, **kwargs)
+        res.success, res.message = False, "ABNORMAL_TERMINATION_IN_LNSRCH"
+        return res
+
+    monkeypatch.setattr(me, "minimize", abnormal)
+    est = MaxCausalEntIRL(l2=0.0).fit(FiniteMDP(P, 0.9), N)
+    assert est.grad_norm_ < 1e-6 and est.converged_  # at the optimum: converged
+    early = MaxCausalEntIRL(l2=0.0, max_iter=1).fit(FiniteMDP(P, 0.9), N)
+    assert early.grad_norm_ > early.tol and not early.converged_
+
+
+def test_the_finite_horizon_path_honours_the_discount() -> None:
+    rng = np.random.default_rng(5)
+    S, A, T = 5, 2, 6
+    P = random_mdp(rng, S, A)
+    feats = rng.normal(size=(S, 3))
+    theta_true = np.array([0.5, -1.0, 0.3])
+    sol = mce_partition_fh(P, feats @ theta_true, T, 0.8)
+    counts = 500.0 * visitation_fh(P, sol.pi, np.full(S, 1 / S))
+    mdp = FiniteMDP(P, 0.8)
+    est = MaxCausalEntIRL(features=feats, horizon=T, gtol=1e-12, l2=0.0).fit(mdp, counts)
+    np.testing.assert_allclose(est.theta_, theta_true, atol=1e-5)
+    np.testing.assert_allclose(est.policy_, mce_partition_fh(P, est.reward_, T, 0.8).pi)
+    with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\) for the discounted"):
+        MaxCausalEntIRL(gamma=1.0).fit(mdp, np.ones((S, A, S)))

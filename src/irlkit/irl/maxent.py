@@ -10,7 +10,9 @@ Models (write ``r = phi @ theta``):
 
 * MCE (Ziebart, Bagnell & Dey 2010, soft Bellman equations of their section 5):
   ``Q(s, a) = r(s, a) + gamma * sum_s' P(s'|s, a) V(s')``, ``V(s) = log sum_a exp Q(s, a)``,
-  ``pi(a|s) = exp(Q(s, a) - V(s))``. Finite horizon: ``V_T = 0`` and ``gamma = 1`` by default.
+  ``pi(a|s) = exp(Q(s, a) - V(s))``. Finite horizon: ``V_T = 0``; the estimators use the MDP's
+  ``gamma`` unless given ``gamma`` (``1.0`` for the undiscounted model, which ``FiniteMDP`` cannot
+  hold); the pure functions take ``gamma = 1`` by default.
 * MaxEnt (Ziebart, Maas, Bagnell & Dey 2008, Algorithm 1, backward pass in log space): the
   distribution over trajectories ``p(zeta) ∝ prod P(s'|s, a) exp(sum r)`` (their eq. 4), whose
   partition function satisfies ``V(s) = log sum_a sum_s' P(s'|s, a) exp(r(s, a) + gamma V(s'))``;
@@ -21,9 +23,14 @@ Models (write ``r = phi @ theta``):
 
 Objectives (minimised, mean over the data, plus ``l2 / 2 * |theta|^2``):
 
-* finite horizon ``T``: the dual ``E_{s0~D}[V_0(s0)] - theta . F~ / n`` (the negative
-  log-likelihood of the ``n`` demonstrations up to a constant; convex, Ziebart 2010 Thm. 3 /
-  Ziebart 2008 eq. 6). Gradient: expected minus empirical feature counts.
+* finite horizon ``T``: the dual ``E_{s0~D}[V_0(s0)] - theta . F~ / n`` (convex; Ziebart 2010
+  Thm. 3 / Ziebart 2008 eq. 6), with features discounted by ``gamma**t`` when the MDP's
+  ``gamma`` is below 1. Gradient: expected minus empirical feature counts, so its minimiser
+  matches the demonstrations' feature counts. It equals the mean negative (causal)
+  log-likelihood of the ``n`` demonstrations only for deterministic dynamics and ``gamma = 1``
+  (then ``sum_t log pi_t(a_t|s_t)`` telescopes to ``theta . F(zeta) - V_0(s_0)``); with stochastic
+  dynamics the two differ by ``sum_t (E_P[V_{t+1}] - V_{t+1}(s_{t+1}))``, a theta-dependent term
+  that vanishes only in expectation over the dynamics.
 * discounted: the negative causal log-likelihood of every observed step,
   ``-(1/N) sum N(s, a) log pi(a|s)`` for MCE and ``-(1/N) sum N(s, a, s') log q(a, s'|s)`` for
   MaxEnt. Each step counts as the start of its own demonstration, so long logs (hours of minutes
@@ -33,6 +40,12 @@ Objectives (minimised, mean over the data, plus ``l2 / 2 * |theta|^2``):
 Identification: a constant added to a state reward (discounted or finite horizon) leaves every
 policy unchanged, and state-action rewards are identified only up to potential shaping; use ``l2``
 or compare rewards after centring.
+
+Boundedness: when the data never show some action (a deterministic expert), the likelihood has
+no finite maximiser and, with ``l2 = 0``, L-BFGS drives rewards apart without bound (to 1e15 on
+NR00's grid world) until demonstrated actions get probability 0 in float64. The estimators'
+default ``l2`` is therefore :data:`DEFAULT_L2` (``1e-3`` per step), a Gaussian prior that keeps
+every reward finite; pass ``l2=0`` for the unregularised maximum-likelihood fit.
 """
 
 from __future__ import annotations
@@ -55,6 +68,15 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 Kind = Literal["mce", "maxent"]
+
+#: Default weight of ``l2 / 2 * |theta|^2``: keeps rewards bounded when the data never show an
+#: action (see the module docstring).
+DEFAULT_L2 = 1e-3
+#: Default bound on the final gradient's largest entry for ``converged_``.
+DEFAULT_TOL = 1e-6
+#: A reward range above this (nats) makes float64 probabilities underflow to 0: a fit that gets
+#: there has drifted toward an infinite maximiser and is not reported as converged.
+MAX_REWARD_RANGE = 700.0
 
 
 @dataclass(frozen=True)
@@ -457,16 +479,20 @@ class _SoftIRL:
         *,
         features: FloatArray | None = None,
         horizon: int | None = None,
-        l2: float = 0.0,
+        l2: float = DEFAULT_L2,
         max_iter: int = 500,
         gtol: float = 1e-9,
+        tol: float = DEFAULT_TOL,
         theta0: FloatArray | None = None,
+        gamma: float | None = None,
     ) -> None:
+        self.gamma = gamma
         self.features = features
         self.horizon = horizon
         self.l2 = l2
         self.max_iter = max_iter
         self.gtol = gtol
+        self.tol = tol
         self.theta0 = theta0
 
     def fit(self, mdp: FiniteMDP, counts: FloatArray) -> _SoftIRL:
@@ -482,8 +508,18 @@ class _SoftIRL:
         c = np.asarray(counts, dtype=np.float64)
         if np.any(~np.isfinite(c)) or np.any(c < 0):
             raise ValueError("counts must be finite and non-negative")
-        if self.l2 < 0:
-            raise ValueError(f"l2 must be >= 0; got {self.l2}")
+        if not np.isfinite(self.l2) or self.l2 < 0:
+            raise ValueError(f"l2 must be a finite number >= 0; got {self.l2}")
+        if not np.isfinite(self.tol) or self.tol <= 0:
+            raise ValueError(f"tol must be a finite number > 0; got {self.tol}")
+        gamma = mdp.gamma if self.gamma is None else float(self.gamma)
+        top = 1.0 if self.horizon is not None else np.nextafter(1.0, 0.0)
+        if not 0.0 <= gamma <= top:
+            raise ValueError(
+                f"gamma must be in [0, {'1]' if self.horizon is not None else '1)'} for "
+                f"{'a finite horizon' if self.horizon is not None else 'the discounted model'}; "
+                f"got {gamma}"
+            )
         if self.horizon is None:
             if c.shape == (S, A) and self._kind == "mce":
                 c = np.concatenate([c[:, :, None], np.zeros((S, A, S - 1))], axis=2)
@@ -491,7 +527,6 @@ class _SoftIRL:
                 raise ValueError(
                     f"counts have shape {c.shape}; expected ({S}, {A}, {S}) N(s, a, s')"
                 )
-            gamma = mdp.gamma
             cache: dict[str, FloatArray] = {}
 
             def f(th: FloatArray) -> tuple[float, FloatArray]:
@@ -503,7 +538,7 @@ class _SoftIRL:
                 raise ValueError(f"counts have shape {c.shape}; expected ({T}, {S}, {A}) N_t(s, a)")
 
             def f(th: FloatArray) -> tuple[float, FloatArray]:
-                return finite_horizon_objective(th, mdp.P, phi, c, self._kind)
+                return finite_horizon_objective(th, mdp.P, phi, c, self._kind, gamma)
 
         if c.sum() <= 0:
             raise ValueError("counts are all zero: no demonstrations")
@@ -546,15 +581,30 @@ class _SoftIRL:
             solver: Callable[..., SoftSolution] = (
                 mce_soft_vi if self._kind == "mce" else maxent_soft_vi
             )
-            self.policy_ = solver(mdp.P, r_sa, mdp.gamma).pi
+            self.policy_ = solver(mdp.P, r_sa, gamma).pi
         else:
             solver = mce_partition_fh if self._kind == "mce" else maxent_partition_fh
-            self.policy_ = solver(mdp.P, r_sa, int(self.horizon)).pi
+            self.policy_ = solver(mdp.P, r_sa, int(self.horizon), gamma).pi
+        final_grad = np.asarray(res.jac, dtype=np.float64)  # the gradient at res.x
         self.objective_ = float(res.fun)
         self.history_ = np.asarray(history)
         self.n_iter_ = int(res.nit)
-        self.converged_ = bool(res.success)
-        self.message_ = str(res.message)
+        self.grad_norm_ = float(np.max(np.abs(final_grad))) if final_grad.size else 0.0
+        self.reward_range_ = float(np.ptp(r_sa))
+        small = bool(np.isfinite(self.grad_norm_) and self.grad_norm_ <= self.tol)
+        bounded = bool(np.isfinite(self.reward_range_) and self.reward_range_ <= MAX_REWARD_RANGE)
+        self.converged_ = small and bounded
+        if not bounded:
+            self.message_ = (
+                f"rewards drifted {self.reward_range_:.3g} nats apart (over {MAX_REWARD_RANGE}): "
+                "the likelihood has no finite maximiser; use l2 > 0"
+            )
+        elif not small:
+            self.message_ = (
+                f"gradient {self.grad_norm_:.3g} is above tol {self.tol:g} ({res.message})"
+            )
+        else:
+            self.message_ = f"gradient {self.grad_norm_:.3g} <= tol {self.tol:g} ({res.message})"
         return self
 
 
@@ -564,14 +614,24 @@ class MaxCausalEntIRL(_SoftIRL):
     Args:
         features: None (one-hot state reward), ``(S, d)`` state features or ``(S, A, d)``
             state-action features; the reward is ``features @ theta_``.
-        horizon: None for the discounted infinite-horizon model (``mdp.gamma``), else ``T``.
-        l2: weight of ``l2 / 2 * |theta|^2`` added to the mean negative log-likelihood.
+        horizon: None for the discounted infinite-horizon model, else ``T``.
+        gamma: the discount; None (default) uses ``mdp.gamma`` on both paths. ``FiniteMDP``
+            holds ``gamma < 1`` only, so the undiscounted finite-horizon model (Ziebart 2008)
+            needs ``gamma=1.0`` here; the discounted path needs ``gamma < 1``.
+        l2: weight of ``l2 / 2 * |theta|^2`` added to the mean negative log-likelihood
+            (default :data:`DEFAULT_L2` = 1e-3, which keeps rewards bounded when the data never
+            show some action; 0 for the unregularised fit, which may diverge).
         max_iter, gtol: L-BFGS-B limits (scipy.optimize.minimize on the exact gradient).
+        tol: ``converged_`` requires the final gradient's largest entry to be at most this
+            (default :data:`DEFAULT_TOL` = 1e-6), whatever L-BFGS-B's own stopping reason.
         theta0: starting point (zeros by default).
 
     Attributes after ``fit``: ``theta_`` (d,), ``reward_`` ((S,) for state features, (S, A)
     otherwise), ``policy_`` (soft-optimal, (S, A) or (T, S, A)), ``objective_``, ``history_``
-    (objective per L-BFGS iteration), ``n_iter_``, ``converged_``, ``message_``.
+    (objective per L-BFGS iteration), ``n_iter_``, ``grad_norm_`` (largest entry of the final
+    gradient), ``reward_range_`` (nats), ``converged_`` (True exactly when ``grad_norm_ <= tol``
+    and ``reward_range_ <= MAX_REWARD_RANGE``: a fit whose rewards drifted toward infinity is
+    not converged even when its gradient vanished), ``message_``.
     """
 
     _kind: Kind = "mce"
