@@ -119,3 +119,16 @@ def test_degenerate_inputs() -> None:
         solve_sampled_lp(np.ones((2, 1, 1)), penalty=0.5)
     with pytest.raises(ValueError, match=r"expert_actions\[1\] = 3"):
         beta_from_successor_values(np.zeros((2, 3, 1)), np.array([0, 3]))
+
+
+@pytest.mark.parametrize("solver", ["highs", "structured"])
+def test_alpha_zero_is_flagged_degenerate(solver: str) -> None:
+    from irlkit.irl.lp_sampled import solve_eq13
+
+    # one state prefers the expert under alpha_0 > 0, another under alpha_0 < 0 (penalised
+    # twice): the best weight is 0, a reward under which every policy is optimal
+    beta = np.array([[[1.0]], [[-1.0]]])
+    res = solve_eq13(beta, penalty=2.0, solver=solver)
+    assert abs(res.alpha[0]) < 1e-9 and res.degenerate
+    assert not solve_eq13(np.array([[[2.0]]]), solver=solver).degenerate
+    assert solve_sampled_lp(np.zeros((5, 2, 3))).degenerate

@@ -82,6 +82,10 @@ def check_actions(actions: IntArray, n: int, n_actions: int) -> IntArray:
     return pi
 
 
+#: Weights at or below this in absolute value count as zero for :attr:`SampledLPResult.degenerate`.
+ALPHA_ZERO_ATOL = 1e-9
+
+
 @dataclass(frozen=True)
 class SampledLPResult:
     """The solution of the sampled-state LP.
@@ -115,6 +119,12 @@ class SampledLPResult:
     max_violation: float
     penalty: float
     certificate: Any = None
+
+    @property
+    def degenerate(self) -> bool:
+        """True when ``alpha`` is 0 (every entry at most ``ALPHA_ZERO_ATOL``): the reward is zero,
+        every policy is optimal under it, and "Optimal" says nothing about the expert."""
+        return bool(np.max(np.abs(self.alpha), initial=0.0) <= ALPHA_ZERO_ATOL)
 
     @property
     def satisfied_fraction(self) -> float:

@@ -79,6 +79,8 @@ class SampledLPIRL:
         alpha_: ``(d,)`` reward weights.
         reward_: :class:`LinearReward` with ``alpha_``.
         result_: :class:`SampledLPResult` (objective, margins, certificate, counts).
+        degenerate_: ``result_.degenerate``: True when ``alpha_`` is 0 (no reward found that
+            prefers the expert anywhere; every policy is optimal under it).
         successor_values_: ``(n, A, d)`` the value basis at every successor.
         beta_: ``(n, A - 1, d)``.
         expert_actions_: ``(n,)``.
@@ -96,6 +98,7 @@ class SampledLPIRL:
     alpha_: FloatArray = field(init=False, repr=False)
     reward_: LinearReward = field(init=False, repr=False)
     result_: SampledLPResult = field(init=False, repr=False)
+    degenerate_: bool = field(init=False, repr=False)
     successor_values_: FloatArray = field(init=False, repr=False)
     beta_: FloatArray = field(init=False, repr=False)
     expert_actions_: IntArray = field(init=False, repr=False)
@@ -146,5 +149,6 @@ class SampledLPIRL:
         self.beta_ = beta
         self.expert_actions_ = pi
         self.alpha_ = self.result_.alpha
+        self.degenerate_ = self.result_.degenerate
         self.reward_ = LinearReward(features, self.alpha_)
         return self
