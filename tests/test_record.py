@@ -170,10 +170,13 @@ def test_importing_play_keeps_matplotlib_backend() -> None:
     assert backend_after(guarded).lower() == "agg"
 
 
-def test_cli_record_noop_episodes(tmp_path: Path) -> None:
+def test_cli_record_noop_episodes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from typer.testing import CliRunner
 
     from irlkit.cli import app
+    from irlkit.data import recording
+
+    monkeypatch.setattr(recording, "check_display", lambda: None)  # the dummy driver stands in
 
     out = tmp_path / "cli.npz"
     result = CliRunner().invoke(
@@ -200,3 +203,28 @@ def test_missing_pygame_gives_install_hint(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setitem(sys.modules, "pygame", None)
     with pytest.raises(ImportError, match=r"pip install 'irlkit\[record\]'"):
         import_pygame()
+
+
+def test_cli_record_refuses_to_start_without_a_display(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    out = tmp_path / "none.npz"
+    result = CliRunner().invoke(app, ["record", "acrobot", "--out", str(out)])
+    assert result.exit_code == 2
+    assert "error: no display: SDL_VIDEODRIVER=dummy" in result.output
+    assert not out.exists()
+
+
+def test_check_display_rules() -> None:
+    from irlkit.data.recording import NoDisplayError, check_display
+
+    check_display({"DISPLAY": ":0"}, "linux")
+    check_display({"WAYLAND_DISPLAY": "wayland-0"}, "linux")
+    check_display({}, "darwin")
+    check_display({"SDL_VIDEODRIVER": "kmsdrm"}, "linux")
+    with pytest.raises(NoDisplayError, match="neither DISPLAY nor WAYLAND_DISPLAY"):
+        check_display({}, "linux")
+    with pytest.raises(NoDisplayError, match="SDL_VIDEODRIVER=offscreen"):
+        check_display({"SDL_VIDEODRIVER": "offscreen", "DISPLAY": ":0"}, "linux")

@@ -48,8 +48,14 @@ def record(
     """
     import gymnasium as gym
 
-    from irlkit.data.recording import ENV_IDS, record_demonstrations
+    from irlkit.data import recording
+    from irlkit.data.recording import ENV_IDS, NoDisplayError, record_demonstrations
 
+    try:
+        recording.check_display()  # before a window or a file is made
+    except NoDisplayError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(code=2) from None
     env_id = ENV_IDS[task.value]
     target = out if out is not None else str(Path("demos") / f"{task.value}-keyboard.npz")
     env = gym.make(env_id, render_mode="rgb_array", max_episode_steps=max_steps)

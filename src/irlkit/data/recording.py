@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,40 @@ from irlkit.data.trajectory import Trajectory
 INSTALL_HINT = "keyboard recording needs pygame: pip install 'irlkit[record]'"
 LEFT, NOOP, RIGHT = 0, 1, 2
 ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
+
+
+class NoDisplayError(RuntimeError):
+    """There is no display to open the play window on (recording would save no-op steps)."""
+
+
+#: SDL video drivers that open no window a person can see or type into.
+HEADLESS_DRIVERS = ("dummy", "offscreen", "evdev")
+
+
+def check_display(environ: Mapping[str, str] | None = None, platform: str | None = None) -> None:
+    """Refuse to record without a display, before a window or a file is made.
+
+    Without one, ``play`` runs in an invisible window that never gets a key, and every step
+    would be saved as a no-op marked as a person's play. Refused: ``SDL_VIDEODRIVER`` set to a
+    headless driver (``dummy``, ``offscreen``); on Linux and other X11/Wayland systems, neither
+    ``DISPLAY`` nor ``WAYLAND_DISPLAY`` set (unless ``SDL_VIDEODRIVER`` names a console driver
+    such as ``kmsdrm``). Raises :class:`NoDisplayError` naming the variable.
+    """
+    env = os.environ if environ is None else environ
+    plat = sys.platform if platform is None else platform
+    driver = env.get("SDL_VIDEODRIVER", "").strip().lower()
+    if driver in HEADLESS_DRIVERS:
+        raise NoDisplayError(
+            f"no display: SDL_VIDEODRIVER={driver} opens no window to play in; unset it and run "
+            "irlkit record where a display is available"
+        )
+    if plat.startswith(("win", "darwin", "cygwin")) or driver:
+        return
+    if not env.get("DISPLAY") and not env.get("WAYLAND_DISPLAY"):
+        raise NoDisplayError(
+            "no display: neither DISPLAY nor WAYLAND_DISPLAY is set, so the play window cannot "
+            "open (over ssh, use ssh -X or run irlkit record on the machine's own screen)"
+        )
 
 
 def import_pygame() -> Any:
