@@ -144,3 +144,14 @@ def test_the_npz_reader_raises_only_its_documented_errors(tmp_path: Path) -> Non
             assert "fuzz.npz" in str(exc)
 
     check()
+
+
+def test_an_unsupported_zip_version_is_a_dataset_error(tmp_path: Path) -> None:
+    # zipfile raises NotImplementedError for a central directory entry needing version > 6.3
+    raw = bytearray(_good_npz(tmp_path))
+    at = raw.find(b"PK\x01\x02")  # the first central directory header
+    raw[at + 6 : at + 8] = (99).to_bytes(2, "little")  # "version needed to extract"
+    path = tmp_path / "future.npz"
+    path.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match=r"future\.npz: not a readable npz file"):
+        load_demonstrations(path)

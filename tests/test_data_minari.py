@@ -329,3 +329,11 @@ def test_metadata_without_spaces_is_refused_before_minari_makes_its_env(root: Pa
     with pytest.raises(DatasetError, match=r"metadata\.json: lacks \['observation_space'\]"):
         load_demonstrations("spec-v0")
     assert "this" not in sys.modules
+
+
+def test_a_non_object_irlkit_field_is_a_dataset_error(root: Path) -> None:
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    save_demonstrations("odd-v0", [traj], env_id=None)
+    minari.load_dataset("odd-v0").storage.update_metadata({"irlkit": [1, 2]})
+    with pytest.raises(DatasetError, match=r"main_data\.hdf5: metadata field 'irlkit' must be"):
+        load_demonstrations("odd-v0")

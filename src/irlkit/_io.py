@@ -308,7 +308,7 @@ def read_npz(
         raise error(f"{path}: holds a single array (.npy), not an npz archive of named arrays")
     try:
         zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+    except Exception as exc:  # BadZipFile, EOFError, NotImplementedError (zip version), ...
         raise error(
             f"{path}: not a readable npz file (a zip archive of .npy arrays): {exc}"
         ) from None

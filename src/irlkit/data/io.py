@@ -122,7 +122,7 @@ def is_irlkit_npz(path: str | os.PathLike[str]) -> bool:
     try:
         with zipfile.ZipFile(path) as zf:
             return "irlkit_format.npy" in zf.namelist()
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+    except Exception:  # anything zipfile cannot read is not irlkit's
         return False
 
 

@@ -295,6 +295,8 @@ def load_minari(
         raise DatasetError(f"{data_file}: not a readable Minari dataset ({exc})") from exc
     if not episodes:
         raise DatasetError(f"{data_file}: the dataset holds no episodes")
+    if not isinstance(extra, dict):
+        raise DatasetError(f"{data_file}: metadata field 'irlkit' must be a JSON object")
     has_rewards = bool(extra.get("has_rewards", True))
     space = dataset.action_space
     action_space = space if isinstance(space, gym.spaces.Discrete | gym.spaces.Box) else None
@@ -335,4 +337,7 @@ def load_minari(
             "never imports modules named in data files"
         )
     metadata = extra.get("metadata") or {}
-    return Demonstrations(tuple(trajs), env_id=env_id, metadata=metadata)
+    try:
+        return Demonstrations(tuple(trajs), env_id=env_id, metadata=metadata)
+    except ValueError as exc:
+        raise DatasetError(f"{data_file}: {exc}") from None
