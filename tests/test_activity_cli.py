@@ -195,6 +195,10 @@ def test_existing_out_is_refused_before_the_analysis(tmp_path: Path, monkeypatch
     assert "exists" in res.output and "--overwrite" in res.output
     assert calls == []  # refused before any analysis
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    res = runner.invoke(app, [*args, "--overwrite"])  # not a run folder irlkit wrote: kept
+    assert res.exit_code == 2 and "not a run folder irlkit wrote" in res.output
+    assert calls == [] and [p.name for p in out.iterdir()] == ["keep.txt"]
+    (out / "config.json").write_text('{"command": "activity"}')  # as an earlier run left it
     res = runner.invoke(app, [*args, "--overwrite"])
     assert res.exit_code == 0, res.output
     assert len(calls) == 1

@@ -43,9 +43,9 @@ def test_generate_clone_evaluate_mountaincar(tmp_path):
     assert set(res) >= {"success_rate", "mean_return", "mean_length"}
     assert res["success_rate"] >= 0.95
     assert res["mean_return"] == pytest.approx(-res["mean_length"])  # -1 per step
-    # a second clone into the same folder needs --force
+    # a second clone into the same folder needs --overwrite (--force is its hidden old name)
     result = runner.invoke(app, ["clone", str(demos), "--out", str(pol)])
-    assert result.exit_code != 0 and "--force" in result.output
+    assert result.exit_code == 2 and "--overwrite" in result.output
 
 
 def test_evaluate_builtin_heuristic_matches_run_episodes():

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import typer
 
+from irlkit.cli._errors import ErrorPathGroup
+
 app = typer.Typer(
+    cls=ErrorPathGroup,
     name="irlkit",
     help="Inverse reinforcement learning: recover the rewards under which behaviour is optimal.",
     no_args_is_help=True,
@@ -13,8 +16,14 @@ app = typer.Typer(
 
 
 @app.callback()
-def _root() -> None:
-    """Inverse reinforcement learning: recover the rewards under which behaviour is optimal."""
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show the traceback of an error."),
+) -> None:
+    """Inverse reinforcement learning: recover the rewards under which behaviour is optimal.
+
+    An error prints one line, `error: ...`, and exits with status 2; `irlkit --debug COMMAND`
+    shows its traceback instead.
+    """
 
 
 # Each command module registers itself on `app` when imported. Keep one import per module here.

@@ -10,6 +10,7 @@ import numpy as np
 import typer
 
 from irlkit.cli import app
+from irlkit.cli._errors import check_out
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 
 demos_app = typer.Typer(help="Synthetic demonstrations.", no_args_is_help=True)
@@ -105,21 +106,24 @@ def clone(
     hidden: Annotated[str, typer.Option(help="Hidden layer widths, comma-separated.")] = "64,64",
     seed: Annotated[int, typer.Option(help="Seed of the split and the initialisation.")] = 0,
     max_iter: Annotated[int, typer.Option(min=1, help="MLPClassifier epochs.")] = 500,
-    force: Annotated[bool, typer.Option(help="Replace an existing --out folder.")] = False,
+    overwrite: Annotated[
+        bool, typer.Option(help="Replace an existing --out folder holding a cloned policy.")
+    ] = False,
+    force: Annotated[bool, typer.Option("--force", hidden=True)] = False,
 ) -> None:
     """Train a behaviour-cloned policy (MLP on Gymnasium observations) and save it."""
     from irlkit.cloning import ClonedPolicy, trajectory_arrays
     from irlkit.data import load_demonstrations
 
+    overwrite = overwrite or force  # --force: the old name, kept hidden
     sizes = _hidden(hidden)
-    if out.exists() and not force:
-        raise typer.BadParameter(f"{out} exists; pass --force to replace it", param_hint="--out")
+    check_out(out, overwrite=overwrite)  # before the training; never the demonstrations file
     data = load_demonstrations(demos)
     X, y = trajectory_arrays(data.trajectories)
     policy = ClonedPolicy(sizes, seed=seed, max_iter=max_iter).fit(X, y)
     policy.save(
         out,
-        overwrite=force,
+        overwrite=overwrite,
         env_id=data.env_id,
         demonstrations=str(demos),
         n_episodes=len(data),
@@ -204,11 +208,16 @@ def generate(
             min=1, help=f"Episode limit (default: Gymnasium's; {UNLIMITED_STEPS} if none)."
         ),
     ] = None,
+    overwrite: Annotated[
+        bool, typer.Option(help="Replace an existing --out written by irlkit (npz or Minari).")
+    ] = False,
 ) -> None:
     """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata."""
     from irlkit.cloning import expert_trajectories
     from irlkit.data import save_demonstrations
+    from irlkit.data.io import check_target
 
+    check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are generated
     if expert not in EXPERTS:
         raise typer.BadParameter(f"choose one of {EXPERTS}", param_hint="--expert")
     task = _make_env(env)
@@ -226,7 +235,7 @@ def generate(
         "seed": seed,
         "max_steps": limit,
     }
-    where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta)
+    where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta, overwrite=overwrite)
     done = sum(t.terminated for t in trajs)
     steps = sum(len(t) for t in trajs)
     typer.echo(

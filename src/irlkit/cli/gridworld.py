@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from irlkit.cli import app
+from irlkit.cli._errors import check_discount, check_out, check_positive
 from irlkit.runs import default_run_dir
 
 
@@ -25,11 +26,14 @@ def gridworld(
     """Recover the reward of NR00's 5x5 grid world with the finite-state LP (NR00 section 3)."""
     from irlkit.experiments import gridworld as exp
 
+    check_discount(gamma)
+    check_positive(rmax, "--rmax")
     try:
         config = exp.GridworldConfig(lams=tuple(lam), gamma=gamma, r_max=rmax, seed=seed)
     except ValueError as err:
         raise typer.BadParameter(str(err)) from None
     out_dir = out or default_run_dir("gridworld")
+    check_out(out_dir)
     result = exp.run(config, out_dir)
     console = Console()
     table = Table(title=f"NR00 grid world (lambda0 = {result.metrics['lambda0']:.4f})")

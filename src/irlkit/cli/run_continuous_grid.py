@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit.cli._errors import check_out
 from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
 
@@ -68,6 +69,7 @@ def continuous_grid(
     except ValueError as err:
         raise typer.BadParameter(str(err)) from None
     out_dir = out or default_run_dir("continuous-grid")
+    check_out(out_dir)
     result = exp.run(config, out_dir, progress=True)
     m = result.metrics
     console = Console()

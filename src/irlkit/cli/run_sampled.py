@@ -13,8 +13,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
 from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
+
+#: Why the sampled-state experiments refuse gamma = 1 up front.
+NO_HORIZON = "the value basis is infinite-horizon and the command line cannot set a horizon"
 
 
 def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
@@ -56,6 +60,11 @@ def mountaincar(
     """The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13."""
     from irlkit.experiments import mountaincar as exp
 
+    check_discount(gamma, why=NO_HORIZON)
+    check_at_least(penalty, 1.0, "--penalty")
+    check_positive(step_width, "--step-width")
+    out = out or default_run_dir("mountaincar")
+    check_out(out)
     config = _config(
         exp.MountainCarConfig,
         quick,
@@ -69,7 +78,7 @@ def mountaincar(
         penalty=penalty,
         seed=seed,
     )
-    res = exp.run(config, out or default_run_dir("mountaincar"), progress=True)
+    res = exp.run(config, out, progress=True)
     _print_summary("mountaincar", res.metrics, res.out)
 
 
@@ -87,6 +96,10 @@ def mountaincar_nr00(
     """NR00 section 4 on MountainCar: 26 Gaussians, the 120x120 planner's expert."""
     from irlkit.experiments import mountaincar as exp
 
+    check_discount(gamma, why=NO_HORIZON)
+    check_positive(sigma, "--sigma")
+    out = out or default_run_dir("mountaincar-nr00")
+    check_out(out)
     config = _config(
         exp.MountainCarNR00Config,
         quick,
@@ -97,7 +110,7 @@ def mountaincar_nr00(
         gamma=gamma,
         seed=seed,
     )
-    res = exp.run(config, out or default_run_dir("mountaincar-nr00"), progress=True)
+    res = exp.run(config, out, progress=True)
     _print_summary(f"mountaincar-nr00 ({config.task})", res.metrics, res.out)
 
 
@@ -140,6 +153,9 @@ def acrobot(
     """Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13."""
     from irlkit.experiments import acrobot as exp
 
+    check_discount(gamma, why=NO_HORIZON)
+    out = out or default_run_dir("acrobot")
+    check_out(out)
     if demos is not None and expert is None:
         expert = "cloned"
     config = _config(
@@ -159,5 +175,5 @@ def acrobot(
         reoptimize=reoptimize,
         seed=seed,
     )
-    res = exp.run(config, out or default_run_dir("acrobot"), progress=True)
+    res = exp.run(config, out, progress=True)
     _print_summary("acrobot", res.metrics, res.out)

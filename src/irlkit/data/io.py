@@ -126,6 +126,39 @@ def is_irlkit_npz(path: str | os.PathLike[str]) -> bool:
         return False
 
 
+def check_target(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool,
+    root: str | os.PathLike[str] | None = None,
+    flag: str = "",
+) -> None:
+    """Refuse to write demonstrations to ``path`` when something is there that may not go.
+
+    Without ``overwrite`` anything there is refused; with it, only an npz file irlkit wrote
+    (:func:`is_irlkit_npz`) or a Minari dataset folder is replaced. Also refuses a target whose
+    folder cannot be written. ``flag`` (e.g. ``"--out"``) prefixes the messages.
+    """
+    from irlkit._io import check_writable
+
+    kind, where = resolve_path(path)
+    target = Path(where)
+    if kind == "id":
+        target = Path(root) / where if root is not None else minari_io.default_root() / where
+    named = f"{flag} {where}" if flag else where
+    if target.exists() or target.is_symlink():
+        if not overwrite:
+            raise FileExistsError(f"{named}: exists; pass overwrite=True (--overwrite)")
+        ok = is_irlkit_npz(target) if kind == "npz" else minari_io.is_dataset_folder(target)
+        if not ok:
+            what = "a demonstrations file irlkit wrote" if kind == "npz" else "a Minari dataset"
+            raise FileExistsError(
+                f"{named}: exists and is not {what}; overwrite replaces only those, so remove "
+                "it yourself or choose another name"
+            )
+    check_writable(target, flag=flag or "path")
+
+
 def save_demonstrations(
     path: str | os.PathLike[str],
     trajectories: Sequence[Trajectory] | Demonstrations,
@@ -155,16 +188,8 @@ def save_demonstrations(
     kind, where = resolve_path(path)
     if env_id is not None:
         check_against_env(demos, env_id, source=where)
+    check_target(path, overwrite=overwrite, root=root)
     if kind == "npz":
-        target = Path(where)
-        if target.exists() or target.is_symlink():
-            if not overwrite:
-                raise FileExistsError(f"{where}: exists; pass overwrite=True (--overwrite)")
-            if not is_irlkit_npz(target):
-                raise FileExistsError(
-                    f"{where}: exists and is not a demonstrations file irlkit wrote; "
-                    "overwrite replaces only those, so remove it yourself or choose another name"
-                )
         return save_npz(where, demos)
     if kind == "folder":
         folder = Path(where)
