@@ -8,9 +8,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli import app
 from irlkit.cli._errors import check_discount, check_out, check_positive
 from irlkit.runs import default_run_dir
+
+app = typer.Typer()
 
 
 @app.command()

@@ -14,11 +14,12 @@ from rich.console import Console
 from rich.table import Table
 
 from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
-from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
 
 #: Why the sampled-state experiments refuse gamma = 1 up front.
 NO_HORIZON = "the value basis is infinite-horizon and the command line cannot set a horizon"
+
+app = typer.Typer()
 
 
 def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
@@ -43,7 +44,7 @@ def _config(cls: Any, quick: bool, **given: Any) -> Any:
         raise typer.BadParameter(str(err)) from None
 
 
-@run_app.command("mountaincar")
+@app.command("mountaincar")
 def mountaincar(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     demos: str | None = typer.Option(None, help="Demonstrations to clone (npz or Minari)."),
@@ -82,7 +83,7 @@ def mountaincar(
     _print_summary("mountaincar", res.metrics, res.out)
 
 
-@run_app.command("mountaincar-nr00")
+@app.command("mountaincar-nr00")
 def mountaincar_nr00(
     task: str | None = typer.Option(None, help="NR00's task: steps (default) or bump."),
     n_gaussians: int | None = typer.Option(None, help="Gaussian bases over position (26)."),
@@ -114,7 +115,7 @@ def mountaincar_nr00(
     _print_summary(f"mountaincar-nr00 ({config.task})", res.metrics, res.out)
 
 
-@run_app.command("acrobot")
+@app.command("acrobot")
 def acrobot(
     values: str | None = typer.Option(None, help="Value basis: rollout, td0, td1, gradient-mc."),
     expert: str | None = typer.Option(
