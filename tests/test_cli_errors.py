@@ -151,3 +151,17 @@ def test_a_tampered_policy_is_one_named_error(tmp_path: Path) -> None:
     (folder / "weights.npz").write_bytes(b"junk")
     code, output = _run("evaluate", str(folder), "--env", "mountaincar", "--episodes", "2")
     _one_error(code, output, "config.json", "missing field")
+
+
+def test_demonstrations_of_the_wrong_env_are_one_named_error(tmp_path: Path) -> None:
+    acro = tmp_path / "acro.npz"
+    code, output = _run(
+        "demos", "generate", "acrobot", "--expert", "heuristic", "--episodes", "1",
+        "--out", str(acro),
+    )  # fmt: skip
+    assert code == 0, output
+    code, output = _run(
+        "run", "mountaincar", "--quick", "--demos", str(acro), "--out", str(tmp_path / "r")
+    )
+    _one_error(code, output, "acro.npz holds Acrobot-v1 demonstrations, not MountainCar-v0")
+    assert not (tmp_path / "r").exists()
