@@ -337,3 +337,41 @@ def test_a_non_object_irlkit_field_is_a_dataset_error(root: Path) -> None:
     minari.load_dataset("odd-v0").storage.update_metadata({"irlkit": [1, 2]})
     with pytest.raises(DatasetError, match=r"main_data\.hdf5: metadata field 'irlkit' must be"):
         load_demonstrations("odd-v0")
+
+
+def test_the_minari_reader_raises_only_dataset_errors_on_tampered_metadata(root: Path) -> None:
+    import json
+    import shutil
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from fuzzing import FUZZ
+
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    good = save_demonstrations("good-v0", [traj, traj], env_id=None)
+    meta = json.loads((good / "data" / "metadata.json").read_text())
+    values = st.recursive(
+        st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+        lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner),
+        max_leaves=6,
+    )
+    target = root / "fuzz-v0"
+
+    @settings(FUZZ, max_examples=80)
+    @given(
+        changes=st.dictionaries(st.sampled_from(sorted(meta)), values, max_size=3),
+        drop=st.lists(st.sampled_from(sorted(meta)), max_size=2),
+    )
+    def check(changes: dict[str, object], drop: list[str]) -> None:
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.copytree(good, target)
+        tampered = {k: v for k, v in {**meta, **changes}.items() if k not in drop}
+        (target / "data" / "metadata.json").write_text(json.dumps(tampered))
+        try:
+            load_demonstrations(target)
+        except DatasetError as exc:
+            assert "fuzz-v0" in str(exc)
+
+    check()
