@@ -26,6 +26,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "NPZ_MAX_BYTES",
+    "atomic_dir",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_free",
+    "check_writable",
+    "current_umask",
+    "dir_mode",
+    "file_mode",
+    "is_irlkit_folder",
+    "read_npz",
+    "to_json",
+    "write_json",
+]
+
 
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.integer):

@@ -7,7 +7,10 @@ import typer
 from irlkit.cli import activity, experts, gridworld, record, run
 from irlkit.cli._errors import ErrorPathGroup
 
-__all__ = ["app", "main"]
+__all__ = [
+    "app",
+    "main",
+]
 
 app = typer.Typer(
     cls=ErrorPathGroup,

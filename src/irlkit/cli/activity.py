@@ -13,6 +13,8 @@ from typer.core import TyperGroup
 
 from irlkit.cli._errors import check_discount, check_out
 
+__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd"]
+
 
 class _DefaultAnalyze(TyperGroup):
     """A group whose unknown first word is an EXPORT: ``activity X`` is ``activity analyze X``."""

@@ -13,6 +13,16 @@ from irlkit.cli._errors import check_out
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.experts import EXPERTS, builtin_expert
 
+__all__ = [
+    "UNLIMITED_GAMMA",
+    "UNLIMITED_STEPS",
+    "app",
+    "clone",
+    "demos_app",
+    "evaluate",
+    "generate",
+]
+
 app = typer.Typer()
 demos_app = typer.Typer(help="Synthetic demonstrations.", no_args_is_help=True)
 

@@ -11,6 +11,11 @@ from rich.table import Table
 from irlkit.cli._errors import check_discount, check_out, check_positive
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "app",
+    "gridworld",
+]
+
 app = typer.Typer()
 
 

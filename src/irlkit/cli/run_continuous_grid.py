@@ -13,6 +13,11 @@ from rich.table import Table
 from irlkit.cli._errors import check_out
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "app",
+    "continuous_grid",
+]
+
 app = typer.Typer()
 
 

@@ -19,6 +19,13 @@ from irlkit.runs import default_run_dir
 #: Why the sampled-state experiments refuse gamma = 1 up front.
 NO_HORIZON = "the value basis is infinite-horizon and the command line cannot set a horizon"
 
+__all__ = [
+    "acrobot",
+    "app",
+    "mountaincar",
+    "mountaincar_nr00",
+]
+
 app = typer.Typer()
 
 

@@ -30,6 +30,17 @@ from irlkit.data import minari_io
 from irlkit.data.npz import load_npz, save_npz
 from irlkit.data.trajectory import DatasetError, Demonstrations, Trajectory
 
+__all__ = [
+    "PathKind",
+    "check_against_env",
+    "check_env_id",
+    "check_target",
+    "is_irlkit_npz",
+    "load_demonstrations",
+    "resolve_path",
+    "save_demonstrations",
+]
+
 PathKind = Literal["npz", "folder", "id"]
 
 

@@ -25,6 +25,7 @@ from irlkit.envs.base import BoolArray, FloatArray, IntArray
 from irlkit.irl._lp import solve_lp
 
 __all__ = [
+    "ALPHA_ZERO_ATOL",
     "ZERO_ROW_ATOL",
     "SampledLPResult",
     "beta_from_successor_values",
