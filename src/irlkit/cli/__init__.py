@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from irlkit.cli import activity, experts, gridworld, record, run
+from irlkit.cli._errors import ErrorPathGroup
 
 __all__ = [
     "app",
@@ -12,6 +13,7 @@ __all__ = [
 ]
 
 app = typer.Typer(
+    cls=ErrorPathGroup,
     name="irlkit",
     help="Inverse reinforcement learning: recover the rewards under which behaviour is optimal.",
     no_args_is_help=True,
@@ -20,8 +22,14 @@ app = typer.Typer(
 
 
 @app.callback()
-def _root() -> None:
-    """Inverse reinforcement learning: recover the rewards under which behaviour is optimal."""
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show the traceback of an error."),
+) -> None:
+    """Inverse reinforcement learning: recover the rewards under which behaviour is optimal.
+
+    An error prints one line, `error: ...`, and exits with status 2; `irlkit --debug COMMAND`
+    shows its traceback instead.
+    """
 
 
 # The single commands first, then the groups: the order of ``irlkit --help``.

@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit.cli._errors import check_discount, check_out, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -20,7 +21,10 @@ app = typer.Typer()
 def _execute(config: Any, out: Path | None) -> None:
     from irlkit.experiments import gridworld as exp
 
+    check_discount(config.gamma)
+    check_positive(config.r_max, "--rmax")
     out_dir = out or default_run_dir("gridworld")
+    check_out(out_dir)
     result = exp.run(config, out_dir)
     console = Console()
     table = Table(title=f"NR00 grid world (lambda0 = {result.metrics['lambda0']:.4f})")

@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit.cli._errors import check_out
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -21,6 +22,7 @@ def _execute(config: Any, out: Path | None) -> None:
     from irlkit.experiments import continuous_grid as exp
 
     out_dir = out or default_run_dir("continuous-grid")
+    check_out(out_dir)
     result = exp.run(config, out_dir, progress=True)
     m = result.metrics
     console = Console()

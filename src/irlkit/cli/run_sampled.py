@@ -15,8 +15,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
+
+#: Why the sampled-state experiments refuse gamma = 1 up front.
+NO_HORIZON = "the value basis is infinite-horizon and the command line cannot set a horizon"
 
 __all__ = ["app"]
 
@@ -36,15 +40,26 @@ def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> Non
     console.print(f"run folder: {out}")
 
 
+def _check(config: Any) -> None:
+    """The checks that name a flag, before any work (the config has checked its own fields)."""
+    check_discount(getattr(config, "gamma", None), why=NO_HORIZON)
+    check_at_least(getattr(config, "penalty", None), 1.0, "--penalty")
+    check_positive(getattr(config, "step_width", None), "--step-width")
+    check_positive(getattr(config, "sigma", None), "--sigma")
+
+
 def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) -> Any:
     """Run ``module.run(config, out)`` with a progress display and print the summary."""
 
     def execute(config: Any, out: Path | None) -> None:
         import importlib
 
-        exp = importlib.import_module(module)
+        _check(config)
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
-        res = exp.run(config, out or default_run_dir(slug), progress=True)
+        out = out or default_run_dir(slug)
+        check_out(out)
+        exp = importlib.import_module(module)
+        res = exp.run(config, out, progress=True)
         _print_summary(title(config) if title else name, res.metrics, res.out)
 
     return execute
