@@ -10,11 +10,15 @@ actions, from Gymnasium's start distribution), successor values by exact rollout
 - ``mountaincar26``: MountainCar, 26 Gaussians over position (d = 26).
 
 For each size the plain formulation is solved by HiGHS's dual simplex and interior point (each
-capped at ``--cap`` seconds; a capped run makes the ratio a lower bound) and by irlkit's solver,
-in the same run. Built ``beta`` tensors are cached as npz in ``--cache`` (default ``/tmp``).
+capped at ``--cap`` seconds) and by irlkit's solver, in the same run; the ratio is taken against
+the faster HiGHS method that finished (against the faster capped run, as a lower bound, when
+neither finished). The JSON reports the machine's load average at the start and the end. Built
+``beta`` tensors are cached as npz in ``--cache`` (default ``/tmp``).
 
     python benchmarks/bench_lp.py --quick          # 5,000 states only
     python benchmarks/bench_lp.py --json           # all sizes, one JSON object on stdout
+    # the targets (ratio_20k, seconds_50k): both HiGHS methods at 20,000 states
+    python benchmarks/bench_lp.py --json --problems acrobot12 --sizes 20000,50000 --highs-max 20000
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import argparse
 import json
 import math
 import multiprocessing as mp
+import os
 import resource
 import sys
 import time
@@ -174,6 +179,7 @@ def run(
     methods: tuple[str, ...] = ("highs-ds", "highs-ipm"),
 ) -> dict[str, Any]:
     rows = []
+    load_start = os.getloadavg()  # the machine's load, reported beside the timings
     for name in problems:
         for n in sizes:
             beta = build_beta(name, n, cache)
@@ -206,6 +212,9 @@ def run(
             _print_row(row)
     gaps = [r["rel_objective_gap"] for r in rows if "rel_objective_gap" in r]
     out: dict[str, Any] = {"rows": rows, "max_rel_objective_gap": max(gaps) if gaps else None}
+    out["load_average_start"] = load_start
+    out["load_average_end"] = os.getloadavg()
+    out["methods"] = list(methods)
     for r in rows:
         if r["problem"] == "acrobot12" and r["n_states"] == 20_000 and "ratio" in r:
             out["ratio_20k"] = r["ratio"]

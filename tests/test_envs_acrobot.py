@@ -50,13 +50,14 @@ def _near_goal(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.concatenate(before)[:n]
 
 
-def test_step_matches_gymnasium_bit_for_bit() -> None:
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_step_matches_gymnasium_bit_for_bit(backend: str) -> None:
     rng = np.random.default_rng(0)
     states = np.concatenate(
         [_box(rng, 6000), _box(rng, 2000, speed=1.5), _near_goal(rng, 2000), _box(rng, 500, 0.01)]
     )
     actions = rng.integers(0, 3, len(states))
-    result = Acrobot().step(states, actions)
+    result = Acrobot(backend=backend).step(states, actions)
     nxt, term, rew = _gym_steps(states, actions)
     assert np.max(np.abs(result.next_states - nxt)) <= 1e-12
     assert np.array_equal(result.next_states, nxt)  # in fact identical
@@ -67,7 +68,8 @@ def test_step_matches_gymnasium_bit_for_bit() -> None:
     assert np.sum(np.abs(nxt[:, 3]) == MAX_VEL_2) > 10  # the velocity bound is exercised
 
 
-def test_wrap_loops_like_gymnasium_at_high_speed() -> None:
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_wrap_loops_like_gymnasium_at_high_speed(backend: str) -> None:
     """States whose angle moves by more than 3 pi in one step need two or more 2 pi corrections."""
     from gymnasium.envs.classic_control.acrobot import AcrobotEnv, rk4
 
@@ -83,7 +85,7 @@ def test_wrap_loops_like_gymnasium_at_high_speed() -> None:
     )
     assert np.sum(np.abs(raw[:, :2]) > 3 * np.pi) > 100
     nxt, _, _ = _gym_steps(states, actions)
-    assert np.array_equal(Acrobot().step(states, actions).next_states, nxt)
+    assert np.array_equal(Acrobot(backend=backend).step(states, actions).next_states, nxt)
 
 
 def test_reward_is_zero_on_the_terminating_step() -> None:

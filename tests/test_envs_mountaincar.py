@@ -39,11 +39,12 @@ def _hard_states(rng: np.random.Generator) -> np.ndarray:
     return np.concatenate([box, wall, fast, goal])
 
 
-def test_step_matches_gymnasium_bit_for_bit() -> None:
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_step_matches_gymnasium_bit_for_bit(backend: str) -> None:
     rng = np.random.default_rng(0)
     states = _hard_states(rng)
     actions = rng.integers(0, 3, len(states))
-    result = MountainCar().step(states, actions)
+    result = MountainCar(backend=backend).step(states, actions)
     nxt, term, rew = _gym_steps(states, actions)
     assert np.max(np.abs(result.next_states - nxt)) <= 1e-12
     assert np.array_equal(result.next_states, nxt)  # in fact identical

@@ -7,6 +7,7 @@ from math import pi
 
 import numpy as np
 
+from irlkit._compiled import resolve_backend
 from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
 
 #: Integration time step of one env step, in seconds (one RK4 step over ``[0, DT]``).
@@ -276,18 +277,26 @@ def acrobot_step_columns(y0: FloatArray, torque: FloatArray) -> tuple[FloatArray
 
 
 def acrobot_step(
-    states: FloatArray, actions: IntArray
+    states: FloatArray, actions: IntArray, backend: str | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
     """One step of Acrobot-v1 for a batch.
 
     Args:
-        states: ``(B, 4)`` float64 (theta1, theta2, dtheta1, dtheta2).
+        states: ``(B, 4)`` float64 (theta1, theta2, dtheta1, dtheta2), finite.
         actions: ``(B,)`` int in {0, 1, 2} (torque -1, 0, +1).
+        backend: ``"numba"`` (the compiled kernel) or ``"numpy"`` (the reference below); by
+            default ``$IRLKIT_KERNELS``, else numba (:mod:`irlkit._compiled`). Both give the same
+            bits.
 
     Returns:
         ``(next_states (B, 4), terminated (B,), reward (B,))``: reward -1, and 0 on the step that
         terminates (Gymnasium's ``-1.0 if not terminated else 0.0``).
     """
+    if resolve_backend(backend) == "numba":
+        from irlkit.envs._kernels import run_kernel
+
+        next_states, terminated = run_kernel("acrobot", states, actions)
+        return next_states, terminated, np.where(terminated, 0.0, -1.0)
     B = states.shape[0]
     cols = np.ascontiguousarray(states.T)
     torque = np.asarray(AVAIL_TORQUE)[actions]
@@ -337,14 +346,19 @@ class Acrobot:
     state_high: FloatArray = field(default_factory=lambda: np.array([pi, pi, MAX_VEL_1, MAX_VEL_2]))
     max_episode_steps: int | None = MAX_EPISODE_STEPS
     deterministic: bool = True
+    #: ``"numba"`` or ``"numpy"`` step (see :func:`acrobot_step`); None: ``$IRLKIT_KERNELS``.
+    backend: str | None = None
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: there is no torque noise)."""
+        if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
+            next_states, terminated, reward = acrobot_step(states, actions, "numba")
+            return StepResult(next_states, terminated, reward)
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
-        next_states, terminated, reward = acrobot_step(states, actions)
+        next_states, terminated, reward = acrobot_step(states, actions, "numpy")
         return StepResult(next_states, terminated, reward)
 
     def reset(self, rng: np.random.Generator, n: int) -> FloatArray:

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from irlkit._compiled import resolve_backend
 from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
 
 #: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
@@ -32,18 +33,33 @@ _CHUNK = 8192
 
 
 def mountaincar_step(
-    states: FloatArray, actions: IntArray
+    states: FloatArray, actions: IntArray, backend: str | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
     """One step of MountainCar-v0 for a batch, in Gymnasium's arithmetic order.
 
     Args:
-        states: ``(B, 2)`` float64 (position, velocity).
+        states: ``(B, 2)`` float64 (position, velocity), finite.
         actions: ``(B,)`` int in {0, 1, 2} (push left, no push, push right).
+        backend: ``"numba"`` (the compiled kernel) or ``"numpy"`` (the reference below); by
+            default ``$IRLKIT_KERNELS``, else numba (:mod:`irlkit._compiled`). Both give the same
+            bits.
 
     Returns:
         ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
         including the terminating one (Gymnasium's ``reward = -1.0`` is unconditional).
     """
+    if resolve_backend(backend) == "numba":
+        from irlkit.envs._kernels import run_kernel
+
+        next_states, terminated = run_kernel("mountaincar", states, actions)
+        return next_states, terminated, np.full(states.shape[0], -1.0)
+    return _mountaincar_step_numpy(states, actions)
+
+
+def _mountaincar_step_numpy(
+    states: FloatArray, actions: IntArray
+) -> tuple[FloatArray, np.ndarray, FloatArray]:
+    """The numpy reference of :func:`mountaincar_step` (checked inputs)."""
     B = states.shape[0]
     out = np.empty((B, 2), dtype=np.float64)
     terminated = np.empty(B, dtype=np.bool_)
@@ -102,14 +118,21 @@ class MountainCar:
     state_high: FloatArray = field(default_factory=lambda: np.array([MAX_POSITION, MAX_SPEED]))
     max_episode_steps: int | None = MAX_EPISODE_STEPS
     deterministic: bool = True
+    #: ``"numba"`` or ``"numpy"`` step (see :func:`mountaincar_step`); None: ``$IRLKIT_KERNELS``.
+    backend: str | None = None
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: no randomness)."""
+        if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
+            from irlkit.envs._kernels import run_kernel
+
+            next_states, terminated = run_kernel("mountaincar", states, actions)
+            return StepResult(next_states, terminated, np.full(next_states.shape[0], -1.0))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
-        next_states, terminated, reward = mountaincar_step(states, actions)
+        next_states, terminated, reward = _mountaincar_step_numpy(states, actions)
         return StepResult(next_states, terminated, reward)
 
     def reset(self, rng: np.random.Generator, n: int) -> FloatArray:
