@@ -7,10 +7,24 @@ uniformly from the state box, the value basis at every action's successor (3 per
 can be imported, else (or with ``--expert energy``) the energy heuristic.
 
 irlkit (:func:`irlkit.values.successor_values`) runs on all states. The reference is the same
-estimator written as a plain loop: ``gymnasium.make("MountainCar-v0").unwrapped``, for each
+estimator written as a plain loop over ``gymnasium.make("MountainCar-v0").unwrapped``: for each
 state and action set ``env.state``, step, then step the expert one state at a time, summing
 ``gamma^t phi(s_t)`` until termination or the horizon. It runs on a subsample (``--subsample``)
 and its time is extrapolated per state; both must agree on the subsample.
+
+The baseline that is timed is that loop with its policy and features for free: a first, untimed
+pass of the loop (calling the policy and the features once per step) records every rollout's
+actions and feature rows; the timed pass replays the recorded actions through Gymnasium's
+``step`` (checking that every rollout ends where the first pass's did) and sums the recorded
+feature rows with their discounts in one vectorised product. Its cost is Gymnasium's step and a
+list append per step: no per-step policy or feature call at batch size 1, which in irlkit costs
+more than the step itself (the interpolated planner about 300 us, the Gaussians about 40 us,
+against about 25 us for the step). The first pass's time is reported too
+(``reference_with_policy_seconds_per_state``), as is the machine's load average.
+
+Times are CPU seconds of the process (``time.process_time``; all threads), which other processes
+on a shared machine disturb much less than wall-clock time; wall-clock ones are reported too
+(``*_wall``). irlkit's compiled step is loaded before the clock starts.
 
     python benchmarks/bench_values.py               # human-readable
     python benchmarks/bench_values.py --json        # one JSON object: values_ratio, values_seconds
@@ -20,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from typing import Any
@@ -52,29 +67,78 @@ def make_expert(kind: str, env: MountainCar) -> tuple[Any, str, float]:
 
 def reference_successor_values(
     states: np.ndarray, policy: Any, features: GaussianGrid, horizon: int
-) -> np.ndarray:
-    """``(B, 3, d)`` by a per-state Gymnasium loop (the estimator written plainly)."""
+) -> tuple[np.ndarray, list[list[int]], list[np.ndarray]]:
+    """``(B, 3, d)`` by a per-state Gymnasium loop (the estimator written plainly).
+
+    Also returns, per rollout (state-major, then action), the actions taken after the first step
+    and the ``(T, d)`` feature rows of the states visited, for :func:`replay_gymnasium`.
+    """
     env = gym.make("MountainCar-v0").unwrapped
     env.reset(seed=0)
     out = np.zeros((states.shape[0], 3, features.n_features))
+    actions: list[list[int]] = []
+    rows: list[np.ndarray] = []
     for b, s in enumerate(states):
         for a in range(3):
             env.state = np.array(s, dtype=np.float64)
             _, _, terminated, _, _ = env.step(a)
-            if terminated:
-                continue  # a terminal successor is worth 0
-            total = np.zeros(features.n_features)
-            for t in range(horizon):
-                x = np.asarray(env.state, dtype=np.float64)[None, :]
-                total += GAMMA**t * features(x)[0]
-                if t == horizon - 1:
-                    break
-                _, _, terminated, _, _ = env.step(int(policy(x)[0]))
-                if terminated:
-                    break
-            out[b, a] = total
+            taken: list[int] = []
+            phis: list[np.ndarray] = []
+            if not terminated:  # a terminal successor is worth 0
+                total = np.zeros(features.n_features)
+                for t in range(horizon):
+                    x = np.asarray(env.state, dtype=np.float64)[None, :]
+                    phi = features(x)[0]
+                    phis.append(phi)
+                    total += GAMMA**t * phi
+                    if t == horizon - 1:
+                        break
+                    action = int(policy(x)[0])
+                    taken.append(action)
+                    _, _, terminated, _, _ = env.step(action)
+                    if terminated:
+                        break
+                out[b, a] = total
+            actions.append(taken)
+            rows.append(np.array(phis).reshape(-1, features.n_features))
     env.close()
-    return out
+    return out, actions, rows
+
+
+def replay_gymnasium(
+    states: np.ndarray, actions: list[list[int]], rows: list[np.ndarray], horizon: int
+) -> np.ndarray:
+    """The timed baseline: Gymnasium's steps along the recorded rollouts, then one weighted sum.
+
+    Every rollout must end (termination or the horizon) exactly where the recorded one did.
+    """
+    env = gym.make("MountainCar-v0").unwrapped
+    env.reset(seed=0)
+    step = env.step
+    lengths = []
+    k = 0
+    for s in states:
+        for a in range(3):
+            env.state = np.array(s, dtype=np.float64)
+            terminated = step(a)[2]
+            n = 0
+            if not terminated:
+                n = 1
+                for action in actions[k]:
+                    terminated = step(action)[2]
+                    if terminated:
+                        break
+                    n += 1
+            lengths.append(n)
+            k += 1
+    env.close()
+    if lengths != [len(r) for r in rows]:
+        raise AssertionError("the replayed rollouts ended elsewhere than the recorded ones")
+    weights = GAMMA ** np.arange(horizon)
+    d = rows[0].shape[1]
+    return np.array([weights[: len(r)] @ r if len(r) else np.zeros(d) for r in rows]).reshape(
+        len(states), 3, d
+    )
 
 
 def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str, Any]:
@@ -85,21 +149,35 @@ def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str,
     states = rng.uniform(env.state_low, env.state_high, size=(n_states, 2))
     horizon = horizon_for(GAMMA, EPS, features.max_abs)
 
-    t0 = time.perf_counter()
+    env.step(states[:1], np.zeros(1, dtype=np.int64))  # loads the compiled step (once a process)
+    t0, w0 = time.process_time(), time.perf_counter()
     V = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
-    irlkit_seconds = time.perf_counter() - t0
+    irlkit_seconds, irlkit_wall = time.process_time() - t0, time.perf_counter() - w0
 
     sub = states[:subsample]
-    t0 = time.perf_counter()
-    V_ref = reference_successor_values(sub, policy, features, horizon)
-    ref_seconds = time.perf_counter() - t0
+    t0 = time.process_time()
+    V_ref, actions, rows = reference_successor_values(sub, policy, features, horizon)
+    with_policy_seconds = time.process_time() - t0
+    t0, w0 = time.process_time(), time.perf_counter()
+    V_replay = replay_gymnasium(sub, actions, rows, horizon)
+    ref_seconds, ref_wall = time.process_time() - t0, time.perf_counter() - w0
     ref_extrapolated = ref_seconds / subsample * n_states
     max_abs_diff = float(np.max(np.abs(V[:subsample] - V_ref)))
+    replay_diff = float(np.max(np.abs(V_replay - V_ref)))
     return {
         "values_ratio": ref_extrapolated / irlkit_seconds,
         "values_seconds": irlkit_seconds,
+        "values_seconds_wall": irlkit_wall,
+        "values_ratio_wall": ref_wall / subsample * n_states / irlkit_wall,
+        "reference": "Gymnasium unwrapped step loop, policy and features precomputed",
         "reference_seconds_extrapolated": ref_extrapolated,
         "reference_seconds_per_state": ref_seconds / subsample,
+        "reference_steps": int(sum(len(a) for a in actions) + 3 * subsample),
+        "reference_with_policy_seconds_per_state": with_policy_seconds / subsample,
+        "ratio_against_loop_with_policy": with_policy_seconds
+        / subsample
+        * n_states
+        / irlkit_seconds,
         "reference_subsample": subsample,
         "n_states": n_states,
         "n_bases": features.n_features,
@@ -108,14 +186,16 @@ def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str,
         "expert": expert_name,
         "expert_build_seconds": build_seconds,
         "max_abs_diff_on_subsample": max_abs_diff,
-        "agree": bool(max_abs_diff <= 1e-9),
+        "max_abs_diff_replay": replay_diff,
+        "agree": bool(max_abs_diff <= 1e-9 and replay_diff <= 1e-9),
+        "load_average": os.getloadavg(),
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=5000, help="|S0| (default 5000)")
-    parser.add_argument("--subsample", type=int, default=50, help="states for the reference")
+    parser.add_argument("--subsample", type=int, default=100, help="states for the reference")
     parser.add_argument("--expert", choices=("auto", "planner", "energy"), default="auto")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -133,8 +213,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         print(f"  irlkit successor_values        {result['values_seconds']:9.2f} s")
         print(
-            f"  per-state Gymnasium loop       {result['reference_seconds_extrapolated']:9.2f} s "
-            f"(extrapolated from {result['reference_subsample']} states)"
+            f"  Gymnasium step loop            {result['reference_seconds_extrapolated']:9.2f} s "
+            f"(policy and features precomputed; extrapolated from "
+            f"{result['reference_subsample']} states)"
         )
         print(f"  ratio                          {result['values_ratio']:9.1f}x")
         print(
