@@ -42,6 +42,18 @@ _GOAL_VELOCITY = float(_m.GOAL_VELOCITY)
 
 
 @njit(cache=True, nogil=True)
+def mountaincar_row(position: float, velocity: float, a: int) -> tuple[float, float, bool]:
+    """One MountainCar-v0 step of one state: ``(position, velocity, terminated)``."""
+    velocity += (a - 1) * _FORCE + math.cos(3 * position) * _NEG_GRAVITY
+    velocity = min(max(velocity, -_MAX_SPEED), _MAX_SPEED)
+    position += velocity
+    position = min(max(position, _MIN_POSITION), _MAX_POSITION)
+    if position == _MIN_POSITION and velocity < 0:
+        velocity = 0.0
+    return position, velocity, position >= _GOAL_POSITION and velocity >= _GOAL_VELOCITY
+
+
+@njit(cache=True, nogil=True)
 def mountaincar_step_kernel(
     states: np.ndarray, actions: np.ndarray, out: np.ndarray, terminated: np.ndarray
 ) -> int:
@@ -54,15 +66,7 @@ def mountaincar_step_kernel(
         a = actions[i]
         if not (math.isfinite(position) and math.isfinite(velocity)) or a < 0 or a > 2:
             return i
-        velocity += (a - 1) * _FORCE + math.cos(3 * position) * _NEG_GRAVITY
-        velocity = min(max(velocity, -_MAX_SPEED), _MAX_SPEED)
-        position += velocity
-        position = min(max(position, _MIN_POSITION), _MAX_POSITION)
-        if position == _MIN_POSITION and velocity < 0:
-            velocity = 0.0
-        out[i, 0] = position
-        out[i, 1] = velocity
-        terminated[i] = position >= _GOAL_POSITION and velocity >= _GOAL_VELOCITY
+        out[i, 0], out[i, 1], terminated[i] = mountaincar_row(position, velocity, a)
     return -1
 
 
@@ -104,7 +108,7 @@ if math.cos(_NO_GOAL_T1) < 0.07:  # pragma: no cover - a fixed constant
     raise AssertionError("_NO_GOAL_T1 must keep cos(theta1) clear of 0")
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _square(x: float, two: float) -> float:
     """``x ** 2`` as numpy computes it for a float64 scalar (libm ``pow``), for finite ``x``.
 
@@ -121,7 +125,7 @@ def _square(x: float, two: float) -> float:
     return p
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _dsdt(
     t1: float, t2: float, w1: float, w2: float, torque: float, two: float
 ) -> tuple[float, float]:
@@ -144,7 +148,7 @@ def _dsdt(
     return dd1, dd2
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _wrap(x: float) -> float:
     """Gymnasium's ``wrap(x, -pi, pi)``."""
     while x > _PI:
@@ -152,6 +156,51 @@ def _wrap(x: float) -> float:
     while x < -_PI:
         x = x + _TWO_PI
     return x
+
+
+@njit(cache=True, nogil=True)
+def acrobot_row(
+    t1: float, t2: float, w1: float, w2: float, torque: float, two: float
+) -> tuple[float, float, float, float, bool, bool]:
+    """One Acrobot-v1 step of one state: ``(theta1, theta2, dtheta1, dtheta2, terminated, ok)``;
+    ``ok`` is False when an angle lands too far out to wrap (the rest is then meaningless)."""
+    # Gymnasium's rk4 over [0, dt]: k1..k4, then y0 + dt / 6 * (k1 + 2 k2 + 2 k3 + k4)
+    a1, a2 = _dsdt(t1, t2, w1, w2, torque, two)
+    y1, y2, y3, y4 = t1 + _H * w1, t2 + _H * w2, w1 + _H * a1, w2 + _H * a2
+    b1, b2 = _dsdt(y1, y2, y3, y4, torque, two)
+    z1, z2, z3, z4 = t1 + _H * y3, t2 + _H * y4, w1 + _H * b1, w2 + _H * b2
+    c1, c2 = _dsdt(z1, z2, z3, z4, torque, two)
+    u1, u2, u3, u4 = t1 + _DT * z3, t2 + _DT * z4, w1 + _DT * c1, w2 + _DT * c2
+    d1, d2 = _dsdt(u1, u2, u3, u4, torque, two)
+    n1 = t1 + _H6 * (w1 + 2.0 * y3 + 2.0 * z3 + u3)
+    n2 = t2 + _H6 * (w2 + 2.0 * y4 + 2.0 * z4 + u4)
+    n3 = w1 + _H6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    n4 = w2 + _H6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    if not (abs(n1) <= _WRAP_LIMIT and abs(n2) <= _WRAP_LIMIT):
+        return n1, n2, n3, n4, False, False
+    n1 = _wrap(n1)
+    n2 = _wrap(n2)
+    n3 = min(max(n3, -_MAX_VEL_1), _MAX_VEL_1)
+    n4 = min(max(n4, -_MAX_VEL_2), _MAX_VEL_2)
+    # -cos(t1) - cos(t2 + t1) > 1.0; for |t1| < 1.5, cos(t1) > 0.07 and cos(.) >= -1, so the
+    # rounded difference stays below 1 and the cosines are not needed.
+    if abs(n1) < _NO_GOAL_T1:
+        done = False
+    else:
+        done = -math.cos(n1) - math.cos(n2 + n1) > 1.0
+    return n1, n2, n3, n4, done, True
+
+
+@njit(cache=True, nogil=True)
+def acrobot_torque(a: int) -> float:
+    """The torque of action ``a`` (NaN for an action not in ``range(3)``)."""
+    if a == 0:
+        return _T_LOW
+    if a == 1:
+        return _T_MID
+    if a == 2:
+        return _T_HIGH
+    return math.nan
 
 
 @njit(cache=True, nogil=True)
@@ -167,47 +216,21 @@ def acrobot_step_kernel(
         t2 = states[i, 1]
         w1 = states[i, 2]
         w2 = states[i, 3]
-        a = actions[i]
         if not (
             math.isfinite(t1) and math.isfinite(t2) and math.isfinite(w1) and math.isfinite(w2)
         ):
             return i
-        if a == 0:
-            torque = _T_LOW
-        elif a == 1:
-            torque = _T_MID
-        elif a == 2:
-            torque = _T_HIGH
-        else:
+        a = actions[i]
+        if a < 0 or a > 2:
             return i
-        # Gymnasium's rk4 over [0, dt]: k1..k4, then y0 + dt / 6 * (k1 + 2 k2 + 2 k3 + k4)
-        a1, a2 = _dsdt(t1, t2, w1, w2, torque, two)
-        y1, y2, y3, y4 = t1 + _H * w1, t2 + _H * w2, w1 + _H * a1, w2 + _H * a2
-        b1, b2 = _dsdt(y1, y2, y3, y4, torque, two)
-        z1, z2, z3, z4 = t1 + _H * y3, t2 + _H * y4, w1 + _H * b1, w2 + _H * b2
-        c1, c2 = _dsdt(z1, z2, z3, z4, torque, two)
-        u1, u2, u3, u4 = t1 + _DT * z3, t2 + _DT * z4, w1 + _DT * c1, w2 + _DT * c2
-        d1, d2 = _dsdt(u1, u2, u3, u4, torque, two)
-        n1 = t1 + _H6 * (w1 + 2.0 * y3 + 2.0 * z3 + u3)
-        n2 = t2 + _H6 * (w2 + 2.0 * y4 + 2.0 * z4 + u4)
-        n3 = w1 + _H6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        n4 = w2 + _H6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        if not (abs(n1) <= _WRAP_LIMIT and abs(n2) <= _WRAP_LIMIT):
+        n1, n2, n3, n4, done, ok = acrobot_row(t1, t2, w1, w2, acrobot_torque(a), two)
+        if not ok:
             return i
-        n1 = _wrap(n1)
-        n2 = _wrap(n2)
-        n3 = min(max(n3, -_MAX_VEL_1), _MAX_VEL_1)
-        n4 = min(max(n4, -_MAX_VEL_2), _MAX_VEL_2)
         out[i, 0] = n1
         out[i, 1] = n2
         out[i, 2] = n3
         out[i, 3] = n4
-        # -cos(t1) - cos(t2 + t1) > 1.0; for |t1| < 1.5, cos(t1) > 0.07 and cos(.) >= -1, so the
-        # rounded difference stays below 1 and the cosines are not needed.
-        if abs(n1) < _NO_GOAL_T1:
-            terminated[i] = False
-        else:
-            terminated[i] = -math.cos(n1) - math.cos(n2 + n1) > 1.0
+        terminated[i] = done
     return -1
 
 

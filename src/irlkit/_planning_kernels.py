@@ -1,0 +1,249 @@
+"""Compiled (numba) kernels of the planner's interpolated policy and the rollout expert's race.
+
+- :func:`grid_q_kernel`: a :class:`irlkit.planning.GridPolicy`'s interpolated action values (and
+  greedy actions) at a batch of states, with the arithmetic of
+  :func:`irlkit.planning.interpolation_weights` and the corner sum of ``GridPolicy.q_values``
+  (left to right over the ``2**n`` corners), so the values are the numpy reference's bit for bit.
+- :func:`race_kernel`: :meth:`irlkit.planning.RolloutExpert.finish_times` for a ``GridPolicy``
+  base on MountainCar or Acrobot: each state's ``n_actions`` rollouts of the planner run side by
+  side, one state after another, with the compiled env steps of :mod:`irlkit.envs._kernels`,
+  until the first of them terminates. A state's finish times do not depend on the other states
+  of the batch, so the order of the work does not change them.
+
+In numpy these loops take one array call per step on a few rows, where the per-call overhead is
+nearly all of the time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from irlkit.envs._kernels import acrobot_row, acrobot_torque, mountaincar_row
+
+#: Env codes of :func:`race_kernel`.
+MOUNTAINCAR = 0
+ACROBOT = 1
+
+
+@njit(cache=True, nogil=True)
+def _np_mod(u: float, s: float) -> float:
+    """``numpy.mod(u, s)`` for floats (numpy's ``npy_divmod``: ``fmod``, then the sign of ``s``)."""
+    mod = np.fmod(u, s)
+    if mod != 0.0:
+        if (s < 0) != (mod < 0):
+            mod += s
+    else:
+        mod = math.copysign(0.0, s)
+    return mod
+
+
+@njit(cache=True, nogil=True)
+def _q_row(
+    x: np.ndarray,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    frac: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """Interpolated ``q (A, N)`` at the point ``x (n,)`` into ``out (A,)``; returns the greedy
+    action (the lowest index among the maxima, as ``numpy.argmax``)."""
+    n = x.shape[0]
+    for d in range(n):
+        u = (x[d] - low[d]) / h[d]
+        s = size[d]
+        if periodic[d]:
+            u = _np_mod(u, float(s))
+            lo = min(np.int64(math.floor(u)), s - 1)
+            up = (lo + 1) % s
+        else:
+            u = min(max(u, 0.0), float(s - 1))
+            lo = min(np.int64(math.floor(u)), s - 2)
+            up = lo + 1
+        frac[d] = min(max(u - lo, 0.0), 1.0)
+        lower[d] = lo * strides[d]
+        upper[d] = up * strides[d]
+    A = q.shape[0]
+    for c in range(1 << n):
+        if c & 1:
+            w = frac[0]
+            k = upper[0]
+        else:
+            w = 1.0 - frac[0]
+            k = lower[0]
+        for d in range(1, n):
+            if (c >> d) & 1:
+                w *= frac[d]
+                k += upper[d]
+            else:
+                w *= 1.0 - frac[d]
+                k += lower[d]
+        if c == 0:
+            for a in range(A):
+                out[a] = w * q[a, k]
+        else:
+            for a in range(A):
+                out[a] += w * q[a, k]
+    best = 0
+    for a in range(1, A):
+        if out[a] > out[best]:
+            best = a
+    return best
+
+
+@njit(cache=True, nogil=True)
+def grid_q_kernel(
+    points: np.ndarray,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    q_out: np.ndarray,
+    actions: np.ndarray,
+) -> None:
+    """Interpolated values ``q_out (M, A)`` and greedy ``actions (M,)`` at ``points (M, n)``."""
+    n = points.shape[1]
+    lower = np.empty(n, dtype=np.int64)
+    upper = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    for m in range(points.shape[0]):
+        actions[m] = _q_row(
+            points[m], low, h, size, periodic, strides, q, lower, upper, frac, q_out[m]
+        )
+
+
+@njit(cache=True, nogil=True)
+def _step_row(env: int, s: np.ndarray, a: int, two: float) -> tuple[bool, bool]:
+    """Step the state ``s`` in place by action ``a``; ``(terminated, ok)``."""
+    if env == MOUNTAINCAR:
+        s[0], s[1], done = mountaincar_row(s[0], s[1], a)
+        return done, True
+    n1, n2, n3, n4, done, ok = acrobot_row(s[0], s[1], s[2], s[3], acrobot_torque(a), two)
+    s[0] = n1
+    s[1] = n2
+    s[2] = n3
+    s[3] = n4
+    return done, ok
+
+
+@njit(cache=True, nogil=True)
+def race_kernel(
+    env: int,
+    states: np.ndarray,
+    horizon: int,
+    two: float,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    finish: np.ndarray,
+) -> int:
+    """The rollout expert's race from every state of ``states (L, n)`` into ``finish (L, A)``
+    (filled with ``horizon`` by the caller). Returns -1, or the first state whose rollouts
+    produced an angle too far out to wrap (``two`` must be 2.0, see :mod:`irlkit.envs._kernels`).
+    """
+    L, n = states.shape
+    A = finish.shape[1]
+    cur = np.empty((A, n))
+    ended = np.zeros(A, dtype=np.bool_)
+    lower = np.empty(n, dtype=np.int64)
+    upper = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    qrow = np.empty(q.shape[0])
+    for i in range(L):
+        won = False
+        for a in range(A):
+            for d in range(n):
+                cur[a, d] = states[i, d]
+            done, ok = _step_row(env, cur[a], a, two)
+            if not ok:
+                return i
+            ended[a] = done
+            won |= done
+        if won:
+            for a in range(A):
+                if ended[a]:
+                    finish[i, a] = 0
+            continue
+        for t in range(1, horizon):
+            for a in range(A):
+                act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+                done, ok = _step_row(env, cur[a], act, two)
+                if not ok:
+                    return i
+                ended[a] = done
+                won |= done
+            if won:
+                for a in range(A):
+                    if ended[a]:
+                        finish[i, a] = t
+                break
+    return -1
+
+
+def grid_kernel_args(
+    low: np.ndarray, high: np.ndarray, shape: tuple[int, ...], periodic: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """The grid's arrays as the kernels take them: ``(low, h, size, periodic, strides, q)``, with
+    the node spacing ``h`` computed as :func:`irlkit.planning.interpolation_weights` does."""
+    size = np.asarray(shape, dtype=np.int64)
+    wrap = np.asarray(periodic, dtype=np.bool_)
+    lo = np.ascontiguousarray(low, dtype=np.float64)
+    h = (np.asarray(high, dtype=np.float64) - lo) / np.where(wrap, size, size - 1)
+    n = len(shape)
+    strides = np.array([int(np.prod(shape[d + 1 :])) for d in range(n)], dtype=np.int64)
+    return lo, np.ascontiguousarray(h), size, wrap, strides, np.ascontiguousarray(q)
+
+
+def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q (M, A), greedy actions (M,))`` at finite ``points (M, n)`` (:func:`grid_q_kernel`)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    q = args[5]
+    q_out = np.empty((pts.shape[0], q.shape[0]))
+    actions = np.empty(pts.shape[0], dtype=np.int64)
+    grid_q_kernel(pts, *args, q_out, actions)  # type: ignore[call-arg]
+    return q_out, actions
+
+
+def race_finish_times(
+    env: object, base: object, states: np.ndarray, horizon: int
+) -> np.ndarray | None:
+    """:meth:`irlkit.planning.RolloutExpert.finish_times` by :func:`race_kernel`, or None when the
+    pair is not one the kernel knows (a :class:`~irlkit.planning.GridPolicy` base on
+    :class:`~irlkit.envs.MountainCar` or :class:`~irlkit.envs.Acrobot` with the numba backend)."""
+    from irlkit._compiled import resolve_backend
+    from irlkit.envs import Acrobot, MountainCar
+    from irlkit.planning import GridPolicy
+
+    if not isinstance(base, GridPolicy) or resolve_backend(base.backend) != "numba":
+        return None
+    if isinstance(env, MountainCar):
+        code = MOUNTAINCAR
+    elif isinstance(env, Acrobot):
+        code = ACROBOT
+    else:
+        return None
+    if resolve_backend(env.backend) != "numba" or len(base.grid.shape) != env.state_dim:
+        return None
+    x = np.ascontiguousarray(states, dtype=np.float64)
+    if not np.all(np.isfinite(x)):
+        return None  # the reference path raises the env's error
+    finish = np.full((x.shape[0], env.n_actions), horizon, dtype=np.int64)
+    if base.q.shape[0] != env.n_actions:
+        return None
+    bad = race_kernel(code, x, int(horizon), 2.0, *base.kernel_args(), finish)  # type: ignore[call-arg]
+    if bad >= 0:
+        return None  # an angle too far out to wrap: the reference path raises the env's error
+    return finish

@@ -1,0 +1,101 @@
+"""The compiled planner policy and rollout-expert race against their numpy references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from irlkit.envs import Acrobot, MountainCar
+from irlkit.planning import Grid, GridModel, GridPolicy, RolloutExpert, plan
+
+
+@pytest.fixture(scope="module")
+def mountaincar_planner() -> GridPolicy:
+    model = GridModel.build(MountainCar(backend="numpy"), (40, 40))
+    return plan(model, "task", gamma=0.99).policy
+
+
+@pytest.fixture(scope="module")
+def acrobot_planner() -> GridPolicy:
+    model = GridModel.build(
+        Acrobot(backend="numpy"),
+        (7, 7, 7, 7),
+        low=(-np.pi, -np.pi, -8, -16),
+        high=(np.pi, np.pi, 8, 16),
+    )
+    return plan(model, "task", gamma=0.99).policy
+
+
+def _twins(policy: GridPolicy) -> tuple[GridPolicy, GridPolicy]:
+    return (
+        GridPolicy(policy.grid, policy.q, backend="numba"),
+        GridPolicy(policy.grid, policy.q, backend="numpy"),
+    )
+
+
+def test_grid_policy_kernel_equals_numpy(
+    mountaincar_planner: GridPolicy, acrobot_planner: GridPolicy
+) -> None:
+    rng = np.random.default_rng(0)
+    for policy in (mountaincar_planner, acrobot_planner):
+        fast, ref = _twins(policy)
+        n = len(policy.grid.shape)
+        # the box, 1.5 times the box (clipped and wrapped dimensions) and the grid's own nodes
+        lo, hi = policy.grid.low, policy.grid.high
+        mid, half = (lo + hi) / 2, (hi - lo) / 2
+        x = np.concatenate(
+            [
+                rng.uniform(lo, hi, (20_000, n)),
+                mid + 1.5 * rng.uniform(-half, half, (5_000, n)),
+                policy.grid.nodes()[:5_000],
+            ]
+        )
+        assert np.array_equal(fast.q_values(x), ref.q_values(x))
+        assert np.array_equal(fast(x), ref(x))
+        assert fast(x).dtype == np.int64
+        # the numpy reference sums the corners left to right; einsum's interpolation agrees
+        assert np.allclose(ref.q_values(x), policy.grid.interpolate(policy.q, x), rtol=0, atol=1e-9)
+
+
+def test_grid_policy_ties_go_to_the_lowest_action() -> None:
+    grid = Grid(np.array([0.0]), np.array([1.0]), (3,), np.array([False]))
+    q = np.array([[0.0, 1.0, 1.0], [0.0, 1.0, 2.0], [0.0, 0.5, 2.0]])
+    fast, ref = _twins(GridPolicy(grid, q))
+    x = np.array([[0.0], [0.5], [0.75], [1.0]])
+    assert fast(x).tolist() == ref(x).tolist() == [0, 0, 1, 1]
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_race_kernel_equals_numpy(
+    name: str, mountaincar_planner: GridPolicy, acrobot_planner: GridPolicy
+) -> None:
+    policy = mountaincar_planner if name == "mountaincar" else acrobot_planner
+    env_type = MountainCar if name == "mountaincar" else Acrobot
+    fast, ref = _twins(policy)
+    rng = np.random.default_rng(1)
+    env = env_type(backend="numpy")
+    states = np.concatenate(
+        [env.reset(rng, 40), rng.uniform(env.state_low, env.state_high, (60, env.state_dim))]
+    )
+    for horizon in (1, 5, 500):
+        ours = RolloutExpert(env_type(backend="numba"), fast, horizon=horizon)
+        theirs = RolloutExpert(env, ref, horizon=horizon)
+        finish = ours.finish_times(states)
+        assert np.array_equal(finish, theirs.finish_times(states))
+        assert np.array_equal(ours(states), theirs(states))
+    assert np.any(finish < 500) and np.any(finish == 500)
+    assert np.any(finish.min(axis=1) == 0) or name == "acrobot"
+
+
+def test_race_falls_back_to_numpy_for_other_pairs(acrobot_planner: GridPolicy) -> None:
+    """A base that is not a GridPolicy, or the numpy backend, runs the reference loop."""
+    from irlkit._planning_kernels import race_finish_times
+
+    fast, ref = _twins(acrobot_planner)
+    states = Acrobot().reset(np.random.default_rng(2), 5)
+    assert (
+        race_finish_times(Acrobot(), lambda s: np.zeros(len(s), dtype=np.int64), states, 9) is None
+    )
+    assert race_finish_times(Acrobot(backend="numpy"), fast, states, 9) is None
+    assert race_finish_times(Acrobot(), ref, states, 9) is None
+    assert race_finish_times(Acrobot(), fast, states, 9) is not None
