@@ -99,3 +99,50 @@ def test_race_falls_back_to_numpy_for_other_pairs(acrobot_planner: GridPolicy) -
     assert race_finish_times(Acrobot(backend="numpy"), fast, states, 9) is None
     assert race_finish_times(Acrobot(), ref, states, 9) is None
     assert race_finish_times(Acrobot(), fast, states, 9) is not None
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_memoized_rollout_expert_equals_numpy_along_rollouts(
+    name: str, mountaincar_planner: GridPolicy, acrobot_planner: GridPolicy
+) -> None:
+    """Values under the rollout expert (its races memoized across calls) equal the reference's."""
+    from irlkit.features import GaussianGrid
+    from irlkit.values import successor_values
+
+    policy = mountaincar_planner if name == "mountaincar" else acrobot_planner
+    env_type = MountainCar if name == "mountaincar" else Acrobot
+    fast, ref = _twins(policy)
+    ours = RolloutExpert(env_type(backend="numba"), fast, horizon=120)
+    theirs = RolloutExpert(env_type(backend="numpy"), ref, horizon=120)
+    rng = np.random.default_rng(3)
+    env = env_type(backend="numpy")
+    starts = env.reset(rng, 12)
+    states = np.concatenate([starts, starts[:4], starts[:1]])  # duplicates in one batch
+    features = GaussianGrid.from_bounds(env.state_low[0], env.state_high[0], 5)
+    for _ in range(2):  # the second time, every state is known to the memo
+        a = successor_values(
+            env_type(backend="numba"), ours, features, states, gamma=0.99, horizon=150
+        )
+        b = successor_values(env, theirs, features, states, gamma=0.99, horizon=150)
+        assert np.array_equal(a, b)
+        assert np.array_equal(ours(states), theirs(states))
+        step = env.step(states, ours(states))
+        states = np.where(step.terminated[:, None], states, step.next_states)
+    memo = ours._memo
+    assert memo.hits > 0 and memo.misses > 0
+    before = memo.hits
+    ours(states)  # asked again: every state is answered by the memo
+    assert memo.hits == before + len(states)
+
+
+def test_race_memo_generations_stay_bounded(acrobot_planner: GridPolicy) -> None:
+    from irlkit._planning_kernels import RaceMemo
+
+    fast, ref = _twins(acrobot_planner)
+    expert = RolloutExpert(Acrobot(), fast, horizon=60)
+    expert._memo = RaceMemo(limit=50)
+    states = Acrobot().reset(np.random.default_rng(4), 300)
+    reference = RolloutExpert(Acrobot(backend="numpy"), ref, horizon=60)
+    assert np.array_equal(expert(states), reference(states))
+    assert all(len(t) <= 50 for t in expert._memo._actions)
+    assert np.array_equal(expert(states[::-1]), reference(states[::-1]))

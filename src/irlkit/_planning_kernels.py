@@ -17,6 +17,7 @@ nearly all of the time.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -54,8 +55,9 @@ def _q_row(
     frac: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """Interpolated ``q (A, N)`` at the point ``x (n,)`` into ``out (A,)``; returns the greedy
-    action (the lowest index among the maxima, as ``numpy.argmax``)."""
+    """Interpolated ``q (N, A)`` (node-major, so that a corner's actions share a cache line) at
+    the point ``x (n,)`` into ``out (A,)``; returns the greedy action (the lowest index among the
+    maxima, as ``numpy.argmax``)."""
     n = x.shape[0]
     for d in range(n):
         u = (x[d] - low[d]) / h[d]
@@ -71,7 +73,7 @@ def _q_row(
         frac[d] = min(max(u - lo, 0.0), 1.0)
         lower[d] = lo * strides[d]
         upper[d] = up * strides[d]
-    A = q.shape[0]
+    A = q.shape[1]
     for c in range(1 << n):
         if c & 1:
             w = frac[0]
@@ -88,10 +90,10 @@ def _q_row(
                 k += lower[d]
         if c == 0:
             for a in range(A):
-                out[a] = w * q[a, k]
+                out[a] = w * q[k, a]
         else:
             for a in range(A):
-                out[a] += w * q[a, k]
+                out[a] += w * q[k, a]
     best = 0
     for a in range(1, A):
         if out[a] > out[best]:
@@ -140,6 +142,7 @@ def _step_row(env: int, s: np.ndarray, a: int, two: float) -> tuple[bool, bool]:
 def race_kernel(
     env: int,
     states: np.ndarray,
+    known: np.ndarray,
     horizon: int,
     two: float,
     low: np.ndarray,
@@ -149,10 +152,18 @@ def race_kernel(
     strides: np.ndarray,
     q: np.ndarray,
     finish: np.ndarray,
+    succ: np.ndarray,
+    base_actions: np.ndarray,
 ) -> int:
     """The rollout expert's race from every state of ``states (L, n)`` into ``finish (L, A)``
-    (filled with ``horizon`` by the caller). Returns -1, or the first state whose rollouts
-    produced an angle too far out to wrap (``two`` must be 2.0, see :mod:`irlkit.envs._kernels`).
+    (filled with ``horizon`` by the caller), the successors ``succ (L, A, n)`` of every action
+    and the base's actions ``base_actions (L,)``.
+
+    ``known[i] >= 0`` says that the base, run from ``states[i]`` itself, terminates at its
+    ``known[i]``-th step (a finished rollout of an earlier race); its successor under the base's
+    action then terminates ``known[i] - 1`` steps after it, and that rollout is not run again.
+    Returns -1, or the first state whose steps produced an angle too far out to wrap (``two``
+    must be 2.0, see :mod:`irlkit.envs._kernels`).
     """
     L, n = states.shape
     A = finish.shape[1]
@@ -161,8 +172,10 @@ def race_kernel(
     lower = np.empty(n, dtype=np.int64)
     upper = np.empty(n, dtype=np.int64)
     frac = np.empty(n)
-    qrow = np.empty(q.shape[0])
+    qrow = np.empty(q.shape[1])
     for i in range(L):
+        p = _q_row(states[i], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+        base_actions[i] = p
         won = False
         for a in range(A):
             for d in range(n):
@@ -170,6 +183,8 @@ def race_kernel(
             done, ok = _step_row(env, cur[a], a, two)
             if not ok:
                 return i
+            for d in range(n):
+                succ[i, a, d] = cur[a, d]
             ended[a] = done
             won |= done
         if won:
@@ -177,8 +192,14 @@ def race_kernel(
                 if ended[a]:
                     finish[i, a] = 0
             continue
+        # the base's own successor ends at step `skip` (known), or -1: run it like the others
+        skip = known[i] - 1 if 1 <= known[i] - 1 < horizon else -1
         for t in range(1, horizon):
             for a in range(A):
+                if a == p and skip > 0:
+                    ended[a] = t == skip
+                    won |= ended[a]
+                    continue
                 act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
                 done, ok = _step_row(env, cur[a], act, two)
                 if not ok:
@@ -196,33 +217,32 @@ def race_kernel(
 def grid_kernel_args(
     low: np.ndarray, high: np.ndarray, shape: tuple[int, ...], periodic: np.ndarray, q: np.ndarray
 ) -> tuple[np.ndarray, ...]:
-    """The grid's arrays as the kernels take them: ``(low, h, size, periodic, strides, q)``, with
-    the node spacing ``h`` computed as :func:`irlkit.planning.interpolation_weights` does."""
+    """The grid's arrays as the kernels take them: ``(low, h, size, periodic, strides, q.T)``,
+    with the node spacing ``h`` computed as :func:`irlkit.planning.interpolation_weights` does
+    and ``q (A, N)`` transposed to node-major."""
     size = np.asarray(shape, dtype=np.int64)
     wrap = np.asarray(periodic, dtype=np.bool_)
     lo = np.ascontiguousarray(low, dtype=np.float64)
     h = (np.asarray(high, dtype=np.float64) - lo) / np.where(wrap, size, size - 1)
     n = len(shape)
     strides = np.array([int(np.prod(shape[d + 1 :])) for d in range(n)], dtype=np.int64)
-    return lo, np.ascontiguousarray(h), size, wrap, strides, np.ascontiguousarray(q)
+    return lo, np.ascontiguousarray(h), size, wrap, strides, np.ascontiguousarray(q.T)
 
 
 def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(q (M, A), greedy actions (M,))`` at finite ``points (M, n)`` (:func:`grid_q_kernel`)."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     q = args[5]
-    q_out = np.empty((pts.shape[0], q.shape[0]))
+    q_out = np.empty((pts.shape[0], q.shape[1]))
     actions = np.empty(pts.shape[0], dtype=np.int64)
     grid_q_kernel(pts, *args, q_out, actions)  # type: ignore[call-arg]
     return q_out, actions
 
 
-def race_finish_times(
-    env: object, base: object, states: np.ndarray, horizon: int
-) -> np.ndarray | None:
-    """:meth:`irlkit.planning.RolloutExpert.finish_times` by :func:`race_kernel`, or None when the
-    pair is not one the kernel knows (a :class:`~irlkit.planning.GridPolicy` base on
-    :class:`~irlkit.envs.MountainCar` or :class:`~irlkit.envs.Acrobot` with the numba backend)."""
+def _race_code(env: object, base: object) -> int | None:
+    """The env code of :func:`race_kernel` for this pair, or None when the kernel does not know
+    it (it knows a :class:`~irlkit.planning.GridPolicy` base on :class:`~irlkit.envs.MountainCar`
+    or :class:`~irlkit.envs.Acrobot`, all with the numba backend)."""
     from irlkit._compiled import resolve_backend
     from irlkit.envs import Acrobot, MountainCar
     from irlkit.planning import GridPolicy
@@ -237,13 +257,116 @@ def race_finish_times(
         return None
     if resolve_backend(env.backend) != "numba" or len(base.grid.shape) != env.state_dim:
         return None
+    if base.q.shape[0] != env.n_actions:
+        return None
+    return code
+
+
+def _race(
+    code: int, base: Any, x: np.ndarray, known: np.ndarray, horizon: int, n_actions: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(finish, successors, base actions)`` by :func:`race_kernel`, None on a kernel refusal."""
+    L, n = x.shape
+    finish = np.full((L, n_actions), horizon, dtype=np.int64)
+    succ = np.empty((L, n_actions, n))
+    base_actions = np.empty(L, dtype=np.int64)
+    args = base.kernel_args()
+    bad = race_kernel(code, x, known, int(horizon), 2.0, *args, finish, succ, base_actions)  # type: ignore[call-arg]
+    if bad >= 0:
+        return None  # an angle too far out to wrap: the reference path raises the env's error
+    return finish, succ, base_actions
+
+
+def race_finish_times(
+    env: object, base: object, states: np.ndarray, horizon: int
+) -> np.ndarray | None:
+    """:meth:`irlkit.planning.RolloutExpert.finish_times` by :func:`race_kernel`, or None when
+    the pair is not one the kernel knows (see :func:`_race_code`)."""
+    code = _race_code(env, base)
+    if code is None:
+        return None
     x = np.ascontiguousarray(states, dtype=np.float64)
     if not np.all(np.isfinite(x)):
         return None  # the reference path raises the env's error
-    finish = np.full((x.shape[0], env.n_actions), horizon, dtype=np.int64)
-    if base.q.shape[0] != env.n_actions:
-        return None
-    bad = race_kernel(code, x, int(horizon), 2.0, *base.kernel_args(), finish)  # type: ignore[call-arg]
-    if bad >= 0:
-        return None  # an angle too far out to wrap: the reference path raises the env's error
-    return finish
+    known = np.full(x.shape[0], -1, dtype=np.int64)
+    out = _race(code, base, x, known, horizon, int(env.n_actions))  # type: ignore[attr-defined]
+    return None if out is None else out[0]
+
+
+class RaceMemo:
+    """An exact memo of a deterministic rollout expert's decisions, keyed by the state's bytes.
+
+    The expert's rollouts query it at the states they pass through, and the improved policies
+    query it again and again at the same states: the rollout from an episode's next state was
+    run, step for step, as one of the previous step's successor rollouts, and episodes of
+    different rewards often share states (the same starts, the same first actions). Each state is
+    decided once. It also keeps, for the successor each decision moves to, how many steps the
+    base takes from there to terminate (the race's winner just ran that rollout), which spares
+    the next race that rollout.
+
+    Two generations of at most ``limit`` states each are kept (the current one, and the one
+    before it), so memory stays bounded while the states of the latest calls stay known.
+    """
+
+    def __init__(self, limit: int = 200_000) -> None:
+        self.limit = int(limit)
+        self._actions: list[dict[bytes, int]] = [{}, {}]
+        self._finish: list[dict[bytes, int]] = [{}, {}]
+        self.hits = 0
+        self.misses = 0
+
+    def _get(self, tables: list[dict[bytes, int]], key: bytes) -> int | None:
+        v = tables[0].get(key)
+        return tables[1].get(key) if v is None else v
+
+    def _put(self, tables: list[dict[bytes, int]], key: bytes, value: int) -> None:
+        tables[0][key] = value
+        if len(tables[0]) >= self.limit:
+            tables[1] = tables[0]
+            tables[0] = {}
+
+    def actions(self, expert: Any, states: np.ndarray) -> np.ndarray | None:
+        """The expert's actions at ``states``, or None when the race kernel does not apply."""
+        code = _race_code(expert.env, expert.base)
+        if code is None:
+            return None
+        x = np.ascontiguousarray(states, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != expert.env.state_dim or not np.all(np.isfinite(x)):
+            return None
+        L, n = x.shape
+        out = np.empty(L, dtype=np.int64)
+        raw = x.tobytes()
+        width = 8 * n
+        keys = [raw[i * width : (i + 1) * width] for i in range(L)]
+        todo: dict[bytes, list[int]] = {}
+        for i, key in enumerate(keys):
+            v = self._get(self._actions, key)
+            if v is None:
+                todo.setdefault(key, []).append(i)
+            else:
+                out[i] = v
+        self.hits += L - len(todo)
+        self.misses += len(todo)
+        if not todo:
+            return out
+        first = np.array([rows[0] for rows in todo.values()], dtype=np.int64)
+        finish_known = [self._get(self._finish, key) for key in todo]
+        known = np.array([-1 if v is None else v for v in finish_known], dtype=np.int64)
+        y = x[first]
+        H = int(expert.horizon)
+        raced = _race(code, expert.base, y, known, H, int(expert.env.n_actions))
+        if raced is None:
+            return None
+        finish, succ, p = raced
+        tied = finish == finish.min(axis=1, keepdims=True)
+        keep = tied[np.arange(first.size), p]
+        chosen = np.where(keep, p, np.argmax(tied, axis=1)).astype(np.int64)
+        nxt = succ[np.arange(first.size), chosen]  # (U, n): where each decision moves to
+        nxt_raw = np.ascontiguousarray(nxt).tobytes()
+        best = finish[np.arange(first.size), chosen]
+        for j, (key, rows) in enumerate(todo.items()):
+            out[rows] = chosen[j]
+            self._put(self._actions, key, int(chosen[j]))
+            if 1 <= best[j] < H:  # the base, run from the successor, ends at that step
+                self._put(self._finish, nxt_raw[j * width : (j + 1) * width], int(best[j]))
+        return out

@@ -632,6 +632,9 @@ class RolloutExpert:
         self.base = base
         self.gamma = float(gamma)
         self.horizon = int(horizon)
+        from irlkit._planning_kernels import RaceMemo
+
+        self._memo = RaceMemo()  # exact: the expert is a function of the state's bits
 
     def finish_times(self, states: FloatArray) -> IntArray:
         """``(B, A)``: how many non-terminal states ``base`` passes through after each action.
@@ -674,6 +677,9 @@ class RolloutExpert:
 
     def __call__(self, states: FloatArray) -> IntArray:
         x = np.asarray(states, dtype=np.float64)
+        memoized = self._memo.actions(self, x)  # compiled and memoized, where it applies
+        if memoized is not None:
+            return memoized
         finish = self.finish_times(x)
         if finish.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)
