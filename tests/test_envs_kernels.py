@@ -128,12 +128,14 @@ def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_the_variable_selects_the_numpy_reference(monkeypatch: pytest.MonkeyPatch) -> None:
     """With ``IRLKIT_KERNELS=numpy`` the numba kernels are never called."""
-    import irlkit.envs._kernels as kernels
+    import irlkit.envs.acrobot as acrobot
+    import irlkit.envs.mountaincar as mountaincar
 
     def refuse(*args: object) -> None:
         raise AssertionError("the compiled kernel ran")
 
-    monkeypatch.setattr(kernels, "run_kernel", refuse)
+    monkeypatch.setattr(acrobot, "_compiled_step", refuse)
+    monkeypatch.setattr(mountaincar, "_compiled_step", refuse)
     monkeypatch.setenv(ENV_VAR, "numpy")
     rng = np.random.default_rng(3)
     states = _acrobot_states(rng, 10)

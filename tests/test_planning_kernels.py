@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from irlkit.envs import Acrobot, MountainCar
-from irlkit.planning import Grid, GridModel, GridPolicy, RolloutExpert, plan
+from irlkit.improve import RolloutExpert
+from irlkit.planning import Grid, GridModel, GridPolicy, plan
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +90,7 @@ def test_race_kernel_equals_numpy(
 
 def test_race_falls_back_to_numpy_for_other_pairs(acrobot_planner: GridPolicy) -> None:
     """A base that is not a GridPolicy, or the numpy backend, runs the reference loop."""
-    from irlkit._planning_kernels import race_finish_times
+    from irlkit._improve_kernels import race_finish_times
 
     fast, ref = _twins(acrobot_planner)
     states = Acrobot().reset(np.random.default_rng(2), 5)
@@ -136,7 +137,7 @@ def test_memoized_rollout_expert_equals_numpy_along_rollouts(
 
 
 def test_race_memo_generations_stay_bounded(acrobot_planner: GridPolicy) -> None:
-    from irlkit._planning_kernels import RaceMemo
+    from irlkit._improve_kernels import RaceMemo
 
     fast, ref = _twins(acrobot_planner)
     expert = RolloutExpert(Acrobot(), fast, horizon=60)

@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from irlkit._compiled import resolve_backend
-from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
+from irlkit.envs.base import (
+    FloatArray,
+    IntArray,
+    StepResult,
+    check_actions,
+    check_states,
+    prepare_kernel_input,
+)
 
 #: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
 FORCE = 0.001
@@ -49,10 +58,8 @@ def mountaincar_step(
         including the terminating one (Gymnasium's ``reward = -1.0`` is unconditional).
     """
     if resolve_backend(backend) == "numba":
-        from irlkit.envs._kernels import run_kernel
-
-        next_states, terminated = run_kernel("mountaincar", states, actions)
-        return next_states, terminated, np.full(states.shape[0], -1.0)
+        next_states, terminated = _compiled_step(states, actions)
+        return next_states, terminated, np.full(next_states.shape[0], -1.0)
     return _mountaincar_step_numpy(states, actions)
 
 
@@ -83,6 +90,52 @@ def _mountaincar_step_numpy(
         out[lo:hi, 0] = pos
         out[lo:hi, 1] = v
     return out, terminated, np.full(B, -1.0)
+
+
+# The compiled step (numba): Gymnasium's scalar arithmetic in its order, one row at a time; the
+# numpy function above is its reference (tests/test_envs_kernels.py).
+
+
+@njit(cache=True, nogil=True)
+def mountaincar_row(position: float, velocity: float, a: int) -> tuple[float, float, bool]:
+    """One MountainCar-v0 step of one state: ``(position, velocity, terminated)``."""
+    velocity += (a - 1) * FORCE + math.cos(3 * position) * (-GRAVITY)
+    velocity = min(max(velocity, -MAX_SPEED), MAX_SPEED)
+    position += velocity
+    position = min(max(position, MIN_POSITION), MAX_POSITION)
+    if position == MIN_POSITION and velocity < 0:
+        velocity = 0.0
+    return position, velocity, position >= GOAL_POSITION and velocity >= GOAL_VELOCITY
+
+
+@njit(cache=True, nogil=True)
+def mountaincar_step_kernel(
+    states: np.ndarray, actions: np.ndarray, out: np.ndarray, terminated: np.ndarray
+) -> int:
+    """MountainCar-v0 steps of ``states (B, 2)`` by ``actions (B,)`` into ``out`` and
+    ``terminated``; returns -1, or the first row with a non-finite state or an action not in
+    ``range(3)`` (rows before it are written)."""
+    for i in range(states.shape[0]):
+        position = states[i, 0]
+        velocity = states[i, 1]
+        a = actions[i]
+        if not (math.isfinite(position) and math.isfinite(velocity)) or a < 0 or a > 2:
+            return i
+        out[i, 0], out[i, 1], terminated[i] = mountaincar_row(position, velocity, a)
+    return -1
+
+
+def _compiled_step(states: FloatArray, actions: IntArray) -> tuple[FloatArray, np.ndarray]:
+    """The compiled step with the reference checks' errors (see :func:`mountaincar_step`)."""
+    arr, acts = prepare_kernel_input(states, actions, 2, "mountaincar")
+    out = np.empty((arr.shape[0], 2))
+    terminated = np.empty(arr.shape[0], dtype=np.bool_)
+    bad = mountaincar_step_kernel(arr, acts, out, terminated)
+    if bad >= 0:  # the reference checks name the problem
+        check_states(arr, 2, "mountaincar")
+        check_actions(np.asarray(actions), arr.shape[0], 3, "mountaincar")
+        raise AssertionError(f"mountaincar: the kernel refused row {bad} that the checks accept")
+    return out, terminated
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,9 +179,7 @@ class MountainCar:
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: no randomness)."""
         if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
-            from irlkit.envs._kernels import run_kernel
-
-            next_states, terminated = run_kernel("mountaincar", states, actions)
+            next_states, terminated = _compiled_step(states, actions)
             return StepResult(next_states, terminated, np.full(next_states.shape[0], -1.0))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)

@@ -22,7 +22,6 @@ from irlkit.experiments._sampled import (
     Stages,
     check_config,
     cloned_expert,
-    paid_reward,
     run_pipeline,
     true_state_reward,
 )
@@ -31,7 +30,16 @@ from irlkit.features import StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states
 from irlkit.planning import PLANNER_DEFAULTS, GridModel
 from irlkit.policies import AcrobotEnergyPolicy
+from irlkit.rewards import paid_reward
 from irlkit.runs import config_record
+
+__all__ = [
+    "AcrobotConfig",
+    "AcrobotResult",
+    "angle_grid",
+    "expert_phrase",
+    "run",
+]
 
 
 @dataclass(frozen=True)
@@ -43,19 +51,20 @@ class AcrobotConfig:
             report's 0.5; d = n_cells ** 2).
         values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
         expert: ``rollout`` (default): the 21^4 planner improved by one step of exact lookahead
-            (:func:`irlkit.planning.rollout_expert`, about 65 steps); ``cloned``: a network
+            (:func:`irlkit.experts.rollout_expert`, about 65 steps); ``cloned``: a network
             cloned from demonstrations (``demos``, else synthetic episodes of ``teacher``).
             The LP needs an expert whose action is best under its own values: measured under
             the task's reward on held-out states, the rollout expert's is in about 90% of them,
             the planner's and its clones' in under half, and then no reward in the span explains
             the clone and the improved policy misleads. A decision of the rollout expert runs
             the planner from its three successors until the first of them finishes
-            (:class:`irlkit.planning.RolloutExpert`), so the counts below are sized for it
-            (about 24 minutes on one core, nearly all of it the controls' improved policies);
-            a cloned expert runs them in about 8.
+            (:class:`irlkit.improve.RolloutExpert`), so the counts below are sized for it
+            (nearly all of the run's time is the controls' improved policies, which a cloned
+            expert runs far faster; ``stage_seconds`` in ``metrics.json`` records what a run
+            took).
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
             ``cloned`` and ``demos`` is not given: ``planner``
-            (:func:`irlkit.planning.acrobot_expert`) or ``controller`` (the energy-pumping
+            (:func:`irlkit.experts.acrobot_expert`) or ``controller`` (the energy-pumping
             :class:`irlkit.policies.AcrobotEnergyPolicy`).
         demos: demonstrations to clone the expert from (a user's or a recording); needs
             ``expert="cloned"``.
@@ -81,8 +90,8 @@ class AcrobotConfig:
         n_eval, n_improved: start states for the re-optimised / improved policies.
         n_control: start states for each control's improved policy (10). The controls'
             improved policies seldom end before the 500-step limit, and each of their steps
-            runs the rollout expert from every successor, so with that expert they take about
-            22 minutes for 10 starts; with ``expert="cloned"`` they are cheap (e.g. 100). 0
+            runs the rollout expert from every successor, so with that expert they dominate
+            the run's time; with ``expert="cloned"`` they are cheap (e.g. 100). 0
             skips them (their ``improved_*`` are then ``None``) and leaves the controls to
             re-optimisation (``control_*_reoptimized_*``).
         n_random: random rewards in the control.
@@ -163,7 +172,7 @@ def angle_grid(n: int = 73) -> tuple[FloatArray, tuple[int, int]]:
 
 def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = False) -> AcrobotResult:
     """Run the Acrobot experiment and write its run folder."""
-    from irlkit.planning import acrobot_expert
+    from irlkit.experts import acrobot_expert
 
     check_free(out)  # before the work, not after it
     t0 = time.perf_counter()

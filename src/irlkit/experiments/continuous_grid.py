@@ -22,10 +22,28 @@ from irlkit.envs.continuous_grid import (
     continuous_grid_reward,
 )
 from irlkit.features import GaussianGrid
-from irlkit.irl.lp_sampled import LinearReward
 from irlkit.irl.lp_trajectories import TrajectoryLPIRL
 from irlkit.planning import Grid, GridModel, GridPolicy, plan
+from irlkit.rewards import LinearReward
 from irlkit.runs import config_record
+
+__all__ = [
+    "STRICT_TOLERANCE",
+    "SUMMARY_HEADER",
+    "TARGET",
+    "ContinuousGridConfig",
+    "ContinuousGridResult",
+    "disagreement",
+    "disagreement_figure",
+    "expected_model",
+    "mean_regret",
+    "noise_quadrature",
+    "report_markdown",
+    "reward_figure",
+    "run",
+    "step_with_noise",
+    "summary_rows",
+]
 
 #: An action counts as optimal when its true Q is within this of the best (see ``disagreement``).
 STRICT_TOLERANCE = 1e-9
