@@ -24,7 +24,7 @@ against about 25 us for the step). The first pass's time is reported too
 
 Times are CPU seconds of the process (``time.process_time``; all threads), which other processes
 on a shared machine disturb much less than wall-clock time; wall-clock ones are reported too
-(``*_wall``). irlkit's compiled step is loaded before the clock starts.
+(``*_wall``). irlkit's compiled step and policy are loaded before the clock starts.
 
     python benchmarks/bench_values.py               # human-readable
     python benchmarks/bench_values.py --json        # one JSON object: values_ratio, values_seconds
@@ -149,7 +149,9 @@ def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str,
     states = rng.uniform(env.state_low, env.state_high, size=(n_states, 2))
     horizon = horizon_for(GAMMA, EPS, features.max_abs)
 
-    env.step(states[:1], np.zeros(1, dtype=np.int64))  # loads the compiled step (once a process)
+    # load the compiled step and policy kernels before the clock starts (once a process)
+    env.step(states[:1], np.zeros(1, dtype=np.int64))
+    policy(states[:1])
     t0, w0 = time.process_time(), time.perf_counter()
     V = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
     irlkit_seconds, irlkit_wall = time.process_time() - t0, time.perf_counter() - w0

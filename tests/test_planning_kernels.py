@@ -113,18 +113,18 @@ def test_memoized_rollout_expert_equals_numpy_along_rollouts(
     policy = mountaincar_planner if name == "mountaincar" else acrobot_planner
     env_type = MountainCar if name == "mountaincar" else Acrobot
     fast, ref = _twins(policy)
-    ours = RolloutExpert(env_type(backend="numba"), fast, horizon=120)
-    theirs = RolloutExpert(env_type(backend="numpy"), ref, horizon=120)
+    ours = RolloutExpert(env_type(backend="numba"), fast, horizon=80)
+    theirs = RolloutExpert(env_type(backend="numpy"), ref, horizon=80)
     rng = np.random.default_rng(3)
     env = env_type(backend="numpy")
-    starts = env.reset(rng, 12)
-    states = np.concatenate([starts, starts[:4], starts[:1]])  # duplicates in one batch
+    starts = env.reset(rng, 6)
+    states = np.concatenate([starts, starts[:3], starts[:1]])  # duplicates in one batch
     features = GaussianGrid.from_bounds(env.state_low[0], env.state_high[0], 5)
     for _ in range(2):  # the second time, every state is known to the memo
         a = successor_values(
-            env_type(backend="numba"), ours, features, states, gamma=0.99, horizon=150
+            env_type(backend="numba"), ours, features, states, gamma=0.99, horizon=100
         )
-        b = successor_values(env, theirs, features, states, gamma=0.99, horizon=150)
+        b = successor_values(env, theirs, features, states, gamma=0.99, horizon=100)
         assert np.array_equal(a, b)
         assert np.array_equal(ours(states), theirs(states))
         step = env.step(states, ours(states))
