@@ -8,8 +8,8 @@ imports inside functions (a lazy import is still a dependency). The layers follo
     -> activity, experiments -> cli
 
 A module may import from its own layer and from the layers before it. ``irlkit`` (the root
-package), ``_io``, ``runs`` and ``plots`` are utilities any module may import; they import only
-each other. Inside ``activity`` its own sub-order holds as well.
+package), ``_io``, ``_compiled``, ``runs`` and ``plots`` are utilities any module may import;
+they import only each other. Inside ``activity`` its own sub-order holds as well.
 """
 
 from __future__ import annotations
@@ -32,7 +32,9 @@ LAYERS: dict[str, int] = {
     "irlkit.rewards": 2,
     "irlkit.values": 3,
     "irlkit.planning": 4,
+    "irlkit._planning_kernels": 4,
     "irlkit.improve": 5,
+    "irlkit._improve_kernels": 5,
     "irlkit.policies": 6,
     "irlkit.cloning": 6,
     "irlkit.experts": 6,
@@ -46,7 +48,7 @@ LAYERS: dict[str, int] = {
 }
 
 #: Utilities usable from any layer.
-UTILITIES = frozenset({"irlkit", "irlkit._io", "irlkit.runs", "irlkit.plots"})
+UTILITIES = frozenset({"irlkit", "irlkit._io", "irlkit._compiled", "irlkit.runs", "irlkit.plots"})
 
 #: The sub-order inside ``activity``: reading the export and the categories, the timeline, the
 #: model, the personas, the analysis, the report. A module of ``activity`` not named here (a new

@@ -221,6 +221,9 @@ class RolloutExpert:
         self.base = base
         self.gamma = float(gamma)
         self.horizon = int(horizon)
+        from irlkit._improve_kernels import RaceMemo
+
+        self._memo = RaceMemo()  # exact: the expert is a function of the state's bits
 
     def finish_times(self, states: FloatArray) -> IntArray:
         """``(B, A)``: how many non-terminal states ``base`` passes through after each action.
@@ -237,6 +240,11 @@ class RolloutExpert:
         finish = np.full((L, A), H, dtype=np.int64)
         if L == 0:
             return finish
+        from irlkit._improve_kernels import race_finish_times
+
+        compiled = race_finish_times(self.env, self.base, x, H)  # None: not a known pair
+        if compiled is not None:
+            return compiled
         res = self.env.step(np.repeat(x, A, axis=0), np.tile(np.arange(A, dtype=np.int64), L))
         ended = np.asarray(res.terminated, dtype=bool).reshape(L, A)
         finish[ended] = 0
@@ -258,6 +266,9 @@ class RolloutExpert:
 
     def __call__(self, states: FloatArray) -> IntArray:
         x = np.asarray(states, dtype=np.float64)
+        memoized = self._memo.actions(self, x)  # compiled and memoized, where it applies
+        if memoized is not None:
+            return memoized
         finish = self.finish_times(x)
         if finish.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)

@@ -143,6 +143,21 @@ def check_actions(actions: IntArray, batch: int, n_actions: int, name: str) -> I
     return arr
 
 
+def prepare_kernel_input(
+    states: FloatArray, actions: IntArray, state_dim: int, name: str
+) -> tuple[FloatArray, IntArray]:
+    """Contiguous float64 states and int64 actions for a compiled step, after the shape and dtype
+    checks of :func:`check_states` and :func:`check_actions` (with their errors); the kernel
+    checks the values (finite, in range) in its own pass."""
+    arr = np.asarray(states, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != state_dim:
+        check_states(arr, state_dim, name)  # raises
+    acts = np.asarray(actions)
+    if acts.shape != (arr.shape[0],) or acts.dtype.kind not in "iu":
+        check_actions(acts, arr.shape[0], 3, name)  # raises
+    return np.ascontiguousarray(arr), np.ascontiguousarray(acts, dtype=np.int64)
+
+
 @dataclass(frozen=True, eq=False)
 class EpisodeStats:
     """The outcome of :func:`run_episodes` for a batch of ``B`` episodes.

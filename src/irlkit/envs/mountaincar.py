@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
-from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
+from irlkit._compiled import resolve_backend
+from irlkit.envs.base import (
+    FloatArray,
+    IntArray,
+    StepResult,
+    check_actions,
+    check_states,
+    prepare_kernel_input,
+)
 
 #: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
 FORCE = 0.001
@@ -32,18 +42,31 @@ _CHUNK = 8192
 
 
 def mountaincar_step(
-    states: FloatArray, actions: IntArray
+    states: FloatArray, actions: IntArray, backend: str | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
     """One step of MountainCar-v0 for a batch, in Gymnasium's arithmetic order.
 
     Args:
-        states: ``(B, 2)`` float64 (position, velocity).
+        states: ``(B, 2)`` float64 (position, velocity), finite.
         actions: ``(B,)`` int in {0, 1, 2} (push left, no push, push right).
+        backend: ``"numba"`` (the compiled kernel) or ``"numpy"`` (the reference below); by
+            default ``$IRLKIT_KERNELS``, else numba (:mod:`irlkit._compiled`). Both give the same
+            bits.
 
     Returns:
         ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
         including the terminating one (Gymnasium's ``reward = -1.0`` is unconditional).
     """
+    if resolve_backend(backend) == "numba":
+        next_states, terminated = _compiled_step(states, actions)
+        return next_states, terminated, np.full(next_states.shape[0], -1.0)
+    return _mountaincar_step_numpy(states, actions)
+
+
+def _mountaincar_step_numpy(
+    states: FloatArray, actions: IntArray
+) -> tuple[FloatArray, np.ndarray, FloatArray]:
+    """The numpy reference of :func:`mountaincar_step` (checked inputs)."""
     B = states.shape[0]
     out = np.empty((B, 2), dtype=np.float64)
     terminated = np.empty(B, dtype=np.bool_)
@@ -67,6 +90,52 @@ def mountaincar_step(
         out[lo:hi, 0] = pos
         out[lo:hi, 1] = v
     return out, terminated, np.full(B, -1.0)
+
+
+# The compiled step (numba): Gymnasium's scalar arithmetic in its order, one row at a time; the
+# numpy function above is its reference (tests/test_envs_kernels.py).
+
+
+@njit(cache=True, nogil=True)
+def mountaincar_row(position: float, velocity: float, a: int) -> tuple[float, float, bool]:
+    """One MountainCar-v0 step of one state: ``(position, velocity, terminated)``."""
+    velocity += (a - 1) * FORCE + math.cos(3 * position) * (-GRAVITY)
+    velocity = min(max(velocity, -MAX_SPEED), MAX_SPEED)
+    position += velocity
+    position = min(max(position, MIN_POSITION), MAX_POSITION)
+    if position == MIN_POSITION and velocity < 0:
+        velocity = 0.0
+    return position, velocity, position >= GOAL_POSITION and velocity >= GOAL_VELOCITY
+
+
+@njit(cache=True, nogil=True)
+def mountaincar_step_kernel(
+    states: np.ndarray, actions: np.ndarray, out: np.ndarray, terminated: np.ndarray
+) -> int:
+    """MountainCar-v0 steps of ``states (B, 2)`` by ``actions (B,)`` into ``out`` and
+    ``terminated``; returns -1, or the first row with a non-finite state or an action not in
+    ``range(3)`` (rows before it are written)."""
+    for i in range(states.shape[0]):
+        position = states[i, 0]
+        velocity = states[i, 1]
+        a = actions[i]
+        if not (math.isfinite(position) and math.isfinite(velocity)) or a < 0 or a > 2:
+            return i
+        out[i, 0], out[i, 1], terminated[i] = mountaincar_row(position, velocity, a)
+    return -1
+
+
+def _compiled_step(states: FloatArray, actions: IntArray) -> tuple[FloatArray, np.ndarray]:
+    """The compiled step with the reference checks' errors (see :func:`mountaincar_step`)."""
+    arr, acts = prepare_kernel_input(states, actions, 2, "mountaincar")
+    out = np.empty((arr.shape[0], 2))
+    terminated = np.empty(arr.shape[0], dtype=np.bool_)
+    bad = mountaincar_step_kernel(arr, acts, out, terminated)
+    if bad >= 0:  # the reference checks name the problem
+        check_states(arr, 2, "mountaincar")
+        check_actions(np.asarray(actions), arr.shape[0], 3, "mountaincar")
+        raise AssertionError(f"mountaincar: the kernel refused row {bad} that the checks accept")
+    return out, terminated
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,14 +171,19 @@ class MountainCar:
     state_high: FloatArray = field(default_factory=lambda: np.array([MAX_POSITION, MAX_SPEED]))
     max_episode_steps: int | None = MAX_EPISODE_STEPS
     deterministic: bool = True
+    #: ``"numba"`` or ``"numpy"`` step (see :func:`mountaincar_step`); None: ``$IRLKIT_KERNELS``.
+    backend: str | None = None
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: no randomness)."""
+        if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
+            next_states, terminated = _compiled_step(states, actions)
+            return StepResult(next_states, terminated, np.full(next_states.shape[0], -1.0))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
-        next_states, terminated, reward = mountaincar_step(states, actions)
+        next_states, terminated, reward = _mountaincar_step_numpy(states, actions)
         return StepResult(next_states, terminated, reward)
 
     def reset(self, rng: np.random.Generator, n: int) -> FloatArray:
