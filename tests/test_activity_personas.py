@@ -12,6 +12,7 @@ import pytest
 
 from irlkit.activity.analysis import AnalysisConfig, analyze, analyze_buckets
 from irlkit.activity.export import buckets_from_json
+from irlkit.activity.localtime import LocalClock
 from irlkit.activity.personas import (
     PERSONAS,
     SESSION_GAP_MINUTES,
@@ -34,7 +35,9 @@ def test_timeline_recovers_the_personas_minutes_exactly(rust: bool) -> None:
     p = get_persona("distractible")
     export = simulate_export(p, 3, np.random.default_rng(11), rust=rust)
     groups = np.concatenate([g for _, _, g in simulate_groups(p, 3, np.random.default_rng(11))])
-    tl = build_timeline(buckets_from_json(json.loads(json.dumps(export))))
+    tl = build_timeline(
+        buckets_from_json(json.loads(json.dumps(export))), clock=LocalClock("UTC-05:00")
+    )
     assert tl.groups == ("Work", "Entertainment", "Other")
     np.testing.assert_array_equal(tl.group, groups)
     assert set(np.unique(tl.hour)) <= set(range(9, 23))  # local hours of a -05:00 persona

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from irlkit.activity import timeline
 from irlkit.activity.categories import GroupMap, categorize, parse_rules
 from irlkit.activity.export import Bucket
+from irlkit.activity.localtime import LocalClock
 from irlkit.activity.model import (
     ActivitySpace,
     build_mdp,
@@ -114,7 +115,9 @@ def test_web_inside_browser_afk_removed_and_sessions() -> None:
     afk = bucket(
         "afkstatus", [(360, 60, {"status": "afk"}), (0, 360, {"status": "not-afk"})], "afk"
     )
-    tl = build_timeline([win, web, afk], rules=RULES, groups=GroupMap.from_mapping())
+    tl = build_timeline(
+        [win, web, afk], rules=RULES, groups=GroupMap.from_mapping(), clock=LocalClock("UTC")
+    )
     # minute 6 is AFK; the web event at 900 s has no browser window and adds nothing.
     assert tl.group.tolist() == [0, 0, 0, 1, 0, 1, 0, 0]
     assert tl.session.tolist() == [0, 0, 0, 0, 0, 0, 1, 1]

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from irlkit.activity.categories import GroupMap, default_rules, load_rules
 from irlkit.activity.export import Bucket, load_export
+from irlkit.activity.localtime import DEFAULT_DAY_START, LocalClock
 from irlkit.activity.model import (
     DEFAULT_EDGES,
     ActivityData,
@@ -71,7 +72,10 @@ class AnalysisConfig:
         level: the intervals' coverage (0.9: 5th to 95th percentile; chi2_1 at 0.9).
         min_visits: reward states seen fewer times are left out of rankings and summaries.
         seed: seeds the bootstrap.
-        utc_offset_hours: fixes local time (None: the timestamps' own zones).
+        utc_offset_hours: fixes local time to this offset (None: ``timezone``).
+        timezone: the person's zone, an IANA name (``Europe/Berlin``, daylight saving
+            included) or None for the machine's zone (:mod:`irlkit.activity.localtime`).
+        day_start: the local time (``HH:MM``) days begin at; ActivityWatch's default 04:00.
         persona: if the export was made by ``simulate``, the persona whose true reward the
             metrics compare with (used after fitting only).
         break_edges: previous-stretch bucket edges in minutes (e.g. 0, 5, 15), or None (off):
@@ -96,6 +100,8 @@ class AnalysisConfig:
     min_visits: int = 20
     seed: int = 0
     utc_offset_hours: float | None = None
+    timezone: str | None = None
+    day_start: str = DEFAULT_DAY_START
     persona: str | None = None
     break_edges: tuple[float, ...] | None = None
     break_span: int = 1
@@ -118,6 +124,13 @@ class AnalysisConfig:
         if self.intervals == "profile" and self.method == "lp":
             raise ValueError("profile intervals need a likelihood: use --method mce or maxent")
         self.space(GroupMap.parse(list(self.groups)).names)  # the space's own checks
+        self.clock()
+
+    def clock(self) -> LocalClock:
+        """The zone and day start of the analysis (the machine's zone when none is given)."""
+        return LocalClock.resolve(
+            self.timezone, self.day_start, utc_offset_hours=self.utc_offset_hours
+        )
 
     @property
     def interval_method(self) -> str:
@@ -274,7 +287,7 @@ def analyze_buckets(
         groups=gmap,
         step=60.0 * config.step_minutes,
         session_gap=60.0 * config.session_gap_minutes,
-        utc_offset_hours=config.utc_offset_hours,
+        clock=config.clock(),
     )
     data = observe(timeline, space)
     if data.states.size == 0:

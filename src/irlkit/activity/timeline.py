@@ -14,6 +14,9 @@ Construction (all vectorised over events and steps):
    less than half. Its group is the group with the most time. Inactive steps are removed.
 5. Sessions: a gap of at least ``session_gap`` seconds between active steps starts a new session;
    shorter gaps are dropped (the stretch continues across them).
+6. Local time: each step's hour and day come from the person's :class:`LocalClock` (a time zone
+   with daylight saving, and the hour days start, 04:00 by default as in ActivityWatch), not
+   from the zones written in the timestamps (servers write UTC).
 
 Titles and URLs are read only for categorising, once per distinct string (pair); a
 :class:`Timeline` holds no text but group names.
@@ -23,13 +26,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from irlkit.activity.categories import CategoryRule, GroupMap, categorize, default_rules
 from irlkit.activity.export import ActivityFormatError, Bucket
+from irlkit.activity.localtime import LocalClock
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -42,8 +46,9 @@ BROWSER_REGEX = r"firefox|chrom|brave|edge|safari|opera|vivaldi|librewolf|zen"
 class Timeline:
     """Active steps only. ``t`` (N,) step starts (epoch s, UTC), ``group`` (N,) group index,
     ``session`` (N,) session number (0, 1, ... in time order), ``hour`` (N,) local hour 0-23,
-    ``day`` (N,) local day number (days since 1970-01-01, local), ``groups`` the group names,
-    ``step`` seconds per step."""
+    ``day`` (N,) the person's day (days since 1970-01-01 on the local clock, each beginning at
+    ``clock``'s day start), ``groups`` the group names, ``step`` seconds per step, ``clock`` the
+    zone and day start that ``hour`` and ``day`` are in (:attr:`timezone`, :attr:`day_start`)."""
 
     t: FloatArray
     group: IntArray
@@ -52,6 +57,22 @@ class Timeline:
     day: IntArray
     groups: tuple[str, ...]
     step: float
+    clock: LocalClock = field(default_factory=LocalClock)
+
+    @property
+    def timezone(self) -> str:
+        """The zone of ``hour`` and ``day``: an IANA name (``Europe/Berlin``) or ``UTC+HH:MM``."""
+        return self.clock.zone
+
+    @property
+    def day_start(self) -> str:
+        """The local time days start at, ``HH:MM``."""
+        return self.clock.day_start
+
+    @property
+    def n_days(self) -> int:
+        """Distinct days (counted from the day start) with active time."""
+        return int(np.unique(self.day).size)
 
     @property
     def n_steps(self) -> int:
@@ -116,15 +137,21 @@ def build_timeline(
     groups: GroupMap | None = None,
     step: float = 60.0,
     session_gap: float = 900.0,
+    clock: LocalClock | None = None,
     utc_offset_hours: float | None = None,
     browser_regex: str = BROWSER_REGEX,
 ) -> Timeline:
     """Build the timeline of :mod:`irlkit.activity.timeline`'s docstring from loaded buckets.
 
-    ``utc_offset_hours`` fixes local time; by default each step uses its window event's zone.
+    ``clock`` gives local time (zone and day start); by default the machine's zone with days
+    from 04:00. ``utc_offset_hours`` is a shorthand for a fixed zone (``UTC+HH:MM``).
     """
     if step <= 0 or session_gap <= 0:
         raise ValueError(f"step and session_gap must be positive; got {step} and {session_gap}")
+    if clock is None:
+        clock = LocalClock.resolve(utc_offset_hours=utc_offset_hours)
+    elif utc_offset_hours is not None:
+        raise ValueError("give clock or utc_offset_hours, not both")
     rules = default_rules() if rules is None else rules
     gmap = GroupMap.from_mapping() if groups is None else groups
     G = len(gmap.names)
@@ -143,7 +170,6 @@ def build_timeline(
 
     w_start = np.concatenate([b.start for b in windows])
     w_end = np.concatenate([b.end for b in windows])
-    w_off = np.concatenate([b.utc_offset for b in windows])
     w_group = np.concatenate([_event_groups(b, ("app", "title"), rules, gmap) for b in windows])
     w_browser = np.concatenate(
         [
@@ -204,15 +230,14 @@ def build_timeline(
     new = np.concatenate([[True], np.diff(idx) - 1 >= gap_steps])
     session = (np.cumsum(new) - 1).astype(np.int64)
 
-    if utc_offset_hours is None:
-        order = np.argsort(w_start, kind="stable")
-        k = np.searchsorted(w_start[order], t + 0.5 * step, side="right") - 1
-        off = w_off[order][np.clip(k, 0, None)]
-    else:
-        off = np.full(t.shape, float(utc_offset_hours) * 3600.0)
-    local = t + off
-    hour = ((local // 3600) % 24).astype(np.int64)
-    day = (local // 86400).astype(np.int64)
+    hour, day = clock.hour_and_day(t)
     return Timeline(
-        t=t, group=group, session=session, hour=hour, day=day, groups=gmap.names, step=float(step)
+        t=t,
+        group=group,
+        session=session,
+        hour=hour,
+        day=day,
+        groups=gmap.names,
+        step=float(step),
+        clock=clock,
     )

@@ -82,7 +82,16 @@ def analyze_cmd(
     bootstrap: int = typer.Option(50, help="Bootstrap resamples over days."),
     seed: int = typer.Option(0, help="Seed of the bootstrap."),
     utc_offset: float | None = typer.Option(
-        None, help="Local time = UTC + this many hours (default: the timestamps' own zones)."
+        None, help="Local time = UTC + this many hours, all year (instead of --timezone)."
+    ),
+    timezone: str | None = typer.Option(
+        None,
+        "--timezone",
+        help="Your time zone, an IANA name such as Europe/Berlin (daylight saving included); "
+        "default: this machine's zone.",
+    ),
+    day_start: str = typer.Option(
+        "04:00", help="Local time your days begin at (ActivityWatch's setting; default 04:00)."
     ),
     persona: str | None = typer.Option(None, help="Compare with this persona's true reward."),
     break_edges: str | None = typer.Option(
@@ -115,6 +124,8 @@ def analyze_cmd(
         bootstrap=bootstrap,
         seed=seed,
         utc_offset_hours=utc_offset,
+        timezone=timezone,
+        day_start=day_start,
         persona=persona,
     )
     try:
