@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -90,3 +91,62 @@ def test_shipped_rules_parse_and_cover_common_apps() -> None:
     )
     groups = GroupMap.from_mapping().assign(got).tolist()
     assert groups == [0, 1, 0, 2]
+
+
+# --- hardening and phone package names ---------------------------------------------------------
+
+
+def test_regex_size_limits_are_named() -> None:
+    from irlkit.activity.categories import MAX_REGEX_LENGTH, RulesError
+
+    def rules(regex: str) -> dict[str, object]:
+        return {"categories": [{"name": ["W"], "rule": {"type": "regex", "regex": regex}}]}
+
+    for regex in ("a{4294967296}", "a{1,4294967296}", "(ab){10001}"):
+        with pytest.raises(RulesError, match=r"category 0 \(W\): field 'regex' repeats"):
+            parse_rules(rules(regex))
+    with pytest.raises(RulesError, match="characters; at most"):
+        parse_rules(rules("a" * (MAX_REGEX_LENGTH + 1)))
+    assert parse_rules(rules("a{3,5}"))[0].pattern is not None
+
+
+def test_rules_file_errors_are_named(tmp_path: Path) -> None:
+    from irlkit.activity.categories import RulesError, load_rules
+
+    with pytest.raises(RulesError, match="is a directory"):
+        load_rules(tmp_path)
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(RulesError, match=r"deep\.json: nested too deeply"):
+        load_rules(deep)
+    latin = tmp_path / "latin.json"
+    latin.write_bytes('{"categories": [{"name": ["Caf\xe9"]}]}'.encode("latin-1"))
+    with pytest.raises(RulesError, match=r"latin\.json: not UTF-8 text"):
+        load_rules(latin)
+
+
+@pytest.mark.parametrize(
+    ("package", "category"),
+    [
+        ("com.android.chrome", ("Other", "Browsing")),
+        ("org.mozilla.firefox", ("Other", "Browsing")),
+        ("com.google.android.youtube", ("Entertainment", "Video")),
+        ("com.netflix.mediaclient", ("Entertainment", "Video")),
+        ("com.vimeo.android.videoapp", ("Entertainment", "Video")),
+        ("com.instagram.android", ("Entertainment", "Social Media")),
+        ("com.zhiliaoapp.musically", ("Entertainment", "Social Media")),
+        ("com.whatsapp", ("Other", "Messaging")),
+        ("org.telegram.messenger", ("Other", "Messaging")),
+        ("com.microsoft.office.word", ("Work", "Writing")),
+        ("com.google.android.apps.docs", ("Work", "Writing")),
+        ("com.Slack", ("Work", "Communication")),
+        ("com.google.android.gm", ("Work", "Communication")),
+        ("com.termux", ("Work", "Programming")),
+        ("com.github.android", ("Work", "Programming")),
+        ("com.spotify.music", ("Entertainment", "Music")),
+    ],
+)
+def test_default_rules_know_common_phone_packages(package: str, category: tuple[str, ...]) -> None:
+    # as the Android app reports them: a localised label, the package name, the activity class
+    (got,) = categorize(default_rules(), [("Étiquette", "", package)])
+    assert got == category

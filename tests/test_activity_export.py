@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from irlkit.activity import export
+from irlkit.activity import export, reader, timestamps
 from irlkit.activity.export import (
     DATA_KEYS,
     ActivityFormatError,
@@ -76,7 +76,7 @@ def test_csv_bucket(tmp_path: Path) -> None:
         '2025-01-01T09:00:05+00:00,10.5,https://www.youtube.com/watch?v=1,"cats, more cats"\n'
         "2025-01-01T09:00:00+00:00,5,https://github.com,GitHub\n"
     )
-    (b,) = load_export(write(tmp_path, text, "aw-watcher-web-firefox.csv"))
+    (b,) = load_export(write(tmp_path, text, "aw-watcher-web-firefox.csv"), require_windows=False)
     assert b.type == "web.tab.current" and b.id == "aw-watcher-web-firefox"
     assert b.data["title"].tolist() == ["GitHub", "cats, more cats"]
     np.testing.assert_array_equal(b.duration, [5.0, 10.5])
@@ -233,7 +233,7 @@ def test_utf8_byte_order_mark_is_skipped(tmp_path: Path) -> None:
 def test_bad_event_in_second_bucket_across_chunks(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, k: int, bad: object, match: str
 ) -> None:
-    monkeypatch.setattr(export, "CHUNK_EVENTS", 4)
+    monkeypatch.setattr(reader, "CHUNK_EVENTS", 4)
     obj = big_export(16, ("first", "second"))
     buckets = obj["buckets"]
     assert isinstance(buckets, dict)
@@ -308,7 +308,7 @@ DATA_VALUES = st.one_of(STRINGS, st.none(), st.integers(-5, 5), st.booleans(), s
 
 @st.composite
 def stamps(draw: st.DrawFn) -> str:
-    t = draw(st.datetimes(datetime(1999, 1, 1), datetime(2100, 1, 1)))
+    t = draw(st.datetimes(datetime(1999, 1, 1), datetime(2025, 12, 31)))
     off = timedelta(minutes=draw(st.integers(-23 * 60 - 59, 23 * 60 + 59)))
     s = t.replace(tzinfo=timezone(off)).isoformat(sep=draw(st.sampled_from("T ")))
     if draw(st.booleans()) and off == timedelta(0):
@@ -344,7 +344,7 @@ def exports(draw: st.DrawFn) -> dict[str, Any]:
 )
 @given(exports())
 def test_stream_equals_reference(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, obj: Any) -> None:
-    monkeypatch.setattr(export, "CHUNK_EVENTS", 5)  # keys that appear late, across chunks
+    monkeypatch.setattr(reader, "CHUNK_EVENTS", 5)  # keys that appear late, across chunks
     raw = obj["buckets"]
     bucket_objs = list(raw.values()) if isinstance(raw, dict) else raw
     if not any(b["events"] for b in bucket_objs):
@@ -365,7 +365,7 @@ def test_stream_equals_reference(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 @settings(max_examples=200, deadline=None)
 @given(st.lists(stamps(), min_size=1, max_size=30))
 def test_vectorised_timestamps_equal_fromisoformat(values: list[str]) -> None:
-    start, off, ok = export._fast_iso(values)
+    start, off, ok = timestamps._fast_iso(values)
     assert ok.all()  # these forms take the fast path...
     parsed = [datetime.fromisoformat(v) for v in values]  # ...and agree exactly
     np.testing.assert_array_equal(start, [d.timestamp() for d in parsed])

@@ -16,7 +16,30 @@ from numpy.typing import NDArray
 
 IntArray = NDArray[np.int64]
 
+__all__ = [
+    "DEFAULT_GROUPS",
+    "MAX_REGEX_LENGTH",
+    "MAX_REPEAT",
+    "OTHER",
+    "UNCATEGORIZED",
+    "CategoryRule",
+    "GroupMap",
+    "RulesError",
+    "categorize",
+    "compile_rule_regex",
+    "default_rules",
+    "default_rules_text",
+    "load_rules",
+    "parse_rules",
+]
+
 UNCATEGORIZED: tuple[str, ...] = ("Uncategorized",)
+
+#: A rule's regex may be at most this many characters long.
+MAX_REGEX_LENGTH = 10_000
+#: ... and repeat an item at most this many times (``a{4294967296}`` is refused before compiling).
+MAX_REPEAT = 10_000
+_REPEAT = re.compile(r"\{\s*(\d+)\s*(?:,\s*(\d*)\s*)?\}")
 
 #: The analysis groups when none are given: top-level category -> group; everything else is Other.
 DEFAULT_GROUPS: dict[str, tuple[str, ...]] = {
@@ -28,6 +51,24 @@ OTHER = "Other"
 
 class RulesError(ValueError):
     """Category rules that cannot be used (bad JSON, a missing field, an invalid regex)."""
+
+
+def compile_rule_regex(regex: str, flags: int, where: str) -> re.Pattern[str]:
+    """Compile a rule's regex within :data:`MAX_REGEX_LENGTH` and :data:`MAX_REPEAT`."""
+    if len(regex) > MAX_REGEX_LENGTH:
+        raise RulesError(
+            f"{where}: field 'regex' is {len(regex)} characters; at most {MAX_REGEX_LENGTH}"
+        )
+    for m in _REPEAT.finditer(regex):
+        n = max(int(g) for g in m.groups() if g)
+        if n > MAX_REPEAT:
+            raise RulesError(
+                f"{where}: field 'regex' repeats {n} times ({m.group(0)!r}); at most {MAX_REPEAT}"
+            )
+    try:
+        return re.compile(regex, flags)
+    except (re.error, OverflowError, RecursionError, MemoryError) as e:
+        raise RulesError(f"{where}: field 'regex' {regex[:80]!r} is invalid: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -69,12 +110,7 @@ def parse_rules(obj: Any, *, source: str = "rules") -> list[CategoryRule]:
                     f"{where} ({'/'.join(name)}): field 'regex' must be a non-empty string"
                 )
             flags = re.IGNORECASE if rule.get("ignore_case", False) else 0
-            try:
-                pattern = re.compile(regex, flags)
-            except re.error as e:
-                raise RulesError(
-                    f"{where} ({'/'.join(name)}): field 'regex' {regex!r} is invalid: {e}"
-                ) from None
+            pattern = compile_rule_regex(regex, flags, f"{where} ({'/'.join(name)})")
         elif rtype not in (None, "none"):
             raise RulesError(f"{where} ({'/'.join(name)}): rule type {rtype!r} is not supported")
         rules.append(CategoryRule(tuple(name), pattern))
@@ -88,8 +124,18 @@ def load_rules(path: str | os.PathLike[str]) -> list[CategoryRule]:
         obj = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise RulesError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise RulesError(f"{path}: is a directory, not a rules file") from None
+    except PermissionError:
+        raise RulesError(f"{path}: cannot be read: permission denied") from None
+    except UnicodeDecodeError as e:
+        raise RulesError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except json.JSONDecodeError as e:
         raise RulesError(f"{path}: malformed JSON at line {e.lineno}: {e.msg}") from None
+    except RecursionError:
+        raise RulesError(f"{path}: nested too deeply to be a rules file") from None
+    except OSError as e:
+        raise RulesError(f"{path}: cannot be read: {e.strerror or e}") from None
     return parse_rules(obj, source=str(path))
 
 

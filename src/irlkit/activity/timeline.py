@@ -170,7 +170,9 @@ def build_timeline(
 
     w_start = np.concatenate([b.start for b in windows])
     w_end = np.concatenate([b.end for b in windows])
-    w_group = np.concatenate([_event_groups(b, ("app", "title"), rules, gmap) for b in windows])
+    w_group = np.concatenate(
+        [_event_groups(b, ("app", "title", "package"), rules, gmap) for b in windows]
+    )
     w_browser = np.concatenate(
         [
             b.data["app"].lookup(np.array([bool(browser.search(a)) for a in b.data["app"].values]))
