@@ -61,9 +61,23 @@ def _parse_edges(text: str | None) -> tuple[float, ...] | None:
     return tuple(out)
 
 
+def _read_input(export: list[Path] | None, server: str | None) -> list[Any]:
+    """The buckets of the export files or of the server (errors are ValueErrors)."""
+    if server is not None:
+        from irlkit.activity.server import read_server
+
+        return read_server(server)
+    from irlkit.activity.files import load_export
+
+    return load_export([str(p) for p in export or []])
+
+
 @activity_app.command("analyze")
 def analyze_cmd(
-    export: list[Path] = typer.Argument(..., help="ActivityWatch export(s): JSON or CSV."),
+    export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
+    server: str | None = typer.Option(
+        None, help="Read a running ActivityWatch instead, e.g. http://localhost:5600."
+    ),
     rules: Path | None = typer.Option(None, help="Category rules (ActivityWatch JSON)."),
     groups: list[str] = typer.Option(
         [],
@@ -108,7 +122,7 @@ def analyze_cmd(
     progress: bool = typer.Option(True, help="Show progress."),
 ) -> None:
     """Analyse an export and write a run folder (config, metrics, figures, report)."""
-    from irlkit.activity.analysis import AnalysisConfig, analyze
+    from irlkit.activity.analysis import AnalysisConfig, analyze_buckets
     from irlkit.activity.report import write_run
 
     config = AnalysisConfig(
@@ -139,13 +153,17 @@ def analyze_cmd(
             f"error: {target} exists; choose another --out, remove it or pass --overwrite", err=True
         )
         raise typer.Exit(2)
+    if bool(export) == (server is not None):
+        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
+        raise typer.Exit(2)
+    inputs = [server] if server is not None else [str(p) for p in export]
     try:
-        res = analyze([str(p) for p in export], config, progress=progress)
+        res = analyze_buckets(_read_input(export, server), config, progress=progress)
     except (ValueError, FileExistsError) as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
     try:
-        write_run(res, target, inputs=[str(p) for p in export], overwrite=overwrite)
+        write_run(res, target, inputs=inputs, overwrite=overwrite)
     except FileExistsError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
