@@ -27,16 +27,27 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from irlkit.activity.categories import CategoryRule, GroupMap, categorize, default_rules
+from irlkit.activity.categories import (
+    UNCATEGORIZED,
+    CategoryRule,
+    GroupMap,
+    categorize,
+    default_rules,
+)
 from irlkit.activity.export import ActivityFormatError, Bucket
 from irlkit.activity.localtime import LocalClock
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+#: The Android app's screen-state bucket type (``screen``, ``keyguard``) and its unlocks.
+SCREEN_TYPE = "os.screen.state"
+UNLOCK_TYPE = "os.lockscreen.unlocks"
 
 #: Window apps whose time is attributed to the web watcher's tabs.
 BROWSER_REGEX = r"firefox|chrom|brave|edge|safari|opera|vivaldi|librewolf|zen"
@@ -58,6 +69,30 @@ class Timeline:
     groups: tuple[str, ...]
     step: float
     clock: LocalClock = field(default_factory=LocalClock)
+    uncategorised: NDArray[np.bool_] | None = None
+    activity_source: str = "afk"
+    n_unlocks: int = 0
+    n_dropped: int = 0
+    n_clipped: int = 0
+
+    @property
+    def minutes_uncategorised(self) -> float:
+        """Minutes in the last group (Other) only because no rule matched their apps or sites."""
+        if self.uncategorised is None:
+            return 0.0
+        return float(np.count_nonzero(self.uncategorised)) * self.step / 60.0
+
+    @property
+    def minutes_other_rule(self) -> float:
+        """Minutes in the last group (Other) that a rule put there (a real "Other" match)."""
+        other = np.count_nonzero(self.group == len(self.groups) - 1) * self.step / 60.0
+        return float(other) - self.minutes_uncategorised
+
+    @property
+    def all_foreground_active(self) -> bool:
+        """True when the export has no AFK and no screen-state data (phones): all foreground
+        time is then counted as active."""
+        return self.activity_source == "foreground"
 
     @property
     def timezone(self) -> str:
@@ -83,23 +118,55 @@ class Timeline:
         return int(self.session.max() + 1) if self.n_steps else 0
 
 
-def interval_coverage(start: FloatArray, end: FloatArray, edges: FloatArray) -> FloatArray:
-    """Seconds of the intervals ``[start, end)`` inside each cell ``[edges[i], edges[i+1])``.
+def _coverage_at(
+    s: FloatArray, e: FloatArray, cs: FloatArray, ce: FloatArray, x: FloatArray
+) -> Any:
+    """``C(x) = sum_j clip(x - s_j, 0, e_j - s_j)`` for sorted starts ``s`` and ends ``e``."""
+    ks = np.searchsorted(s, x, side="right")
+    ke = np.searchsorted(e, x, side="right")
+    return (ks * x - cs[ks]) - (ke * x - ce[ke])
 
-    ``start``, ``end`` (E,), ``edges`` (C+1,) increasing -> (C,). Overlapping intervals add up.
-    ``C(x) = sum_j clip(x - s_j, 0, e_j - s_j)`` is evaluated at the edges with sorted cumulative
-    sums, so the cost is ``O((E + C) log E)``.
+
+def cell_coverage(start: FloatArray, end: FloatArray, left: FloatArray, right: FloatArray) -> Any:
+    """Seconds of the intervals ``[start, end)`` inside each cell ``[left[i], right[i])``.
+
+    The cells need not touch (the timeline's cells are the steps that window events reach).
+    Overlapping intervals add up. The cost is ``O((E + C) log E)``.
     """
     if start.size == 0:
-        return np.zeros(edges.size - 1)
+        return np.zeros(left.size)
     s = np.sort(start)
     e = np.sort(end)
     cs = np.concatenate([[0.0], np.cumsum(s)])
     ce = np.concatenate([[0.0], np.cumsum(e)])
-    ks = np.searchsorted(s, edges, side="right")
-    ke = np.searchsorted(e, edges, side="right")
-    C = (ks * edges - cs[ks]) - (ke * edges - ce[ke])
-    return np.maximum(np.diff(C), 0.0)
+    return np.maximum(_coverage_at(s, e, cs, ce, right) - _coverage_at(s, e, cs, ce, left), 0.0)
+
+
+def interval_coverage(start: FloatArray, end: FloatArray, edges: FloatArray) -> FloatArray:
+    """Seconds of the intervals ``[start, end)`` inside each cell ``[edges[i], edges[i+1])``.
+
+    ``start``, ``end`` (E,), ``edges`` (C+1,) increasing -> (C,). Overlapping intervals add up.
+    """
+    if start.size == 0:
+        return np.zeros(edges.size - 1)
+    return np.asarray(cell_coverage(start, end, edges[:-1], edges[1:]))
+
+
+def _touched_cells(start: FloatArray, end: FloatArray, step: float) -> IntArray:
+    """Sorted distinct indices ``k`` of the cells ``[k step, (k + 1) step)`` that some interval
+    ``[start, end)`` reaches: the timeline's size follows the time covered, not the span."""
+    first = np.floor(start / step).astype(np.int64)
+    last = np.maximum(np.ceil(end / step).astype(np.int64), first)  # exclusive
+    order = np.argsort(first, kind="stable")
+    f, reach = first[order], np.maximum.accumulate(last[order])
+    new = np.concatenate([[True], f[1:] > reach[:-1]])
+    heads = np.flatnonzero(new)
+    seg_start = f[heads]
+    seg_end = reach[np.concatenate([heads[1:] - 1, [f.size - 1]])]
+    lengths = seg_end - seg_start
+    total = int(lengths.sum())
+    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    return np.repeat(seg_start - offsets, lengths) + np.arange(total, dtype=np.int64)
 
 
 #: Combined codes of several text columns stay at most this (int64 room to spare).
@@ -109,7 +176,14 @@ _COMBINED_CODES_LIMIT = 2**62
 def _event_groups(
     b: Bucket, keys: Sequence[str], rules: Sequence[CategoryRule], gmap: GroupMap
 ) -> IntArray:
-    """``(E,)`` the group of each event of ``b``, categorised by its strings of ``keys``.
+    """``(E,)`` the group of each event of ``b``, categorised by its strings of ``keys``."""
+    return _event_categories(b, keys, rules, gmap)[0]
+
+
+def _event_categories(
+    b: Bucket, keys: Sequence[str], rules: Sequence[CategoryRule], gmap: GroupMap
+) -> tuple[IntArray, NDArray[np.bool_]]:
+    """``(E,)`` the group of each event of ``b`` and ``(E,)`` whether no rule matched it.
 
     Each distinct combination of strings is categorised once (not once per event): the key
     columns' codes are combined into one integer per event, numbered densely again whenever the
@@ -127,7 +201,10 @@ def _event_groups(
         zip(*(c.codes[first].tolist() for c in cols), strict=True) if cols else [()] * first.size
     )
     texts = [tuple(c.values[k] for c, k in zip(cols, codes, strict=True)) for codes in picks]
-    return gmap.assign(categorize(rules, texts))[inverse.reshape(-1)]
+    cats = categorize(rules, texts)
+    inverse = inverse.reshape(-1)
+    unmatched = np.array([c == UNCATEGORIZED for c in cats], dtype=bool)
+    return gmap.assign(cats)[inverse], unmatched[inverse]
 
 
 def build_timeline(
@@ -168,11 +245,14 @@ def build_timeline(
             raise ActivityFormatError("no event has it", bucket=b.id, field_name="app")
     browser = re.compile(browser_regex, re.IGNORECASE)
 
+    screens = [b for b in buckets if b.type == SCREEN_TYPE and b.n_events]
+    unlocks = [b for b in buckets if b.type == UNLOCK_TYPE]
+
     w_start = np.concatenate([b.start for b in windows])
     w_end = np.concatenate([b.end for b in windows])
-    w_group = np.concatenate(
-        [_event_groups(b, ("app", "title", "package"), rules, gmap) for b in windows]
-    )
+    w_cat = [_event_categories(b, ("app", "title", "package"), rules, gmap) for b in windows]
+    w_group = np.concatenate([g for g, _ in w_cat])
+    w_unm = np.concatenate([u for _, u in w_cat])
     w_browser = np.concatenate(
         [
             b.data["app"].lookup(np.array([bool(browser.search(a)) for a in b.data["app"].values]))
@@ -180,32 +260,40 @@ def build_timeline(
         ]
     )
 
-    t0 = np.floor(w_start.min() / step) * step
-    t1 = np.ceil(w_end.max() / step) * step
-    n_cells = max(round((t1 - t0) / step), 1)
-    edges = np.arange(n_cells + 1, dtype=np.float64) * step  # relative to t0
+    t0 = float(np.floor(w_start.min() / step) * step)
     rel = -t0
+    cells = _touched_cells(w_start + rel, w_end + rel, step)  # (C,) step numbers from t0
+    left: FloatArray = cells.astype(np.float64) * float(step)
+    right: FloatArray = left + float(step)
+    n_cells = cells.size
 
-    cov = np.zeros((G, n_cells))
-    browser_own = np.zeros((G, n_cells))
-    for g in range(G):
-        m = w_group == g
+    def cover(start: FloatArray, end: FloatArray) -> FloatArray:
+        return np.asarray(cell_coverage(start + rel, end + rel, left, right))
+
+    # lanes 0..G-1: the groups' rule-matched time; lane G: time matching no rule (group Other)
+    lane = np.where(w_unm, G, w_group)
+    cov = np.zeros((G + 1, n_cells))
+    browser_own = np.zeros((G + 1, n_cells))
+    for g in range(G + 1):
+        m = lane == g
         nb = m & ~w_browser
-        cov[g] = interval_coverage(w_start[nb] + rel, w_end[nb] + rel, edges)
+        if nb.any():
+            cov[g] = cover(w_start[nb], w_end[nb])
         bm = m & w_browser
-        browser_own[g] = interval_coverage(w_start[bm] + rel, w_end[bm] + rel, edges)
+        if bm.any():
+            browser_own[g] = cover(w_start[bm], w_end[bm])
     browser_total = browser_own.sum(axis=0)
     window_total = cov.sum(axis=0) + browser_total
 
     if webs:
-        web_start = np.concatenate([b.start for b in webs]) + rel
-        web_end = np.concatenate([b.end for b in webs]) + rel
-        web_group = np.concatenate([_event_groups(b, ("title", "url"), rules, gmap) for b in webs])
+        web_start = np.concatenate([b.start for b in webs])
+        web_end = np.concatenate([b.end for b in webs])
+        web_cat = [_event_categories(b, ("title", "url"), rules, gmap) for b in webs]
+        web_lane = np.where(
+            np.concatenate([u for _, u in web_cat]), G, np.concatenate([g for g, _ in web_cat])
+        )
         web = np.stack(
-            [
-                interval_coverage(web_start[web_group == g], web_end[web_group == g], edges)
-                for g in range(G)
-            ]
+            [cover(web_start[web_lane == g], web_end[web_lane == g]) for g in range(G + 1)]
         )
         web_total = web.sum(axis=0)
         has_web = web_total > 0
@@ -214,22 +302,45 @@ def build_timeline(
     else:
         cov += browser_own
 
-    afk_cov = np.zeros(n_cells)
+    away_cov = np.zeros(n_cells)
     for b in afks:
         if "status" not in b.data:
             raise ActivityFormatError("no event has it", bucket=b.id, field_name="status")
         status = b.data["status"]
         away = status.lookup(np.array([s == "afk" for s in status.values], dtype=bool))
-        afk_cov += interval_coverage(b.start[away] + rel, b.end[away] + rel, edges)
+        away_cov += cover(b.start[away], b.end[away])
+    for b in screens:
+        screen, keyguard = b.data.get("screen"), b.data.get("keyguard")
+        away = np.zeros(b.n_events, dtype=bool)
+        if screen is not None:
+            away |= screen.lookup(np.array([v == "non-interactive" for v in screen.values]))
+        if keyguard is not None:
+            away |= keyguard.lookup(np.array([v == "shown" for v in keyguard.values]))
+        away_cov += cover(b.start[away], b.end[away])
+    source = "afk" if afks else "screen" if screens else "foreground"
 
-    active = (window_total >= 0.5 * step) & (afk_cov < 0.5 * step)
-    idx = np.flatnonzero(active)
-    if idx.size == 0:
+    active = (window_total >= 0.5 * step) & (away_cov < 0.5 * step)
+    pos = np.flatnonzero(active)
+    if pos.size == 0:
         raise ActivityFormatError("no active time: every step is AFK or has no window events")
-    group = np.argmax(cov[:, idx], axis=0).astype(np.int64)
-    t = t0 + idx * step
+    group_cov = cov[:G].copy()
+    group_cov[G - 1] += cov[G]  # time matching no rule belongs to Other
+    group = np.argmax(group_cov[:, pos], axis=0).astype(np.int64)
+    uncategorised = (group == G - 1) & (cov[G, pos] >= cov[G - 1, pos])
+    idx = cells[pos]
+    t: FloatArray = t0 + idx.astype(np.float64) * float(step)
     gap_steps = session_gap / step
     new = np.concatenate([[True], np.diff(idx) - 1 >= gap_steps])
+    n_unlocks = 0
+    if unlocks:
+        u = np.concatenate([b.start for b in unlocks])
+        u = u[(u >= t0) & (u <= t0 + (cells[-1] + 1) * step)]
+        n_unlocks = int(u.size)
+        # an unlock after an inactive step starts a session (the phone was locked)
+        k = np.searchsorted(idx, np.ceil((u + rel) / step - 1e-9).astype(np.int64))
+        k = k[k < idx.size]
+        after_gap = np.concatenate([[True], np.diff(idx) > 1])
+        new[k[after_gap[k]]] = True
     session = (np.cumsum(new) - 1).astype(np.int64)
 
     hour, day = clock.hour_and_day(t)
@@ -242,4 +353,9 @@ def build_timeline(
         groups=gmap.names,
         step=float(step),
         clock=clock,
+        uncategorised=uncategorised,
+        activity_source=source,
+        n_unlocks=n_unlocks,
+        n_dropped=int(sum(b.n_dropped for b in buckets)),
+        n_clipped=int(sum(b.n_clipped for b in buckets)),
     )
