@@ -203,3 +203,39 @@ def personas_cmd() -> None:
     for name, desc in persona_table():
         table.add_row(name, desc)
     Console().print(table)
+
+
+@activity_app.command("uncategorised")
+def uncategorised_cmd(
+    export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
+    server: str | None = typer.Option(None, help="Read a running ActivityWatch instead."),
+    rules: Path | None = typer.Option(None, help="Category rules (ActivityWatch JSON)."),
+    top: int = typer.Option(20, min=1, help="How many apps and domains to list."),
+) -> None:
+    """List the apps and web domains taking the most time that no rule matches (terminal only;
+    titles and full URLs are never shown)."""
+    from irlkit.activity.categories import load_rules
+    from irlkit.activity.uncategorised import uncategorised_time
+
+    if bool(export) == (server is not None):
+        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
+        raise typer.Exit(2)
+    try:
+        rule_list = None if rules is None else load_rules(rules)
+        res = uncategorised_time(_read_input(export, server), rules=rule_list)
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
+    share = res.uncategorised_minutes / max(res.active_minutes, 1e-9)
+    typer.echo(
+        f"{res.active_minutes:.0f} active minutes; {res.uncategorised_minutes:.0f} "
+        f"({100 * share:.0f}%) match no rule and count as Other; "
+        f"{res.other_rule_minutes:.0f} are Other by a rule."
+    )
+    table = Table("kind", "name", "app", "minutes", "share")
+    total = sum(r.minutes for r in res.entries)
+    for row in res.entries[:top]:
+        table.add_row(
+            row.kind, row.name, row.label, f"{row.minutes:.1f}", f"{100 * row.minutes / total:.0f}%"
+        )
+    Console().print(table)
