@@ -18,24 +18,30 @@ from irlkit.activity.export import (
     buckets_from_json,
     load_export,
 )
+from irlkit.activity.localtime import LocalClock, TimeZoneError
 from irlkit.activity.model import ActivityData, ActivitySpace, build_mdp, observe
 from irlkit.activity.personas import PERSONAS, Persona, get_persona, simulate_export
 from irlkit.activity.report import write_run
+from irlkit.activity.server import ActivityServerError, read_server
 from irlkit.activity.timeline import Timeline, build_timeline
+from irlkit.activity.uncategorised import uncategorised_time
 
 __all__ = [
     "PERSONAS",
     "ActivityData",
     "ActivityFormatError",
+    "ActivityServerError",
     "ActivitySpace",
     "AnalysisConfig",
     "AnalysisResult",
     "Bucket",
     "CategoryRule",
     "GroupMap",
+    "LocalClock",
     "Persona",
     "RulesError",
     "TextColumn",
+    "TimeZoneError",
     "Timeline",
     "analyze",
     "analyze_buckets",
@@ -50,6 +56,8 @@ __all__ = [
     "load_rules",
     "observe",
     "parse_rules",
+    "read_server",
     "simulate_export",
+    "uncategorised_time",
     "write_run",
 ]
