@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperGroup
 
-from irlkit.cli import app
+__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd", "uncategorised_cmd"]
 
 
 class _DefaultAnalyze(TyperGroup):
@@ -23,13 +23,12 @@ class _DefaultAnalyze(TyperGroup):
         return super().parse_args(ctx, args)
 
 
-activity_app = typer.Typer(
+app = typer.Typer(
     cls=_DefaultAnalyze,
     no_args_is_help=True,
     help="Recover the reward behind your computer activity: `irlkit activity EXPORT [OPTIONS]`, "
     "or `simulate` / `personas`.",
 )
-app.add_typer(activity_app, name="activity")
 
 
 def _parse_step(text: str) -> float:
@@ -72,7 +71,7 @@ def _read_input(export: list[Path] | None, server: str | None) -> list[Any]:
     return load_export([str(p) for p in export or []])
 
 
-@activity_app.command("analyze")
+@app.command("analyze")
 def analyze_cmd(
     export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
     server: str | None = typer.Option(
@@ -171,7 +170,7 @@ def analyze_cmd(
     typer.echo(f"run folder: {target}")
 
 
-@activity_app.command("simulate")
+@app.command("simulate")
 def simulate_cmd(
     persona: str = typer.Option(..., help="Persona name (see `irlkit activity personas`)."),
     days: int = typer.Option(30, help="Days to simulate."),
@@ -194,7 +193,7 @@ def simulate_cmd(
     typer.echo(f"wrote {out}: {n} events, {days} days of persona {persona!r}")
 
 
-@activity_app.command("personas")
+@app.command("personas")
 def personas_cmd() -> None:
     """List the shipped personas."""
     from irlkit.activity.personas import persona_table
@@ -205,7 +204,7 @@ def personas_cmd() -> None:
     Console().print(table)
 
 
-@activity_app.command("uncategorised")
+@app.command("uncategorised")
 def uncategorised_cmd(
     export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
     server: str | None = typer.Option(None, help="Read a running ActivityWatch instead."),

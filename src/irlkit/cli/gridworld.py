@@ -8,8 +8,14 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli import app
 from irlkit.runs import default_run_dir
+
+__all__ = [
+    "app",
+    "gridworld",
+]
+
+app = typer.Typer()
 
 
 @app.command()

@@ -8,7 +8,13 @@ from typing import Annotated
 
 import typer
 
-from irlkit.cli import app
+__all__ = [
+    "Task",
+    "app",
+    "record",
+]
+
+app = typer.Typer()
 
 
 class Task(StrEnum):
