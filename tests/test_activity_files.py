@@ -167,3 +167,14 @@ def test_unreadable_file_as_a_user_without_root(
     monkeypatch.setattr(builtins, "open", deny)
     with pytest.raises(ActivityFormatError, match=r"x\.json: cannot be read: permission denied"):
         load_export(p)
+
+
+def test_invalid_utf8_that_yajl_passes_on_is_named(tmp_path: Path) -> None:
+    """A fuzz finding: 0xC0 inside a string reached Python's decoder (UnicodeDecodeError)."""
+    obj = window([("2025-03-03T10:00:00Z", 1.0)])
+    raw = json.dumps(obj).replace("Code", "Cod\u00e9").encode()
+    pos = raw.index("\u00e9".encode())
+    p = tmp_path / "bad.json"
+    p.write_bytes(raw[:pos] + b"\xc0" + raw[pos + 1 :])
+    with pytest.raises(ActivityFormatError, match=r"bad\.json: not UTF-8 text"):
+        load_export(p)

@@ -149,6 +149,10 @@ def read_json_export(path: str | os.PathLike[str]) -> list[Bucket]:
             next(tokens, None)  # the end: yajl reports trailing garbage here
         except ijson.JSONError as e:
             raise _json_error(reader, e, source) from None
+        except UnicodeDecodeError as e:  # yajl passes some invalid sequences to the decoder
+            raise ActivityFormatError(
+                f"not UTF-8 text near byte {reader.offset}: {e.reason}", source=source
+            ) from None
     return buckets
 
 
