@@ -13,7 +13,7 @@ from typer.core import TyperGroup
 
 from irlkit.cli._errors import check_discount, check_out
 
-__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd"]
+__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd", "uncategorised_cmd"]
 
 
 class _DefaultAnalyze(TyperGroup):
@@ -62,9 +62,23 @@ def _parse_edges(text: str | None) -> tuple[float, ...] | None:
     return tuple(out)
 
 
+def _read_input(export: list[Path] | None, server: str | None) -> list[Any]:
+    """The buckets of the export files or of the server (errors are ValueErrors)."""
+    if server is not None:
+        from irlkit.activity.server import read_server
+
+        return read_server(server)
+    from irlkit.activity.files import load_export
+
+    return load_export([str(p) for p in export or []])
+
+
 @app.command("analyze")
 def analyze_cmd(
-    export: list[Path] = typer.Argument(..., help="ActivityWatch export(s): JSON or CSV."),
+    export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
+    server: str | None = typer.Option(
+        None, help="Read a running ActivityWatch instead, e.g. http://localhost:5600."
+    ),
     rules: Path | None = typer.Option(None, help="Category rules (ActivityWatch JSON)."),
     groups: list[str] = typer.Option(
         [],
@@ -83,7 +97,16 @@ def analyze_cmd(
     bootstrap: int = typer.Option(50, help="Bootstrap resamples over days."),
     seed: int = typer.Option(0, help="Seed of the bootstrap."),
     utc_offset: float | None = typer.Option(
-        None, help="Local time = UTC + this many hours (default: the timestamps' own zones)."
+        None, help="Local time = UTC + this many hours, all year (instead of --timezone)."
+    ),
+    timezone: str | None = typer.Option(
+        None,
+        "--timezone",
+        help="Your time zone, an IANA name such as Europe/Berlin (daylight saving included); "
+        "default: this machine's zone.",
+    ),
+    day_start: str = typer.Option(
+        "04:00", help="Local time your days begin at (ActivityWatch's setting; default 04:00)."
     ),
     persona: str | None = typer.Option(None, help="Compare with this persona's true reward."),
     break_edges: str | None = typer.Option(
@@ -102,7 +125,7 @@ def analyze_cmd(
     progress: bool = typer.Option(True, help="Show progress."),
 ) -> None:
     """Analyse an export and write a run folder (config, metrics, figures, report)."""
-    from irlkit.activity.analysis import AnalysisConfig, analyze
+    from irlkit.activity.analysis import AnalysisConfig, analyze_buckets
     from irlkit.activity.report import write_run
 
     check_discount(gamma)
@@ -119,6 +142,8 @@ def analyze_cmd(
         bootstrap=bootstrap,
         seed=seed,
         utc_offset_hours=utc_offset,
+        timezone=timezone,
+        day_start=day_start,
         persona=persona,
     )
     try:
@@ -128,13 +153,17 @@ def analyze_cmd(
         raise typer.Exit(2) from None
     target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
     check_out(target, overwrite=overwrite)  # before the analysis; never an export or a file
+    if bool(export) == (server is not None):
+        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
+        raise typer.Exit(2)
+    inputs = [server] if server is not None else [str(p) for p in export]
     try:
-        res = analyze([str(p) for p in export], config, progress=progress)
+        res = analyze_buckets(_read_input(export, server), config, progress=progress)
     except (ValueError, FileExistsError) as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
     try:
-        write_run(res, target, inputs=[str(p) for p in export], overwrite=overwrite)
+        write_run(res, target, inputs=inputs, overwrite=overwrite)
     except FileExistsError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
@@ -190,4 +219,40 @@ def personas_cmd() -> None:
     table = Table("name", "description")
     for name, desc in persona_table():
         table.add_row(name, desc)
+    Console().print(table)
+
+
+@app.command("uncategorised")
+def uncategorised_cmd(
+    export: list[Path] = typer.Argument(None, help="ActivityWatch export(s): JSON or CSV."),
+    server: str | None = typer.Option(None, help="Read a running ActivityWatch instead."),
+    rules: Path | None = typer.Option(None, help="Category rules (ActivityWatch JSON)."),
+    top: int = typer.Option(20, min=1, help="How many apps and domains to list."),
+) -> None:
+    """List the apps and web domains taking the most time that no rule matches (terminal only;
+    titles and full URLs are never shown)."""
+    from irlkit.activity.categories import load_rules
+    from irlkit.activity.uncategorised import uncategorised_time
+
+    if bool(export) == (server is not None):
+        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
+        raise typer.Exit(2)
+    try:
+        rule_list = None if rules is None else load_rules(rules)
+        res = uncategorised_time(_read_input(export, server), rules=rule_list)
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
+    share = res.uncategorised_minutes / max(res.active_minutes, 1e-9)
+    typer.echo(
+        f"{res.active_minutes:.0f} active minutes; {res.uncategorised_minutes:.0f} "
+        f"({100 * share:.0f}%) match no rule and count as Other; "
+        f"{res.other_rule_minutes:.0f} are Other by a rule."
+    )
+    table = Table("kind", "name", "app", "minutes", "share")
+    total = sum(r.minutes for r in res.entries)
+    for row in res.entries[:top]:
+        table.add_row(
+            row.kind, row.name, row.label, f"{row.minutes:.1f}", f"{100 * row.minutes / total:.0f}%"
+        )
     Console().print(table)
