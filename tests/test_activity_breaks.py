@@ -12,15 +12,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from irlkit.activity.analysis import (
-    RESTORE_FRACTION,
-    AnalysisConfig,
-    _first_restoring,
-    analyze_buckets,
-    break_effect,
-    summarize,
-)
+from irlkit.activity.analysis import analyze_buckets
 from irlkit.activity.export import buckets_from_json
+from irlkit.activity.fit import AnalysisConfig
 from irlkit.activity.model import (
     MAX_STATES,
     ActivitySpace,
@@ -38,6 +32,7 @@ from irlkit.activity.personas import (
     simulate_export,
     simulate_groups,
 )
+from irlkit.activity.summary import RESTORE_FRACTION, _first_restoring, break_effect, summarize
 from irlkit.activity.timeline import Timeline
 from irlkit.cli import app
 
@@ -332,10 +327,12 @@ def test_persona_needs_its_break_edges() -> None:
     p = get_persona(BREAKS)
     buckets = buckets_from_json(simulate_export(p, 2, 0))
     with pytest.raises(
-        ValueError, match="defined with --break-edges 0,5,10,20; this analysis has no --break-edges"
+        ValueError, match=r"with break_edges=\(0, 5, 10, 20\); this analysis has break_edges=None"
     ):
         analyze_buckets(buckets, AnalysisConfig(bootstrap=0, persona=BREAKS))
-    with pytest.raises(ValueError, match="defined without --break-edges; this analysis has --br"):
+    with pytest.raises(
+        ValueError, match=r"with break_edges=None; this analysis has break_edges=\(0, 5\)"
+    ):
         analyze_buckets(
             buckets_from_json(simulate_export(get_persona("deep-worker"), 2, 0)),
             AnalysisConfig(bootstrap=0, persona="deep-worker", break_edges=(0, 5)),
@@ -377,4 +374,5 @@ def test_cli_break_edges(tmp_path: Path) -> None:
         assert msg in " ".join(res.output.split()), res.output
         assert not target.exists()
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "nobreaks")])
-    assert res.exit_code == 2 and "--break-edges 0,5,10,20" in res.output
+    assert res.exit_code == 2, res.output
+    assert "with --break-edges 0,5,10,20; this analysis has no --break-edges" in res.output

@@ -10,8 +10,9 @@ from typing import Literal
 import numpy as np
 import pytest
 
-from irlkit.activity.analysis import AnalysisConfig, analyze, analyze_buckets
+from irlkit.activity.analysis import analyze, analyze_buckets
 from irlkit.activity.export import buckets_from_json
+from irlkit.activity.fit import AnalysisConfig
 from irlkit.activity.personas import (
     PERSONAS,
     SESSION_GAP_MINUTES,
@@ -91,8 +92,10 @@ def test_recovery_with_bootstrap_every_persona(name: str) -> None:
 
 def test_bootstrap_same_seed_same_intervals() -> None:
     buckets = buckets_from_json(simulate_export(get_persona("deep-worker"), 6, 2))
-    cfg = AnalysisConfig(bootstrap=2, seed=1, intervals="bootstrap")
+    # 6 days: below the default min_bootstrap_days, lowered here to test the resampling itself
+    cfg = AnalysisConfig(bootstrap=2, seed=1, intervals="bootstrap", min_bootstrap_days=2)
     a = analyze_buckets(buckets, cfg)
+    assert np.isfinite(a.lower).any()
     b = analyze_buckets(buckets, cfg)
     c = analyze_buckets(buckets, dataclasses.replace(cfg, seed=2))
     assert np.all(np.isnan(a.profile_lower))  # not shown, not computed
@@ -223,7 +226,7 @@ def test_auto_intervals_follow_the_method() -> None:
 
 
 def test_the_prior_does_not_grow_with_the_data() -> None:
-    from irlkit.activity.analysis import per_step_l2
+    from irlkit.activity.fit import per_step_l2
 
     counts = np.ones((4, 3, 4))
     assert per_step_l2(0.1, counts) * counts.sum() == pytest.approx(0.1)
@@ -232,7 +235,7 @@ def test_the_prior_does_not_grow_with_the_data() -> None:
 
 def test_progress_bars_change_nothing() -> None:
     buckets = buckets_from_json(simulate_export(get_persona("fading-focus"), 4, 1))
-    cfg = AnalysisConfig(bootstrap=2)
+    cfg = AnalysisConfig(bootstrap=2, min_bootstrap_days=2)  # 4 days: resample anyway
     quiet = analyze_buckets(buckets, cfg)
     shown = analyze_buckets(buckets, cfg, progress=True)
     for name in ("theta", "profile_lower", "profile_upper", "bootstrap_lower", "bootstrap_upper"):

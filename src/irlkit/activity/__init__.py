@@ -1,6 +1,6 @@
 """The reward behind computer activity: ActivityWatch import, rules, timeline, MDP and personas."""
 
-from irlkit.activity.analysis import AnalysisConfig, AnalysisResult, analyze, analyze_buckets
+from irlkit.activity.analysis import analyze, analyze_buckets
 from irlkit.activity.categories import (
     CategoryRule,
     GroupMap,
@@ -18,6 +18,7 @@ from irlkit.activity.export import (
     buckets_from_json,
     load_export,
 )
+from irlkit.activity.fit import AnalysisConfig, AnalysisResult
 from irlkit.activity.model import ActivityData, ActivitySpace, build_mdp, observe
 from irlkit.activity.personas import PERSONAS, Persona, get_persona, simulate_export
 from irlkit.activity.report import write_run

@@ -53,6 +53,20 @@ from numpy.typing import NDArray
 from irlkit.activity.timeline import Timeline
 from irlkit.mdp import FiniteMDP
 
+__all__ = [
+    "DEFAULT_EDGES",
+    "MAX_STATES",
+    "ActivityData",
+    "ActivitySpace",
+    "aggregate",
+    "build_mdp",
+    "estimate_policy",
+    "observe",
+    "previous_lengths",
+    "stretch_lengths",
+    "transition_counts_of",
+]
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 

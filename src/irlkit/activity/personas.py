@@ -37,6 +37,21 @@ from irlkit.activity.export import CHUNK_EVENTS, events_to_json
 from irlkit.activity.model import ActivitySpace
 from irlkit.irl.maxent import mce_soft_vi
 
+__all__ = [
+    "BREAK_PERSONA_EDGES",
+    "CATALOG",
+    "GROUPS",
+    "PERSONAS",
+    "PERSONA_GAMMA",
+    "SESSION_GAP_MINUTES",
+    "Persona",
+    "get_persona",
+    "persona_table",
+    "simulate_export",
+    "simulate_groups",
+    "write_window_export",
+]
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 

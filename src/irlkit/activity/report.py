@@ -11,7 +11,23 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
-from irlkit.activity.analysis import AnalysisResult, config_dict, previous_profile
+from irlkit.activity.fit import AnalysisResult, config_dict
+from irlkit.activity.summary import previous_profile
+
+__all__ = [
+    "BREAK_FIGURE",
+    "FIGURES",
+    "INTERVAL_NAMES",
+    "break_figure",
+    "figures",
+    "policy_figure",
+    "report_markdown",
+    "reward_figure",
+    "switch_counts",
+    "time_figure",
+    "wilson",
+    "write_run",
+]
 
 FIGURES = ("reward.png", "policy.png", "time.png")
 #: Written too when the space carries the previous stretch (``break_edges``).
@@ -39,66 +55,158 @@ def _by_group_bucket(res: AnalysisResult, values: np.ndarray) -> np.ndarray:
 
 
 def reward_figure(res: AnalysisResult) -> Figure:
-    """Reward by group and stretch bucket, with bootstrap intervals (and the truth if known)."""
+    """Reward by group and stretch bucket, with intervals (and the truth if known); buckets seen
+    fewer than ``min_visits`` times are marked "not enough data" at the foot of the plot."""
     sp = res.space
     fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.add_subplot()
     x = np.arange(sp.n_buckets)
     # States seen fewer than min_visits times are not drawn: their reward is the L2 prior's.
     # Hour blocks and previous-stretch buckets are averaged (see break.png for the latter).
-    seen = res.visits >= res.config.min_visits
+    seen = res.well
     masked = [np.where(seen, a, np.nan) for a in (res.theta, res.lower, res.upper)]
     th, lo, hi = (_by_group_bucket(res, a) for a in masked)
+    truth = None if res.truth is None else _by_group_bucket(res, np.where(seen, res.truth, np.nan))
+    foot = ax.get_xaxis_transform()  # x in data, y in axes fraction
+    unseen_drawn = False
     for g, name in enumerate(sp.groups):
         off = (g - (sp.n_groups - 1) / 2) * 0.12
-        # The full-data estimate can sit outside a percentile interval: clip the bars at 0.
-        yerr = np.vstack([th[g] - lo[g], hi[g] - th[g]])
-        yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
-        ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name)
-        if res.truth is not None:
-            truth = _by_group_bucket(res, np.where(seen, res.truth, np.nan))
-            ax.plot(x + off, truth[g], "kx", ms=6)
+        has = np.isfinite(th[g])
+        if has.any():
+            # The full-data estimate can sit outside a percentile interval: clip the bars at 0.
+            yerr = np.vstack([th[g] - lo[g], hi[g] - th[g]])
+            yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
+            line = ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name)
+            color = line[0].get_color()
+            if truth is not None:
+                ax.plot(x + off, truth[g], "kx", ms=6)
+        else:
+            color = f"C{g}"
+        if (~has).any():
+            ax.plot(
+                x[~has] + off,
+                np.full(int((~has).sum()), 0.03),
+                "o",
+                mfc="none",
+                color=color,
+                transform=foot,
+                label=None if unseen_drawn else f"not enough data (< {res.config.min_visits})",
+            )
+            unseen_drawn = True
     ax.set_xticks(x, sp.bucket_labels())
     ax.set_xlabel("minutes in the current stretch")
     ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
     level = int(100 * res.config.level)
     kind = INTERVAL_NAMES[res.config.interval_method]
-    title = f"Recovered reward ({res.config.method}), {level}% {kind} intervals"
+    shown = np.isfinite(res.lower[seen]).any() if seen.any() else False
+    title = f"Recovered reward ({res.config.method}), " + (
+        f"{level}% {kind} intervals" if shown else f"no {kind} intervals"
+    )
     ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
     ax.axhline(0.0, color="0.8", lw=0.8)
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     return fig
 
 
+def _legend(ax: Any, **kw: Any) -> None:
+    """A legend of the labelled artists (none when nothing labelled was drawn)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, **kw)
+
+
+def wilson(k: np.ndarray, n: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Wilson score interval of ``k`` successes in ``n`` trials at ``level`` (NaN for n = 0)."""
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + level / 2.0))
+    n = np.asarray(n, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.asarray(k, dtype=np.float64) / n
+        d = 1.0 + z * z / n
+        c = (p + z * z / (2 * n)) / d
+        h = z / d * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return np.clip(c - h, 0.0, 1.0), np.clip(c + h, 0.0, 1.0)
+
+
+def switch_counts(res: AnalysisResult, group: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(M,)`` steps observed in ``group`` at each stretch length (pooled over hour blocks and
+    previous-stretch buckets) that have a next step, and how many of them switch away: the
+    observed counts, unsmoothed."""
+    sp = res.space
+    g, m, _h = sp.decode()
+    d = res.data
+    at = g[d.states] == group
+    steps = np.bincount(m[d.states[at]], minlength=sp.n_minutes)
+    switched = np.bincount(m[d.states[at & (d.actions != group)]], minlength=sp.n_minutes)
+    return steps.astype(np.int64), switched.astype(np.int64)
+
+
 def policy_figure(res: AnalysisResult) -> Figure:
-    """Probability of switching away from each group by minutes in the stretch: data and model."""
+    """Probability of switching away from each group by minutes in the stretch.
+
+    Top: the observed rates (switches / steps, unsmoothed): per stretch bucket (a segment with
+    its Wilson band and its ``switches/steps`` count) where the bucket was seen ``min_visits``
+    times, and per minute (points) where that minute was; the soft-optimal model's rate only
+    over the minutes observed in those buckets. Bottom: the steps observed at each length."""
     sp = res.space
     g, m, _h = sp.decode()
     M = sp.n_minutes
     n_s = np.bincount(res.data.states, minlength=sp.n_states).astype(np.float64)
-    fig = Figure(figsize=(7, 4), layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(7, 5), layout="constrained")
+    ax, axn = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
     minutes = np.arange(M) * sp.step_minutes
+    bucket = sp.bucket_of_steps(np.arange(M))
+    lo_edge = np.asarray(sp.edges, dtype=np.float64)
+    hi_edge = np.append(lo_edge[1:], M * sp.step_minutes)
+    n_min, level = max(res.config.min_visits, 1), res.config.level
     for gi, name in enumerate(sp.groups):
-        # pooled over hour blocks and previous-stretch buckets, weighted by visits
-        sel = g == gi
-        w = n_s[sel]
-        stay_emp, stay_mod = res.policy[sel, gi], res.model_policy[sel, gi]
-        tot = np.bincount(m[sel], weights=w, minlength=M)
-        members = np.bincount(m[sel], minlength=M)
-        seen = tot >= max(res.config.min_visits, 1)
-        emp = 1.0 - np.bincount(m[sel], weights=stay_emp * w, minlength=M) / np.maximum(tot, 1e-12)
-        mod = 1.0 - np.bincount(m[sel], weights=stay_mod * (w + 1e-12), minlength=M) / np.maximum(
-            tot + 1e-12 * members, 1e-12
-        )
-        line = ax.plot(minutes[seen], emp[seen], "o", ms=3, label=f"{name} (data)")[0]
-        ax.plot(minutes, mod, "-", color=line.get_color(), lw=1, label=f"{name} (model)")
-    ax.set_xlabel("minutes in the current stretch")
+        color = f"C{gi}"
+        steps, switched = switch_counts(res, gi)
+        if steps.any():
+            axn.step(minutes, steps, where="mid", color=color, lw=1)
+        k_steps = np.bincount(bucket, weights=steps, minlength=sp.n_buckets).astype(np.int64)
+        k_switch = np.bincount(bucket, weights=switched, minlength=sp.n_buckets).astype(np.int64)
+        k_seen = k_steps >= n_min
+        labelled = False
+        for k in np.flatnonzero(k_seen):
+            rate = k_switch[k] / k_steps[k]
+            lo, hi = wilson(k_switch[k : k + 1], k_steps[k : k + 1], level)
+            span = (lo_edge[k], hi_edge[k])
+            ax.fill_between(span, lo[0], hi[0], color=color, alpha=0.15, lw=0)
+            ax.plot(span, (rate, rate), "-", color=color, lw=2,
+                    label=None if labelled else f"{name} (observed, per bucket)")  # fmt: skip
+            ax.annotate(f"{k_switch[k]}/{k_steps[k]}", (sum(span) / 2, hi[0]), fontsize=6,
+                        ha="center", va="bottom", color=color)  # fmt: skip
+            labelled = True
+        seen = steps >= n_min
+        if seen.any():
+            rate = switched[seen] / steps[seen]
+            lo, hi = wilson(switched[seen], steps[seen], level)
+            ax.errorbar(
+                minutes[seen], rate, yerr=np.vstack([rate - lo, hi - rate]), fmt="o", ms=3,
+                lw=0.6, color=color, label=f"{name} (observed)",
+            )  # fmt: skip
+        observed = k_seen[bucket] & (steps > 0)
+        if res.fitted and observed.any():
+            # pooled over hour blocks and previous-stretch buckets, weighted by visits
+            sel = g == gi
+            w = n_s[sel] + 1e-12
+            stay = np.bincount(m[sel], weights=res.model_policy[sel, gi] * w, minlength=M)
+            mod = 1.0 - stay / np.bincount(m[sel], weights=w, minlength=M)
+            ax.plot(minutes, np.where(observed, mod, np.nan), "--", color=color, lw=1,
+                    label=f"{name} (model)")  # fmt: skip
     ax.set_ylabel("P(switch at the next step)")
     ax.set_title(
-        "Switching policy: observed and soft-optimal under the recovered reward", fontsize=9
+        f"Switching: observed ({int(100 * level)}% Wilson intervals; where seen >= {n_min} "
+        "times) and the model's",
+        fontsize=9,
     )
-    ax.legend(fontsize=7, ncol=2)
+    _legend(ax, fontsize=7, ncol=2)
+    axn.set_yscale("symlog", linthresh=10)
+    axn.set_ylabel("steps seen", fontsize=8)
+    axn.axhline(n_min, color="0.6", lw=0.8, ls="--")
+    axn.set_xlabel("minutes in the current stretch")
     return fig
 
 
@@ -115,6 +223,8 @@ def break_figure(res: AnalysisResult) -> Figure:
     for i, (gi, k) in enumerate((gi, k) for gi in range(sp.n_groups) for k in range(sp.break_span)):
         prof = previous_profile(res, gi, k)
         off = (i - (n_lines - 1) / 2) * 0.08
+        if not prof.seen.any():
+            continue  # nothing seen min_visits times: no line, no legend entry
         yerr = np.vstack([prof.value - prof.lower, prof.upper - prof.value])
         yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
         ax.errorbar(
@@ -134,15 +244,19 @@ def break_figure(res: AnalysisResult) -> Figure:
     )
     ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
     level = int(100 * res.config.level)
-    title = f"First minutes of a stretch by the one before, {level}% bootstrap intervals"
+    title = "First minutes of a stretch by the one before, " + (
+        f"{level}% bootstrap intervals" if res.samples.shape[0] else "no bootstrap intervals"
+    )
     ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
     ax.axhline(0.0, color="0.8", lw=0.8)
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     return fig
 
 
 def figures(res: AnalysisResult) -> list[tuple[str, Callable[[AnalysisResult], Figure]]]:
-    """``(file name, maker)`` of the run's figures."""
+    """``(file name, maker)`` of the run's figures (only the time figure without a fit)."""
+    if not res.fitted:
+        return [(FIGURES[2], time_figure)]
     out: list[tuple[str, Callable[[AnalysisResult], Figure]]] = list(
         zip(FIGURES, (reward_figure, policy_figure, time_figure), strict=True)
     )
@@ -161,28 +275,75 @@ def time_figure(res: AnalysisResult) -> Figure:
     ax = fig.add_subplot()
     bottom = np.zeros(24)
     for gi, name in enumerate(sp.groups):
-        ax.bar(np.arange(24), M[gi], bottom=bottom, label=name)
-        bottom += M[gi]
+        if M[gi].any():  # a group without time draws nothing and gets no legend entry
+            ax.bar(np.arange(24), M[gi], bottom=bottom, color=f"C{gi}", label=name)
+            bottom += M[gi]
     ax.set_xlabel("hour of day (local)")
-    ax.set_ylabel("minutes per day")
+    ax.set_ylabel(f"minutes per day (mean over {days} day{'' if days == 1 else 's'})")
     ax.set_xticks(range(0, 24, 2))
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     ax.set_title("Time spent per group and hour", fontsize=9)
     return fig
 
 
+def _method_line(res: AnalysisResult) -> str:
+    """What was fitted and which intervals are shown (or why none are)."""
+    cfg, sp = res.config, res.space
+    level = int(100 * cfg.level)
+    line = f"Method: `{cfg.method}` (discount {cfg.gamma} per {sp.step_minutes:g}-minute step). "
+    if res.samples.shape[0]:
+        n_days = res.evidence.n_days if res.evidence is not None else 0
+        line += f"{res.samples.shape[0]} bootstrap resamples over {n_days} days. "
+    elif res.bootstrap_note is not None:
+        line += res.bootstrap_note + " "
+    else:
+        line += "No bootstrap (0 resamples asked for). "
+    shown = np.isfinite(res.lower[res.well]).any() if res.well.any() else False
+    kind = INTERVAL_NAMES[cfg.interval_method]
+    if shown:
+        line += f"The figures and summary show the {kind} intervals ({level}%)."
+    else:
+        line += f"No {kind} intervals are shown."
+    return line
+
+
 def report_markdown(res: AnalysisResult) -> str:
-    """``report.md``: what was run, the summary, figures, and the reward table."""
+    """``report.md``: the verdict when nothing was fitted; else what was run, the summary,
+    figures and the reward table (states seen fewer than ``min_visits`` times: "not enough
+    data")."""
+    if not res.fitted:
+        return "\n".join(
+            [
+                "# Activity IRL report",
+                "",
+                f"**Verdict.** {res.verdict}",
+                "",
+                "## Summary",
+                "",
+                res.summary,
+                "",
+                "## Figures",
+                "",
+                *(f"![{n[:-4]}](figures/{n})\n" for n, _ in figures(res)),
+                "## Metrics",
+                "",
+                "```json",
+                to_json(_short_metrics(res.metrics)).strip(),
+                "```",
+                "",
+                "Notes: titles and URLs were used only to categorise events; no output contains "
+                "them.",
+                "",
+            ]
+        )
     sp = res.space
     names = sp.reward_state_names()
+    well = res.well
     kinds = [k for k in ("profile", "bootstrap") if np.isfinite(getattr(res, f"{k}_lower")).any()]
     lines = [
         "# Activity IRL report",
         "",
-        f"Method: `{res.config.method}` (discount {res.config.gamma} per "
-        f"{sp.step_minutes:g}-minute step), {res.config.bootstrap} bootstrap resamples over days; "
-        f"the figures and summary show the {INTERVAL_NAMES[res.config.interval_method]} "
-        f"intervals ({int(100 * res.config.level)}%).",
+        _method_line(res),
         "",
         "## Summary",
         "",
@@ -194,7 +355,8 @@ def report_markdown(res: AnalysisResult) -> str:
         "## Reward by state",
         "",
         "Rewards are per step, centred on the states seen at least "
-        f"{res.config.min_visits} times (a state reward is identified only up to a constant). "
+        f"{res.config.min_visits} times (a state reward is identified only up to a constant); "
+        "the others have not enough data for an estimate. "
         "Profile-likelihood intervals are computed for those states only; an open one reached "
         "the search box on a side the data barely constrain.",
         "",
@@ -206,13 +368,16 @@ def report_markdown(res: AnalysisResult) -> str:
         + (" ---: |" if res.truth is not None else ""),
     ]
     for i, n in enumerate(names):
-        row = f"| {n} | {int(res.visits[i])} | {res.theta[i]:+.3f} |"
-        for k in kinds:
-            lo, hi = getattr(res, f"{k}_lower")[i], getattr(res, f"{k}_upper")[i]
-            cell = f"[{lo:+.3f}, {hi:+.3f}]" if np.isfinite(lo) else "-"
-            if k == "profile" and res.profile_open[i]:
-                cell += " (open)"
-            row += f" {cell} |"
+        if not well[i]:
+            row = f"| {n} | {int(res.visits[i])} | not enough data |" + " - |" * len(kinds)
+        else:
+            row = f"| {n} | {int(res.visits[i])} | {res.theta[i]:+.3f} |"
+            for k in kinds:
+                lo, hi = getattr(res, f"{k}_lower")[i], getattr(res, f"{k}_upper")[i]
+                cell = f"[{lo:+.3f}, {hi:+.3f}]" if np.isfinite(lo) else "-"
+                if k == "profile" and res.profile_open[i]:
+                    cell += " (open)"
+                row += f" {cell} |"
         if res.truth is not None:
             row += f" {res.truth[i]:+.3f} |"
         lines.append(row)

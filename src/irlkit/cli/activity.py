@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,34 @@ def _parse_edges(text: str | None) -> tuple[float, ...] | None:
     return tuple(out)
 
 
+#: The analysis' arguments as the flags that set them.
+_FLAGS = {
+    "method": "--method",
+    "break_edges": "--break-edges",
+    "break_span": "--break-span",
+    "intervals": "--intervals",
+    "bootstrap": "--bootstrap",
+    "min_visits": "--min-visits",
+    "min_days": "--min-days",
+    "min_bootstrap_days": "--min-bootstrap-days",
+    "hour_blocks": "--hour-blocks",
+    "gamma": "--gamma",
+}
+_ARGUMENT = re.compile(r"\b(" + "|".join(_FLAGS) + r")=(\([^)]*\)|None|'[^']*'|[^\s;,]+)")
+
+
+def _as_flags(message: str) -> str:
+    """A library message with ``name=value`` arguments spelled as the flags that set them."""
+
+    def flag(m: re.Match[str]) -> str:
+        name, value = _FLAGS[m[1]], m[2]
+        if value == "None":
+            return f"no {name}"
+        return f"{name} {value.strip('()').replace(', ', ',').strip(chr(39))}"
+
+    return _ARGUMENT.sub(flag, message)
+
+
 @activity_app.command("analyze")
 def analyze_cmd(
     export: list[Path] = typer.Argument(..., help="ActivityWatch export(s): JSON or CSV."),
@@ -80,6 +109,13 @@ def analyze_cmd(
         "maxent and mce, bootstrap for lp).",
     ),
     bootstrap: int = typer.Option(50, help="Bootstrap resamples over days."),
+    min_visits: int = typer.Option(
+        20, help='States seen fewer times are shown as "not enough data", never estimated.'
+    ),
+    min_days: int = typer.Option(2, help="Fewer days: a verdict instead of a fit (exit 0)."),
+    min_bootstrap_days: int = typer.Option(
+        10, help="Fewer days: no bootstrap over days (the report says why)."
+    ),
     seed: int = typer.Option(0, help="Seed of the bootstrap."),
     utc_offset: float | None = typer.Option(
         None, help="Local time = UTC + this many hours (default: the timestamps' own zones)."
@@ -99,7 +135,8 @@ def analyze_cmd(
     progress: bool = typer.Option(True, help="Show progress."),
 ) -> None:
     """Analyse an export and write a run folder (config, metrics, figures, report)."""
-    from irlkit.activity.analysis import AnalysisConfig, analyze
+    from irlkit.activity.analysis import analyze
+    from irlkit.activity.fit import AnalysisConfig
     from irlkit.activity.report import write_run
 
     config = AnalysisConfig(
@@ -113,6 +150,9 @@ def analyze_cmd(
         gamma=gamma,
         intervals=intervals,
         bootstrap=bootstrap,
+        min_visits=min_visits,
+        min_days=min_days,
+        min_bootstrap_days=min_bootstrap_days,
         seed=seed,
         utc_offset_hours=utc_offset,
         persona=persona,
@@ -120,7 +160,7 @@ def analyze_cmd(
     try:
         config.validate()  # bad options fail before the export is read
     except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
+        typer.echo(f"error: {_as_flags(str(e))}", err=True)
         raise typer.Exit(2) from None
     target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
     if (target.exists() or target.is_symlink()) and not overwrite:  # before the long analysis
@@ -131,7 +171,7 @@ def analyze_cmd(
     try:
         res = analyze([str(p) for p in export], config, progress=progress)
     except (ValueError, FileExistsError) as e:
-        typer.echo(f"error: {e}", err=True)
+        typer.echo(f"error: {_as_flags(str(e))}", err=True)
         raise typer.Exit(2) from None
     try:
         write_run(res, target, inputs=[str(p) for p in export], overwrite=overwrite)
