@@ -58,7 +58,7 @@ def analyze_buckets(
         groups=gmap,
         step=60.0 * config.step_minutes,
         session_gap=60.0 * config.session_gap_minutes,
-        utc_offset_hours=config.utc_offset_hours,
+        clock=config.clock(),
     )
     data = observe(timeline, space)
     truth_theta = _persona_truth(config, space)

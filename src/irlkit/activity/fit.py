@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from irlkit.activity.categories import GroupMap
 from irlkit.activity.evidence import Evidence
+from irlkit.activity.localtime import DEFAULT_DAY_START, LocalClock
 from irlkit.activity.model import (
     DEFAULT_EDGES,
     ActivityData,
@@ -85,7 +86,10 @@ class AnalysisConfig:
             (``n`` days have ``C(2n - 1, n)`` distinct resamples: 3 for 2 days, 92,378 for 10);
             with fewer the report says why it is not shown.
         seed: seeds the bootstrap.
-        utc_offset_hours: fixes local time (None: the timestamps' own zones).
+        utc_offset_hours: fixes local time to this offset (None: ``timezone``).
+        timezone: the person's zone, an IANA name (``Europe/Berlin``, daylight saving
+            included) or None for the machine's zone (:mod:`irlkit.activity.localtime`).
+        day_start: the local time (``HH:MM``) days begin at; ActivityWatch's default 04:00.
         persona: if the export was made by ``simulate``, the persona whose true reward the
             metrics compare with (used after fitting only).
         break_edges: previous-stretch bucket edges in minutes (e.g. 0, 5, 15), or None (off):
@@ -112,6 +116,8 @@ class AnalysisConfig:
     min_bootstrap_days: int = 10
     seed: int = 0
     utc_offset_hours: float | None = None
+    timezone: str | None = None
+    day_start: str = DEFAULT_DAY_START
     persona: str | None = None
     break_edges: tuple[float, ...] | None = None
     break_span: int = 1
@@ -144,6 +150,13 @@ class AnalysisConfig:
                 "profile intervals need a likelihood: use method='mce' or method='maxent'"
             )
         self.space(GroupMap.parse(list(self.groups)).names)  # the space's own checks
+        self.clock()
+
+    def clock(self) -> LocalClock:
+        """The zone and day start of the analysis (the machine's zone when none is given)."""
+        return LocalClock.resolve(
+            self.timezone, self.day_start, utc_offset_hours=self.utc_offset_hours
+        )
 
     @property
     def interval_method(self) -> str:
