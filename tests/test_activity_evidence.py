@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from activity_fixtures import (
+    BERLIN,
     GROUPS,
     LABELS,
     Counts,
@@ -44,6 +45,7 @@ from irlkit.activity.report import (
 from irlkit.cli import app
 
 runner = CliRunner()
+DAY_START = 4.0  # the default day start, 04:00
 
 SENTENCE = re.compile(r"(?<=\.)\s+(?=[A-Z(])")
 RESTART = (
@@ -171,9 +173,24 @@ def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: di
                 assert np.isfinite(y[k]) != rare[names.index(f"{GROUPS[g]} {lab} min")]
 
 
+def check_local_hours(res: AnalysisResult, report: str, c: Counts, zone: str) -> None:
+    """The report names the zone and the day start; the time figure's bars are the minutes per
+    local hour counted from the events (in ``zone``), over the days counted from them."""
+    assert f"Hours and days are local time in {zone}; a day starts at 04:00 " in report
+    assert f"({_n(c.n_days, 'day')} with activity)" in report
+    ax = time_figure(res).axes[0]
+    assert zone in ax.get_xlabel()
+    per_hour = np.zeros(24)
+    for bar in ax.patches:
+        per_hour[round(bar.get_x() + bar.get_width() / 2)] += bar.get_height()
+    want = np.bincount(c.hours, minlength=24) / c.n_days
+    np.testing.assert_allclose(per_hour, want)
+
+
 def _run(export: dict[str, Any], tmp_path: Path, rules: dict[str, str], **kw: Any):  # type: ignore[no-untyped-def]
     path = rules_file(tmp_path / "rules.json", rules)
-    cfg = AnalysisConfig(rules=str(path), intervals="bootstrap", **{"bootstrap": 0, **kw})
+    kw = {"bootstrap": 0, "timezone": "UTC", **kw}
+    cfg = AnalysisConfig(rules=str(path), intervals="bootstrap", **kw)
     res = analyze_buckets(buckets_from_json(export), cfg)
     return res, report_markdown(res), _metrics_json(res)
 
@@ -194,8 +211,9 @@ def test_phone_export_every_sentence_and_no_estimate_without_data(
 ) -> None:
     assert not any(b["type"] == "afkstatus" for b in phone["buckets"].values())
     res, report, _ = _run(phone, tmp_path, app_groups_phone(), bootstrap=2)
-    c = counts_of(minutes_of(phone))
+    c = counts_of(minutes_of(phone), "UTC", DAY_START)
     assert c.n_days == 10 and res.fitted
+    check_local_hours(res, report, c, "UTC")
     check_summary(res, c)
     check_no_estimate_without_data(res, report, _metrics_json(res))
     assert res.samples.shape[0] == 2 and res.bootstrap_note is None  # 10 days: bootstrap runs
@@ -206,10 +224,12 @@ def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
     night = desktop_night(seed=1)
     types = {b["type"] for b in night["buckets"].values()}
     assert types == {"currentwindow", "afkstatus", "web.tab.current"}
-    res, report, _ = _run(night, tmp_path, app_groups_desktop(), bootstrap=20, min_days=1)
-    m = minutes_of(night)
-    c = counts_of(m)
-    assert res.fitted and c.n_sessions == 2
+    res, report, _ = _run(
+        night, tmp_path, app_groups_desktop(), bootstrap=20, min_days=1, timezone=BERLIN
+    )
+    c = counts_of(minutes_of(night), BERLIN, DAY_START)
+    assert res.fitted and c.n_sessions == 2 and c.n_days == 1  # one night: one day, not two
+    check_local_hours(res, report, c, BERLIN)
     check_summary(res, c)
     check_no_estimate_without_data(res, report, _metrics_json(res))
     # too few days to resample: not run, and the report says why
@@ -225,9 +245,12 @@ def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
 
 def test_dst_month_every_sentence(tmp_path: Path) -> None:
     month = dst_month(seed=2)
-    res, report, _ = _run(month, tmp_path, app_groups_desktop())
-    c = counts_of(minutes_of(month))
+    res, report, _ = _run(month, tmp_path, app_groups_desktop(), timezone=BERLIN)
+    c = counts_of(minutes_of(month), BERLIN, DAY_START)
     assert res.fitted and c.n_days == 30
+    check_local_hours(res, report, c, BERLIN)
+    # the sessions start at 09:00 and 13:30 local on both sides of the change to summer time
+    assert (min(c.hours), max(c.hours)) == (9, 17)
     check_summary(res, c)
     check_no_estimate_without_data(res, report, _metrics_json(res))
 
@@ -255,17 +278,17 @@ def test_phone_with_no_rule_matching_gives_a_verdict(phone: dict, tmp_path: Path
     assert all(v is None for k, v in m.items() if k.startswith("reward_"))
 
 
-def test_too_few_days_gives_a_verdict_and_the_cli_exits_0(tmp_path: Path) -> None:
+def test_one_night_is_one_day_a_verdict_and_the_cli_exits_0(tmp_path: Path) -> None:
     night = desktop_night(seed=1)
     export = tmp_path / "night.json"
     export.write_text(json.dumps(night))
     rules = rules_file(tmp_path / "rules.json", app_groups_desktop())
     out = tmp_path / "run"
     args = ["activity", str(export), "--rules", str(rules), "--no-progress", "--out", str(out)]
-    res = runner.invoke(app, [*args, "--min-days", "3"])
+    res = runner.invoke(app, [*args, "--timezone", BERLIN])
     assert res.exit_code == 0, res.output
     text = " ".join(res.output.split())
-    assert "Too little data to fit a reward:" in text and "fewer than the 3 needed" in text
+    assert "Too little data to fit a reward: the data span 1 day, fewer than the 2 needed" in text
     assert "no reward was fitted" in text
     assert {p.name for p in (out / "figures").iterdir()} == {"time.png"}
     assert "**Verdict.**" in (out / "report.md").read_text()

@@ -183,8 +183,9 @@ def policy_figure(res: AnalysisResult) -> Figure:
         if seen.any():
             rate = switched[seen] / steps[seen]
             lo, hi = wilson(switched[seen], steps[seen], level)
+            yerr = np.maximum(np.vstack([rate - lo, hi - rate]), 0.0)  # rounding at 0 and 1
             ax.errorbar(
-                minutes[seen], rate, yerr=np.vstack([rate - lo, hi - rate]), fmt="o", ms=3,
+                minutes[seen], rate, yerr=yerr, fmt="o", ms=3,
                 lw=0.6, color=color, label=f"{name} (observed)",
             )  # fmt: skip
         observed = k_seen[bucket] & (steps > 0)
@@ -278,7 +279,7 @@ def time_figure(res: AnalysisResult) -> Figure:
         if M[gi].any():  # a group without time draws nothing and gets no legend entry
             ax.bar(np.arange(24), M[gi], bottom=bottom, color=f"C{gi}", label=name)
             bottom += M[gi]
-    ax.set_xlabel("hour of day (local)")
+    ax.set_xlabel(f"hour of day (local time, {tl.timezone}; days start at {tl.day_start})")
     ax.set_ylabel(f"minutes per day (mean over {days} day{'' if days == 1 else 's'})")
     ax.set_xticks(range(0, 24, 2))
     _legend(ax, fontsize=8)
@@ -290,7 +291,8 @@ def _method_line(res: AnalysisResult) -> str:
     """What was fitted and which intervals are shown (or why none are)."""
     cfg, sp = res.config, res.space
     level = int(100 * cfg.level)
-    line = f"Method: `{cfg.method}` (discount {cfg.gamma} per {sp.step_minutes:g}-minute step). "
+    line = _local_time(res) + " "
+    line += f"Method: `{cfg.method}` (discount {cfg.gamma} per {sp.step_minutes:g}-minute step). "
     if res.samples.shape[0]:
         n_days = res.evidence.n_days if res.evidence is not None else 0
         line += f"{res.samples.shape[0]} bootstrap resamples over {n_days} days. "
@@ -307,6 +309,19 @@ def _method_line(res: AnalysisResult) -> str:
     return line
 
 
+def _local_time(res: AnalysisResult) -> str:
+    """Which clock the hours and days are on."""
+    tl = res.timeline
+    return (
+        f"Hours and days are local time in {tl.timezone}; a day starts at {tl.day_start} "
+        f"({_plural(tl.n_days, 'day')} with activity)."
+    )
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def report_markdown(res: AnalysisResult) -> str:
     """``report.md``: the verdict when nothing was fitted; else what was run, the summary,
     figures and the reward table (states seen fewer than ``min_visits`` times: "not enough
@@ -317,6 +332,8 @@ def report_markdown(res: AnalysisResult) -> str:
                 "# Activity IRL report",
                 "",
                 f"**Verdict.** {res.verdict}",
+                "",
+                _local_time(res),
                 "",
                 "## Summary",
                 "",
