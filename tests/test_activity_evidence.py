@@ -47,7 +47,7 @@ from irlkit.cli import app
 runner = CliRunner()
 DAY_START = 4.0  # the default day start, 04:00
 
-SENTENCE = re.compile(r"(?<=\.)\s+(?=[A-Z(])")
+SENTENCE = re.compile(r"(?<=\.)(?<!e\.g\.)\s+(?=[A-Z(0-9])")
 RESTART = (
     "The model restarts the stretch at every switch, so it cannot tell how long a break must "
     "be; --break-edges (e.g. 0,5,15) adds the length of the previous stretch to the state."
@@ -146,6 +146,26 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
             assert m[4] is None or m[4] == f"{reward('Work', 0):+.2f}", s
         elif s == RESTART:
             assert not res.space.has_breaks
+        elif m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
+            assert not res.fitted, s
+            reasons = []
+            if sum(1 for g in GROUPS if c.share[g] > 0) < 2:
+                only = max(GROUPS, key=lambda g: c.share[g])
+                reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
+            if c.n_switches == 0:
+                reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
+            if c.n_days < res.config.min_days:
+                reasons.append(
+                    f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} "
+                    "needed"
+                )
+            assert m[1] == "; ".join(reasons), s
+        elif m := re.fullmatch(
+            r"A reward of staying and switching needs time in at least two groups, switches "
+            r"between them and at least (\d+) days, so no reward was fitted\.",
+            s,
+        ):
+            assert not res.fitted and int(m[1]) == res.config.min_days, s
         else:
             raise AssertionError(f"a sentence no check knows: {s!r}")
 
@@ -264,8 +284,11 @@ def test_distinct_resamples_by_enumeration() -> None:
 
 def test_phone_with_no_rule_matching_gives_a_verdict(phone: dict, tmp_path: Path) -> None:
     res, report, _ = _run(phone, tmp_path, {"^no app is called this$": "Work"})
-    c = counts_of(minutes_of(phone))
+    m = minutes_of(phone)
+    m.group = ["Other"] * len(m.t)  # what these rules make of every minute
+    c = counts_of(m, "UTC", DAY_START)
     assert not res.fitted and np.all(np.isnan(res.theta))
+    check_summary(res, c)
     want = (
         f"Too little data to fit a reward: all {c.n_minutes} active minutes are in one group "
         f"(Other); there is no switch between groups in {c.n_sessions} sessions."
