@@ -198,6 +198,7 @@ class Minutes:
 
     t: list[float]
     group: list[str]
+    has_afk: bool
 
 
 def minutes_of(export: dict[str, Any]) -> Minutes:
@@ -221,7 +222,8 @@ def minutes_of(export: dict[str, Any]) -> Minutes:
                 elif b["type"] == "afkstatus" and e["data"]["status"] == "afk":
                     away.add(t)
     ts = sorted(t for t in win if t not in away)
-    return Minutes(ts, [web[t] if win[t] == "browser" else win[t] for t in ts])
+    afk = any(b["type"] == "afkstatus" and b["events"] for b in export["buckets"].values())
+    return Minutes(ts, [web[t] if win[t] == "browser" else win[t] for t in ts], afk)
 
 
 @dataclass
@@ -238,6 +240,7 @@ class Counts:
     bucket_minutes: dict[tuple[str, int], int]
     bucket_stretches: dict[tuple[str, int], int]
     sessions_ending_in: dict[str, int]  # sessions whose last minute is in each group
+    has_afk: bool  # whether the export has AFK events
     hours: list[int]  # the local hour of every active minute
     days: list[Any]
 
@@ -286,6 +289,7 @@ def counts_of(
         bucket_minutes=bm,
         bucket_stretches=bs,
         sessions_ending_in={g: sum(1 for s in runs if s[-1][0] == g) for g in GROUPS},
+        has_afk=m.has_afk,
         hours=hours,
         days=days,
     )

@@ -68,6 +68,7 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
         return float(res.theta[names.index(f"{g} {LABELS[k]} min")])
 
     seen = {k: c.bucket_minutes[("Work", k)] >= n_min for k in range(len(LABELS))}
+    no_afk_said = False
     for s in SENTENCE.split(res.summary):
         if m := re.fullmatch(
             r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
@@ -146,6 +147,9 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
             assert m[4] is None or m[4] == f"{reward('Work', 0):+.2f}", s
         elif s == RESTART:
             assert not res.space.has_breaks
+        elif s == "The input has no AFK data, so all foreground time is counted as active.":
+            assert not c.has_afk, s
+            no_afk_said = True
         elif m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
             assert not res.fitted, s
             reasons = []
@@ -168,6 +172,7 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
             assert not res.fitted and int(m[1]) == res.config.min_days, s
         else:
             raise AssertionError(f"a sentence no check knows: {s!r}")
+    assert no_afk_said == (not c.has_afk)
 
 
 def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: dict) -> None:
@@ -238,6 +243,8 @@ def test_phone_export_every_sentence_and_no_estimate_without_data(
     check_no_estimate_without_data(res, report, _metrics_json(res))
     assert res.samples.shape[0] == 2 and res.bootstrap_note is None  # 10 days: bootstrap runs
     assert "2 bootstrap resamples over 10 days" in report
+    no_afk = "The input has no AFK data, so all foreground time is counted as active."
+    assert no_afk in report.split("## Summary")[0] and res.metrics["has_afk"] is False
 
 
 def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
@@ -261,6 +268,7 @@ def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
     )
     assert res.bootstrap_note == note and note in report
     assert "No bootstrap intervals are shown." in report
+    assert "no AFK data" not in report and res.metrics["has_afk"] is True
 
 
 def test_dst_month_every_sentence(tmp_path: Path) -> None:

@@ -61,6 +61,7 @@ def analyze_buckets(
         clock=config.clock(),
     )
     data = observe(timeline, space)
+    has_afk = any(b.type == "afkstatus" and b.n_events for b in buckets)
     truth_theta = _persona_truth(config, space)
     mdp = build_mdp(data, config.gamma)
     counts = transition_counts_of(data)
@@ -78,7 +79,7 @@ def analyze_buckets(
             config, space, timeline, data, mdp, nan, nan, nan, visits, policy,
             np.full_like(policy, np.nan), None, bootstrap_lower=nan, bootstrap_upper=nan,
             profile_lower=nan, profile_upper=nan, profile_open=np.zeros(nan.shape, dtype=bool),
-            evidence=ev, verdict=verdict,
+            evidence=ev, verdict=verdict, has_afk=has_afk,
         )  # fmt: skip
         res.metrics = _metrics(res, buckets)
         res.summary = summarize(res)
@@ -138,6 +139,7 @@ def analyze_buckets(
         profile_open=p_open,
         evidence=ev,
         bootstrap_note=note,
+        has_afk=has_afk,
     )
     res.metrics = _metrics(res, buckets)
     res.summary = summarize(res)
@@ -181,6 +183,7 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         "verdict": res.verdict,
         "bootstrap_resamples": int(res.samples.shape[0]),
         "bootstrap_note": res.bootstrap_note,
+        "has_afk": res.has_afk,
     }
     ev = res.evidence
     if ev is not None:

@@ -213,6 +213,8 @@ class AnalysisResult:
     verdict: str | None = None
     #: Why bootstrap intervals were asked for but not computed (None: computed or not asked).
     bootstrap_note: str | None = None
+    #: Whether the input had AFK data; without (a phone), all foreground time counts as active.
+    has_afk: bool = True
 
     @property
     def fitted(self) -> bool:

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
 from irlkit.activity.fit import AnalysisResult, config_dict
-from irlkit.activity.summary import previous_profile
+from irlkit.activity.summary import NO_AFK, previous_profile
 
 __all__ = [
     "BREAK_FIGURE",
@@ -315,7 +315,7 @@ def _local_time(res: AnalysisResult) -> str:
     return (
         f"Hours and days are local time in {tl.timezone}; a day starts at {tl.day_start} "
         f"({_plural(tl.n_days, 'day')} with activity)."
-    )
+    ) + ("" if res.has_afk else " " + NO_AFK)
 
 
 def _plural(n: int, word: str) -> str:

@@ -13,6 +13,7 @@ from irlkit.activity.fit import AnalysisResult
 from irlkit.activity.model import ActivitySpace
 
 __all__ = [
+    "NO_AFK",
     "RESTORE_FRACTION",
     "BreakEffect",
     "PreviousProfile",
@@ -265,6 +266,10 @@ def _other_coverage(res: AnalysisResult) -> str:
     return "" if cov is None else f" ({other}: {cov})"
 
 
+#: Said when the input has no AFK data (phones): nothing tells idle time from active.
+NO_AFK = "The input has no AFK data, so all foreground time is counted as active."
+
+
 def _overview(res: AnalysisResult, ev: Evidence) -> str:
     """How much data there is: minutes, days, sessions, switches, each group's share."""
     sp = res.space
@@ -279,6 +284,7 @@ def _overview(res: AnalysisResult, ev: Evidence) -> str:
             for g, s, n in zip(sp.groups, share, ev.stretches, strict=True)
         )
         + "."
+        + ("" if res.has_afk else " " + NO_AFK)
     )
 
 
