@@ -22,9 +22,10 @@ import sys
 import numpy as np
 
 from irlkit.envs.acrobot import Acrobot
-from irlkit.evaluation import improved_behaviours, tied_for_best
+from irlkit.evaluation import improved_behaviours
+from irlkit.experts import acrobot_expert
 from irlkit.features import StepGrid
-from irlkit.planning import acrobot_expert
+from irlkit.improve import tied_for_best
 
 
 def main() -> None:

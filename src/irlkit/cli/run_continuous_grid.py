@@ -10,11 +10,17 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli.run import run_app
 from irlkit.runs import default_run_dir
 
+__all__ = [
+    "app",
+    "continuous_grid",
+]
 
-@run_app.command("continuous-grid")
+app = typer.Typer()
+
+
+@app.command("continuous-grid")
 def continuous_grid(
     iterations: int | None = typer.Option(None, help="LP iterations per run (default 25)."),
     trajectories: int | None = typer.Option(
