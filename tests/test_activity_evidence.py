@@ -244,7 +244,10 @@ def test_phone_export_every_sentence_and_no_estimate_without_data(
     assert res.samples.shape[0] == 2 and res.bootstrap_note is None  # 10 days: bootstrap runs
     assert "2 bootstrap resamples over 10 days" in report
     no_afk = "The input has no AFK data, so all foreground time is counted as active."
-    assert no_afk in report.split("## Summary")[0] and res.metrics["has_afk"] is False
+    assert no_afk in report.split("## Summary")[0] and res.metrics["all_foreground_active"]
+    other = round(c.share["Other"] * c.n_minutes)  # every Other minute is a rule's (Settings)
+    assert f"Other holds {other} minutes: 0 that no rule matched" in report
+    assert f"and {other} that a rule put there." in report
 
 
 def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
@@ -268,7 +271,7 @@ def test_desktop_night_every_sentence_and_no_bootstrap(tmp_path: Path) -> None:
     )
     assert res.bootstrap_note == note and note in report
     assert "No bootstrap intervals are shown." in report
-    assert "no AFK data" not in report and res.metrics["has_afk"] is True
+    assert "no AFK data" not in report and not res.metrics["all_foreground_active"]
 
 
 def test_dst_month_every_sentence(tmp_path: Path) -> None:
@@ -304,6 +307,8 @@ def test_phone_with_no_rule_matching_gives_a_verdict(phone: dict, tmp_path: Path
     assert res.summary.startswith(want), res.summary
     assert report.startswith(f"# Activity IRL report\n\n**Verdict.** {want}")
     assert "reward.png" not in report and "Reward by state" not in report
+    n = c.n_minutes
+    assert f"Other holds {n} minutes: {n} that no rule matched" in report
     m = _metrics_json(res)
     assert m["fitted"] is False and m["verdict"] == res.verdict and m["n_switches"] == 0
     assert all(v is None for k, v in m.items() if k.startswith("reward_"))

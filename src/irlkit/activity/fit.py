@@ -213,8 +213,9 @@ class AnalysisResult:
     verdict: str | None = None
     #: Why bootstrap intervals were asked for but not computed (None: computed or not asked).
     bootstrap_note: str | None = None
-    #: Whether the input had AFK data; without (a phone), all foreground time counts as active.
-    has_afk: bool = True
+    #: True when the input has neither AFK nor screen-state data (a phone export): all
+    #: foreground time is then counted as active (the timeline's ``all_foreground_active``).
+    all_foreground_active: bool = False
 
     @property
     def fitted(self) -> bool:

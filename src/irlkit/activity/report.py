@@ -313,9 +313,26 @@ def _local_time(res: AnalysisResult) -> str:
     """Which clock the hours and days are on."""
     tl = res.timeline
     return (
-        f"Hours and days are local time in {tl.timezone}; a day starts at {tl.day_start} "
-        f"({_plural(tl.n_days, 'day')} with activity)."
-    ) + ("" if res.has_afk else " " + NO_AFK)
+        (
+            f"Hours and days are local time in {tl.timezone}; a day starts at {tl.day_start} "
+            f"({_plural(tl.n_days, 'day')} with activity)."
+        )
+        + (" " + NO_AFK if res.all_foreground_active else "")
+        + _uncategorised(res)
+    )
+
+
+def _uncategorised(res: AnalysisResult) -> str:
+    """How much of the last group (Other) no rule matched, apart from a rule's own Other."""
+    tl = res.timeline
+    unc, rule = tl.minutes_uncategorised, tl.minutes_other_rule
+    if unc + rule <= 0:
+        return ""
+    return (
+        f" {tl.groups[-1]} holds {unc + rule:g} minutes: {unc:g} that no rule matched "
+        f"(uncategorised; `irlkit activity uncategorised EXPORT` lists their apps and sites) "
+        f"and {rule:g} that a rule put there."
+    )
 
 
 def _plural(n: int, word: str) -> str:

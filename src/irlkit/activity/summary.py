@@ -284,7 +284,7 @@ def _overview(res: AnalysisResult, ev: Evidence) -> str:
             for g, s, n in zip(sp.groups, share, ev.stretches, strict=True)
         )
         + "."
-        + ("" if res.has_afk else " " + NO_AFK)
+        + (" " + NO_AFK if res.all_foreground_active else "")
     )
 
 
