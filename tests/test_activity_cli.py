@@ -181,14 +181,14 @@ def test_existing_out_is_refused_before_the_analysis(tmp_path: Path, monkeypatch
     out = tmp_path / "run"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    real_analyze = analysis.analyze
+    real_analyze = analysis.analyze_buckets
     calls: list[object] = []
 
     def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
         calls.append(args)
         return real_analyze(*args, **kwargs)
 
-    monkeypatch.setattr(analysis, "analyze", spy)
+    monkeypatch.setattr(analysis, "analyze_buckets", spy)
     args = ["activity", str(export), "--bootstrap", "0", "--no-progress", "--out", str(out)]
     res = runner.invoke(app, args)
     assert res.exit_code == 2
