@@ -51,7 +51,8 @@ LAYERS: dict[str, int] = {
 UTILITIES = frozenset({"irlkit", "irlkit._io", "irlkit._compiled", "irlkit.runs", "irlkit.plots"})
 
 #: The sub-order inside ``activity``: reading the export and the categories, the timeline, the
-#: model, the personas, the analysis, the report. A module of ``activity`` not named here (a new
+#: model, the personas and the counts (evidence), the fit and its intervals, the summary, the
+#: analysis (the pipeline), the report. A module of ``activity`` not named here (a new
 #: one) is checked for circles and against the outer layers only.
 ACTIVITY_ORDER: dict[str, int] = {
     "irlkit.activity.export": 0,
@@ -59,9 +60,12 @@ ACTIVITY_ORDER: dict[str, int] = {
     "irlkit.activity.timeline": 1,
     "irlkit.activity.model": 2,
     "irlkit.activity.personas": 3,
-    "irlkit.activity.analysis": 4,
-    "irlkit.activity.report": 5,
-    "irlkit.activity": 6,
+    "irlkit.activity.evidence": 3,
+    "irlkit.activity.fit": 4,
+    "irlkit.activity.summary": 5,
+    "irlkit.activity.analysis": 6,
+    "irlkit.activity.report": 7,
+    "irlkit.activity": 8,
 }
 
 #: Imports that break the rules today and are allowed until another change removes them, as
