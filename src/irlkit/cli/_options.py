@@ -120,6 +120,7 @@ def config_command(
     skip: tuple[str, ...] = (),
     extras: dict[str, tuple[Any, Any]] | None = None,
     intercept: Callable[[dict[str, Any], dict[str, Any], bool, Path | None], bool] | None = None,
+    precheck: Callable[[dict[str, Any]], None] | None = None,
 ) -> None:
     """Register ``name`` on ``app`` with one option per field of ``cls`` (plus --quick, --out).
 
@@ -136,6 +137,8 @@ def config_command(
         intercept: ``(extras, given, quick, out) -> handled``, called before the config is
             built with the extras' values and the given fields; when it returns True the
             command has been handled and ``execute`` is not called.
+        precheck: ``(given) -> None`` checks the given values (``None`` = not given) before the
+            config is built, so that its errors name the flags rather than the fields.
     """
     spellings = flags or {}
     fields = [f for f in dataclasses.fields(cls) if f.name not in skip]
@@ -197,6 +200,8 @@ def config_command(
             return
         if adjust is not None:
             given = adjust(given)
+        if precheck is not None:
+            precheck(given)
         chosen = {k: v for k, v in given.items() if v is not None}
         try:
             config = cls.quick(**chosen) if quick else cls(**chosen)  # type: ignore[attr-defined]

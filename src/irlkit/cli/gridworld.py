@@ -21,8 +21,6 @@ app = typer.Typer()
 def _execute(config: Any, out: Path | None) -> None:
     from irlkit.experiments import gridworld as exp
 
-    check_discount(config.gamma)
-    check_positive(config.r_max, "--rmax")
     out_dir = out or default_run_dir("gridworld")
     check_out(out_dir)
     result = exp.run(config, out_dir)
@@ -36,6 +34,11 @@ def _execute(config: Any, out: Path | None) -> None:
     console.print(f"run folder: {result.out}")
 
 
+def _precheck(given: dict[str, Any]) -> None:
+    check_discount(given.get("gamma"))
+    check_positive(given.get("r_max"), "--rmax")
+
+
 def _register() -> None:
     from irlkit.experiments.gridworld import GridworldConfig
 
@@ -46,6 +49,7 @@ def _register() -> None:
         _execute,
         doc="Recover the reward of NR00's 5x5 grid world with the finite-state LP (NR00 s. 3).",
         flags={"lams": "--lam", "r_max": "--rmax"},
+        precheck=_precheck,
     )
 
 

@@ -40,12 +40,12 @@ def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> Non
     console.print(f"run folder: {out}")
 
 
-def _check(config: Any) -> None:
-    """The checks that name a flag, before any work (the config has checked its own fields)."""
-    check_discount(getattr(config, "gamma", None), why=NO_HORIZON)
-    check_at_least(getattr(config, "penalty", None), 1.0, "--penalty")
-    check_positive(getattr(config, "step_width", None), "--step-width")
-    check_positive(getattr(config, "sigma", None), "--sigma")
+def _check(given: dict[str, Any]) -> None:
+    """The checks that name a flag, on the given options (None: not given) before any work."""
+    check_discount(given.get("gamma"), why=NO_HORIZON)
+    check_at_least(given.get("penalty"), 1.0, "--penalty")
+    check_positive(given.get("step_width"), "--step-width")
+    check_positive(given.get("sigma"), "--sigma")
 
 
 def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) -> Any:
@@ -54,7 +54,6 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
     def execute(config: Any, out: Path | None) -> None:
         import importlib
 
-        _check(config)
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
         out = out or default_run_dir(slug)
         check_out(out)
@@ -152,6 +151,7 @@ def _register() -> None:
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
         flags={"n_states": "--states", "n_heldout": "--heldout"},
+        precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("mountaincar"),
     )
@@ -166,6 +166,7 @@ def _register() -> None:
         ),
         doc="NR00 section 4 on MountainCar: 26 Gaussians, the 120x120 planner's expert.",
         flags={"n_states": "--states", "n_heldout": "--heldout"},
+        precheck=_check,
     )
 
     config_command(
@@ -182,6 +183,7 @@ def _register() -> None:
             "n_improved": "--improved",
             "n_control": "--controls",
         },
+        precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("acrobot"),
     )
@@ -193,6 +195,7 @@ def _register() -> None:
         doc="Any state-settable Gymnasium env: step bases, the planner, eq. 13, re-optimised "
         "controls.",
         flags={"n_states": "--states", "n_heldout": "--heldout", "n_eval": "--eval"},
+        precheck=_check,
         argument="env_id",
     )
 
