@@ -72,6 +72,23 @@ def test_policy_sees_only_live_episodes_and_records() -> None:
     assert np.isnan(stats.states[2:, 1, 0]).all() and stats.actions[1:, 1].tolist() == [-1, -1]
 
 
+def test_on_step_sees_every_step_of_the_live_episodes() -> None:
+    steps: list[tuple[list[int], list[float], list[int], list[bool]]] = []
+
+    def watch(live, states, actions, result) -> None:
+        steps.append(
+            (live.tolist(), states[:, 0].tolist(), actions.tolist(), result.terminated.tolist())
+        )
+
+    starts = np.array([[0.0], [4.0], [2.0]])
+    run_episodes(Counter(), lambda s: np.full(len(s), 2), starts, max_steps=10, on_step=watch)
+    assert steps == [
+        ([0, 1, 2], [0.0, 4.0, 2.0], [2, 2, 2], [False, True, False]),
+        ([0, 2], [2.0, 4.0], [2, 2], [False, True]),
+        ([0], [4.0], [2], [True]),
+    ]
+
+
 def test_zero_steps_and_empty_batches() -> None:
     stats = run_episodes(
         Counter(), lambda s: np.ones(len(s), dtype=int), np.zeros((2, 1)), max_steps=0

@@ -5,11 +5,16 @@ imports inside functions (a lazy import is still a dependency). The layers follo
 
     envs, mdp, data -> features -> rewards -> values -> planning -> improve
     -> policies, cloning, experts, reinforce -> irl -> evaluation, metrics
-    -> activity, experiments -> cli
+    -> activity, experiments -> runs -> cli
 
 A module may import from its own layer and from the layers before it. ``irlkit`` (the root
-package), ``_io``, ``_compiled``, ``runs`` and ``plots`` are utilities any module may import;
-they import only each other. Inside ``activity`` its own sub-order holds as well.
+package), ``_io``, ``_compiled``, ``_arrays``, ``_run_folder`` and ``plots`` are utilities any
+module may import; they import only each other. Inside ``activity`` its own sub-order holds as well.
+
+A string constant that is exactly the name of an ``irlkit`` module counts as an import of it
+(unless the module is inside it): ``runs.EXPERIMENTS`` loads the experiments by such names. The
+root package's table of lazily loaded public names is the exception: it is the facade over every
+layer, and the modules that import the root package take only its ``__version__``.
 """
 
 from __future__ import annotations
@@ -44,11 +49,21 @@ LAYERS: dict[str, int] = {
     "irlkit.metrics": 8,
     "irlkit.activity": 9,
     "irlkit.experiments": 9,
-    "irlkit.cli": 10,
+    "irlkit.runs": 10,
+    "irlkit.cli": 11,
 }
 
 #: Utilities usable from any layer.
-UTILITIES = frozenset({"irlkit", "irlkit._io", "irlkit._compiled", "irlkit.runs", "irlkit.plots"})
+UTILITIES = frozenset(
+    {
+        "irlkit",
+        "irlkit._io",
+        "irlkit._compiled",
+        "irlkit._arrays",
+        "irlkit._run_folder",
+        "irlkit.plots",
+    }
+)
 
 #: The sub-order inside ``activity``: reading the export and the categories, the timeline, the
 #: model, the personas and the counts (evidence), the fit and its intervals, the summary, the
@@ -85,10 +100,17 @@ def _modules() -> dict[str, Path]:
 
 
 def _imports(path: Path, modules: dict[str, Path]) -> set[str]:
-    """The ``irlkit`` modules ``path`` imports, at any depth of its code."""
+    """The ``irlkit`` modules ``path`` imports, at any depth of its code, and those it names in
+    a string constant (an import by name, as ``importlib.import_module`` takes)."""
     deps: set[str] = set()
+    facade = path == ROOT / "__init__.py"
+    me = _module_name(path) if path.is_relative_to(ROOT) else ""
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            # A package that holds the module (a resource anchor) is loaded before it anyway.
+            if node.value in modules and not facade and not me.startswith(node.value + "."):
+                deps.add(node.value)
+        elif isinstance(node, ast.Import):
             deps.update(a.name for a in node.names if a.name.split(".")[0] == "irlkit")
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             if node.module.split(".")[0] != "irlkit":
@@ -166,8 +188,14 @@ def test_no_import_circle() -> None:
 
 
 def test_no_import_from_a_later_layer() -> None:
+    bad = _against_the_layers(_graph())
+    assert not bad, "imports against the layers:\n" + "\n".join(bad)
+
+
+def _against_the_layers(graph: dict[str, set[str]]) -> list[str]:
+    """Every import of ``graph`` from a later layer (or a utility importing a non-utility)."""
     bad = []
-    for importer, deps in sorted(_graph().items()):
+    for importer, deps in sorted(graph.items()):
         for imported in sorted(deps):
             if (importer, imported) in EXCEPTIONS:
                 continue
@@ -186,7 +214,7 @@ def test_no_import_from_a_later_layer() -> None:
                     assert ra is not None and rb is not None
                     if rb > ra:
                         bad.append(f"{importer} imports the later {imported} (activity order)")
-    assert not bad, "imports against the layers:\n" + "\n".join(bad)
+    return bad
 
 
 @pytest.mark.parametrize(
@@ -208,3 +236,23 @@ def test_lazy_imports_count(tmp_path: Path) -> None:
     src = tmp_path / "m.py"
     src.write_text("def f():\n    from irlkit.values import horizon_for\n    import irlkit.mdp\n")
     assert _imports(src, _modules()) == {"irlkit.values", "irlkit.mdp"}
+
+
+def test_import_strings_count(tmp_path: Path) -> None:
+    """A module named in a string (loaded with importlib) is a dependency too."""
+    src = tmp_path / "m.py"
+    src.write_text('TABLE = {"x": ("irlkit.values", "TD0")}\nDOC = "irlkit.values is not this"\n')
+    assert _imports(src, _modules()) == {"irlkit.values"}
+
+
+def test_runs_depends_on_the_experiments_it_loads() -> None:
+    """``runs`` loads the experiments through import strings: the graph sees those edges, so a
+    module below the experiments that imports ``runs`` imports a later layer."""
+    graph = _graph()
+    assert {"irlkit.experiments.mountaincar", "irlkit.experiments.acrobot"} <= graph["irlkit.runs"]
+    upward = {**graph, "irlkit.evaluation": graph["irlkit.evaluation"] | {"irlkit.runs"}}
+    assert _against_the_layers(upward) == [
+        "irlkit.evaluation (layer 8) imports irlkit.runs (layer 10)"
+    ]
+    circle = {**graph, "irlkit.experiments.gym": graph["irlkit.experiments.gym"] | {"irlkit.runs"}}
+    assert any("irlkit.runs" in c and "irlkit.experiments.gym" in c for c in _cycles(circle))

@@ -18,7 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import binomtest
 
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray, run_episodes
+from irlkit.envs.base import (
+    BatchedEnv,
+    BatchedPolicy,
+    FloatArray,
+    IntArray,
+    StepResult,
+    run_episodes,
+)
 from irlkit.improve import check_ties, improved_actions, improved_q
 from irlkit.rewards import (
     LinearReward,
@@ -122,54 +129,90 @@ def improved_behaviours(
         )
     states = np.concatenate([np.asarray(s, dtype=np.float64) for s in starts])
     owner = np.repeat(np.arange(len(starts)), [len(s) for s in starts])
-    N = states.shape[0]
-    limit = env.max_episode_steps if max_steps is None else max_steps
-    if limit is None:
-        raise ValueError(f"{env.name} has no time limit; pass max_steps")
     rng = np.random.default_rng(seed)
-    live = np.ones(N, dtype=bool)
-    lengths = np.zeros(N, dtype=np.int64)
-    success = np.zeros(N, dtype=bool)
-    returns = np.zeros(N)
-    for _ in range(limit):  # loop over time steps; every live episode steps at once
-        idx = np.flatnonzero(live)
-        if idx.size == 0:
-            break
-        x = states[idx]
-        q = improved_q(
-            env,
-            expert,
-            features,
-            A,
-            x,
-            owner[idx],
-            gamma=gamma,
-            horizon=horizon,
-            n_samples=n_samples,
-            rng=rng,
-        )
-        actions = improved_actions(q, ties, expert, x)
-        res = env.step(x, actions, rng)
-        states[idx] = res.next_states
-        returns[idx] += res.reward
-        lengths[idx] += 1
-        done = np.asarray(res.terminated, dtype=bool)
-        if on_step is not None:
-            on_step(idx, x, q, actions, done)
-        success[idx[done]] = True
-        live[idx[done]] = False
+    policy = _ImprovedPolicies(
+        env,
+        expert,
+        features,
+        A,
+        owner,
+        gamma=gamma,
+        horizon=horizon,
+        n_samples=n_samples,
+        rng=rng,
+        ties=ties,
+        on_step=on_step,
+    )
+    # The improved policies' rollouts and the true task's steps draw from the one generator.
+    stats = run_episodes(env, policy, states, max_steps=max_steps, rng=rng, on_step=policy.observe)
     out = []
     for k in range(len(starts)):
         mine = owner == k
         out.append(
             Behaviour(
-                float(np.mean(success[mine])),
-                float(np.mean(lengths[mine])),
-                float(np.mean(returns[mine])),
+                float(np.mean(stats.success[mine])),
+                float(np.mean(stats.lengths[mine])),
+                float(np.mean(stats.returns[mine])),
                 int(np.sum(mine)),
             )
         )
     return out
+
+
+class _ImprovedPolicies:
+    """The improved policies of several linear rewards as one batched policy: episode ``i``
+    acts for reward ``owner[i]``. :meth:`observe`, run by :func:`run_episodes` after each step,
+    tells it which episodes the next call is for."""
+
+    def __init__(
+        self,
+        env: BatchedEnv,
+        expert: BatchedPolicy,
+        features: Any,
+        alphas: FloatArray,
+        owner: IntArray,
+        *,
+        gamma: float,
+        horizon: int | None,
+        n_samples: int | None,
+        rng: np.random.Generator,
+        ties: str,
+        on_step: StepObserver | None,
+    ) -> None:
+        self.env, self.expert, self.features, self.alphas = env, expert, features, alphas
+        self.owner = owner
+        self.gamma, self.horizon, self.n_samples, self.rng = gamma, horizon, n_samples, rng
+        self.ties = ties
+        self.on_step = on_step
+        self.live = np.arange(owner.shape[0])
+        self.q = np.zeros((0, env.n_actions))
+
+    def __call__(self, states: FloatArray) -> IntArray:
+        if states.shape[0] != self.live.shape[0]:
+            raise ValueError(
+                f"called on {states.shape[0]} states; {self.live.shape[0]} episodes are live"
+            )
+        self.q = improved_q(
+            self.env,
+            self.expert,
+            self.features,
+            self.alphas,
+            states,
+            self.owner[self.live],
+            gamma=self.gamma,
+            horizon=self.horizon,
+            n_samples=self.n_samples,
+            rng=self.rng,
+        )
+        return improved_actions(self.q, self.ties, self.expert, states)
+
+    def observe(
+        self, live: IntArray, states: FloatArray, actions: IntArray, res: StepResult
+    ) -> None:
+        done = np.asarray(res.terminated, dtype=bool)
+        if self.on_step is not None:
+            self.on_step(live, states, self.q, actions, done)
+        self.live = live[~done]
 
 
 def random_basis_rewards(features: Any, n: int, rng: np.random.Generator) -> list[LinearReward]:

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
+
+from irlkit._arrays import FloatArray, IntArray
 
 __all__ = [
     "ROW_SUM_TOLERANCE",
@@ -30,8 +31,6 @@ __all__ = [
     "value_iteration",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 ROW_SUM_TOLERANCE = 1e-9
 

@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
 from irlkit.mdp import FiniteMDP, check_policy, check_reward, evaluate_policy, value_iteration
 
 __all__ = [
@@ -32,7 +33,6 @@ __all__ = [
     "state_reward_as_transition",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Q values within this relative distance of the maximum count as tied maximisers.
 TIE_RTOL = 1e-9

@@ -1,21 +1,18 @@
-"""Run folders: ``runs/NAME-YYYYmmdd-HHMMSS`` (or ``--out``), built atomically."""
+"""Run folders: ``runs/NAME-YYYYmmdd-HHMMSS`` (or ``--out``), built atomically, and repeating a
+run from its ``config.json``.
+
+:data:`EXPERIMENTS` names each experiment's module and config class; they are imported when a run
+is repeated, so this module sits above the experiments (it is not one of the utilities they use:
+those are in :mod:`irlkit._run_folder`, re-exported here).
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import platform
-import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-import irlkit
-from irlkit._io import write_json
-
-#: Wall-clock keys of a run's metrics: written to ``timings.json``, not ``metrics.json``, so that
-#: repeating a run (``irlkit run --config``) gives a byte-identical ``metrics.json``.
-TIMING_KEYS = ("seconds", "stage_seconds")
+from irlkit._run_folder import TIMING_KEYS, config_record, default_run_dir, write_metrics
 
 __all__ = [
     "EXPERIMENTS",
@@ -26,38 +23,6 @@ __all__ = [
     "repeat_run",
     "write_metrics",
 ]
-
-
-def default_run_dir(name: str, root: str | Path = "runs") -> Path:
-    """``runs/NAME-YYYYmmdd-HHMMSS`` in the current folder."""
-    return Path(root) / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-
-
-def config_record(config: Any, *, experiment: str) -> dict[str, Any]:
-    """What ``config.json`` holds: the experiment's config fields, its name and the versions."""
-    if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        fields = dataclasses.asdict(config)
-    else:
-        fields = dict(config)
-    return {
-        "experiment": experiment,
-        "config": fields,
-        "irlkit_version": irlkit.__version__,
-        "numpy_version": np.__version__,
-        "python_version": platform.python_version(),
-    }
-
-
-def write_metrics(folder: str | Path, metrics: dict[str, Any]) -> Path:
-    """``folder/metrics.json`` (everything but the wall-clock times) and ``folder/timings.json``
-    (the :data:`TIMING_KEYS` present). Returns the metrics file."""
-    folder = Path(folder)
-    timings = {k: metrics[k] for k in TIMING_KEYS if k in metrics}
-    if timings:
-        write_json(folder / "timings.json", timings)
-    return write_json(
-        folder / "metrics.json", {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
-    )
 
 
 #: The experiments a ``config.json`` can name: module and config class (``irlkit run --config``).

@@ -9,8 +9,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
 from irlkit.activity.categories import GroupMap, default_rules, load_rules
 from irlkit.activity.evidence import distinct_resamples, evidence_of, thin_data_verdict
 from irlkit.activity.export import Bucket, load_export
@@ -37,8 +37,6 @@ from irlkit.irl.maxent import mce_soft_vi
 from irlkit.metrics import pearson, spearman
 
 __all__ = ["analyze", "analyze_buckets"]
-
-FloatArray = NDArray[np.float64]
 
 
 def analyze_buckets(

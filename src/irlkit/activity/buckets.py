@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
+
 __all__ = ["DATA_KEYS", "ActivityFormatError", "Bucket", "CodeArray", "FloatArray", "TextColumn"]
 
-FloatArray = NDArray[np.float64]
 CodeArray = NDArray[np.int32]
 
 #: The data keys kept from events. Titles and URLs are used for categorising only; ``package``

@@ -12,9 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-IntArray = NDArray[np.int64]
+from irlkit._arrays import IntArray
 
 __all__ = [
     "DEFAULT_GROUPS",

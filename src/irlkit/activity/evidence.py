@@ -15,6 +15,7 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import IntArray
 from irlkit.activity.model import ActivitySpace, stretch_lengths
 from irlkit.activity.timeline import Timeline
 
@@ -24,8 +25,6 @@ __all__ = [
     "evidence_of",
     "thin_data_verdict",
 ]
-
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)

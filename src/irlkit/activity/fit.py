@@ -11,6 +11,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
 from irlkit.activity.categories import GroupMap
 from irlkit.activity.evidence import Evidence
 from irlkit.activity.localtime import DEFAULT_DAY_START, LocalClock
@@ -40,7 +41,6 @@ __all__ = [
     "reward_profile_intervals",
 ]
 
-FloatArray = NDArray[np.float64]
 Method = Literal["maxent", "mce", "lp"]
 METHODS: tuple[str, ...] = ("maxent", "mce", "lp")
 #: ``auto``: profile-likelihood intervals for MaxEnt and MCE, bootstrap ones for the LP.

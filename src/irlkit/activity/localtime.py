@@ -21,7 +21,8 @@ from pathlib import Path
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import numpy as np
-from numpy.typing import NDArray
+
+from irlkit._arrays import FloatArray, IntArray
 
 __all__ = [
     "DEFAULT_DAY_START",
@@ -33,8 +34,6 @@ __all__ = [
     "zone_info",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: ActivityWatch's default ``startOfDay``: a day runs from 04:00 to 04:00 local time.
 DEFAULT_DAY_START = "04:00"

@@ -48,8 +48,8 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.activity.timeline import Timeline
 from irlkit.mdp import FiniteMDP
 
@@ -67,8 +67,6 @@ __all__ = [
     "transition_counts_of",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 DEFAULT_EDGES: tuple[float, ...] = (0.0, 5.0, 15.0, 30.0, 60.0)
 MAX_STATES = 3000

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
 from irlkit.activity.evidence import Evidence, evidence_of
 from irlkit.activity.fit import AnalysisResult
 from irlkit.activity.model import ActivitySpace
@@ -22,7 +23,6 @@ __all__ = [
     "summarize",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: A previous-stretch bucket "restores" work if starting work after it is worth within this
 #: fraction of the reward's range (over the states seen min_visits times) of the best bucket's,

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.activity.categories import (
     UNCATEGORIZED,
     CategoryRule,
@@ -42,8 +43,17 @@ from irlkit.activity.categories import (
 from irlkit.activity.export import ActivityFormatError, Bucket
 from irlkit.activity.localtime import LocalClock
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+__all__ = [
+    "BROWSER_REGEX",
+    "SCREEN_TYPE",
+    "UNLOCK_TYPE",
+    "FloatArray",
+    "IntArray",
+    "Timeline",
+    "build_timeline",
+    "cell_coverage",
+    "interval_coverage",
+]
 
 #: The Android app's screen-state bucket type (``screen``, ``keyguard``) and its unlocks.
 SCREEN_TYPE = "os.screen.state"

@@ -7,12 +7,14 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
+
+from irlkit._arrays import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "BatchedEnv",
     "BatchedPolicy",
     "BoolArray",
+    "EpisodeObserver",
     "EpisodeStats",
     "FloatArray",
     "IntArray",
@@ -22,10 +24,6 @@ __all__ = [
     "check_states",
     "run_episodes",
 ]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 
 def as_generator(
@@ -158,6 +156,10 @@ def prepare_kernel_input(
     return np.ascontiguousarray(arr), np.ascontiguousarray(acts, dtype=np.int64)
 
 
+#: ``on_step(live, states, actions, result)`` of :func:`run_episodes`.
+EpisodeObserver = Callable[[IntArray, FloatArray, IntArray, StepResult], None]
+
+
 @dataclass(frozen=True, eq=False)
 class EpisodeStats:
     """The outcome of :func:`run_episodes` for a batch of ``B`` episodes.
@@ -204,6 +206,7 @@ def run_episodes(
     rng: np.random.Generator | int | None = None,
     gamma: float = 1.0,
     record: bool = False,
+    on_step: EpisodeObserver | None = None,
 ) -> EpisodeStats:
     """Run one episode from each start state, all at once, until termination or ``max_steps``.
 
@@ -221,6 +224,10 @@ def run_episodes(
             ``env.deterministic`` is False.
         gamma: discount of the returns (1 gives Gymnasium's undiscounted return).
         record: also keep every visited state and action (memory ``(T + 1) * B * state_dim``).
+        on_step: called after every step as ``on_step(live, states, actions, result)``: the
+            indices (into ``starts``, ascending) of the episodes that stepped, their states
+            before the step, their actions and the step's :class:`StepResult`. The episodes
+            the next step runs are ``live[~result.terminated]``.
 
     Returns:
         :class:`EpisodeStats` with per-episode lengths, returns and success flags.
@@ -266,6 +273,8 @@ def run_episodes(
             act = np.full(B, -1, dtype=np.int64)
             act[live] = actions
             taken.append(act)
+        if on_step is not None:
+            on_step(live, current, actions, result)
         live = live[~result.terminated]
         discount *= gamma
     return EpisodeStats(

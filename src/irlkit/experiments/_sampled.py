@@ -17,8 +17,9 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import Behaviour, behaviour, centred_random_rewards, improved_behaviours
+from irlkit.experiments._config import SampledConfig
 from irlkit.features import Concat, FeatureMap
-from irlkit.improve import TIE_RTOL, greedy_keep_expert
+from irlkit.improve import greedy_keep_expert, tied_for_best
 from irlkit.irl.lp_sampled import SampledLPIRL
 from irlkit.metrics import epic_distance, pearson, spearman, state_reward_as_transition
 from irlkit.planning import GridModel, plan
@@ -36,40 +37,9 @@ from irlkit.values import successor_values
 VALUE_ESTIMATORS = ("rollout", "td0", "td1", "gradient-mc")
 
 
-#: Count fields of the experiment configs that must be at least 1.
-COUNT_FIELDS = (
-    "n_states",
-    "n_heldout",
-    "n_eval",
-    "n_improved",
-    "n_control",
-    "n_demo_episodes",
-    "n_cells",
-    "n_gaussians",
-)
-
-
 #: Tie rule of the improved policies: the lowest action index, never the expert's action for
 #: being the expert's (see :func:`irlkit.evaluation.improved_behaviours`).
 IMPROVED_TIES: Literal["index"] = "index"
-
-#: Count fields that may be 0: no control starts skips the controls' improved policies.
-ZERO_ALLOWED = ("n_control",)
-
-
-def check_config(config: Any, **choices: tuple[str, ...]) -> None:
-    """Validate an experiment config: every count field it has is >= 1 (``n_control`` >= 0),
-    and each field named in ``choices`` holds one of its allowed values (``ValueError`` naming
-    the field otherwise)."""
-    for name in COUNT_FIELDS:
-        value = getattr(config, name, None)
-        least = 0 if name in ZERO_ALLOWED else 1
-        if value is not None and value < least:
-            raise ValueError(f"{name} must be >= {least}; got {value}")
-    for name, allowed in choices.items():
-        value = getattr(config, name)
-        if value not in allowed:
-            raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
 
 
 class Stages:
@@ -149,32 +119,91 @@ def value_basis(
     return np.asarray(values, dtype=np.float64).reshape(n, A, d)
 
 
+@dataclass(frozen=True)
+class Problem:
+    """The task a sampled-LP experiment poses: the env, the reward basis, the expert whose
+    behaviour is explained, the discount and rollout horizon of its values, and the task's own
+    reward (what a recovered reward is compared with)."""
+
+    env: BatchedEnv
+    features: FeatureMap
+    expert: BatchedPolicy
+    gamma: float
+    true_reward: RewardFn
+    horizon: int | None = None
+
+
+@dataclass(frozen=True)
+class Starts:
+    """The states a recovered reward is judged from.
+
+    Attributes:
+        heldout: states of the LP's sampler that are not in S0 (the held-out checks).
+        improved: starts of the recovered reward's one-step-improved policy.
+        control: starts of each control's improved policy (none: the controls are judged by
+            re-optimisation only).
+        reoptimized: starts of the expert and of the re-optimised policies.
+        landscape: states the recovered and the true reward are correlated on.
+    """
+
+    heldout: FloatArray
+    improved: FloatArray
+    control: FloatArray
+    reoptimized: FloatArray
+    landscape: FloatArray
+
+    @classmethod
+    def draw(
+        cls,
+        env: BatchedEnv,
+        rng: np.random.Generator,
+        config: SampledConfig,
+        *,
+        heldout: FloatArray,
+        landscape: FloatArray,
+    ) -> Starts:
+        """One draw of ``env``'s start distribution, sized for the largest of the config's
+        ``n_improved``, ``n_control`` and ``n_eval``; each start set is a prefix of it, so the
+        policies judged side by side start from the same states."""
+        starts = env.reset(rng, max(config.n_eval, config.n_improved, config.n_control))
+        return cls(
+            heldout=heldout,
+            improved=starts[: config.n_improved],
+            control=starts[: config.n_control],
+            reoptimized=starts[: config.n_eval],
+            landscape=landscape,
+        )
+
+
+@dataclass(frozen=True)
+class Controls:
+    """What a recovered reward is judged against and with: ``n_random`` centred random rewards
+    of the same basis (and its negation, always), and the planner ``model`` that re-optimises a
+    policy under every reward at discount ``plan_gamma`` (none: no re-optimised policies)."""
+
+    n_random: int
+    model: GridModel | None
+    plan_gamma: float
+
+
 def evaluate(
-    env: BatchedEnv,
-    expert: BatchedPolicy,
+    problem: Problem,
     fitted: SampledLPIRL,
-    features: FeatureMap,
+    starts: Starts,
+    controls: Controls,
     *,
-    gamma: float,
     rng: np.random.Generator,
-    heldout: FloatArray,
-    improved_starts: FloatArray,
-    control_starts: FloatArray,
-    reoptimized_starts: FloatArray,
-    model: GridModel | None,
-    plan_gamma: float,
-    n_random: int,
-    landscape_states: FloatArray,
     stages: Stages,
-    true_reward: RewardFn,
-    horizon: int | None = None,
 ) -> dict[str, Any]:
     """Every metric of a recovered reward (see the README's metrics table).
 
-    The improved policies of the recovered reward (from ``improved_starts``), its negation and
-    ``n_random`` random rewards (from ``control_starts``) run as one batch; with a planner
-    ``model``, each reward is also re-optimised and run from ``reoptimized_starts``.
+    The improved policies of the recovered reward (from ``starts.improved``), its negation and
+    the random rewards (from ``starts.control``) run as one batch; with a planner model, each
+    reward is also re-optimised and run from ``starts.reoptimized``.
     """
+    env, expert, features = problem.env, problem.expert, problem.features
+    gamma, horizon, true_reward = problem.gamma, problem.horizon, problem.true_reward
+    heldout, model, n_random = starts.heldout, controls.model, controls.n_random
     recovered = fitted.reward_
     seed = int(rng.integers(2**31))
     # The random controls are centred (no constant left; see centred_random_rewards): uniform
@@ -187,14 +216,14 @@ def evaluate(
     out: dict[str, Any] = {}
     # With no control starts only the recovered reward's improved policy is run (the controls'
     # improved_* are then None): an expensive expert can still be judged by re-optimisation.
-    n_imp = len(rewards) if control_starts.shape[0] else 1
+    n_imp = len(rewards) if starts.control.shape[0] else 1
     with stages.stage(f"improved policies of {n_imp} rewards"):
         imp = improved_behaviours(
             env,
             expert,
             features,
             np.stack([r.alpha for r in rewards[:n_imp]]),
-            [improved_starts] + [control_starts] * (n_imp - 1),
+            [starts.improved] + [starts.control] * (n_imp - 1),
             gamma=gamma,
             horizon=horizon,
             seed=seed,
@@ -218,8 +247,8 @@ def evaluate(
                 out[f"{name}reoptimized_success_interval"] = None
             continue
         with stages.stage(f"re-optimised policy ({name or 'recovered'})"):
-            policy = plan(model, r, gamma=plan_gamma).policy
-            b = behaviour(env, policy, reoptimized_starts, seed=seed)
+            policy = plan(model, r, gamma=controls.plan_gamma).policy
+            b = behaviour(env, policy, starts.reoptimized, seed=seed)
         if not name:
             reoptimized = policy
         out[f"{name}reoptimized_success_rate"] = b.success_rate
@@ -260,11 +289,9 @@ def evaluate(
         )
         # Ties satisfy the constraints too (alpha = 0 satisfies them everywhere); the strict
         # share counts only states where the expert's action is better than every other.
-        others = q.copy()
-        others[np.arange(q.shape[0]), expert_actions] = -np.inf
-        gap = q[np.arange(q.shape[0]), expert_actions] - others.max(axis=1)
-        scale = np.maximum(1.0, np.abs(q).max(axis=1))
-        out["heldout_strict_satisfaction"] = float(np.mean(gap > TIE_RTOL * scale))
+        tied = tied_for_best(q)
+        alone = tied[np.arange(q.shape[0]), expert_actions] & (tied.sum(axis=1) == 1)
+        out["heldout_strict_satisfaction"] = float(np.mean(alone))
         out["policy_agreement_reoptimized"] = (
             float(np.mean(reoptimized(heldout) == expert_actions))
             if reoptimized is not None
@@ -278,8 +305,8 @@ def evaluate(
         out["n_heldout"] = int(heldout.shape[0])
     with stages.stage("EPIC and correlations"):
         out["epic_true"] = epic_true(env, recovered, true_reward, gamma=gamma, rng=rng)
-        truth = paid_reward(env, true_reward, landscape_states)
-        mine = paid_reward(env, recovered, landscape_states)
+        truth = paid_reward(env, true_reward, starts.landscape)
+        mine = paid_reward(env, recovered, starts.landscape)
         out["pearson_true"] = pearson(mine, truth)
         out["spearman_true"] = spearman(mine, truth)
     return out
@@ -338,39 +365,30 @@ def epic_true(
 
 __all__ = [
     "VALUE_ESTIMATORS",
+    "Controls",
+    "PipelineResult",
+    "Problem",
+    "Recovery",
     "Stages",
+    "Starts",
+    "cloned_expert",
     "epic_true",
     "evaluate",
+    "interval",
+    "run_pipeline",
     "true_state_reward",
     "value_basis",
 ]
 
 
-@dataclass
-class Setup:
-    """Everything an experiment hands to :func:`run_pipeline`."""
+@dataclass(frozen=True)
+class Recovery:
+    """How the reward is recovered: the LP of eq. 13 (penalty ``penalty``) on the value basis
+    at the states ``S0``, estimated by ``values`` (one of :data:`VALUE_ESTIMATORS`)."""
 
-    name: str
-    env: BatchedEnv
-    features: FeatureMap
-    expert: BatchedPolicy
-    expert_info: dict[str, Any]
     S0: FloatArray
-    heldout: FloatArray
-    gamma: float
-    penalty: float
     values: str
-    improved_starts: FloatArray
-    control_starts: FloatArray
-    reoptimized_starts: FloatArray
-    model: GridModel | None
-    plan_gamma: float
-    n_random: int
-    landscape_states: FloatArray
-    rng: np.random.Generator
-    stages: Stages
-    true_reward: RewardFn
-    horizon: int | None = None
+    penalty: float
 
 
 @dataclass
@@ -381,29 +399,40 @@ class PipelineResult:
     metrics: dict[str, Any]
 
 
-def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
-    """Value basis, LP, and every metric, for an experiment's :class:`Setup`."""
-    st = setup.stages
-    with st.stage(f"value basis ({setup.values}) at {setup.S0.shape[0]} states"):
+def run_pipeline(
+    name: str,
+    problem: Problem,
+    recovery: Recovery,
+    starts: Starts,
+    controls: Controls,
+    *,
+    expert_info: dict[str, Any],
+    rng: np.random.Generator,
+    stages: Stages,
+) -> PipelineResult:
+    """Value basis, LP, and every metric of experiment ``name`` (``expert_info`` describes the
+    expert in the metrics)."""
+    env, expert, S0 = problem.env, problem.expert, recovery.S0
+    with stages.stage(f"value basis ({recovery.values}) at {S0.shape[0]} states"):
         succ = value_basis(
-            setup.env,
-            setup.expert,
-            setup.features,
-            setup.S0,
-            estimator=setup.values,
-            gamma=setup.gamma,
-            rng=setup.rng,
-            horizon=setup.horizon,
-            progress=progress,
+            env,
+            expert,
+            problem.features,
+            S0,
+            estimator=recovery.values,
+            gamma=problem.gamma,
+            rng=rng,
+            horizon=problem.horizon,
+            progress=stages.progress,
         )
-    with st.stage("LP (eq. 13)"):
-        fitted = SampledLPIRL(gamma=setup.gamma, penalty=setup.penalty).fit_values(
-            succ, setup.expert(setup.S0), setup.features
+    with stages.stage("LP (eq. 13)"):
+        fitted = SampledLPIRL(gamma=problem.gamma, penalty=recovery.penalty).fit_values(
+            succ, expert(S0), problem.features
         )
-    with st.stage("expert on the true task"):
-        eb = behaviour(setup.env, setup.expert, setup.reoptimized_starts)
+    with stages.stage("expert on the true task"):
+        eb = behaviour(env, expert, starts.reoptimized)
     metrics: dict[str, Any] = {
-        "experiment": setup.name,
+        "experiment": name,
         "expert_success_rate": eb.success_rate,
         "expert_success_interval": interval(eb),
         "expert_mean_length": eb.mean_length,
@@ -419,35 +448,15 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
         "n_states": fitted.result_.n_states_used,
         "n_states_dropped": fitted.result_.n_states_dropped,
         "n_rows": fitted.result_.n_rows,
-        "n_features": setup.features.n_features,
+        "n_features": problem.features.n_features,
         "s0_constraint_satisfaction": fitted.result_.satisfied_fraction,
         "alpha": fitted.alpha_.tolist(),
         # alpha = 0 is always feasible with objective 0: the LP found no reward in the span
         # under which the expert's choices are better than the alternatives overall.
         "lp_trivial": bool(np.all(np.abs(fitted.alpha_) <= 1e-9)),
-        **setup.expert_info,
+        **expert_info,
     }
-    metrics.update(
-        evaluate(
-            setup.env,
-            setup.expert,
-            fitted,
-            setup.features,
-            gamma=setup.gamma,
-            rng=setup.rng,
-            heldout=setup.heldout,
-            improved_starts=setup.improved_starts,
-            control_starts=setup.control_starts,
-            reoptimized_starts=setup.reoptimized_starts,
-            model=setup.model,
-            plan_gamma=setup.plan_gamma,
-            n_random=setup.n_random,
-            landscape_states=setup.landscape_states,
-            stages=st,
-            true_reward=setup.true_reward,
-            horizon=setup.horizon,
-        )
-    )
+    metrics.update(evaluate(problem, fitted, starts, controls, rng=rng, stages=stages))
     return PipelineResult(fitted=fitted, metrics=metrics)
 
 

@@ -7,20 +7,24 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, check_free, write_json
+from irlkit._io import check_free
+from irlkit._run_folder import run_folder
 from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.base import BatchedPolicy, FloatArray
+from irlkit.experiments._config import SampledConfig, check_config
 from irlkit.experiments._sampled import (
     VALUE_ESTIMATORS,
+    Controls,
     PipelineResult,
-    Setup,
+    Problem,
+    Recovery,
     Stages,
-    check_config,
+    Starts,
     cloned_expert,
     run_pipeline,
     true_state_reward,
@@ -31,7 +35,6 @@ from irlkit.irl.samplers import demonstration_states, on_policy_states
 from irlkit.planning import PLANNER_DEFAULTS, GridModel
 from irlkit.policies import AcrobotEnergyPolicy
 from irlkit.rewards import paid_reward
-from irlkit.runs import config_record, write_metrics
 
 __all__ = [
     "AcrobotConfig",
@@ -43,7 +46,28 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class AcrobotConfig:
+class _AcrobotFields:
+    """The fields of :class:`AcrobotConfig` before the shared ones (see
+    :class:`~irlkit.experiments._config.SampledConfig`)."""
+
+    n_cells: int = 12
+    values: str = "rollout"
+    expert: str = "rollout"
+    teacher: str = "planner"
+    demos: str | None = None
+    n_demo_episodes: int = 20
+    sampler: str = "on-policy"
+    epsilon: float = 0.0
+    n_states: int = 2000
+    n_heldout: int = 300
+    gamma: float = 0.99
+    horizon: int | None = 500
+    penalty: float = 2.0
+    reoptimize: bool = True
+
+
+@dataclass(frozen=True)
+class AcrobotConfig(SampledConfig, _AcrobotFields):
     """Settings of ``irlkit run acrobot``.
 
     Attributes:
@@ -98,26 +122,22 @@ class AcrobotConfig:
         seed: seeds everything.
     """
 
-    n_cells: int = 12
-    values: str = "rollout"
-    expert: str = "rollout"
-    teacher: str = "planner"
-    demos: str | None = None
-    n_demo_episodes: int = 20
-    sampler: str = "on-policy"
-    epsilon: float = 0.0
-    n_states: int = 2000
-    n_heldout: int = 300
-    gamma: float = 0.99
-    horizon: int | None = 500
-    penalty: float = 2.0
-    reoptimize: bool = True
     planner_grid: int = 21
-    n_eval: int = 1000
     n_improved: int = 100
     n_control: int = 10
-    n_random: int = 5
-    seed: int = 0
+    QUICK: ClassVar[dict[str, Any]] = {
+        "n_cells": 6,
+        "expert": "cloned",
+        "reoptimize": False,
+        "teacher": "controller",
+        "n_states": 500,
+        "n_heldout": 200,
+        "n_eval": 30,
+        "n_improved": 30,
+        "n_control": 10,
+        "n_random": 2,
+        "horizon": 100,
+    }
 
     def __post_init__(self) -> None:
         check_config(
@@ -133,24 +153,6 @@ class AcrobotConfig:
             raise ValueError("sampler='demos' draws S0 from demonstrations: needs expert='cloned'")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon must be >= 1 or None; got {self.horizon}")
-
-    @classmethod
-    def quick(cls, **overrides: Any) -> AcrobotConfig:
-        """A small variant for tests and CI."""
-        base: dict[str, Any] = {
-            "n_cells": 6,
-            "expert": "cloned",
-            "reoptimize": False,
-            "teacher": "controller",
-            "n_states": 500,
-            "n_heldout": 200,
-            "n_eval": 30,
-            "n_improved": 30,
-            "n_control": 10,
-            "n_random": 2,
-            "horizon": 100,
-        }
-        return cls(**{**base, **overrides})
 
 
 @dataclass
@@ -226,32 +228,26 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
                 low=defaults["low"],  # type: ignore[arg-type]
                 high=defaults["high"],  # type: ignore[arg-type]
             )
-    starts = env.reset(rng, max(config.n_eval, config.n_improved, config.n_control))
     landscape, shape = angle_grid()
-    setup = Setup(
-        name="acrobot",
+    judged_from = Starts.draw(env, rng, config, heldout=heldout, landscape=landscape)
+    problem = Problem(
         env=env,
         features=features,
         expert=expert,
-        expert_info=info,
-        S0=S0,
-        heldout=heldout,
         gamma=config.gamma,
-        penalty=config.penalty,
-        values=config.values,
-        improved_starts=starts[: config.n_improved],
-        control_starts=starts[: config.n_control],
-        reoptimized_starts=starts[: config.n_eval],
-        model=model,
-        plan_gamma=config.gamma,
-        n_random=config.n_random,
-        landscape_states=landscape,
-        rng=rng,
-        stages=st,
         true_reward=true_state_reward(env),
         horizon=config.horizon,
     )
-    result = run_pipeline(setup, progress=progress)
+    result = run_pipeline(
+        "acrobot",
+        problem,
+        Recovery(S0=S0, values=config.values, penalty=config.penalty),
+        judged_from,
+        Controls(n_random=config.n_random, model=model, plan_gamma=config.gamma),
+        expert_info=info,
+        rng=rng,
+        stages=st,
+    )
     metrics = result.metrics
     metrics["seconds"] = time.perf_counter() - t0
     metrics["stage_seconds"] = dict(st.seconds)
@@ -278,11 +274,8 @@ def _write(
         v = m.get(key)
         return "undefined" if v is None else f"{v:.3f}"
 
-    with atomic_dir(out) as tmp:
-        write_json(tmp / "config.json", config_record(config, experiment="acrobot"))
-        write_metrics(tmp, m)
+    with run_folder(out, config, experiment="acrobot", metrics=m) as tmp:
         figs = tmp / "figures"
-        figs.mkdir()
         plots.save_figure(
             plots.field_heatmaps(
                 [

@@ -5,14 +5,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
 from matplotlib.figure import Figure
 
 from irlkit import plots
-from irlkit._io import atomic_dir, atomic_write_text, check_free, write_json
+from irlkit._io import atomic_write_text, check_free
+from irlkit._run_folder import run_folder
 from irlkit.envs.base import BatchedPolicy, FloatArray, IntArray
 from irlkit.envs.continuous_grid import (
     MOVES,
@@ -21,11 +22,12 @@ from irlkit.envs.continuous_grid import (
     ContinuousGrid,
     continuous_grid_reward,
 )
+from irlkit.experiments._config import QuickConfig
+from irlkit.experiments.report import markdown_table
 from irlkit.features import GaussianGrid
 from irlkit.irl.lp_trajectories import TrajectoryLPIRL
 from irlkit.planning import Grid, GridModel, GridPolicy, plan
 from irlkit.rewards import LinearReward
-from irlkit.runs import config_record, write_metrics
 
 __all__ = [
     "STRICT_TOLERANCE",
@@ -136,7 +138,7 @@ def mean_regret(q_true: FloatArray, actions: IntArray) -> float:
 
 
 @dataclass(frozen=True)
-class ContinuousGridConfig:
+class ContinuousGridConfig(QuickConfig):
     """Settings of ``irlkit run continuous-grid`` (NR00 section 5 unless noted).
 
     Attributes:
@@ -165,6 +167,16 @@ class ContinuousGridConfig:
         common_random_numbers: evaluate every policy on the same starts and noise (variance
             reduction of ``V(pi*) - V(pi_j)``).
     """
+
+    #: A few-second variant for CI: 2 runs of 3 iterations, 300 trajectories, 20x20 model.
+    QUICK: ClassVar[dict[str, Any]] = {
+        "iterations": 3,
+        "trajectories": 300,
+        "runs": 2,
+        "grid_size": 20,
+        "quadrature": 4,
+        "held_out": 1000,
+    }
 
     iterations: int = 25
     trajectories: int = 5000
@@ -201,19 +213,6 @@ class ContinuousGridConfig:
             raise ValueError(f"tolerance must be >= 0; got {self.tolerance}")
         if not self.penalty >= 1:
             raise ValueError(f"penalty must be >= 1; got {self.penalty}")
-
-    @classmethod
-    def quick(cls, **overrides: Any) -> ContinuousGridConfig:
-        """A few-second variant for CI: 2 runs of 3 iterations, 300 trajectories, 20x20 model."""
-        base = {
-            "iterations": 3,
-            "trajectories": 300,
-            "runs": 2,
-            "grid_size": 20,
-            "quadrature": 4,
-            "held_out": 1000,
-        }
-        return cls(**{**base, **overrides})
 
 
 @dataclass
@@ -363,11 +362,8 @@ def _write_run(
     result: ContinuousGridResult,
     feats: GaussianGrid,
 ) -> Path:
-    with atomic_dir(out) as tmp:
-        write_json(tmp / "config.json", config_record(config, experiment="continuous-grid"))
-        write_metrics(tmp, result.metrics)
+    with run_folder(out, config, experiment="continuous-grid", metrics=result.metrics) as tmp:
         figs = tmp / "figures"
-        figs.mkdir()
         plots.save_figure(disagreement_figure(result.metrics, config), figs / "disagreement.png")
         plots.save_figure(reward_figure(feats, result.alpha), figs / "reward.png")
         atomic_write_text(tmp / "report.md", report_markdown(config, result))
@@ -482,10 +478,8 @@ def report_markdown(config: ContinuousGridConfig, result: ContinuousGridResult) 
         f"Final LP objective (mean over runs): {m['lp_objective']:.4f}; largest LP violation "
         f"{m['max_violation']:.1e}. Time: {m['seconds']:.1f} s.",
         "",
-        "| " + " | ".join(SUMMARY_HEADER) + " |",
-        "|" + "---|" * len(SUMMARY_HEADER),
+        *markdown_table(SUMMARY_HEADER, summary_rows(m)),
     ]
-    lines += ["| " + " | ".join(row) + " |" for row in summary_rows(m)]
     lines += [
         "",
         "![disagreement](figures/disagreement.png)",

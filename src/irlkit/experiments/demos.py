@@ -31,6 +31,7 @@ import numpy as np
 
 from irlkit._io import atomic_dir, check_free, write_json
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
+from irlkit.experiments.report import markdown_table
 
 __all__ = ["DEFAULT_METHOD", "METHODS", "DemoRunConfig", "run_demos"]
 
@@ -429,9 +430,7 @@ HEADER = [
 
 def report_table(metrics: dict[str, dict[str, Any]]) -> str:
     """The markdown table of every method's metrics."""
-    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(_row(k, m)) + " |" for k, m in metrics.items()]
-    return "\n".join(lines)
+    return "\n".join(markdown_table(HEADER, [_row(k, m) for k, m in metrics.items()]))
 
 
 def _write(out: Path, cfg: DemoRunConfig, res: DemoRunResult) -> Path:

@@ -9,12 +9,13 @@ from typing import Any
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, atomic_write_text, check_free, write_json
+from irlkit._io import atomic_write_text, check_free
+from irlkit._run_folder import run_folder
 from irlkit.envs.gridworld import DEFAULT_GAMMA, DEFAULT_NOISE, nr00_gridworld
+from irlkit.experiments.report import markdown_table
 from irlkit.irl.lp_finite import FiniteLPIRL, solve_finite_lp
 from irlkit.mdp import FiniteMDP, value_iteration
 from irlkit.metrics import expected_value_difference, maximisers, pearson, policy_agreement
-from irlkit.runs import config_record, write_metrics
 
 __all__ = [
     "SUMMARY_HEADER",
@@ -152,11 +153,8 @@ def run(config: GridworldConfig, out: Path | None = None) -> GridworldResult:
 def _write_run(out: Path, config: GridworldConfig, mdp: FiniteMDP, result: GridworldResult) -> Path:
     size = config.size
     assert mdp.reward is not None
-    with atomic_dir(out) as tmp:
-        write_json(tmp / "config.json", config_record(config, experiment="gridworld"))
-        write_metrics(tmp, result.metrics)
+    with run_folder(out, config, experiment="gridworld", metrics=result.metrics) as tmp:
         figs = tmp / "figures"
-        figs.mkdir()
         panels = [("true reward", mdp.reward.reshape(size, size))]
         panels += [
             (f"recovered, lambda = {k}", r.reshape(size, size)) for k, r in result.rewards.items()
@@ -224,10 +222,8 @@ def report_markdown(config: GridworldConfig, result: GridworldResult) -> str:
         "",
         f"The phase transition is at lambda0 = {m['lambda0']:.4f}: above it the LP returns R = 0.",
         "",
-        "| " + " | ".join(SUMMARY_HEADER) + " |",
-        "|" + "---|" * len(SUMMARY_HEADER),
+        *markdown_table(SUMMARY_HEADER, summary_rows(m)),
     ]
-    lines += ["| " + " | ".join(row) + " |" for row in summary_rows(m)]
     lines += [
         "",
         "EVD is the expert's true value minus that of a policy optimal for the recovered reward, "

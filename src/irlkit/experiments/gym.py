@@ -14,15 +14,17 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, check_free, write_json
+from irlkit._io import check_free
+from irlkit._run_folder import run_folder
 from irlkit.envs.base import BatchedEnv, FloatArray
 from irlkit.envs.gymnasium_adapter import GymnasiumEnv, from_gymnasium
 from irlkit.evaluation import behaviour, random_basis_rewards
+from irlkit.experiments._config import QuickConfig
 from irlkit.experiments._sampled import Stages, cloned_expert, epic_true, interval
 from irlkit.experiments.report import write_report
 from irlkit.features import StepGrid
@@ -31,14 +33,13 @@ from irlkit.irl.samplers import on_policy_states
 from irlkit.metrics import pearson, spearman
 from irlkit.planning import GridModel, plan
 from irlkit.rewards import LinearReward, paid_reward, task_state_reward
-from irlkit.runs import config_record, write_metrics
 from irlkit.values import successor_values
 
 __all__ = ["GymConfig", "GymResult", "PeriodicSteps", "run"]
 
 
 @dataclass(frozen=True)
-class GymConfig:
+class GymConfig(QuickConfig):
     """Settings of ``irlkit run gym``.
 
     Attributes:
@@ -60,6 +61,15 @@ class GymConfig:
         n_random: random rewards in the control.
         seed: seeds everything.
     """
+
+    QUICK: ClassVar[dict[str, Any]] = {
+        "n_cells": 4,
+        "n_states": 60,
+        "n_heldout": 20,
+        "n_eval": 10,
+        "n_random": 2,
+        "horizon": 60,
+    }
 
     env_id: str = "CartPole-v1"
     demos: str | None = None
@@ -93,19 +103,6 @@ class GymConfig:
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, tuple(int(v) for v in value))
-
-    @classmethod
-    def quick(cls, **overrides: Any) -> GymConfig:
-        """A small variant for tests and CI."""
-        base: dict[str, Any] = {
-            "n_cells": 4,
-            "n_states": 60,
-            "n_heldout": 20,
-            "n_eval": 10,
-            "n_random": 2,
-            "horizon": 60,
-        }
-        return cls(**{**base, **overrides})
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,11 +299,8 @@ def _write(
     mine = paid_reward(env, res.fitted.reward_, landscape).reshape(shape)
     lo, hi = env.state_low, env.state_high
     m = res.metrics
-    with atomic_dir(out) as tmp:
-        write_json(tmp / "config.json", config_record(config, experiment="gym"))
-        write_metrics(tmp, m)
+    with run_folder(out, config, experiment="gym", metrics=m) as tmp:
         figs = tmp / "figures"
-        figs.mkdir()
         plots.save_figure(
             plots.field_heatmaps(
                 [("the env's reward (mean over actions)", truth), ("recovered", mine)],

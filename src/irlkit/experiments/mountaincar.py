@@ -6,20 +6,24 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from irlkit import plots
-from irlkit._io import atomic_dir, check_free, write_json
+from irlkit._io import check_free
+from irlkit._run_folder import run_folder
 from irlkit.envs.base import BatchedPolicy, FloatArray
 from irlkit.envs.mountaincar import MountainCar
+from irlkit.experiments._config import SampledConfig, check_config
 from irlkit.experiments._sampled import (
     VALUE_ESTIMATORS,
+    Controls,
     PipelineResult,
-    Setup,
+    Problem,
+    Recovery,
     Stages,
-    check_config,
+    Starts,
     cloned_expert,
     run_pipeline,
     true_state_reward,
@@ -29,7 +33,6 @@ from irlkit.features import FeatureMap, GaussianGrid, StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states, uniform_states
 from irlkit.planning import GridModel, plan
 from irlkit.rewards import RewardFeature, paid_reward
-from irlkit.runs import config_record, write_metrics
 
 X_LOW, X_HIGH = -1.2, 0.6
 
@@ -48,7 +51,25 @@ QUICK: dict[str, Any] = {
 
 
 @dataclass(frozen=True)
-class MountainCarConfig:
+class _MountainCarFields:
+    """The fields of :class:`MountainCarConfig` before the shared ones (see
+    :class:`~irlkit.experiments._config.SampledConfig`)."""
+
+    step_width: float = 0.2
+    seed_exact: bool = False
+    values: str = "rollout"
+    demos: str | None = None
+    n_demo_episodes: int = 20
+    sampler: Literal["uniform", "on-policy", "demos"] = "uniform"
+    epsilon: float = 0.2
+    n_states: int = 5000
+    n_heldout: int = 1000
+    gamma: float = 0.99
+    penalty: float = 2.0
+
+
+@dataclass(frozen=True)
+class MountainCarConfig(SampledConfig, _MountainCarFields):
     """Settings of ``irlkit run mountaincar`` (the seed report's experiment, done right).
 
     Attributes:
@@ -74,37 +95,29 @@ class MountainCarConfig:
         seed: seeds everything.
     """
 
-    step_width: float = 0.2
-    seed_exact: bool = False
-    values: str = "rollout"
-    demos: str | None = None
-    n_demo_episodes: int = 20
-    sampler: Literal["uniform", "on-policy", "demos"] = "uniform"
-    epsilon: float = 0.2
-    n_states: int = 5000
-    n_heldout: int = 1000
-    gamma: float = 0.99
-    penalty: float = 2.0
-    planner_grid: int = 150
-    n_eval: int = 1000
-    n_improved: int = 1000
-    n_control: int = 100
-    n_random: int = 5
-    seed: int = 0
+    QUICK: ClassVar[dict[str, Any]] = QUICK
 
     def __post_init__(self) -> None:
         check_config(self, values=VALUE_ESTIMATORS, sampler=("uniform", "on-policy", "demos"))
         if self.step_width <= 0:
             raise ValueError(f"step_width must be > 0; got {self.step_width}")
 
-    @classmethod
-    def quick(cls, **overrides: Any) -> MountainCarConfig:
-        """A small variant for tests and CI."""
-        return cls(**{**QUICK, **overrides})
+
+@dataclass(frozen=True)
+class _NR00Fields:
+    """The fields of :class:`MountainCarNR00Config` before the shared ones."""
+
+    task: Literal["steps", "bump"] = "steps"
+    n_gaussians: int = 26
+    sigma: float | None = None
+    n_states: int = 5000
+    n_heldout: int = 1000
+    gamma: float = 0.99
+    penalty: float = 2.0
 
 
 @dataclass(frozen=True)
-class MountainCarNR00Config:
+class MountainCarNR00Config(SampledConfig, _NR00Fields):
     """Settings of ``irlkit run mountaincar-nr00`` (NR00 section 4, their Fig. 4).
 
     Attributes:
@@ -121,29 +134,13 @@ class MountainCarNR00Config:
         (the rest as in :class:`MountainCarConfig`)
     """
 
-    task: Literal["steps", "bump"] = "steps"
-    n_gaussians: int = 26
-    sigma: float | None = None
-    n_states: int = 5000
-    n_heldout: int = 1000
-    gamma: float = 0.99
-    penalty: float = 2.0
     planner_grid: int = 120
-    n_eval: int = 1000
-    n_improved: int = 1000
-    n_control: int = 100
-    n_random: int = 5
-    seed: int = 0
+    QUICK: ClassVar[dict[str, Any]] = QUICK
 
     def __post_init__(self) -> None:
         check_config(self, task=("steps", "bump"))
         if self.sigma is not None and not self.sigma > 0:
             raise ValueError(f"sigma must be > 0; got {self.sigma}")
-
-    @classmethod
-    def quick(cls, **overrides: Any) -> MountainCarNR00Config:
-        """A small variant for tests and CI."""
-        return cls(**{**QUICK, **overrides})
 
 
 def step_bases(width: float, seed_exact: bool) -> StepGrid:
@@ -240,37 +237,31 @@ def run(
         values = config.values
     # One pool, split: the held-out states are never in S0.
     S0, heldout = pool[: config.n_states], pool[config.n_states :]
-    starts = env.reset(rng, max(config.n_eval, config.n_improved, config.n_control))
-    setup = Setup(
-        name=name,
+    judged_from = Starts.draw(env, rng, config, heldout=heldout, landscape=_positions())
+    problem = Problem(
         env=env,
         features=features,
         expert=expert,
-        expert_info=info,
-        S0=S0,
-        heldout=heldout,
         gamma=config.gamma,
-        penalty=config.penalty,
-        values=values,
-        improved_starts=starts[: config.n_improved],
-        control_starts=starts[: config.n_control],
-        reoptimized_starts=starts[: config.n_eval],
-        model=model,
-        plan_gamma=config.gamma,
-        n_random=config.n_random,
-        landscape_states=_positions(),
-        rng=rng,
-        stages=st,
         true_reward=bump_reward if bump else true_state_reward(env),
     )
-    result = run_pipeline(setup, progress=progress)
+    result = run_pipeline(
+        name,
+        problem,
+        Recovery(S0=S0, values=values, penalty=config.penalty),
+        judged_from,
+        Controls(n_random=config.n_random, model=model, plan_gamma=config.gamma),
+        expert_info=info,
+        rng=rng,
+        stages=st,
+    )
     metrics = result.metrics
     if bump:
         # The bump task never asks for the flag: success rates above only describe reaching it.
         # What counts is the discounted bump reward the policies collect.
         metrics["task"] = "bump"
         metrics.update(
-            _bump_returns(env, expert, result, model, starts[: config.n_eval], config.gamma)
+            _bump_returns(env, expert, result, model, judged_from.reoptimized, config.gamma)
         )
     metrics["seconds"] = time.perf_counter() - t0
     metrics["stage_seconds"] = dict(st.seconds)
@@ -317,11 +308,8 @@ def _write(
     pos = _positions()
     bump = isinstance(config, MountainCarNR00Config) and config.task == "bump"
     truth = paid_reward(env, bump_reward if bump else true_state_reward(env), pos)
-    with atomic_dir(out) as tmp:
-        write_json(tmp / "config.json", config_record(config, experiment=name))
-        write_metrics(tmp, res.metrics)
+    with run_folder(out, config, experiment=name, metrics=res.metrics) as tmp:
         figs = tmp / "figures"
-        figs.mkdir()
         # The report's Fig. 4: the expert's value under the true reward over (x, v).
         xs = np.linspace(X_LOW, X_HIGH, 61)
         vs = np.linspace(-0.07, 0.07, 41)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +11,7 @@ from irlkit._io import atomic_write_text
 __all__ = [
     "SUMMARY_KEYS",
     "fmt",
+    "markdown_table",
     "metrics_table",
     "write_report",
 ]
@@ -66,6 +67,12 @@ def fmt(value: Any) -> str:
     return str(value)
 
 
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    """The lines of a markdown table: the header, the rule, one line per row."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
 def metrics_table(metrics: dict[str, Any]) -> list[tuple[str, str]]:
     """``(label, value)`` rows of the summary metrics present in ``metrics``."""
     return [(label, fmt(metrics[key])) for key, label in SUMMARY_KEYS if key in metrics]
@@ -80,8 +87,8 @@ def write_report(
     figures: Sequence[tuple[str, str]],
 ) -> Path:
     """Write ``report.md`` with the intro, the metrics table and the figures."""
-    lines = [f"# {title}", "", intro, "", "| metric | value |", "|---|---|"]
-    lines += [f"| {label} | {value} |" for label, value in metrics_table(metrics)]
+    lines = [f"# {title}", "", intro, ""]
+    lines += markdown_table(("metric", "value"), metrics_table(metrics))
     lines += [
         "",
         "The re-optimised policy is the planner's optimum under the recovered reward; the "

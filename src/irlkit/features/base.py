@@ -7,12 +7,12 @@ from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from irlkit._arrays import FloatArray, IntArray
 
 __all__ = ["FeatureMap", "FloatArray", "IntArray", "check_states"]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Gaussian exponents are floored here (see :meth:`GaussianGrid.__call__`).
 _MIN_EXPONENT = -700.0

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import NDArray
 from scipy.optimize import linprog
+
+from irlkit._arrays import FloatArray
 
 __all__ = [
     "HIGHS_METHODS",
@@ -18,7 +19,6 @@ __all__ = [
     "solve_lp",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: HiGHS methods accepted by :func:`solve_lp`.
 HIGHS_METHODS = ("highs", "highs-ds", "highs-ipm")

@@ -14,12 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.irl._lp import LPError
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = [
     "DEFAULT_CHUNK",

@@ -44,17 +44,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.special import logsumexp
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.features import FeatureMap
 from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
 from irlkit.irl.profile import ProfileIntervals, profile_intervals
 from irlkit.rewards import LinearReward
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = [
     "L2_GRID",

@@ -21,6 +21,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray
 from irlkit.irl._lp import solve_lp
 from irlkit.mdp import FiniteMDP, check_policy, policy_transitions
 
@@ -36,7 +37,6 @@ __all__ = [
     "solve_finite_lp",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Rewards with an L1 norm at or below this count as zero (the phase transition's "R = 0").
 ZERO_REWARD_NORM = 1e-8

@@ -55,9 +55,9 @@ from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.irl.soft_bellman import (
     SoftSolution,
     _check_horizon,
@@ -96,8 +96,6 @@ __all__ = [
     "visitation_fh",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 Kind = Literal["mce", "maxent"]
 

@@ -23,6 +23,8 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.stats import chi2
 
+from irlkit._arrays import FloatArray
+
 __all__ = [
     "FloatArray",
     "Objective",
@@ -30,7 +32,6 @@ __all__ = [
     "profile_intervals",
 ]
 
-FloatArray = NDArray[np.float64]
 Objective = Callable[[FloatArray], tuple[float, FloatArray]]
 
 

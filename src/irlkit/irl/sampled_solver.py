@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
-from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit.irl._lp import LPError, solve_lp
 from irlkit.irl.eq13 import ZERO_ROW_ATOL, SampledLPResult, check_beta, solve_sampled_lp
 from irlkit.irl.ipm import (
@@ -51,9 +51,6 @@ from irlkit.irl.ipm import (
     dual_bound,
     primal_value,
 )
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = [
     "SampledLPCertificate",

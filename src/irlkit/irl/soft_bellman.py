@@ -11,8 +11,9 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
-from numpy.typing import NDArray
 from scipy.special import logsumexp
+
+from irlkit._arrays import FloatArray, IntArray
 
 __all__ = [
     "SPARSE_MAX_DENSITY",
@@ -32,9 +33,6 @@ __all__ = [
     "visitation_fh",
 ]
 
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 Kind = Literal["mce", "maxent"]
 

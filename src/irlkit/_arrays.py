@@ -1,0 +1,12 @@
+"""The array types of irlkit's signatures, in one place (re-exported by :mod:`irlkit.envs.base`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BoolArray", "FloatArray", "IntArray"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
