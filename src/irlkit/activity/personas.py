@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from irlkit._arrays import FloatArray, IntArray
 from irlkit._io import atomic_path
 from irlkit.activity.export import CHUNK_EVENTS, events_to_json
 from irlkit.activity.model import ActivitySpace
@@ -52,8 +52,6 @@ __all__ = [
     "write_window_export",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 GROUPS = ("Work", "Entertainment", "Other")
 PERSONA_GAMMA = 0.95
@@ -333,44 +331,45 @@ def simulate_export(
         afk.append((t0, end - t0, "not-afk"))
         prev_end = end
     host = f"{persona.name}-laptop"
-    buckets = {
-        f"aw-watcher-window_{host}": events_to_json(
-            f"aw-watcher-window_{host}",
-            "currentwindow",
-            [e[0] for e in win],
-            [e[1] for e in win],
-            [{"app": e[2], "title": e[3]} for e in win],
+
+    def bucket(watcher: str, kind: str, events: list[Any], data: list[Any], client: str) -> Any:
+        name = f"{watcher}_{host}"
+        starts, durations = [e[0] for e in events], [e[1] for e in events]
+        return name, events_to_json(
+            name,
+            kind,
+            starts,
+            durations,
+            data,
             hostname=host,
             utc_offset=off,
-            client="aw-watcher-window",
+            client=client,
             rust=rust,
-        ),
-        f"aw-watcher-web-firefox_{host}": events_to_json(
-            f"aw-watcher-web-firefox_{host}",
-            "web.tab.current",
-            [e[0] for e in web],
-            [e[1] for e in web],
-            [
-                {"url": e[2], "title": e[3], "audible": False, "incognito": False, "tabCount": 7}
-                for e in web
-            ],
-            hostname=host,
-            utc_offset=off,
-            client="aw-client-web",
-            rust=rust,
-        ),
-        f"aw-watcher-afk_{host}": events_to_json(
-            f"aw-watcher-afk_{host}",
-            "afkstatus",
-            [e[0] for e in afk],
-            [e[1] for e in afk],
-            [{"status": e[2]} for e in afk],
-            hostname=host,
-            utc_offset=off,
-            client="aw-watcher-afk",
-            rust=rust,
-        ),
-    }
+        )
+
+    web_data = [
+        {"url": e[2], "title": e[3], "audible": False, "incognito": False, "tabCount": 7}
+        for e in web
+    ]
+    buckets = dict(
+        (
+            bucket(
+                "aw-watcher-window",
+                "currentwindow",
+                win,
+                [{"app": e[2], "title": e[3]} for e in win],
+                "aw-watcher-window",
+            ),
+            bucket("aw-watcher-web-firefox", "web.tab.current", web, web_data, "aw-client-web"),
+            bucket(
+                "aw-watcher-afk",
+                "afkstatus",
+                afk,
+                [{"status": e[2]} for e in afk],
+                "aw-watcher-afk",
+            ),
+        )
+    )
     return {"buckets": buckets}
 
 
