@@ -8,8 +8,9 @@ imports inside functions (a lazy import is still a dependency). The layers follo
     -> activity, experiments -> runs -> cli
 
 A module may import from its own layer and from the layers before it. ``irlkit`` (the root
-package), ``_io``, ``_compiled``, ``_arrays``, ``_run_folder`` and ``plots`` are utilities any
-module may import; they import only each other. Inside ``activity`` its own sub-order holds as well.
+package), ``_io``, ``_compiled``, ``_arrays``, ``_progress``, ``_run_folder`` and ``plots`` are
+utilities any module may import; they import only each other. Inside ``activity`` its own
+sub-order holds as well.
 
 A string constant that is exactly the name of an ``irlkit`` module counts as an import of it
 (unless the module is inside it): ``runs.EXPERIMENTS`` loads the experiments by such names. The
@@ -60,6 +61,7 @@ UTILITIES = frozenset(
         "irlkit._io",
         "irlkit._compiled",
         "irlkit._arrays",
+        "irlkit._progress",
         "irlkit._run_folder",
         "irlkit.plots",
     }

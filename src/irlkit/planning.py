@@ -25,6 +25,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from irlkit._compiled import resolve_backend
+from irlkit._progress import ProgressBar
 from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
 
 RewardFn = Callable[[FloatArray], FloatArray]
@@ -409,26 +410,18 @@ def plan(
     V = np.zeros(model.n_nodes)
     it, delta = 0, np.inf
     converged = False
-    bar = None
-    if progress:
-        from rich.progress import Progress
-
-        bar = Progress(transient=True)
-        bar.start()
-        task = bar.add_task("value iteration", total=None)
+    bar = ProgressBar(progress, "value iteration")
     try:
         for it in range(1, max_iterations + 1):  # noqa: B007 - the sweep count is reported
             V_new = bellman_backup(T, R, V, gamma, A).max(axis=0)
             delta = float(np.max(np.abs(V_new - V)))
             V = V_new
-            if bar is not None:
-                bar.update(task, advance=1, description=f"value iteration (change {delta:.2e})")
+            bar.step(f"value iteration (change {delta:.2e})")
             if delta <= tol:
                 converged = True
                 break
     finally:
-        if bar is not None:
-            bar.stop()
+        bar.close()
     if not converged:
         raise RuntimeError(
             f"value iteration did not converge in {max_iterations} sweeps (last change {delta:.3g})"

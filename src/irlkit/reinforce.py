@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from irlkit._progress import ProgressBar
 from irlkit.envs.base import BatchedEnv, FloatArray, IntArray, as_generator
 
 __all__ = [
@@ -212,13 +213,7 @@ class Reinforce:
         adam_t = _Adam(theta.shape, self.learning_rate)
         adam_w = _Adam(w.shape, self.baseline_learning_rate)
         history, lengths = [], []
-        bar = None
-        if self.progress:
-            from rich.progress import Progress
-
-            bar = Progress(transient=True)
-            bar.start()
-            task = bar.add_task("REINFORCE", total=self.n_iterations)
+        bar = ProgressBar(self.progress, "REINFORCE", total=self.n_iterations)
         try:
             for _ in range(self.n_iterations):
                 phi, actions, rewards, alive = _rollout(
@@ -240,11 +235,9 @@ class Reinforce:
                 w = w - adam_w.step(grad_w)
                 history.append(float(np.sum(rewards * m) / self.batch_size))
                 lengths.append(float(m.sum() / self.batch_size))
-                if bar is not None:
-                    bar.update(task, advance=1, description=f"REINFORCE (return {history[-1]:.1f})")
+                bar.step(f"REINFORCE (return {history[-1]:.1f})")
         finally:
-            if bar is not None:
-                bar.stop()
+            bar.close()
         self.theta_ = theta
         self.baseline_ = w
         self.history_ = np.asarray(history)

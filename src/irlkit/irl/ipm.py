@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg
 
 from irlkit._arrays import FloatArray, IntArray
+from irlkit._progress import ProgressBar
 from irlkit.irl._lp import LPError
 
 __all__ = [
@@ -252,13 +253,7 @@ def _ipm(
     best_up, best_y = np.inf, y0
     history: list[float] = []
     it = 0
-    bar = None
-    if progress:
-        from rich.progress import Progress
-
-        bar = Progress(transient=True)
-        bar.start()
-        task = bar.add_task("interior point", total=max_iter)
+    bar = ProgressBar(progress, "interior point", total=max_iter)
     try:
         for it in range(1, max_iter + 1):
             lo_b, up_b = certificate_bounds(beta, state["alpha"], state["y"], float(coefs[-1]))
@@ -311,8 +306,7 @@ def _ipm(
                 if k not in ("alpha", "b"):  # rounding must not reach the boundary
                     moved = np.maximum(moved, max(1e-3 * (1.0 - eta), 1e-16) * state[k])
                 state[k] = moved
-            if bar is not None:
-                bar.advance(task)
+            bar.step()
             if max(ap, ad) < 1e-12:
                 break
         else:
@@ -322,7 +316,6 @@ def _ipm(
             if up_b < best_up:
                 best_up, best_y = up_b, state["y"].copy()
     finally:
-        if bar is not None:
-            bar.stop()
+        bar.close()
     del ar
     return best_alpha, best_y, best_lo, best_up, it

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from irlkit._progress import ProgressBar
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.features import FeatureMap
 from irlkit.irl.eq13 import SampledLPResult
@@ -198,7 +199,7 @@ class TrajectoryLPIRL:
         self.policies_ = [expert, initial_policy]
         self.history_ = []
         self.results_ = []
-        bar = _progress(progress, self.n_iterations)
+        bar = ProgressBar(progress, "trajectory LP iterations", total=self.n_iterations)
         try:
             for it in range(1, self.n_iterations + 1):
                 V = np.asarray(values)  # (k, d)
@@ -224,22 +225,10 @@ class TrajectoryLPIRL:
                 self.results_.append(res)
                 self.policies_.append(new_policy)
                 values.append(v_new)
-                if bar is not None:
-                    bar[0].advance(bar[1])
+                bar.step()
         finally:
-            if bar is not None:
-                bar[0].stop()
+            bar.close()
         self.values_ = np.asarray(values)
         self.alpha_ = self.results_[-1].alpha
         self.reward_ = LinearReward(features, self.alpha_)
         return self
-
-
-def _progress(enabled: bool, total: int) -> Any:
-    if not enabled:
-        return None
-    from rich.progress import Progress
-
-    bar = Progress(transient=True)
-    bar.start()
-    return bar, bar.add_task("trajectory LP iterations", total=total)
