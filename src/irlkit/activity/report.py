@@ -346,25 +346,8 @@ def report_markdown(res: AnalysisResult) -> str:
     if not res.fitted:
         return "\n".join(
             [
-                "# Activity IRL report",
-                "",
-                f"**Verdict.** {res.verdict}",
-                "",
-                _local_time(res),
-                "",
-                "## Summary",
-                "",
-                res.summary,
-                "",
-                "## Figures",
-                "",
-                *(f"![{n[:-4]}](figures/{n})\n" for n, _ in figures(res)),
-                "## Metrics",
-                "",
-                "```json",
-                to_json(_short_metrics(res.metrics)).strip(),
-                "```",
-                "",
+                *_opening(res, f"**Verdict.** {res.verdict}", "", _local_time(res)),
+                *_metrics_block(res),
                 "Notes: titles and URLs were used only to categorise events; no output contains "
                 "them.",
                 "",
@@ -375,17 +358,7 @@ def report_markdown(res: AnalysisResult) -> str:
     well = res.well
     kinds = [k for k in ("profile", "bootstrap") if np.isfinite(getattr(res, f"{k}_lower")).any()]
     lines = [
-        "# Activity IRL report",
-        "",
-        _method_line(res),
-        "",
-        "## Summary",
-        "",
-        res.summary,
-        "",
-        "## Figures",
-        "",
-        *(line for name, _ in figures(res) for line in (f"![{name[:-4]}](figures/{name})", "")),
+        *_opening(res, _method_line(res)),
         "## Reward by state",
         "",
         "Rewards are per step, centred on the states seen at least "
@@ -415,21 +388,27 @@ def report_markdown(res: AnalysisResult) -> str:
         if res.truth is not None:
             row += f" {res.truth[i]:+.3f} |"
         lines.append(row)
-    lines += [
-        "",
-        "## Metrics",
-        "",
-        "```json",
-        to_json(_short_metrics(res.metrics)).strip(),
-        "```",
-        "",
-    ]
+    lines += ["", *_metrics_block(res)]
     lines += [
         "Notes: titles and URLs were used only to categorise events; no output contains them.",
         "The LP method uses the most likely action in each state as a deterministic expert.",
         "",
     ]
     return "\n".join(lines)
+
+
+def _opening(res: AnalysisResult, *intro: str) -> list[str]:
+    """The report's title, ``intro``, the summary and the figures."""
+    lines = ["# Activity IRL report", "", *intro, "", "## Summary", "", res.summary, ""]
+    lines += ["## Figures", ""]
+    return lines + [
+        line for name, _ in figures(res) for line in (f"![{name[:-4]}](figures/{name})", "")
+    ]
+
+
+def _metrics_block(res: AnalysisResult) -> list[str]:
+    """The report's ``## Metrics`` section: the metrics but the per-state ones, as JSON."""
+    return ["## Metrics", "", "```json", to_json(_short_metrics(res.metrics)).strip(), "```", ""]
 
 
 def _short_metrics(metrics: dict[str, Any]) -> dict[str, Any]:

@@ -167,20 +167,12 @@ def parse_timestamps(
             o = d.utcoffset()
             stamp = d.timestamp() if o is not None else 0.0
         except (TypeError, ValueError, OverflowError):
-            raise ActivityFormatError(
-                f"{short_repr(v)} is not an ISO 8601 timestamp",
-                source=source,
-                bucket=bucket,
-                index=offset + i,
-                field_name="timestamp",
+            raise _event_error(
+                f"{short_repr(v)} is not an ISO 8601 timestamp", source, bucket, offset + i
             ) from None
         if o is None:
-            raise ActivityFormatError(
-                f"{v!r} has no time zone (write e.g. +00:00 or Z)",
-                source=source,
-                bucket=bucket,
-                index=offset + i,
-                field_name="timestamp",
+            raise _event_error(
+                f"{v!r} has no time zone (write e.g. +00:00 or Z)", source, bucket, offset + i
             )
         start[i], off[i] = stamp, o.total_seconds()
     return start, off
@@ -190,13 +182,22 @@ def check_durations(dur: FloatArray, *, source: str, bucket: str, offset: int = 
     bad = ~np.isfinite(dur) | (dur < 0)
     if bad.any():
         i = int(np.argmax(bad))
-        raise ActivityFormatError(
+        raise _event_error(
             f"duration {float(dur[i])!r} is negative or not finite",
-            source=source,
-            bucket=bucket,
-            index=offset + i,
+            source,
+            bucket,
+            offset + i,
             field_name="duration",
         )
+
+
+def _event_error(
+    message: str, source: str, bucket: str, index: int, *, field_name: str = "timestamp"
+) -> ActivityFormatError:
+    """The error for event ``index`` of ``bucket`` in ``source``: its ``field_name`` is bad."""
+    return ActivityFormatError(
+        message, source=source, bucket=bucket, index=index, field_name=field_name
+    )
 
 
 def short_repr(v: Any, limit: int = 80) -> str:
