@@ -16,16 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from irlkit._arrays import FloatArray
 from irlkit.activity.buckets import Bucket
 from irlkit.activity.categories import CategoryRule, GroupMap, default_rules
 from irlkit.activity.localtime import LocalClock
-from irlkit.activity.timeline import (
-    BROWSER_REGEX,
-    FloatArray,
-    Timeline,
-    _event_categories,
-    build_timeline,
-)
+from irlkit.activity.timeline import BROWSER_REGEX, Timeline, _event_categories, build_timeline
 
 __all__ = ["UncategorisedEntry", "UncategorisedSummary", "domain_of", "uncategorised_time"]
 

@@ -18,6 +18,7 @@ import numpy as np
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import Behaviour, behaviour, centred_random_rewards, improved_behaviours
 from irlkit.experiments._config import SampledConfig
+from irlkit.experts import cloned_expert
 from irlkit.features import Concat, FeatureMap
 from irlkit.improve import greedy_keep_expert, tied_for_best
 from irlkit.irl.lp_sampled import SampledLPIRL
@@ -458,44 +459,3 @@ def run_pipeline(
     }
     metrics.update(evaluate(problem, fitted, starts, controls, rng=rng, stages=stages))
     return PipelineResult(fitted=fitted, metrics=metrics)
-
-
-def cloned_expert(
-    env: BatchedEnv,
-    teacher: BatchedPolicy | None,
-    *,
-    demos: str | None,
-    n_episodes: int,
-    rng: np.random.Generator,
-    hidden: tuple[int, ...] = (64, 64),
-    teacher_name: str = "planner",
-) -> tuple[BatchedPolicy, dict[str, Any], list[Any]]:
-    """A behaviour-cloned expert: from a user's demonstrations (``demos``), else from
-    ``n_episodes`` synthetic episodes of ``teacher``. Returns the policy, a description, and the
-    trajectories it was cloned from."""
-    from irlkit.cloning import ClonedPolicy, expert_trajectories, trajectory_arrays
-
-    if demos is not None:
-        from irlkit.data import load_demonstrations
-
-        loaded = load_demonstrations(demos)
-        if loaded.env_id is not None and env.gym_id is not None and loaded.env_id != env.gym_id:
-            raise ValueError(f"{demos} holds {loaded.env_id} demonstrations, not {env.gym_id}")
-        from irlkit.envs.gymnasium_adapter import with_action_indices
-
-        trajectories = with_action_indices(env, loaded.trajectories)
-        source = f"demonstrations from {demos}"
-    else:
-        if teacher is None:
-            raise ValueError("no demonstrations and no teacher to make synthetic ones")
-        trajectories = expert_trajectories(env, teacher, n_episodes, rng=rng)
-        source = f"{n_episodes} synthetic {teacher_name} episodes"
-    obs, acts = trajectory_arrays(trajectories)
-    cloned = ClonedPolicy(hidden, seed=int(rng.integers(2**31))).fit(obs, acts)
-    info = {
-        "expert": "cloned",
-        "expert_source": source,
-        "clone_test_accuracy": float(cloned.test_accuracy_),
-        "n_demo_steps": int(obs.shape[0]),
-    }
-    return cloned.as_policy(env), info, trajectories
