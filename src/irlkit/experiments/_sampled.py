@@ -3,6 +3,11 @@
 expert -> S0 -> value basis at every successor -> eq. 13 LP -> reward -> behaviour on the true
 task (re-optimised by the planner, one-step improved over the expert), beside controls (the
 negated reward, random rewards from the same basis) -> held-out checks, EPIC, correlations.
+
+An experiment describes its run in frozen parts and hands them to :func:`run_pipeline`: the
+:class:`Problem` (env, basis, expert, discount, horizon, true reward), the :class:`Recovery` (S0,
+value estimator, penalty), the :class:`Starts` its policies are judged from and the
+:class:`Controls`; the generator and the :class:`Stages` (timings, progress) are passed apart.
 """
 
 from __future__ import annotations
@@ -33,6 +38,23 @@ from irlkit.rewards import (
     task_state_reward,
 )
 from irlkit.values import successor_values
+
+__all__ = [
+    "VALUE_ESTIMATORS",
+    "Controls",
+    "PipelineResult",
+    "Problem",
+    "Recovery",
+    "Stages",
+    "Starts",
+    "cloned_expert",
+    "epic_true",
+    "evaluate",
+    "interval",
+    "run_pipeline",
+    "true_state_reward",
+    "value_basis",
+]
 
 #: Names accepted by the configs' ``values`` field (``--values`` on the command line).
 VALUE_ESTIMATORS = ("rollout", "td0", "td1", "gradient-mc")
@@ -362,24 +384,6 @@ def epic_true(
         next_state_samples=rng.uniform(lo, hi, size=(n_samples, env.state_dim)),
         action_samples=rng.integers(0, env.n_actions, size=n_samples),
     )
-
-
-__all__ = [
-    "VALUE_ESTIMATORS",
-    "Controls",
-    "PipelineResult",
-    "Problem",
-    "Recovery",
-    "Stages",
-    "Starts",
-    "cloned_expert",
-    "epic_true",
-    "evaluate",
-    "interval",
-    "run_pipeline",
-    "true_state_reward",
-    "value_basis",
-]
 
 
 @dataclass(frozen=True)
