@@ -147,3 +147,57 @@ def test_race_memo_generations_stay_bounded(acrobot_planner: GridPolicy) -> None
     assert np.array_equal(expert(states), reference(states))
     assert all(len(t) <= 50 for t in expert._memo._actions)
     assert np.array_equal(expert(states[::-1]), reference(states[::-1]))
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_compiled_expert_rollouts_equal_numpy(
+    name: str, mountaincar_planner: GridPolicy, acrobot_planner: GridPolicy
+) -> None:
+    """The rollout expert's compiled rollouts to termination (step grids, projected rewards,
+    terminal and live rows, the time limit cutting some) equal the reference loop's bit for bit."""
+    from irlkit.features import StepGrid
+    from irlkit.rewards import ProjectedRewards
+    from irlkit.values import discounted_feature_sums, rollout_values, successor_values
+
+    policy = mountaincar_planner if name == "mountaincar" else acrobot_planner
+    env_type = MountainCar if name == "mountaincar" else Acrobot
+    fast, ref = _twins(policy)
+    env = env_type(backend="numba")
+    ours = RolloutExpert(env, fast, horizon=80)
+    theirs = RolloutExpert(env_type(backend="numpy"), ref, horizon=80)
+    rng = np.random.default_rng(5)
+    if name == "mountaincar":
+        grid = StepGrid.from_width(-1.2, 0.6, 0.2)
+        states = rng.uniform(env.state_low, env.state_high, (40, 2))
+    else:
+        grid = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 5, dims=(0, 1))
+        states = np.concatenate(
+            [env.reset(rng, 20), rng.uniform(env.state_low, env.state_high, (20, 4))]
+        )
+    projected = ProjectedRewards(grid, rng.normal(size=(3, grid.n_features)))
+    live = rng.random(len(states)) < 0.8
+    for features in (grid, projected):
+        for horizon in (1, 7, 150):
+            a = discounted_feature_sums(
+                env, ours, features, states, gamma=0.99, horizon=horizon, live=live
+            )
+            b = discounted_feature_sums(
+                env_type(backend="numpy"), theirs, features, states, gamma=0.99, horizon=horizon,
+                live=live,
+            )  # fmt: skip
+            assert np.array_equal(a, b)
+        assert ours.compiled_feature_sums(env, features, states, gamma=0.99, horizon=9) is not None
+    a = successor_values(env, ours, projected, states, gamma=0.97, horizon=120)
+    b = successor_values(
+        env_type(backend="numpy"), theirs, projected, states, gamma=0.97, horizon=120
+    )
+    assert np.array_equal(a, b)
+    a = rollout_values(env, ours, grid, states, gamma=0.97, horizon=120)
+    assert np.array_equal(a, rollout_values(env, theirs, grid, states, gamma=0.97, horizon=120))
+    # where the kernel does not apply, the reference loop runs
+    assert ours.compiled_feature_sums(env_type(), grid, states, gamma=0.99, horizon=9) is None
+    assert theirs.compiled_feature_sums(theirs.env, grid, states, gamma=0.99, horizon=9) is None
+    from irlkit.features import GaussianGrid
+
+    rbf = GaussianGrid.from_bounds(env.state_low[0], env.state_high[0], 3)
+    assert ours.compiled_feature_sums(env, rbf, states, gamma=0.99, horizon=9) is None

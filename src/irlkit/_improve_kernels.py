@@ -10,8 +10,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit, typed, types
 
-from irlkit._planning_kernels import ACROBOT, MOUNTAINCAR, race_kernel
+from irlkit._planning_kernels import ACROBOT, MOUNTAINCAR, _step_row, race_kernel, race_row
 
 
 def _race_code(env: object, base: object) -> int | None:
@@ -68,8 +69,275 @@ def race_finish_times(
     return None if out is None else out[0]
 
 
+_KEY = types.UniTuple(types.int64, 4)
+
+
+def _table() -> Any:
+    """An empty compiled table from a state's bits (padded to 4 words) to an int."""
+    return typed.Dict.empty(key_type=_KEY, value_type=types.int64)
+
+
+@njit(cache=True, nogil=True)
+def _bits(x: float) -> int:
+    return int(np.float64(x).view(np.int64))
+
+
+@njit(cache=True, nogil=True)
+def _key(s: np.ndarray) -> tuple[int, int, int, int]:
+    """The state's bits as a key (the same state, bit for bit, is the same key)."""
+    n = s.shape[0]
+    return (
+        _bits(s[0]),
+        _bits(s[1]) if n > 1 else 0,
+        _bits(s[2]) if n > 2 else 0,
+        _bits(s[3]) if n > 3 else 0,
+    )
+
+
+@njit(cache=True, nogil=True)
+def _decide(
+    code: int,
+    s: np.ndarray,
+    horizon: int,
+    two: float,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    acts0: Any,
+    acts1: Any,
+    fin0: Any,
+    fin1: Any,
+    limit: int,
+    finish: np.ndarray,
+    succ: np.ndarray,
+    cur: np.ndarray,
+    ended: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    frac: np.ndarray,
+    qrow: np.ndarray,
+) -> int:
+    """The rollout expert's action at ``s`` from the memo, else by its race (memoized); -1 when
+    the race refused (an angle too far out to wrap). The rest is scratch (see ``race_row``)."""
+    key = _key(s)
+    if key in acts0:
+        return acts0[key]
+    if key in acts1:
+        return acts1[key]
+    known = fin0.get(key, -1)
+    if known < 0:
+        known = fin1.get(key, -1)
+    finish[:] = horizon
+    p, ok = race_row(
+        code, s, known, horizon, two, low, h, size, periodic, strides, q,
+        finish, succ, cur, ended, lower, upper, frac, qrow,
+    )  # fmt: skip
+    if not ok:
+        return -1
+    # the base's action if it ties for the earliest finish, else the lowest such action
+    best = finish.min()
+    chosen = p
+    if finish[p] != best:
+        chosen = 0
+        while finish[chosen] != best:
+            chosen += 1
+    _put(acts0, acts1, key, chosen, limit)
+    if 1 <= best < horizon:  # the base, run from the chosen successor, ends at that step
+        _put(fin0, fin1, _key(succ[chosen]), best, limit)
+    return chosen
+
+
+@njit(cache=True, nogil=True)
+def _put(now: Any, before: Any, key: tuple[int, int, int, int], value: int, limit: int) -> None:
+    """``now[key] = value``; a table that reaches ``limit`` entries becomes ``before``."""
+    now[key] = value
+    if len(now) >= limit:
+        before.clear()
+        for k, v in now.items():
+            before[k] = v
+        now.clear()
+
+
+@njit(cache=True, nogil=True)
+def memo_actions_kernel(
+    code: int,
+    states: np.ndarray,
+    horizon: int,
+    two: float,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    acts0: Any,
+    acts1: Any,
+    fin0: Any,
+    fin1: Any,
+    limit: int,
+    out: np.ndarray,
+) -> int:
+    """The rollout expert's actions at ``states (L, n)`` into ``out (L,)``; returns -1, or the
+    first row whose race refused."""
+    n = states.shape[1]
+    A = q.shape[1]
+    finish = np.empty(A, dtype=np.int64)
+    succ = np.empty((A, n))
+    cur = np.empty((A, n))
+    ended = np.zeros(A, dtype=np.bool_)
+    lower = np.empty(n, dtype=np.int64)
+    upper = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    qrow = np.empty(A)
+    for i in range(states.shape[0]):
+        a = _decide(
+            code, states[i], horizon, two, low, h, size, periodic, strides, q,
+            acts0, acts1, fin0, fin1, limit, finish, succ, cur, ended, lower, upper, frac, qrow,
+        )  # fmt: skip
+        if a < 0:
+            return i
+        out[i] = a
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _cell(s: np.ndarray, cdims: np.ndarray, edges: np.ndarray, offsets: np.ndarray) -> int:
+    """:meth:`irlkit.features.StepGrid.cell_index` of one state: the flat cell, -1 outside."""
+    flat = 0
+    inside = True
+    for j in range(cdims.shape[0]):
+        v = s[cdims[j]]
+        lo = offsets[j]
+        hi = offsets[j + 1]
+        n = hi - lo - 1
+        # searchsorted(e, v, side="right") - 1: the number of edges <= v, less one
+        idx = -1
+        for i in range(lo, hi):
+            if edges[i] <= v:
+                idx += 1
+            else:
+                break
+        if v == edges[hi - 1]:
+            idx = n - 1  # the last cell is closed above
+        if idx < 0 or idx >= n:
+            inside = False
+        flat = flat * n + min(max(idx, 0), n - 1)
+    return flat if inside else -1
+
+
+@njit(cache=True, nogil=True)
+def expert_sums_kernel(
+    code: int,
+    states: np.ndarray,
+    live: np.ndarray,
+    horizon: int,
+    gamma: float,
+    race_horizon: int,
+    two: float,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    acts0: Any,
+    acts1: Any,
+    fin0: Any,
+    fin1: Any,
+    limit: int,
+    cdims: np.ndarray,
+    edges: np.ndarray,
+    offsets: np.ndarray,
+    negsum: np.ndarray,
+    W: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """:func:`irlkit.values.discounted_feature_sums` of the rollout expert under the step-grid
+    rewards ``phi_k(s) = negsum[k] + W[cell(s), k]`` (``negsum[k]`` alone outside the grid):
+    one trajectory per live row of ``states (M, n)``, into ``out (M, K)`` (zeros from the
+    caller), with the reference's arithmetic in its order (``gamma**t`` by repeated products,
+    ``acc += phi * gamma**t``). Returns -1, or the first row whose steps refused."""
+    n = states.shape[1]
+    A = q.shape[1]
+    K = W.shape[1]
+    finish = np.empty(A, dtype=np.int64)
+    succ = np.empty((A, n))
+    scratch = np.empty((A, n))
+    ended = np.zeros(A, dtype=np.bool_)
+    lower = np.empty(n, dtype=np.int64)
+    upper = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    qrow = np.empty(A)
+    cur = np.empty(n)
+    for j in range(states.shape[0]):
+        if not live[j]:
+            continue
+        for d in range(n):
+            cur[d] = states[j, d]
+        weight = 1.0
+        for t in range(horizon):
+            c = _cell(cur, cdims, edges, offsets)
+            if c >= 0:
+                for k in range(K):
+                    out[j, k] += (negsum[k] + W[c, k]) * weight
+            else:
+                for k in range(K):
+                    out[j, k] += negsum[k] * weight
+            if t == horizon - 1:
+                break
+            a = _decide(
+                code, cur, race_horizon, two, low, h, size, periodic, strides, q,
+                acts0, acts1, fin0, fin1, limit, finish, succ, scratch, ended, lower, upper, frac,
+                qrow,
+            )  # fmt: skip
+            if a < 0:
+                return j
+            done, ok = _step_row(code, cur, a, two)
+            if not ok:
+                return j
+            weight *= gamma
+            if done:
+                break
+    return -1
+
+
+def step_grid_rewards(features: Any) -> tuple[np.ndarray, ...] | None:
+    """``(dims, edges, offsets, negsum, W)`` of a :class:`~irlkit.features.StepGrid` or of
+    :class:`~irlkit.rewards.ProjectedRewards` over one, as :func:`expert_sums_kernel` takes
+    them, or None for any other feature map.
+
+    A step grid's features are ``-1 + I[c]`` (the identity's row of the state's cell ``c``); its
+    projection onto ``W (d, K)`` is ``-W.sum(0) + W[c]``, as :meth:`StepGrid.project` computes
+    it (``W.sum(0)`` of the identity is 1 exactly, so both are one formula)."""
+    from irlkit.features import StepGrid
+    from irlkit.rewards import ProjectedRewards
+
+    if isinstance(features, ProjectedRewards) and type(features.features) is StepGrid:
+        grid = features.features
+        W = np.asarray(features.alphas, dtype=np.float64).T
+        # the sum of the same (transposed) view as ProjectedRewards: numpy's summation order
+        # depends on the memory layout
+        negsum = np.ascontiguousarray(-W.sum(axis=0))
+        W = np.ascontiguousarray(W)
+    elif type(features) is StepGrid:
+        grid = features
+        W = np.eye(grid.n_features)
+        negsum = np.full(grid.n_features, -1.0)
+    else:
+        return None
+    if W.shape[0] != grid.n_features:
+        return None
+    dims = np.asarray(grid.dims, dtype=np.int64)
+    edges = np.concatenate([np.asarray(e, dtype=np.float64) for e in grid.edges])
+    offsets = np.concatenate([[0], np.cumsum([len(e) for e in grid.edges])]).astype(np.int64)
+    return dims, edges, offsets, negsum, W
+
+
 class RaceMemo:
-    """An exact memo of a deterministic rollout expert's decisions, keyed by the state's bytes.
+    """An exact memo of a deterministic rollout expert's decisions, keyed by the state's bits.
 
     The expert's rollouts query it at the states they pass through, and the improved policies
     query it again and again at the same states: the rollout from an episode's next state was
@@ -79,26 +347,23 @@ class RaceMemo:
     base takes from there to terminate (the race's winner just ran that rollout), which spares
     the next race that rollout.
 
-    Two generations of at most ``limit`` states each are kept (the current one, and the one
-    before it), so memory stays bounded while the states of the latest calls stay known.
+    The tables are compiled dictionaries (``numba.typed.Dict``) that the compiled rollouts
+    (:func:`expert_sums_kernel`) read and fill too. Two generations of at most ``limit`` states
+    each are kept (the current one, and the one before it): when the current one reaches
+    ``limit``, it becomes the one before, so memory stays bounded while the latest states stay
+    known. ``hits`` and ``misses`` count the states :meth:`actions` found and decided.
     """
 
     def __init__(self, limit: int = 200_000) -> None:
         self.limit = int(limit)
-        self._actions: list[dict[bytes, int]] = [{}, {}]
-        self._finish: list[dict[bytes, int]] = [{}, {}]
+        self._actions: list[Any] = [_table(), _table()]
+        self._finish: list[Any] = [_table(), _table()]
         self.hits = 0
         self.misses = 0
 
-    def _get(self, tables: list[dict[bytes, int]], key: bytes) -> int | None:
-        v = tables[0].get(key)
-        return tables[1].get(key) if v is None else v
-
-    def _put(self, tables: list[dict[bytes, int]], key: bytes, value: int) -> None:
-        tables[0][key] = value
-        if len(tables[0]) >= self.limit:
-            tables[1] = tables[0]
-            tables[0] = {}
+    def tables(self) -> tuple[Any, ...]:
+        """``(actions now, actions before, finish now, finish before, limit)`` for the kernels."""
+        return self._actions[0], self._actions[1], self._finish[0], self._finish[1], self.limit
 
     def actions(self, expert: Any, states: np.ndarray) -> np.ndarray | None:
         """The expert's actions at ``states``, or None when the race kernel does not apply."""
@@ -108,40 +373,46 @@ class RaceMemo:
         x = np.ascontiguousarray(states, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != expert.env.state_dim or not np.all(np.isfinite(x)):
             return None
-        L, n = x.shape
-        out = np.empty(L, dtype=np.int64)
-        raw = x.tobytes()
-        width = 8 * n
-        keys = [raw[i * width : (i + 1) * width] for i in range(L)]
-        todo: dict[bytes, list[int]] = {}
-        for i, key in enumerate(keys):
-            v = self._get(self._actions, key)
-            if v is None:
-                todo.setdefault(key, []).append(i)
-            else:
-                out[i] = v
-        self.hits += L - len(todo)
-        self.misses += len(todo)
-        if not todo:
-            return out
-        first = np.array([rows[0] for rows in todo.values()], dtype=np.int64)
-        finish_known = [self._get(self._finish, key) for key in todo]
-        known = np.array([-1 if v is None else v for v in finish_known], dtype=np.int64)
-        y = x[first]
-        H = int(expert.horizon)
-        raced = _race(code, expert.base, y, known, H, int(expert.env.n_actions))
-        if raced is None:
+        out = np.empty(x.shape[0], dtype=np.int64)
+        known = len(self._actions[0]) + len(self._actions[1])
+        bad = memo_actions_kernel(  # type: ignore[call-arg]
+            code, x, int(expert.horizon), 2.0, *expert.base.kernel_args(), *self.tables(), out
+        )
+        if bad >= 0:
             return None
-        finish, succ, p = raced
-        tied = finish == finish.min(axis=1, keepdims=True)
-        keep = tied[np.arange(first.size), p]
-        chosen = np.where(keep, p, np.argmax(tied, axis=1)).astype(np.int64)
-        nxt = succ[np.arange(first.size), chosen]  # (U, n): where each decision moves to
-        nxt_raw = np.ascontiguousarray(nxt).tobytes()
-        best = finish[np.arange(first.size), chosen]
-        for j, (key, rows) in enumerate(todo.items()):
-            out[rows] = chosen[j]
-            self._put(self._actions, key, int(chosen[j]))
-            if 1 <= best[j] < H:  # the base, run from the successor, ends at that step
-                self._put(self._finish, nxt_raw[j * width : (j + 1) * width], int(best[j]))
+        # decided now: the growth of the tables, unless a generation turned over meanwhile
+        new = len(self._actions[0]) + len(self._actions[1]) - known
+        new = new if 0 <= new <= x.shape[0] else x.shape[0]
+        self.misses += new
+        self.hits += x.shape[0] - new
         return out
+
+    def feature_sums(
+        self,
+        expert: Any,
+        features: Any,
+        states: np.ndarray,
+        *,
+        gamma: float,
+        horizon: int,
+        live: np.ndarray | None,
+    ) -> np.ndarray | None:
+        """:func:`irlkit.values.discounted_feature_sums` of ``expert`` by
+        :func:`expert_sums_kernel`, or None where it does not apply (the pair is not one the race
+        kernel knows, the features are not a step grid's, or a step refused: the reference path
+        then raises the env's error)."""
+        code = _race_code(expert.env, expert.base)
+        grid = step_grid_rewards(features)
+        if code is None or grid is None:
+            return None
+        x = np.ascontiguousarray(states, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != expert.env.state_dim or not np.all(np.isfinite(x)):
+            return None
+        M = x.shape[0]
+        alive = np.ones(M, dtype=np.bool_) if live is None else np.asarray(live, dtype=np.bool_)
+        out = np.zeros((M, grid[4].shape[1]))
+        bad = expert_sums_kernel(  # type: ignore[call-arg]
+            code, x, alive, int(horizon), float(gamma), int(expert.horizon), 2.0,
+            *expert.base.kernel_args(), *self.tables(), *grid, out,
+        )  # fmt: skip
+        return None if bad >= 0 else out

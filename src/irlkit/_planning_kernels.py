@@ -139,6 +139,78 @@ def _step_row(env: int, s: np.ndarray, a: int, two: float) -> tuple[bool, bool]:
 
 
 @njit(cache=True, nogil=True)
+def race_row(
+    env: int,
+    s: np.ndarray,
+    known: int,
+    horizon: int,
+    two: float,
+    low: np.ndarray,
+    h: np.ndarray,
+    size: np.ndarray,
+    periodic: np.ndarray,
+    strides: np.ndarray,
+    q: np.ndarray,
+    finish: np.ndarray,
+    succ: np.ndarray,
+    cur: np.ndarray,
+    ended: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    frac: np.ndarray,
+    qrow: np.ndarray,
+) -> tuple[int, bool]:
+    """The rollout expert's race from the one state ``s (n,)`` into ``finish (A,)`` (filled with
+    ``horizon`` by the caller) and the successors ``succ (A, n)`` of every action; returns the
+    base's action at ``s`` and False when a step produced an angle too far out to wrap.
+
+    ``known >= 0`` says that the base, run from ``s`` itself, terminates at its ``known``-th step
+    (a finished rollout of an earlier race); its successor under the base's action then
+    terminates ``known - 1`` steps after it, and that rollout is not run again. ``cur (A, n)``,
+    ``ended (A,)``, ``lower``, ``upper``, ``frac (n,)`` and ``qrow (A,)`` are scratch.
+    """
+    n = s.shape[0]
+    A = finish.shape[0]
+    p = _q_row(s, low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+    won = False
+    for a in range(A):
+        for d in range(n):
+            cur[a, d] = s[d]
+        done, ok = _step_row(env, cur[a], a, two)
+        if not ok:
+            return p, False
+        for d in range(n):
+            succ[a, d] = cur[a, d]
+        ended[a] = done
+        won |= done
+    if won:
+        for a in range(A):
+            if ended[a]:
+                finish[a] = 0
+        return p, True
+    # the base's own successor ends at step `skip` (known), or -1: run it like the others
+    skip = known - 1 if 1 <= known - 1 < horizon else -1
+    for t in range(1, horizon):
+        for a in range(A):
+            if a == p and skip > 0:
+                ended[a] = t == skip
+                won |= ended[a]
+                continue
+            act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+            done, ok = _step_row(env, cur[a], act, two)
+            if not ok:
+                return p, False
+            ended[a] = done
+            won |= done
+        if won:
+            for a in range(A):
+                if ended[a]:
+                    finish[a] = t
+            break
+    return p, True
+
+
+@njit(cache=True, nogil=True)
 def race_kernel(
     env: int,
     states: np.ndarray,
@@ -155,13 +227,10 @@ def race_kernel(
     succ: np.ndarray,
     base_actions: np.ndarray,
 ) -> int:
-    """The rollout expert's race from every state of ``states (L, n)`` into ``finish (L, A)``
-    (filled with ``horizon`` by the caller), the successors ``succ (L, A, n)`` of every action
-    and the base's actions ``base_actions (L,)``.
+    """The rollout expert's race (:func:`race_row`) from every state of ``states (L, n)`` into
+    ``finish (L, A)`` (filled with ``horizon`` by the caller), the successors ``succ (L, A, n)``
+    and the base's actions ``base_actions (L,)``, with ``known (L,)`` as in :func:`race_row`.
 
-    ``known[i] >= 0`` says that the base, run from ``states[i]`` itself, terminates at its
-    ``known[i]``-th step (a finished rollout of an earlier race); its successor under the base's
-    action then terminates ``known[i] - 1`` steps after it, and that rollout is not run again.
     Returns -1, or the first state whose steps produced an angle too far out to wrap (``two``
     must be 2.0, see :mod:`irlkit.envs.acrobot`).
     """
@@ -174,43 +243,13 @@ def race_kernel(
     frac = np.empty(n)
     qrow = np.empty(q.shape[1])
     for i in range(L):
-        p = _q_row(states[i], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+        p, ok = race_row(
+            env, states[i], known[i], horizon, two, low, h, size, periodic, strides, q,
+            finish[i], succ[i], cur, ended, lower, upper, frac, qrow,
+        )  # fmt: skip
+        if not ok:
+            return i
         base_actions[i] = p
-        won = False
-        for a in range(A):
-            for d in range(n):
-                cur[a, d] = states[i, d]
-            done, ok = _step_row(env, cur[a], a, two)
-            if not ok:
-                return i
-            for d in range(n):
-                succ[i, a, d] = cur[a, d]
-            ended[a] = done
-            won |= done
-        if won:
-            for a in range(A):
-                if ended[a]:
-                    finish[i, a] = 0
-            continue
-        # the base's own successor ends at step `skip` (known), or -1: run it like the others
-        skip = known[i] - 1 if 1 <= known[i] - 1 < horizon else -1
-        for t in range(1, horizon):
-            for a in range(A):
-                if a == p and skip > 0:
-                    ended[a] = t == skip
-                    won |= ended[a]
-                    continue
-                act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
-                done, ok = _step_row(env, cur[a], act, two)
-                if not ok:
-                    return i
-                ended[a] = done
-                won |= done
-            if won:
-                for a in range(A):
-                    if ended[a]:
-                        finish[i, a] = t
-                break
     return -1
 
 

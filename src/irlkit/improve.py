@@ -225,6 +225,32 @@ class RolloutExpert:
 
         self._memo = RaceMemo()  # exact: the expert is a function of the state's bits
 
+    def compiled_feature_sums(
+        self,
+        env: BatchedEnv,
+        features: Any,
+        states: FloatArray,
+        *,
+        gamma: float,
+        horizon: int,
+        live: NDArray[np.bool_] | None = None,
+    ) -> FloatArray | None:
+        """:func:`irlkit.values.discounted_feature_sums` under this expert, compiled.
+
+        The whole rollout of each row (the expert's memoized races, the env's steps and the
+        step-grid rewards) runs in one numba kernel
+        (:func:`irlkit._improve_kernels.expert_sums_kernel`), with the reference loop's
+        arithmetic in its order, so the sums are the reference's bit for bit. None where it does
+        not apply (another env, a base or an env on the numpy backend, features that are not a
+        :class:`~irlkit.features.StepGrid` or :class:`~irlkit.rewards.ProjectedRewards` over
+        one): the caller then runs the reference loop.
+        """
+        if env is not self.env:
+            return None
+        return self._memo.feature_sums(
+            self, features, states, gamma=gamma, horizon=horizon, live=live
+        )
+
     def finish_times(self, states: FloatArray) -> IntArray:
         """``(B, A)``: how many non-terminal states ``base`` passes through after each action.
 

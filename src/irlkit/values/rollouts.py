@@ -152,7 +152,16 @@ def discounted_feature_sums(
     state. All live trajectories are stepped together. A trajectory that terminates gets weight
     0 at once and is dropped from the batch when the finished ones make up an eighth of it (so
     the arrays are not copied at every step); until then it is stepped along, unrewarded.
+
+    A policy with a ``compiled_feature_sums(env, features, states, *, gamma, horizon, live)``
+    method (:class:`irlkit.improve.RolloutExpert`) may compute the same sums in compiled code
+    (for a deterministic env); where it returns None, the loop below, the reference, runs.
     """
+    compiled = getattr(policy, "compiled_feature_sums", None)
+    if compiled is not None and env.deterministic:
+        sums = compiled(env, features, states, gamma=gamma, horizon=horizon, live=live)
+        if sums is not None:
+            return np.asarray(sums, dtype=np.float64)
     M = states.shape[0]
     d = features.n_features
     out = np.zeros((M, d))
