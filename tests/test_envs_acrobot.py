@@ -88,6 +88,26 @@ def test_wrap_loops_like_gymnasium_at_high_speed(backend: str) -> None:
     assert np.array_equal(Acrobot(backend=backend).step(states, actions).next_states, nxt)
 
 
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_far_out_starts_step_like_gymnasium_row_by_row(backend: str) -> None:
+    """|dtheta2| = 100, far outside the box: Gymnasium wraps the angles it reaches (about 1,000
+    pi) by its loop, and so does the batch, row for row; only a row whose step goes past
+    WRAP_LIMIT is refused, by an error that names it, its state and the angle."""
+    rng = np.random.default_rng(7)
+    states = _box(rng, 300)
+    states[:, 3] = 100.0 * rng.choice([-1.0, 1.0], len(states))
+    actions = rng.integers(0, 3, len(states))
+    env = Acrobot(backend=backend)
+    nxt, term, _ = _gym_steps(states, actions)
+    result = env.step(states, actions)
+    assert np.array_equal(result.next_states, nxt)
+    assert np.array_equal(result.terminated, term)
+    bad = states.copy()
+    bad[17] = [0.0, 0.0, 1e6, 1e6]  # one step throws its angles far past 1e6 rad
+    with pytest.raises(ValueError, match=r"row 17, the state \[0.0, 0.0, 1000000.0, 1000000.0\]"):
+        env.step(bad, actions)
+
+
 def test_reward_is_zero_on_the_terminating_step() -> None:
     states = np.array([[np.pi, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
     result = Acrobot().step(states, np.array([1, 1]))

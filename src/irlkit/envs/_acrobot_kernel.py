@@ -1,0 +1,281 @@
+"""The compiled (numba) Acrobot-v1 step and the constants it shares with the numpy reference.
+
+The physical constants and the coefficients of Gymnasium's ``_dsdt`` live here, beside the
+kernels that use them; :mod:`irlkit.envs.acrobot` (the batched env and its numpy reference
+step) imports them from here and re-exports the public ones.
+"""
+
+from __future__ import annotations
+
+import math
+from math import pi
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "AVAIL_TORQUE",
+    "DT",
+    "GRAVITY",
+    "LINK_COM_POS_1",
+    "LINK_COM_POS_2",
+    "LINK_LENGTH_1",
+    "LINK_MASS_1",
+    "LINK_MASS_2",
+    "LINK_MOI",
+    "MAX_EPISODE_STEPS",
+    "MAX_VEL_1",
+    "MAX_VEL_2",
+    "START_HALF_WIDTH",
+    "WRAP_LIMIT",
+    "acrobot_row",
+    "acrobot_step_kernel",
+    "acrobot_torque",
+]
+
+#: Integration time step of one env step, in seconds (one RK4 step over ``[0, DT]``).
+DT = 0.2
+#: Link lengths [m], masses [kg], centre-of-mass positions [m], moments of inertia [kg m^2].
+LINK_LENGTH_1 = 1.0
+LINK_MASS_1 = 1.0
+LINK_MASS_2 = 1.0
+LINK_COM_POS_1 = 0.5
+LINK_COM_POS_2 = 0.5
+LINK_MOI = 1.0
+#: Gravitational acceleration [m/s^2].
+GRAVITY = 9.8
+#: Angular velocity limits [rad/s] of the two joints (applied with ``bound`` after each step).
+MAX_VEL_1 = 4 * pi
+MAX_VEL_2 = 9 * pi
+#: Torque [N m] applied at the second joint by actions 0, 1, 2.
+AVAIL_TORQUE = (-1.0, 0.0, 1.0)
+#: Start states are uniform on ``[-START_HALF_WIDTH, START_HALF_WIDTH]^4`` (then float32).
+START_HALF_WIDTH = 0.1
+#: Gymnasium's time limit for ``Acrobot-v1``.
+MAX_EPISODE_STEPS = 500
+
+# Coefficients of Gymnasium's ``_dsdt``, each computed with the same Python expression (and so
+# rounded the same way) as the constant prefix of the corresponding product there. Products with a
+# coefficient of exactly 1.0 (``m2``, ``2 * m2 * l1 * lc2``) are exact and are skipped below.
+_M1, _M2, _L1 = LINK_MASS_1, LINK_MASS_2, LINK_LENGTH_1
+_LC1, _LC2, _I1, _I2 = LINK_COM_POS_1, LINK_COM_POS_2, LINK_MOI, LINK_MOI
+_D1_CONST = _M1 * _LC1**2  # first term of d1
+_D1_INNER = _L1**2 + _LC2**2  # l1^2 + lc2^2 inside m2 * (...)
+_D1_COS = 2 * _L1 * _LC2  # coefficient of cos(theta2) inside m2 * (...)
+_D2_CONST = _LC2**2
+_D2_COS = _L1 * _LC2
+_PHI2 = _M2 * _LC2 * GRAVITY
+_PHI1_W2SQ = -_M2 * _L1 * _LC2
+_PHI1_W1W2 = 2 * _M2 * _L1 * _LC2
+_PHI1_COS = (_M1 * _LC1 + _M2 * _L1) * GRAVITY
+_DD2_W1SQ = _M2 * _L1 * _LC2
+_DD2_DEN = _M2 * _LC2**2 + _I2
+_HALF_PI = pi / 2.0
+_TWO_PI = pi - -pi  # Gymnasium's wrap: diff = M - m
+_H = DT / 2.0  # RK4 half step, as Gymnasium's rk4 computes it (dt = t[1] - t[0])
+_H6 = DT / 6.0
+if _M2 != 1.0 or _D1_COS != 1.0 or _PHI1_W1W2 != 1.0:  # pragma: no cover - constants are fixed
+    raise AssertionError("acrobot constants changed: restore the skipped products")
+
+#: The largest ``|angle|`` [rad] a step may produce before wrapping. Gymnasium's ``wrap``
+#: subtracts 2 pi until the angle is in ``[-pi, pi]``, however far out it is; the same loop here
+#: takes up to 160,000 rounds at this limit. States in Gymnasium's box move an angle by at most
+#: about 8 pi in one step, twice its speeds by about 400 pi and |dtheta2| = 100 by about
+#: 1,000 pi; only states far outside every box Gymnasium uses go past it, and those are refused
+#: (a ValueError naming the row; :func:`irlkit.envs.acrobot.acrobot_step`).
+WRAP_LIMIT = 1e6
+
+#: Squares whose exact value lies at least this far (in ULPs) from the correctly rounded one are
+#: recomputed by ``pow``. glibc's ``pow`` (``sysdeps/ieee754/dbl-64/e_pow.c``) is within
+#: ``0.511 + |y log x| * 1.5 * 2**-15`` ULP of the exact value (0.54 at worst); for ``y = 2`` and
+#: ``x * x < 2**128`` that is below 0.515, so ``pow`` can differ from the correctly rounded
+#: ``x * x`` only past 0.485 ULP. Larger squares all go through ``pow``.
+_POW_MARGIN = 0.47
+_POW_SAFE_LIMIT = 2.0**128
+_SMALLEST_NORMAL = 2.0**-1022
+_MANTISSA = np.uint64((1 << 52) - 1)
+_IMPLICIT_BIT = np.uint64(1 << 52)
+_LOW53 = np.uint64((1 << 53) - 1)
+#: The smallest 53-bit significand m with m * m >= 2**105 (ceil(2**52.5)).
+_SQRT2_SIGNIFICAND = np.uint64(6369051672525773)
+#: Discarded bits F (scaled to 53 bits) mark a candidate when |F - 2**52| <= _HALF_WIDTH.
+_HALF_WIDTH = int((0.5 - _POW_MARGIN) * 2.0**53)
+_CANDIDATE_LOW = np.uint64((1 << 52) - _HALF_WIDTH)
+_CANDIDATE_SPAN = np.uint64(2 * _HALF_WIDTH)
+
+
+# The compiled step (numba). Each kernel walks the batch row by row with Gymnasium's scalar
+# arithmetic in Gymnasium's order, so its next states equal Gymnasium's (and the numpy
+# reference's above) bit for bit. ``cos`` and ``sin`` compile to calls of the C library's
+# functions, the ones Gymnasium's numpy scalars call. Gymnasium squares numpy float64 *scalars*
+# (``dtheta2**2``), which numpy sends to libm's ``pow``, not always the correctly rounded
+# ``x * x`` (see :func:`gym_square`); numba compiles ``x ** 2``, ``x ** 2.0`` and
+# ``math.pow(x, 2.0)`` alike to ``x * x`` (LLVM rewrites ``pow(x, 2.0)``), so the kernels take the
+# exponent ``two`` as a run-time argument, which LLVM cannot see through, and call ``pow`` only for
+# the squares whose exact value lies near a rounding midpoint (the integer test of
+# ``gym_square``). The input is checked in the same pass; the first bad row's index comes back.
+
+
+_K_D1_CONST = float(_D1_CONST)
+_K_D1_INNER = float(_D1_INNER)
+_K_I1 = float(_I1)
+_K_I2 = float(_I2)
+_K_D2_CONST = float(_D2_CONST)
+_K_D2_COS = float(_D2_COS)
+_K_PHI2 = float(_PHI2)
+_K_PHI1_W2SQ = float(_PHI1_W2SQ)
+_K_PHI1_COS = float(_PHI1_COS)
+_K_DD2_W1SQ = float(_DD2_W1SQ)
+_K_DD2_DEN = float(_DD2_DEN)
+_K_HALF_PI = float(_HALF_PI)
+_K_PI = float(math.pi)
+_K_TWO_PI = float(_TWO_PI)
+_K_DT = float(DT)
+_K_H = float(_H)
+_K_H6 = float(_H6)
+_K_MAX_VEL_1 = float(MAX_VEL_1)
+_K_MAX_VEL_2 = float(MAX_VEL_2)
+_K_WRAP_LIMIT = float(WRAP_LIMIT)
+_K_T_LOW = float(AVAIL_TORQUE[0])
+_K_T_MID = float(AVAIL_TORQUE[1])
+_K_T_HIGH = float(AVAIL_TORQUE[2])
+_K_POW_SAFE_LIMIT = float(_POW_SAFE_LIMIT)
+_K_SMALLEST_NORMAL = float(_SMALLEST_NORMAL)
+_K_MANTISSA = np.uint64(_MANTISSA)
+_K_IMPLICIT_BIT = np.uint64(_IMPLICIT_BIT)
+_K_LOW53 = np.uint64(_LOW53)
+_K_SQRT2_SIGNIFICAND = np.uint64(_SQRT2_SIGNIFICAND)
+_K_CANDIDATE_LOW = np.uint64(_CANDIDATE_LOW)
+_K_CANDIDATE_SPAN = np.uint64(_CANDIDATE_SPAN)
+_K_ONE = np.uint64(1)
+#: Below this |theta1|, cos(theta1) > 0.07 and the tip cannot be above the bar (see below).
+_K_NO_GOAL_T1 = 1.5
+if math.cos(_K_NO_GOAL_T1) < 0.07:  # pragma: no cover - a fixed constant
+    raise AssertionError("_K_NO_GOAL_T1 must keep cos(theta1) clear of 0")
+
+
+@njit(cache=True, nogil=True)
+def _gym_square_scalar(x: float, two: float) -> float:
+    """``x ** 2`` as numpy computes it for a float64 scalar (libm ``pow``), for finite ``x``.
+
+    ``two`` must be 2.0, passed at run time (see ``acrobot_step_kernel``).
+    """
+    p = x * x
+    if p >= _K_POW_SAFE_LIMIT or (p < _K_SMALLEST_NORMAL and x != 0.0):
+        return math.pow(x, two)
+    m = (np.float64(x).view(np.uint64) & _K_MANTISSA) | _K_IMPLICIT_BIT
+    shift = _K_ONE if m < _K_SQRT2_SIGNIFICAND else np.uint64(0)
+    f = ((m * m) << shift) & _K_LOW53
+    if f - _K_CANDIDATE_LOW <= _K_CANDIDATE_SPAN:  # unsigned: wraps around below the window
+        return math.pow(x, two)
+    return p
+
+
+@njit(cache=True, nogil=True)
+def _dsdt(
+    t1: float, t2: float, w1: float, w2: float, torque: float, two: float
+) -> tuple[float, float]:
+    """Gymnasium's ``AcrobotEnv._dsdt`` ("book"): ``(ddtheta1, ddtheta2)`` at one stage state."""
+    c2 = math.cos(t2)
+    s2 = math.sin(t2)
+    d1 = _K_D1_CONST + (_K_D1_INNER + c2) + _K_I1 + _K_I2
+    d2 = (_K_D2_CONST + _K_D2_COS * c2) + _K_I2
+    phi2 = _K_PHI2 * math.cos(t1 + t2 - _K_HALF_PI)
+    phi1 = (
+        _K_PHI1_W2SQ * _gym_square_scalar(w2, two) * s2
+        - w2 * w1 * s2
+        + _K_PHI1_COS * math.cos(t1 - _K_HALF_PI)
+        + phi2
+    )
+    dd2 = (torque + d2 / d1 * phi1 - _K_DD2_W1SQ * _gym_square_scalar(w1, two) * s2 - phi2) / (
+        _K_DD2_DEN - _gym_square_scalar(d2, two) / d1
+    )
+    dd1 = -(d2 * dd2 + phi1) / d1
+    return dd1, dd2
+
+
+@njit(cache=True, nogil=True)
+def _wrap_scalar(x: float) -> float:
+    """Gymnasium's ``wrap(x, -pi, pi)``."""
+    while x > _K_PI:
+        x = x - _K_TWO_PI
+    while x < -_K_PI:
+        x = x + _K_TWO_PI
+    return x
+
+
+@njit(cache=True, nogil=True)
+def acrobot_row(
+    t1: float, t2: float, w1: float, w2: float, torque: float, two: float
+) -> tuple[float, float, float, float, bool, bool]:
+    """One Acrobot-v1 step of one state: ``(theta1, theta2, dtheta1, dtheta2, terminated, ok)``;
+    ``ok`` is False when an angle lands past ``WRAP_LIMIT`` or is not finite (the rest is then
+    meaningless)."""
+    # Gymnasium's rk4 over [0, dt]: k1..k4, then y0 + dt / 6 * (k1 + 2 k2 + 2 k3 + k4)
+    a1, a2 = _dsdt(t1, t2, w1, w2, torque, two)
+    y1, y2, y3, y4 = t1 + _K_H * w1, t2 + _K_H * w2, w1 + _K_H * a1, w2 + _K_H * a2
+    b1, b2 = _dsdt(y1, y2, y3, y4, torque, two)
+    z1, z2, z3, z4 = t1 + _K_H * y3, t2 + _K_H * y4, w1 + _K_H * b1, w2 + _K_H * b2
+    c1, c2 = _dsdt(z1, z2, z3, z4, torque, two)
+    u1, u2, u3, u4 = t1 + _K_DT * z3, t2 + _K_DT * z4, w1 + _K_DT * c1, w2 + _K_DT * c2
+    d1, d2 = _dsdt(u1, u2, u3, u4, torque, two)
+    n1 = t1 + _K_H6 * (w1 + 2.0 * y3 + 2.0 * z3 + u3)
+    n2 = t2 + _K_H6 * (w2 + 2.0 * y4 + 2.0 * z4 + u4)
+    n3 = w1 + _K_H6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    n4 = w2 + _K_H6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    if not (abs(n1) <= _K_WRAP_LIMIT and abs(n2) <= _K_WRAP_LIMIT):
+        return n1, n2, n3, n4, False, False
+    n1 = _wrap_scalar(n1)
+    n2 = _wrap_scalar(n2)
+    n3 = min(max(n3, -_K_MAX_VEL_1), _K_MAX_VEL_1)
+    n4 = min(max(n4, -_K_MAX_VEL_2), _K_MAX_VEL_2)
+    # -cos(t1) - cos(t2 + t1) > 1.0; for |t1| < 1.5, cos(t1) > 0.07 and cos(.) >= -1, so the
+    # rounded difference stays below 1 and the cosines are not needed.
+    if abs(n1) < _K_NO_GOAL_T1:
+        done = False
+    else:
+        done = -math.cos(n1) - math.cos(n2 + n1) > 1.0
+    return n1, n2, n3, n4, done, True
+
+
+@njit(cache=True, nogil=True)
+def acrobot_torque(a: int) -> float:
+    """The torque of action ``a`` (NaN for an action not in ``range(3)``)."""
+    if a == 0:
+        return _K_T_LOW
+    if a == 1:
+        return _K_T_MID
+    if a == 2:
+        return _K_T_HIGH
+    return math.nan
+
+
+@njit(cache=True, nogil=True)
+def acrobot_step_kernel(
+    states: np.ndarray, actions: np.ndarray, two: float, out: np.ndarray, terminated: np.ndarray
+) -> int:
+    """Acrobot-v1 steps of ``states (B, 4)`` by ``actions (B,)`` into ``out`` and
+    ``terminated``; ``two`` must be 2.0 (see the comment above). Returns -1, or the first row
+    with a non-finite state, an action not in ``range(3)`` or an angle past ``WRAP_LIMIT`` after
+    the step (rows before it are written)."""
+    for i in range(states.shape[0]):
+        t1 = states[i, 0]
+        t2 = states[i, 1]
+        w1 = states[i, 2]
+        w2 = states[i, 3]
+        if not (
+            math.isfinite(t1) and math.isfinite(t2) and math.isfinite(w1) and math.isfinite(w2)
+        ):
+            return i
+        a = actions[i]
+        if a < 0 or a > 2:
+            return i
+        n1, n2, n3, n4, done, ok = acrobot_row(t1, t2, w1, w2, acrobot_torque(a), two)
+        if not ok:
+            return i
+        out[i, 0] = n1
+        out[i, 1] = n2
+        out[i, 2] = n3
+        out[i, 3] = n4
+        terminated[i] = done
+    return -1
