@@ -87,9 +87,22 @@ def test_mountaincar_nr00_quick_and_cli(tmp_path) -> None:
     assert config["config"]["task"] == "steps"
 
 
+#: Smaller than ``AcrobotConfig.quick()`` where the test does not need the counts: the checks
+#: below are of the pipeline's outputs, which every size produces.
+SMALL_ACROBOT = {
+    "n_demo_episodes": 5,
+    "n_states": 250,
+    "n_heldout": 100,
+    "n_eval": 10,
+    "n_improved": 10,
+    "n_control": 4,
+    "horizon": 40,
+}
+
+
 @pytest.mark.slow
 def test_acrobot_quick_run(tmp_path) -> None:
-    res = run_acrobot(AcrobotConfig.quick(), tmp_path / "ac")
+    res = run_acrobot(AcrobotConfig.quick(**SMALL_ACROBOT), tmp_path / "ac")
     m = res.metrics
     assert REQUIRED <= set(m)
     assert m["reoptimized_success_rate"] is None  # no 4-D planner in the quick variant
@@ -97,7 +110,7 @@ def test_acrobot_quick_run(tmp_path) -> None:
     assert 0.0 <= m["expert_true_reward_satisfaction"] <= 1.0
     assert (tmp_path / "ac/figures/landscapes.png").is_file()
     assert (
-        "the expert cloned from 20 synthetic controller episodes"
+        "the expert cloned from 5 synthetic controller episodes"
         in (tmp_path / "ac/report.md").read_text()
     )
 

@@ -20,13 +20,28 @@ def _ok(args: list[str]) -> str:
     return result.output
 
 
+#: A MountainCar run smaller than ``--quick`` (which tests/test_experiments_sampled.py runs):
+#: repeating it checks the same path, every stage of the pipeline, in a fraction of the time.
+TINY_MOUNTAINCAR = {
+    "n_states": 150,
+    "n_heldout": 50,
+    "n_eval": 20,
+    "n_improved": 10,
+    "n_control": 5,
+    "n_random": 1,
+    "planner_grid": 40,
+}
+
+
 @pytest.mark.parametrize(
-    "first",
-    [["gridworld"], ["run", "mountaincar", "--quick"]],
-    ids=["gridworld", "mountaincar-quick"],
+    "first", [["gridworld"], ["mountaincar"]], ids=["gridworld", "mountaincar"]
 )
 def test_repeat_gives_byte_identical_metrics(tmp_path: Path, first: list[str]) -> None:
     one, two = tmp_path / "one", tmp_path / "two"
+    if first == ["mountaincar"]:
+        tiny = tmp_path / "tiny.json"
+        tiny.write_text(json.dumps({"experiment": "mountaincar", "config": TINY_MOUNTAINCAR}))
+        first = ["run", "--config", str(tiny)]
     _ok([*first, "--out", str(one)])
     _ok(["run", "--config", str(one / "config.json"), "--out", str(two)])
     assert (one / "metrics.json").read_bytes() == (two / "metrics.json").read_bytes()

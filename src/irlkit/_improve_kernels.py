@@ -7,6 +7,8 @@ it runs its numpy loop, the reference.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -70,6 +72,16 @@ def race_finish_times(
 
 
 _KEY = types.UniTuple(types.int64, 4)
+#: Fewest rows per thread of :meth:`RaceMemo.feature_sums`.
+_ROWS_PER_THREAD = 32
+
+
+def _default_threads() -> int:
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 8))
 
 
 def _table() -> Any:
@@ -352,18 +364,27 @@ class RaceMemo:
     each are kept (the current one, and the one before it): when the current one reaches
     ``limit``, it becomes the one before, so memory stays bounded while the latest states stay
     known. ``hits`` and ``misses`` count the states :meth:`actions` found and decided.
+    :meth:`feature_sums` spreads large batches over ``threads`` threads (default: the CPUs this
+    process may run on, at most 8), each with tables of its own.
     """
 
-    def __init__(self, limit: int = 200_000) -> None:
+    def __init__(self, limit: int = 200_000, threads: int | None = None) -> None:
         self.limit = int(limit)
+        self.threads = _default_threads() if threads is None else max(1, int(threads))
         self._actions: list[Any] = [_table(), _table()]
         self._finish: list[Any] = [_table(), _table()]
+        self._workers: list[tuple[Any, Any, Any, Any]] = []
         self.hits = 0
         self.misses = 0
 
-    def tables(self) -> tuple[Any, ...]:
-        """``(actions now, actions before, finish now, finish before, limit)`` for the kernels."""
-        return self._actions[0], self._actions[1], self._finish[0], self._finish[1], self.limit
+    def tables(self, worker: int = 0) -> tuple[Any, ...]:
+        """``(actions now, actions before, finish now, finish before, limit)`` for the kernels;
+        ``worker > 0`` gives that thread's own tables (see :meth:`feature_sums`)."""
+        if worker == 0:
+            return self._actions[0], self._actions[1], self._finish[0], self._finish[1], self.limit
+        while len(self._workers) < worker:
+            self._workers.append((_table(), _table(), _table(), _table()))
+        return (*self._workers[worker - 1], self.limit)
 
     def actions(self, expert: Any, states: np.ndarray) -> np.ndarray | None:
         """The expert's actions at ``states``, or None when the race kernel does not apply."""
@@ -411,8 +432,22 @@ class RaceMemo:
         M = x.shape[0]
         alive = np.ones(M, dtype=np.bool_) if live is None else np.asarray(live, dtype=np.bool_)
         out = np.zeros((M, grid[4].shape[1]))
-        bad = expert_sums_kernel(  # type: ignore[call-arg]
-            code, x, alive, int(horizon), float(gamma), int(expert.horizon), 2.0,
-            *expert.base.kernel_args(), *self.tables(), *grid, out,
-        )  # fmt: skip
-        return None if bad >= 0 else out
+        args = expert.base.kernel_args()
+        n = max(1, min(self.threads, M // _ROWS_PER_THREAD))
+
+        def run(worker: int) -> int:
+            lo, hi = worker * M // n, (worker + 1) * M // n
+            bad = expert_sums_kernel(  # type: ignore[call-arg]
+                code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), int(expert.horizon),
+                2.0, *args, *self.tables(worker), *grid, out[lo:hi],
+            )  # fmt: skip
+            return int(bad)
+
+        if n == 1:
+            return None if run(0) >= 0 else out
+        # The kernel releases the GIL: contiguous slices of rows in threads, each with its own
+        # tables (a slice holds mostly the same episodes from one call to the next, so each
+        # thread finds its own earlier rollouts). A row's sums do not depend on the split.
+        with ThreadPoolExecutor(max_workers=n) as pool:
+            refused = list(pool.map(run, range(n)))
+        return None if max(refused) >= 0 else out

@@ -19,6 +19,23 @@ from irlkit.envs.base import (
 )
 
 #: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
+__all__ = [
+    "FORCE",
+    "GOAL_POSITION",
+    "GOAL_VELOCITY",
+    "GRAVITY",
+    "MAX_EPISODE_STEPS",
+    "MAX_POSITION",
+    "MAX_SPEED",
+    "MIN_POSITION",
+    "START_HIGH",
+    "START_LOW",
+    "MountainCar",
+    "mountaincar_row",
+    "mountaincar_step",
+    "mountaincar_step_kernel",
+]
+
 FORCE = 0.001
 #: Gravity's pull along the slope per step (Gymnasium's ``gravity``); the slope term is
 #: ``cos(3 * position) * -GRAVITY``.

@@ -89,6 +89,29 @@ def _samples(stochastic: bool, n: int | None, what: str) -> int:
     return int(n)
 
 
+def _prepare(
+    env: BatchedEnv,
+    policy: BatchedPolicy,
+    features: FeatureMap,
+    states: Any,
+    gamma: float,
+    horizon: int | None,
+    eps: float,
+    n: int | None,
+    what: str,
+    rng: np.random.Generator | int | None,
+) -> tuple[FloatArray, float, int, int, np.random.Generator | None]:
+    """The checked ``(states, gamma, horizon, samples per state, generator)`` of a rollout call;
+    ``what`` names the samples argument in the errors."""
+    x = _check_env_states(env, states, features)
+    g, H = _resolve_horizon(gamma, horizon, eps, features)
+    m = _samples(_is_stochastic(env, policy), n, what)
+    gen = as_generator(rng)
+    if m > 1 and gen is None:
+        raise ValueError(f"a stochastic rollout needs rng (a Generator or an int seed) with {what}")
+    return x, g, H, m, gen
+
+
 def _initially_terminal(env: BatchedEnv, states: FloatArray, terminal: Any) -> BoolArray:
     B = states.shape[0]
     if terminal is None:
@@ -248,12 +271,9 @@ def rollout_values(
         max_batch: trajectories simulated at once (memory bound).
         progress: show a rich progress bar over batches.
     """
-    x = _check_env_states(env, states, features)
-    g, H = _resolve_horizon(gamma, horizon, eps, features)
-    m = _samples(_is_stochastic(env, policy), n_rollouts, "n_rollouts")
-    gen = as_generator(rng)
-    if m > 1 and gen is None:
-        raise ValueError("a stochastic rollout needs rng (a Generator or an int seed)")
+    x, g, H, m, gen = _prepare(
+        env, policy, features, states, gamma, horizon, eps, n_rollouts, "n_rollouts", rng
+    )
     done = _initially_terminal(env, x, terminal)
     B, d = x.shape[0], features.n_features
     out = np.zeros((B, d))
@@ -295,12 +315,9 @@ def successor_values(
     policy is stochastic, each ``(s, a)`` draws ``n_samples`` successors, each continued by one
     trajectory, and the result is their mean (an unbiased estimate of the expectation).
     """
-    x = _check_env_states(env, states, features)
-    g, H = _resolve_horizon(gamma, horizon, eps, features)
-    m = _samples(_is_stochastic(env, policy), n_samples, "n_samples")
-    gen = as_generator(rng)
-    if m > 1 and gen is None:
-        raise ValueError("stochastic successors need rng (a Generator or an int seed)")
+    x, g, H, m, gen = _prepare(
+        env, policy, features, states, gamma, horizon, eps, n_samples, "n_samples", rng
+    )
     B, A, d = x.shape[0], int(env.n_actions), features.n_features
     out = np.zeros((B, A, d))
     per_chunk = max(1, int(max_batch) // (A * m))
