@@ -14,7 +14,16 @@ from typing import Any
 import numpy as np
 from numba import njit, typed, types
 
-from irlkit._planning_kernels import ACROBOT, MOUNTAINCAR, _step_row, race_kernel, race_row
+from irlkit._planning_kernels import (
+    ACROBOT,
+    MOUNTAINCAR,
+    GridArgs,
+    Scratch,
+    _step_row,
+    race_kernel,
+    race_row,
+    scratch,
+)
 
 
 def _race_code(env: object, base: object) -> int | None:
@@ -49,7 +58,7 @@ def _race(
     succ = np.empty((L, n_actions, n))
     base_actions = np.empty(L, dtype=np.int64)
     args = base.kernel_args()
-    bad = race_kernel(code, x, known, int(horizon), 2.0, *args, finish, succ, base_actions)  # type: ignore[call-arg]
+    bad = race_kernel(code, x, known, int(horizon), 2.0, args, finish, succ, base_actions)
     if bad >= 0:
         return None  # an angle too far out to wrap: the reference path raises the env's error
     return finish, succ, base_actions
@@ -72,6 +81,9 @@ def race_finish_times(
 
 
 _KEY = types.UniTuple(types.int64, 4)
+#: A memo's tables as the kernels take them (:meth:`RaceMemo.tables`): ``(actions now, actions
+#: before, finish now, finish before, limit)``.
+Tables = tuple[Any, Any, Any, Any, int]
 #: Fewest rows per thread of :meth:`RaceMemo.feature_sums`.
 _ROWS_PER_THREAD = 32
 
@@ -112,28 +124,19 @@ def _decide(
     s: np.ndarray,
     horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    acts0: Any,
-    acts1: Any,
-    fin0: Any,
-    fin1: Any,
-    limit: int,
+    grid: GridArgs,
+    memo: Tables,
+    work: Scratch,
     finish: np.ndarray,
     succ: np.ndarray,
     cur: np.ndarray,
     ended: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    frac: np.ndarray,
     qrow: np.ndarray,
 ) -> int:
-    """The rollout expert's action at ``s`` from the memo, else by its race (memoized); -1 when
-    the race refused (an angle too far out to wrap). The rest is scratch (see ``race_row``)."""
+    """The rollout expert's action at ``s`` from the memo (``RaceMemo.tables``), else by its race
+    (memoized); -1 when the race refused (an angle too far out to wrap). The rest is scratch
+    (see ``race_row``)."""
+    acts0, acts1, fin0, fin1, limit = memo
     key = _key(s)
     if key in acts0:
         return acts0[key]
@@ -143,10 +146,7 @@ def _decide(
     if known < 0:
         known = fin1.get(key, -1)
     finish[:] = horizon
-    p, ok = race_row(
-        code, s, known, horizon, two, low, h, size, periodic, strides, q,
-        finish, succ, cur, ended, lower, upper, frac, qrow,
-    )  # fmt: skip
+    p, ok = race_row(code, s, known, horizon, two, grid, work, finish, succ, cur, ended, qrow)
     if not ok:
         return -1
     # the base's action if it ties for the earliest finish, else the lowest such action
@@ -179,36 +179,22 @@ def memo_actions_kernel(
     states: np.ndarray,
     horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    acts0: Any,
-    acts1: Any,
-    fin0: Any,
-    fin1: Any,
-    limit: int,
+    grid: GridArgs,
+    memo: Tables,
     out: np.ndarray,
 ) -> int:
     """The rollout expert's actions at ``states (L, n)`` into ``out (L,)``; returns -1, or the
     first row whose race refused."""
     n = states.shape[1]
-    A = q.shape[1]
+    A = grid[5].shape[1]
     finish = np.empty(A, dtype=np.int64)
     succ = np.empty((A, n))
     cur = np.empty((A, n))
     ended = np.zeros(A, dtype=np.bool_)
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
+    work = scratch(n)
     qrow = np.empty(A)
     for i in range(states.shape[0]):
-        a = _decide(
-            code, states[i], horizon, two, low, h, size, periodic, strides, q,
-            acts0, acts1, fin0, fin1, limit, finish, succ, cur, ended, lower, upper, frac, qrow,
-        )  # fmt: skip
+        a = _decide(code, states[i], horizon, two, grid, memo, work, finish, succ, cur, ended, qrow)
         if a < 0:
             return i
         out[i] = a
@@ -249,17 +235,8 @@ def expert_sums_kernel(
     gamma: float,
     race_horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    acts0: Any,
-    acts1: Any,
-    fin0: Any,
-    fin1: Any,
-    limit: int,
+    grid: GridArgs,
+    memo: Tables,
     cdims: np.ndarray,
     edges: np.ndarray,
     offsets: np.ndarray,
@@ -273,15 +250,13 @@ def expert_sums_kernel(
     caller), with the reference's arithmetic in its order (``gamma**t`` by repeated products,
     ``acc += phi * gamma**t``). Returns -1, or the first row whose steps refused."""
     n = states.shape[1]
-    A = q.shape[1]
+    A = grid[5].shape[1]
     K = W.shape[1]
     finish = np.empty(A, dtype=np.int64)
     succ = np.empty((A, n))
-    scratch = np.empty((A, n))
+    lanes = np.empty((A, n))
     ended = np.zeros(A, dtype=np.bool_)
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
+    work = scratch(n)
     qrow = np.empty(A)
     cur = np.empty(n)
     for j in range(states.shape[0]):
@@ -301,10 +276,8 @@ def expert_sums_kernel(
             if t == horizon - 1:
                 break
             a = _decide(
-                code, cur, race_horizon, two, low, h, size, periodic, strides, q,
-                acts0, acts1, fin0, fin1, limit, finish, succ, scratch, ended, lower, upper, frac,
-                qrow,
-            )  # fmt: skip
+                code, cur, race_horizon, two, grid, memo, work, finish, succ, lanes, ended, qrow
+            )
             if a < 0:
                 return j
             done, ok = _step_row(code, cur, a, two)
@@ -377,7 +350,7 @@ class RaceMemo:
         self.hits = 0
         self.misses = 0
 
-    def tables(self, worker: int = 0) -> tuple[Any, ...]:
+    def tables(self, worker: int = 0) -> Tables:
         """``(actions now, actions before, finish now, finish before, limit)`` for the kernels;
         ``worker > 0`` gives that thread's own tables (see :meth:`feature_sums`)."""
         if worker == 0:
@@ -396,8 +369,8 @@ class RaceMemo:
             return None
         out = np.empty(x.shape[0], dtype=np.int64)
         known = len(self._actions[0]) + len(self._actions[1])
-        bad = memo_actions_kernel(  # type: ignore[call-arg]
-            code, x, int(expert.horizon), 2.0, *expert.base.kernel_args(), *self.tables(), out
+        bad = memo_actions_kernel(
+            code, x, int(expert.horizon), 2.0, expert.base.kernel_args(), self.tables(), out
         )
         if bad >= 0:
             return None
@@ -439,7 +412,7 @@ class RaceMemo:
             lo, hi = worker * M // n, (worker + 1) * M // n
             bad = expert_sums_kernel(  # type: ignore[call-arg]
                 code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), int(expert.horizon),
-                2.0, *args, *self.tables(worker), *grid, out[lo:hi],
+                2.0, args, self.tables(worker), *grid, out[lo:hi],
             )  # fmt: skip
             return int(bad)
 

@@ -17,12 +17,26 @@ nearly all of the time.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 from numba import njit
 
 from irlkit.envs.acrobot import acrobot_row, acrobot_torque
 from irlkit.envs.mountaincar import mountaincar_row
+
+#: The grid's arrays as the kernels take them (:func:`grid_kernel_args`):
+#: ``(low, h, size, periodic, strides, q (N, A))``.
+GridArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+#: Per-dimension scratch of the interpolation (:func:`scratch`): ``(lower, upper, frac)``.
+Scratch = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@njit(cache=True, nogil=True)
+def scratch(n: int) -> Scratch:
+    """Scratch arrays of :func:`_q_row` for an ``n``-dimensional grid."""
+    return np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
+
 
 #: Env codes of :func:`race_kernel`.
 MOUNTAINCAR = 0
@@ -42,22 +56,13 @@ def _np_mod(u: float, s: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _q_row(
-    x: np.ndarray,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    frac: np.ndarray,
-    out: np.ndarray,
-) -> int:
+def _q_row(x: np.ndarray, grid: GridArgs, work: Scratch, out: np.ndarray) -> int:
     """Interpolated ``q (N, A)`` (node-major, so that a corner's actions share a cache line) at
     the point ``x (n,)`` into ``out (A,)``; returns the greedy action (the lowest index among the
-    maxima, as ``numpy.argmax``)."""
+    maxima, as ``numpy.argmax``). ``grid`` is :func:`grid_kernel_args`' tuple, ``work``
+    :func:`scratch`'s."""
+    low, h, size, periodic, strides, q = grid
+    lower, upper, frac = work
     n = x.shape[0]
     for d in range(n):
         u = (x[d] - low[d]) / h[d]
@@ -103,25 +108,12 @@ def _q_row(
 
 @njit(cache=True, nogil=True)
 def grid_q_kernel(
-    points: np.ndarray,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    q_out: np.ndarray,
-    actions: np.ndarray,
+    points: np.ndarray, grid: GridArgs, q_out: np.ndarray, actions: np.ndarray
 ) -> None:
     """Interpolated values ``q_out (M, A)`` and greedy ``actions (M,)`` at ``points (M, n)``."""
-    n = points.shape[1]
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
+    work = scratch(points.shape[1])
     for m in range(points.shape[0]):
-        actions[m] = _q_row(
-            points[m], low, h, size, periodic, strides, q, lower, upper, frac, q_out[m]
-        )
+        actions[m] = _q_row(points[m], grid, work, q_out[m])
 
 
 @njit(cache=True, nogil=True)
@@ -145,19 +137,12 @@ def race_row(
     known: int,
     horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
+    grid: GridArgs,
+    work: Scratch,
     finish: np.ndarray,
     succ: np.ndarray,
     cur: np.ndarray,
     ended: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    frac: np.ndarray,
     qrow: np.ndarray,
 ) -> tuple[int, bool]:
     """The rollout expert's race from the one state ``s (n,)`` into ``finish (A,)`` (filled with
@@ -166,12 +151,12 @@ def race_row(
 
     ``known >= 0`` says that the base, run from ``s`` itself, terminates at its ``known``-th step
     (a finished rollout of an earlier race); its successor under the base's action then
-    terminates ``known - 1`` steps after it, and that rollout is not run again. ``cur (A, n)``,
-    ``ended (A,)``, ``lower``, ``upper``, ``frac (n,)`` and ``qrow (A,)`` are scratch.
+    terminates ``known - 1`` steps after it, and that rollout is not run again. ``work``
+    (:func:`scratch`), ``cur (A, n)``, ``ended (A,)`` and ``qrow (A,)`` are scratch.
     """
     n = s.shape[0]
     A = finish.shape[0]
-    p = _q_row(s, low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+    p = _q_row(s, grid, work, qrow)
     won = False
     for a in range(A):
         for d in range(n):
@@ -196,7 +181,7 @@ def race_row(
                 ended[a] = t == skip
                 won |= ended[a]
                 continue
-            act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+            act = _q_row(cur[a], grid, work, qrow)
             done, ok = _step_row(env, cur[a], act, two)
             if not ok:
                 return p, False
@@ -217,12 +202,7 @@ def race_kernel(
     known: np.ndarray,
     horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
+    grid: GridArgs,
     finish: np.ndarray,
     succ: np.ndarray,
     base_actions: np.ndarray,
@@ -238,14 +218,12 @@ def race_kernel(
     A = finish.shape[1]
     cur = np.empty((A, n))
     ended = np.zeros(A, dtype=np.bool_)
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
-    qrow = np.empty(q.shape[1])
+    work = scratch(n)
+    qrow = np.empty(A)
     for i in range(L):
         p, ok = race_row(
-            env, states[i], known[i], horizon, two, low, h, size, periodic, strides, q,
-            finish[i], succ[i], cur, ended, lower, upper, frac, qrow,
+            env, states[i], known[i], horizon, two, grid, work, finish[i], succ[i], cur, ended,
+            qrow,
         )  # fmt: skip
         if not ok:
             return i
@@ -274,5 +252,5 @@ def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray
     q = args[5]
     q_out = np.empty((pts.shape[0], q.shape[1]))
     actions = np.empty(pts.shape[0], dtype=np.int64)
-    grid_q_kernel(pts, *args, q_out, actions)  # type: ignore[call-arg]
+    grid_q_kernel(pts, cast(GridArgs, args), q_out, actions)
     return q_out, actions
