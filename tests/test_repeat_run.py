@@ -30,6 +30,7 @@ TINY_MOUNTAINCAR = {
     "n_control": 5,
     "n_random": 1,
     "planner_grid": 40,
+    "n_demo_episodes": 5,
 }
 
 
