@@ -94,8 +94,9 @@ def batched_rate(env: BatchedEnv, batch: int, seconds: float, seed: int = 0) -> 
     while True:
         result = env.step(states, action_sets[calls % 4])
         states = result.next_states
-        done = result.terminated
-        states[done] = fresh[done]
+        # terminated rows restart; copyto with a mask does it without the two fancy-index
+        # copies of ``states[done] = fresh[done]``
+        np.copyto(states, fresh, where=result.terminated[:, None])
         calls += 1
         if time.process_time() - cpu_start >= seconds:
             break
