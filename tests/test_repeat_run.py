@@ -21,13 +21,16 @@ def _ok(args: list[str]) -> str:
 
 
 #: A MountainCar run smaller than ``--quick`` (which tests/test_experiments_sampled.py runs):
-#: repeating it checks the same path, every stage of the pipeline, in a fraction of the time.
+#: repeating it checks the same path in a fraction of the time. Every stage runs but the
+#: controls' improved policies (``n_control`` 0: their episodes run to the time limit, most of
+#: the time; the controls are still re-optimised, and the recovered reward's improved policy
+#: still runs).
 TINY_MOUNTAINCAR = {
     "n_states": 150,
     "n_heldout": 50,
     "n_eval": 20,
     "n_improved": 10,
-    "n_control": 5,
+    "n_control": 0,
     "n_random": 1,
     "planner_grid": 40,
     "n_demo_episodes": 5,
