@@ -205,3 +205,35 @@ def test_compiled_expert_rollouts_equal_numpy(
 
     rbf = GaussianGrid.from_bounds(env.state_low[0], env.state_high[0], 3)
     assert ours.compiled_feature_sums(env, rbf, states, gamma=0.99, horizon=9) is None
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_compiled_value_iteration_equals_numpy(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """plan's compiled sweeps and plan_many's threads give the numpy sweeps' values, q,
+    residuals and sweep counts bit for bit."""
+    from irlkit.features import StepGrid
+    from irlkit.planning import plan_many
+
+    if name == "mountaincar":
+        env, model = MountainCar(), GridModel.build(MountainCar(), (30, 30))
+    else:
+        box = {"low": (-np.pi, -np.pi, -8, -16), "high": (np.pi, np.pi, 8, 16)}
+        env, model = Acrobot(), GridModel.build(Acrobot(), (6, 6, 6, 6), **box)
+    grid = StepGrid.from_bounds(env.state_low[:2], env.state_high[:2], 3, dims=(0, 1))
+    alphas = np.random.default_rng(8).normal(size=(3, grid.n_features))
+
+    def linear(alpha: np.ndarray):
+        return lambda s: grid(s) @ alpha
+
+    rewards = ["task", *[linear(a) for a in alphas], linear(-alphas[0])]
+    monkeypatch.setenv("IRLKIT_KERNELS", "numba")
+    fast = [plan(model, r, gamma=0.99) for r in rewards]
+    threaded = plan_many(model, rewards, gamma=0.99)
+    monkeypatch.setenv("IRLKIT_KERNELS", "numpy")
+    ref = [plan(model, r, gamma=0.99) for r in rewards]
+    assert len({r.iterations for r in ref}) > 1  # the rewards stop at different sweeps
+    for got in (fast, threaded):
+        for g, w in zip(got, ref, strict=True):
+            assert g.iterations == w.iterations
+            assert np.array_equal(g.values, w.values) and np.array_equal(g.q, w.q)
+            assert g.bellman_residual == w.bellman_residual

@@ -4,6 +4,9 @@
   greedy actions) at a batch of states, with the arithmetic of
   :func:`irlkit.planning.interpolation_weights` and the corner sum of ``GridPolicy.q_values``
   (left to right over the ``2**n`` corners), so the values are the numpy reference's bit for bit.
+- :func:`value_sweep_kernel`: one sweep of the planner's value iteration, fused (the CSR
+  products, the backup, the max over actions and the change), the values of
+  :func:`irlkit.planning.plan`'s numpy sweep bit for bit.
 - :func:`race_kernel`: :meth:`irlkit.improve.RolloutExpert.finish_times` for a ``GridPolicy``
   base on MountainCar or Acrobot: each state's ``n_actions`` rollouts of the planner run side by
   side, one state after another, with the compiled env steps of :mod:`irlkit.envs.acrobot`,
@@ -254,3 +257,68 @@ def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray
     actions = np.empty(pts.shape[0], dtype=np.int64)
     grid_q_kernel(pts, cast(GridArgs, args), q_out, actions)
     return q_out, actions
+
+
+@njit(cache=True, nogil=True)
+def value_sweep_kernel(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    data: np.ndarray,
+    reward: np.ndarray,
+    gamma: float,
+    V: np.ndarray,
+    TV: np.ndarray,
+    V_new: np.ndarray,
+) -> float:
+    """One sweep of :func:`irlkit.planning.plan`'s value iteration into ``V_new (N,)``; returns
+    ``max |V_new - V|``.
+
+    ``(indptr, indices, data)`` is the ``(A*N, N)`` CSR transition matrix (unsigned indices,
+    which spare the compiled loop its negative-index test); each row's products are summed in
+    stored order from 0.0 into ``TV (A*N,)``, as SciPy's ``csr_matvec`` does, then
+    ``reward (A, N) + gamma * TV``, the max over the actions as ``numpy.max`` takes it (the
+    first of equal values, NaN wins) and the change (NaN wins): the values of
+    ``bellman_backup(...).max(axis=0)`` bit for bit.
+    """
+    A, N = reward.shape
+    for r in range(A * N):
+        acc = 0.0
+        for jj in range(indptr[r], indptr[r + 1]):
+            acc += data[jj] * V[indices[jj]]
+        TV[r] = acc
+    delta = 0.0
+    for i in range(N):
+        best = reward[0, i] + gamma * TV[i]
+        for a in range(1, A):
+            qa = reward[a, i] + gamma * TV[a * N + i]
+            if not (best >= qa or best != best):
+                best = qa
+        V_new[i] = best
+        d = abs(best - V[i])
+        if d > delta or (d != d and delta == delta):
+            delta = d
+    return delta
+
+
+class ValueSweep:
+    """``V -> (V_new, max |V_new - V|)`` by :func:`value_sweep_kernel` for one CSR matrix
+    ``T (A*N, N)`` and reward ``(N,)`` or ``(A, N)`` (the kernel releases the GIL)."""
+
+    def __init__(self, T: object, reward: np.ndarray, gamma: float, n_actions: int) -> None:
+        N = int(T.shape[1])  # type: ignore[attr-defined]
+        self.reward = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(reward, dtype=np.float64), (n_actions, N))
+        )
+        self.indptr = np.asarray(T.indptr, dtype=np.uint64)  # type: ignore[attr-defined]
+        self.indices = np.asarray(T.indices, dtype=np.uint32)  # type: ignore[attr-defined]
+        self.data = np.ascontiguousarray(T.data, dtype=np.float64)  # type: ignore[attr-defined]
+        self.gamma = float(gamma)
+        self.TV = np.empty(n_actions * N)
+
+    def __call__(self, V: np.ndarray) -> tuple[np.ndarray, float]:
+        V_new = np.empty(V.shape[0])
+        delta = value_sweep_kernel(
+            self.indptr, self.indices, self.data, self.reward, self.gamma,
+            np.ascontiguousarray(V, dtype=np.float64), self.TV, V_new,
+        )  # fmt: skip
+        return V_new, float(delta)

@@ -16,6 +16,7 @@ Re-planning under a new reward reuses the model. Periodic dimensions (angles) wr
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -38,6 +39,7 @@ __all__ = [
     "bellman_backup",
     "interpolation_weights",
     "plan",
+    "plan_many",
 ]
 
 
@@ -371,6 +373,32 @@ def bellman_backup(
     return reward + gamma * (T @ V).reshape(n_actions, -1)
 
 
+def plan_many(
+    model: GridModel,
+    rewards: Sequence[RewardFn | Literal["task"]],
+    gamma: float = 0.99,
+    tol: float = 1e-6,
+    max_iterations: int = 100_000,
+) -> list[PlanResult]:
+    """:func:`plan` of each of ``rewards`` (the same results, bit for bit), in threads.
+
+    With the compiled kernels (:mod:`irlkit._compiled`) each plan's sweeps run in
+    :func:`irlkit._planning_kernels.value_sweep_kernel`, which releases the GIL, so the rewards
+    are spread over the CPUs this process may use; with the numpy kernels they run one by one.
+    """
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    n = min(len(rewards), cpus)
+    if n <= 1 or resolve_backend() != "numba":
+        return [plan(model, r, gamma, tol, max_iterations) for r in rewards]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(lambda r: plan(model, r, gamma, tol, max_iterations), rewards))
+
+
 def plan(
     model: GridModel,
     reward: RewardFn | Literal["task"] = "task",
@@ -406,6 +434,11 @@ def plan(
     if model.terminal_nodes is not None and np.any(model.terminal_nodes):
         R = np.where(model.terminal_nodes, 0.0, R)  # (N,) or (A, N): terminal states pay nothing
     T, A = model.transitions, model.n_actions
+    sweep = None  # the compiled sweep (the same bits), or None: the numpy one below
+    if resolve_backend() == "numba" and model.n_nodes < 2**32:
+        from irlkit._planning_kernels import ValueSweep
+
+        sweep = ValueSweep(T, R, gamma, A)
     V = np.zeros(model.n_nodes)
     it, delta = 0, np.inf
     converged = False
@@ -418,8 +451,11 @@ def plan(
         task = bar.add_task("value iteration", total=None)
     try:
         for it in range(1, max_iterations + 1):  # noqa: B007 - the sweep count is reported
-            V_new = bellman_backup(T, R, V, gamma, A).max(axis=0)
-            delta = float(np.max(np.abs(V_new - V)))
+            if sweep is not None:
+                V_new, delta = sweep(V)
+            else:
+                V_new = bellman_backup(T, R, V, gamma, A).max(axis=0)
+                delta = float(np.max(np.abs(V_new - V)))
             V = V_new
             if bar is not None:
                 bar.update(task, advance=1, description=f"value iteration (change {delta:.2e})")

@@ -21,7 +21,7 @@ from irlkit.features import Concat, FeatureMap
 from irlkit.improve import TIE_RTOL, greedy_keep_expert
 from irlkit.irl.lp_sampled import SampledLPIRL
 from irlkit.metrics import epic_distance, pearson, spearman, state_reward_as_transition
-from irlkit.planning import GridModel, plan
+from irlkit.planning import GridModel, plan_many
 from irlkit.rewards import (
     LinearReward,
     ProjectedRewards,
@@ -209,7 +209,11 @@ def evaluate(
             out[f"{name}improved_episodes"] = 0 if b is None else b.n_episodes
             out[f"{name}improved_success_interval"] = None if b is None else interval(b)
     reoptimized: BatchedPolicy | None = None
-    for name, r in zip(names, rewards, strict=True):
+    plans = None
+    if model is not None:  # every reward's value iteration, in threads
+        with stages.stage(f"value iteration of {len(rewards)} rewards"):
+            plans = plan_many(model, rewards, gamma=plan_gamma)
+    for k, name in enumerate(names):
         if model is None:
             out[f"{name}reoptimized_success_rate"] = None
             out[f"{name}reoptimized_mean_length"] = None
@@ -218,7 +222,8 @@ def evaluate(
                 out[f"{name}reoptimized_success_interval"] = None
             continue
         with stages.stage(f"re-optimised policy ({name or 'recovered'})"):
-            policy = plan(model, r, gamma=plan_gamma).policy
+            assert plans is not None
+            policy = plans[k].policy
             b = behaviour(env, policy, reoptimized_starts, seed=seed)
         if not name:
             reoptimized = policy
