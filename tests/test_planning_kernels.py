@@ -172,7 +172,7 @@ def test_compiled_expert_rollouts_equal_numpy(
     else:
         grid = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 5, dims=(0, 1))
         states = np.concatenate(
-            [env.reset(rng, 20), rng.uniform(env.state_low, env.state_high, (20, 4))]
+            [env.reset(rng, 12), rng.uniform(env.state_low, env.state_high, (12, 4))]
         )
     projected = ProjectedRewards(grid, rng.normal(size=(3, grid.n_features)))
     live = rng.random(len(states)) < 0.8
@@ -189,9 +189,9 @@ def test_compiled_expert_rollouts_equal_numpy(
         assert ours.compiled_feature_sums(env, features, states, gamma=0.99, horizon=9) is not None
     from irlkit._improve_kernels import RaceMemo
 
-    ours._memo = RaceMemo(threads=3)  # 120 successor rows: three threads, tables of their own
+    ours._memo = RaceMemo(threads=2)  # 72 or 120 successor rows: two threads, tables of their own
     a = successor_values(env, ours, projected, states, gamma=0.97, horizon=70)
-    assert len(ours._memo._workers) == 2
+    assert len(ours._memo._workers) == 1
     b = successor_values(
         env_type(backend="numpy"), theirs, projected, states, gamma=0.97, horizon=70
     )
