@@ -18,11 +18,11 @@ from irlkit._planning_kernels import (
     ACROBOT,
     MOUNTAINCAR,
     GridArgs,
-    Scratch,
+    RaceScratch,
     _step_row,
     race_kernel,
     race_row,
-    scratch,
+    race_scratch,
 )
 
 
@@ -126,12 +126,9 @@ def _decide(
     two: float,
     grid: GridArgs,
     memo: Tables,
-    work: Scratch,
+    lanes: RaceScratch,
     finish: np.ndarray,
     succ: np.ndarray,
-    cur: np.ndarray,
-    ended: np.ndarray,
-    qrow: np.ndarray,
 ) -> int:
     """The rollout expert's action at ``s`` from the memo (``RaceMemo.tables``), else by its race
     (memoized); -1 when the race refused (an angle too far out to wrap). The rest is scratch
@@ -146,7 +143,7 @@ def _decide(
     if known < 0:
         known = fin1.get(key, -1)
     finish[:] = horizon
-    p, ok = race_row(code, s, known, horizon, two, grid, work, finish, succ, cur, ended, qrow)
+    p, ok = race_row(code, s, known, horizon, two, grid, lanes, finish, succ)
     if not ok:
         return -1
     # the base's action if it ties for the earliest finish, else the lowest such action
@@ -187,14 +184,11 @@ def memo_actions_kernel(
     first row whose race refused."""
     n = states.shape[1]
     A = grid[5].shape[1]
+    lanes = race_scratch(n, A)
     finish = np.empty(A, dtype=np.int64)
     succ = np.empty((A, n))
-    cur = np.empty((A, n))
-    ended = np.zeros(A, dtype=np.bool_)
-    work = scratch(n)
-    qrow = np.empty(A)
     for i in range(states.shape[0]):
-        a = _decide(code, states[i], horizon, two, grid, memo, work, finish, succ, cur, ended, qrow)
+        a = _decide(code, states[i], horizon, two, grid, memo, lanes, finish, succ)
         if a < 0:
             return i
         out[i] = a
@@ -252,12 +246,9 @@ def expert_sums_kernel(
     n = states.shape[1]
     A = grid[5].shape[1]
     K = W.shape[1]
+    lanes = race_scratch(n, A)
     finish = np.empty(A, dtype=np.int64)
     succ = np.empty((A, n))
-    lanes = np.empty((A, n))
-    ended = np.zeros(A, dtype=np.bool_)
-    work = scratch(n)
-    qrow = np.empty(A)
     cur = np.empty(n)
     for j in range(states.shape[0]):
         if not live[j]:
@@ -275,9 +266,7 @@ def expert_sums_kernel(
                     out[j, k] += negsum[k] * weight
             if t == horizon - 1:
                 break
-            a = _decide(
-                code, cur, race_horizon, two, grid, memo, work, finish, succ, lanes, ended, qrow
-            )
+            a = _decide(code, cur, race_horizon, two, grid, memo, lanes, finish, succ)
             if a < 0:
                 return j
             done, ok = _step_row(code, cur, a, two)

@@ -41,6 +41,22 @@ def scratch(n: int) -> Scratch:
     return np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
 
 
+#: Scratch of :func:`race_row` (:func:`race_scratch`): ``(Scratch, lanes (A, n), ended (A,),
+#: q row (A,))``.
+RaceScratch = tuple[Scratch, np.ndarray, np.ndarray, np.ndarray]
+
+
+@njit(cache=True, nogil=True)
+def race_scratch(n: int, n_actions: int) -> RaceScratch:
+    """Scratch arrays of :func:`race_row` for ``n`` dimensions and ``n_actions`` actions."""
+    return (
+        scratch(n),
+        np.empty((n_actions, n)),
+        np.zeros(n_actions, dtype=np.bool_),
+        np.empty(n_actions),
+    )
+
+
 #: Env codes of :func:`race_kernel`.
 MOUNTAINCAR = 0
 ACROBOT = 1
@@ -141,12 +157,9 @@ def race_row(
     horizon: int,
     two: float,
     grid: GridArgs,
-    work: Scratch,
+    lanes: RaceScratch,
     finish: np.ndarray,
     succ: np.ndarray,
-    cur: np.ndarray,
-    ended: np.ndarray,
-    qrow: np.ndarray,
 ) -> tuple[int, bool]:
     """The rollout expert's race from the one state ``s (n,)`` into ``finish (A,)`` (filled with
     ``horizon`` by the caller) and the successors ``succ (A, n)`` of every action; returns the
@@ -154,9 +167,10 @@ def race_row(
 
     ``known >= 0`` says that the base, run from ``s`` itself, terminates at its ``known``-th step
     (a finished rollout of an earlier race); its successor under the base's action then
-    terminates ``known - 1`` steps after it, and that rollout is not run again. ``work``
-    (:func:`scratch`), ``cur (A, n)``, ``ended (A,)`` and ``qrow (A,)`` are scratch.
+    terminates ``known - 1`` steps after it, and that rollout is not run again. ``lanes`` is
+    :func:`race_scratch`'s.
     """
+    work, cur, ended, qrow = lanes
     n = s.shape[0]
     A = finish.shape[0]
     p = _q_row(s, grid, work, qrow)
@@ -218,16 +232,9 @@ def race_kernel(
     must be 2.0, see :mod:`irlkit.envs.acrobot`).
     """
     L, n = states.shape
-    A = finish.shape[1]
-    cur = np.empty((A, n))
-    ended = np.zeros(A, dtype=np.bool_)
-    work = scratch(n)
-    qrow = np.empty(A)
+    lanes = race_scratch(n, finish.shape[1])
     for i in range(L):
-        p, ok = race_row(
-            env, states[i], known[i], horizon, two, grid, work, finish[i], succ[i], cur, ended,
-            qrow,
-        )  # fmt: skip
+        p, ok = race_row(env, states[i], known[i], horizon, two, grid, lanes, finish[i], succ[i])
         if not ok:
             return i
         base_actions[i] = p
