@@ -147,3 +147,93 @@ def test_race_memo_generations_stay_bounded(acrobot_planner: GridPolicy) -> None
     assert np.array_equal(expert(states), reference(states))
     assert all(len(t) <= 50 for t in expert._memo._actions)
     assert np.array_equal(expert(states[::-1]), reference(states[::-1]))
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_compiled_expert_rollouts_equal_numpy(
+    name: str, mountaincar_planner: GridPolicy, acrobot_planner: GridPolicy
+) -> None:
+    """The rollout expert's compiled rollouts to termination (step grids, projected rewards,
+    terminal and live rows, the time limit cutting some) equal the reference loop's bit for bit."""
+    from irlkit.features import StepGrid
+    from irlkit.rewards import ProjectedRewards
+    from irlkit.values import discounted_feature_sums, rollout_values, successor_values
+
+    policy = mountaincar_planner if name == "mountaincar" else acrobot_planner
+    env_type = MountainCar if name == "mountaincar" else Acrobot
+    fast, ref = _twins(policy)
+    env = env_type(backend="numba")
+    ours = RolloutExpert(env, fast, horizon=60)
+    theirs = RolloutExpert(env_type(backend="numpy"), ref, horizon=60)
+    rng = np.random.default_rng(5)
+    if name == "mountaincar":
+        grid = StepGrid.from_width(-1.2, 0.6, 0.2)
+        states = rng.uniform(env.state_low, env.state_high, (40, 2))
+    else:
+        grid = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 5, dims=(0, 1))
+        states = np.concatenate(
+            [env.reset(rng, 12), rng.uniform(env.state_low, env.state_high, (12, 4))]
+        )
+    projected = ProjectedRewards(grid, rng.normal(size=(3, grid.n_features)))
+    live = rng.random(len(states)) < 0.8
+    for features in (grid, projected):
+        for horizon in (1, 60):
+            a = discounted_feature_sums(
+                env, ours, features, states, gamma=0.99, horizon=horizon, live=live
+            )
+            b = discounted_feature_sums(
+                env_type(backend="numpy"), theirs, features, states, gamma=0.99, horizon=horizon,
+                live=live,
+            )  # fmt: skip
+            assert np.array_equal(a, b)
+        assert ours.compiled_feature_sums(env, features, states, gamma=0.99, horizon=9) is not None
+    from irlkit._improve_kernels import RaceMemo
+
+    ours._memo = RaceMemo(threads=2)  # 72 or 120 successor rows: two threads, tables of their own
+    a = successor_values(env, ours, projected, states, gamma=0.97, horizon=70)
+    assert len(ours._memo._workers) == 1
+    b = successor_values(
+        env_type(backend="numpy"), theirs, projected, states, gamma=0.97, horizon=70
+    )
+    assert np.array_equal(a, b)
+    a = rollout_values(env, ours, grid, states, gamma=0.97, horizon=70)
+    assert np.array_equal(a, rollout_values(env, theirs, grid, states, gamma=0.97, horizon=70))
+    # where the kernel does not apply, the reference loop runs
+    assert ours.compiled_feature_sums(env_type(), grid, states, gamma=0.99, horizon=9) is None
+    assert theirs.compiled_feature_sums(theirs.env, grid, states, gamma=0.99, horizon=9) is None
+    from irlkit.features import GaussianGrid
+
+    rbf = GaussianGrid.from_bounds(env.state_low[0], env.state_high[0], 3)
+    assert ours.compiled_feature_sums(env, rbf, states, gamma=0.99, horizon=9) is None
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_compiled_value_iteration_equals_numpy(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """plan's compiled sweeps and plan_many's threads give the numpy sweeps' values, q,
+    residuals and sweep counts bit for bit."""
+    from irlkit.features import StepGrid
+    from irlkit.planning import plan_many
+
+    if name == "mountaincar":
+        env, model = MountainCar(), GridModel.build(MountainCar(), (30, 30))
+    else:
+        box = {"low": (-np.pi, -np.pi, -8, -16), "high": (np.pi, np.pi, 8, 16)}
+        env, model = Acrobot(), GridModel.build(Acrobot(), (6, 6, 6, 6), **box)
+    grid = StepGrid.from_bounds(env.state_low[:2], env.state_high[:2], 3, dims=(0, 1))
+    alphas = np.random.default_rng(8).normal(size=(3, grid.n_features))
+
+    def linear(alpha: np.ndarray):
+        return lambda s: grid(s) @ alpha
+
+    rewards = ["task", *[linear(a) for a in alphas], linear(-alphas[0])]
+    monkeypatch.setenv("IRLKIT_KERNELS", "numba")
+    fast = [plan(model, r, gamma=0.99) for r in rewards]
+    threaded = plan_many(model, rewards, gamma=0.99)
+    monkeypatch.setenv("IRLKIT_KERNELS", "numpy")
+    ref = [plan(model, r, gamma=0.99) for r in rewards]
+    assert len({r.iterations for r in ref}) > 1  # the rewards stop at different sweeps
+    for got in (fast, threaded):
+        for g, w in zip(got, ref, strict=True):
+            assert g.iterations == w.iterations
+            assert np.array_equal(g.values, w.values) and np.array_equal(g.q, w.q)
+            assert g.bellman_residual == w.bellman_residual

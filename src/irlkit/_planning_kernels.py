@@ -4,6 +4,9 @@
   greedy actions) at a batch of states, with the arithmetic of
   :func:`irlkit.planning.interpolation_weights` and the corner sum of ``GridPolicy.q_values``
   (left to right over the ``2**n`` corners), so the values are the numpy reference's bit for bit.
+- :func:`value_sweep_kernel`: one sweep of the planner's value iteration, fused (the CSR
+  products, the backup, the max over actions and the change), the values of
+  :func:`irlkit.planning.plan`'s numpy sweep bit for bit.
 - :func:`race_kernel`: :meth:`irlkit.improve.RolloutExpert.finish_times` for a ``GridPolicy``
   base on MountainCar or Acrobot: each state's ``n_actions`` rollouts of the planner run side by
   side, one state after another, with the compiled env steps of :mod:`irlkit.envs.acrobot`,
@@ -17,12 +20,42 @@ nearly all of the time.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 from numba import njit
 
 from irlkit.envs.acrobot import acrobot_row, acrobot_torque
 from irlkit.envs.mountaincar import mountaincar_row
+
+#: The grid's arrays as the kernels take them (:func:`grid_kernel_args`):
+#: ``(low, h, size, periodic, strides, q (N, A))``.
+GridArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+#: Per-dimension scratch of the interpolation (:func:`scratch`): ``(lower, upper, frac)``.
+Scratch = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@njit(cache=True, nogil=True)
+def scratch(n: int) -> Scratch:
+    """Scratch arrays of :func:`_q_row` for an ``n``-dimensional grid."""
+    return np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
+
+
+#: Scratch of :func:`race_row` (:func:`race_scratch`): ``(Scratch, lanes (A, n), ended (A,),
+#: q row (A,))``.
+RaceScratch = tuple[Scratch, np.ndarray, np.ndarray, np.ndarray]
+
+
+@njit(cache=True, nogil=True)
+def race_scratch(n: int, n_actions: int) -> RaceScratch:
+    """Scratch arrays of :func:`race_row` for ``n`` dimensions and ``n_actions`` actions."""
+    return (
+        scratch(n),
+        np.empty((n_actions, n)),
+        np.zeros(n_actions, dtype=np.bool_),
+        np.empty(n_actions),
+    )
+
 
 #: Env codes of :func:`race_kernel`.
 MOUNTAINCAR = 0
@@ -42,22 +75,13 @@ def _np_mod(u: float, s: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _q_row(
-    x: np.ndarray,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    frac: np.ndarray,
-    out: np.ndarray,
-) -> int:
+def _q_row(x: np.ndarray, grid: GridArgs, work: Scratch, out: np.ndarray) -> int:
     """Interpolated ``q (N, A)`` (node-major, so that a corner's actions share a cache line) at
     the point ``x (n,)`` into ``out (A,)``; returns the greedy action (the lowest index among the
-    maxima, as ``numpy.argmax``)."""
+    maxima, as ``numpy.argmax``). ``grid`` is :func:`grid_kernel_args`' tuple, ``work``
+    :func:`scratch`'s."""
+    low, h, size, periodic, strides, q = grid
+    lower, upper, frac = work
     n = x.shape[0]
     for d in range(n):
         u = (x[d] - low[d]) / h[d]
@@ -103,25 +127,12 @@ def _q_row(
 
 @njit(cache=True, nogil=True)
 def grid_q_kernel(
-    points: np.ndarray,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
-    q_out: np.ndarray,
-    actions: np.ndarray,
+    points: np.ndarray, grid: GridArgs, q_out: np.ndarray, actions: np.ndarray
 ) -> None:
     """Interpolated values ``q_out (M, A)`` and greedy ``actions (M,)`` at ``points (M, n)``."""
-    n = points.shape[1]
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
+    work = scratch(points.shape[1])
     for m in range(points.shape[0]):
-        actions[m] = _q_row(
-            points[m], low, h, size, periodic, strides, q, lower, upper, frac, q_out[m]
-        )
+        actions[m] = _q_row(points[m], grid, work, q_out[m])
 
 
 @njit(cache=True, nogil=True)
@@ -139,78 +150,94 @@ def _step_row(env: int, s: np.ndarray, a: int, two: float) -> tuple[bool, bool]:
 
 
 @njit(cache=True, nogil=True)
+def race_row(
+    env: int,
+    s: np.ndarray,
+    known: int,
+    horizon: int,
+    two: float,
+    grid: GridArgs,
+    lanes: RaceScratch,
+    finish: np.ndarray,
+    succ: np.ndarray,
+) -> tuple[int, bool]:
+    """The rollout expert's race from the one state ``s (n,)`` into ``finish (A,)`` (filled with
+    ``horizon`` by the caller) and the successors ``succ (A, n)`` of every action; returns the
+    base's action at ``s`` and False when a step produced an angle too far out to wrap.
+
+    ``known >= 0`` says that the base, run from ``s`` itself, terminates at its ``known``-th step
+    (a finished rollout of an earlier race); its successor under the base's action then
+    terminates ``known - 1`` steps after it, and that rollout is not run again. ``lanes`` is
+    :func:`race_scratch`'s.
+    """
+    work, cur, ended, qrow = lanes
+    n = s.shape[0]
+    A = finish.shape[0]
+    p = _q_row(s, grid, work, qrow)
+    won = False
+    for a in range(A):
+        for d in range(n):
+            cur[a, d] = s[d]
+        done, ok = _step_row(env, cur[a], a, two)
+        if not ok:
+            return p, False
+        for d in range(n):
+            succ[a, d] = cur[a, d]
+        ended[a] = done
+        won |= done
+    if won:
+        for a in range(A):
+            if ended[a]:
+                finish[a] = 0
+        return p, True
+    # the base's own successor ends at step `skip` (known), or -1: run it like the others
+    skip = known - 1 if 1 <= known - 1 < horizon else -1
+    for t in range(1, horizon):
+        for a in range(A):
+            if a == p and skip > 0:
+                ended[a] = t == skip
+                won |= ended[a]
+                continue
+            act = _q_row(cur[a], grid, work, qrow)
+            done, ok = _step_row(env, cur[a], act, two)
+            if not ok:
+                return p, False
+            ended[a] = done
+            won |= done
+        if won:
+            for a in range(A):
+                if ended[a]:
+                    finish[a] = t
+            break
+    return p, True
+
+
+@njit(cache=True, nogil=True)
 def race_kernel(
     env: int,
     states: np.ndarray,
     known: np.ndarray,
     horizon: int,
     two: float,
-    low: np.ndarray,
-    h: np.ndarray,
-    size: np.ndarray,
-    periodic: np.ndarray,
-    strides: np.ndarray,
-    q: np.ndarray,
+    grid: GridArgs,
     finish: np.ndarray,
     succ: np.ndarray,
     base_actions: np.ndarray,
 ) -> int:
-    """The rollout expert's race from every state of ``states (L, n)`` into ``finish (L, A)``
-    (filled with ``horizon`` by the caller), the successors ``succ (L, A, n)`` of every action
-    and the base's actions ``base_actions (L,)``.
+    """The rollout expert's race (:func:`race_row`) from every state of ``states (L, n)`` into
+    ``finish (L, A)`` (filled with ``horizon`` by the caller), the successors ``succ (L, A, n)``
+    and the base's actions ``base_actions (L,)``, with ``known (L,)`` as in :func:`race_row`.
 
-    ``known[i] >= 0`` says that the base, run from ``states[i]`` itself, terminates at its
-    ``known[i]``-th step (a finished rollout of an earlier race); its successor under the base's
-    action then terminates ``known[i] - 1`` steps after it, and that rollout is not run again.
     Returns -1, or the first state whose steps produced an angle too far out to wrap (``two``
     must be 2.0, see :mod:`irlkit.envs.acrobot`).
     """
     L, n = states.shape
-    A = finish.shape[1]
-    cur = np.empty((A, n))
-    ended = np.zeros(A, dtype=np.bool_)
-    lower = np.empty(n, dtype=np.int64)
-    upper = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
-    qrow = np.empty(q.shape[1])
+    lanes = race_scratch(n, finish.shape[1])
     for i in range(L):
-        p = _q_row(states[i], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
+        p, ok = race_row(env, states[i], known[i], horizon, two, grid, lanes, finish[i], succ[i])
+        if not ok:
+            return i
         base_actions[i] = p
-        won = False
-        for a in range(A):
-            for d in range(n):
-                cur[a, d] = states[i, d]
-            done, ok = _step_row(env, cur[a], a, two)
-            if not ok:
-                return i
-            for d in range(n):
-                succ[i, a, d] = cur[a, d]
-            ended[a] = done
-            won |= done
-        if won:
-            for a in range(A):
-                if ended[a]:
-                    finish[i, a] = 0
-            continue
-        # the base's own successor ends at step `skip` (known), or -1: run it like the others
-        skip = known[i] - 1 if 1 <= known[i] - 1 < horizon else -1
-        for t in range(1, horizon):
-            for a in range(A):
-                if a == p and skip > 0:
-                    ended[a] = t == skip
-                    won |= ended[a]
-                    continue
-                act = _q_row(cur[a], low, h, size, periodic, strides, q, lower, upper, frac, qrow)
-                done, ok = _step_row(env, cur[a], act, two)
-                if not ok:
-                    return i
-                ended[a] = done
-                won |= done
-            if won:
-                for a in range(A):
-                    if ended[a]:
-                        finish[i, a] = t
-                break
     return -1
 
 
@@ -235,5 +262,70 @@ def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray
     q = args[5]
     q_out = np.empty((pts.shape[0], q.shape[1]))
     actions = np.empty(pts.shape[0], dtype=np.int64)
-    grid_q_kernel(pts, *args, q_out, actions)  # type: ignore[call-arg]
+    grid_q_kernel(pts, cast(GridArgs, args), q_out, actions)
     return q_out, actions
+
+
+@njit(cache=True, nogil=True)
+def value_sweep_kernel(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    data: np.ndarray,
+    reward: np.ndarray,
+    gamma: float,
+    V: np.ndarray,
+    TV: np.ndarray,
+    V_new: np.ndarray,
+) -> float:
+    """One sweep of :func:`irlkit.planning.plan`'s value iteration into ``V_new (N,)``; returns
+    ``max |V_new - V|``.
+
+    ``(indptr, indices, data)`` is the ``(A*N, N)`` CSR transition matrix (unsigned indices,
+    which spare the compiled loop its negative-index test); each row's products are summed in
+    stored order from 0.0 into ``TV (A*N,)``, as SciPy's ``csr_matvec`` does, then
+    ``reward (A, N) + gamma * TV``, the max over the actions as ``numpy.max`` takes it (the
+    first of equal values, NaN wins) and the change (NaN wins): the values of
+    ``bellman_backup(...).max(axis=0)`` bit for bit.
+    """
+    A, N = reward.shape
+    for r in range(A * N):
+        acc = 0.0
+        for jj in range(indptr[r], indptr[r + 1]):
+            acc += data[jj] * V[indices[jj]]
+        TV[r] = acc
+    delta = 0.0
+    for i in range(N):
+        best = reward[0, i] + gamma * TV[i]
+        for a in range(1, A):
+            qa = reward[a, i] + gamma * TV[a * N + i]
+            if not (best >= qa or best != best):
+                best = qa
+        V_new[i] = best
+        d = abs(best - V[i])
+        if d > delta or (d != d and delta == delta):
+            delta = d
+    return delta
+
+
+class ValueSweep:
+    """``V -> (V_new, max |V_new - V|)`` by :func:`value_sweep_kernel` for one CSR matrix
+    ``T (A*N, N)`` and reward ``(N,)`` or ``(A, N)`` (the kernel releases the GIL)."""
+
+    def __init__(self, T: object, reward: np.ndarray, gamma: float, n_actions: int) -> None:
+        N = int(T.shape[1])  # type: ignore[attr-defined]
+        self.reward = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(reward, dtype=np.float64), (n_actions, N))
+        )
+        self.indptr = np.asarray(T.indptr, dtype=np.uint64)  # type: ignore[attr-defined]
+        self.indices = np.asarray(T.indices, dtype=np.uint32)  # type: ignore[attr-defined]
+        self.data = np.ascontiguousarray(T.data, dtype=np.float64)  # type: ignore[attr-defined]
+        self.gamma = float(gamma)
+        self.TV = np.empty(n_actions * N)
+
+    def __call__(self, V: np.ndarray) -> tuple[np.ndarray, float]:
+        V_new = np.empty(V.shape[0])
+        delta = value_sweep_kernel(
+            self.indptr, self.indices, self.data, self.reward, self.gamma,
+            np.ascontiguousarray(V, dtype=np.float64), self.TV, V_new,
+        )  # fmt: skip
+        return V_new, float(delta)
