@@ -1,8 +1,13 @@
-"""Tests for irlkit.data.recording and `irlkit record`, headless (SDL dummy video driver)."""
+"""Tests for irlkit.data.recording and `irlkit record`, headless (SDL dummy video driver).
+
+A scripted :class:`Player` stands in for the person: called once per frame (the recorder's
+``on_frame`` hook) with what the window shows, it posts pygame key events as a person would
+press and release keys; the recorder reads them in the same frame.
+"""
 
 from __future__ import annotations
 
-import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -13,7 +18,11 @@ import pytest
 pygame = pytest.importorskip("pygame")
 
 from irlkit.data import load_demonstrations  # noqa: E402
-from irlkit.data.recording import record_demonstrations  # noqa: E402
+from irlkit.data.recording import (  # noqa: E402
+    Phase,
+    RecordingStatus,
+    record_demonstrations,
+)
 
 
 @pytest.fixture(autouse=True)
@@ -22,59 +31,96 @@ def _headless(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
 
 
-class ScriptedKeys(gym.Wrapper[Any, Any, Any, Any]):
-    """Posts pygame key events so that ``play`` sees the keys for the scripted actions.
+class CutAfter(gym.Wrapper[Any, Any, Any, Any]):
+    """Truncates attempt ``k`` (the k-th reset) after ``lengths[k]`` steps; ``crash_at=(k, t)``
+    raises inside step ``t`` of attempt ``k``."""
 
-    ``play`` steps with the keys pressed so far, then processes events; so the events for step
-    ``t`` are posted by the reset / step that comes just before it. Episode ``k`` is cut
-    (truncated) after ``len(script[k])`` steps. ``crash_at=(k, t)`` raises inside step ``t`` of
-    episode ``k``.
-    """
+    def __init__(
+        self, env: gym.Env[Any, Any], lengths: list[int], crash_at: tuple[int, int] | None = None
+    ) -> None:
+        super().__init__(env)
+        self.lengths = lengths
+        self.crash_at = crash_at
+        self.attempt = -1
+        self.t = 0
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.attempt += 1
+        self.t = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        if self.crash_at == (self.attempt, self.t):
+            raise RuntimeError("env crashed")
+        obs, rew, term, trunc, info = self.env.step(action)
+        self.t += 1
+        return obs, rew, term, trunc or self.t == self.lengths[self.attempt], info
+
+
+class Player:
+    """Holds the keys for ``attempts[k][t]`` at step ``t`` of attempt ``k`` (kept + discarded
+    episodes so far); in the ready phase presses the first action's key (Space for a no-op),
+    releasing it first if it is still held. ``extra(player, status)`` may post more events.
+    Every status seen is kept in ``seen``; after ``max_frames`` frames the window is closed."""
 
     KEYS: ClassVar[dict[int, str]] = {0: "K_LEFT", 2: "K_RIGHT"}
 
     def __init__(
         self,
-        env: gym.Env[Any, Any],
-        script: list[list[int]],
-        crash_at: tuple[int, int] | None = None,
+        attempts: list[list[int]],
+        extra: Callable[[Player, RecordingStatus], bool] | None = None,
+        max_frames: int = 5000,
     ) -> None:
-        super().__init__(env)
-        self.script = script
-        self.crash_at = crash_at
-        self.episode = -1
-        self.t = 0
-        self.down: int | None = None
+        self.attempts = attempts
+        self.extra = extra
+        self.max_frames = max_frames
+        self.down: set[int] = set()
+        self.seen: list[RecordingStatus] = []
 
-    def _press_for(self, action: int) -> None:
-        want = getattr(pygame, self.KEYS[action]) if action in self.KEYS else None
-        if self.down is not None and self.down != want:
-            pygame.event.post(pygame.event.Event(pygame.KEYUP, key=self.down))
-            self.down = None
-        if want is not None and self.down is None:
-            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=want))
-            self.down = want
+    def post(self, kind: int, key: int) -> None:
+        pygame.event.post(pygame.event.Event(kind, key=key))
+        if kind == pygame.KEYDOWN:
+            self.down.add(key)
+        else:
+            self.down.discard(key)
 
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        out = self.env.reset(**kwargs)
-        if pygame.display.get_init():  # play's very first reset happens before the window
-            self.episode += 1
-            self.t = 0
-            self._press_for(self.script[self.episode][0])
-        return out
+    def tap(self, key: int) -> None:
+        self.post(pygame.KEYDOWN, key)
+        self.post(pygame.KEYUP, key)
 
-    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
-        if self.crash_at == (self.episode, self.t):
-            raise RuntimeError("env crashed")
-        obs, rew, term, trunc, info = self.env.step(action)
-        self.t += 1
-        steps = self.script[self.episode]
-        self._press_for(steps[self.t] if self.t < len(steps) else 1)
-        return obs, rew, term, trunc or self.t == len(steps), info
+    def hold(self, action: int) -> None:
+        want = {getattr(pygame, self.KEYS[action])} if action in self.KEYS else set()
+        for key in self.down - want:
+            self.post(pygame.KEYUP, key)
+        for key in want - self.down:
+            self.post(pygame.KEYDOWN, key)
+
+    def __call__(self, st: RecordingStatus) -> None:
+        self.seen.append(st)
+        if st.frame >= self.max_frames:
+            pygame.event.post(pygame.event.Event(pygame.QUIT))
+            return
+        if self.extra is not None and self.extra(self, st):
+            return
+        k = st.kept + st.discarded
+        if k >= len(self.attempts):
+            return
+        acts = self.attempts[k]
+        if st.phase == Phase.ready:
+            first = acts[0]
+            if first not in self.KEYS:
+                self.hold(1)
+                self.tap(pygame.K_SPACE)
+            elif getattr(pygame, self.KEYS[first]) in self.down:
+                self.hold(1)  # a person lifts the key still held and presses it again
+            else:
+                self.hold(first)
+        elif st.phase == Phase.play and st.step < len(acts):
+            self.hold(acts[st.step])
 
 
-def _env(name: str, script: list[list[int]], **kw: Any) -> ScriptedKeys:
-    return ScriptedKeys(gym.make(name, render_mode="rgb_array"), script, **kw)
+def _env(name: str, lengths: list[int], **kw: Any) -> CutAfter:
+    return CutAfter(gym.make(name, render_mode="rgb_array"), lengths, **kw)
 
 
 def _replay(name: str, seed: int, script: list[list[int]]) -> list[dict[str, np.ndarray]]:
@@ -94,6 +140,13 @@ def _replay(name: str, seed: int, script: list[list[int]]) -> list[dict[str, np.
     return out
 
 
+def _record(name: str, out: Any, player: Player, lengths: list[int], **kw: Any) -> Any:
+    kw.setdefault("fps", 1000)
+    kw.setdefault("countdown", 0.005)
+    kw.setdefault("episodes", len(lengths))
+    return record_demonstrations(_env(name, lengths), out, on_frame=player, **kw)
+
+
 @pytest.mark.parametrize(
     ("name", "out"), [("MountainCar-v0", "mc.npz"), ("Acrobot-v1", "./acro-demo-v0")]
 )
@@ -103,14 +156,14 @@ def test_scripted_keys_give_the_recorded_actions(
     monkeypatch.chdir(tmp_path)
     script = [[0, 0, 2, 1, 2, 0, 1], [2, 2, 1, 0, 0, 1, 2, 2, 0]]
     lines: list[str] = []
-    new = record_demonstrations(
-        _env(name, script), out, episodes=2, seed=3, fps=1000, echo=lines.append
-    )
-    assert [t.actions.tolist() for t in new] == script
+    player = Player(script)
+    rec = _record(name, out, player, [7, 9], seed=3, echo=lines.append)
+    assert [t.actions.tolist() for t in rec.trajectories] == script
     demos = load_demonstrations(out)
     assert demos.env_id == name
     assert demos.metadata["synthetic"] is False and demos.metadata["source"] == "keyboard"
     assert demos.metadata["key_map"] == {"left": 0, "right": 2, "none": 1}
+    assert demos.metadata["fps"] == 1000 and demos.metadata["countdown"] == 0.005
     assert [t.actions.tolist() for t in demos] == script
     for traj, ref in zip(demos, _replay(name, 3, script), strict=True):
         np.testing.assert_array_equal(traj.observations, ref["obs"])
@@ -118,81 +171,360 @@ def test_scripted_keys_give_the_recorded_actions(
         assert traj.truncated and not traj.terminated
     assert len(lines) == 2 and lines[1].startswith("episode 2/2: 9 steps")
     assert not pygame.display.get_init()
+    # the keys shown are the keys the next step takes
+    shown = [s.keys for s in player.seen if s.phase == Phase.play and s.kept == 0]
+    names = {0: ("left",), 1: (), 2: ("right",)}
+    assert shown == [names[a] for a in script[0][:-1]]
+
+
+def test_countdown_and_a_key_held_from_before_start_nothing(tmp_path: Path) -> None:
+    """Keys pressed during the countdown, or still held from the last episode, neither start
+    the episode nor count as its actions; a fresh press after the countdown does."""
+    waited: dict[int, int] = {}
+    held: list[bool] = []
+
+    def lazy(p: Player, st: RecordingStatus) -> bool:
+        if st.phase == Phase.countdown and st.kept == 0:
+            p.hold(2)  # pressed (and held) while counting down
+            return True
+        if st.phase == Phase.ready:
+            waited[st.kept] = waited.get(st.kept, 0) + 1
+            if waited[st.kept] <= 30:  # 30 frames holding the old key, then as scripted
+                held.append(pygame.K_RIGHT in p.down)
+                return True
+        return False
+
+    script = [[2, 2, 2], [2, 1, 2, 2]]  # episode 1 ends with the right arrow held
+    player = Player(script, extra=lazy)
+    rec = _record("MountainCar-v0", tmp_path / "c.npz", player, [3, 4], fps=200, countdown=0.05)
+    assert [t.actions.tolist() for t in rec.trajectories] == script
+    assert len(held) == 60 and all(held)
+    for k in (0, 1):
+        counting = [s for s in player.seen if s.kept == k and s.phase == Phase.countdown]
+        assert len(counting) == 10  # 0.05 s at 200 fps
+        assert [s.countdown_frames for s in counting] == list(range(10, 0, -1))
+        ready = [s for s in player.seen if s.kept == k and s.phase == Phase.ready]
+        assert len(ready) > 30 and all(s.step == 0 and s.keys == () for s in ready)
+
+
+def test_space_starts_with_no_key(tmp_path: Path) -> None:
+    player = Player([[1, 1, 0]])
+    rec = _record("Acrobot-v1", tmp_path / "s.npz", player, [3])
+    assert rec.trajectories[0].actions.tolist() == [1, 1, 0]
+
+
+def test_pause_takes_no_steps(tmp_path: Path) -> None:
+    script = [[2, 2, 2, 0, 0, 0, 2, 2]]
+    state = {"paused_at": -1, "resumed": False}
+
+    def pauser(p: Player, st: RecordingStatus) -> bool:
+        if st.phase == Phase.play and st.step == 3 and state["paused_at"] < 0:
+            p.tap(pygame.K_p)
+            state["paused_at"] = st.frame
+            return True
+        if st.phase == Phase.paused:
+            if st.frame - int(state["paused_at"]) >= 25 and not state["resumed"]:
+                p.hold(script[0][st.step])
+                p.tap(pygame.K_p)
+                state["resumed"] = True
+            else:
+                p.hold(0 if st.frame % 2 else 2)  # keys pressed while paused take no step
+            return True
+        return False
+
+    player = Player(script, extra=pauser)
+    rec = _record("MountainCar-v0", tmp_path / "p.npz", player, [8], seed=5)
+    paused = [s for s in player.seen if s.phase == Phase.paused]
+    assert len(paused) >= 24 and {s.step for s in paused} == {3}
+    assert rec.trajectories[0].actions.tolist() == script[0]
+    ref = _replay("MountainCar-v0", 5, script)[0]
+    np.testing.assert_array_equal(rec.trajectories[0].observations, ref["obs"])
+
+
+def test_losing_focus_pauses(tmp_path: Path) -> None:
+    state = {"lost": False, "seen_paused": 0}
+
+    def unfocus(p: Player, st: RecordingStatus) -> bool:
+        if st.phase == Phase.play and st.step == 2 and not state["lost"]:
+            pygame.event.post(pygame.event.Event(pygame.WINDOWFOCUSLOST))
+            state["lost"] = True
+            return True
+        if st.phase == Phase.paused:
+            state["seen_paused"] += 1
+            if state["seen_paused"] == 5:
+                p.tap(pygame.K_p)
+            return True
+        return False
+
+    player = Player([[2, 2, 2, 2]], extra=unfocus)
+    rec = _record("MountainCar-v0", tmp_path / "f.npz", player, [4])
+    assert state["seen_paused"] == 5
+    assert rec.trajectories[0].actions.tolist() == [2, 2, 2, 2]
+
+
+def test_backspace_discards_the_episode_in_progress(tmp_path: Path) -> None:
+    attempts = [[2, 2, 2, 2, 2, 2, 2, 2], [0, 0, 1], [2, 1, 2, 2], [0, 0]]
+    discarded_at = {0: 4, 2: 1}  # attempt -> step at which Backspace is pressed
+
+    def discarder(p: Player, st: RecordingStatus) -> bool:
+        k = st.kept + st.discarded
+        if st.phase == Phase.play and discarded_at.get(k) == st.step:
+            p.tap(pygame.K_BACKSPACE)
+            return True
+        return False
+
+    player = Player(attempts, extra=discarder)
+    out = tmp_path / "d.npz"
+    lines: list[str] = []
+    rec = _record("Acrobot-v1", out, player, [8, 3, 4, 2], episodes=2, seed=7, echo=lines.append)
+    assert [t.actions.tolist() for t in rec.trajectories] == [[0, 0, 1], [0, 0]]
+    assert rec.summary.as_dict() == {"episodes": 2, "steps": 5, "successes": 0, "discarded": 2}
+    demos = load_demonstrations(out)
+    assert demos.metadata["summary"] == rec.summary.as_dict()
+    assert [t.metadata["episode"] for t in demos] == [0, 1]
+    # a discard draws a new start: the kept episodes are the 2nd and 4th resets of the stream
+    ref = _replay("Acrobot-v1", 7, [[], [0, 0, 1], [], [0, 0]])
+    np.testing.assert_array_equal(demos.trajectories[0].observations, ref[1]["obs"])
+    np.testing.assert_array_equal(demos.trajectories[1].observations, ref[3]["obs"])
+    assert any(line.startswith("episode 1/2 discarded after 4 steps") for line in lines)
+    countdowns = [s for s in player.seen if s.phase == Phase.countdown]
+    assert {s.kept + s.discarded for s in countdowns} == {0, 1, 2, 3}  # each attempt counts down
+
+
+def test_escape_keeps_finished_episodes(tmp_path: Path) -> None:
+    def quitter(p: Player, st: RecordingStatus) -> bool:
+        if st.kept == 1 and st.phase == Phase.play and st.step == 2:
+            p.post(pygame.KEYDOWN, pygame.K_ESCAPE)
+            return True
+        return False
+
+    out = tmp_path / "e.npz"
+    lines: list[str] = []
+    player = Player([[2, 2], [0, 0, 0, 0]], extra=quitter)
+    rec = _record("MountainCar-v0", out, player, [2, 4], episodes=3, echo=lines.append)
+    assert [t.actions.tolist() for t in load_demonstrations(out)] == [[2, 2]]
+    assert rec.summary.episodes == 1 and rec.summary.steps == 2
+    assert lines[-1] == "the episode in progress (2 steps) was not kept"
+    assert not pygame.display.get_init()
+
+
+def test_discard_after_the_last_save_updates_the_metadata(tmp_path: Path) -> None:
+    def late(p: Player, st: RecordingStatus) -> bool:
+        if st.kept == 1 and st.phase == Phase.play and st.step == 1:
+            if st.discarded == 0:
+                p.tap(pygame.K_BACKSPACE)
+            else:
+                pygame.event.post(pygame.event.Event(pygame.QUIT))
+            return True
+        return False
+
+    out = tmp_path / "l.npz"
+    player = Player([[2, 2], [0, 0, 0], [0, 0, 0]], extra=late)
+    _record("MountainCar-v0", out, player, [2, 3, 3], episodes=3)
+    meta = load_demonstrations(out).metadata["summary"]
+    assert meta == {"episodes": 1, "steps": 2, "successes": 0, "discarded": 1}
+
+
+def test_overlay_is_drawn_and_text_rendered_once_per_change(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    counts = {"fonts": 0, "renders": 0}
+    base = pygame.font.Font
+
+    class CountingFont(base):  # type: ignore[misc, valid-type]
+        def __init__(self, *a: Any) -> None:
+            counts["fonts"] += 1
+            super().__init__(*a)
+
+        def render(self, *a: Any, **kw: Any) -> Any:
+            counts["renders"] += 1
+            return super().render(*a, **kw)
+
+    monkeypatch.setattr(pygame.font, "Font", CountingFont)
+    during: dict[str, int] = {}
+    shots: list[np.ndarray] = []
+
+    def watch(p: Player, st: RecordingStatus) -> bool:
+        if st.phase == Phase.play and st.step == 2 and "pause" not in during:
+            p.tap(pygame.K_p)
+            during["pause"] = st.frame
+            return True
+        if st.phase == Phase.paused:
+            if st.frame - during["pause"] == 2:
+                during["before"] = counts["renders"]
+            if st.frame - during["pause"] == 40:
+                during["after"] = counts["renders"]
+                shots.append(pygame.surfarray.array3d(pygame.display.get_surface()))
+                p.tap(pygame.K_p)
+            return True
+        return False
+
+    player = Player([[2, 2, 2, 2]], extra=watch)
+    env = _env("MountainCar-v0", [4])
+    record_demonstrations(
+        env, tmp_path / "o.npz", episodes=1, fps=1000, countdown=0.005, on_frame=player
+    )
+    assert counts["fonts"] == 2  # the panel's font and the countdown's, made once
+    assert during["after"] == during["before"]  # 38 paused frames with unchanged text: none
+    assert counts["renders"] < 40
+    shot = shots[0].swapaxes(0, 1)  # (height, width, 3)
+    from irlkit.data.recording import PANEL_HEIGHT, Overlay
+
+    panel, image = shot[:PANEL_HEIGHT], shot[PANEL_HEIGHT:]
+    assert image.shape[:2] == (400, 600)  # MountainCar's frame under the panel
+    text = np.any(panel != np.array(Overlay.BACKGROUND), axis=-1)
+    assert text.mean() > 0.02  # lines of text drawn in the panel
+    assert np.any(image != image[0, 0])  # the game is drawn below it
 
 
 def test_crash_mid_episode_keeps_finished_episodes(tmp_path: Path) -> None:
     out = tmp_path / "crash.npz"
     script = [[2, 2, 0, 1], [0, 0, 0, 0, 0, 0]]
+    env = _env("MountainCar-v0", [4, 6], crash_at=(1, 3))
     with pytest.raises(RuntimeError, match="env crashed"):
         record_demonstrations(
-            _env("MountainCar-v0", script, crash_at=(1, 3)), out, episodes=3, fps=1000
+            env, out, episodes=3, fps=1000, countdown=0.005, on_frame=Player(script)
         )
     demos = load_demonstrations(out)
     assert [t.actions.tolist() for t in demos] == [[2, 2, 0, 1]]
+    assert demos.metadata["summary"]["episodes"] == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["crash.npz"]
     assert not pygame.display.get_init()
 
 
 def test_append_and_refuse_existing(tmp_path: Path) -> None:
     out = tmp_path / "a.npz"
-    record_demonstrations(_env("Acrobot-v1", [[0, 2]]), out, episodes=1, fps=1000)
+
+    def rec(script: list[list[int]], **kw: Any) -> Any:
+        lengths = [len(s) for s in script]
+        return _record("Acrobot-v1", out, Player(script), lengths, **kw)
+
+    rec([[0, 2]])
     with pytest.raises(FileExistsError, match="--append"):
-        record_demonstrations(_env("Acrobot-v1", [[1]]), out, episodes=1, fps=1000)
-    record_demonstrations(_env("Acrobot-v1", [[1, 1, 0]]), out, episodes=1, fps=1000, append=True)
+        rec([[1]])
+    second = rec([[1, 1, 0]], append=True)
     demos = load_demonstrations(out)
     assert [t.actions.tolist() for t in demos] == [[0, 2], [1, 1, 0]]
     assert [t.metadata["episode"] for t in demos] == [0, 1]
+    assert second.summary.episodes == 1 and second.dataset_summary.episodes == 2
+    assert demos.metadata["summary"]["steps"] == 5
 
 
 def test_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="render_mode='rgb_array'"):
         record_demonstrations(gym.make("Acrobot-v1"), tmp_path / "x.npz", episodes=1)
     with pytest.raises(ValueError, match="episodes must be >= 1"):
-        record_demonstrations(_env("Acrobot-v1", [[1]]), tmp_path / "x.npz", episodes=0)
+        record_demonstrations(_env("Acrobot-v1", [1]), tmp_path / "x.npz", episodes=0)
+    with pytest.raises(ValueError, match="countdown must be >= 0"):
+        record_demonstrations(_env("Acrobot-v1", [1]), tmp_path / "x.npz", episodes=1, countdown=-1)
 
 
-def test_importing_play_keeps_matplotlib_backend() -> None:
-    """gymnasium.utils.play calls matplotlib.use("TkAgg") at import; import_play undoes it."""
-    import subprocess
-    import sys
-
-    probe = "import matplotlib\n{imp}\nprint(dict.__getitem__(matplotlib.rcParams, 'backend'))\n"
-    env = {**os.environ, "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy"}
-
-    def backend_after(imp: str) -> str:
-        code = probe.format(imp=imp)
-        run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
-        assert run.returncode == 0, run.stderr
-        return run.stdout.strip().splitlines()[-1]
-
-    assert backend_after("import gymnasium.utils.play").lower() == "tkagg"  # the problem
-    guarded = "from irlkit.data.recording import import_play; import_play()"
-    assert backend_after(guarded).lower() == "agg"
-
-
-def test_cli_record_noop_episodes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_default_speed_is_the_documented_one(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:
     from typer.testing import CliRunner
 
     from irlkit.cli import app
+    from irlkit.data.recording import PLAY_FPS
+    from irlkit.experts import HUMAN_DEFAULTS
+
+    # a 0.25 s reaction spans the human-like demonstrator's delay
+    for task, env_id in (("mountaincar", "MountainCar-v0"), ("acrobot", "Acrobot-v1")):
+        assert PLAY_FPS[env_id] * 0.25 == HUMAN_DEFAULTS[task].delay
+    raw = CliRunner().invoke(app, ["record", "--help"]).output
+    help_text = " ".join(raw.replace("│", " ").split())
+    assert "16 for mountaincar" in help_text and "8 for acrobot" in help_text
+    seen: list[int] = []
+
+    class Clock:
+        def tick(self, fps: int = 0) -> int:
+            seen.append(fps)
+            return 0
+
+    monkeypatch.setattr(pygame.time, "Clock", Clock)
+    rec = record_demonstrations(
+        _env("Acrobot-v1", [3]),
+        tmp_path / "v.npz",
+        episodes=1,
+        countdown=0,
+        on_frame=Player([[2] * 3]),
+    )
+    assert set(seen) == {8} and load_demonstrations(tmp_path / "v.npz").metadata["fps"] == 8
+    assert rec.trajectories[0].actions.tolist() == [2, 2, 2]
+
+
+def _scripted_cli(monkeypatch: pytest.MonkeyPatch, attempts: list[list[int]]) -> None:
+    """`irlkit record` with the display check passed (the dummy driver stands in) and the
+    scripted player at the keyboard."""
     from irlkit.data import recording
 
-    monkeypatch.setattr(recording, "check_display", lambda: None)  # the dummy driver stands in
+    monkeypatch.setattr(recording, "check_display", lambda: None)
+    real = recording.record_demonstrations
+    monkeypatch.setattr(
+        recording,
+        "record_demonstrations",
+        lambda *a, **kw: real(*a, **kw, on_frame=Player(attempts)),
+    )
 
+
+def test_cli_record_noop_episodes_warns_as_run_refuses(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    _scripted_cli(monkeypatch, [[1, 1, 1, 1], [1, 1, 1, 1]])
     out = tmp_path / "cli.npz"
     result = CliRunner().invoke(
         app,
         [
             *("record", "acrobot", "--episodes", "2", "--out", str(out)),
-            *("--seed", "1", "--fps", "1000", "--max-steps", "4"),
+            *("--seed", "1", "--fps", "1000", "--max-steps", "4", "--countdown", "0"),
         ],
     )
     assert result.exit_code == 0, result.output
     assert "episode 2/2" in result.output
+    assert "summary: kept 2 episode(s), 8 steps, 0 reached the goal; 0 discarded" in result.output
     demos = load_demonstrations(out, env_id="Acrobot-v1")
     assert [t.actions.tolist() for t in demos] == [[1, 1, 1, 1], [1, 1, 1, 1]]
     assert all(t.truncated for t in demos)
+    assert demos.metadata["summary"] == {
+        "episodes": 2,
+        "steps": 8,
+        "successes": 0,
+        "discarded": 0,
+    }
+    expected = [
+        "none of the 2 demonstrated episodes reaches the goal",
+        "the demonstrations hold a single action (1) in all 8 steps",
+    ]
+    for text in expected:
+        assert f"warning: {text}" in result.output
+    assert "refuses these demonstrations unless --force" in result.output
+    # irlkit run --demos refuses them with the same words
+    run = CliRunner().invoke(app, ["run", "acrobot", "--demos", str(out)])
+    assert run.exit_code != 0
+    flat = " ".join(run.output.split())
+    for text in expected:
+        assert text in flat
     bad = CliRunner().invoke(app, ["record", "cartpole", "--out", str(tmp_path / "c.npz")])
     assert bad.exit_code != 0
+
+
+def test_cli_record_good_play_names_the_next_command(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    _scripted_cli(monkeypatch, [[2, 0, 2]])
+    out = tmp_path / "good.npz"
+    args = ["record", "mountaincar", "--episodes", "1", "--out", str(out), "--fps", "1000"]
+    result = CliRunner().invoke(app, [*args, "--max-steps", "3", "--countdown", "0"])
+    assert result.exit_code == 0, result.output
+    # never reaching the goal is still warned about; the held action is not
+    assert "single action" not in result.output
+    assert "none of the 1 demonstrated episodes reaches the goal" in result.output
 
 
 def test_missing_pygame_gives_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:

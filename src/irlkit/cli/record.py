@@ -40,8 +40,23 @@ def record(
     ] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the first episode's reset.")] = None,
     fps: Annotated[
-        int | None, typer.Option(min=1, help="Steps per second (default: the env's render fps).")
+        int | None,
+        typer.Option(
+            min=1,
+            help="Steps per second. Default: a speed a person can play, 16 for mountaincar "
+            "(an episode lasts at most 12.5 s) and 8 for acrobot (at most 62.5 s): a 0.25 s "
+            "reaction then spans the frames the human-like demonstrator waits (4 and 2). "
+            "Gymnasium's render fps, 30 and 15, leaves half an Acrobot swing for the reaction.",
+        ),
     ] = None,
+    countdown: Annotated[
+        float,
+        typer.Option(
+            min=0.0,
+            help="Seconds of countdown before each episode waits for its start key "
+            "(an arrow or Space).",
+        ),
+    ] = 3.0,
     max_steps: Annotated[
         int | None, typer.Option(min=1, help="Episode time limit (default: Gymnasium's).")
     ] = None,
@@ -49,8 +64,12 @@ def record(
 ) -> None:
     """Play TASK with the arrow keys (left = push/torque left, right = right, none = no-op).
 
-    Each finished episode is saved at once, so closing the window (or Esc) loses at most the
-    episode in progress.
+    Each episode counts down, then waits for an arrow key (or Space); a key held from before
+    does not start it. P pauses and resumes, Backspace discards the episode in progress, Esc (or
+    closing the window) ends. The window shows the episode, step, keys held and the goal. Each
+    finished episode is saved at once, so Esc, SIGTERM or SIGKILL lose at most the episode in
+    progress. At the end a summary of what was kept is printed (and stored in the dataset's
+    metadata), with a warning when `irlkit run --demos` would refuse the demonstrations.
     """
     import gymnasium as gym
 
@@ -65,14 +84,41 @@ def record(
     env_id = ENV_IDS[task.value]
     target = out if out is not None else str(Path("demos") / f"{task.value}-keyboard.npz")
     env = gym.make(env_id, render_mode="rgb_array", max_episode_steps=max_steps)
-    typer.echo(f"recording {episodes} episode(s) of {env_id} to {target}; arrows steer, Esc quits")
+    typer.echo(
+        f"recording {episodes} episode(s) of {env_id} to {target}: each starts on an arrow key "
+        "(or Space) after a countdown; arrows steer, P pauses, Backspace discards, Esc ends"
+    )
     try:
-        saved = record_demonstrations(
-            env, target, episodes=episodes, seed=seed, fps=fps, append=append, echo=typer.echo
+        rec = record_demonstrations(
+            env,
+            target,
+            episodes=episodes,
+            seed=seed,
+            fps=fps,
+            countdown=countdown,
+            append=append,
+            echo=typer.echo,
         )
     except (ImportError, FileExistsError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from exc
     finally:
         env.close()
-    typer.echo(f"recorded {len(saved)} of {episodes} episode(s) into {target}")
+    typer.echo(f"summary: {rec.summary.text()}")
+    if rec.path is None:
+        typer.echo("nothing was saved")
+        return
+    if append and rec.dataset_summary != rec.summary:
+        typer.echo(f"the dataset {rec.path} now holds: {rec.dataset_summary.text()}")
+    else:
+        typer.echo(f"saved to {rec.path}")
+    for text in rec.warnings:
+        typer.echo(f"warning: {text}", err=True)
+    if rec.warnings:
+        typer.echo(
+            f"warning: irlkit run {task.value} --demos {target} refuses these demonstrations "
+            "unless --force (no reward can be read from such play)",
+            err=True,
+        )
+    else:
+        typer.echo(f"next: irlkit run {task.value} --demos {target}")

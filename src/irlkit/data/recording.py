@@ -1,21 +1,42 @@
-"""Keyboard demonstrations through Gymnasium's play window, saved episode by episode.
+"""Keyboard demonstrations in a pygame window, saved episode by episode.
 
-:func:`record_demonstrations` runs ``gymnasium.utils.play.play`` on an env made with
-``render_mode="rgb_array"`` and an explicit key map (MountainCar's built-in map uses SDL1 key codes
-that pygame 2 never reports; Acrobot has none): left arrow = action 0 (push / torque left), right
-arrow = action 2, no key (or both) = action 1 (no-op). Escape or closing the window stops.
+:func:`record_demonstrations` plays an env made with ``render_mode="rgb_array"`` in its own pygame
+loop with an explicit key map: left arrow = action 0 (push / torque left), right arrow = action 2,
+no key (or both) = action 1 (no-op). The action of a step is the set of keys held when the step is
+taken (the key events of the frame are read first), so the held keys are recorded to the frame.
+
+Each episode goes through three phases:
+
+1. **countdown** (``countdown`` seconds): the start state is shown with the seconds left; keys
+   pressed now are ignored;
+2. **ready**: nothing moves until a key is pressed: an arrow (which is then the first step's
+   action) or Space (a no-op start). A key still held from the countdown or from the previous
+   episode does not start it and does not count until it is released and pressed again;
+3. **play**: one step per frame at ``fps`` steps per second.
+
+P pauses and resumes (no step is taken while paused; losing the window's focus pauses too),
+Backspace discards the episode in progress (its steps are dropped, a new start state is drawn
+and the countdown begins again), Escape or closing the window ends the recording. A text panel
+above the game image shows the episode (n of N), the step, the keys held, the goal, the phase and
+the keys to use; each line is rendered once per change of its text, with fonts made once.
 
 Each finished episode is saved at once through :func:`irlkit.data.save_demonstrations`, rewriting
 the whole dataset atomically with every episode so far (an npz file is replaced by rename; a Minari
-dataset is rebuilt under a temporary name and swapped in), so a crash or a closed window loses at
-most the episode in progress. After ``episodes`` episodes a ``QUIT`` event is posted, which ends
-``play``'s loop cleanly. The episode count is shown in the window caption and reported through
-``echo``.
+dataset is rebuilt under a temporary name and swapped in), so Escape, a crash, SIGTERM or SIGKILL
+lose at most the episode in progress. The metadata holds a summary of what was kept
+(:class:`RecordingSummary`: episodes, steps, successes, discarded count), the speed and the
+countdown.
 
-Seeding: ``play`` resets every episode with the same seed (all starts would be identical), so it is
-given ``seed=None`` and a wrapper seeds the first episode's reset only (``reset(seed=seed)``, as a
-plain Gymnasium run would); later episodes continue the env's random stream, so one seed gives one
-sequence of start states.
+Speed: a person needs time to see the swing turn and press the other key, and Gymnasium's render
+fps (30 for MountainCar, 15 for Acrobot) leaves too little of it on Acrobot. The default,
+:data:`PLAY_FPS`, makes a 0.25 s reaction (a person's simple visual reaction time) last the
+frames the human-like demonstrator waits (:data:`irlkit.experts.HUMAN_DEFAULTS`: 4 frames on
+MountainCar, 2 on Acrobot): 16 and 8 steps per second. Pushing with the motion then asks for a key
+change about every 40 MountainCar steps (2.5 s) and every 8 Acrobot steps (1 s); an episode lasts
+at most 200 / 16 = 12.5 s and 500 / 8 = 62.5 s.
+
+Seeding: the first episode's reset gets ``seed``; later episodes (and the new start after a
+discard) continue the env's random stream, so one seed gives one sequence of start states.
 """
 
 from __future__ import annotations
@@ -23,6 +44,8 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -30,16 +53,22 @@ import gymnasium as gym
 import numpy as np
 
 from irlkit.data.io import save_demonstrations
-from irlkit.data.trajectory import Trajectory
+from irlkit.data.trajectory import Demonstrations, Trajectory
 
 __all__ = [
+    "COUNTDOWN",
     "ENV_IDS",
+    "GOALS",
     "INSTALL_HINT",
-    "EpisodeCollector",
+    "PLAY_FPS",
     "NoDisplayError",
+    "Overlay",
+    "Phase",
+    "Recording",
+    "RecordingStatus",
+    "RecordingSummary",
     "arrow_key_map",
     "check_display",
-    "import_play",
     "import_pygame",
     "record_demonstrations",
 ]
@@ -47,6 +76,15 @@ __all__ = [
 INSTALL_HINT = "keyboard recording needs pygame: pip install 'irlkit[record]'"
 LEFT, NOOP, RIGHT = 0, 1, 2
 ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
+#: What the player is asked to do, shown in the window.
+GOALS = {"MountainCar-v0": "reach the flag", "Acrobot-v1": "swing the tip above the line"}
+#: Default steps per second, per env id: a 0.25 s reaction spans the human-like demonstrator's
+#: delay (4 frames on MountainCar, 2 on Acrobot); see the module docstring.
+PLAY_FPS = {"MountainCar-v0": 16, "Acrobot-v1": 8}
+#: Default seconds of countdown before an episode waits for its start key.
+COUNTDOWN = 3.0
+#: Height in pixels of the text panel above the game image.
+PANEL_HEIGHT = 92
 
 
 class NoDisplayError(RuntimeError):
@@ -60,11 +98,10 @@ HEADLESS_DRIVERS = ("dummy", "offscreen", "evdev")
 def check_display(environ: Mapping[str, str] | None = None, platform: str | None = None) -> None:
     """Refuse to record without a display, before a window or a file is made.
 
-    Without one, ``play`` runs in an invisible window that never gets a key, and every step
-    would be saved as a no-op marked as a person's play. Refused: ``SDL_VIDEODRIVER`` set to a
-    headless driver (``dummy``, ``offscreen``); on Linux and other X11/Wayland systems, neither
-    ``DISPLAY`` nor ``WAYLAND_DISPLAY`` set (unless ``SDL_VIDEODRIVER`` names a console driver
-    such as ``kmsdrm``). Raises :class:`NoDisplayError` naming the variable.
+    Without one, the play window is invisible and never gets a key. Refused: ``SDL_VIDEODRIVER``
+    set to a headless driver (``dummy``, ``offscreen``); on Linux and other X11/Wayland systems,
+    neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` set (unless ``SDL_VIDEODRIVER`` names a console
+    driver such as ``kmsdrm``). Raises :class:`NoDisplayError` naming the variable.
     """
     env = os.environ if environ is None else environ
     plat = sys.platform if platform is None else platform
@@ -86,33 +123,11 @@ def check_display(environ: Mapping[str, str] | None = None, platform: str | None
 def import_pygame() -> Any:
     """Import pygame lazily, with an install hint when it is missing."""
     try:
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         import pygame
     except ImportError as exc:
         raise ImportError(f"{INSTALL_HINT} ({exc})") from exc
     return pygame
-
-
-def import_play() -> Callable[..., None]:
-    """``gymnasium.utils.play.play``, imported without letting it switch matplotlib's backend.
-
-    That module calls ``matplotlib.use("TkAgg")`` at import; the previous backend setting is put
-    back afterwards.
-    """
-    import_pygame()
-    import matplotlib
-
-    before = dict.__getitem__(matplotlib.rcParams, "backend")  # raw value, not resolved
-    try:
-        from gymnasium.utils.play import play
-    except gym.error.DependencyNotInstalled as exc:
-        raise ImportError(f"{INSTALL_HINT} ({exc})") from exc
-    finally:
-        if dict.__getitem__(matplotlib.rcParams, "backend") != before:
-            if "matplotlib.pyplot" in sys.modules:
-                matplotlib.use(before)
-            else:
-                dict.__setitem__(matplotlib.rcParams, "backend", before)
-    return play
 
 
 def arrow_key_map() -> dict[tuple[int, ...], int]:
@@ -121,114 +136,396 @@ def arrow_key_map() -> dict[tuple[int, ...], int]:
     return {(pygame.K_LEFT,): LEFT, (pygame.K_RIGHT,): RIGHT}
 
 
-class _SeedFirstReset(gym.Wrapper[Any, Any, Any, Any]):
-    """Seed only the first reset and show the episode count in the window caption."""
+class Phase(StrEnum):
+    """Where an episode is: counting down, waiting for its start key, playing, paused."""
 
-    def __init__(self, env: gym.Env[Any, Any], seed: int | None, caption: Callable[[], str]):
-        super().__init__(env)
-        self._seed = seed
-        self._caption = caption
+    countdown = "countdown"
+    ready = "ready"
+    play = "play"
+    paused = "paused"
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
+
+@dataclass(frozen=True)
+class RecordingStatus:
+    """What the window shows, passed to ``on_frame`` once per frame before its events are read.
+
+    ``episode`` counts from 1 (the episode in progress); ``step`` is its number of recorded steps;
+    ``keys`` the names of the mapped keys held (as they count for the next step);
+    ``countdown_frames`` the frames of countdown left; ``kept`` and ``discarded`` count this
+    recording's episodes.
+    """
+
+    phase: Phase
+    episode: int
+    episodes: int
+    step: int
+    keys: tuple[str, ...]
+    countdown_frames: int
+    kept: int
+    discarded: int
+    frame: int
+
+
+@dataclass(frozen=True)
+class RecordingSummary:
+    """What was kept: ``episodes``, their ``steps`` and ``successes`` (episodes that reached the
+    goal, i.e. terminated), and the ``discarded`` count (Backspace)."""
+
+    episodes: int
+    steps: int
+    successes: int
+    discarded: int
+
+    @classmethod
+    def of(cls, trajectories: Sequence[Trajectory], discarded: int) -> RecordingSummary:
+        """The summary of ``trajectories`` with ``discarded`` episodes thrown away."""
+        return cls(
+            episodes=len(trajectories),
+            steps=sum(len(t) for t in trajectories),
+            successes=sum(bool(t.terminated) for t in trajectories),
+            discarded=discarded,
+        )
+
+    def as_dict(self) -> dict[str, int]:
+        """JSON-able form (the ``summary`` entry of the dataset's metadata)."""
+        return {
+            "episodes": self.episodes,
+            "steps": self.steps,
+            "successes": self.successes,
+            "discarded": self.discarded,
+        }
+
+    def text(self) -> str:
+        """One line: ``kept 3 episode(s), 412 steps, 2 reached the goal; 1 discarded``."""
+        return (
+            f"kept {self.episodes} episode(s), {self.steps} steps, {self.successes} reached the "
+            f"goal; {self.discarded} discarded"
+        )
+
+
+@dataclass
+class Recording:
+    """What :func:`record_demonstrations` returns.
+
+    Attributes:
+        trajectories: the episodes recorded by this call (kept and saved), in order.
+        summary: this call's :class:`RecordingSummary`.
+        dataset_summary: the summary of the whole saved dataset (with ``--append``, the earlier
+            episodes too); the metadata's ``summary``.
+        warnings: why ``irlkit run --demos`` would refuse the saved dataset (none of its episodes
+            reaches the goal, or it holds a single action), from the same check
+            (:func:`irlkit.experiments.demos.demonstration_warnings`); empty when it would not.
+        path: the file or folder written, or None when nothing was kept.
+    """
+
+    trajectories: list[Trajectory]
+    summary: RecordingSummary
+    dataset_summary: RecordingSummary
+    warnings: list[str] = field(default_factory=list)
+    path: Path | None = None
+
+
+class Overlay:
+    """The text panel and the countdown number, drawn with fonts made once.
+
+    Each panel line keeps its rendered surface until its text changes, so a frame whose text is
+    unchanged renders nothing. ``renders`` counts the texts rendered (for tests and profiling).
+    """
+
+    BACKGROUND = (24, 24, 32)
+    COLOURS = ((240, 240, 240), (255, 214, 90), (140, 220, 140), (170, 170, 180))
+
+    def __init__(self, width: int, height: int = PANEL_HEIGHT) -> None:
         pygame = import_pygame()
-        window = pygame.display.get_init()
-        if self._seed is not None:
-            seed = self._seed
-            if window:  # play's extra reset before its window opens also gets the seed
-                self._seed = None
-        if window:
-            pygame.display.set_caption(self._caption())
-        return self.env.reset(seed=seed, options=options)
+        pygame.font.init()
+        self._pygame = pygame
+        self.width = width
+        self.height = height
+        self.font = pygame.font.Font(None, 22)
+        self.big = pygame.font.Font(None, 120)
+        self._lines: dict[int, tuple[str, Any]] = {}
+        self._big: tuple[str, Any] | None = None
+        self.renders = 0
+
+    def _text(self, i: int, text: str) -> Any:
+        cached = self._lines.get(i)
+        if cached is None or cached[0] != text:
+            colour = self.COLOURS[min(i, len(self.COLOURS) - 1)]
+            cached = (text, self.font.render(text, True, colour))
+            self._lines[i] = cached
+            self.renders += 1
+        return cached[1]
+
+    def draw_panel(self, screen: Any, lines: Sequence[str]) -> None:
+        """Fill the panel (the top ``height`` pixels) and draw ``lines`` in it."""
+        screen.fill(self.BACKGROUND, (0, 0, self.width, self.height))
+        y = 6
+        for i, text in enumerate(lines):
+            screen.blit(self._text(i, text), (10, y))
+            y += 21
+
+    def draw_big(self, screen: Any, text: str, centre: tuple[int, int]) -> None:
+        """Draw ``text`` large (the countdown's seconds), centred on ``centre``."""
+        if self._big is None or self._big[0] != text:
+            surf = self.big.render(text, True, (255, 214, 90))
+            self._big = (text, surf)
+            self.renders += 1
+        surf = self._big[1]
+        screen.blit(surf, surf.get_rect(center=centre))
 
 
-class EpisodeCollector:
-    """``play`` callback that builds trajectories and saves the dataset after each episode."""
+class _Recorder:
+    """The play loop (module docstring): phases, keys, steps, saving."""
 
     def __init__(
         self,
+        env: gym.Env[Any, Any],
         out: str | os.PathLike[str],
         *,
-        env_id: str | None,
         episodes: int,
+        seed: int | None,
+        fps: int,
+        countdown: float,
+        keymap: dict[tuple[int, ...], int],
+        noop: int,
+        existing: Sequence[Trajectory],
+        earlier_discarded: int,
         metadata: dict[str, Any],
-        existing: Sequence[Trajectory] = (),
-        action_space: gym.spaces.Space[Any] | None = None,
-        echo: Callable[[str], None] | None = None,
+        goal: str,
+        echo: Callable[[str], None] | None,
+        on_frame: Callable[[RecordingStatus], None] | None,
     ) -> None:
+        self.pygame = import_pygame()
+        self.env = env
         self.out = out
-        self.env_id = env_id
+        self.env_id = env.spec.id if env.spec is not None else None
         self.episodes = episodes
+        self.seed = seed
+        self.fps = fps
+        self.countdown_total = round(countdown * fps)
+        self.keymap = {tuple(sorted(k)): a for k, a in keymap.items()}
+        self.relevant = {k for keys in keymap for k in keys}
+        self.noop = noop
+        self.existing = list(existing)
+        self.earlier_discarded = earlier_discarded
         self.metadata = metadata
-        self.trajectories: list[Trajectory] = list(existing)
-        self.n_recorded = 0
-        self.action_space = action_space
+        self.goal = goal
         self.echo = echo
-        self._obs: list[Any] = []
-        self._acts: list[Any] = []
-        self._rews: list[float] = []
+        self.on_frame = on_frame
+        self.action_space = (
+            env.action_space if isinstance(env.action_space, gym.spaces.Discrete) else None
+        )
+        self.kept: list[Trajectory] = []
+        self.discarded = 0
+        self.saved_summary: RecordingSummary | None = None
+        self.path: Path | None = None
+        self.pressed: set[int] = set()
+        self.running = True
+        self.frame_no = 0
+        self.auto_paused = False
+        self.last_result = ""
+        self._new_episode_state()
 
-    @property
-    def done(self) -> bool:
-        """Whether the requested number of episodes has been recorded."""
-        return self.n_recorded >= self.episodes
+    # -- state -------------------------------------------------------------------------------
+    def _new_episode_state(self) -> None:
+        self.phase = Phase.countdown
+        self.countdown_left = self.countdown_total
+        self.obs: list[Any] = []
+        self.acts: list[Any] = []
+        self.rews: list[float] = []
+        self.pressed.clear()  # keys held from before do not count until pressed again
+        self.auto_paused = False
 
-    def caption(self) -> str:
-        """Window caption with the episode count."""
-        return (
-            f"irlkit record {self.env_id}: episode {min(self.n_recorded + 1, self.episodes)}"
-            f"/{self.episodes} (arrows steer, Esc quits)"
+    def _reset(self) -> None:
+        seed, self.seed = self.seed, None
+        obs, _ = self.env.reset(seed=seed)
+        self._new_episode_state()
+        self.obs.append(np.asarray(obs))
+        if self.countdown_total == 0:
+            self.phase = Phase.ready
+        self._render_env()
+
+    def status(self) -> RecordingStatus:
+        """The current :class:`RecordingStatus`."""
+        return RecordingStatus(
+            phase=self.phase,
+            episode=min(len(self.kept) + 1, self.episodes),
+            episodes=self.episodes,
+            step=len(self.acts),
+            keys=tuple(sorted(self.pygame.key.name(k) for k in self.pressed)),
+            countdown_frames=self.countdown_left,
+            kept=len(self.kept),
+            discarded=self.discarded,
+            frame=self.frame_no,
         )
 
-    def __call__(
-        self,
-        obs_t: Any,
-        obs_tp1: Any,
-        action: Any,
-        rew: float,
-        terminated: bool,
-        truncated: bool,
-        info: dict[str, Any],
-    ) -> None:
-        """Record one step; on the episode's last step, save every episode so far."""
-        if self.done:
+    # -- events ------------------------------------------------------------------------------
+    def _event(self, event: Any) -> None:
+        pg = self.pygame
+        if event.type == pg.QUIT:
+            self.running = False
+        elif event.type == pg.KEYDOWN:
+            self._keydown(event.key)
+        elif event.type == pg.KEYUP:
+            self.pressed.discard(event.key)
+        elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
+            self.phase = Phase.paused
+            self.auto_paused = True
+
+    def _keydown(self, key: int) -> None:
+        pg = self.pygame
+        if key == pg.K_ESCAPE:
+            self.running = False
             return
-        if not self._obs:
-            # play passes reset()'s (obs, info) tuple as obs_t on an episode's first step
-            self._obs.append(np.asarray(obs_t[0] if isinstance(obs_t, tuple) else obs_t))
-        self._obs.append(np.asarray(obs_tp1))
-        self._acts.append(action)
-        self._rews.append(float(rew))
-        if terminated or truncated:
-            self._finish(bool(terminated), bool(truncated))
+        if self.phase == Phase.countdown:
+            return  # ignored, and not held: it must be pressed again after the countdown
+        if key in self.relevant:
+            self.pressed.add(key)
+        if self.phase == Phase.ready:
+            if key in self.relevant or key == pg.K_SPACE:
+                self.phase = Phase.play
+        elif key == pg.K_p:
+            self.phase = Phase.play if self.phase == Phase.paused else Phase.paused
+            self.auto_paused = False
+        elif key == pg.K_BACKSPACE:
+            self._discard()
+
+    def _discard(self) -> None:
+        self.discarded += 1
+        if self.echo is not None:
+            self.echo(
+                f"episode {len(self.kept) + 1}/{self.episodes} discarded after {len(self.acts)} "
+                f"steps ({self.discarded} discarded so far)"
+            )
+        self.last_result = f"episode discarded after {len(self.acts)} steps"
+        self._reset()
+
+    # -- stepping ----------------------------------------------------------------------------
+    def _advance(self) -> None:
+        if self.phase == Phase.countdown:
+            self.countdown_left -= 1
+            if self.countdown_left <= 0:
+                self.phase = Phase.ready
+                self.pressed.clear()
+        elif self.phase == Phase.play:
+            action = self.keymap.get(tuple(sorted(self.pressed)), self.noop)
+            obs, rew, terminated, truncated, _ = self.env.step(action)
+            self.obs.append(np.asarray(obs))
+            self.acts.append(action)
+            self.rews.append(float(rew))
+            self._render_env()
+            if terminated or truncated:
+                self._finish(bool(terminated), bool(truncated))
 
     def _finish(self, terminated: bool, truncated: bool) -> None:
         traj = Trajectory(
-            observations=np.stack(self._obs),
-            actions=np.asarray(self._acts),
-            rewards=np.asarray(self._rews),
+            observations=np.stack(self.obs),
+            actions=np.asarray(self.acts),
+            rewards=np.asarray(self.rews),
             terminated=terminated,
             truncated=truncated and not terminated,  # Gymnasium may set both; terminal wins
-            metadata={"episode": len(self.trajectories)},
+            metadata={"episode": len(self.existing) + len(self.kept)},
             action_space=self.action_space,
         )
-        self._obs, self._acts, self._rews = [], [], []
-        self.trajectories.append(traj)
-        where = save_demonstrations(
-            self.out, self.trajectories, env_id=self.env_id, metadata=self.metadata
-        )
-        self.n_recorded += 1
+        self.kept.append(traj)
+        self.obs, self.acts, self.rews = [], [], []
+        self._save()
+        end = "reached the goal" if traj.terminated else "time limit"
+        self.last_result = f"last episode: {len(traj)} steps, {end}"
         if self.echo is not None:
             ret = float(traj.rewards.sum()) if traj.rewards is not None else 0.0
-            end = "terminated" if traj.terminated else "truncated" if traj.truncated else "cut"
             self.echo(
-                f"episode {self.n_recorded}/{self.episodes}: {len(traj)} steps, return {ret:g}, "
-                f"{end}; saved {len(self.trajectories)} episode(s) to {where}"
+                f"episode {len(self.kept)}/{self.episodes}: {len(traj)} steps, return {ret:g}, "
+                f"{'terminated' if traj.terminated else 'truncated'}; saved "
+                f"{len(self.existing) + len(self.kept)} episode(s) to {self.path}"
             )
-        if self.done:
-            pygame = import_pygame()
-            pygame.event.post(pygame.event.Event(pygame.QUIT))
+        if len(self.kept) >= self.episodes:
+            self.running = False
+        else:
+            self._reset()
+
+    def dataset_summary(self) -> RecordingSummary:
+        """The summary of every episode in the dataset (earlier ones with ``append``)."""
+        return RecordingSummary.of(
+            [*self.existing, *self.kept], self.earlier_discarded + self.discarded
+        )
+
+    def _save(self) -> None:
+        summary = self.dataset_summary()
+        meta = {**self.metadata, "summary": summary.as_dict()}
+        self.path = save_demonstrations(
+            self.out, [*self.existing, *self.kept], env_id=self.env_id, metadata=meta
+        )
+        self.saved_summary = summary
+
+    # -- drawing -----------------------------------------------------------------------------
+    def _render_env(self) -> None:
+        rendered = self.env.render()
+        if isinstance(rendered, list):
+            rendered = rendered[-1]
+        assert isinstance(rendered, np.ndarray) and rendered.dtype == np.uint8
+        self.image = self.pygame.surfarray.make_surface(rendered.swapaxes(0, 1))
+
+    def _lines(self) -> list[str]:
+        st = self.status()
+        keys = "+".join(st.keys) if st.keys else "none"
+        head = f"episode {st.episode} of {st.episodes}   step {st.step}   keys: {keys}"
+        if self.phase == Phase.countdown:
+            secs = -(-self.countdown_left // self.fps)
+            phase = f"get ready: {secs}" + (f"   ({self.last_result})" if self.last_result else "")
+        elif self.phase == Phase.ready:
+            phase = "press an arrow key (or Space) to start"
+        elif self.phase == Phase.paused:
+            why = " (the window lost focus)" if self.auto_paused else ""
+            phase = f"PAUSED{why}: P resumes"
+        else:
+            phase = f"playing   kept {st.kept}, discarded {st.discarded}"
+        return [
+            head,
+            f"goal: {self.goal}" if self.goal else "",
+            phase,
+            "arrows steer   P pause   Backspace discard   Esc quit",
+        ]
+
+    def _draw(self, screen: Any, overlay: Overlay) -> None:
+        screen.blit(self.image, (0, overlay.height))
+        overlay.draw_panel(screen, self._lines())
+        if self.phase == Phase.countdown:
+            secs = -(-self.countdown_left // self.fps)
+            w, h = self.image.get_size()
+            overlay.draw_big(screen, str(secs), (w // 2, overlay.height + h // 2))
+
+    # -- loop --------------------------------------------------------------------------------
+    def run(self) -> None:
+        pg = self.pygame
+        pg.display.init()
+        self._reset()
+        w, h = self.image.get_size()
+        overlay = Overlay(w)
+        screen = pg.display.set_mode((w, h + overlay.height))
+        pg.display.set_caption(f"irlkit record {self.env_id}")
+        clock = pg.time.Clock()
+        try:
+            while self.running:
+                if self.on_frame is not None:
+                    self.on_frame(self.status())
+                for event in pg.event.get():
+                    self._event(event)
+                if not self.running:
+                    break
+                self._advance()
+                if not self.running:
+                    break
+                self._draw(screen, overlay)
+                pg.display.flip()
+                clock.tick(self.fps)
+                self.frame_no += 1
+        except KeyboardInterrupt:  # Ctrl-C in the terminal ends like Escape
+            pass
+        if self.acts and self.echo is not None:
+            self.echo(f"the episode in progress ({len(self.acts)} steps) was not kept")
+        if self.kept and self.saved_summary != self.dataset_summary():
+            self._save()  # a discard after the last save: the metadata's count follows
 
 
 def record_demonstrations(
@@ -238,57 +535,93 @@ def record_demonstrations(
     episodes: int,
     seed: int | None = None,
     fps: int | None = None,
+    countdown: float = COUNTDOWN,
     keys_to_action: dict[tuple[int, ...], int] | None = None,
     noop: int = NOOP,
     append: bool = False,
+    goal: str | None = None,
     echo: Callable[[str], None] | None = None,
-) -> list[Trajectory]:
-    """Record ``episodes`` keyboard episodes of ``env`` into ``out`` (npz or Minari, see
-    :func:`irlkit.data.save_demonstrations`); returns the episodes saved by this call.
+    on_frame: Callable[[RecordingStatus], None] | None = None,
+) -> Recording:
+    """Record up to ``episodes`` keyboard episodes of ``env`` into ``out`` (npz or Minari, see
+    :func:`irlkit.data.save_demonstrations`); the module docstring describes the window.
 
-    ``env`` must render ``rgb_array``. ``keys_to_action`` defaults to :func:`arrow_key_map`.
-    With ``append``, an existing dataset at ``out`` is kept and the new episodes are added to it;
-    otherwise an existing ``out`` is an error. Metadata: ``synthetic: false``,
-    ``source: "keyboard"``, the seed and the key map.
+    ``env`` must render ``rgb_array``. ``fps`` defaults to :data:`PLAY_FPS` for the env (else
+    its render fps, else 30); ``countdown`` is in seconds (0: wait for the start key at once).
+    ``keys_to_action`` defaults to :func:`arrow_key_map`; ``goal`` to :data:`GOALS`. With
+    ``append``, an existing dataset at ``out`` is kept and the new episodes are added to it;
+    otherwise an existing ``out`` is an error. ``on_frame`` is called with the
+    :class:`RecordingStatus` at the start of every frame (scripted input, progress displays).
+    Metadata: ``synthetic: false``, ``source: "keyboard"``, the seed, the key map, ``fps``,
+    ``countdown`` and the ``summary`` of the whole dataset.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if env.render_mode != "rgb_array":
         raise ValueError(f"env must be made with render_mode='rgb_array', got {env.render_mode!r}")
-    play = import_play()
+    if fps is not None and fps < 1:
+        raise ValueError(f"fps must be >= 1, got {fps}")
+    if not countdown >= 0:
+        raise ValueError(f"countdown must be >= 0 seconds, got {countdown}")
     pygame = import_pygame()
     env_id = env.spec.id if env.spec is not None else None
     existing: list[Trajectory] = []
+    earlier: dict[str, Any] = {}
     if _exists(out):
         if not append:
             raise FileExistsError(f"{out} exists; pass append (--append) to add episodes to it")
         from irlkit.data.io import load_demonstrations
 
-        existing = list(load_demonstrations(out, env_id=env_id).trajectories)
+        old = load_demonstrations(out, env_id=env_id)
+        existing = list(old.trajectories)
+        earlier = old.metadata.get("summary") or {}
+    if fps is None:
+        fps = PLAY_FPS.get(env_id or "") or int(env.metadata.get("render_fps") or 30)
     keymap = keys_to_action if keys_to_action is not None else arrow_key_map()
-    collector = EpisodeCollector(
+    names = {"+".join(pygame.key.name(k) for k in keys): a for keys, a in keymap.items()}
+    recorder = _Recorder(
+        env,
         out,
-        env_id=env_id,
         episodes=episodes,
+        seed=seed,
+        fps=fps,
+        countdown=countdown,
+        keymap=keymap,
+        noop=noop,
+        existing=existing,
+        earlier_discarded=int(earlier.get("discarded", 0)) if isinstance(earlier, dict) else 0,
         metadata={
             "synthetic": False,
             "source": "keyboard",
             "seed": seed,
-            "key_map": {"+".join(pygame.key.name(k) for k in keys): a for keys, a in keymap.items()}
-            | {"none": noop},
+            "key_map": names | {"none": noop},
+            "fps": fps,
+            "countdown": countdown,
         },
-        existing=existing,
-        action_space=env.action_space
-        if isinstance(env.action_space, gym.spaces.Discrete)
-        else None,
+        goal=GOALS.get(env_id or "", "") if goal is None else goal,
         echo=echo,
+        on_frame=on_frame,
     )
-    wrapped = _SeedFirstReset(env, seed, collector.caption)
     try:
-        play(wrapped, fps=fps, callback=collector, keys_to_action=keymap, noop=noop, seed=None)
+        recorder.run()
     finally:
         pygame.quit()
-    return collector.trajectories[len(existing) :]
+    dataset = recorder.dataset_summary()
+    warnings: list[str] = []
+    if dataset.episodes:
+        from irlkit.experiments.demos import demonstration_warnings
+
+        space = recorder.action_space
+        n_actions = int(space.n) if space is not None else 0
+        kept = Demonstrations(tuple([*existing, *recorder.kept]), env_id=env_id)
+        warnings = demonstration_warnings(kept, n_actions)
+    return Recording(
+        trajectories=recorder.kept,
+        summary=RecordingSummary.of(recorder.kept, recorder.discarded),
+        dataset_summary=dataset,
+        warnings=warnings,
+        path=recorder.path,
+    )
 
 
 def _exists(out: str | os.PathLike[str]) -> bool:
