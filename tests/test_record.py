@@ -341,6 +341,13 @@ def test_overlay_is_drawn_and_text_rendered_once_per_change(
             return super().render(*a, **kw)
 
     monkeypatch.setattr(pygame.font, "Font", CountingFont)
+    flip = pygame.display.flip
+
+    def counting_flip() -> None:
+        counts["flips"] = counts.get("flips", 0) + 1
+        flip()
+
+    monkeypatch.setattr(pygame.display, "flip", counting_flip)
     during: dict[str, int] = {}
     shots: list[np.ndarray] = []
 
@@ -352,8 +359,10 @@ def test_overlay_is_drawn_and_text_rendered_once_per_change(
         if st.phase == Phase.paused:
             if st.frame - during["pause"] == 2:
                 during["before"] = counts["renders"]
+                during["flips_before"] = counts["flips"]
             if st.frame - during["pause"] == 40:
                 during["after"] = counts["renders"]
+                during["flips_after"] = counts["flips"]
                 shots.append(pygame.surfarray.array3d(pygame.display.get_surface()))
                 p.tap(pygame.K_p)
             return True
@@ -366,6 +375,7 @@ def test_overlay_is_drawn_and_text_rendered_once_per_change(
     )
     assert counts["fonts"] == 2  # the panel's font and the countdown's, made once
     assert during["after"] == during["before"]  # 38 paused frames with unchanged text: none
+    assert during["flips_after"] == during["flips_before"]  # nor a redraw of the window
     assert counts["renders"] < 40
     shot = shots[0].swapaxes(0, 1)  # (height, width, 3)
     from irlkit.data.recording import PANEL_HEIGHT, Overlay

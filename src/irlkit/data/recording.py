@@ -324,6 +324,7 @@ class _Recorder:
         self.frame_no = 0
         self.auto_paused = False
         self.last_result = ""
+        self._shown: tuple[Any, ...] | None = None
         self._new_episode_state()
 
     # -- state -------------------------------------------------------------------------------
@@ -368,6 +369,8 @@ class _Recorder:
             self._keydown(event.key)
         elif event.type == pg.KEYUP:
             self.pressed.discard(event.key)
+        elif event.type in (pg.VIDEOEXPOSE, getattr(pg, "WINDOWEXPOSED", pg.VIDEOEXPOSE)):
+            self._shown = None  # uncovered: draw again
         elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
             self.phase = Phase.paused
             self.auto_paused = True
@@ -487,13 +490,20 @@ class _Recorder:
             "arrows steer   P pause   Backspace discard   Esc quit",
         ]
 
-    def _draw(self, screen: Any, overlay: Overlay) -> None:
+    def _draw(self, screen: Any, overlay: Overlay) -> bool:
+        """Draw the frame; False (nothing drawn) when it would be the frame already shown."""
+        lines = self._lines()
+        secs = -(-self.countdown_left // self.fps) if self.phase == Phase.countdown else 0
+        shown = (id(self.image), tuple(lines), secs)
+        if shown == self._shown:
+            return False
+        self._shown = shown
         screen.blit(self.image, (0, overlay.height))
-        overlay.draw_panel(screen, self._lines())
-        if self.phase == Phase.countdown:
-            secs = -(-self.countdown_left // self.fps)
+        overlay.draw_panel(screen, lines)
+        if secs:
             w, h = self.image.get_size()
             overlay.draw_big(screen, str(secs), (w // 2, overlay.height + h // 2))
+        return True
 
     # -- loop --------------------------------------------------------------------------------
     def run(self) -> None:
@@ -516,8 +526,8 @@ class _Recorder:
                 self._advance()
                 if not self.running:
                     break
-                self._draw(screen, overlay)
-                pg.display.flip()
+                if self._draw(screen, overlay):
+                    pg.display.flip()
                 clock.tick(self.fps)
                 self.frame_no += 1
         except KeyboardInterrupt:  # Ctrl-C in the terminal ends like Escape

@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# `irlkit record` played through a real X display: Xvfb, real key events from xdotool (XTEST),
+# then the saved files checked. The part of this that needs no X server runs in the test suite
+# (tests/test_record.py, pygame events on SDL's dummy driver); this is the check a person's
+# keyboard would make.
+#
+#   apt-get install -y xvfb xdotool      # Debian
+#   scripts/record_xdotool.sh [OUTDIR]   # IRLKIT=.venv/bin/irlkit by default; DISPLAY :99
+#
+# Session 1 (MountainCar, --countdown 1, --max-steps 60, 2 episodes asked):
+#   episode 1: Right pressed and held during the countdown and 1.5 s after it (must not start
+#   the episode nor count), released; Left starts it (its first action must be 0), held 1 s;
+#   P, 2 s paused, P; Right held to the end (the pause must leave no run of no-ops);
+#   episode 2: Right still held from episode 1 through the countdown and 1.5 s after it (must not
+#   start it), Left pressed (with Right still down: the first action must be 0, not the both-keys
+#   no-op), Backspace after 0.5 s (discarded); the next attempt starts on Left and Esc ends it
+#   mid-episode. Expected: 1 episode kept, 1 discarded, in the file's summary.
+# Session 2 and 3 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
+#   the recorder is sent SIGTERM (2) or SIGKILL (3): the finished episode must be in the file.
+# A screenshot of the window in play is saved as OUTDIR/window.png (pillow's ImageGrab).
+set -euo pipefail
+
+OUT=${1:-$(mktemp -d)}
+IRLKIT=${IRLKIT:-.venv/bin/irlkit}
+PY=${PY:-.venv/bin/python}
+export DISPLAY=${DISPLAY_NUM:-:99}
+unset SDL_VIDEODRIVER
+mkdir -p "$OUT"
+rm -f "$OUT"/*.npz
+
+XVFB_PID=""
+if ! xdotool getmouselocation >/dev/null 2>&1; then
+    Xvfb "$DISPLAY" -screen 0 1024x768x24 -nolisten tcp >"$OUT/xvfb.log" 2>&1 &
+    XVFB_PID=$!
+    sleep 2
+fi
+cleanup() { if [ -n "$XVFB_PID" ]; then kill "$XVFB_PID" 2>/dev/null || true; fi; }
+trap cleanup EXIT
+
+window() {  # focus the window of process $1 (SDL's title is not found by search --name here)
+    local wid
+    wid=$(xdotool search --sync --pid "$1" | head -1)
+    # without a window manager windowactivate is refused (_NET_ACTIVE_WINDOW): windowfocus
+    xdotool windowactivate --sync "$wid" 2>/dev/null || xdotool windowfocus --sync "$wid"
+    echo "window $wid of pid $1 focused"
+}
+
+echo "== session 1: countdown, held keys, pause, discard, Esc ($OUT/play.npz)"
+"$IRLKIT" record mountaincar --episodes 2 --countdown 1 --max-steps 60 --seed 0 \
+    --out "$OUT/play.npz" >"$OUT/play.log" 2>&1 &
+REC=$!
+window "$REC"
+xdotool keydown Right        # during the countdown
+sleep 2.5                    # 1 s countdown + 1.5 s of waiting with Right held
+xdotool keyup Right
+sleep 0.3
+xdotool keydown Left         # starts episode 1
+sleep 1
+xdotool keyup Left key p     # pause
+sleep 2
+xdotool key p keydown Right  # resume, Right to the end of the episode (60 steps at 16 fps)
+sleep 5                      # episode 2's countdown (1 s) passes with Right still held
+sleep 0.5
+xdotool keydown Left         # starts episode 2 (Right still down)
+sleep 0.5
+xdotool key BackSpace        # discarded
+xdotool keyup Right keyup Left
+sleep 1.5
+xdotool keydown Left         # a new attempt
+sleep 0.5
+"$PY" -c "from PIL import ImageGrab; ImageGrab.grab(xdisplay='$DISPLAY').save('$OUT/window.png')"
+xdotool keyup Left key Escape
+wait "$REC" || true
+cat "$OUT/play.log"
+
+for sig in TERM KILL; do
+    echo "== session SIG$sig: a finished episode survives ($OUT/sig$sig.npz)"
+    "$IRLKIT" record acrobot --episodes 3 --countdown 0.5 --max-steps 20 \
+        --out "$OUT/sig$sig.npz" >"$OUT/sig$sig.log" 2>&1 &
+    REC=$!
+    window "$REC"
+    sleep 1
+    xdotool key space        # episode 1: 20 no-op steps at 8 fps, 2.5 s
+    sleep 4
+    xdotool key space        # episode 2 starts
+    sleep 1
+    kill -"$sig" "$REC"
+    wait "$REC" || true
+    cat "$OUT/sig$sig.log"
+done
+
+"$PY" - "$OUT" <<'EOF'
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from irlkit.data import load_demonstrations
+
+out = Path(sys.argv[1])
+ok = True
+
+
+def check(what: str, cond: bool) -> None:
+    global ok
+    ok &= bool(cond)
+    print(f"{'ok  ' if cond else 'FAIL'} {what}")
+
+
+demos = load_demonstrations(out / "play.npz")
+acts = [t.actions.tolist() for t in demos]
+print("session 1 actions:", ["".join("L.R"[a] for a in ep) for ep in acts])
+print("session 1 summary:", demos.metadata["summary"])
+check("one episode kept (the discarded one and the one Esc ended are not)", len(acts) == 1)
+a = np.array(acts[0])
+check("episode 1 starts on Left, not on the Right held through the countdown", a[0] == 0)
+check("60 steps, ended by the time limit", len(a) == 60 and demos.trajectories[0].truncated)
+runs = np.diff(np.flatnonzero(np.diff(np.r_[-1, a, -1]) != 0))
+noop_runs = [int(n) for n, v in zip(runs, a[np.r_[0, np.cumsum(runs)[:-1]]]) if v == 1]
+check(f"the 2 s pause left no run of no-ops (no-op runs: {noop_runs})", max(noop_runs, default=0) <= 3)
+check("Left ~1 s (16 fps) then Right", 10 <= int((a == 0).sum()) <= 22 and a[-1] == 2)
+summary = demos.metadata["summary"]
+check("summary: 1 episode, 60 steps, 1 discarded",
+      summary == {"episodes": 1, "steps": 60, "successes": 0, "discarded": 1})
+log = (out / "play.log").read_text()
+check("the discard and the summary are printed",
+      "discarded after" in log and "summary: kept 1 episode(s), 60 steps" in log)
+for sig in ("TERM", "KILL"):
+    d = load_demonstrations(out / f"sig{sig}.npz")
+    check(f"SIG{sig}: the finished episode is kept ({[len(t) for t in d]} steps)",
+          [len(t) for t in d] == [20])
+sys.exit(0 if ok else 1)
+EOF
