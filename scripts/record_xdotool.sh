@@ -7,17 +7,19 @@
 #   apt-get install -y xvfb xdotool      # Debian
 #   scripts/record_xdotool.sh [OUTDIR]   # IRLKIT=.venv/bin/irlkit by default; DISPLAY :99
 #
-# Session 1 (MountainCar, --countdown 1, --max-steps 60, 2 episodes asked):
-#   episode 1: Right pressed and held during the countdown and 1.5 s after it (must not start
+# Session 1 (MountainCar, --countdown 1, --max-steps 60, 3 episodes asked):
+#   episode 1: Right pressed and held during the countdown and 1.5 s after it (must neither start
 #   the episode nor count), released; Left starts it (its first action must be 0), held 1 s;
 #   P, 2 s paused, P; Right held to the end (the pause must leave no run of no-ops);
-#   episode 2: Right still held from episode 1 through the countdown and 1.5 s after it (must not
-#   start it), Left pressed (with Right still down: the first action must be 0, not the both-keys
-#   no-op), Backspace after 0.5 s (discarded); the next attempt starts on Left and Esc ends it
-#   mid-episode. Expected: 1 episode kept, 1 discarded, in the file's summary.
+#   episode 2: Right still held from episode 1 through the countdown and 1 s after it (must not
+#   start it), Left pressed with Right still down (the first actions must be Left, not the
+#   both-keys no-op), both released after 0.5 s: no-ops to the end;
+#   episode 3: Left starts it, Backspace after 0.5 s (discarded); the next attempt starts on Left
+#   and Esc ends it mid-episode. Expected: 2 episodes kept, 1 discarded, in the file's summary.
 # Session 2 and 3 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
 #   the recorder is sent SIGTERM (2) or SIGKILL (3): the finished episode must be in the file.
-# A screenshot of the window in play is saved as OUTDIR/window.png (pillow's ImageGrab).
+# Screenshots of the window (pillow's ImageGrab): OUTDIR/{countdown,ready,paused,play,acrobot}.png
+# and both tasks side by side in OUTDIR/window.png (docs/record_window.png).
 set -euo pipefail
 
 OUT=${1:-$(mktemp -d)}
@@ -45,30 +47,45 @@ window() {  # focus the window of process $1 (SDL's title is not found by search
     echo "window $wid of pid $1 focused"
 }
 
+shot() {  # screenshot of window $1 into $OUT/$2.png
+    eval "$(xdotool getwindowgeometry --shell "$1")"
+    "$PY" -c "from PIL import ImageGrab; ImageGrab.grab(bbox=($X, $Y, $X + $WIDTH, $Y + $HEIGHT), \
+xdisplay='$DISPLAY').save('$OUT/$2.png')"
+}
+
 echo "== session 1: countdown, held keys, pause, discard, Esc ($OUT/play.npz)"
-"$IRLKIT" record mountaincar --episodes 2 --countdown 1 --max-steps 60 --seed 0 \
+"$IRLKIT" record mountaincar --episodes 3 --countdown 1 --max-steps 60 --seed 0 \
     --out "$OUT/play.npz" >"$OUT/play.log" 2>&1 &
 REC=$!
 window "$REC"
+WID=$(xdotool search --pid "$REC" | head -1)
 xdotool keydown Right        # during the countdown
-sleep 2.5                    # 1 s countdown + 1.5 s of waiting with Right held
+sleep 0.4
+shot "$WID" countdown
+sleep 2.1                    # 1 s countdown + 1.5 s of waiting with Right held
+shot "$WID" ready
 xdotool keyup Right
 sleep 0.3
 xdotool keydown Left         # starts episode 1
 sleep 1
 xdotool keyup Left key p     # pause
-sleep 2
-xdotool key p keydown Right  # resume, Right to the end of the episode (60 steps at 16 fps)
-sleep 5                      # episode 2's countdown (1 s) passes with Right still held
+sleep 1
+shot "$WID" paused
+sleep 1
+xdotool key p keydown Right  # resume; Right to the end (44 more steps at 16 fps: 2.75 s)
+sleep 4.75                   # episode 2's countdown (1 s) and 1 s of waiting, Right still down
+xdotool keydown Left         # starts episode 2 with Right still down
 sleep 0.5
-xdotool keydown Left         # starts episode 2 (Right still down)
+shot "$WID" play
+xdotool keyup Left keyup Right
+sleep 5                      # the rest of episode 2 (no keys) and episode 3's countdown
+xdotool keydown Left         # starts episode 3
 sleep 0.5
 xdotool key BackSpace        # discarded
-xdotool keyup Right keyup Left
+xdotool keyup Left
 sleep 1.5
 xdotool keydown Left         # a new attempt
 sleep 0.5
-"$PY" -c "from PIL import ImageGrab; ImageGrab.grab(xdisplay='$DISPLAY').save('$OUT/window.png')"
 xdotool keyup Left key Escape
 wait "$REC" || true
 cat "$OUT/play.log"
@@ -84,6 +101,7 @@ for sig in TERM KILL; do
     sleep 4
     xdotool key space        # episode 2 starts
     sleep 1
+    if [ "$sig" = TERM ]; then shot "$(xdotool search --pid "$REC" | head -1)" acrobot; fi
     kill -"$sig" "$REC"
     wait "$REC" || true
     cat "$OUT/sig$sig.log"
@@ -109,25 +127,39 @@ def check(what: str, cond: bool) -> None:
 
 demos = load_demonstrations(out / "play.npz")
 acts = [t.actions.tolist() for t in demos]
-print("session 1 actions:", ["".join("L.R"[a] for a in ep) for ep in acts])
+print("session 1 actions (L left, . none, R right):")
+for ep in acts:
+    print("  ", "".join("L.R"[a] for a in ep))
 print("session 1 summary:", demos.metadata["summary"])
-check("one episode kept (the discarded one and the one Esc ended are not)", len(acts) == 1)
+check("two episodes kept (the discarded one and the one Esc ended are not)", len(acts) == 2)
 a = np.array(acts[0])
 check("episode 1 starts on Left, not on the Right held through the countdown", a[0] == 0)
 check("60 steps, ended by the time limit", len(a) == 60 and demos.trajectories[0].truncated)
-runs = np.diff(np.flatnonzero(np.diff(np.r_[-1, a, -1]) != 0))
-noop_runs = [int(n) for n, v in zip(runs, a[np.r_[0, np.cumsum(runs)[:-1]]]) if v == 1]
+change = np.flatnonzero(np.diff(a) != 0) + 1
+runs = [(int(a[i]), int(j - i)) for i, j in zip(np.r_[0, change], np.r_[change, len(a)])]
+noop_runs = [n for v, n in runs if v == 1]
 check(f"the 2 s pause left no run of no-ops (no-op runs: {noop_runs})", max(noop_runs, default=0) <= 3)
-check("Left ~1 s (16 fps) then Right", 10 <= int((a == 0).sum()) <= 22 and a[-1] == 2)
+check("Left ~1 s (16 fps), then Right", 10 <= int((a == 0).sum()) <= 22 and a[-1] == 2)
+b = np.array(acts[1])
+check("episode 2 starts on Left although Right was still held", b[0] == 0 and b[1] == 0)
+check("episode 2: Left ~0.5 s, then no key", 5 <= int((b == 0).sum()) <= 12 and b[-1] == 1)
 summary = demos.metadata["summary"]
-check("summary: 1 episode, 60 steps, 1 discarded",
-      summary == {"episodes": 1, "steps": 60, "successes": 0, "discarded": 1})
+check("summary: 2 episodes, 120 steps, 1 discarded",
+      summary == {"episodes": 2, "steps": 120, "successes": 0, "discarded": 1})
 log = (out / "play.log").read_text()
 check("the discard and the summary are printed",
-      "discarded after" in log and "summary: kept 1 episode(s), 60 steps" in log)
+      "discarded after" in log and "summary: kept 2 episode(s), 120 steps" in log)
 for sig in ("TERM", "KILL"):
     d = load_demonstrations(out / f"sig{sig}.npz")
     check(f"SIG{sig}: the finished episode is kept ({[len(t) for t in d]} steps)",
           [len(t) for t in d] == [20])
+from PIL import Image  # noqa: E402
+
+left, right = Image.open(out / "countdown.png"), Image.open(out / "acrobot.png")
+both = Image.new("RGB", (left.width + right.width + 10, max(left.height, right.height)), "white")
+both.paste(left, (0, 0))
+both.paste(right, (left.width + 10, 0))
+both.save(out / "window.png")
+print(f"screenshots in {out}: countdown, ready, paused, play, acrobot, window (the first and last)")
 sys.exit(0 if ok else 1)
 EOF
