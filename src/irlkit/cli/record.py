@@ -45,8 +45,8 @@ def record(
             min=1,
             help="Steps per second. Default: a speed a person can play, 16 for mountaincar "
             "(an episode lasts at most 12.5 s) and 8 for acrobot (at most 62.5 s): a 0.25 s "
-            "reaction then spans the frames the human-like demonstrator waits (4 and 2). "
-            "Gymnasium's render fps, 30 and 15, leaves half an Acrobot swing for the reaction.",
+            "reaction then spans the frames the human-like demonstrator waits (4 and 2), so a "
+            "recording reacts on the scale of `demos generate --expert human`.",
         ),
     ] = None,
     countdown: Annotated[

@@ -27,12 +27,12 @@ lose at most the episode in progress. The metadata holds a summary of what was k
 (:class:`RecordingSummary`: episodes, steps, successes, discarded count), the speed and the
 countdown.
 
-Speed: a person needs time to see the swing turn and press the other key, and Gymnasium's render
-fps (30 for MountainCar, 15 for Acrobot) leaves too little of it on Acrobot. The default,
+Speed: a person needs time to see the swing turn and press the other key; at Gymnasium's render
+fps (30 for MountainCar, 15 for Acrobot) a 0.25 s reaction is 7.5 and 3.75 frames. The default,
 :data:`PLAY_FPS`, makes a 0.25 s reaction (a person's simple visual reaction time) last the
 frames the human-like demonstrator waits (:data:`irlkit.experts.HUMAN_DEFAULTS`: 4 frames on
-MountainCar, 2 on Acrobot): 16 and 8 steps per second. Pushing with the motion then asks for a key
-change about every 40 MountainCar steps (2.5 s) and every 8 Acrobot steps (1 s); an episode lasts
+MountainCar, 2 on Acrobot): 16 and 8 steps per second, so a recording and
+``irlkit demos generate --expert human`` react on the same scale of frames. An episode then lasts
 at most 200 / 16 = 12.5 s and 500 / 8 = 62.5 s.
 
 Seeding: the first episode's reset gets ``seed``; later episodes (and the new start after a
