@@ -16,8 +16,11 @@
 #   both-keys no-op), both released after 0.5 s: no-ops to the end;
 #   episode 3: Left starts it, Backspace after 0.5 s (discarded); the next attempt starts on Left
 #   and Esc ends it mid-episode. Expected: 2 episodes kept, 1 discarded, in the file's summary.
-# Session 2 and 3 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
-#   the recorder is sent SIGTERM (2) or SIGKILL (3): the finished episode must be in the file.
+# Session 2 (Acrobot, --max-steps 20): started, then the focus moved to the root window for 4 s
+#   (longer than the episode): nothing may be saved until the window has focus again and P is
+#   pressed.
+# Session 3 and 4 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
+#   the recorder is sent SIGTERM (3) or SIGKILL (4): the finished episode must be in the file.
 # Screenshots of the window (pillow's ImageGrab): OUTDIR/{countdown,ready,paused,play,acrobot}.png
 # and both tasks side by side in OUTDIR/window.png (docs/record_window.png).
 set -euo pipefail
@@ -90,6 +93,25 @@ xdotool keyup Left key Escape
 wait "$REC" || true
 cat "$OUT/play.log"
 
+echo "== session focus: the window losing focus pauses ($OUT/focus.npz)"
+"$IRLKIT" record acrobot --episodes 1 --countdown 0.5 --max-steps 20 \
+    --out "$OUT/focus.npz" >"$OUT/focus.log" 2>&1 &
+REC=$!
+window "$REC"
+WID=$(xdotool search --pid "$REC" | head -1)
+sleep 1.5
+xdotool key space            # starts: 20 no-op steps at 8 fps would end it in 2.5 s
+sleep 0.5
+xdotool windowfocus "$(xdotool search --maxdepth 0 --name '' | head -1)"  # the root window
+sleep 4
+if [ -e "$OUT/focus.npz" ]; then echo saved >"$OUT/focus.unfocused"; else echo none >"$OUT/focus.unfocused"; fi
+xdotool windowfocus --sync "$WID"
+sleep 0.5
+xdotool key p                # resumes
+sleep 4
+wait "$REC" || true
+cat "$OUT/focus.log"
+
 for sig in TERM KILL; do
     echo "== session SIG$sig: a finished episode survives ($OUT/sig$sig.npz)"
     "$IRLKIT" record acrobot --episodes 3 --countdown 0.5 --max-steps 20 \
@@ -149,6 +171,10 @@ check("summary: 2 episodes, 120 steps, 1 discarded",
 log = (out / "play.log").read_text()
 check("the discard and the summary are printed",
       "discarded after" in log and "summary: kept 2 episode(s), 120 steps" in log)
+unfocused = (out / "focus.unfocused").read_text().strip()
+focus = [len(t) for t in load_demonstrations(out / "focus.npz")]
+check(f"unfocused for 4 s, nothing played (file {unfocused}); after P, {focus} steps",
+      unfocused == "none" and focus == [20])
 for sig in ("TERM", "KILL"):
     d = load_demonstrations(out / f"sig{sig}.npz")
     check(f"SIG{sig}: the finished episode is kept ({[len(t) for t in d]} steps)",

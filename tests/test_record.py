@@ -537,6 +537,29 @@ def test_cli_record_good_play_names_the_next_command(
     assert "none of the 1 demonstrated episodes reaches the goal" in result.output
 
 
+def test_cli_record_nothing_kept(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+    from irlkit.data import recording
+
+    def escape(st: RecordingStatus) -> None:
+        if st.phase == Phase.ready:
+            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE))
+
+    monkeypatch.setattr(recording, "check_display", lambda: None)
+    real = recording.record_demonstrations
+    monkeypatch.setattr(
+        recording, "record_demonstrations", lambda *a, **kw: real(*a, **kw, on_frame=escape)
+    )
+    out = tmp_path / "n.npz"
+    args = ["record", "acrobot", "--out", str(out), "--fps", "1000", "--countdown", "0.01"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "summary: kept 0 episode(s), 0 steps" in result.output
+    assert "nothing was saved" in result.output and not out.exists()
+
+
 def test_missing_pygame_gives_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
     import sys
 
