@@ -177,7 +177,10 @@ def test_scripted_keys_give_the_recorded_actions(
     assert shown == [names[a] for a in script[0][:-1]]
 
 
-def test_countdown_and_a_key_held_from_before_start_nothing(tmp_path: Path) -> None:
+@pytest.mark.parametrize("countdown", [0.05, 0.0])
+def test_countdown_and_a_key_held_from_before_start_nothing(
+    tmp_path: Path, countdown: float
+) -> None:
     """Keys pressed during the countdown, or still held from the last episode, neither start
     the episode nor count as its actions; a fresh press after the countdown does."""
     waited: dict[int, int] = {}
@@ -187,7 +190,7 @@ def test_countdown_and_a_key_held_from_before_start_nothing(tmp_path: Path) -> N
         if st.phase == Phase.countdown and st.kept == 0:
             p.hold(2)  # pressed (and held) while counting down
             return True
-        if st.phase == Phase.ready:
+        if st.phase == Phase.ready and (countdown or st.kept):
             waited[st.kept] = waited.get(st.kept, 0) + 1
             if waited[st.kept] <= 30:  # 30 frames holding the old key, then as scripted
                 held.append(pygame.K_RIGHT in p.down)
@@ -196,15 +199,18 @@ def test_countdown_and_a_key_held_from_before_start_nothing(tmp_path: Path) -> N
 
     script = [[2, 2, 2], [2, 1, 2, 2]]  # episode 1 ends with the right arrow held
     player = Player(script, extra=lazy)
-    rec = _record("MountainCar-v0", tmp_path / "c.npz", player, [3, 4], fps=200, countdown=0.05)
+    rec = _record(
+        "MountainCar-v0", tmp_path / "c.npz", player, [3, 4], fps=200, countdown=countdown
+    )
     assert [t.actions.tolist() for t in rec.trajectories] == script
-    assert len(held) == 60 and all(held)
+    assert len(held) == (60 if countdown else 30) and all(held)
+    n = round(countdown * 200)  # 10 frames of countdown, or none
     for k in (0, 1):
         counting = [s for s in player.seen if s.kept == k and s.phase == Phase.countdown]
-        assert len(counting) == 10  # 0.05 s at 200 fps
-        assert [s.countdown_frames for s in counting] == list(range(10, 0, -1))
+        assert [s.countdown_frames for s in counting] == list(range(n, 0, -1))
         ready = [s for s in player.seen if s.kept == k and s.phase == Phase.ready]
-        assert len(ready) > 30 and all(s.step == 0 and s.keys == () for s in ready)
+        assert all(s.step == 0 and s.keys == () for s in ready)
+        assert len(ready) > 30 or (k == 0 and not countdown)
 
 
 def test_space_starts_with_no_key(tmp_path: Path) -> None:
