@@ -431,7 +431,11 @@ def test_bad_arguments(tmp_path: Path) -> None:
         record_demonstrations(gym.make("Acrobot-v1"), tmp_path / "x.npz", episodes=1)
     with pytest.raises(ValueError, match="episodes must be >= 1"):
         record_demonstrations(_env("Acrobot-v1", [1]), tmp_path / "x.npz", episodes=0)
-    with pytest.raises(ValueError, match="countdown must be >= 0"):
+    with pytest.raises(ValueError, match="countdown must be a finite number of seconds >= 0"):
+        record_demonstrations(
+            _env("Acrobot-v1", [1]), tmp_path / "x.npz", episodes=1, countdown=float("inf")
+        )
+    with pytest.raises(ValueError, match="countdown must be a finite number"):
         record_demonstrations(_env("Acrobot-v1", [1]), tmp_path / "x.npz", episodes=1, countdown=-1)
 
 
@@ -586,6 +590,8 @@ def test_cli_record_refuses_to_start_without_a_display(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "error: no display: SDL_VIDEODRIVER=dummy" in result.output
     assert not out.exists()
+    inf = CliRunner().invoke(app, ["record", "acrobot", "--out", str(out), "--countdown", "inf"])
+    assert inf.exit_code == 2 and "error: --countdown must be a finite number" in inf.output
 
 
 def test_check_display_rules() -> None:

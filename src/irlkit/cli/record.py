@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
@@ -76,6 +77,9 @@ def record(
     from irlkit.data import recording
     from irlkit.data.recording import ENV_IDS, NoDisplayError, record_demonstrations
 
+    if not math.isfinite(countdown):
+        typer.echo(f"error: --countdown must be a finite number of seconds >= 0; got {countdown}")
+        raise typer.Exit(code=2)
     try:
         recording.check_display()  # before a window or a file is made
     except NoDisplayError as exc:

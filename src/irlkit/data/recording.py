@@ -41,6 +41,7 @@ discard) continue the env's random stream, so one seed gives one sequence of sta
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -571,8 +572,8 @@ def record_demonstrations(
         raise ValueError(f"env must be made with render_mode='rgb_array', got {env.render_mode!r}")
     if fps is not None and fps < 1:
         raise ValueError(f"fps must be >= 1, got {fps}")
-    if not countdown >= 0:
-        raise ValueError(f"countdown must be >= 0 seconds, got {countdown}")
+    if not (math.isfinite(countdown) and countdown >= 0):
+        raise ValueError(f"countdown must be a finite number of seconds >= 0, got {countdown}")
     pygame = import_pygame()
     env_id = env.spec.id if env.spec is not None else None
     existing: list[Trajectory] = []
