@@ -326,6 +326,7 @@ class _Recorder:
         self.auto_paused = False
         self.last_result = ""
         self._shown: tuple[Any, ...] | None = None
+        self.image_no = 0
         self._new_episode_state()
 
     # -- state -------------------------------------------------------------------------------
@@ -469,6 +470,7 @@ class _Recorder:
             rendered = rendered[-1]
         assert isinstance(rendered, np.ndarray) and rendered.dtype == np.uint8
         self.image = self.pygame.surfarray.make_surface(rendered.swapaxes(0, 1))
+        self.image_no += 1
 
     def _lines(self) -> list[str]:
         st = self.status()
@@ -495,7 +497,7 @@ class _Recorder:
         """Draw the frame; False (nothing drawn) when it would be the frame already shown."""
         lines = self._lines()
         secs = -(-self.countdown_left // self.fps) if self.phase == Phase.countdown else 0
-        shown = (id(self.image), tuple(lines), secs)
+        shown = (self.image_no, tuple(lines), secs)
         if shown == self._shown:
             return False
         self._shown = shown
