@@ -16,11 +16,14 @@
 #   both-keys no-op), both released after 0.5 s: no-ops to the end;
 #   episode 3: Left starts it, Backspace after 0.5 s (discarded); the next attempt starts on Left
 #   and Esc ends it mid-episode. Expected: 2 episodes kept, 1 discarded, in the file's summary.
-# Session 2 (Acrobot, --max-steps 20): started, then the focus moved to the root window for 4 s
+# Session 2 (MountainCar, default speed): the push-with-the-motion actions from the same seeded
+#   start, each key held for its steps at 16 per second (keydown/keyup at absolute times): the
+#   recording must reach the flag, with no warning and the next command printed.
+# Session 3 (Acrobot, --max-steps 20): started, then the focus moved to the root window for 4 s
 #   (longer than the episode): nothing may be saved until the window has focus again and P is
 #   pressed.
-# Session 3 and 4 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
-#   the recorder is sent SIGTERM (3) or SIGKILL (4): the finished episode must be in the file.
+# Session 4 and 5 (Acrobot, --max-steps 20): one episode played to its end, the next started, then
+#   the recorder is sent SIGTERM (4) or SIGKILL (5): the finished episode must be in the file.
 # Screenshots of the window (pillow's ImageGrab): OUTDIR/{countdown,ready,paused,play,acrobot}.png
 # and both tasks side by side in OUTDIR/window.png (docs/record_window.png).
 set -euo pipefail
@@ -92,6 +95,43 @@ sleep 0.5
 xdotool keyup Left key Escape
 wait "$REC" || true
 cat "$OUT/play.log"
+
+echo "== session flag: keys held on a schedule reach the flag ($OUT/flag.npz)"
+"$IRLKIT" record mountaincar --episodes 1 --countdown 1 --seed 0 \
+    --out "$OUT/flag.npz" >"$OUT/flag.log" 2>&1 &
+REC=$!
+window "$REC"
+sleep 1.5
+# the push-with-the-motion actions from the same seeded start, pressed at 16 steps per second
+# (the default speed) at absolute times, as a person holding each key for that long would
+"$PY" - <<'EOF'
+import subprocess
+import time
+
+import gymnasium as gym
+
+env = gym.make("MountainCar-v0")
+obs, _ = env.reset(seed=0)
+acts = []
+while True:
+    acts.append(2 if obs[1] >= 0 else 0)
+    obs, _, term, trunc, _ = env.step(acts[-1])
+    if term or trunc:
+        break
+key = {0: "Left", 2: "Right"}
+t0, held = time.perf_counter(), None
+for i, a in enumerate(acts):
+    if key[a] != held:
+        time.sleep(max(0.0, t0 + i / 16 - time.perf_counter()))
+        cmd = (["keyup", held] if held else []) + ["keydown", key[a]]
+        subprocess.run(["xdotool", *cmd], check=True)
+        held = key[a]
+time.sleep(max(0.0, t0 + len(acts) / 16 + 1 - time.perf_counter()))
+subprocess.run(["xdotool", "keyup", held], check=True)
+print(f"pressed the {len(acts)}-step schedule")
+EOF
+wait "$REC" || true
+cat "$OUT/flag.log"
 
 echo "== session focus: the window losing focus pauses ($OUT/focus.npz)"
 "$IRLKIT" record acrobot --episodes 1 --countdown 0.5 --max-steps 20 \
@@ -171,6 +211,11 @@ check("summary: 2 episodes, 120 steps, 1 discarded",
 log = (out / "play.log").read_text()
 check("the discard and the summary are printed",
       "discarded after" in log and "summary: kept 2 episode(s), 120 steps" in log)
+flag = load_demonstrations(out / "flag.npz")
+log = (out / "flag.log").read_text()
+check(f"the scheduled play reached the flag in {len(flag.trajectories[0])} steps, no warning",
+      flag.trajectories[0].terminated and flag.metadata["summary"]["successes"] == 1
+      and "warning" not in log and "next: irlkit run mountaincar --demos" in log)
 unfocused = (out / "focus.unfocused").read_text().strip()
 focus = [len(t) for t in load_demonstrations(out / "focus.npz")]
 check(f"unfocused for 4 s, nothing played (file {unfocused}); after P, {focus} steps",
