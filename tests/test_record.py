@@ -408,6 +408,77 @@ def test_crash_mid_episode_keeps_finished_episodes(tmp_path: Path) -> None:
     assert not pygame.display.get_init()
 
 
+CHILD = """
+import sys
+import gymnasium as gym
+import pygame
+from irlkit.data.recording import Phase, record_demonstrations
+
+
+class Cut(gym.Wrapper):
+    resets = steps = 0
+
+    def reset(self, **kw):
+        self.resets, self.steps = self.resets + 1, 0
+        return self.env.reset(**kw)
+
+    def step(self, a):
+        obs, r, term, trunc, info = self.env.step(a)
+        self.steps += 1
+        return obs, r, term, trunc or (self.resets == 1 and self.steps == 5), info
+
+
+def press(st):
+    if st.phase == Phase.ready:
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_RIGHT))
+
+
+env = Cut(gym.make("MountainCar-v0", render_mode="rgb_array"))
+rec = record_demonstrations(
+    env, sys.argv[1], episodes=3, fps=50, countdown=0, on_frame=press, echo=print
+)
+print("returned", rec.summary.text(), flush=True)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_signal_mid_episode_keeps_the_finished_ones(tmp_path: Path, sig: str) -> None:
+    """The recorder in its own process, signalled during its second episode: the first is in
+    the file (SIGKILL: saved when it ended; SIGTERM: SDL turns it into a window close, so the
+    recording ends as with Esc)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sig.npz"
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(out)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120  # the child imports and starts in a few seconds
+    while not out.exists() and child.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)  # 25 frames into the second episode (195 steps, 3.9 s at 50 fps)
+    child.send_signal(getattr(signal, sig))
+    stdout, stderr = child.communicate(timeout=60)
+    assert out.exists(), stdout + stderr
+    demos = load_demonstrations(out)
+    assert [len(t) for t in demos] == [5], stdout + stderr
+    assert demos.metadata["summary"]["episodes"] == 1
+    if sig == "SIGTERM":
+        assert child.returncode == 0, stderr
+        assert "was not kept" in stdout and "returned kept 1 episode(s), 5 steps" in stdout
+    else:
+        assert child.returncode == -signal.SIGKILL
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sig.npz"]
+
+
 def test_append_and_refuse_existing(tmp_path: Path) -> None:
     out = tmp_path / "a.npz"
 
