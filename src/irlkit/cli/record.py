@@ -30,7 +30,12 @@ def record(
     task: Annotated[
         Task, typer.Argument(help="mountaincar (MountainCar-v0) or acrobot (Acrobot-v1)")
     ],
-    episodes: Annotated[int, typer.Option(min=1, help="Stop after this many episodes.")] = 5,
+    episodes: Annotated[
+        int,
+        typer.Option(
+            min=1, help="Stop after this many kept episodes (discarded ones do not count)."
+        ),
+    ] = 5,
     out: Annotated[
         str | None,
         typer.Option(
@@ -47,7 +52,9 @@ def record(
             help="Steps per second. Default: a speed a person can play, 16 for mountaincar "
             "(an episode lasts at most 12.5 s) and 8 for acrobot (at most 62.5 s): a 0.25 s "
             "reaction then spans the frames the human-like demonstrator waits (4 and 2), so a "
-            "recording reacts on the scale of `demos generate --expert human`.",
+            "recording reacts on the scale of `demos generate --expert human`. At Gymnasium's "
+            "render fps (30 and 15) an Acrobot player must change keys every 0.47 s "
+            "(scripts/record_speed.py).",
         ),
     ] = None,
     countdown: Annotated[
