@@ -18,12 +18,14 @@ P pauses and resumes (no step is taken while paused; losing the window's focus p
 Backspace discards the episode in progress (its steps are dropped, a new start state is drawn
 and the countdown begins again), Escape or closing the window ends the recording. A text panel
 above the game image shows the episode (n of N), the step, the keys held, the goal, the phase and
-the keys to use; each line is rendered once per change of its text, with fonts made once.
+the keys to use; each line is rendered once per change of its text, with fonts made once, and a
+frame that would show nothing new is neither drawn nor flipped.
 
 Each finished episode is saved at once through :func:`irlkit.data.save_demonstrations`, rewriting
 the whole dataset atomically with every episode so far (an npz file is replaced by rename; a Minari
 dataset is rebuilt under a temporary name and swapped in), so Escape, a crash, SIGTERM or SIGKILL
-lose at most the episode in progress. The metadata holds a summary of what was kept
+lose at most the episode in progress (SDL turns SIGTERM and SIGINT into a window close, so those
+end the recording as Escape does, with its summary). The metadata holds a summary of what was kept
 (:class:`RecordingSummary`: episodes, steps, successes, discarded count), the speed and the
 countdown.
 
