@@ -52,8 +52,8 @@ def test_help_is_the_docstring_entry_and_the_dataclass_default() -> None:
 def test_a_command_from_a_dataclass_builds_the_config_it_is_given() -> None:
     seen: list[Any] = []
     toy = typer.Typer()
-    config_command(toy, "toy", _Toy, lambda c, out: seen.append((c, out)), doc="Toy.")
-    config_command(toy, "toy2", _Toy, lambda c, out: seen.append((c, out)), doc="Toy.")
+    config_command(toy, "toy", _Toy, lambda c, out, _overwrite: seen.append((c, out)), doc="Toy.")
+    config_command(toy, "toy2", _Toy, lambda c, out, _overwrite: seen.append((c, out)), doc="Toy.")
     result = runner.invoke(toy, ["toy", "--rate", "0.25", "--other", "4,5,6", "--flag"])
     assert result.exit_code == 0, result.output
     assert seen[-1] == (_Toy(rate=0.25, other=(4, 5, 6), flag=True), None)

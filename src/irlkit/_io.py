@@ -39,6 +39,7 @@ __all__ = [
     "file_mode",
     "is_irlkit_folder",
     "read_npz",
+    "replacing_dir",
     "to_json",
     "write_json",
 ]
@@ -268,30 +269,73 @@ def atomic_dir(
         os.chmod(tmp, dir_mode())
         yield tmp
         _fsync_dir(tmp)
-        aside: Path | None = None
-        if _exists(path):
-            if not overwrite:
-                raise FileExistsError(f"{path} appeared while it was being written; left as is")
-            if not replaceable(path):
-                raise FileExistsError(f"{path} appeared and is not irlkit's; left as is")
-            aside = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
-            os.rmdir(aside)  # only the unique name is wanted
-            os.rename(path, aside)
-        try:
-            os.replace(tmp, path)
-        except BaseException:
-            if aside is not None:
-                os.rename(aside, path)  # put the old folder back
-            raise
-        _fsync_dir(path.parent)
+        _swap_into_place(tmp, path, overwrite=overwrite, replaceable=replaceable)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _swap_into_place(
+    built: Path, path: Path, *, overwrite: bool, replaceable: Callable[[Path], bool]
+) -> None:
+    """Rename the finished folder ``built`` to ``path``, replacing an old one atomically.
+
+    The old ``path`` (only when ``overwrite`` and ``replaceable`` accepts it) is renamed aside
+    first, ``built`` renamed into place, and only then the old one deleted: a crash in between
+    leaves the old folder (or its hidden ``.NAME.*.old`` copy), never neither.
+    """
+    aside: Path | None = None
+    if _exists(path):
+        if not overwrite:
+            raise FileExistsError(f"{path} appeared while it was being written; left as is")
+        if not replaceable(path):
+            raise FileExistsError(f"{path} appeared and is not irlkit's; left as is")
+        aside = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+        os.rmdir(aside)  # only the unique name is wanted
+        os.rename(path, aside)
+    try:
+        os.replace(built, path)
+    except BaseException:
+        if aside is not None:
+            os.rename(aside, path)  # put the old folder back
+        raise
+    _fsync_dir(path.parent)
     if aside is not None:
         if aside.is_dir() and not aside.is_symlink():
             shutil.rmtree(aside)
         else:
             aside.unlink()
+
+
+@contextmanager
+def replacing_dir(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    replaceable: Callable[[Path], bool] = is_irlkit_folder,
+    flag: str = "--out",
+) -> Iterator[Path]:
+    """Yield a fresh path, named like ``path``, for a writer that creates its run folder there.
+
+    For a writer that builds the folder itself (an experiment's ``run(config, out)``, which
+    refuses an existing ``out``): the yielded path is ``.NAME.*.tmp/NAME`` beside ``path`` and
+    does not exist yet. When the block succeeds the folder written there replaces ``path`` as
+    :func:`atomic_dir` does (the old folder kept until the new one is in place); when it fails
+    nothing at ``path`` is touched. ``path`` is checked first (:func:`check_free`): without
+    ``overwrite`` anything there is refused, with it only what ``replaceable`` recognises.
+    """
+    path = Path(path)
+    check_free(path, overwrite=overwrite, replaceable=replaceable, flag=flag)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        built = stage / path.name
+        yield built
+        if not built.is_dir() or built.is_symlink():
+            raise FileNotFoundError(f"{path}: the run wrote no folder; nothing was replaced")
+        _swap_into_place(built, path, overwrite=overwrite, replaceable=replaceable)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 #: Default bound on the arrays of one npz file read by :func:`read_npz` (1 GiB).

@@ -17,7 +17,10 @@ from typing import Any
 
 import typer
 
-__all__ = ["config_command", "field_docs", "option_help"]
+__all__ = ["OVERWRITE_HELP", "config_command", "field_docs", "option_help"]
+
+#: The help of every command's ``--overwrite`` that writes a run folder.
+OVERWRITE_HELP = "Replace an existing --out run folder written by irlkit (never a file)."
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -111,7 +114,7 @@ def config_command(
     app: typer.Typer,
     name: str,
     cls: type,
-    execute: Callable[[Any, Path | None], None],
+    execute: Callable[[Any, Path | None, bool], None],
     *,
     doc: str,
     flags: dict[str, str] | None = None,
@@ -119,13 +122,18 @@ def config_command(
     adjust: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
     skip: tuple[str, ...] = (),
     extras: dict[str, tuple[Any, Any]] | None = None,
-    intercept: Callable[[dict[str, Any], dict[str, Any], bool, Path | None], bool] | None = None,
+    intercept: Callable[[dict[str, Any], dict[str, Any], bool, Path | None, bool], bool]
+    | None = None,
     precheck: Callable[[dict[str, Any]], None] | None = None,
 ) -> None:
-    """Register ``name`` on ``app`` with one option per field of ``cls`` (plus --quick, --out).
+    """Register ``name`` on ``app`` with one option per field of ``cls`` (plus --quick, --out,
+    --overwrite).
 
     Args:
-        execute: ``(config, out) -> None`` runs the experiment and prints its summary.
+        execute: ``(config, out, overwrite) -> None`` runs the experiment and prints its
+            summary; ``overwrite`` (``--overwrite``) lets it replace an existing ``out`` that is
+            a run folder irlkit wrote (:func:`irlkit._io.replacing_dir`). It is not a config
+            field, so it never enters ``config.json``.
         doc: the command's help.
         flags: option spellings by field (e.g. ``{"n_states": "--states"}``; a bool field may
             give ``"--on/--off"``); default ``--field-name``.
@@ -134,9 +142,9 @@ def config_command(
         skip: fields not offered on the command line.
         extras: options that are not fields of ``cls``, by parameter name: ``(annotation,
             typer.Option(...))``.
-        intercept: ``(extras, given, quick, out) -> handled``, called before the config is
-            built with the extras' values and the given fields; when it returns True the
-            command has been handled and ``execute`` is not called.
+        intercept: ``(extras, given, quick, out, overwrite) -> handled``, called before the
+            config is built with the extras' values and the given fields; when it returns True
+            the command has been handled and ``execute`` is not called.
         precheck: ``(given) -> None`` checks the given values (``None`` = not given) before the
             config is built, so that its errors name the flags rather than the fields.
     """
@@ -187,16 +195,25 @@ def config_command(
             annotation=Path | None,
         )
     )
+    params.append(
+        inspect.Parameter(
+            "overwrite",
+            inspect.Parameter.KEYWORD_ONLY,
+            default=typer.Option(False, help=OVERWRITE_HELP),
+            annotation=bool,
+        )
+    )
 
     def command(**kwargs: Any) -> None:
         quick = bool(kwargs.pop("quick", False))
         out = kwargs.pop("out", None)
+        overwrite = bool(kwargs.pop("overwrite", False))
         extra_values = {k: kwargs.pop(k) for k in extra}
         given = {
             k: _convert(kinds[k], v, spellings.get(k, "--" + k.replace("_", "-")))
             for k, v in kwargs.items()
         }
-        if intercept is not None and intercept(extra_values, given, quick, out):
+        if intercept is not None and intercept(extra_values, given, quick, out, overwrite):
             return
         if adjust is not None:
             given = adjust(given)
@@ -207,7 +224,7 @@ def config_command(
             config = cls.quick(**chosen) if quick else cls(**chosen)  # type: ignore[attr-defined]
         except (TypeError, ValueError) as err:
             raise typer.BadParameter(str(err)) from None
-        execute(config, out)
+        execute(config, out, overwrite)
 
     command.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
     command.__doc__ = doc

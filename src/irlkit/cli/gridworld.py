@@ -9,7 +9,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli._errors import check_discount, check_out, check_positive
+from irlkit._io import replacing_dir
+from irlkit.cli._errors import check_discount, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -18,12 +19,12 @@ __all__ = ["app"]
 app = typer.Typer()
 
 
-def _execute(config: Any, out: Path | None) -> None:
+def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     from irlkit.experiments import gridworld as exp
 
     out_dir = out or default_run_dir("gridworld")
-    check_out(out_dir)
-    result = exp.run(config, out_dir)
+    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+        result = exp.run(config, stage)
     console = Console()
     table = Table(title=f"NR00 grid world (lambda0 = {result.metrics['lambda0']:.4f})")
     for name in exp.SUMMARY_HEADER:
@@ -31,7 +32,13 @@ def _execute(config: Any, out: Path | None) -> None:
     for row in exp.summary_rows(result.metrics):
         table.add_row(*row)
     console.print(table)
-    console.print(f"run folder: {result.out}")
+    for r in result.metrics["results"]:
+        if r["degenerate"]:
+            console.print(
+                f"lambda {r['label']}: DEGENERATE: no state prefers the expert's action strictly "
+                "(every policy is optimal under this reward)"
+            )
+    console.print(f"run folder: {out_dir}")
 
 
 def _precheck(given: dict[str, Any]) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from irlkit.cli import run_continuous_grid, run_sampled
+from irlkit.cli._options import OVERWRITE_HELP
 
 __all__ = [
     "app",
@@ -29,22 +30,27 @@ def _run(
         None, help="Repeat the run this config.json (or run folder) describes."
     ),
     out: Path | None = typer.Option(None, help="With --config: the new run folder."),
+    overwrite: bool = typer.Option(False, help="With --config: " + OVERWRITE_HELP),
 ) -> None:
     """Run an experiment, or repeat one from its config.json (same metrics.json, byte for byte)."""
     if ctx.invoked_subcommand is not None:
-        if config is not None or out is not None:
+        if config is not None or out is not None or overwrite:
             raise typer.BadParameter(
-                "--config/--out before a command: give --out after the command, or --config alone"
+                "--config/--out/--overwrite before a command: give --out and --overwrite after "
+                "the command, or --config alone"
             )
         return
     if config is None:
         typer.echo(ctx.get_help())
         raise typer.Exit(0)
-    from irlkit.runs import repeat_run
+    from irlkit._io import replacing_dir
+    from irlkit.runs import default_run_dir, load_run_config, repeat_run
 
     try:
-        res = repeat_run(config, out, progress=True)
+        name, _ = load_run_config(config)  # a bad config fails before --out is looked at
     except (ValueError, FileNotFoundError) as exc:
         raise typer.BadParameter(str(exc), param_hint="--config") from None
-    where = getattr(res, "out", None)
-    typer.echo(f"repeated {config}: run folder {where}")
+    target = out if out is not None else default_run_dir(name)
+    with replacing_dir(target, overwrite=overwrite) as stage:  # checked before the work
+        repeat_run(config, stage, progress=True)
+    typer.echo(f"repeated {config}: run folder {target}")

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit.cli._errors import check_out
+from irlkit._io import replacing_dir
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -18,12 +18,12 @@ __all__ = ["app"]
 app = typer.Typer()
 
 
-def _execute(config: Any, out: Path | None) -> None:
+def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     from irlkit.experiments import continuous_grid as exp
 
     out_dir = out or default_run_dir("continuous-grid")
-    check_out(out_dir)
-    result = exp.run(config, out_dir, progress=True)
+    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+        result = exp.run(config, stage, progress=True)
     m = result.metrics
     console = Console()
     table = Table(title=f"NR00 continuous grid: disagreement ({config.runs} runs)")
@@ -42,7 +42,7 @@ def _execute(config: Any, out: Path | None) -> None:
         f"basis floor (projected true reward): {m['projected_reward_disagreement']:.4f}; "
         f"{m['seconds']:.1f} s"
     )
-    console.print(f"run folder: {result.out}")
+    console.print(f"run folder: {out_dir}")
 
 
 def _register() -> None:

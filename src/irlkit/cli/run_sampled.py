@@ -15,6 +15,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from irlkit._io import replacing_dir
 from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
@@ -51,15 +52,15 @@ def _check(given: dict[str, Any]) -> None:
 def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) -> Any:
     """Run ``module.run(config, out)`` with a progress display and print the summary."""
 
-    def execute(config: Any, out: Path | None) -> None:
+    def execute(config: Any, out: Path | None, overwrite: bool) -> None:
         import importlib
 
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
         out = out or default_run_dir(slug)
-        check_out(out)
-        exp = importlib.import_module(module)
-        res = exp.run(config, out, progress=True)
-        _print_summary(title(config) if title else name, res.metrics, res.out)
+        with replacing_dir(out, overwrite=overwrite) as stage:  # checked before the work
+            exp = importlib.import_module(module)
+            res = exp.run(config, stage, progress=True)
+        _print_summary(title(config) if title else name, res.metrics, out)
 
     return execute
 
@@ -87,6 +88,7 @@ def _run_demos(
     quick: bool,
     seed: int | None,
     out: Path | None,
+    overwrite: bool = False,
 ) -> None:
     """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`)."""
     from irlkit.data import load_demonstrations
@@ -94,6 +96,8 @@ def _run_demos(
 
     if demos is None:
         raise typer.BadParameter("--method needs --demos", param_hint="--method")
+    target = out or default_run_dir(f"{env}-demos")
+    check_out(target, overwrite=overwrite)  # before the demonstrations are read
     try:
         loaded = load_demonstrations(demos)
     except (OSError, ValueError) as err:
@@ -115,24 +119,32 @@ def _run_demos(
         config = exp.DemoRunConfig.quick(**kwargs) if quick else exp.DemoRunConfig(**kwargs)
     except (TypeError, ValueError) as err:
         raise typer.BadParameter(str(err)) from None
-    res = exp.run_demos(config, out or default_run_dir(f"{env}-demos"), progress=True)
+    with replacing_dir(target, overwrite=overwrite) as stage:
+        res = exp.run_demos(config, stage, progress=True)
     console = Console()
     console.print(exp.report_table(res.metrics))
-    console.print(f"run folder: {res.out}")
+    console.print(f"run folder: {target}")
 
 
 def _demos_intercept(
     env: str,
-) -> Callable[[dict[str, Any], dict[str, Any], bool, Path | None], bool]:
+) -> Callable[[dict[str, Any], dict[str, Any], bool, Path | None, bool], bool]:
     """With --demos or --method the run is IRL from the demonstrations as they are."""
 
     def intercept(
-        extra: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None
+        extra: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
     ) -> bool:
         if given.get("demos") is None and extra["method"] is None:
             return False
         _run_demos(
-            env, given.get("demos"), extra["method"], extra["force"], quick, given.get("seed"), out
+            env,
+            given.get("demos"),
+            extra["method"],
+            extra["force"],
+            quick,
+            given.get("seed"),
+            out,
+            overwrite,
         )
         return True
 
