@@ -28,7 +28,7 @@ def test_quick_cartpole_run_recovers_a_reward_that_beats_its_negation(tmp_path: 
     _ok(["run", "gym", "CartPole-v1", "--quick", "--out", str(out)])
     m = json.loads((out / "metrics.json").read_text())
     assert m["env_id"] == "CartPole-v1" and m["expert"] == "planner"
-    assert not m["lp_trivial"]
+    assert not m["lp_trivial"] and m["degenerate"] is False
     # The planner under the recovered reward balances the pole; under its negation it drops it.
     assert m["reoptimized_mean_return"] > 5 * m["control_negated_reoptimized_mean_return"]
     assert len(m["control_random_reoptimized_mean_return_each"]) == 2

@@ -30,6 +30,7 @@ REQUIRED = {
     "heldout_strict_satisfaction",
     "expert_true_reward_satisfaction",
     "lp_trivial",
+    "degenerate",
     "epic_true",
     "pearson_true",
     "spearman_true",
@@ -61,6 +62,7 @@ def test_mountaincar_quick_run_recovers_a_working_reward(tmp_path) -> None:
     assert m["reoptimized_success_rate"] >= 0.95
     assert m["control_negated_reoptimized_success_rate"] <= 0.1
     assert not m["lp_trivial"]
+    assert m["degenerate"] is False and m["degenerate"] == res.pipeline.fitted.degenerate_
     assert 0.0 <= m["heldout_strict_satisfaction"] <= m["heldout_constraint_satisfaction"]
     for name in (
         "config.json",

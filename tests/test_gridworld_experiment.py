@@ -73,3 +73,30 @@ def test_cli(tmp_path) -> None:
     bad = runner.invoke(app, ["gridworld", "--lam", "-1", "--out", str(tmp_path / "s")])
     assert bad.exit_code != 0
     assert not (tmp_path / "s").exists()
+
+
+def test_a_degenerate_reward_is_recorded_and_shown(tmp_path) -> None:
+    """Above lambda0 the LP returns R = 0: ``degenerate`` in metrics.json, the report and the
+    terminal summary say so; below it, they do not."""
+    out = tmp_path / "r"
+    res = CliRunner().invoke(app, ["gridworld", "--lam", "0", "--lam", "20", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["lambda0"] < 20
+    flags = {r["label"]: r["degenerate"] for r in metrics["results"]}
+    assert flags == {"0": False, "20": True}
+    assert metrics["results"][1]["l1_norm"] <= 1e-8  # it is R = 0
+    report = (out / "report.md").read_text()
+    assert "| 20 (degenerate) |" in report and "| 0 (degenerate) |" not in report
+    said = " ".join(res.output.split())
+    assert "lambda 20: DEGENERATE: no state prefers the expert's action strictly" in said
+    assert "lambda 0: DEGENERATE" not in said
+
+
+def test_summary_flags_show_only_when_true() -> None:
+    from irlkit.experiments.report import metrics_table
+
+    rows = dict(metrics_table({"degenerate": True, "lp_trivial": True}))
+    assert rows["DEGENERATE: the reward is zero, every policy is optimal under it"] == "True"
+    assert next(iter(rows)).startswith("DEGENERATE")  # first: it makes the rest vacuous
+    assert not any(k.startswith("DEGENERATE") for k, _ in metrics_table({"degenerate": False}))

@@ -425,6 +425,7 @@ def run_pipeline(setup: Setup, *, progress: bool = False) -> PipelineResult:
         # alpha = 0 is always feasible with objective 0: the LP found no reward in the span
         # under which the expert's choices are better than the alternatives overall.
         "lp_trivial": bool(np.all(np.abs(fitted.alpha_) <= 1e-9)),
+        "degenerate": fitted.degenerate_,  # the estimator's own flag (alpha = 0)
         **setup.expert_info,
     }
     metrics.update(

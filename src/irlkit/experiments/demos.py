@@ -305,6 +305,7 @@ def _fit(
             lp_status=lp.result_.status,
             lp_max_violation=lp.result_.max_violation,
             lp_trivial=bool(np.all(np.abs(lp.alpha_) <= 1e-9)),
+            degenerate=lp.degenerate_,
             n_states=int(pairs.states.shape[0]),
         )
         return lp.reward_

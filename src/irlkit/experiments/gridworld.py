@@ -124,6 +124,7 @@ def run(config: GridworldConfig, out: Path | None = None) -> GridworldResult:
                 "objective": est.result_.objective,
                 "l1_norm": est.result_.l1_norm,
                 "goal_is_max": bool(R[goal] >= R.max() - 1e-12 and R[goal] > R.min()),
+                "degenerate": est.degenerate_,  # no state prefers the expert's action strictly
             }
         )
     if lambda0 is None:
@@ -185,7 +186,7 @@ def summary_rows(metrics: dict[str, Any]) -> list[list[str]]:
         pear = "undefined" if r["pearson_true"] is None else f"{r['pearson_true']:.3f}"
         rows.append(
             [
-                r["label"],
+                r["label"] + (" (degenerate)" if r.get("degenerate") else ""),
                 f"{r['lam']:.4g}",
                 f"{r['policy_agreement']:.3f}",
                 f"{r['evd']:.2e}",

@@ -242,6 +242,7 @@ def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -
         "s0_constraint_satisfaction": fitted.result_.satisfied_fraction,
         "alpha": fitted.alpha_.tolist(),
         "lp_trivial": bool(np.all(np.abs(fitted.alpha_) <= 1e-9)),
+        "degenerate": fitted.degenerate_,  # the estimator's own flag (alpha = 0)
     }
     reoptimized: Any = None
     for name, r in zip(names, rewards, strict=True):

@@ -9,6 +9,7 @@ from typing import Any
 from irlkit._io import atomic_write_text
 
 __all__ = [
+    "SUMMARY_FLAGS",
     "SUMMARY_KEYS",
     "fmt",
     "metrics_table",
@@ -66,9 +67,17 @@ def fmt(value: Any) -> str:
     return str(value)
 
 
+#: Flags shown first in summaries, and only when true: what makes the other numbers vacuous.
+SUMMARY_FLAGS: tuple[tuple[str, str], ...] = (
+    ("degenerate", "DEGENERATE: the reward is zero, every policy is optimal under it"),
+)
+
+
 def metrics_table(metrics: dict[str, Any]) -> list[tuple[str, str]]:
-    """``(label, value)`` rows of the summary metrics present in ``metrics``."""
-    return [(label, fmt(metrics[key])) for key, label in SUMMARY_KEYS if key in metrics]
+    """``(label, value)`` rows of the summary metrics present in ``metrics`` (the
+    :data:`SUMMARY_FLAGS` first, where true)."""
+    flags = [(label, "True") for key, label in SUMMARY_FLAGS if metrics.get(key) is True]
+    return flags + [(label, fmt(metrics[key])) for key, label in SUMMARY_KEYS if key in metrics]
 
 
 def write_report(
