@@ -297,3 +297,18 @@ def counts_of(
 
 def median_text(values: list[int]) -> str:
     return f"{statistics.median(values):.0f}"
+
+
+def out_of_bounds(export: dict[str, Any], now: float) -> tuple[int, int]:
+    """``(dropped, clipped)`` counted here in plain Python: events dated before 1990-01-01 UTC or
+    more than a day after ``now``, and of the others those lasting over a day."""
+    earliest = datetime(1990, 1, 1, tzinfo=UTC).timestamp()
+    dropped = clipped = 0
+    for b in export["buckets"].values():
+        for e in b["events"]:
+            t = datetime.fromisoformat(e["timestamp"]).timestamp()
+            if not earliest <= t <= now + 86_400:
+                dropped += 1
+            elif e["duration"] > 86_400:
+                clipped += 1
+    return dropped, clipped

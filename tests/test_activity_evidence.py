@@ -28,6 +28,7 @@ from activity_fixtures import (
     dst_month,
     median_text,
     minutes_of,
+    out_of_bounds,
     phone_export,
     rules_file,
 )
@@ -58,9 +59,10 @@ def _n(count: int, word: str, plural: str | None = None) -> str:
     return f"{count} {word if count == 1 else (plural or word + 's')}"
 
 
-def check_summary(res: AnalysisResult, c: Counts) -> None:
+def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 0)) -> None:
     """Every sentence of the summary matches one of the known forms, and each number in it
-    equals the count computed from the events (or the result's own reward table)."""
+    equals the count computed from the events (or the result's own reward table); ``bounds``:
+    the events dated outside the sane window and those lasting over a day, counted here."""
     n_min = res.config.min_visits
     names = res.space.reward_state_names()
 
@@ -68,7 +70,7 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
         return float(res.theta[names.index(f"{g} {LABELS[k]} min")])
 
     seen = {k: c.bucket_minutes[("Work", k)] >= n_min for k in range(len(LABELS))}
-    no_afk_said = False
+    no_afk_said = bounds_said = False
     for s in SENTENCE.split(res.summary):
         if m := re.fullmatch(
             r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
@@ -145,6 +147,17 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
             assert (m[1], int(m[2] or 1)) == (median_text(c.breaks), len(c.breaks)), s
             assert (m[4] is not None) == seen[0], s
             assert m[4] is None or m[4] == f"{reward('Work', 0):+.2f}", s
+        elif m := re.fullmatch(
+            r"(?:(\d+) events? dated before 1990 or after tomorrow (was|were) left out)?"
+            r"(?:(?<=out) and )?(?:(\d+) events? lasting over a day (was|were) cut to one day)?\.",
+            s,
+        ):
+            dropped, clipped = int(m[1] or 0), int(m[3] or 0)
+            assert (dropped, clipped) == bounds and dropped + clipped > 0, s
+            for n, verb in ((dropped, m[2]), (clipped, m[4])):
+                assert verb is None or verb == ("was" if n == 1 else "were"), s
+            assert not bounds_said, s
+            bounds_said = True
         elif s == RESTART:
             assert not res.space.has_breaks
         elif s == "The input has no AFK data, so all foreground time is counted as active.":
@@ -173,6 +186,7 @@ def check_summary(res: AnalysisResult, c: Counts) -> None:
         else:
             raise AssertionError(f"a sentence no check knows: {s!r}")
     assert no_afk_said == (not c.has_afk)
+    assert bounds_said == (bounds != (0, 0)), res.summary
 
 
 def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: dict) -> None:
@@ -284,6 +298,61 @@ def test_dst_month_every_sentence(tmp_path: Path) -> None:
     assert (min(c.hours), max(c.hours)) == (9, 17)
     check_summary(res, c)
     check_no_estimate_without_data(res, report, _metrics_json(res))
+
+
+def _hostile_night() -> tuple[dict[str, Any], dict[str, Any]]:
+    """The desktop night, and a copy with two window events dated 1970 and 9999 (dropped) and
+    an AFK event after the night lasting ten years (cut to a day); neither changes a minute."""
+    night = desktop_night(seed=1)
+    hostile = json.loads(json.dumps(night))
+    for b in hostile["buckets"].values():
+        if b["type"] == "currentwindow":
+            for when in ("1970-01-01T00:00:00+00:00", "9999-12-31T00:00:00+00:00"):
+                b["events"].append({**b["events"][0], "timestamp": when})
+        elif b["type"] == "afkstatus":
+            b["events"].append(
+                {
+                    "timestamp": "2025-01-19T12:00:00+00:00",
+                    "duration": 10 * 365 * 86_400.0,
+                    "data": {"status": "afk"},
+                }
+            )
+    return night, hostile
+
+
+def test_dropped_and_clipped_events_are_said_with_their_counts(tmp_path: Path) -> None:
+    import time
+
+    night, hostile = _hostile_night()
+    bounds = out_of_bounds(hostile, time.time())
+    assert bounds == (2, 1) and out_of_bounds(night, time.time()) == (0, 0)
+    res, report, metrics = _run(
+        hostile, tmp_path, app_groups_desktop(), min_days=1, timezone=BERLIN
+    )
+    c = counts_of(minutes_of(night), BERLIN, DAY_START)  # the minutes are the clean night's
+    check_summary(res, c, bounds)
+    said = "2 events dated before 1990 or after tomorrow were left out and 1 event lasting over "
+    said += "a day was cut to one day."
+    assert said in res.summary and said in report
+    assert (metrics["n_events_dropped"], metrics["n_events_clipped"]) == bounds
+    # the terminal summary and the run folder's metrics.json say the same
+    export = tmp_path / "hostile.json"
+    export.write_text(json.dumps(hostile))
+    rules = rules_file(tmp_path / "rules.json", app_groups_desktop())
+    out = tmp_path / "run"
+    cli = runner.invoke(
+        app,
+        [
+            "activity", str(export), "--rules", str(rules), "--min-days", "1", "--timezone",
+            BERLIN, "--bootstrap", "0", "--intervals", "bootstrap", "--no-progress",
+            "--out", str(out),
+        ],
+    )  # fmt: skip
+    assert cli.exit_code == 0, cli.output
+    assert said in " ".join(cli.output.split())
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert (on_disk["n_events_dropped"], on_disk["n_events_clipped"]) == bounds
+    assert said in (out / "report.md").read_text()
 
 
 def test_distinct_resamples_by_enumeration() -> None:

@@ -185,6 +185,8 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         "bootstrap_note": res.bootstrap_note,
         "all_foreground_active": res.all_foreground_active,
         "minutes_uncategorised": tl.minutes_uncategorised,
+        "n_events_dropped": tl.n_dropped,  # dated outside 1990 .. now + 1 day: left out
+        "n_events_clipped": tl.n_clipped,  # lasting over a day: cut to one day
     }
     ev = res.evidence
     if ev is not None:

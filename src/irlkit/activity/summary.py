@@ -270,9 +270,31 @@ def _other_coverage(res: AnalysisResult) -> str:
 NO_AFK = "The input has no AFK data, so all foreground time is counted as active."
 
 
+def bounds_sentence(n_dropped: int, n_clipped: int) -> str | None:
+    """What reading left out or cut (:func:`irlkit.activity.timestamps.sane_events`): events
+    dated before 1990 or more than a day ahead of now dropped, durations over a day clipped;
+    None when neither happened."""
+    parts = []
+    if n_dropped:
+        parts.append(
+            f"{_n(n_dropped, 'event')} dated before 1990 or after tomorrow "
+            f"{'was' if n_dropped == 1 else 'were'} left out"
+        )
+    if n_clipped:
+        parts.append(
+            f"{_n(n_clipped, 'event')} lasting over a day {'was' if n_clipped == 1 else 'were'} "
+            "cut to one day"
+        )
+    if not parts:
+        return None
+    text = " and ".join(parts)
+    return text[0].upper() + text[1:] + "."
+
+
 def _overview(res: AnalysisResult, ev: Evidence) -> str:
-    """How much data there is: minutes, days, sessions, switches, each group's share."""
-    sp = res.space
+    """How much data there is: minutes, days, sessions, switches, each group's share, and the
+    events reading dropped or clipped."""
+    sp, tl = res.space, res.timeline
     total = ev.n_steps * sp.step_minutes
     share = ev.steps * sp.step_minutes / max(total, 1e-9)
     return (
@@ -285,6 +307,7 @@ def _overview(res: AnalysisResult, ev: Evidence) -> str:
         )
         + "."
         + (" " + NO_AFK if res.all_foreground_active else "")
+        + (" " + bounds if (bounds := bounds_sentence(tl.n_dropped, tl.n_clipped)) else "")
     )
 
 
