@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import io
 import sys
+import tracemalloc
 import zipfile
 from pathlib import Path
 
@@ -130,20 +132,122 @@ def _npz_bytes(draw: st.DrawFn, good: bytes) -> bytes:
     return _zip({k: draw(_arrays()) for k in keys})
 
 
+#: The target: no input makes a reader allocate 1 GiB (irlkit's npz limit, NPZ_MAX_BYTES).
+_GIB = 1 << 30
+#: numpy's own advice in a message: irlkit's errors never tell a user to enable pickle.
+_NUMPY_ADVICE = ("allow_pickle", "pickle.load")
+
+
+@functools.cache
+def _bomb(good: bytes) -> bytes:
+    """The good file with ``obs`` replaced by a deflated array just over the 1 GiB limit: a
+    ~1 MB file that a reader without bounds inflates to more than 1 GiB."""
+    n = _GIB + (1 << 20)
+    arrays = dict(np.load(io.BytesIO(good), allow_pickle=False))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for k, v in arrays.items():
+            if k != "obs":
+                member = io.BytesIO()
+                np.save(member, v, allow_pickle=False)
+                zf.writestr(f"{k}.npy", member.getvalue())
+        with zf.open("obs.npy", "w", force_zip64=True) as fh:
+            np.lib.format.write_array_header_1_0(
+                fh, {"descr": "|u1", "fortran_order": False, "shape": (n,)}
+            )
+            zeros = bytes(1 << 22)
+            for _ in range(n // len(zeros)):
+                fh.write(zeros)
+            fh.write(bytes(n % len(zeros)))
+    return buf.getvalue()
+
+
+def _central_headers(raw: bytes) -> list[int]:
+    out, at = [], raw.find(b"PK\x01\x02")
+    while at >= 0:
+        out.append(at)
+        at = raw.find(b"PK\x01\x02", at + 4)
+    return out
+
+
+@st.composite
+def _hostile_npz(draw: st.DrawFn, good: bytes) -> bytes:
+    """The inputs the reader's bounds are for, each built on the good file: an object array
+    (pickled payload), a header claiming a huge shape over a few bytes, a zip entry needing a
+    newer zip version or an unknown compression method, a member cut short, a zip bomb."""
+    arrays = dict(np.load(io.BytesIO(good), allow_pickle=False))
+    kind = draw(st.sampled_from(["object", "huge", "version", "method", "short", "bomb", "npy"]))
+    key = draw(st.sampled_from(sorted(arrays)))
+    if kind == "object":
+        objs = np.empty(draw(st.integers(1, 3)), dtype=object)
+        objs[:] = [draw(st.sampled_from([{"a": 1}, None, "x", (1, 2)])) for _ in objs]
+        return _zip({**arrays, key: objs}, pickle=True)
+    if kind == "huge":
+        header = io.BytesIO()
+        shape = tuple(draw(st.lists(st.integers(1 << 10, 1 << 24), min_size=2, max_size=3)))
+        descr = draw(st.sampled_from(["<f8", "<i8", "|u1", "<c16"]))
+        np.lib.format.write_array_header_1_0(
+            header, {"descr": descr, "fortran_order": False, "shape": shape}
+        )
+        body = header.getvalue() + bytes(draw(st.integers(0, 256)))
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as zf:
+            for k, v in arrays.items():
+                member = io.BytesIO()
+                np.save(member, v, allow_pickle=False)
+                zf.writestr(f"{k}.npy", body if k == key else member.getvalue())
+        return buf.getvalue()
+    if kind in ("version", "method"):
+        raw = bytearray(good)
+        heads = _central_headers(good)
+        at = heads[draw(st.integers(0, len(heads) - 1))]
+        if kind == "version":  # "version needed to extract": zipfile knows up to 6.3
+            raw[at + 6 : at + 8] = draw(st.integers(64, 0xFFFF)).to_bytes(2, "little")
+        else:  # compression method: 0 (stored) and 8 (deflate) are what npz files use
+            method = draw(st.sampled_from([1, 2, 6, 9, 10, 19, 95, 97, 98, 99, 0xFFFF]))
+            raw[at + 10 : at + 12] = method.to_bytes(2, "little")
+        return bytes(raw)
+    if kind == "short":  # a member whose declared size is larger than its data
+        member = io.BytesIO()
+        np.save(member, arrays[key], allow_pickle=False)
+        cut = member.getvalue()[: draw(st.integers(0, len(member.getvalue()) - 1))]
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as zf:
+            for k, v in arrays.items():
+                m = io.BytesIO()
+                np.save(m, v, allow_pickle=False)
+                zf.writestr(f"{k}.npy", cut if k == key else m.getvalue())
+        return buf.getvalue()
+    if kind == "npy":  # a single .npy file named .npz
+        member = io.BytesIO()
+        np.save(member, arrays[key], allow_pickle=False)
+        return member.getvalue()
+    return _bomb(good)
+
+
 def test_the_npz_reader_raises_only_its_documented_errors(tmp_path: Path) -> None:
+    """Random, truncated, mutated and hand-made archives, and the hostile inputs the bounds are
+    for: only DatasetError, naming the file, never numpy's pickle advice, never 1 GiB."""
     good = _good_npz(tmp_path)
     path = tmp_path / "fuzz.npz"
 
     @FUZZ
-    @given(data=_npz_bytes(good))
+    @given(data=st.one_of(_npz_bytes(good), _hostile_npz(good)))
     def check(data: bytes) -> None:
         path.write_bytes(data)
+        tracemalloc.reset_peak()
         try:
             load_demonstrations(path)
         except DatasetError as exc:
             assert "fuzz.npz" in str(exc)
+            assert not any(advice in str(exc) for advice in _NUMPY_ADVICE), str(exc)
+        assert tracemalloc.get_traced_memory()[1] < _GIB  # allocated, even if never filled
 
-    check()
+    tracemalloc.start()
+    try:
+        check()
+    finally:
+        tracemalloc.stop()
 
 
 def test_an_unsupported_zip_version_is_a_dataset_error(tmp_path: Path) -> None:
