@@ -204,14 +204,28 @@ def _write(data: bytes, suffix: str) -> Path:
     return Path(fh.name)
 
 
-def json_file_target(obj: Any, garble: int) -> None:
+#: Byte sequences that are not UTF-8 but pass yajl's own check (overlong forms, surrogates,
+#: beyond U+10FFFF): they reach Python's decoder.
+NOT_UTF8 = [b"", b"\xc0\x80", b"\xc1\xbf", b"\xe0\x80\x80", b"\xed\xa0\x80", b"\xf4\x90\x80\x80"]
+
+
+def json_file_target(obj: Any, garble: int, inside: bytes) -> None:
+    """``garble``: one byte replaced; or, when ``inside`` is given, that sequence (not UTF-8)
+    put inside the first string after that place."""
     raw = json.dumps(obj).encode()
-    if garble and raw:
+    if inside and raw:
+        quote = raw.find(b'"', garble % len(raw))
+        if quote >= 0:
+            raw = raw[: quote + 1] + inside + raw[quote + 1 :]
+    elif garble and raw:
         pos = garble % len(raw)
         raw = raw[:pos] + bytes([garble % 256]) + raw[pos + 1 :]
     path = _write(raw, ".json")
     try:
         load_export(path)
+    except DOCUMENTED as exc:  # a file's error names the file
+        assert path.name in str(exc), str(exc)
+        raise
     finally:
         path.unlink()
 
@@ -224,6 +238,9 @@ def csv_target(text: str, encoding: str) -> None:
     path = _write(text.encode(encoding, "replace"), ".csv")
     try:
         read_csv_bucket(path)
+    except DOCUMENTED as exc:
+        assert path.name in str(exc), str(exc)
+        raise
     finally:
         path.unlink()
 
@@ -234,6 +251,9 @@ def rules_target(obj: Any, as_file: bool, depth: int) -> None:
         path = _write(text.encode(), ".json")
         try:
             load_rules(path)
+        except DOCUMENTED as exc:
+            assert path.name in str(exc), str(exc)
+            raise
         finally:
             path.unlink()
     else:
@@ -250,7 +270,10 @@ def timeline_target(obj: Any) -> None:
 
 #: name -> (target, the strategies of its arguments)
 TARGETS: dict[str, tuple[Callable[..., None], tuple[st.SearchStrategy[Any], ...]]] = {
-    "json-file": (json_file_target, (exports(), st.integers(0, 10_000))),
+    "json-file": (
+        json_file_target,
+        (exports(), st.integers(0, 10_000), st.sampled_from(NOT_UTF8)),
+    ),
     "json-object": (json_object_target, (exports(),)),
     "csv": (csv_target, (CSV_TEXT, st.sampled_from(["utf-8", "latin-1", "utf-16"]))),
     "rules": (rules_target, (rules_objects(), st.booleans(), st.sampled_from([0, 0, 0, 100_000]))),

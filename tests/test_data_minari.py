@@ -356,11 +356,20 @@ def test_the_minari_reader_raises_only_dataset_errors_on_tampered_metadata(root:
         lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner),
         max_leaves=6,
     )
+    # what a hostile file names to make a reader import it: gym.make("this:Foo-v0") imports the
+    # module `this`, Minari calls gym.make on env_spec when the spaces are missing
+    evil_ids = st.sampled_from(["this:Foo-v0", "this:Foo", "MountainCar-v0", "nope-v0"])
+    hostile = st.one_of(
+        evil_ids.map(lambda i: json.dumps({"id": i, "entry_point": "this:Foo", "kwargs": {}})),
+        evil_ids.map(lambda i: {**meta["irlkit"], "env_id": i}),
+        evil_ids,
+    )
+    keys = st.sampled_from(sorted({*meta, "env_spec", "eval_env_spec"}))
     target = root / "fuzz-v0"
 
     @settings(FUZZ, max_examples=80)
     @given(
-        changes=st.dictionaries(st.sampled_from(sorted(meta)), values, max_size=3),
+        changes=st.dictionaries(keys, values | hostile, max_size=3),
         drop=st.lists(st.sampled_from(sorted(meta)), max_size=2),
     )
     def check(changes: dict[str, object], drop: list[str]) -> None:
@@ -369,9 +378,11 @@ def test_the_minari_reader_raises_only_dataset_errors_on_tampered_metadata(root:
         shutil.copytree(good, target)
         tampered = {k: v for k, v in {**meta, **changes}.items() if k not in drop}
         (target / "data" / "metadata.json").write_text(json.dumps(tampered))
+        sys.modules.pop("this", None)
         try:
             load_demonstrations(target)
         except DatasetError as exc:
             assert "fuzz-v0" in str(exc)
+        assert "this" not in sys.modules, tampered  # nothing named in the data was imported
 
     check()
