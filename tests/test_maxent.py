@@ -333,23 +333,30 @@ def test_the_default_keeps_rewards_bounded_and_a_diverging_fit_is_not_converged(
     assert est.policy_[counts > 0].min() > 0  # every demonstrated action keeps probability > 0
 
 
-def test_converged_means_a_small_gradient_whatever_lbfgs_says(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+@pytest.mark.parametrize("cls", [MaxCausalEntIRL, MaxEntIRL])
+def test_converged_means_a_small_gradient_whatever_lbfgs_says(cls: type) -> None:
+    """The real optimiser, in the two cases where its own flag and the gradient disagree."""
     rng = np.random.default_rng(4)
     P = random_mdp(rng, 6, 3)
     N = 1000.0 * mce_soft_vi(P, rng.normal(size=6), 0.9).pi[:, :, None] * P.transpose(1, 0, 2)
-    real_minimize = me.minimize
-
-    def abnormal(*args, **kwargs):  # type: ignore[no-untyped-def]
-        res = real_minimize(*args, **kwargs)
-        res.success, res.message = False, "ABNORMAL_TERMINATION_IN_LNSRCH"
-        return res
-
-    monkeypatch.setattr(me, "minimize", abnormal)
-    est = MaxCausalEntIRL(l2=0.0).fit(FiniteMDP(P, 0.9), N)
-    assert est.grad_norm_ < 1e-6 and est.converged_  # at the optimum: converged
-    early = MaxCausalEntIRL(l2=0.0, max_iter=1).fit(FiniteMDP(P, 0.9), N)
+    mdp = FiniteMDP(P, 0.9)
+    best = cls(l2=0.0).fit(mdp, N)
+    assert best.converged_ and best.grad_norm_ <= best.tol
+    # Started a hair from the optimum with one iteration allowed, L-BFGS-B stops at its
+    # iteration limit (it reports failure) where the gradient is already far below tol.
+    near = best.theta_ + 1e-6 * np.random.default_rng(1).normal(size=best.theta_.shape)
+    warm = cls(l2=0.0, max_iter=1, theta0=near).fit(mdp, N)
+    assert "ITERATIONS REACHED LIMIT" in warm.message_  # L-BFGS-B's own word: not converged
+    assert warm.n_iter_ == 1 and warm.grad_norm_ < 1e-7
+    assert warm.converged_
+    # With a loose gtol, L-BFGS-B reports convergence while the gradient is still large.
+    loose = cls(l2=0.0, gtol=1e-2).fit(mdp, N)
+    assert "CONVERGENCE: NORM OF PROJECTED GRADIENT <= PGTOL" in loose.message_
+    assert loose.grad_norm_ > loose.tol
+    assert not loose.converged_
+    # One iteration from zero: both say not converged.
+    early = cls(l2=0.0, max_iter=1).fit(mdp, N)
+    assert "ITERATIONS REACHED LIMIT" in early.message_
     assert early.grad_norm_ > early.tol and not early.converged_
 
 
