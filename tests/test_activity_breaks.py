@@ -221,7 +221,11 @@ def test_new_persona_lives_in_the_break_space() -> None:
 def breaks_result():  # type: ignore[no-untyped-def]
     p = get_persona(BREAKS)
     buckets = buckets_from_json(simulate_export(p, 10, 0))
-    config = AnalysisConfig(bootstrap=2, persona=BREAKS, break_edges=BREAK_PERSONA_EDGES)
+    # bootstrap intervals: the profile ones would take four times as long and are checked on
+    # the break space by test_recovery_with_bootstrap_every_persona[needs-real-breaks]
+    config = AnalysisConfig(
+        bootstrap=2, persona=BREAKS, break_edges=BREAK_PERSONA_EDGES, intervals="bootstrap"
+    )
     return analyze_buckets(buckets, config)
 
 
@@ -347,7 +351,10 @@ def test_cli_break_edges(tmp_path: Path) -> None:
     )
     assert res.exit_code == 0, res.output
     out = tmp_path / "run"
+    # bootstrap intervals: the CLI's profile path is test_activity_cli's, the break space's
+    # profile intervals test_recovery_with_bootstrap_every_persona's
     args = ["activity", str(export), "--bootstrap", "2", "--no-progress", "--persona", BREAKS]
+    args += ["--intervals", "bootstrap"]
     res = runner.invoke(app, [*args, "--break-edges", "0,5,10,20", "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert {p.name for p in (out / "figures").iterdir()} == {

@@ -79,7 +79,10 @@ def test_recovery_on_fading_focus_30_days(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", sorted(PERSONAS))
 def test_recovery_with_bootstrap_every_persona(name: str) -> None:
     p = get_persona(name)
-    buckets = buckets_from_json(simulate_export(p, 30, 21))
+    # the break persona's space has 228 states (not 183), so each fit costs more: 15 days are
+    # enough for its checks (Spearman 0.994, every profile interval covering the truth)
+    days = 15 if p.space.break_edges is not None else 30
+    buckets = buckets_from_json(simulate_export(p, days, 21))
     config = AnalysisConfig(
         bootstrap=3, persona=name, seed=1, break_edges=p.space.break_edges
     )  # the persona's own space (needs-real-breaks carries the previous stretch)
@@ -156,7 +159,9 @@ def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_thresh
     """An independent check of the profile intervals of either likelihood: refit with one
     centred reward held at an interval end (the others free, L-BFGS-B); the best
     log-likelihood there is exactly the threshold below the maximum, and holding it beyond the
-    end costs more."""
+    end costs more. The MaxEnt variant runs on 5-minute steps (39 states, not 183) and checks
+    the first state's two ends: its likelihood is the slow one, and the check is the same on
+    any MDP the analysis builds. The MCE variant checks three states of the default space."""
     from scipy.optimize import minimize
     from scipy.stats import chi2
 
@@ -165,8 +170,11 @@ def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_thresh
 
     path = tmp_path / "ff.json"
     path.write_text(json.dumps(simulate_export(get_persona("fading-focus"), 8, 5)))
-    cfg = AnalysisConfig(bootstrap=0, method=method)
+    cfg = AnalysisConfig(
+        bootstrap=0, method=method, step_minutes=5.0 if method == "maxent" else 1.0
+    )
     res = analyze(path, cfg)
+    assert res.mdp.n_states == (39 if method == "maxent" else 183)
     assert res.config.interval_method == "profile"
     well = res.visits >= cfg.min_visits
     idx = np.flatnonzero(well)
@@ -195,12 +203,14 @@ def test_profile_interval_ends_are_where_the_profile_likelihood_meets_the_thresh
             v, g = nll(full(z))
             return v, g[k] + g[j] * w[k] / (1.0 - w[j])
 
-        r = minimize(f, np.zeros(k.sum()), jac=True, method="L-BFGS-B", options={"gtol": 1e-9})
+        # convex: any start reaches the same minimum; the unconstrained optimum is a near one
+        r = minimize(f, theta_hat[k], jac=True, method="L-BFGS-B", options={"gtol": 1e-9})
         return float(r.fun)
 
-    f0 = minimize(nll, np.zeros(res.space.n_reward_states), jac=True, method="L-BFGS-B").fun
+    best = minimize(nll, np.zeros(res.space.n_reward_states), jac=True, method="L-BFGS-B")
+    f0, theta_hat = best.fun, best.x
     q = chi2.ppf(cfg.level, 1) / 2.0
-    for j in idx[:3]:
+    for j in idx[: 3 if method == "mce" else 1]:  # MaxEnt: each refit costs 80 slow solves
         for end, out in ((res.profile_lower[j], -0.05), (res.profile_upper[j], 0.05)):
             assert held(j, end) - f0 == pytest.approx(q, abs=0.02)
             assert held(j, end + out) - f0 > q + 0.01
