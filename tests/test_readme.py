@@ -25,3 +25,37 @@ def test_from_python_block_runs_as_a_doctest() -> None:
     runner.run(test)
     result = runner.summarize(verbose=False)
     assert result.attempted >= 10 and result.failed == 0
+
+
+def _usage_lines() -> list[str]:
+    block = README.read_text().split("## The commands", 1)[1].split("```", 2)[1]
+    lines = []
+    for raw in block.strip().splitlines():
+        for part in raw.split("#", 1)[0].split(" ; "):
+            if part.strip():
+                lines.append(part.strip())
+    return lines
+
+
+def test_the_commands_block_matches_the_help() -> None:
+    """Every command of the README's "The commands" block exists and every flag it shows is in
+    that command's --help (e.g. `irlkit activity analyze`, `--overwrite` on the run commands)."""
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    lines = _usage_lines()
+    assert len(lines) >= 10
+    for line in lines:
+        words = line.split()
+        assert words[0] == "irlkit", line
+        path = []
+        for w in words[1:]:
+            if w.startswith(("[", "-")) or not re.fullmatch(r"[a-z][a-z0-9-]*(\|[a-z0-9-]+)*", w):
+                break
+            path.append(w.split("|")[0])  # mountaincar|acrobot: the first stands for both
+        result = CliRunner().invoke(app, [*path, "--help"], terminal_width=200)
+        assert result.exit_code == 0, (line, result.output)
+        shown = " ".join(result.output.replace("│", " ").split())
+        for flag in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line):
+            assert flag in shown, (line, flag)
