@@ -282,3 +282,29 @@ def test_check_free_refuses_an_out_below_a_file(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("x")
     with pytest.raises(NotADirectoryError, match=r"--out .*file/run: .*file is not a folder"):
         _io.check_free(tmp_path / "file" / "run")
+
+
+def test_replacing_dir_swaps_in_what_the_writer_built_and_leaves_nothing_on_failure(
+    tmp_path: Path,
+) -> None:
+    from irlkit._io import replacing_dir
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text('{"irlkit_version": "0"}')
+    with pytest.raises(FileExistsError, match="pass --overwrite"), replacing_dir(out):
+        pass
+    with pytest.raises(ValueError, match="writer failed"), replacing_dir(out, overwrite=True) as s:
+        with atomic_dir(s) as tmp:
+            write_json(tmp / "config.json", {"irlkit_version": "1"})
+        raise ValueError("writer failed")
+    assert (out / "config.json").read_text() == '{"irlkit_version": "0"}'
+    with pytest.raises(FileNotFoundError, match="wrote no folder"):
+        with replacing_dir(out, overwrite=True):
+            pass
+    with replacing_dir(out, overwrite=True) as stage:
+        assert stage.name == "run" and not stage.exists() and stage.parent.parent == tmp_path
+        with atomic_dir(stage) as tmp:
+            write_json(tmp / "config.json", {"irlkit_version": "2"})
+    assert '"2"' in (out / "config.json").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]

@@ -7,7 +7,9 @@ leaves the old file or the new one, whole.
 
 Replacing: ``overwrite`` replaces only what irlkit wrote. A folder is replaced only when it is
 empty or is a run folder irlkit recognises (:func:`is_irlkit_folder`); never a plain file, a
-symlink or a folder of someone else's.
+symlink or a folder of someone else's. :func:`atomic_dir` builds a folder and swaps it in;
+:func:`replacing_dir` does the same for a writer that creates the folder itself (an experiment's
+``run(config, out)``), so that every command's ``--overwrite`` follows one rule.
 """
 
 from __future__ import annotations
