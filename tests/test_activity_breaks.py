@@ -304,7 +304,8 @@ def test_first_restoring() -> None:
 def test_summary_without_breaks_says_why_not() -> None:
     p = get_persona("fading-focus")
     res = analyze_buckets(
-        buckets_from_json(simulate_export(p, 4, 1)), AnalysisConfig(bootstrap=0, persona=p.name)
+        buckets_from_json(simulate_export(p, 4, 1)),
+        AnalysisConfig(bootstrap=0, persona=p.name, intervals="bootstrap"),  # no intervals needed
     )
     assert "restarts the stretch at every switch, so it cannot tell how long a break" in (
         res.summary

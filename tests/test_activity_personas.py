@@ -248,7 +248,8 @@ def test_the_prior_does_not_grow_with_the_data() -> None:
 
 def test_progress_bars_change_nothing() -> None:
     buckets = buckets_from_json(simulate_export(get_persona("fading-focus"), 4, 1))
-    cfg = AnalysisConfig(bootstrap=2, min_bootstrap_days=2)  # 4 days: resample anyway
+    # 4 days: resample anyway; 5-minute steps (39 states): the bars are the same on any space
+    cfg = AnalysisConfig(bootstrap=2, min_bootstrap_days=2, step_minutes=5.0)
     quiet = analyze_buckets(buckets, cfg)
     shown = analyze_buckets(buckets, cfg, progress=True)
     for name in ("theta", "profile_lower", "profile_upper", "bootstrap_lower", "bootstrap_upper"):
