@@ -384,7 +384,7 @@ def test_overlay_is_drawn_and_text_rendered_once_per_change(
     assert during["flips_after"] == during["flips_before"]  # nor a redraw of the window
     assert counts["renders"] < 40
     shot = shots[0].swapaxes(0, 1)  # (height, width, 3)
-    from irlkit.data.recording import PANEL_HEIGHT, Overlay
+    from irlkit.data.recording_parts import PANEL_HEIGHT, Overlay
 
     panel, image = shot[:PANEL_HEIGHT], shot[PANEL_HEIGHT:]
     assert image.shape[:2] == (400, 600)  # MountainCar's frame under the panel

@@ -17,6 +17,7 @@ __all__ = [
     "Demonstrations",
     "Trajectory",
     "check_trajectories",
+    "demonstration_warnings",
 ]
 
 ActionSpec = gym.spaces.Space[Any] | int | None
@@ -255,3 +256,17 @@ def check_trajectories(trajectories: Sequence[Trajectory]) -> tuple[Trajectory, 
                 "but trajectories[0] does not; all or none must have rewards"
             )
     return trajs
+
+
+def demonstration_warnings(demos: Any, n_actions: int) -> list[str]:
+    """What makes a set of demonstrations useless for IRL: no episode reaches the goal, or a
+    single action held throughout. Empty when neither holds."""
+    out = []
+    if not any(t.terminated for t in demos.trajectories):
+        out.append(f"none of the {len(demos)} demonstrated episodes reaches the goal")
+    acts = np.concatenate([np.asarray(t.actions).reshape(-1) for t in demos.trajectories])
+    used = np.unique(acts)
+    if used.size <= 1:
+        which = int(used[0]) if used.size else "no"
+        out.append(f"the demonstrations hold a single action ({which}) in all {acts.size} steps")
+    return out

@@ -30,10 +30,17 @@ from typing import Any
 import numpy as np
 
 from irlkit._io import atomic_dir, check_free, write_json
+from irlkit.data.trajectory import demonstration_warnings
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.experiments.report import markdown_table
 
-__all__ = ["DEFAULT_METHOD", "METHODS", "DemoRunConfig", "run_demos"]
+__all__ = [
+    "DEFAULT_METHOD",
+    "METHODS",
+    "DemoRunConfig",
+    "demonstration_warnings",
+    "run_demos",
+]
 
 #: The methods of ``--method`` (``all`` runs each).
 METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
@@ -163,20 +170,6 @@ def _split(demos: Any, k: int) -> tuple[Any, Any | None]:
     fit = Demonstrations(demos.trajectories[: n - k], env_id=demos.env_id, metadata=demos.metadata)
     held = Demonstrations(demos.trajectories[n - k :], env_id=demos.env_id, metadata=demos.metadata)
     return fit, held
-
-
-def demonstration_warnings(demos: Any, n_actions: int) -> list[str]:
-    """What makes a set of demonstrations useless for IRL: no episode reaches the goal, or a
-    single action held throughout. Empty when neither holds."""
-    out = []
-    if not any(t.terminated for t in demos.trajectories):
-        out.append(f"none of the {len(demos)} demonstrated episodes reaches the goal")
-    acts = np.concatenate([np.asarray(t.actions).reshape(-1) for t in demos.trajectories])
-    used = np.unique(acts)
-    if used.size <= 1:
-        which = int(used[0]) if used.size else "no"
-        out.append(f"the demonstrations hold a single action ({which}) in all {acts.size} steps")
-    return out
 
 
 def run_demos(
