@@ -1,0 +1,47 @@
+"""A damaged Minari dataset that hangs libhdf5 gives a DatasetError, within a bound."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("minari")
+
+from irlkit.data import DatasetError, Trajectory, save_demonstrations
+from irlkit.data._hdf5_probe import probe_hdf5
+
+
+def test_probe_passes_a_valid_dataset(tmp_path: Path) -> None:
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    folder = save_demonstrations(tmp_path / "good-v0", [traj, traj], env_id=None)
+    probe_hdf5(folder / "data" / "main_data.hdf5")  # no error
+
+
+def test_probe_reports_its_time_limit(tmp_path: Path) -> None:
+    path = tmp_path / "x.hdf5"
+    path.write_bytes(b"")
+    with pytest.raises(DatasetError, match=r"x\.hdf5 did not finish within 0\.001 s: the HDF5"):
+        probe_hdf5(path, seconds=0.001)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="a POSIX shell stands in for the child")
+def test_probe_reports_a_crashing_reader(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A child killed by a signal (libhdf5 aborting on a damaged file) is a DatasetError too."""
+    crash = tmp_path / "crash.sh"
+    crash.write_text("#!/bin/sh\necho 'H5 assertion failed' >&2\nkill -SEGV $$\n")
+    crash.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(crash))
+    path = tmp_path / "x.hdf5"
+    path.write_bytes(b"")
+    with pytest.raises(DatasetError, match=r"x\.hdf5 crashed the reader \(signal SIGSEGV: H5 "):
+        probe_hdf5(path)
+
+
+def test_probe_ignores_python_errors(tmp_path: Path) -> None:
+    """Not HDF5 at all: the child's h5py error is left to the caller's own read."""
+    path = tmp_path / "x.hdf5"
+    path.write_bytes(b"not hdf5")
+    probe_hdf5(path)
