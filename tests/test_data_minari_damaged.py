@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -11,7 +13,47 @@ import pytest
 pytest.importorskip("minari")
 
 from irlkit.data import DatasetError, Trajectory, save_demonstrations
-from irlkit.data._hdf5_probe import probe_hdf5
+from irlkit.data._hdf5_probe import PROBE_SECONDS, probe_hdf5
+
+FIXTURE = Path(__file__).parent / "fixtures" / "minari-hang-v0"
+
+# The read runs in its own process under this bound, so a regression (a hang in libhdf5's C
+# code, which no signal in the same process can interrupt) fails the test instead of the suite.
+BOUND_SECONDS = PROBE_SECONDS + 60
+
+LOAD = """
+import sys, warnings
+from pathlib import Path
+warnings.simplefilter("ignore")
+from irlkit.data import DatasetError, load_demonstrations
+try:
+    load_demonstrations(Path(sys.argv[1]))
+except DatasetError as exc:
+    print("DatasetError:", exc)
+else:
+    print("loaded")
+"""
+
+
+def test_hanging_hdf5_gives_dataset_error_within_bound(tmp_path: Path) -> None:
+    folder = tmp_path / "minari-hang-v0"
+    shutil.copytree(FIXTURE, folder)
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", LOAD, str(folder)],
+            capture_output=True,
+            text=True,
+            timeout=BOUND_SECONDS,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"reading the damaged dataset did not end within {BOUND_SECONDS:g} s")
+    assert proc.returncode == 0, proc.stderr
+    data_file = folder / "data" / "main_data.hdf5"
+    assert proc.stdout.strip() == (
+        f"DatasetError: reading {data_file} did not finish within {PROBE_SECONDS:g} s: "
+        "the HDF5 file is damaged"
+    )
 
 
 def test_probe_passes_a_valid_dataset(tmp_path: Path) -> None:

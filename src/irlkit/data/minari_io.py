@@ -30,6 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from irlkit.data._hdf5_probe import probe_hdf5
 from irlkit.data.trajectory import (
     DatasetError,
     Demonstrations,
@@ -280,7 +281,9 @@ def load_minari(
     """Read a Minari dataset: by ``dataset_id`` (under ``root``, default Minari's) or ``folder``.
 
     Raises ``FileNotFoundError`` when there is no dataset there and `DatasetError` naming the file
-    when it cannot be read or holds something irlkit cannot represent.
+    when it cannot be read or holds something irlkit cannot represent. The HDF5 file is first read
+    in a child process (`irlkit.data._hdf5_probe.probe_hdf5`, killed after ``PROBE_SECONDS``), so
+    a damaged file that would hang or crash libhdf5 gives a `DatasetError` instead.
     """
     minari = import_minari()
     if folder is None:
@@ -292,6 +295,8 @@ def load_minari(
     if not data_file.is_file():
         raise FileNotFoundError(f"{folder}: no Minari dataset (missing {data_file})")
     _check_metadata(folder / "data" / "metadata.json")
+    # A damaged HDF5 file can hang libhdf5 in C code: read it first in a child with a time limit.
+    probe_hdf5(data_file)
     try:
         if dataset_id is not None and root is None:
             dataset = minari.load_dataset(dataset_id)
