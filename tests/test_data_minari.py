@@ -373,9 +373,8 @@ def test_the_minari_reader_raises_only_dataset_errors_on_tampered_metadata(root:
         drop=st.lists(st.sampled_from(sorted(meta)), max_size=2),
     )
     def check(changes: dict[str, object], drop: list[str]) -> None:
-        if target.exists():
-            shutil.rmtree(target)
-        shutil.copytree(good, target)
+        # only metadata.json is tampered with: the data file stays the one copied below (a
+        # reader that wrote to it would be caught by the byte comparison after the examples)
         tampered = {k: v for k, v in {**meta, **changes}.items() if k not in drop}
         (target / "data" / "metadata.json").write_text(json.dumps(tampered))
         sys.modules.pop("this", None)
@@ -385,4 +384,9 @@ def test_the_minari_reader_raises_only_dataset_errors_on_tampered_metadata(root:
             assert "fuzz-v0" in str(exc)
         assert "this" not in sys.modules, tampered  # nothing named in the data was imported
 
+    if target.exists():
+        shutil.rmtree(target)
+    shutil.copytree(good, target)
     check()
+    data = (good / "data" / "main_data.hdf5").read_bytes()
+    assert (target / "data" / "main_data.hdf5").read_bytes() == data

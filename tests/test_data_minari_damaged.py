@@ -87,3 +87,33 @@ def test_probe_ignores_python_errors(tmp_path: Path) -> None:
     path = tmp_path / "x.hdf5"
     path.write_bytes(b"not hdf5")
     probe_hdf5(path)
+
+
+def test_an_unchanged_file_that_passed_is_not_probed_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import os
+
+    from irlkit.data import _hdf5_probe
+
+    calls: list[list[str]] = []
+    real = subprocess.run
+
+    def counting(cmd: list[str], **kw: object) -> subprocess.CompletedProcess[bytes]:
+        calls.append(cmd)
+        return real(cmd, **kw)  # type: ignore[call-overload, no-any-return]
+
+    monkeypatch.setattr(_hdf5_probe.subprocess, "run", counting)
+    traj = Trajectory(np.arange(8.0).reshape(4, 2), np.array([0, 1, 2]), terminated=True)
+    folder = save_demonstrations(tmp_path / "good-v0", [traj], env_id=None)
+    path = folder / "data" / "main_data.hdf5"
+    probe_hdf5(path)
+    probe_hdf5(path)
+    assert len(calls) == 1  # the second load of the unchanged file is not probed
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # as a rewrite moves it
+    probe_hdf5(path)
+    assert len(calls) == 2
+    shutil.copy(path, tmp_path / "copy.hdf5")
+    probe_hdf5(tmp_path / "copy.hdf5")  # another file: probed
+    assert len(calls) == 3

@@ -9,6 +9,11 @@ string dataset whole, and the first element of every other dataset. The child is
 :data:`PROBE_SECONDS`; a timeout or a crash of the child becomes a `DatasetError` naming the file.
 Python exceptions in the child are ignored (the caller's own read reports them with its usual
 message): the probe only guards against what the caller could not survive.
+
+Starting the child costs about half a second (mostly importing h5py), so a file that passed is
+remembered for the life of the process by its identity and state (device, inode, size, and
+modification and change times in nanoseconds): loading the same unchanged file again is not
+probed again, and any write to it (which moves its times) makes the next load probe it anew.
 """
 
 from __future__ import annotations
@@ -25,11 +30,26 @@ __all__ = ["PROBE_SECONDS", "probe_hdf5"]
 
 #: Time limit of the child that reads an HDF5 file first, in seconds.
 PROBE_SECONDS = 5.0
+#: How many passed files are remembered (the oldest is forgotten first).
+_MAX_PASSED = 256
+_passed: dict[tuple[Any, ...], None] = {}
+
+
+def _identity(path: Path) -> tuple[Any, ...] | None:
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (str(path.resolve()), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
 
 def probe_hdf5(path: Path, *, seconds: float = PROBE_SECONDS) -> None:
     """Read ``path`` in a child process killed after ``seconds``; `DatasetError` if it hangs or
-    crashes (libhdf5 aborting or segfaulting on a damaged file)."""
+    crashes (libhdf5 aborting or segfaulting on a damaged file). An unchanged file that passed
+    before in this process is not read again (module docstring)."""
+    key = _identity(path)
+    if key is not None and key in _passed:
+        return
     cmd = [sys.executable, "-m", "irlkit.data._hdf5_probe", str(path)]
     try:
         proc = subprocess.run(cmd, capture_output=True, timeout=seconds, check=False)
@@ -46,6 +66,10 @@ def probe_hdf5(path: Path, *, seconds: float = PROBE_SECONDS) -> None:
             + (f": {tail[0]}" if tail else "")
             + "): the HDF5 file is damaged"
         )
+    if key is not None:
+        _passed[key] = None
+        while len(_passed) > _MAX_PASSED:
+            del _passed[next(iter(_passed))]
 
 
 def _read(obj: Any) -> None:
