@@ -144,3 +144,16 @@ def test_the_variable_selects_the_numpy_reference(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setenv(ENV_VAR, "numba")
     with pytest.raises(AssertionError, match="compiled kernel ran"):
         Acrobot().step(states, rng.integers(0, 3, len(states)))
+
+
+def test_thread_count_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    from irlkit._compiled import THREADS_VAR, thread_count
+
+    monkeypatch.setenv(THREADS_VAR, "3")
+    assert thread_count() == 3
+    for bad in ("0", "-2", "two"):
+        monkeypatch.setenv(THREADS_VAR, bad)
+        with pytest.raises(ValueError, match=THREADS_VAR):
+            thread_count()
+    monkeypatch.delenv(THREADS_VAR)
+    assert 1 <= thread_count() <= 8

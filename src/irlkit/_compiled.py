@@ -10,6 +10,10 @@ and the tests check that both give identical results. Which one runs is decided 
 
 Kernels are compiled on first use and cached on disk (``cache=True``), so a fresh checkout pays
 the compilation (a few seconds) once.
+
+Kernels that release the GIL run large batches in several threads: as many as the CPUs this
+process may use (at most 8), or ``$IRLKIT_THREADS`` (:func:`thread_count`). Rows are independent,
+so results do not depend on the number of threads.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ Backend = Literal["numba", "numpy"]
 
 #: Environment variable that selects the kernels when a call does not.
 ENV_VAR = "IRLKIT_KERNELS"
+#: Environment variable that sets the number of threads of the threaded kernels.
+THREADS_VAR = "IRLKIT_THREADS"
 BACKENDS: tuple[Backend, ...] = ("numba", "numpy")
 
 
@@ -38,3 +44,22 @@ def resolve_backend(backend: str | None = None) -> Backend:
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     return "numba" if backend == "numba" else "numpy"
+
+
+def thread_count() -> int:
+    """Threads for kernels that release the GIL: ``$IRLKIT_THREADS`` if set (a positive
+    integer), else the CPUs this process may use, at most 8."""
+    value = os.environ.get(THREADS_VAR, "").strip()
+    if value:
+        try:
+            n = int(value)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ValueError(f"{THREADS_VAR}={os.environ[THREADS_VAR]!r} is not a positive integer")
+        return n
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 8))

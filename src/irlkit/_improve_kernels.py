@@ -7,13 +7,13 @@ it runs its numpy loop, the reference.
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 from numba import njit, typed, types
 
+from irlkit._compiled import thread_count
 from irlkit._planning_kernels import (
     ACROBOT,
     MOUNTAINCAR,
@@ -86,14 +86,6 @@ _KEY = types.UniTuple(types.int64, 4)
 Tables = tuple[Any, Any, Any, Any, int]
 #: Fewest rows per thread of :meth:`RaceMemo.feature_sums`.
 _ROWS_PER_THREAD = 32
-
-
-def _default_threads() -> int:
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, 8))
 
 
 def _table() -> Any:
@@ -332,7 +324,7 @@ class RaceMemo:
 
     def __init__(self, limit: int = 200_000, threads: int | None = None) -> None:
         self.limit = int(limit)
-        self.threads = _default_threads() if threads is None else max(1, int(threads))
+        self.threads = thread_count() if threads is None else max(1, int(threads))
         self._actions: list[Any] = [_table(), _table()]
         self._finish: list[Any] = [_table(), _table()]
         self._workers: list[tuple[Any, Any, Any, Any]] = []

@@ -16,7 +16,6 @@ Re-planning under a new reward reuses the model. Periodic dimensions (angles) wr
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -25,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from irlkit._compiled import resolve_backend
+from irlkit._compiled import resolve_backend, thread_count
 from irlkit._progress import ProgressBar
 from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
 
@@ -387,11 +386,7 @@ def plan_many(
     :func:`irlkit._planning_kernels.value_sweep_kernel`, which releases the GIL, so the rewards
     are spread over the CPUs this process may use; with the numpy kernels they run one by one.
     """
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    n = min(len(rewards), cpus)
+    n = min(len(rewards), thread_count())
     if n <= 1 or resolve_backend() != "numba":
         return [plan(model, r, gamma, tol, max_iterations) for r in rewards]
     from concurrent.futures import ThreadPoolExecutor
