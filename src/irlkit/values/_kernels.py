@@ -1,0 +1,247 @@
+"""Compiled rollouts to termination of a planner's policy, with the reward bases summed inside.
+
+:func:`irlkit.values.discounted_feature_sums` calls :func:`planner_feature_sums` first; it
+applies when the policy is a :class:`~irlkit.planning.GridPolicy` on MountainCar or Acrobot (all
+with the numba backend, see :mod:`irlkit._compiled`) and the bases are a
+:class:`~irlkit.features.GaussianGrid`, a :class:`~irlkit.features.StepGrid`, or
+:class:`~irlkit.rewards.ProjectedRewards` over a step grid. Elsewhere (and where it refuses, see
+below) the numpy loop of :func:`~irlkit.values.discounted_feature_sums` runs, the reference.
+
+The kernel (:func:`planner_sums_kernel`) runs one trajectory after another, each to its
+termination or the horizon, with the reference's arithmetic in its order: the interpolated
+policy of :func:`irlkit._planning_kernels.grid_q_kernel`, the env steps of the batched
+simulators, ``gamma**t`` by repeated products and ``acc += phi * gamma**t`` step by step. The
+Gaussians are :meth:`GaussianGrid.__call__`'s formula (``(x - c)**2 * (-0.5 / sigma**2)``,
+floored at -700, ``exp``, the per-dimension factors multiplied in C order); a basis whose
+exponent is at the floor is not exponentiated (its value, ``exp(-700)``, is the same). So the
+sums equal the reference's bit for bit wherever the compiled ``exp`` gives numpy's bits (it does
+on the machines tested; elsewhere within an ulp per step). Rows are independent: large batches
+are split into contiguous slices run in threads (:func:`irlkit._compiled.thread_count`), and a
+row's sums do not depend on the split.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from irlkit._improve_kernels import _cell, _race_code, step_grid_rewards
+from irlkit._planning_kernels import GridArgs, _q_row, _step_row, scratch
+from irlkit.features.base import _MIN_EXPONENT
+
+#: Feature codes of :func:`planner_sums_kernel`.
+GAUSSIAN = 0
+STEPS = 1
+#: Fewest rows per thread of :func:`planner_feature_sums`.
+ROWS_PER_THREAD = 64
+#: Slices per thread (finer slices balance trajectories of unequal lengths).
+SLICES_PER_THREAD = 4
+
+
+@njit(cache=True, nogil=True)
+def _factors(
+    x: float, centers: np.ndarray, c: float, floor: float, z: np.ndarray, f: np.ndarray
+) -> None:
+    """``f[i] = exp(max((x - centers[i])**2 * c, -700))`` (``floor = exp(-700)``), ``z`` scratch.
+
+    The exponents first, then the exps only where they are above the floor: a branch around
+    each exp in one loop mispredicts at the edges of the bump and costs more than it saves."""
+    n = centers.shape[0]
+    for i in range(n):
+        u = x - centers[i]
+        u *= u
+        u *= c
+        z[i] = u
+        f[i] = floor
+    for i in range(n):
+        if z[i] > _MIN_EXPONENT:
+            f[i] = math.exp(z[i])
+
+
+@njit(cache=True, nogil=True)
+def _gaussians(
+    s: np.ndarray,
+    dims: np.ndarray,
+    centers: np.ndarray,
+    offsets: np.ndarray,
+    coef: np.ndarray,
+    floor: float,
+    z: np.ndarray,
+    fac: np.ndarray,
+    phi: np.ndarray,
+) -> None:
+    """:meth:`irlkit.features.GaussianGrid.__call__` at the one state ``s`` into ``phi (d,)``.
+
+    ``centers`` holds every dimension's centres one after another (``offsets`` delimit them),
+    ``coef[j] = -0.5 / sigma[j]**2``, ``floor = exp(-700)``; ``z`` and ``fac`` are scratch."""
+    size = offsets[1]
+    # the first dimension's factors straight into phi (all of it for one dimension)
+    _factors(s[dims[0]], centers[:size], coef[0], floor, z, phi)
+    for j in range(1, dims.shape[0]):
+        lo = offsets[j]
+        nj = offsets[j + 1] - lo
+        _factors(s[dims[j]], centers[lo : lo + nj], coef[j], floor, z, fac)
+        # phi[p * nj + i] = phi[p] * fac[i] (numpy's outer product, C order), in place from
+        # the end: every write lands at or after the entry it reads
+        for p in range(size - 1, -1, -1):
+            v = phi[p]
+            for i in range(nj - 1, -1, -1):
+                phi[p * nj + i] = v * fac[i]
+        size *= nj
+
+
+@njit(cache=True, nogil=True)
+def planner_sums_kernel(
+    code: int,
+    states: np.ndarray,
+    live: np.ndarray,
+    horizon: int,
+    gamma: float,
+    two: float,
+    grid: GridArgs,
+    kind: int,
+    gdims: np.ndarray,
+    centers: np.ndarray,
+    coffsets: np.ndarray,
+    coef: np.ndarray,
+    cdims: np.ndarray,
+    edges: np.ndarray,
+    eoffsets: np.ndarray,
+    negsum: np.ndarray,
+    W: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """:func:`irlkit.values.discounted_feature_sums` of the planner's policy ``grid`` (see
+    :func:`irlkit._planning_kernels.grid_kernel_args`) on the env ``code``: one trajectory per
+    live row of ``states (M, n)`` into ``out (M, d)`` (zeros from the caller).
+
+    ``kind`` is :data:`GAUSSIAN` (``gdims, centers, coffsets, coef`` as in :func:`_gaussians`)
+    or :data:`STEPS` (the rewards ``negsum[k] + W[cell(s), k]``, ``negsum[k]`` outside the grid,
+    as :func:`irlkit._improve_kernels.step_grid_rewards` gives them). Returns -1, or the first
+    row whose steps produced an angle too far out to wrap (``two`` must be 2.0)."""
+    n = states.shape[1]
+    d = out.shape[1]
+    work = scratch(n)
+    qrow = np.empty(grid[5].shape[1])
+    cur = np.empty(n)
+    phi = np.empty(d)
+    fac = np.empty(max(1, centers.shape[0]))
+    z = np.empty(max(1, centers.shape[0]))
+    floor = math.exp(_MIN_EXPONENT)
+    for j in range(states.shape[0]):
+        if not live[j]:
+            continue
+        for i in range(n):
+            cur[i] = states[j, i]
+        acc = out[j]
+        weight = 1.0
+        for t in range(horizon):
+            if kind == GAUSSIAN:
+                _gaussians(cur, gdims, centers, coffsets, coef, floor, z, fac, phi)
+                for k in range(d):
+                    acc[k] += phi[k] * weight
+            else:
+                c = _cell(cur, cdims, edges, eoffsets)
+                if c >= 0:
+                    for k in range(d):
+                        acc[k] += (negsum[k] + W[c, k]) * weight
+                else:
+                    for k in range(d):
+                        acc[k] += negsum[k] * weight
+            if t == horizon - 1:
+                break
+            a = _q_row(cur, grid, work, qrow)
+            done, ok = _step_row(code, cur, a, two)
+            if not ok:
+                return j
+            weight *= gamma
+            if done:
+                break
+    return -1
+
+
+def _feature_args(features: Any, n: int) -> tuple[int, tuple[np.ndarray, ...], int] | None:
+    """``(kind, the kernel's nine feature arrays, d)`` of ``features`` on ``n``-dimensional
+    states, or None for a feature map the kernel does not know."""
+    from irlkit.features import GaussianGrid
+
+    empty_f, empty_i = np.zeros(0), np.zeros(0, dtype=np.int64)
+    if type(features) is GaussianGrid:
+        dims = np.asarray(features.dims, dtype=np.int64)
+        if dims.min() < 0 or dims.max() >= n:
+            return None  # the reference path reports the bad dimension
+        centers = np.concatenate([np.asarray(c, dtype=np.float64) for c in features.centers])
+        lens = [len(c) for c in features.centers]
+        coffsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+        # the reference's coefficient, computed as it computes it (a Python float)
+        coef = np.array([-0.5 / (s * s) for s in features.sigma], dtype=np.float64)
+        arrays = (dims, centers, coffsets, coef, empty_i, empty_f, empty_i, empty_f)
+        return GAUSSIAN, (*arrays, np.zeros((0, 0))), features.n_features
+    steps = step_grid_rewards(features)
+    if steps is None:
+        return None
+    cdims, edges, eoffsets, negsum, W = steps
+    if cdims.min() < 0 or cdims.max() >= n:
+        return None
+    arrays = (empty_i, empty_f, empty_i, empty_f, cdims, edges, eoffsets, negsum)
+    return STEPS, (*arrays, W), W.shape[1]
+
+
+def planner_feature_sums(
+    env: Any,
+    policy: Any,
+    features: Any,
+    states: np.ndarray,
+    *,
+    gamma: float,
+    horizon: int,
+    live: np.ndarray | None,
+    threads: int | None = None,
+) -> np.ndarray | None:
+    """:func:`irlkit.values.discounted_feature_sums` by :func:`planner_sums_kernel`, or None
+    where it does not apply (another policy, env, feature map or backend, non-finite states) or
+    a step refused (the reference path then raises the env's error).
+
+    ``threads`` defaults to :func:`irlkit._compiled.thread_count`; batches of fewer than
+    :data:`ROWS_PER_THREAD` rows per thread use fewer threads."""
+    from irlkit._compiled import thread_count
+
+    code = _race_code(env, policy)
+    if code is None:
+        return None
+    x = np.ascontiguousarray(states, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != env.state_dim or not np.all(np.isfinite(x)):
+        return None
+    spec = _feature_args(features, x.shape[1])
+    if spec is None:
+        return None
+    kind, arrays, d = spec
+    M = x.shape[0]
+    alive = np.ones(M, dtype=np.bool_) if live is None else np.asarray(live, dtype=np.bool_)
+    if alive.shape != (M,):
+        return None
+    out = np.zeros((M, d))
+    args = policy.kernel_args()
+    n_threads = thread_count() if threads is None else max(1, int(threads))
+    n = max(1, min(n_threads, M // ROWS_PER_THREAD))
+
+    def run(lo: int, hi: int) -> int:
+        bad = planner_sums_kernel(  # type: ignore[call-arg]
+            code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), 2.0, args, kind,
+            *arrays, out[lo:hi],
+        )  # fmt: skip
+        return int(bad)
+
+    if n == 1:
+        return None if run(0, M) >= 0 else out
+    # The kernel releases the GIL: contiguous slices in threads, several per thread so that
+    # slices of long trajectories do not leave the other threads idle.
+    k = n * SLICES_PER_THREAD
+    cuts = [i * M // k for i in range(k + 1)]
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        refused = list(pool.map(run, cuts[:-1], cuts[1:]))
+    return None if max(refused) >= 0 else out

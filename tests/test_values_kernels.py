@@ -1,0 +1,175 @@
+"""The compiled rollouts of a planner's policy (``irlkit.values._kernels``) against numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from irlkit.envs import Acrobot, MountainCar
+from irlkit.features import GaussianGrid, StepGrid, TileCoding
+from irlkit.planning import GridModel, GridPolicy, plan
+from irlkit.rewards import ProjectedRewards
+from irlkit.values import discounted_feature_sums, rollout_values, successor_values
+from irlkit.values._kernels import planner_feature_sums
+
+
+@pytest.fixture(scope="module")
+def planners() -> dict[str, GridPolicy]:
+    mc = plan(GridModel.build(MountainCar(backend="numpy"), (40, 40)), "task", gamma=0.99)
+    acro = plan(
+        GridModel.build(
+            Acrobot(backend="numpy"),
+            (7, 7, 7, 7),
+            low=(-np.pi, -np.pi, -8, -16),
+            high=(np.pi, np.pi, 8, 16),
+        ),
+        "task",
+        gamma=0.99,
+    )
+    return {"mountaincar": mc.policy, "acrobot": acro.policy}
+
+
+def _setting(
+    name: str, planners: dict[str, GridPolicy]
+) -> tuple[type[MountainCar] | type[Acrobot], GridPolicy, GridPolicy, np.ndarray, list[object]]:
+    policy = planners[name]
+    fast = GridPolicy(policy.grid, policy.q, backend="numba")
+    ref = GridPolicy(policy.grid, policy.q, backend="numpy")
+    rng = np.random.default_rng(7)
+    if name == "mountaincar":
+        env_type: type[MountainCar] | type[Acrobot] = MountainCar
+        env = MountainCar()
+        states = rng.uniform(env.state_low, env.state_high, (150, 2))
+        steps = StepGrid.from_width(-1.2, 0.6, 0.2)
+        features: list[object] = [
+            GaussianGrid.from_bounds(-1.2, 0.6, 26),  # NR00's 26 over position
+            GaussianGrid.from_bounds((-1.2, -0.07), (0.6, 0.07), (4, 3), dims=(0, 1)),
+            GaussianGrid.from_bounds((-0.07, -1.2), (0.07, 0.6), (3, 5), dims=(1, 0)),
+        ]
+    else:
+        env_type = Acrobot
+        env = Acrobot()
+        states = np.concatenate(
+            [env.reset(rng, 40), rng.uniform(env.state_low, env.state_high, (40, 4))]
+        )
+        steps = StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), 5, dims=(0, 1))
+        features = [
+            GaussianGrid.from_bounds((-np.pi, -4.0), (np.pi, 4.0), (3, 4), dims=(0, 2)),
+            # a narrow width: most exponents are at the floor
+            GaussianGrid.from_bounds(-np.pi, np.pi, 9, dims=(1,), sigma=0.01),
+        ]
+    features += [steps, ProjectedRewards(steps, rng.normal(size=(3, steps.n_features)))]
+    return env_type, fast, ref, states, features
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_compiled_planner_rollouts_equal_the_numpy_loop(
+    name: str, planners: dict[str, GridPolicy]
+) -> None:
+    """Gaussian, step-grid and projected bases, live and terminal rows, short horizons that cut
+    every trajectory and long ones that let them terminate: the compiled sums are the reference
+    loop's (bit for bit for step grids; Gaussians to 1e-12 relative, as the compiled exp may
+    differ from numpy's by an ulp on some machines)."""
+    env_type, fast, ref, states, features = _setting(name, planners)
+    env, env_ref = env_type(backend="numba"), env_type(backend="numpy")
+    live = np.random.default_rng(8).random(len(states)) < 0.8
+    for phi in features:
+        for horizon in (1, 7, 400):
+            got = planner_feature_sums(
+                env, fast, phi, states, gamma=0.98, horizon=horizon, live=live
+            )
+            assert got is not None  # the kernel ran, not the fallback
+            want = discounted_feature_sums(
+                env_ref, ref, phi, states, gamma=0.98, horizon=horizon, live=live
+            )
+            assert got.shape == want.shape == (len(states), phi.n_features)  # type: ignore[attr-defined]
+            assert np.all(got[~live] == 0)
+            if isinstance(phi, GaussianGrid):
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+            else:
+                assert np.array_equal(got, want)
+            # and through the public entry point
+            via = discounted_feature_sums(
+                env, fast, phi, states, gamma=0.98, horizon=horizon, live=live
+            )
+            assert np.array_equal(via, got)
+    # the step grid's features sum to -(cells - 1) on every step: the sums count the steps,
+    # which show trajectories ended by termination and by the horizon
+    steps = features[-2]
+    sums = planner_feature_sums(env, fast, steps, states, gamma=1.0, horizon=400, live=None)
+    assert sums is not None
+    lengths = -sums.sum(axis=1) / (steps.n_features - 1)  # type: ignore[attr-defined]
+    assert np.array_equal(lengths, np.round(lengths)) and lengths.max() <= 400
+    if name == "mountaincar":
+        assert lengths.max() < 400 and lengths.min() >= 1
+
+
+@pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
+def test_successor_and_rollout_values_of_a_planner_equal_numpy(
+    name: str, planners: dict[str, GridPolicy]
+) -> None:
+    env_type, fast, ref, states, features = _setting(name, planners)
+    env, env_ref = env_type(backend="numba"), env_type(backend="numpy")
+    for phi in (features[0], features[-1]):
+        a = successor_values(env, fast, phi, states[:60], gamma=0.99)
+        b = successor_values(env_ref, ref, phi, states[:60], gamma=0.99)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
+        a = rollout_values(env, fast, phi, states, gamma=0.97, horizon=300)
+        b = rollout_values(env_ref, ref, phi, states, gamma=0.97, horizon=300)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
+
+
+def test_results_do_not_depend_on_the_thread_count(planners: dict[str, GridPolicy]) -> None:
+    env_type, fast, _, _, features = _setting("mountaincar", planners)
+    env = env_type()
+    states = np.random.default_rng(9).uniform(env.state_low, env.state_high, (1000, 2))
+    for phi in (features[0], features[-1]):
+        one = planner_feature_sums(env, fast, phi, states, gamma=0.99, horizon=500, live=None)
+        assert one is not None
+        for threads in (1, 2, 3, 8):
+            many = planner_feature_sums(
+                env, fast, phi, states, gamma=0.99, horizon=500, live=None, threads=threads
+            )
+            assert many is not None and np.array_equal(many, one)
+
+
+def test_the_numpy_loop_runs_where_the_kernel_does_not_apply(
+    planners: dict[str, GridPolicy],
+) -> None:
+    env_type, fast, ref, states, features = _setting("mountaincar", planners)
+    env = env_type()
+    rbf = features[0]
+
+    def call(e: object, p: object, f: object, x: np.ndarray = states) -> np.ndarray | None:
+        return planner_feature_sums(e, p, f, x, gamma=0.99, horizon=9, live=None)
+
+    assert call(env, fast, rbf) is not None
+    assert call(env, ref, rbf) is None  # numpy-backend policy
+    assert call(env_type(backend="numpy"), fast, rbf) is None  # numpy-backend env
+    assert call(env, lambda s: np.zeros(len(s), dtype=np.int64), rbf) is None  # not a planner
+    tiles = TileCoding.from_bounds((-1.2, -0.07), (0.6, 0.07), 4, 2, dims=(0, 1))
+    assert call(env, fast, tiles) is None  # a feature map the kernel does not know
+    bad = states.copy()
+    bad[3, 0] = np.nan
+    assert call(env, fast, rbf, bad) is None  # the reference reports non-finite states
+    # the public entry point then gives the reference's result
+    got = discounted_feature_sums(env, fast, tiles, states, gamma=0.99, horizon=9)
+    want = discounted_feature_sums(
+        env_type(backend="numpy"), ref, tiles, states, gamma=0.99, horizon=9
+    )
+    assert np.array_equal(got, want)
+
+
+def test_kernel_selection_follows_irlkit_kernels(
+    planners: dict[str, GridPolicy], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    policy = planners["mountaincar"]
+    env = MountainCar()
+    states = np.random.default_rng(10).uniform(env.state_low, env.state_high, (5, 2))
+    rbf = GaussianGrid.from_bounds(-1.2, 0.6, 5)
+    monkeypatch.setenv("IRLKIT_KERNELS", "numpy")
+    assert planner_feature_sums(env, policy, rbf, states, gamma=0.9, horizon=5, live=None) is None
+    monkeypatch.setenv("IRLKIT_KERNELS", "numba")
+    assert (
+        planner_feature_sums(env, policy, rbf, states, gamma=0.9, horizon=5, live=None) is not None
+    )
