@@ -22,9 +22,16 @@ more than the step itself (the interpolated planner about 300 us, the Gaussians 
 against about 25 us for the step). The first pass's time is reported too
 (``reference_with_policy_seconds_per_state``), as is the machine's load average.
 
-Times are CPU seconds of the process (``time.process_time``; all threads), which other processes
-on a shared machine disturb much less than wall-clock time; wall-clock ones are reported too
-(``*_wall``). irlkit's compiled step and policy are loaded before the clock starts.
+irlkit's rollouts run in threads (:func:`irlkit._compiled.thread_count`: the CPUs this process
+may use, at most 8, or ``$IRLKIT_THREADS``), so its time is wall-clock seconds
+(``values_seconds``, ``time.perf_counter``), and ``values_ratio`` is the baseline's CPU seconds
+(``time.process_time``; one thread, so on a quiet machine its CPU and wall-clock times agree, and
+on a loaded one its CPU time is the smaller) over irlkit's wall-clock seconds. irlkit's
+one-thread CPU seconds (``$IRLKIT_THREADS=1`` for that call) and their ratio are reported too
+(``values_seconds_one_thread_cpu``, ``values_ratio_one_thread_cpu``), as are the threaded run's
+CPU seconds and both sides' wall-clock ratio (``values_ratio_wall``). Each side is timed
+``--repeat`` times and its fastest time is taken (the same for both). irlkit's compiled step,
+policy and rollout kernels are loaded before the clock starts.
 
     python benchmarks/bench_values.py               # human-readable
     python benchmarks/bench_values.py --json        # one JSON object: values_ratio, values_seconds
@@ -34,14 +41,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from irlkit._compiled import THREADS_VAR, thread_count
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.features import GaussianGrid
 from irlkit.policies import MountainCarEnergyPolicy
@@ -141,7 +152,23 @@ def replay_gymnasium(
     )
 
 
-def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str, Any]:
+@contextmanager
+def _threads(n: int) -> Iterator[None]:
+    """``$IRLKIT_THREADS = n`` for the block (:func:`irlkit._compiled.thread_count` reads it)."""
+    old = os.environ.get(THREADS_VAR)
+    os.environ[THREADS_VAR] = str(n)
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[THREADS_VAR]
+        else:
+            os.environ[THREADS_VAR] = old
+
+
+def run(
+    n_states: int, subsample: int, expert_kind: str, seed: int, repeat: int = 3
+) -> dict[str, Any]:
     env = MountainCar()
     features = GaussianGrid.from_bounds(-1.2, 0.6, 26)
     policy, expert_name, build_seconds = make_expert(expert_kind, env)
@@ -149,28 +176,49 @@ def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str,
     states = rng.uniform(env.state_low, env.state_high, size=(n_states, 2))
     horizon = horizon_for(GAMMA, EPS, features.max_abs)
 
-    # load the compiled step and policy kernels before the clock starts (once a process)
+    # load the compiled step, policy and rollout kernels before the clock starts (once a process)
     env.step(states[:1], np.zeros(1, dtype=np.int64))
     policy(states[:1])
-    t0, w0 = time.process_time(), time.perf_counter()
-    V = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
-    irlkit_seconds, irlkit_wall = time.process_time() - t0, time.perf_counter() - w0
+    successor_values(env, policy, features, states[:8], gamma=GAMMA, eps=EPS)
+    threads = thread_count()
+    V: np.ndarray | None = None
+    irlkit_wall = irlkit_cpu = one_cpu = math.inf
+    for _ in range(repeat):
+        t0, w0 = time.process_time(), time.perf_counter()
+        V = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
+        irlkit_cpu = min(irlkit_cpu, time.process_time() - t0)
+        irlkit_wall = min(irlkit_wall, time.perf_counter() - w0)
+        with _threads(1):
+            t0 = time.process_time()
+            V1 = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
+            one_cpu = min(one_cpu, time.process_time() - t0)
+        if not np.array_equal(V1, V):
+            raise AssertionError("one thread and several gave different values")
+    assert V is not None
 
     sub = states[:subsample]
     t0 = time.process_time()
     V_ref, actions, rows = reference_successor_values(sub, policy, features, horizon)
     with_policy_seconds = time.process_time() - t0
-    t0, w0 = time.process_time(), time.perf_counter()
-    V_replay = replay_gymnasium(sub, actions, rows, horizon)
-    ref_seconds, ref_wall = time.process_time() - t0, time.perf_counter() - w0
+    ref_seconds = ref_wall = math.inf
+    for _ in range(repeat):
+        t0, w0 = time.process_time(), time.perf_counter()
+        V_replay = replay_gymnasium(sub, actions, rows, horizon)
+        ref_seconds = min(ref_seconds, time.process_time() - t0)
+        ref_wall = min(ref_wall, time.perf_counter() - w0)
     ref_extrapolated = ref_seconds / subsample * n_states
     max_abs_diff = float(np.max(np.abs(V[:subsample] - V_ref)))
     replay_diff = float(np.max(np.abs(V_replay - V_ref)))
     return {
-        "values_ratio": ref_extrapolated / irlkit_seconds,
-        "values_seconds": irlkit_seconds,
-        "values_seconds_wall": irlkit_wall,
+        "values_ratio": ref_extrapolated / irlkit_wall,
+        "values_seconds": irlkit_wall,
+        "values_timing": "irlkit wall-clock seconds (threaded) against the baseline's CPU seconds",
+        "values_threads": threads,
+        "values_seconds_cpu": irlkit_cpu,
+        "values_seconds_one_thread_cpu": one_cpu,
+        "values_ratio_one_thread_cpu": ref_extrapolated / one_cpu,
         "values_ratio_wall": ref_wall / subsample * n_states / irlkit_wall,
+        "repeat": repeat,
         "reference": "Gymnasium unwrapped step loop, policy and features precomputed",
         "reference_seconds_extrapolated": ref_extrapolated,
         "reference_seconds_per_state": ref_seconds / subsample,
@@ -179,7 +227,7 @@ def run(n_states: int, subsample: int, expert_kind: str, seed: int) -> dict[str,
         "ratio_against_loop_with_policy": with_policy_seconds
         / subsample
         * n_states
-        / irlkit_seconds,
+        / irlkit_wall,
         "reference_subsample": subsample,
         "n_states": n_states,
         "n_bases": features.n_features,
@@ -200,11 +248,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--subsample", type=int, default=100, help="states for the reference")
     parser.add_argument("--expert", choices=("auto", "planner", "energy"), default="auto")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=3, help="timings per side (fastest kept)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     if not 1 <= args.subsample <= args.states:
         parser.error("--subsample must be between 1 and --states")
-    result = run(args.states, args.subsample, args.expert, args.seed)
+    if args.repeat < 1:
+        parser.error("--repeat must be at least 1")
+    result = run(args.states, args.subsample, args.expert, args.seed, args.repeat)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
@@ -213,13 +264,21 @@ def main(argv: list[str] | None = None) -> int:
             f"{result['n_bases']} Gaussians, gamma {GAMMA}, H = {result['horizon']}, "
             f"expert = {result['expert']}"
         )
-        print(f"  irlkit successor_values        {result['values_seconds']:9.2f} s")
         print(
-            f"  Gymnasium step loop            {result['reference_seconds_extrapolated']:9.2f} s "
+            f"  irlkit successor_values        {result['values_seconds']:9.3f} s wall-clock "
+            f"({result['values_threads']} threads; one thread "
+            f"{result['values_seconds_one_thread_cpu']:.3f} CPU s)"
+        )
+        print(
+            f"  Gymnasium step loop            "
+            f"{result['reference_seconds_extrapolated']:9.2f} CPU s "
             f"(policy and features precomputed; extrapolated from "
             f"{result['reference_subsample']} states)"
         )
-        print(f"  ratio                          {result['values_ratio']:9.1f}x")
+        print(
+            f"  ratio                          {result['values_ratio']:9.1f}x "
+            f"(one thread, CPU: {result['values_ratio_one_thread_cpu']:.1f}x)"
+        )
         print(
             f"  max |difference| on subsample  {result['max_abs_diff_on_subsample']:9.2e} "
             f"({'agree' if result['agree'] else 'DISAGREE'})"

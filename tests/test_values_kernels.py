@@ -173,3 +173,62 @@ def test_kernel_selection_follows_irlkit_kernels(
     assert (
         planner_feature_sums(env, policy, rbf, states, gamma=0.9, horizon=5, live=None) is not None
     )
+
+
+def test_trajectories_through_the_left_wall_reuse_its_rollout_exactly(
+    planners: dict[str, GridPolicy],
+) -> None:
+    """MountainCar's rest at the left wall, (-1.2, 0), is where trajectories merge: the kernel
+    runs the rollout from it once and replays it for every trajectory that gets there. Starting
+    at the wall, reaching it after a few steps, and a policy that pushes left forever (the wall
+    is then a fixed point and every replay is cut by the horizon) all give the sums of running
+    every step, and the reference loop's."""
+    from irlkit.planning import Grid
+    from irlkit.values._kernels import _anchor, _feature_args, planner_sums_kernel
+
+    planner = planners["mountaincar"]
+    grid = Grid(np.array([-1.2, -0.07]), np.array([0.6, 0.07]), (5, 5), np.array([False, False]))
+    q_left = np.zeros((3, 25))
+    q_left[0] = 1.0  # push left everywhere
+    push_left = GridPolicy(grid, q_left, backend="numba")
+    rng = np.random.default_rng(11)
+    states = np.concatenate(
+        [
+            [[-1.2, 0.0], [-1.2, 0.0], [-1.19, -0.03], [-1.15, -0.06], [-1.2, 0.01]],
+            rng.uniform((-1.2, -0.07), (-0.9, 0.0), (40, 2)),  # heading for the wall
+            rng.uniform((-1.2, -0.07), (0.6, 0.07), (40, 2)),
+        ]
+    )
+    env, env_ref = MountainCar(backend="numba"), MountainCar(backend="numpy")
+    assert np.array_equal(_anchor(env), [-1.2, 0.0])
+    rbf = GaussianGrid.from_bounds(-1.2, 0.6, 26)
+    steps = StepGrid.from_width(-1.2, 0.6, 0.2)
+    for policy in (planner, push_left):
+        fast = GridPolicy(policy.grid, policy.q, backend="numba")
+        ref = GridPolicy(policy.grid, policy.q, backend="numpy")
+        for phi in (rbf, steps):
+            kind, arrays, d = _feature_args(phi, 2)  # type: ignore[misc]
+            for horizon in (1, 2, 3, 17, 600):
+                sums = {}
+                for name, anchor in (("replayed", _anchor(env)), ("run", np.zeros(0))):
+                    out = np.zeros((len(states), d))
+                    live = np.ones(len(states), dtype=np.bool_)
+                    bad = planner_sums_kernel(
+                        0, states, live, horizon, 0.99, 2.0, fast.kernel_args(), anchor, kind,
+                        *arrays, out,
+                    )  # fmt: skip
+                    assert bad == -1
+                    sums[name] = out
+                assert np.array_equal(sums["replayed"], sums["run"])
+                want = discounted_feature_sums(
+                    env_ref, ref, phi, states, gamma=0.99, horizon=horizon
+                )
+                np.testing.assert_allclose(sums["replayed"], want, rtol=1e-12, atol=0)
+                if phi is steps:
+                    assert np.array_equal(sums["replayed"], want)
+    # pushing left, every one of the first rows sits at the wall to the horizon: its cells'
+    # sums count the horizon's steps
+    fast = GridPolicy(grid, q_left, backend="numba")
+    sums = planner_feature_sums(env, fast, steps, states[:2], gamma=1.0, horizon=600, live=None)
+    assert sums is not None
+    assert np.array_equal(-sums.sum(axis=1) / (steps.n_features - 1), [600.0, 600.0])

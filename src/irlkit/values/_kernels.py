@@ -95,6 +95,45 @@ def _gaussians(
 
 
 @njit(cache=True, nogil=True)
+def _phi_row(
+    kind: int,
+    s: np.ndarray,
+    gdims: np.ndarray,
+    centers: np.ndarray,
+    coffsets: np.ndarray,
+    coef: np.ndarray,
+    cdims: np.ndarray,
+    edges: np.ndarray,
+    eoffsets: np.ndarray,
+    negsum: np.ndarray,
+    W: np.ndarray,
+    floor: float,
+    z: np.ndarray,
+    fac: np.ndarray,
+    phi: np.ndarray,
+) -> None:
+    """The bases at the one state ``s`` into ``phi (d,)`` (see :func:`planner_sums_kernel`)."""
+    if kind == GAUSSIAN:
+        _gaussians(s, gdims, centers, coffsets, coef, floor, z, fac, phi)
+        return
+    c = _cell(s, cdims, edges, eoffsets)
+    if c >= 0:
+        for k in range(phi.shape[0]):
+            phi[k] = negsum[k] + W[c, k]
+    else:
+        for k in range(phi.shape[0]):
+            phi[k] = negsum[k]
+
+
+@njit(cache=True, nogil=True)
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    for i in range(a.shape[0]):
+        if a[i] != b[i] or math.copysign(1.0, a[i]) != math.copysign(1.0, b[i]):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def planner_sums_kernel(
     code: int,
     states: np.ndarray,
@@ -103,6 +142,7 @@ def planner_sums_kernel(
     gamma: float,
     two: float,
     grid: GridArgs,
+    anchor: np.ndarray,
     kind: int,
     gdims: np.ndarray,
     centers: np.ndarray,
@@ -122,7 +162,13 @@ def planner_sums_kernel(
     ``kind`` is :data:`GAUSSIAN` (``gdims, centers, coffsets, coef`` as in :func:`_gaussians`)
     or :data:`STEPS` (the rewards ``negsum[k] + W[cell(s), k]``, ``negsum[k]`` outside the grid,
     as :func:`irlkit._improve_kernels.step_grid_rewards` gives them). Returns -1, or the first
-    row whose steps produced an angle too far out to wrap (``two`` must be 2.0)."""
+    row whose steps produced an angle too far out to wrap (``two`` must be 2.0).
+
+    ``anchor (n,)`` (or empty) is a state where trajectories merge (MountainCar's rest at the
+    left wall, where every car that hits the wall stops): the trajectory from it is run once,
+    its bases recorded step by step, and a trajectory that reaches the anchor (bit for bit)
+    adds the recorded rows instead of running the same steps again. The additions are the
+    same, in the same order, so the sums are the same."""
     n = states.shape[1]
     d = out.shape[1]
     work = scratch(n)
@@ -132,6 +178,9 @@ def planner_sums_kernel(
     fac = np.empty(max(1, centers.shape[0]))
     z = np.empty(max(1, centers.shape[0]))
     floor = math.exp(_MIN_EXPONENT)
+    use_anchor = anchor.shape[0] == n
+    tail = np.empty((0, d))  # the bases along the anchor's trajectory, once it is needed
+    tail_len = -1
     for j in range(states.shape[0]):
         if not live[j]:
             continue
@@ -140,18 +189,43 @@ def planner_sums_kernel(
         acc = out[j]
         weight = 1.0
         for t in range(horizon):
-            if kind == GAUSSIAN:
-                _gaussians(cur, gdims, centers, coffsets, coef, floor, z, fac, phi)
-                for k in range(d):
-                    acc[k] += phi[k] * weight
-            else:
-                c = _cell(cur, cdims, edges, eoffsets)
-                if c >= 0:
+            if use_anchor and _same_bits(cur, anchor):
+                if tail_len < 0:
+                    # the anchor's own trajectory, as the loop below would run it from t = 0
+                    tail = np.empty((horizon, d))
+                    for i in range(n):
+                        cur[i] = anchor[i]
+                    tail_len = horizon
+                    for u in range(horizon):
+                        _phi_row(
+                            kind, cur, gdims, centers, coffsets, coef, cdims, edges,
+                            eoffsets, negsum, W, floor, z, fac, tail[u],
+                        )  # fmt: skip
+                        if u == horizon - 1:
+                            break
+                        a = _q_row(cur, grid, work, qrow)
+                        done, ok = _step_row(code, cur, a, two)
+                        if not ok:
+                            return j
+                        if done:
+                            tail_len = u + 1
+                            break
+                # steps t, t + 1, ... are the anchor's 0, 1, ...: cut by termination (the end
+                # of the recorded rows) or the horizon, whichever comes first
+                for u in range(tail_len):
+                    row = tail[u]
                     for k in range(d):
-                        acc[k] += (negsum[k] + W[c, k]) * weight
-                else:
-                    for k in range(d):
-                        acc[k] += negsum[k] * weight
+                        acc[k] += row[k] * weight
+                    if t + u == horizon - 1:
+                        break
+                    weight *= gamma
+                break
+            _phi_row(
+                kind, cur, gdims, centers, coffsets, coef, cdims, edges, eoffsets, negsum, W,
+                floor, z, fac, phi,
+            )  # fmt: skip
+            for k in range(d):
+                acc[k] += phi[k] * weight
             if t == horizon - 1:
                 break
             a = _q_row(cur, grid, work, qrow)
@@ -191,6 +265,18 @@ def _feature_args(features: Any, n: int) -> tuple[int, tuple[np.ndarray, ...], i
     return STEPS, (*arrays, W), W.shape[1]
 
 
+def _anchor(env: Any) -> np.ndarray:
+    """The env's merge state for :func:`planner_sums_kernel`: MountainCar's rest at the left
+    wall (``(min_position, 0.0)``: a car that reaches the wall moving left stops there, so the
+    trajectories of all such cars continue as one); none (an empty array) for Acrobot."""
+    from irlkit.envs import MountainCar
+    from irlkit.envs.mountaincar import MIN_POSITION
+
+    if isinstance(env, MountainCar):
+        return np.array([MIN_POSITION, 0.0])
+    return np.zeros(0)
+
+
 def planner_feature_sums(
     env: Any,
     policy: Any,
@@ -226,12 +312,13 @@ def planner_feature_sums(
         return None
     out = np.zeros((M, d))
     args = policy.kernel_args()
+    anchor = _anchor(env)
     n_threads = thread_count() if threads is None else max(1, int(threads))
     n = max(1, min(n_threads, M // ROWS_PER_THREAD))
 
     def run(lo: int, hi: int) -> int:
         bad = planner_sums_kernel(  # type: ignore[call-arg]
-            code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), 2.0, args, kind,
+            code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), 2.0, args, anchor, kind,
             *arrays, out[lo:hi],
         )  # fmt: skip
         return int(bad)
