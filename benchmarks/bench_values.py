@@ -224,10 +224,7 @@ def run(
         "reference_seconds_per_state": ref_seconds / subsample,
         "reference_steps": int(sum(len(a) for a in actions) + 3 * subsample),
         "reference_with_policy_seconds_per_state": with_policy_seconds / subsample,
-        "ratio_against_loop_with_policy": with_policy_seconds
-        / subsample
-        * n_states
-        / irlkit_wall,
+        "ratio_against_loop_with_policy": with_policy_seconds / subsample * n_states / irlkit_wall,
         "reference_subsample": subsample,
         "n_states": n_states,
         "n_bases": features.n_features,
