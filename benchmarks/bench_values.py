@@ -6,11 +6,14 @@ uniformly from the state box, the value basis at every action's successor (3 per
 ``eps = 1e-3``. The expert is irlkit's planner (:func:`irlkit.experts.planner_expert`) when it
 can be imported, else (or with ``--expert energy``) the energy heuristic.
 
-irlkit (:func:`irlkit.values.successor_values`) runs on all states. The reference is the same
-estimator written as a plain loop over ``gymnasium.make("MountainCar-v0").unwrapped``: for each
-state and action set ``env.state``, step, then step the expert one state at a time, summing
-``gamma^t phi(s_t)`` until termination or the horizon. It runs on a subsample (``--subsample``)
-and its time is extrapolated per state; both must agree on the subsample.
+irlkit (:func:`irlkit.values.successor_values`) runs on all states; with the planner as the
+expert its rollouts are compiled to termination, the Gaussians summed inside, over threads
+(:mod:`irlkit.values._kernels`; the energy heuristic runs the batched numpy loop). The
+reference is the same estimator written as a plain loop over
+``gymnasium.make("MountainCar-v0").unwrapped``: for each state and action set ``env.state``,
+step, then step the expert one state at a time, summing ``gamma^t phi(s_t)`` until termination
+or the horizon. It runs on a subsample (``--subsample``) and its time is extrapolated per
+state; both must agree on the subsample.
 
 The baseline that is timed is that loop with its policy and features for free: a first, untimed
 pass of the loop (calling the policy and the features once per step) records every rollout's
