@@ -62,7 +62,10 @@ def main(argv: list[str]) -> int:
         seen: dict[int, set[bytes]] = defaultdict(set)
         step = [0]
         c = counts[loop]
-        for key in ("rows", "fixed", "repeat", "unreachable"):
+        keys = ("rows", "fixed", "repeat") + (
+            ("unreachable",) if isinstance(env, MountainCar) else ()
+        )
+        for key in keys:
             c[key] += 0  # every count present, zeros included
 
         def observe(live: Any, states: Any, actions: Any, res: Any) -> None:
