@@ -214,7 +214,7 @@ def test_trajectories_through_the_left_wall_reuse_its_rollout_exactly(
                     out = np.zeros((len(states), d))
                     live = np.ones(len(states), dtype=np.bool_)
                     bad = planner_sums_kernel(
-                        0, states, live, horizon, 0.99, 2.0, fast.kernel_args(), anchor, kind,
+                        0, states, live, horizon, 0.99, 2.0, fast.kernel_args(), anchor, 8, kind,
                         *arrays, out,
                     )  # fmt: skip
                     assert bad == -1
@@ -232,3 +232,39 @@ def test_trajectories_through_the_left_wall_reuse_its_rollout_exactly(
     sums = planner_feature_sums(env, fast, steps, states[:2], gamma=1.0, horizon=600, live=None)
     assert sums is not None
     assert np.array_equal(-sums.sum(axis=1) / (steps.n_features - 1), [600.0, 600.0])
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.5, 0.99, 1.0])
+def test_skipped_gaussian_terms_leave_the_sums_bit_identical(
+    gamma: float, planners: dict[str, GridPolicy]
+) -> None:
+    """One-dimensional Gaussians skip the terms below half an ulp of their sums: the sums are
+    those of adding every term (the same compiled exp, so bit for bit on any machine), and the
+    reference loop's. Narrow and wide bases, weights that vanish (gamma 0) or stay 1, and
+    horizons long enough for most terms to be skipped."""
+    from irlkit.values._kernels import _anchor, _feature_args, planner_sums_kernel
+
+    policy = planners["mountaincar"]
+    fast = GridPolicy(policy.grid, policy.q, backend="numba")
+    ref = GridPolicy(policy.grid, policy.q, backend="numpy")
+    env = MountainCar(backend="numba")
+    states = np.random.default_rng(12).uniform((-1.2, -0.07), (0.6, 0.07), (120, 2))
+    live = np.ones(len(states), dtype=np.bool_)
+    for sigma in (0.005, 0.03, 0.5):
+        rbf = GaussianGrid.from_bounds(-1.2, 0.6, 26, sigma=sigma)
+        kind, arrays, d = _feature_args(rbf, 2)  # type: ignore[misc]
+        for horizon in (2, 9, 300):
+            sums = []
+            for refresh in (0, 1, 8):
+                out = np.zeros((len(states), d))
+                bad = planner_sums_kernel(
+                    0, states, live, horizon, gamma, 2.0, fast.kernel_args(), _anchor(env),
+                    refresh, kind, *arrays, out,
+                )  # fmt: skip
+                assert bad == -1
+                sums.append(out)
+            assert np.array_equal(sums[0], sums[1]) and np.array_equal(sums[0], sums[2])
+            want = discounted_feature_sums(
+                MountainCar(backend="numpy"), ref, rbf, states, gamma=gamma, horizon=horizon
+            )
+            np.testing.assert_allclose(sums[2], want, rtol=1e-12, atol=0)

@@ -94,6 +94,58 @@ def _gaussians(
         size *= nj
 
 
+#: ``ln 2``, for :func:`_add_gaussians_1d`'s bound.
+_LN2 = math.log(2.0)
+#: Steps between refreshes of :func:`_add_gaussians_1d`'s thresholds.
+REFRESH = 8
+
+
+@njit(cache=True, nogil=True)
+def _thresholds(acc: np.ndarray, weight: float, out: np.ndarray) -> None:
+    """``out[i] = (e_i - 54) ln 2 - log(weight)`` where ``2**e_i <= acc[i] < 2**(e_i + 1)``;
+    ``-inf`` where ``acc[i]`` is zero, subnormal or negative (see :func:`_add_gaussians_1d`)."""
+    lw = math.log(weight) if weight > 0.0 else -np.inf
+    for i in range(acc.shape[0]):
+        bits = np.float64(acc[i]).view(np.int64)
+        field = (bits >> 52) & 0x7FF
+        if bits > 0 and field != 0:
+            out[i] = (field - 1023 - 54) * _LN2 - lw
+        else:
+            out[i] = -np.inf
+
+
+@njit(cache=True, nogil=True)
+def _add_gaussians_1d(
+    x: float,
+    centers: np.ndarray,
+    c: float,
+    floor: float,
+    weight: float,
+    thresholds: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """``acc += phi(x) * weight`` for Gaussians over one dimension, the reference's products
+    and sums, without the terms that provably leave their sum unchanged (most of the exps).
+
+    ``acc[i] + t`` rounds back to ``acc[i]`` when ``0 <= t < 2**(e - 53)`` and
+    ``2**e <= acc[i] < 2**(e + 1)`` (``t`` is below half the spacing of the floats above
+    ``acc[i]``). The term ``t = fl(exp(max(z, -700)) * weight)`` is skipped when
+    ``max(z, -700) < thresholds[i]`` (:func:`_thresholds` of an earlier step): then
+    ``t < 2**(e - 54)`` up to a few ulps (``exp``, ``log``, the product), a factor 2 inside
+    the bound. Sums only grow and weights only shrink, so a threshold stays valid; the kernel
+    refreshes them every :data:`REFRESH` steps."""
+    for i in range(centers.shape[0]):
+        u = x - centers[i]
+        u *= u
+        u *= c
+        if max(u, _MIN_EXPONENT) < thresholds[i]:
+            continue
+        if u > _MIN_EXPONENT:
+            acc[i] += math.exp(u) * weight
+        else:
+            acc[i] += floor * weight
+
+
 @njit(cache=True, nogil=True)
 def _phi_row(
     kind: int,
@@ -143,6 +195,7 @@ def planner_sums_kernel(
     two: float,
     grid: GridArgs,
     anchor: np.ndarray,
+    refresh: int,
     kind: int,
     gdims: np.ndarray,
     centers: np.ndarray,
@@ -168,7 +221,11 @@ def planner_sums_kernel(
     left wall, where every car that hits the wall stops): the trajectory from it is run once,
     its bases recorded step by step, and a trajectory that reaches the anchor (bit for bit)
     adds the recorded rows instead of running the same steps again. The additions are the
-    same, in the same order, so the sums are the same."""
+    same, in the same order, so the sums are the same.
+
+    Gaussians over one dimension skip the terms too small to change their sums
+    (:func:`_add_gaussians_1d`), with thresholds refreshed every ``refresh`` steps (0: none is
+    skipped); the sums are the same."""
     n = states.shape[1]
     d = out.shape[1]
     work = scratch(n)
@@ -179,6 +236,8 @@ def planner_sums_kernel(
     z = np.empty(max(1, centers.shape[0]))
     floor = math.exp(_MIN_EXPONENT)
     use_anchor = anchor.shape[0] == n
+    one_dim = kind == GAUSSIAN and gdims.shape[0] == 1
+    bounds = np.empty(d)  # the skip thresholds of _add_gaussians_1d
     tail = np.empty((0, d))  # the bases along the anchor's trajectory, once it is needed
     tail_len = -1
     for j in range(states.shape[0]):
@@ -188,6 +247,8 @@ def planner_sums_kernel(
             cur[i] = states[j, i]
         acc = out[j]
         weight = 1.0
+        if one_dim:
+            bounds[:] = -np.inf  # nothing is skipped until the first refresh
         for t in range(horizon):
             if use_anchor and _same_bits(cur, anchor):
                 if tail_len < 0:
@@ -220,12 +281,17 @@ def planner_sums_kernel(
                         break
                     weight *= gamma
                 break
-            _phi_row(
-                kind, cur, gdims, centers, coffsets, coef, cdims, edges, eoffsets, negsum, W,
-                floor, z, fac, phi,
-            )  # fmt: skip
-            for k in range(d):
-                acc[k] += phi[k] * weight
+            if one_dim:
+                if refresh > 0 and t >= 1 and (t - 1) % refresh == 0:
+                    _thresholds(acc, weight, bounds)
+                _add_gaussians_1d(cur[gdims[0]], centers, coef[0], floor, weight, bounds, acc)
+            else:
+                _phi_row(
+                    kind, cur, gdims, centers, coffsets, coef, cdims, edges, eoffsets, negsum,
+                    W, floor, z, fac, phi,
+                )  # fmt: skip
+                for k in range(d):
+                    acc[k] += phi[k] * weight
             if t == horizon - 1:
                 break
             a = _q_row(cur, grid, work, qrow)
@@ -318,8 +384,8 @@ def planner_feature_sums(
 
     def run(lo: int, hi: int) -> int:
         bad = planner_sums_kernel(  # type: ignore[call-arg]
-            code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), 2.0, args, anchor, kind,
-            *arrays, out[lo:hi],
+            code, x[lo:hi], alive[lo:hi], int(horizon), float(gamma), 2.0, args, anchor,
+            REFRESH, kind, *arrays, out[lo:hi],
         )  # fmt: skip
         return int(bad)
 
