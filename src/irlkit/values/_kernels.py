@@ -29,9 +29,20 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from irlkit._improve_kernels import _cell, _race_code, step_grid_rewards
-from irlkit._planning_kernels import GridArgs, _q_row, _step_row, scratch
+from irlkit._improve_kernels import _cell as _cell_called
+from irlkit._improve_kernels import _race_code, step_grid_rewards
+from irlkit._planning_kernels import GridArgs, scratch
+from irlkit._planning_kernels import _q_row as _q_row_called
+from irlkit._planning_kernels import _step_row as _step_row_called
 from irlkit.features.base import _MIN_EXPONENT
+
+#: The planner's policy, the env step and the step grid's cell, inlined into the kernel
+#: (numba's ``inline="always"``; called, each passes its arrays by value and counts their
+#: references): copies of the race kernels' own functions, the same code, so the same bits.
+_inline = njit(cache=True, nogil=True, inline="always")
+_q_row = _inline(_q_row_called.py_func)
+_step_row = _inline(_step_row_called.py_func)
+_cell = _inline(_cell_called.py_func)
 
 #: Feature codes of :func:`planner_sums_kernel`.
 GAUSSIAN = 0
