@@ -12,12 +12,16 @@ termination or the horizon, with the reference's arithmetic in its order: the in
 policy of :func:`irlkit._planning_kernels.grid_q_kernel`, the env steps of the batched
 simulators, ``gamma**t`` by repeated products and ``acc += phi * gamma**t`` step by step. The
 Gaussians are :meth:`GaussianGrid.__call__`'s formula (``(x - c)**2 * (-0.5 / sigma**2)``,
-floored at -700, ``exp``, the per-dimension factors multiplied in C order); a basis whose
-exponent is at the floor is not exponentiated (its value, ``exp(-700)``, is the same). So the
-sums equal the reference's bit for bit wherever the compiled ``exp`` gives numpy's bits (it does
-on the machines tested; elsewhere within an ulp per step). Rows are independent: large batches
-are split into contiguous slices run in threads (:func:`irlkit._compiled.thread_count`), and a
-row's sums do not depend on the split.
+floored at -700, ``exp``, the per-dimension factors multiplied in C order). Three exact
+savings: a basis whose exponent is at the floor is not exponentiated (its value, ``exp(-700)``,
+is the same); over one dimension, a term provably below half an ulp of its sum is not computed
+(adding it would leave the sum's bits as they are, :func:`_add_gaussians_1d`); and MountainCar's
+rest at the left wall, where trajectories merge, is run once and replayed (the same rows added
+in the same order). So the sums equal the reference's bit for bit wherever the compiled ``exp``
+gives numpy's bits (it does on the machine the tests were written on; elsewhere they differ by
+an ulp of ``exp`` per term, and the tests allow 1e-12 relative). Rows are independent: large
+batches are split into contiguous slices run in threads (:func:`irlkit._compiled.thread_count`),
+and a row's sums do not depend on the split.
 """
 
 from __future__ import annotations
