@@ -68,7 +68,8 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
 METHOD_HELP = (
     "With --demos: lp (eq. 13 on the cloned policy), trajectory-lp (NR00 s. 5 from the "
     "demonstrated returns), likelihood (Boltzmann choices), mce (MCE IRL on the planner's "
-    "grid), all (one table), or default (the task's default; see the README)."
+    "grid), mlirl (maximum-likelihood IRL on the planner's grid), all (one table), or default "
+    "(the task's default; see the README)."
 )
 FORCE_HELP = (
     "Run even when the demonstrations never reach the goal or hold a single action "

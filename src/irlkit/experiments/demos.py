@@ -11,6 +11,9 @@ Methods (``--method``):
   step (:class:`irlkit.irl.demo_methods.DemoTrajectoryLPIRL`).
 - ``mce``: maximum causal entropy IRL on the planner's grid model
   (:class:`irlkit.irl.demo_methods.GridMCEIRL`).
+- ``mlirl``: maximum-likelihood IRL on the planner's grid model, the demonstrated key changes as
+  Boltzmann choices under the planned action values, a reaction delay and the prior chosen by
+  cross-validation (:class:`irlkit.irl.likelihood.GridLikelihoodIRL`).
 
 Every recovered reward is judged the same way: the planner optimises a policy under it, which
 runs on the true task from ``n_eval`` starts (success with its Wilson interval, mean length);
@@ -43,7 +46,7 @@ __all__ = [
 ]
 
 #: The methods of ``--method`` (``all`` runs each).
-METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
+METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
 #: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
 #: see the README).
 DEFAULT_METHOD = {"mountaincar": "trajectory-lp", "acrobot": "trajectory-lp"}
@@ -338,6 +341,26 @@ def _fit(
             selected_iteration=tl.selected_ + 1,
         )
         return tl.reward_
+    if method == "mlirl":
+        from irlkit.irl.likelihood import GridLikelihoodIRL
+
+        ml = GridLikelihoodIRL(gamma=cfg.gamma).fit(demos, model, features)
+        info.update(
+            converged=ml.converged_,
+            settled=ml.settled_,
+            iterations=ml.n_iter_,
+            selected_iteration=ml.selected_ + 1,
+            l2=ml.l2_,
+            lag=ml.lag_,
+            n_decisions=len(ml.events_),
+            choice_accuracy=ml.accuracy_,
+            mean_log_likelihood=ml.mean_log_likelihood_,
+            history=[
+                {k: (np.asarray(v).tolist() if k == "alpha" else v) for k, v in h.items()}
+                for h in ml.history_
+            ],
+        )
+        return ml.reward_
     from irlkit.irl.demo_methods import GridMCEIRL
 
     assert cfg.mce_grid is not None

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
+from numpy.typing import NDArray
 
 from irlkit._arrays import FloatArray, IntArray
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
@@ -53,15 +53,34 @@ from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
 from irlkit.irl.profile import ProfileIntervals, profile_intervals
 from irlkit.rewards import LinearReward
 
+BoolArray = NDArray[np.bool_]
+
 __all__ = [
+    "CHOICES",
     "L2_GRID",
+    "LAG_GRID",
+    "DecisionEvents",
+    "GridLikelihoodIRL",
     "LikelihoodIRL",
     "LogitFit",
     "cross_validate_l2",
+    "decision_events",
     "fit_logit",
+    "grid_basis_q",
+    "interpolate_basis_q",
+    "level_free_prior",
     "logit_objective",
     "prior_matrix",
 ]
+
+
+def logsumexp(z: FloatArray, axis: int = -1, keepdims: bool = False) -> FloatArray:
+    """``log sum exp`` along ``axis`` (entries of ``-inf`` allowed, not a whole row of them):
+    scipy's without its per-call overhead, which dominates on the logit's small arrays."""
+    m = np.max(z, axis=axis, keepdims=True)
+    out = m + np.log(np.sum(np.exp(z - m), axis=axis, keepdims=True))
+    return np.asarray(out if keepdims else np.squeeze(out, axis=axis), dtype=np.float64)
+
 
 #: The prior precisions ``l2="cv"`` chooses from.
 L2_GRID = (0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5)
@@ -75,16 +94,20 @@ def logit_objective(
     prior: FloatArray | None = None,
     *,
     hessian: bool = True,
+    mask: BoolArray | None = None,
 ) -> tuple[float, FloatArray, FloatArray | None]:
     """The penalised negative log-likelihood of the logit, its gradient and its Hessian.
 
     ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions; the
-    penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None). The
+    penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None). ``mask``
+    ``(n, A)``: the actions open to each choice (None: all; the chosen one must be open). The
     Hessian is None when ``hessian`` is False.
     """
     n, A, d = x.shape
     P = np.eye(d) if prior is None else prior
     z = x @ alpha  # (n, A)
+    if mask is not None:
+        z = np.where(mask, z, -np.inf)
     lse = logsumexp(z, axis=1)
     p = np.exp(z - lse[:, None])
     rows = np.arange(n)
@@ -167,11 +190,12 @@ def fit_logit(
     prior: FloatArray | None = None,
     gtol: float = 1e-8,
     max_iter: int = 100,
+    mask: BoolArray | None = None,
 ) -> LogitFit:
     """Minimise :func:`logit_objective` by damped Newton steps from ``alpha = 0``."""
     n, _, d = x.shape
     alpha = np.zeros(d)
-    f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior))
+    f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior, mask=mask))
     scale = max(1, n)
     it = 0
     while it < max_iter and np.max(np.abs(g)) / scale > gtol:
@@ -186,14 +210,14 @@ def fit_logit(
         t = 1.0
         while True:
             cand = alpha + t * step
-            fc = logit_objective(x, actions, cand, l2, prior, hessian=False)[0]
+            fc = logit_objective(x, actions, cand, l2, prior, hessian=False, mask=mask)[0]
             if fc <= f + 1e-4 * t * slope or t < 1e-12:
                 break
             t *= 0.5
         if t < 1e-12:
             break
         alpha = cand
-        f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior))
+        f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior, mask=mask))
     gn = float(np.max(np.abs(g)) / scale)
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
 
@@ -208,10 +232,22 @@ def cross_validate_l2(
     prior: FloatArray | None = None,
     gtol: float = 1e-8,
     max_iter: int = 100,
+    mask: BoolArray | None = None,
+    rule: str = "best",
 ) -> tuple[float, list[float]]:
-    """``(best l2, held-out mean log-likelihood per grid value)``: ``folds``-fold
+    """``(chosen l2, held-out mean log-likelihood per grid value)``: ``folds``-fold
     cross-validation with whole groups (episodes) held out; fold ``k`` holds the groups whose
-    rank among the distinct groups is ``k`` mod ``folds``. Ties go to the larger ``l2``."""
+    rank among the distinct groups is ``k`` mod ``folds``. ``mask``: the actions open to each
+    choice (:func:`logit_objective`).
+
+    ``rule="best"``: the value of the best score (ties to the larger ``l2``). ``rule="1se"``:
+    the largest ``l2`` whose score is within one standard error of the best (the standard error
+    of the best value's mean over the folds, ``sd / sqrt(folds)`` of the folds' per-choice
+    means): the one-standard-error rule (Breiman et al. 1984; Hastie, Tibshirani & Friedman
+    2009, section 7.10; ``cv.glmnet``'s ``lambda.1se``), the most regularised fit the data
+    cannot tell from the best."""
+    if rule not in ("best", "1se"):
+        raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
     uniq, rank = np.unique(groups, return_inverse=True)
     k = min(int(folds), uniq.size)
     if k < 2:
@@ -220,19 +256,30 @@ def cross_validate_l2(
         )
     fold = rank % k
     n = x.shape[0]
-    scores = []
+    scores, ses = [], []
     for l2 in grid:
         total = 0.0
+        per_fold = []
         for j in range(k):
             test = fold == j
+            keep = None if mask is None else mask[~test]
             fit = fit_logit(
-                x[~test], actions[~test], l2=l2, prior=prior, gtol=gtol, max_iter=max_iter
-            )
+                x[~test], actions[~test], l2=l2, prior=prior, gtol=gtol, max_iter=max_iter,
+                mask=keep,
+            )  # fmt: skip
             z = x[test] @ fit.alpha
+            if mask is not None:
+                z = np.where(mask[test], z, -np.inf)
             logp = z - logsumexp(z, axis=1, keepdims=True)
-            total += float(np.sum(logp[np.arange(int(test.sum())), actions[test]]))
+            held = float(np.sum(logp[np.arange(int(test.sum())), actions[test]]))
+            total += held
+            per_fold.append(held / max(1, int(test.sum())))
         scores.append(total / n)
+        ses.append(float(np.std(per_fold, ddof=1) / np.sqrt(k)))
     best = max(range(len(grid)), key=lambda i: (scores[i], grid[i]))
+    if rule == "1se":
+        ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
+        best = max(ok, key=lambda i: grid[i])
     return float(grid[best]), scores
 
 
@@ -434,3 +481,356 @@ class LikelihoodIRL:
                 objective, fit.alpha, np.eye(fit.alpha.size), level=self.level, box=box
             )
         return self
+
+
+def level_free_prior(features: Any, states: FloatArray, *, level: float = 1e-4) -> FloatArray:
+    """The ``(d, d)`` matrix ``P`` of a ridge that leaves the reward's level (nearly) free.
+
+    ``P = (I - U) + level * U`` with ``U`` the projector on the constant direction ``c`` of the
+    basis over ``states`` (:func:`irlkit.evaluation.constant_direction`: the weights whose reward
+    is 1 everywhere). The penalty ``l2 / 2 * alpha @ P @ alpha`` is then the usual ridge on the
+    part of ``alpha`` that varies the reward between states, and ``level`` times weaker on the
+    part that shifts it by a constant: the intercept of a regression, left (almost) unpenalised
+    as is customary (Hastie, Tibshirani & Friedman 2009, section 3.4.1), the small ``level``
+    keeping the optimum finite when the choices are separable. A constant reward still has to
+    be *chosen* by the data: in a task that ends, a constant cost per step makes the quicker
+    actions the likelier ones, a constant gain the slower ones. A basis that cannot represent
+    a constant (RMS residual above 1e-6) gets the plain ridge.
+    """
+    from irlkit.evaluation import constant_direction
+
+    d = int(features.n_features)
+    if not level > 0:
+        raise ValueError(f"level must be > 0; got {level}")
+    c, residual = constant_direction(features, states)
+    if residual > 1e-6 or not np.any(c):
+        return np.eye(d)
+    u = c / np.linalg.norm(c)
+    U = np.outer(u, u)
+    return np.asarray(np.eye(d) - U + level * U, dtype=np.float64)
+
+
+def grid_basis_q(model: Any, features: Any, policy: FloatArray, *, gamma: float) -> FloatArray:
+    """``(A, N, d)``: the value basis's action values at the nodes of a ``GridModel`` under a
+    node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)`` with ``V_b = phi + gamma
+    T_pi V_b`` solved exactly (one sparse LU, ``d`` right-hand sides). ``policy`` is ``(N,)``
+    actions or ``(A, N)`` probabilities. Terminal nodes pay nothing (``phi = 0`` there), so
+    ``Q_b @ alpha`` is the planner's ``Q`` of the reward ``features @ alpha`` under that policy.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    grid = model.grid
+    N, A = grid.n_nodes, model.n_actions
+    T = model.transitions.tocsr()
+    Phi = np.asarray(features(grid.nodes()), dtype=np.float64)
+    if model.terminal_nodes is not None:
+        Phi[np.asarray(model.terminal_nodes, dtype=bool)] = 0.0
+    pol = np.asarray(policy)
+    if pol.shape == (N,):
+        P = T[pol.astype(np.int64) * N + np.arange(N)]
+    elif pol.shape == (A, N):
+        P = sp.hstack([sp.diags(pol[a]) for a in range(A)], format="csr") @ T
+    else:
+        raise ValueError(f"policy has shape {pol.shape}; expected ({N},) or ({A}, {N})")
+    lu = splu((sp.identity(N, format="csc") - gamma * P).tocsc())
+    Vb = lu.solve(Phi)  # (N, d)
+    return np.asarray(Phi[None] + gamma * (T @ Vb).reshape(A, N, -1), dtype=np.float64)
+
+
+def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatArray:
+    """``(M, A, d)``: ``qb`` ``(A, N, d)`` interpolated at ``states`` ``(M, n)`` with the
+    planner's multilinear weights (the Q a :class:`~irlkit.planning.GridPolicy` acts on)."""
+    idx, w = grid.weights(states)  # (M, C)
+    return np.asarray(np.einsum("mc,amcd->mad", w, qb[:, idx, :]), dtype=np.float64)
+
+
+#: The reaction delays (in steps) ``lag="cv"`` chooses from.
+LAG_GRID = tuple(range(11))
+#: The demonstrated steps taken as choices.
+CHOICES = ("switches", "all")
+
+
+@dataclass(frozen=True, eq=False)
+class DecisionEvents:
+    """The demonstrated choices the likelihood is taken over.
+
+    Attributes:
+        actions: ``(m,)`` the chosen actions.
+        step: ``(m,)`` index into the :class:`DemoPairs` of the step the action was taken at.
+        episode: ``(m,)`` its episode.
+        previous: ``(m,)`` the action held before (-1 at an episode's first step, or for
+            ``choices="all"``): with ``"switches"`` it is the one action not open to the choice.
+    """
+
+    actions: IntArray
+    step: IntArray
+    episode: IntArray
+    previous: IntArray
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+    def mask(self, n_actions: int) -> BoolArray | None:
+        """``(m, A)`` the actions open to each choice (None when all are)."""
+        if not np.any(self.previous >= 0):
+            return None
+        m = np.ones((len(self), n_actions), dtype=bool)
+        held = self.previous >= 0
+        m[np.flatnonzero(held), self.previous[held]] = False
+        return m
+
+    def states_at(self, pairs: DemoPairs, lag: int) -> FloatArray:
+        """``(m, n)`` the state ``lag`` steps before each choice (the episode's first state when
+        the episode is younger)."""
+        first = np.searchsorted(pairs.episode, self.episode)  # pairs are grouped by episode
+        return pairs.states[np.maximum(self.step - lag, first)]
+
+
+def decision_events(pairs: DemoPairs, choices: str) -> DecisionEvents:
+    """The choices of ``pairs`` (grouped by episode, in time order, as
+    :func:`~irlkit.irl.demo_methods.demonstrated_pairs` returns them).
+
+    ``"all"``: every step. ``"switches"``: an episode's first step and every step whose action
+    differs from the one before, each a choice among the actions *other than the one held* (a
+    person holds a key for several steps and decides only now and then; a step that keeps the key
+    may or may not be a decision, so only the changes are counted, and a change cannot pick the
+    key already held: conditioning on the change is what the mask does)."""
+    if choices not in CHOICES:
+        raise ValueError(f"choices must be one of {CHOICES}; got {choices!r}")
+    ep, a, t = pairs.episode, pairs.actions, pairs.t
+    if ep.size > 1 and np.any(np.diff(ep) < 0):
+        raise ValueError("the demonstrated pairs must be grouped by episode")
+    new_episode = np.r_[True, ep[1:] != ep[:-1]]
+    if np.any(~new_episode & (np.r_[0, t[:-1]] + 1 != t)):
+        raise ValueError("the demonstrated pairs must be consecutive steps within an episode")
+    prev = np.r_[-1, a[:-1]]
+    prev[new_episode] = -1
+    if choices == "all":
+        keep = np.ones(a.size, dtype=bool)
+        prev = np.full(a.size, -1, dtype=np.int64)
+    else:
+        keep = new_episode | (a != prev)
+    idx = np.flatnonzero(keep)
+    return DecisionEvents(a[idx], idx, ep[idx], prev[idx].astype(np.int64))
+
+
+@dataclass
+class GridLikelihoodIRL:
+    """Maximum-likelihood IRL (Babes-Vroman, Marivate, Subramanian & Littman 2011) on the
+    planner's grid model: the demonstrated decisions as Boltzmann choices under the *planned*
+    action values of the reward, not the clone's.
+
+    **Choice model.** A decision picks ``a`` with probability proportional to
+    ``exp(Q*_alpha(s_{t - lag}, a))`` among the actions open to it, with ``Q*_alpha`` the
+    optimal action values of ``R = features @ alpha`` on the
+    :class:`~irlkit.planning.GridModel` (interpolated, as the planner acts), ``lag`` a reaction
+    delay in steps (the decision is made on a state seen a little earlier) and the scale of
+    ``alpha`` playing the temperature. With ``choices="switches"`` (the default) the decisions
+    are the steps where the demonstrated action changes, each among the actions other than the
+    one held (:func:`decision_events`): the way a person plays a keyboard, holding a key and
+    changing it now and then. ``choices="all"``, ``lag=0`` is the textbook model, every step a
+    fresh choice. A demonstrated mistake costs likelihood, it breaks no constraint.
+
+    **Fitting.** The likelihood is not convex in ``alpha``, but with the policy held fixed ``Q``
+    is linear in it (:func:`grid_basis_q`), so each iteration is a convex logit:
+
+    1. ``pi_0`` is the uniformly random node policy;
+    2. the basis action values under ``pi_k`` at the (lagged) decision states give the logit's
+       features; ``alpha_{k+1}`` maximises the penalised likelihood on them, with the prior
+       precision and the lag chosen by cross-validation over episodes when ``l2="cv"`` and
+       ``lag="cv"`` (held-out log-likelihood; ties to the larger ``l2`` and the smaller lag);
+    3. ``pi_{k+1}`` is the planner's greedy policy for ``alpha_{k+1}``, back to 2.
+
+    Under ``pi_k = plan(alpha_k)`` those features give ``Q*_{alpha_k}`` exactly, so the mean
+    log-likelihood of ``alpha_k`` on them is the model's own likelihood of ``alpha_k``. The
+    iterations stop when ``alpha`` settles (no entry moves by more than ``alpha_tol`` times its
+    largest entry) or after ``n_iterations``; the reward returned is the iterate of the highest
+    own likelihood (``selected_``). The iterations need not settle: the prior chosen by
+    cross-validation can alternate between a smooth and a detailed reward, each best under the
+    other's policy; the own likelihood then decides.
+
+    **Prior.** ``prior="level-free"`` (default, :func:`level_free_prior`): a ridge on the part of
+    ``alpha`` that varies the reward between states, the level (the intercept) almost free, as in
+    a regression; ``"ridge"``: the whole of ``alpha``.
+
+    Args:
+        gamma: discount of the planner and of the values.
+        l2: prior precision on the total log-likelihood, or ``"cv"`` (from :data:`L2_GRID`).
+        lag: the reaction delay in steps, or ``"cv"`` (from :data:`LAG_GRID`).
+        choices: ``"switches"`` or ``"all"`` (above).
+        l2_rule: how cross-validation picks ``l2``: ``"1se"`` (default), the largest within one
+            standard error of the best held-out score, or ``"best"`` (:func:`cross_validate_l2`).
+        prior: ``"level-free"`` or ``"ridge"`` (above).
+        cv_folds: folds of the cross-validation over episodes.
+        n_iterations: at most this many logit fits (each followed by one plan).
+        alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
+        gtol, max_iter: the Newton solver's tolerance and iteration limit.
+
+    Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
+    ``history_``), ``history_`` (per iteration: ``alpha``, ``l2``, ``lag``, ``cv_score``,
+    ``fit_log_likelihood``, ``own_log_likelihood`` and ``own_accuracy`` (the mean
+    log-likelihood and the share of decisions whose action is the likeliest, under the
+    iterate's own ``Q*``), ``converged``, ``policy_changed`` (share of nodes whose planned action
+    changed)); ``converged_`` (True exactly when the selected logit fit converged and ``alpha``
+    settled), ``settled_``, ``l2_``, ``lag_``, ``mean_log_likelihood_``,
+    ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
+    """
+
+    gamma: float = 0.99
+    l2: float | str = "cv"
+    lag: int | str = "cv"
+    l2_rule: str = "1se"
+    choices: str = "switches"
+    prior: str = "level-free"
+    cv_folds: int = 5
+    n_iterations: int = 8
+    alpha_tol: float = 1e-3
+    gtol: float = 1e-8
+    max_iter: int = 100
+
+    def _check(self) -> None:
+        if isinstance(self.l2, str):
+            if self.l2 != "cv":
+                raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
+        elif not self.l2 > 0:
+            raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
+        if not self.alpha_tol > 0:
+            raise ValueError(f"alpha_tol must be > 0; got {self.alpha_tol}")
+        if isinstance(self.lag, str):
+            if self.lag != "cv":
+                raise ValueError(f"lag must be an integer >= 0 or 'cv'; got {self.lag!r}")
+        elif int(self.lag) != self.lag or self.lag < 0:
+            raise ValueError(f"lag must be an integer >= 0 or 'cv'; got {self.lag}")
+        if self.choices not in CHOICES:
+            raise ValueError(f"choices must be one of {CHOICES}; got {self.choices!r}")
+        if self.l2_rule not in ("best", "1se"):
+            raise ValueError(f"l2_rule must be 'best' or '1se'; got {self.l2_rule!r}")
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1); got {self.gamma}")
+        if self.prior not in ("level-free", "ridge"):
+            raise ValueError(f"prior must be 'level-free' or 'ridge'; got {self.prior!r}")
+        if self.n_iterations < 1:
+            raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
+
+    def fit(
+        self, demos: Any, model: Any, features: FeatureMap, *, progress: bool = False
+    ) -> GridLikelihoodIRL:
+        """Fit from :class:`~irlkit.data.Demonstrations` and a ``GridModel`` of their env."""
+        from irlkit._progress import ProgressBar
+        from irlkit.planning import plan
+
+        self._check()
+        pairs = demonstrated_pairs(demos, model.env)
+        events = decision_events(pairs, self.choices)
+        grid = model.grid
+        N, A = grid.n_nodes, model.n_actions
+        a, mask = events.actions, events.mask(A)
+        lags = LAG_GRID if isinstance(self.lag, str) else (int(self.lag),)
+        live = grid.nodes()
+        if model.terminal_nodes is not None:
+            live = live[~np.asarray(model.terminal_nodes, dtype=bool)]
+        P = level_free_prior(features, live) if self.prior == "level-free" else None
+        cv = isinstance(self.l2, str) or len(lags) > 1
+        if cv and np.unique(events.episode).size < 2:
+            raise ValueError("choosing l2 or lag by cross-validation needs at least 2 episodes")
+
+        def logit_features(policy: FloatArray) -> dict[int, FloatArray]:
+            qb = grid_basis_q(model, features, policy, gamma=self.gamma)
+            out = {}
+            for lag in lags:
+                x = interpolate_basis_q(grid, qb, events.states_at(pairs, lag))
+                out[lag] = x - x.mean(axis=1, keepdims=True)  # blind to per-state shifts
+            return out
+
+        def score_last(xs: dict[int, FloatArray]) -> None:  # xs are Q* of the last iterate
+            h = self.history_[-1]
+            h["own_log_likelihood"], h["own_accuracy"] = _mean_log_likelihood(
+                xs[h["lag"]], a, h["alpha"], mask
+            )
+
+        node_policy: FloatArray = np.full((A, N), 1.0 / A)
+        self.history_: list[dict[str, Any]] = []
+        settled = False
+        bar = ProgressBar(progress, "maximum-likelihood IRL")
+        try:
+            for it in range(1, self.n_iterations + 1):
+                xs = logit_features(node_policy)
+                if self.history_:
+                    score_last(xs)
+                    if settled:
+                        break
+                best: tuple[float, float, int] | None = None  # (cv score, l2, lag)
+                for lag in lags:
+                    if isinstance(self.l2, str) or len(lags) > 1:
+                        grid_l2 = L2_GRID if isinstance(self.l2, str) else (float(self.l2),)
+                        l2c, scores = cross_validate_l2(
+                            xs[lag], a, events.episode, grid=grid_l2, folds=self.cv_folds,
+                            prior=P, gtol=self.gtol, max_iter=self.max_iter, mask=mask,
+                            rule=self.l2_rule,
+                        )  # fmt: skip
+                        score = max(scores)
+                    else:
+                        l2c, score = float(self.l2), float("nan")
+                    if best is None or score > best[0]:
+                        best = (score, l2c, lag)
+                assert best is not None
+                cv_score, l2, lag = best
+                fit = fit_logit(
+                    xs[lag], a, l2=l2, prior=P, gtol=self.gtol, max_iter=self.max_iter, mask=mask
+                )
+                planned = plan(model, LinearReward(features, fit.alpha), gamma=self.gamma)
+                greedy = np.argmax(planned.q, axis=0).astype(np.int64)
+                prev = None if node_policy.ndim == 2 else node_policy
+                self.history_.append(
+                    {
+                        "iteration": it,
+                        "alpha": fit.alpha,
+                        "l2": l2,
+                        "lag": lag,
+                        "cv_score": None if np.isnan(cv_score) else cv_score,
+                        "fit_log_likelihood": _mean_log_likelihood(xs[lag], a, fit.alpha, mask)[0],
+                        "converged": fit.converged,
+                        "policy_changed": 1.0 if prev is None else float(np.mean(greedy != prev)),
+                        "own_log_likelihood": None,
+                        "own_accuracy": None,
+                    }
+                )
+                if len(self.history_) > 1:
+                    last = np.asarray(self.history_[-2]["alpha"])
+                    step = float(np.max(np.abs(fit.alpha - last)))
+                    settled = step <= self.alpha_tol * max(1e-12, float(np.max(np.abs(last))))
+                node_policy = greedy
+                bar.step(f"maximum-likelihood IRL: iteration {it}")
+            if self.history_[-1]["own_log_likelihood"] is None:
+                score_last(logit_features(node_policy))
+        finally:
+            bar.close()
+        self.selected_ = int(np.argmax([h["own_log_likelihood"] for h in self.history_]))
+        h = self.history_[self.selected_]
+        self.alpha_ = np.asarray(h["alpha"], dtype=np.float64)
+        self.reward_ = LinearReward(features, self.alpha_)
+        self.l2_ = float(h["l2"])
+        self.lag_ = int(h["lag"])
+        self.settled_ = settled
+        self.converged_ = bool(h["converged"] and settled)
+        self.mean_log_likelihood_ = float(h["own_log_likelihood"])
+        self.accuracy_ = float(h["own_accuracy"])
+        self.n_iter_ = len(self.history_)
+        self.pairs_ = pairs
+        self.events_ = events
+        return self
+
+
+def _mean_log_likelihood(
+    x: FloatArray, actions: IntArray, alpha: FloatArray, mask: BoolArray | None = None
+) -> tuple[float, float]:
+    """``(mean log P(a | s), share of choices whose action is the likeliest)`` of the logit."""
+    z = x @ np.asarray(alpha, dtype=np.float64)
+    if mask is not None:
+        z = np.where(mask, z, -np.inf)
+    logp = z - logsumexp(z, axis=1, keepdims=True)
+    n = actions.shape[0]
+    return float(np.mean(logp[np.arange(n), actions])), float(
+        np.mean(np.argmax(z, axis=1) == actions)
+    )

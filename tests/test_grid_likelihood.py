@@ -1,0 +1,234 @@
+"""Maximum-likelihood IRL on the planner's grid model (irlkit.irl.likelihood.GridLikelihoodIRL)
+and the pieces it adds to the logit: masked choices, the one-standard-error rule, the level-free
+prior, decision events and the grid model's basis action values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.special
+from scipy.optimize import check_grad
+
+from irlkit.data import Demonstrations
+from irlkit.envs import make
+from irlkit.features import StepGrid
+from irlkit.irl.demo_methods import DemoPairs, demonstrated_pairs
+from irlkit.irl.likelihood import (
+    GridLikelihoodIRL,
+    cross_validate_l2,
+    decision_events,
+    fit_logit,
+    grid_basis_q,
+    interpolate_basis_q,
+    level_free_prior,
+    logit_objective,
+    logsumexp,
+)
+from irlkit.planning import GridModel, plan
+from irlkit.rewards import LinearReward
+
+
+def _masked(n: int = 400, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Choices among the open actions (one of three closed at random per choice)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, 3, 3))
+    alpha = np.array([1.5, -1.0, 0.5])
+    mask = np.ones((n, 3), dtype=bool)
+    closed = rng.integers(-1, 3, n)  # -1: every action open
+    mask[np.flatnonzero(closed >= 0), closed[closed >= 0]] = False
+    z = np.where(mask, x @ alpha, -np.inf)
+    p = np.exp(z - z.max(1, keepdims=True))
+    p /= p.sum(1, keepdims=True)
+    a = np.array([rng.choice(3, p=row) for row in p])
+    return x, a, mask, alpha
+
+
+def test_logsumexp_matches_scipy_with_closed_actions() -> None:
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(50, 3)) * 30
+    z[::3, 1] = -np.inf
+    assert np.allclose(logsumexp(z, axis=1), scipy.special.logsumexp(z, axis=1))
+    assert logsumexp(z, axis=1, keepdims=True).shape == (50, 1)
+
+
+def test_masked_gradient_and_hessian_are_exact() -> None:
+    x, a, mask, _ = _masked(60)
+    th = np.array([0.3, -0.2, 0.1])
+
+    def f(t: np.ndarray) -> float:
+        return logit_objective(x, a, t, 0.1, mask=mask)[0]
+
+    def g(t: np.ndarray) -> np.ndarray:
+        return logit_objective(x, a, t, 0.1, mask=mask)[1]
+
+    assert check_grad(f, g, th) < 1e-5
+    H = logit_objective(x, a, th, 0.1, mask=mask)[2]
+    assert H is not None
+    h = 1e-6
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        assert np.allclose(H[:, i], (g(th + e) - g(th - e)) / (2 * h), atol=1e-4)
+    # a closed action counts for nothing: the same as dropping it from the choice
+    keep = a < 2
+    only = np.ones((int(keep.sum()), 3), dtype=bool)
+    only[:, 2] = False
+    assert np.isclose(
+        logit_objective(x[keep], a[keep], th, 0.1, mask=only)[0],
+        logit_objective(x[keep, :2], a[keep], th, 0.1)[0],
+    )
+
+
+def test_masked_choices_recover_alpha_and_unmasked_fits_do_not() -> None:
+    x, a, mask, alpha = _masked(4000)
+    fit = fit_logit(x, a, l2=0.1, mask=mask)
+    assert fit.converged
+    assert np.allclose(fit.alpha, alpha, atol=0.15)
+    naive = fit_logit(x, a, l2=0.1)  # ignores which actions were open: biased
+    assert np.max(np.abs(naive.alpha - alpha)) > 0.2
+
+
+def test_one_standard_error_rule_takes_the_most_regularised_fit_it_cannot_tell_apart() -> None:
+    x, a, mask, _ = _masked(300, seed=1)
+    groups = np.repeat(np.arange(15), 20)
+    grid = (0.1, 1.0, 10.0, 100.0, 1e3, 1e4)
+    best, scores = cross_validate_l2(x, a, groups, grid=grid, mask=mask)
+    one_se, scores_1se = cross_validate_l2(x, a, groups, grid=grid, mask=mask, rule="1se")
+    assert scores == scores_1se
+    assert one_se >= best
+    assert scores[grid.index(one_se)] <= scores[grid.index(best)]
+    # a strong signal: the largest values predict the held-out episodes far worse, so even the
+    # one-SE rule keeps a weak prior
+    assert one_se <= 100.0
+    with pytest.raises(ValueError, match="rule"):
+        cross_validate_l2(x, a, groups, rule="min")
+
+
+def test_level_free_prior_leaves_only_the_constant_nearly_free() -> None:
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    states = np.linspace(-1.2, 0.6, 200)[:, None]
+    P = level_free_prior(feats, states, level=1e-4)
+    c = np.ones(9)  # the step basis's constant: -8 everywhere
+    assert np.allclose(P @ c, 1e-4 * c)
+    v = np.arange(9.0) - 4.0  # orthogonal to the constant: the plain ridge
+    assert np.allclose(P @ v, v)
+    assert np.allclose(P, P.T) and np.all(np.linalg.eigvalsh(P) > 0)
+    # a basis that cannot make a constant (states beyond its cells) gets the plain ridge
+    short = StepGrid.from_bounds((-1.2,), (0.0,), 6, dims=(0,))
+    assert np.allclose(level_free_prior(short, states), np.eye(6))
+    with pytest.raises(ValueError, match="level"):
+        level_free_prior(feats, states, level=0.0)
+
+
+def _pairs(actions: list[list[int]]) -> DemoPairs:
+    a = np.concatenate([np.asarray(x) for x in actions])
+    ep = np.concatenate([np.full(len(x), i) for i, x in enumerate(actions)])
+    t = np.concatenate([np.arange(len(x)) for x in actions])
+    states = np.stack([np.arange(a.size, dtype=float), np.zeros(a.size)], axis=1)
+    return DemoPairs(states, a.astype(np.int64), ep.astype(np.int64), t.astype(np.int64))
+
+
+def test_decision_events_are_the_key_changes_without_the_key_held() -> None:
+    pairs = _pairs([[0, 0, 2, 2, 1], [1, 1, 1]])
+    ev = decision_events(pairs, "switches")
+    assert ev.step.tolist() == [0, 2, 4, 5]
+    assert ev.actions.tolist() == [0, 2, 1, 1]
+    assert ev.previous.tolist() == [-1, 0, 2, -1]
+    m = ev.mask(3)
+    assert m is not None
+    assert m.tolist() == [[1, 1, 1], [0, 1, 1], [1, 1, 0], [1, 1, 1]]
+    # the state lag steps earlier, never before the episode's first
+    assert ev.states_at(pairs, 1)[:, 0].tolist() == [0, 1, 3, 5]
+    assert ev.states_at(pairs, 3)[:, 0].tolist() == [0, 0, 1, 5]
+    every = decision_events(pairs, "all")
+    assert len(every) == 8 and every.mask(3) is None
+    with pytest.raises(ValueError, match="choices"):
+        decision_events(pairs, "keys")
+    shuffled = DemoPairs(pairs.states[::-1], pairs.actions[::-1], pairs.episode[::-1], pairs.t)
+    with pytest.raises(ValueError, match="grouped by episode"):
+        decision_events(shuffled, "switches")
+
+
+def test_grid_basis_q_is_the_planners_q_under_its_policy() -> None:
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    alpha = np.random.default_rng(0).uniform(0.2, 1.0, 9)
+    planned = plan(model, LinearReward(feats, alpha), gamma=0.99, tol=1e-10)
+    greedy = np.argmax(planned.q, axis=0)
+    qb = grid_basis_q(model, feats, greedy, gamma=0.99)
+    assert qb.shape == (3, model.n_nodes, 9)
+    assert np.allclose(qb @ alpha, planned.q, atol=1e-6)
+    states = np.array([[-0.5, 0.0], [-1.0, 0.03]])
+    x = interpolate_basis_q(model.grid, qb, states)
+    assert np.allclose(x @ alpha, planned.policy.q_values(states), atol=1e-6)
+    with pytest.raises(ValueError, match="policy"):
+        grid_basis_q(model, feats, greedy[:5], gamma=0.99)
+
+
+@pytest.fixture(scope="module")
+def human_play() -> Demonstrations:
+    from irlkit.experts import human_trajectories
+
+    env = make("mountaincar")
+    trajs, meta = human_trajectories(env, 16, seed=0)
+    return Demonstrations(tuple(trajs), env_id=env.gym_id, metadata=meta)
+
+
+def test_recovers_a_reward_that_reaches_the_goal_from_human_play(
+    human_play: Demonstrations,
+) -> None:
+    env = make("mountaincar")
+    model = GridModel.build(env, (60, 60))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    est = GridLikelihoodIRL(n_iterations=4).fit(human_play, model, feats)
+    assert len(est.events_) < len(demonstrated_pairs(human_play, env)) // 5  # keys are held
+    own = [h["own_log_likelihood"] for h in est.history_]
+    assert all(v is not None and v <= 0 for v in own)
+    assert est.selected_ == int(np.argmax(own))
+    assert np.array_equal(est.alpha_, est.history_[est.selected_]["alpha"])
+    assert est.mean_log_likelihood_ > np.log(0.5)  # better than a coin between the open keys
+    assert not est.converged_ or est.settled_
+    from irlkit.evaluation import behaviour
+
+    starts = env.reset(np.random.default_rng(1), 100)
+    found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
+    negated = behaviour(env, plan(model, -est.reward_, gamma=0.99).policy, starts)
+    assert found.success_rate >= 0.9
+    assert negated.success_rate <= 0.1
+
+
+def test_fixed_lag_and_prior_skip_cross_validation(human_play: Demonstrations) -> None:
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    est = GridLikelihoodIRL(l2=10.0, lag=3, n_iterations=2, prior="ridge").fit(
+        human_play, model, feats
+    )
+    assert est.l2_ == 10.0 and est.lag_ == 3
+    assert all(h["cv_score"] is None for h in est.history_)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"l2": -1.0}, "l2"),
+        ({"l2": "aic"}, "l2"),
+        ({"lag": -1}, "lag"),
+        ({"lag": "auto"}, "lag"),
+        ({"l2_rule": "min"}, "l2_rule"),
+        ({"choices": "keys"}, "choices"),
+        ({"prior": "smooth"}, "prior"),
+        ({"n_iterations": 0}, "n_iterations"),
+        ({"alpha_tol": 0.0}, "alpha_tol"),
+        ({"gamma": 1.0}, "gamma"),
+    ],
+)
+def test_bad_settings_are_named(
+    kwargs: dict[str, object], match: str, human_play: Demonstrations
+) -> None:
+    env = make("mountaincar")
+    model = GridModel.build(env, (10, 10))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    with pytest.raises(ValueError, match=match):
+        GridLikelihoodIRL(**kwargs).fit(human_play, model, feats)  # type: ignore[arg-type]
