@@ -232,3 +232,16 @@ def test_bad_settings_are_named(
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     with pytest.raises(ValueError, match=match):
         GridLikelihoodIRL(**kwargs).fit(human_play, model, feats)  # type: ignore[arg-type]
+
+
+def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.MonkeyPatch) -> None:
+    import irlkit.irl.likelihood as lik
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (25, 25))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 5, dims=(0,))
+    pol = np.random.default_rng(0).integers(0, 3, model.n_nodes)
+    lu = grid_basis_q(model, feats, pol, gamma=0.99)
+    monkeypatch.setattr(lik, "LU_MAX_DIMS", 0)  # as on a 4-D grid
+    it = grid_basis_q(model, feats, pol, gamma=0.99)
+    assert np.allclose(it, lu, atol=1e-6)

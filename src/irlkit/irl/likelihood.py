@@ -59,6 +59,7 @@ __all__ = [
     "CHOICES",
     "L2_GRID",
     "LAG_GRID",
+    "LU_MAX_DIMS",
     "DecisionEvents",
     "GridLikelihoodIRL",
     "LikelihoodIRL",
@@ -510,15 +511,24 @@ def level_free_prior(features: Any, states: FloatArray, *, level: float = 1e-4) 
     return np.asarray(np.eye(d) - U + level * U, dtype=np.float64)
 
 
-def grid_basis_q(model: Any, features: Any, policy: FloatArray, *, gamma: float) -> FloatArray:
+#: ``grid_basis_q`` solves by sparse LU on grids of at most this many dimensions, otherwise by
+#: BiCGSTAB (the LU's fill-in grows fast with the dimension: a 15^4 Acrobot grid needs gigabytes).
+LU_MAX_DIMS = 2
+
+
+def grid_basis_q(
+    model: Any, features: Any, policy: FloatArray, *, gamma: float, rtol: float = 1e-10
+) -> FloatArray:
     """``(A, N, d)``: the value basis's action values at the nodes of a ``GridModel`` under a
     node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)`` with ``V_b = phi + gamma
-    T_pi V_b`` solved exactly (one sparse LU, ``d`` right-hand sides). ``policy`` is ``(N,)``
-    actions or ``(A, N)`` probabilities. Terminal nodes pay nothing (``phi = 0`` there), so
-    ``Q_b @ alpha`` is the planner's ``Q`` of the reward ``features @ alpha`` under that policy.
+    T_pi V_b`` solved exactly (``d`` right-hand sides; one sparse LU on grids of at most
+    :data:`LU_MAX_DIMS` dimensions, else BiCGSTAB per basis function to relative residual
+    ``rtol``, RuntimeError if it fails). ``policy`` is ``(N,)`` actions or ``(A, N)``
+    probabilities. Terminal nodes pay nothing (``phi = 0`` there), so ``Q_b @ alpha`` is the
+    planner's ``Q`` of the reward ``features @ alpha`` under that policy.
     """
     import scipy.sparse as sp
-    from scipy.sparse.linalg import splu
+    from scipy.sparse.linalg import bicgstab, splu
 
     grid = model.grid
     N, A = grid.n_nodes, model.n_actions
@@ -533,8 +543,19 @@ def grid_basis_q(model: Any, features: Any, policy: FloatArray, *, gamma: float)
         P = sp.hstack([sp.diags(pol[a]) for a in range(A)], format="csr") @ T
     else:
         raise ValueError(f"policy has shape {pol.shape}; expected ({N},) or ({A}, {N})")
-    lu = splu((sp.identity(N, format="csc") - gamma * P).tocsc())
-    Vb = lu.solve(Phi)  # (N, d)
+    M = sp.identity(N, format="csr") - gamma * P
+    if len(grid.shape) <= LU_MAX_DIMS:
+        Vb = splu(M.tocsc()).solve(Phi)  # (N, d)
+    else:
+        Vb = np.empty_like(Phi)
+        for j in range(Phi.shape[1]):
+            b = Phi[:, j]
+            if not np.any(b):
+                Vb[:, j] = 0.0
+                continue
+            Vb[:, j], info = bicgstab(M, b, rtol=rtol, atol=0.0, maxiter=10 * N)
+            if info != 0:
+                raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
     return np.asarray(Phi[None] + gamma * (T @ Vb).reshape(A, N, -1), dtype=np.float64)
 
 
