@@ -114,3 +114,14 @@ def test_trajectory_lp_selects_the_policy_nearest_the_demonstrations() -> None:
     assert last.selected_ == 2 and np.array_equal(last.alpha_, near.results_[2].alpha)
     with pytest.raises(ValueError, match="select"):
         DemoTrajectoryLPIRL(select="best").fit(demos, env, feats, planner=planner)
+
+
+def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> None:
+    cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="mlirl")
+    m = run_demos(cfg, tmp_path / "run").metrics["mlirl"]
+    assert m["lag"] in range(11) and m["l2"] > 0
+    assert 0 < m["n_decisions"] < m["demonstrator_mean_length"] * m["n_fit_episodes"]
+    assert 1 <= m["selected_iteration"] <= m["iterations"] == len(m["history"])
+    own = [h["own_log_likelihood"] for h in m["history"]]
+    assert m["mean_log_likelihood"] == max(own)
+    assert not m["converged"] or m["settled"]

@@ -245,3 +245,13 @@ def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.Mo
     monkeypatch.setattr(lik, "LU_MAX_DIMS", 0)  # as on a 4-D grid
     it = grid_basis_q(model, feats, pol, gamma=0.99)
     assert np.allclose(it, lu, atol=1e-6)
+
+
+def test_the_demonstration_estimators_are_in_irlkit_irl() -> None:
+    import irlkit.irl as irl
+    from irlkit.irl import demo_methods, likelihood
+
+    assert irl.GridLikelihoodIRL is likelihood.GridLikelihoodIRL
+    assert irl.LikelihoodIRL is likelihood.LikelihoodIRL
+    assert irl.GridMCEIRL is demo_methods.GridMCEIRL
+    assert irl.DemoTrajectoryLPIRL is demo_methods.DemoTrajectoryLPIRL

@@ -48,8 +48,10 @@ __all__ = [
 #: The methods of ``--method`` (``all`` runs each).
 METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
 #: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
-#: see the README).
-DEFAULT_METHOD = {"mountaincar": "trajectory-lp", "acrobot": "trajectory-lp"}
+#: see the README). ``mlirl``: on 20 human-like episodes (seeds 0, 1, 2) it reaches the goal
+#: from every one of 1,000 starts, quicker than the demonstrator, on both tasks, where
+#: trajectory-lp fell to 0.77 on a MountainCar seed and its EPIC stayed above 0.6.
+DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 
 @dataclass(frozen=True)
