@@ -36,6 +36,16 @@ number of demonstrated pairs, is at most ``gtol``.
 **Intervals.** With ``intervals=True`` (the default), ``intervals_`` holds profile-likelihood
 intervals of every ``alpha_i`` at ``level`` (:func:`irlkit.irl.profile.profile_intervals`, as the
 activity analysis computes them).
+
+**Under the planner's values.** :class:`GridLikelihoodIRL` (``--method mlirl``) takes ``Q`` from
+the planner's grid model under the reward being fitted instead of the clone's (maximum-likelihood
+IRL, Babes-Vroman et al. 2011), the demonstrated key changes as the choices, a reaction delay, the
+level of the reward left free by the prior (:func:`level_free_prior`) and the prior's precision
+by the one-standard-error rule (:func:`cross_validate_l2`). Measured on 20 human-like MountainCar
+episodes it gives a reward whose planner reaches the goal from every start, where the clone's
+values gave none; with little data the prior leaves a nearly constant cost per step (the task's
+own shape), with more data (100 episodes) the fit explains the demonstrator's systematic
+departures from the optimum by cell-to-cell reward again.
 """
 
 from __future__ import annotations
