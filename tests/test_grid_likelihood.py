@@ -245,6 +245,14 @@ def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.Mo
     monkeypatch.setattr(lik, "LU_MAX_DIMS", 0)  # as on a 4-D grid
     it = grid_basis_q(model, feats, pol, gamma=0.99)
     assert np.allclose(it, lu, atol=1e-6)
+    # started from the basis of a policy that differs at a few nodes: the same answer
+    other = pol.copy()
+    other[::50] = (other[::50] + 1) % 3
+    guess = lik.grid_basis_values(model, feats, other, gamma=0.99)
+    warm = lik.grid_basis_values(model, feats, pol, gamma=0.99, guess=guess)
+    assert np.allclose(lik.grid_basis_q(model, feats, pol, gamma=0.99, values=warm), lu, atol=1e-6)
+    with pytest.raises(ValueError, match="guess"):
+        lik.grid_basis_values(model, feats, pol, gamma=0.99, guess=guess[:3])
 
 
 def test_the_demonstration_estimators_are_in_irlkit_irl() -> None:

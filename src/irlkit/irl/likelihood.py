@@ -78,6 +78,7 @@ __all__ = [
     "decision_events",
     "fit_logit",
     "grid_basis_q",
+    "grid_basis_values",
     "interpolate_basis_q",
     "level_free_prior",
     "logit_objective",
@@ -526,26 +527,28 @@ def level_free_prior(features: Any, states: FloatArray, *, level: float = 1e-4) 
 LU_MAX_DIMS = 2
 
 
-def grid_basis_q(
-    model: Any, features: Any, policy: FloatArray, *, gamma: float, rtol: float = 1e-10
+def grid_basis_values(
+    model: Any,
+    features: Any,
+    policy: FloatArray,
+    *,
+    gamma: float,
+    rtol: float = 1e-10,
+    guess: FloatArray | None = None,
 ) -> FloatArray:
-    """``(A, N, d)``: the value basis's action values at the nodes of a ``GridModel`` under a
-    node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)`` with ``V_b = phi + gamma
-    T_pi V_b`` solved exactly (``d`` right-hand sides; one sparse LU on grids of at most
+    """``(N, d)``: the value basis ``V_b = phi + gamma T_pi V_b`` at the nodes of a
+    ``GridModel`` under a node policy, solved exactly: one sparse LU on grids of at most
     :data:`LU_MAX_DIMS` dimensions, else BiCGSTAB per basis function to relative residual
-    ``rtol``, RuntimeError if it fails). ``policy`` is ``(N,)`` actions or ``(A, N)``
-    probabilities. Terminal nodes pay nothing (``phi = 0`` there), so ``Q_b @ alpha`` is the
-    planner's ``Q`` of the reward ``features @ alpha`` under that policy.
-    """
+    ``rtol`` (RuntimeError if it fails), started from ``guess`` (``(N, d)``, e.g. the basis under
+    the last policy) when given. ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities.
+    Terminal nodes pay nothing (``phi = 0`` there)."""
     import scipy.sparse as sp
     from scipy.sparse.linalg import bicgstab, splu
 
     grid = model.grid
     N, A = grid.n_nodes, model.n_actions
     T = model.transitions.tocsr()
-    Phi = np.asarray(features(grid.nodes()), dtype=np.float64)
-    if model.terminal_nodes is not None:
-        Phi[np.asarray(model.terminal_nodes, dtype=bool)] = 0.0
+    Phi = _node_features(model, features)
     pol = np.asarray(policy)
     if pol.shape == (N,):
         P = T[pol.astype(np.int64) * N + np.arange(N)]
@@ -553,20 +556,52 @@ def grid_basis_q(
         P = sp.hstack([sp.diags(pol[a]) for a in range(A)], format="csr") @ T
     else:
         raise ValueError(f"policy has shape {pol.shape}; expected ({N},) or ({A}, {N})")
+    if guess is not None and np.shape(guess) != Phi.shape:
+        raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
     M = sp.identity(N, format="csr") - gamma * P
     if len(grid.shape) <= LU_MAX_DIMS:
-        Vb = splu(M.tocsc()).solve(Phi)  # (N, d)
-    else:
-        Vb = np.empty_like(Phi)
-        for j in range(Phi.shape[1]):
-            b = Phi[:, j]
-            if not np.any(b):
-                Vb[:, j] = 0.0
-                continue
-            Vb[:, j], info = bicgstab(M, b, rtol=rtol, atol=0.0, maxiter=10 * N)
-            if info != 0:
-                raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
-    return np.asarray(Phi[None] + gamma * (T @ Vb).reshape(A, N, -1), dtype=np.float64)
+        return np.asarray(splu(M.tocsc()).solve(Phi), dtype=np.float64)
+    Vb = np.zeros_like(Phi)
+    for j in range(Phi.shape[1]):
+        b = Phi[:, j]
+        if not np.any(b):
+            continue
+        x0 = None if guess is None else np.asarray(guess[:, j], dtype=np.float64)
+        Vb[:, j], info = bicgstab(M, b, x0=x0, rtol=rtol, atol=0.0, maxiter=10 * N)
+        if info != 0:
+            raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
+    return Vb
+
+
+def _node_features(model: Any, features: Any) -> FloatArray:
+    Phi = np.asarray(features(model.grid.nodes()), dtype=np.float64)
+    if model.terminal_nodes is not None:
+        Phi[np.asarray(model.terminal_nodes, dtype=bool)] = 0.0
+    return Phi
+
+
+def grid_basis_q(
+    model: Any,
+    features: Any,
+    policy: FloatArray,
+    *,
+    gamma: float,
+    rtol: float = 1e-10,
+    values: FloatArray | None = None,
+) -> FloatArray:
+    """``(A, N, d)``: the value basis's action values at the nodes of a ``GridModel`` under a
+    node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)``, ``V_b`` from
+    :func:`grid_basis_values` (or ``values``, already computed for that policy). Terminal nodes
+    pay nothing, so ``Q_b @ alpha`` is the planner's ``Q`` of the reward ``features @ alpha``
+    under that policy."""
+    Vb = (
+        grid_basis_values(model, features, policy, gamma=gamma, rtol=rtol)
+        if values is None
+        else values
+    )
+    Phi = _node_features(model, features)
+    A, N = model.n_actions, model.grid.n_nodes
+    return np.asarray(Phi[None] + gamma * (model.transitions @ Vb).reshape(A, N, -1))
 
 
 def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatArray:
@@ -766,8 +801,15 @@ class GridLikelihoodIRL:
         if cv and np.unique(events.episode).size < 2:
             raise ValueError("choosing l2 or lag by cross-validation needs at least 2 episodes")
 
+        last_values: list[FloatArray] = []  # warm start of the iterative solver
+
         def logit_features(policy: FloatArray) -> dict[int, FloatArray]:
-            qb = grid_basis_q(model, features, policy, gamma=self.gamma)
+            Vb = grid_basis_values(
+                model, features, policy, gamma=self.gamma,
+                guess=last_values[-1] if last_values else None,
+            )  # fmt: skip
+            last_values[:] = [Vb]
+            qb = grid_basis_q(model, features, policy, gamma=self.gamma, values=Vb)
             out = {}
             for lag in lags:
                 x = interpolate_basis_q(grid, qb, events.states_at(pairs, lag))
