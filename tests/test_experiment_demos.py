@@ -120,6 +120,7 @@ def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> No
     cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="mlirl")
     m = run_demos(cfg, tmp_path / "run").metrics["mlirl"]
     assert m["lag"] in range(11) and m["l2"] > 0
+    assert m["mlirl_grid"] == cfg.planner_grid  # MountainCar fits on the planner's own grid
     assert 0 < m["n_decisions"] < m["demonstrator_mean_length"] * m["n_fit_episodes"]
     assert 1 <= m["selected_iteration"] <= m["iterations"] == len(m["history"])
     own = [h["own_log_likelihood"] for h in m["history"]]

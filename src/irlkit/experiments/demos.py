@@ -54,6 +54,13 @@ METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
 DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 
+#: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
+#: judged on the planner's grid as every other. On Acrobot the value basis (144 step bases) is
+#: solved iteratively on the 4-D grid, about 2.6 s per basis function on 21^4 nodes, which would
+#: take the fit past ten minutes; 15^4 nodes cut that about fourfold.
+MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
+
+
 @dataclass(frozen=True)
 class DemoRunConfig:
     """Settings of ``irlkit run mountaincar|acrobot --demos D --method M``.
@@ -346,7 +353,9 @@ def _fit(
     if method == "mlirl":
         from irlkit.irl.likelihood import GridLikelihoodIRL
 
-        ml = GridLikelihoodIRL(gamma=cfg.gamma).fit(demos, model, features)
+        n = min(cfg.planner_grid or 0, MLIRL_MAX_GRID.get(env.name, cfg.planner_grid or 0))
+        ml_model = model if n == cfg.planner_grid else _model(env, n)
+        ml = GridLikelihoodIRL(gamma=cfg.gamma).fit(demos, ml_model, features)
         info.update(
             converged=ml.converged_,
             settled=ml.settled_,
@@ -355,6 +364,7 @@ def _fit(
             l2=ml.l2_,
             lag=ml.lag_,
             n_decisions=len(ml.events_),
+            mlirl_grid=n,
             choice_accuracy=ml.accuracy_,
             mean_log_likelihood=ml.mean_log_likelihood_,
             history=[
