@@ -11,6 +11,9 @@ Methods (``--method``):
   step (:class:`irlkit.irl.demo_methods.DemoTrajectoryLPIRL`).
 - ``mce``: maximum causal entropy IRL on the planner's grid model
   (:class:`irlkit.irl.demo_methods.GridMCEIRL`).
+- ``mlirl``: maximum-likelihood IRL on the planner's grid model, the demonstrated key changes as
+  Boltzmann choices under the planned action values, a reaction delay and the prior chosen by
+  cross-validation (:class:`irlkit.irl.likelihood.GridLikelihoodIRL`).
 
 Every recovered reward is judged the same way: the planner optimises a policy under it, which
 runs on the true task from ``n_eval`` starts (success with its Wilson interval, mean length);
@@ -43,10 +46,19 @@ __all__ = [
 ]
 
 #: The methods of ``--method`` (``all`` runs each).
-METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
+METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
 #: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
-#: see the README).
-DEFAULT_METHOD = {"mountaincar": "trajectory-lp", "acrobot": "trajectory-lp"}
+#: see the README). ``mlirl``: on 20 human-like episodes (seeds 0, 1, 2) it reaches the goal
+#: from every one of 1,000 starts, quicker than the demonstrator, on both tasks, where
+#: trajectory-lp fell to 0.77 on a MountainCar seed and its EPIC stayed above 0.6.
+DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
+
+
+#: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
+#: judged on the planner's grid as every other. On Acrobot the value basis (144 step bases) is
+#: solved iteratively on the 4-D grid, about 2.6 s per basis function on 21^4 nodes, which would
+#: take the fit past ten minutes; 15^4 nodes cut that about fourfold.
+MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
 
 
 @dataclass(frozen=True)
@@ -338,6 +350,29 @@ def _fit(
             selected_iteration=tl.selected_ + 1,
         )
         return tl.reward_
+    if method == "mlirl":
+        from irlkit.irl.likelihood import GridLikelihoodIRL
+
+        n = min(cfg.planner_grid or 0, MLIRL_MAX_GRID.get(env.name, cfg.planner_grid or 0))
+        ml_model = model if n == cfg.planner_grid else _model(env, n)
+        ml = GridLikelihoodIRL(gamma=cfg.gamma).fit(demos, ml_model, features)
+        info.update(
+            converged=ml.converged_,
+            settled=ml.settled_,
+            iterations=ml.n_iter_,
+            selected_iteration=ml.selected_ + 1,
+            l2=ml.l2_,
+            lag=ml.lag_,
+            n_decisions=len(ml.events_),
+            mlirl_grid=n,
+            choice_accuracy=ml.accuracy_,
+            mean_log_likelihood=ml.mean_log_likelihood_,
+            history=[
+                {k: (np.asarray(v).tolist() if k == "alpha" else v) for k, v in h.items()}
+                for h in ml.history_
+            ],
+        )
+        return ml.reward_
     from irlkit.irl.demo_methods import GridMCEIRL
 
     assert cfg.mce_grid is not None
