@@ -8,7 +8,7 @@ can be imported, else (or with ``--expert energy``) the energy heuristic.
 
 irlkit (:func:`irlkit.values.successor_values`) runs on all states; with the planner as the
 expert its rollouts are compiled to termination, the Gaussians summed inside, over threads
-(:mod:`irlkit.values._kernels`; the energy heuristic runs the batched numpy loop). The
+(:mod:`irlkit._rollout_kernels`; the energy heuristic runs the batched numpy loop). The
 reference is the same estimator written as a plain loop over
 ``gymnasium.make("MountainCar-v0").unwrapped``: for each state and action set ``env.state``,
 step, then step the expert one state at a time, summing ``gamma^t phi(s_t)`` until termination

@@ -39,6 +39,7 @@ LAYERS: dict[str, int] = {
     "irlkit.values": 3,
     "irlkit.planning": 4,
     "irlkit._planning_kernels": 4,
+    "irlkit._rollout_kernels": 4,
     "irlkit.improve": 5,
     "irlkit._improve_kernels": 5,
     "irlkit.policies": 6,

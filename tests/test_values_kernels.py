@@ -1,16 +1,16 @@
-"""The compiled rollouts of a planner's policy (``irlkit.values._kernels``) against numpy."""
+"""The compiled rollouts of a planner's policy (``irlkit._rollout_kernels``) against numpy."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from irlkit._rollout_kernels import planner_feature_sums
 from irlkit.envs import Acrobot, MountainCar
 from irlkit.features import GaussianGrid, StepGrid, TileCoding
 from irlkit.planning import GridModel, GridPolicy, plan
 from irlkit.rewards import ProjectedRewards
 from irlkit.values import discounted_feature_sums, rollout_values, successor_values
-from irlkit.values._kernels import planner_feature_sums
 
 
 @pytest.fixture(scope="module")
@@ -183,8 +183,8 @@ def test_trajectories_through_the_left_wall_reuse_its_rollout_exactly(
     at the wall, reaching it after a few steps, and a policy that pushes left forever (the wall
     is then a fixed point and every replay is cut by the horizon) all give the sums of running
     every step, and the reference loop's."""
+    from irlkit._rollout_kernels import _anchor, _feature_args, planner_sums_kernel
     from irlkit.planning import Grid
-    from irlkit.values._kernels import _anchor, _feature_args, planner_sums_kernel
 
     planner = planners["mountaincar"]
     grid = Grid(np.array([-1.2, -0.07]), np.array([0.6, 0.07]), (5, 5), np.array([False, False]))
@@ -242,7 +242,7 @@ def test_skipped_gaussian_terms_leave_the_sums_bit_identical(
     those of adding every term (the same compiled exp, so bit for bit on any machine), and the
     reference loop's. Narrow and wide bases, weights that vanish (gamma 0) or stay 1, and
     horizons long enough for most terms to be skipped."""
-    from irlkit.values._kernels import _anchor, _feature_args, planner_sums_kernel
+    from irlkit._rollout_kernels import _anchor, _feature_args, planner_sums_kernel
 
     policy = planners["mountaincar"]
     fast = GridPolicy(policy.grid, policy.q, backend="numba")

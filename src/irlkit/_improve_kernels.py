@@ -15,14 +15,15 @@ from numba import njit, typed, types
 
 from irlkit._compiled import thread_count
 from irlkit._planning_kernels import (
-    ACROBOT,
-    MOUNTAINCAR,
     GridArgs,
     RaceScratch,
+    _cell,
     _step_row,
+    grid_policy_env_code,
     race_kernel,
     race_row,
     race_scratch,
+    step_grid_rewards,
 )
 
 
@@ -30,23 +31,11 @@ def _race_code(env: object, base: object) -> int | None:
     """The env code of :func:`race_kernel` for this pair, or None when the kernel does not know
     it (it knows a :class:`~irlkit.planning.GridPolicy` base on :class:`~irlkit.envs.MountainCar`
     or :class:`~irlkit.envs.Acrobot`, all with the numba backend)."""
-    from irlkit._compiled import resolve_backend
-    from irlkit.envs import Acrobot, MountainCar
     from irlkit.planning import GridPolicy
 
-    if not isinstance(base, GridPolicy) or resolve_backend(base.backend) != "numba":
+    if not isinstance(base, GridPolicy):
         return None
-    if isinstance(env, MountainCar):
-        code = MOUNTAINCAR
-    elif isinstance(env, Acrobot):
-        code = ACROBOT
-    else:
-        return None
-    if resolve_backend(env.backend) != "numba" or len(base.grid.shape) != env.state_dim:
-        return None
-    if base.q.shape[0] != env.n_actions:
-        return None
-    return code
+    return grid_policy_env_code(env, base)
 
 
 def _race(
@@ -188,31 +177,6 @@ def memo_actions_kernel(
 
 
 @njit(cache=True, nogil=True)
-def _cell(s: np.ndarray, cdims: np.ndarray, edges: np.ndarray, offsets: np.ndarray) -> int:
-    """:meth:`irlkit.features.StepGrid.cell_index` of one state: the flat cell, -1 outside."""
-    flat = 0
-    inside = True
-    for j in range(cdims.shape[0]):
-        v = s[cdims[j]]
-        lo = offsets[j]
-        hi = offsets[j + 1]
-        n = hi - lo - 1
-        # searchsorted(e, v, side="right") - 1: the number of edges <= v, less one
-        idx = -1
-        for i in range(lo, hi):
-            if edges[i] <= v:
-                idx += 1
-            else:
-                break
-        if v == edges[hi - 1]:
-            idx = n - 1  # the last cell is closed above
-        if idx < 0 or idx >= n:
-            inside = False
-        flat = flat * n + min(max(idx, 0), n - 1)
-    return flat if inside else -1
-
-
-@njit(cache=True, nogil=True)
 def expert_sums_kernel(
     code: int,
     states: np.ndarray,
@@ -268,38 +232,6 @@ def expert_sums_kernel(
             if done:
                 break
     return -1
-
-
-def step_grid_rewards(features: Any) -> tuple[np.ndarray, ...] | None:
-    """``(dims, edges, offsets, negsum, W)`` of a :class:`~irlkit.features.StepGrid` or of
-    :class:`~irlkit.rewards.ProjectedRewards` over one, as :func:`expert_sums_kernel` takes
-    them, or None for any other feature map.
-
-    A step grid's features are ``-1 + I[c]`` (the identity's row of the state's cell ``c``); its
-    projection onto ``W (d, K)`` is ``-W.sum(0) + W[c]``, as :meth:`StepGrid.project` computes
-    it (``W.sum(0)`` of the identity is 1 exactly, so both are one formula)."""
-    from irlkit.features import StepGrid
-    from irlkit.rewards import ProjectedRewards
-
-    if isinstance(features, ProjectedRewards) and type(features.features) is StepGrid:
-        grid = features.features
-        W = np.asarray(features.alphas, dtype=np.float64).T
-        # the sum of the same (transposed) view as ProjectedRewards: numpy's summation order
-        # depends on the memory layout
-        negsum = np.ascontiguousarray(-W.sum(axis=0))
-        W = np.ascontiguousarray(W)
-    elif type(features) is StepGrid:
-        grid = features
-        W = np.eye(grid.n_features)
-        negsum = np.full(grid.n_features, -1.0)
-    else:
-        return None
-    if W.shape[0] != grid.n_features:
-        return None
-    dims = np.asarray(grid.dims, dtype=np.int64)
-    edges = np.concatenate([np.asarray(e, dtype=np.float64) for e in grid.edges])
-    offsets = np.concatenate([[0], np.cumsum([len(e) for e in grid.edges])]).astype(np.int64)
-    return dims, edges, offsets, negsum, W
 
 
 class RaceMemo:

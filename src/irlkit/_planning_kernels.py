@@ -20,7 +20,7 @@ nearly all of the time.
 from __future__ import annotations
 
 import math
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numba import njit
@@ -329,3 +329,84 @@ class ValueSweep:
             np.ascontiguousarray(V, dtype=np.float64), self.TV, V_new,
         )  # fmt: skip
         return V_new, float(delta)
+
+
+@njit(cache=True, nogil=True)
+def _cell(s: np.ndarray, cdims: np.ndarray, edges: np.ndarray, offsets: np.ndarray) -> int:
+    """:meth:`irlkit.features.StepGrid.cell_index` of one state: the flat cell, -1 outside."""
+    flat = 0
+    inside = True
+    for j in range(cdims.shape[0]):
+        v = s[cdims[j]]
+        lo = offsets[j]
+        hi = offsets[j + 1]
+        n = hi - lo - 1
+        # searchsorted(e, v, side="right") - 1: the number of edges <= v, less one
+        idx = -1
+        for i in range(lo, hi):
+            if edges[i] <= v:
+                idx += 1
+            else:
+                break
+        if v == edges[hi - 1]:
+            idx = n - 1  # the last cell is closed above
+        if idx < 0 or idx >= n:
+            inside = False
+        flat = flat * n + min(max(idx, 0), n - 1)
+    return flat if inside else -1
+
+
+def step_grid_rewards(features: Any) -> tuple[np.ndarray, ...] | None:
+    """``(dims, edges, offsets, negsum, W)`` of a :class:`~irlkit.features.StepGrid` or of
+    :class:`~irlkit.rewards.ProjectedRewards` over one, as :func:`expert_sums_kernel` takes
+    them, or None for any other feature map.
+
+    A step grid's features are ``-1 + I[c]`` (the identity's row of the state's cell ``c``); its
+    projection onto ``W (d, K)`` is ``-W.sum(0) + W[c]``, as :meth:`StepGrid.project` computes
+    it (``W.sum(0)`` of the identity is 1 exactly, so both are one formula)."""
+    from irlkit.features import StepGrid
+    from irlkit.rewards import ProjectedRewards
+
+    if isinstance(features, ProjectedRewards) and type(features.features) is StepGrid:
+        grid = features.features
+        W = np.asarray(features.alphas, dtype=np.float64).T
+        # the sum of the same (transposed) view as ProjectedRewards: numpy's summation order
+        # depends on the memory layout
+        negsum = np.ascontiguousarray(-W.sum(axis=0))
+        W = np.ascontiguousarray(W)
+    elif type(features) is StepGrid:
+        grid = features
+        W = np.eye(grid.n_features)
+        negsum = np.full(grid.n_features, -1.0)
+    else:
+        return None
+    if W.shape[0] != grid.n_features:
+        return None
+    dims = np.asarray(grid.dims, dtype=np.int64)
+    edges = np.concatenate([np.asarray(e, dtype=np.float64) for e in grid.edges])
+    offsets = np.concatenate([[0], np.cumsum([len(e) for e in grid.edges])]).astype(np.int64)
+    return dims, edges, offsets, negsum, W
+
+
+def grid_policy_env_code(env: object, policy: Any) -> int | None:
+    """The env code (:data:`MOUNTAINCAR`, :data:`ACROBOT`) of the compiled kernels for a
+    :class:`~irlkit.planning.GridPolicy` ``policy`` on ``env``, or None when they do not apply
+    (another env, the numpy backend of either, a grid or Q that does not fit the env)."""
+    from irlkit._compiled import resolve_backend
+    from irlkit.envs import Acrobot, MountainCar
+
+    if not all(hasattr(policy, k) for k in ("backend", "grid", "q", "kernel_args")):
+        return None
+    if resolve_backend(policy.backend) != "numba":
+        return None
+    if isinstance(env, MountainCar):
+        code = MOUNTAINCAR
+    elif isinstance(env, Acrobot):
+        code = ACROBOT
+    else:
+        return None
+    if resolve_backend(env.backend) != "numba" or len(policy.grid.shape) != env.state_dim:
+        return None
+    if policy.q.shape[0] != env.n_actions:
+        return None
+    return code

@@ -26,6 +26,7 @@ from irlkit.envs.base import (
     StepResult,
     run_episodes,
 )
+from irlkit.features import constant_direction
 from irlkit.improve import check_ties, improved_actions, improved_q
 from irlkit.rewards import (
     LinearReward,
@@ -237,16 +238,6 @@ def random_basis_rewards(features: Any, n: int, rng: np.random.Generator) -> lis
 # basis's constant direction ``c`` (the least-squares solution of ``features(states) @ c = 1``)
 # until the reward's mean over reference states is 0. What is left is the draw's shape over the
 # state space, with no "every step costs" or "every step pays" in it.
-
-
-def constant_direction(features: Any, states: FloatArray) -> tuple[FloatArray, float]:
-    """``(c, residual)``: the weights whose reward is closest to 1 at ``states`` (least
-    squares) and the RMS distance of ``features(states) @ c`` from 1 (0 when the basis spans the
-    constants, as step grids do)."""
-    Phi = np.asarray(features(states), dtype=np.float64)
-    c, *_ = np.linalg.lstsq(Phi, np.ones(Phi.shape[0]), rcond=None)
-    residual = float(np.sqrt(np.mean((Phi @ c - 1.0) ** 2)))
-    return np.asarray(c, dtype=np.float64), residual
 
 
 def centred_random_rewards(

@@ -315,6 +315,26 @@ class GridPolicy:
             self._kernel_args = grid_kernel_args(g.low, g.high, g.shape, g.periodic, self.q)
         return self._kernel_args
 
+    def compiled_feature_sums(
+        self,
+        env: BatchedEnv,
+        features: object,
+        states: FloatArray,
+        *,
+        gamma: float,
+        horizon: int,
+        live: NDArray[np.bool_] | None,
+    ) -> FloatArray | None:
+        """:func:`irlkit.values.discounted_feature_sums` of this policy by the compiled rollouts
+        (:func:`irlkit._rollout_kernels.planner_feature_sums`: MountainCar or Acrobot, Gaussian
+        or step-grid bases, over threads), or None where they do not apply (the numpy loop, the
+        reference, then runs)."""
+        from irlkit._rollout_kernels import planner_feature_sums
+
+        return planner_feature_sums(
+            env, self, features, states, gamma=gamma, horizon=horizon, live=live
+        )
+
     def _compiled(self, states: FloatArray) -> tuple[FloatArray, IntArray] | None:
         """``(q, actions)`` by the kernel, or None for the numpy path."""
         x = np.asarray(states, dtype=np.float64)

@@ -15,7 +15,7 @@ for the learned estimators in :mod:`irlkit.values`. Binary maps (:class:`TileCod
 :class:`Tabular`) also expose ``active(states) -> (B, m)`` indices of their nonzero features.
 """
 
-from irlkit.features.base import FeatureMap, check_states
+from irlkit.features.base import FeatureMap, check_states, constant_direction
 from irlkit.features.codings import Concat, FourierBasis, Tabular, TileCoding
 from irlkit.features.grids import GaussianGrid, StepGrid
 
@@ -28,4 +28,5 @@ __all__ = [
     "Tabular",
     "TileCoding",
     "check_states",
+    "constant_direction",
 ]

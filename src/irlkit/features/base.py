@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 
 from irlkit._arrays import FloatArray, IntArray
 
-__all__ = ["FeatureMap", "FloatArray", "IntArray", "check_states"]
+__all__ = ["FeatureMap", "FloatArray", "IntArray", "check_states", "constant_direction"]
 
 
 #: Gaussian exponents are floored here (see :meth:`GaussianGrid.__call__`).
@@ -49,6 +49,16 @@ def check_states(states: ArrayLike, dims: Sequence[int], what: str = "states") -
     if not np.all(np.isfinite(x[:, list(dims)])):
         raise ValueError(f"{what} contains NaN or infinite entries")
     return x
+
+
+def constant_direction(features: FeatureMap, states: FloatArray) -> tuple[FloatArray, float]:
+    """``(c, residual)``: the weights whose reward is closest to 1 at ``states`` (least
+    squares) and the RMS distance of ``features(states) @ c`` from 1 (0 when the basis spans the
+    constants, as step grids do)."""
+    Phi = np.asarray(features(states), dtype=np.float64)
+    c, *_ = np.linalg.lstsq(Phi, np.ones(Phi.shape[0]), rcond=None)
+    residual = float(np.sqrt(np.mean((Phi @ c - 1.0) ** 2)))
+    return np.asarray(c, dtype=np.float64), residual
 
 
 def _check_dims(dims: Sequence[int], k: int, what: str) -> tuple[int, ...]:

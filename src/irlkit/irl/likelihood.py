@@ -499,7 +499,7 @@ def level_free_prior(features: Any, states: FloatArray, *, level: float = 1e-4) 
     """The ``(d, d)`` matrix ``P`` of a ridge that leaves the reward's level (nearly) free.
 
     ``P = (I - U) + level * U`` with ``U`` the projector on the constant direction ``c`` of the
-    basis over ``states`` (:func:`irlkit.evaluation.constant_direction`: the weights whose reward
+    basis over ``states`` (:func:`irlkit.features.constant_direction`: the weights whose reward
     is 1 everywhere). The penalty ``l2 / 2 * alpha @ P @ alpha`` is then the usual ridge on the
     part of ``alpha`` that varies the reward between states, and ``level`` times weaker on the
     part that shifts it by a constant: the intercept of a regression, left (almost) unpenalised
@@ -509,7 +509,7 @@ def level_free_prior(features: Any, states: FloatArray, *, level: float = 1e-4) 
     actions the likelier ones, a constant gain the slower ones. A basis that cannot represent
     a constant (RMS residual above 1e-6) gets the plain ridge.
     """
-    from irlkit.evaluation import constant_direction
+    from irlkit.features import constant_direction
 
     d = int(features.n_features)
     if not level > 0:

@@ -19,7 +19,7 @@ The rollouts (:func:`rollout_values`, :func:`successor_values`) step every live 
 batch at once with the batched simulator and drop trajectories as they terminate, so the cost
 falls as episodes end; a planner's policy on MountainCar or Acrobot with Gaussian or step-grid
 bases (and the rollout expert) runs compiled to termination instead, over threads, with the same
-sums (:mod:`irlkit.values._kernels`). The learned estimators (:class:`GradientMC`, :class:`TD0`,
+sums (:mod:`irlkit._rollout_kernels`). The learned estimators (:class:`GradientMC`, :class:`TD0`,
 :class:`TDLambda`) are the textbook online algorithms with linear function approximation, run
 over recorded :class:`Transitions`; their updates are sequential, so they
 loop over transitions with vector operations over the ``d`` bases (and over the active value

@@ -177,22 +177,15 @@ def discounted_feature_sums(
     the arrays are not copied at every step); until then it is stepped along, unrewarded.
 
     A policy with a ``compiled_feature_sums(env, features, states, *, gamma, horizon, live)``
-    method (:class:`irlkit.improve.RolloutExpert`) may compute the same sums in compiled code
-    (for a deterministic env); so does :func:`irlkit.values._kernels.planner_feature_sums` for
-    a planner's :class:`~irlkit.planning.GridPolicy` on MountainCar or Acrobot with Gaussian or
-    step-grid bases (over threads). Where they return None, the loop below, the reference, runs
-    (``IRLKIT_KERNELS=numpy`` or a numpy-backend policy or env selects it).
+    method (:class:`irlkit.improve.RolloutExpert`, and a planner's
+    :class:`~irlkit.planning.GridPolicy` on MountainCar or Acrobot with Gaussian or step-grid
+    bases, over threads) may compute the same sums in compiled code (for a deterministic env);
+    where it returns None, the loop below, the reference, runs (``IRLKIT_KERNELS=numpy`` or a
+    numpy-backend policy or env selects it).
     """
-    if env.deterministic:
-        compiled = getattr(policy, "compiled_feature_sums", None)
-        if compiled is not None:
-            sums = compiled(env, features, states, gamma=gamma, horizon=horizon, live=live)
-        else:
-            from irlkit.values._kernels import planner_feature_sums
-
-            sums = planner_feature_sums(
-                env, policy, features, states, gamma=gamma, horizon=horizon, live=live
-            )
+    compiled = getattr(policy, "compiled_feature_sums", None)
+    if compiled is not None and env.deterministic:
+        sums = compiled(env, features, states, gamma=gamma, horizon=horizon, live=live)
         if sums is not None:
             return np.asarray(sums, dtype=np.float64)
     M = states.shape[0]

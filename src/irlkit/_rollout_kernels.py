@@ -1,8 +1,9 @@
 """Compiled rollouts to termination of a planner's policy, with the reward bases summed inside.
 
-:func:`irlkit.values.discounted_feature_sums` calls :func:`planner_feature_sums` first; it
-applies when the policy is a :class:`~irlkit.planning.GridPolicy` on MountainCar or Acrobot (all
-with the numba backend, see :mod:`irlkit._compiled`) and the bases are a
+:func:`irlkit.values.discounted_feature_sums` calls :func:`planner_feature_sums` first, through
+:meth:`irlkit.planning.GridPolicy.compiled_feature_sums`; it applies when the policy is a
+:class:`~irlkit.planning.GridPolicy` on MountainCar or Acrobot (all with the numba backend, see
+:mod:`irlkit._compiled`) and the bases are a
 :class:`~irlkit.features.GaussianGrid`, a :class:`~irlkit.features.StepGrid`, or
 :class:`~irlkit.rewards.ProjectedRewards` over a step grid. Elsewhere (and where it refuses, see
 below) the numpy loop of :func:`~irlkit.values.discounted_feature_sums` runs, the reference.
@@ -33,9 +34,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from irlkit._improve_kernels import _cell as _cell_called
-from irlkit._improve_kernels import _race_code, step_grid_rewards
-from irlkit._planning_kernels import GridArgs, scratch
+from irlkit._planning_kernels import GridArgs, grid_policy_env_code, scratch, step_grid_rewards
+from irlkit._planning_kernels import _cell as _cell_called
 from irlkit._planning_kernels import _q_row as _q_row_called
 from irlkit._planning_kernels import _step_row as _step_row_called
 from irlkit.features.base import _MIN_EXPONENT
@@ -229,7 +229,7 @@ def planner_sums_kernel(
 
     ``kind`` is :data:`GAUSSIAN` (``gdims, centers, coffsets, coef`` as in :func:`_gaussians`)
     or :data:`STEPS` (the rewards ``negsum[k] + W[cell(s), k]``, ``negsum[k]`` outside the grid,
-    as :func:`irlkit._improve_kernels.step_grid_rewards` gives them). Returns -1, or the first
+    as :func:`irlkit._planning_kernels.step_grid_rewards` gives them). Returns -1, or the first
     row whose steps produced an angle too far out to wrap (``two`` must be 2.0).
 
     ``anchor (n,)`` (or empty) is a state where trajectories merge (MountainCar's rest at the
@@ -377,7 +377,7 @@ def planner_feature_sums(
     :data:`ROWS_PER_THREAD` rows per thread use fewer threads."""
     from irlkit._compiled import thread_count
 
-    code = _race_code(env, policy)
+    code = grid_policy_env_code(env, policy)
     if code is None:
         return None
     x = np.ascontiguousarray(states, dtype=np.float64)
