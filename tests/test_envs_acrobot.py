@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import irlkit.envs.acrobot
 from irlkit.envs import Acrobot, make, run_episodes
 from irlkit.envs.acrobot import _POW_DIRECT_SIZE, MAX_VEL_1, MAX_VEL_2, gym_square
 
@@ -50,14 +51,19 @@ def _near_goal(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.concatenate(before)[:n]
 
 
-@pytest.mark.parametrize("backend", ["numba", "numpy"])
-def test_step_matches_gymnasium_bit_for_bit(backend: str) -> None:
+@pytest.mark.parametrize("backend", ["numba", "numpy", "numba-threads"])
+def test_step_matches_gymnasium_bit_for_bit(backend: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``numba-threads``: the compiled step in three threads of a third of the batch each."""
+    threads = None
+    if backend == "numba-threads":
+        monkeypatch.setattr(irlkit.envs.acrobot, "THREAD_MIN_ROWS", 1000)
+        backend, threads = "numba", 3
     rng = np.random.default_rng(0)
     states = np.concatenate(
         [_box(rng, 6000), _box(rng, 2000, speed=1.5), _near_goal(rng, 2000), _box(rng, 500, 0.01)]
     )
     actions = rng.integers(0, 3, len(states))
-    result = Acrobot(backend=backend).step(states, actions)
+    result = Acrobot(backend=backend, threads=threads).step(states, actions)
     nxt, term, rew = _gym_steps(states, actions)
     assert np.max(np.abs(result.next_states - nxt)) <= 1e-12
     assert np.array_equal(result.next_states, nxt)  # in fact identical

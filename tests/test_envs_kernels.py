@@ -157,3 +157,146 @@ def test_thread_count_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> 
             thread_count()
     monkeypatch.delenv(THREADS_VAR)
     assert 1 <= thread_count() <= 8
+
+
+# The compiled steps over threads: contiguous slices of rows, the same bits whatever the split.
+
+_ENVS = {"mountaincar": (MountainCar, 2), "acrobot": (Acrobot, 4)}
+
+
+def _batch(name: str, rng: np.random.Generator, n: int) -> np.ndarray:
+    states = _mountaincar_states(rng, n) if name == "mountaincar" else _acrobot_states(rng, n)
+    return states[rng.permutation(len(states))]
+
+
+@pytest.mark.parametrize("name", sorted(_ENVS))
+def test_threaded_steps_equal_one_thread_whatever_the_split(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import irlkit.envs.acrobot as acrobot
+    import irlkit.envs.mountaincar as mountaincar
+    from irlkit._compiled import THREADS_VAR
+
+    module = mountaincar if name == "mountaincar" else acrobot
+    cls, _ = _ENVS[name]
+    rng = np.random.default_rng(4)
+    states = _batch(name, rng, 2 * module.THREAD_MIN_ROWS + 777)  # 3 or 4 times as many rows
+    actions = rng.integers(0, 3, len(states))
+    one = cls(backend="numba", threads=1).step(states, actions)
+    ref = cls(backend="numpy").step(states, actions)
+    for field in ("next_states", "terminated", "reward"):
+        assert np.array_equal(getattr(one, field), getattr(ref, field)), field
+    results = [cls(backend="numba", threads=t).step(states, actions) for t in (2, 3, 8)]
+    for threads in ("1", "2", "5"):  # the default: $IRLKIT_THREADS
+        monkeypatch.setenv(THREADS_VAR, threads)
+        results.append(cls(backend="numba").step(states, actions))
+    # uneven slices, a last one of a single row
+    B = len(states)
+    monkeypatch.setattr(
+        module, "slice_bounds", lambda *a: [(0, 10), (10, B // 2), (B // 2, B - 1), (B - 1, B)]
+    )
+    results.append(cls(backend="numba").step(states, actions))
+    for result in results:
+        for field in ("next_states", "terminated", "reward"):
+            assert np.array_equal(getattr(result, field), getattr(one, field)), field
+
+
+@pytest.mark.parametrize("name", sorted(_ENVS))
+def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import threading
+
+    import irlkit.envs.acrobot as acrobot
+    import irlkit.envs.mountaincar as mountaincar
+
+    module = mountaincar if name == "mountaincar" else acrobot
+    kernel_name = f"{name}_step_kernel"
+    kernel = getattr(module, kernel_name)
+    calls: list[tuple[int, int]] = []
+
+    def recording(states: np.ndarray, *args: object) -> int:
+        calls.append((threading.get_ident(), states.shape[0]))
+        return int(kernel(states, *args))
+
+    monkeypatch.setattr(module, kernel_name, recording)
+    cls, _ = _ENVS[name]
+    rng = np.random.default_rng(5)
+    n = 3 * module.THREAD_MIN_ROWS
+    states = _batch(name, rng, n)[:n]
+    cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n))
+    assert sorted(rows for _, rows in calls) == [n // 2, n - n // 2]
+    assert len({ident for ident, _ in calls}) == 2
+    assert threading.get_ident() in {ident for ident, _ in calls}  # the caller runs a slice
+    calls.clear()
+    small = 2 * module.THREAD_MIN_ROWS - 1  # below the threshold: one call, in this thread
+    cls(backend="numba", threads=8).step(states[:small], rng.integers(0, 3, small))
+    assert calls == [(threading.get_ident(), small)]
+    with pytest.raises(ValueError, match="threads must be a positive integer or None; got 0"):
+        cls(backend="numba", threads=0).step(states, rng.integers(0, 3, n))
+
+
+@pytest.mark.parametrize("name", sorted(_ENVS))
+def test_threaded_errors_name_the_same_row_as_one_thread(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import irlkit.envs.acrobot as acrobot
+    import irlkit.envs.mountaincar as mountaincar
+
+    module = mountaincar if name == "mountaincar" else acrobot
+    cls, _ = _ENVS[name]
+    rng = np.random.default_rng(6)
+    n = 4 * module.THREAD_MIN_ROWS
+    states = _batch(name, rng, n)[:n]
+    actions = rng.integers(0, 3, n)
+    cases = []
+    bad_states = states.copy()
+    bad_states[[n - 5, n // 2 + 3]] = np.nan  # in the last two slices: the first one is named
+    cases.append((bad_states, actions, rf"states\[{n // 2 + 3}\] is not finite"))
+    bad_actions = actions.copy()
+    bad_actions[[n - 1, 3 * n // 4 + 1]] = 7
+    cases.append((states, bad_actions, rf"actions\[{3 * n // 4 + 1}\] = 7"))
+    if name == "acrobot":
+        far = states.copy()
+        far[[n - 2, n // 4 + 9], 2:] = 1e6
+        cases.append((far, actions, rf"row {n // 4 + 9}, .*too far out to wrap"))
+    for s, a, message in cases:
+        before = s.copy()
+        for threads in (1, 2, 4):
+            with pytest.raises(ValueError, match=message):
+                cls(backend="numba", threads=threads).step(s, a)
+        assert np.array_equal(s, before, equal_nan=True)  # the input is not written
+
+
+def _step_in_child(name: str) -> np.ndarray:
+    cls, _ = _ENVS[name]
+    rng = np.random.default_rng(7)
+    n = 40_000
+    states = _batch(name, rng, n)[:n]
+    return np.asarray(cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n)).reward)
+
+
+def test_threaded_steps_from_many_threads_and_after_a_fork() -> None:
+    """Callers that are threads themselves share the pool (their slices queue), and a forked
+    child makes a pool of its own."""
+    import multiprocessing
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(8)
+    jobs = []
+    for name in ("mountaincar", "acrobot", "mountaincar", "acrobot", "acrobot"):
+        cls, _ = _ENVS[name]
+        n = 40_000 if name == "mountaincar" else 8_000
+        states = _batch(name, rng, n)[:n]
+        jobs.append((cls, states, rng.integers(0, 3, n)))
+    expected = [cls(backend="numba", threads=1).step(s, a) for cls, s, a in jobs]
+    with ThreadPoolExecutor(max_workers=4) as callers:
+        got = list(
+            callers.map(lambda job: job[0](backend="numba", threads=3).step(job[1], job[2]), jobs)
+        )
+    for g, e in zip(got, expected, strict=True):
+        assert np.array_equal(g.next_states, e.next_states)
+        assert np.array_equal(g.terminated, e.terminated)
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        for name in sorted(_ENVS):
+            assert np.array_equal(pool.apply(_step_in_child, (name,)), _step_in_child(name))

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import irlkit.envs.mountaincar
 from irlkit.envs import MountainCar, make
 from irlkit.envs.mountaincar import MAX_SPEED, MIN_POSITION
 
@@ -39,12 +40,17 @@ def _hard_states(rng: np.random.Generator) -> np.ndarray:
     return np.concatenate([box, wall, fast, goal])
 
 
-@pytest.mark.parametrize("backend", ["numba", "numpy"])
-def test_step_matches_gymnasium_bit_for_bit(backend: str) -> None:
+@pytest.mark.parametrize("backend", ["numba", "numpy", "numba-threads"])
+def test_step_matches_gymnasium_bit_for_bit(backend: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``numba-threads``: the compiled step in three threads of a third of the batch each."""
+    threads = None
+    if backend == "numba-threads":
+        monkeypatch.setattr(irlkit.envs.mountaincar, "THREAD_MIN_ROWS", 1000)
+        backend, threads = "numba", 3
     rng = np.random.default_rng(0)
     states = _hard_states(rng)
     actions = rng.integers(0, 3, len(states))
-    result = MountainCar(backend=backend).step(states, actions)
+    result = MountainCar(backend=backend, threads=threads).step(states, actions)
     nxt, term, rew = _gym_steps(states, actions)
     assert np.max(np.abs(result.next_states - nxt)) <= 1e-12
     assert np.array_equal(result.next_states, nxt)  # in fact identical

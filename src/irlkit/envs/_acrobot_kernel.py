@@ -252,10 +252,16 @@ def acrobot_torque(a: int) -> float:
 
 @njit(cache=True, nogil=True)
 def acrobot_step_kernel(
-    states: np.ndarray, actions: np.ndarray, two: float, out: np.ndarray, terminated: np.ndarray
+    states: np.ndarray,
+    actions: np.ndarray,
+    two: float,
+    out: np.ndarray,
+    terminated: np.ndarray,
+    reward: np.ndarray,
 ) -> int:
-    """Acrobot-v1 steps of ``states (B, 4)`` by ``actions (B,)`` into ``out`` and
-    ``terminated``; ``two`` must be 2.0 (see the comment above). Returns -1, or the first row
+    """Acrobot-v1 steps of ``states (B, 4)`` by ``actions (B,)`` into ``out``, ``terminated``
+    and ``reward`` (0 on the terminating step, else -1); ``two`` must be 2.0 (see the comment
+    above). Returns -1, or the first row
     with a non-finite state, an action not in ``range(3)`` or an angle past ``WRAP_LIMIT`` after
     the step (rows before it are written)."""
     for i in range(states.shape[0]):
@@ -278,4 +284,5 @@ def acrobot_step_kernel(
         out[i, 2] = n3
         out[i, 3] = n4
         terminated[i] = done
+        reward[i] = 0.0 if done else -1.0
     return -1

@@ -50,6 +50,7 @@ from irlkit.envs._acrobot_kernel import (
     acrobot_step_kernel,
     acrobot_torque,
 )
+from irlkit.envs._threads import run_row_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -73,6 +74,7 @@ __all__ = [
     "MAX_VEL_1",
     "MAX_VEL_2",
     "START_HALF_WIDTH",
+    "THREAD_MIN_ROWS",
     "WRAP_LIMIT",
     "Acrobot",
     "acrobot_row",
@@ -85,6 +87,10 @@ __all__ = [
 
 #: Columns per chunk of the batched step: small enough that the temporaries stay in cache.
 _CHUNK = 8192
+#: The compiled step splits a batch over threads only when each thread gets at least this many
+#: rows (about 0.6 ms of work on one core, against a few tens of microseconds to hand a slice to
+#: a pool thread), so batches below twice this size run in the calling thread alone.
+THREAD_MIN_ROWS = 2048
 #: The termination test is first decided in float32; values this close to 1 are redone in float64.
 _TERMINAL_MARGIN = 1e-5
 _VEL_LOW = np.array([[-MAX_VEL_1], [-MAX_VEL_2]])
@@ -299,7 +305,7 @@ def acrobot_step_columns(y0: FloatArray, torque: FloatArray) -> tuple[FloatArray
 
 
 def acrobot_step(
-    states: FloatArray, actions: IntArray, backend: str | None = None
+    states: FloatArray, actions: IntArray, backend: str | None = None, threads: int | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
     """One step of Acrobot-v1 for a batch.
 
@@ -315,14 +321,17 @@ def acrobot_step(
         backend: ``"numba"`` (the compiled kernel) or ``"numpy"`` (the reference below); by
             default ``$IRLKIT_KERNELS``, else numba (:mod:`irlkit._compiled`). Both give the same
             bits.
+        threads: the most threads the compiled step may use; by default
+            :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
+            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
+            batches run in the calling thread; the result is the same whatever the split.
 
     Returns:
         ``(next_states (B, 4), terminated (B,), reward (B,))``: reward -1, and 0 on the step that
         terminates (Gymnasium's ``-1.0 if not terminated else 0.0``).
     """
     if resolve_backend(backend) == "numba":
-        next_states, terminated = _compiled_step(states, actions)
-        return next_states, terminated, np.where(terminated, 0.0, -1.0)
+        return _compiled_step(states, actions, threads)
     B = states.shape[0]
     cols = np.ascontiguousarray(states.T)
     torque = np.asarray(AVAIL_TORQUE)[actions]
@@ -345,18 +354,35 @@ def acrobot_step(
     return out, terminated, reward
 
 
-def _compiled_step(states: FloatArray, actions: IntArray) -> tuple[FloatArray, np.ndarray]:
-    """The compiled step with the reference checks' errors (see :func:`acrobot_step`)."""
+def _compiled_step(
+    states: FloatArray, actions: IntArray, threads: int | None = None
+) -> tuple[FloatArray, np.ndarray, FloatArray]:
+    """The compiled step over threads, with the reference checks' errors (see
+    :func:`acrobot_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 4, "acrobot")
-    out = np.empty((arr.shape[0], 4))
-    terminated = np.empty(arr.shape[0], dtype=np.bool_)
-    bad = acrobot_step_kernel(arr, acts, 2.0, out, terminated)
+    B = arr.shape[0]
+    out = np.empty((B, 4))
+    terminated = np.empty(B, dtype=np.bool_)
+    reward = np.empty(B)
+
+    def kernel(lo: int, hi: int) -> int:
+        return int(
+            acrobot_step_kernel(
+                arr[lo:hi], acts[lo:hi], 2.0, out[lo:hi], terminated[lo:hi], reward[lo:hi]
+            )
+        )
+
+    bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
+    if len(bounds) == 1:  # a small batch: no slicing, no thread
+        bad = int(acrobot_step_kernel(arr, acts, 2.0, out, terminated, reward))
+    else:
+        bad = run_row_slices(kernel, bounds)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 4, "acrobot")
-        check_actions(np.asarray(actions), arr.shape[0], 3, "acrobot")
+        check_actions(np.asarray(actions), B, 3, "acrobot")
         acrobot_step(arr, acts, backend="numpy")  # names the first row past WRAP_LIMIT
         raise AssertionError(f"acrobot: the kernel refused row {bad} that the checks accept")
-    return out, terminated
+    return out, terminated, reward
 
 
 @dataclass(frozen=True, eq=False)
@@ -396,14 +422,16 @@ class Acrobot:
     deterministic: bool = True
     #: ``"numba"`` or ``"numpy"`` step (see :func:`acrobot_step`); None: ``$IRLKIT_KERNELS``.
     backend: str | None = None
+    #: The most threads of the compiled step (see :func:`acrobot_step`); None:
+    #: :func:`irlkit._compiled.thread_count`.
+    threads: int | None = None
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: there is no torque noise)."""
         if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
-            next_states, terminated, reward = acrobot_step(states, actions, "numba")
-            return StepResult(next_states, terminated, reward)
+            return StepResult(*_compiled_step(states, actions, self.threads))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
         next_states, terminated, reward = acrobot_step(states, actions, "numpy")

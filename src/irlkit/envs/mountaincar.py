@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from irlkit._compiled import resolve_backend
+from irlkit.envs._threads import run_row_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -30,6 +31,7 @@ __all__ = [
     "MIN_POSITION",
     "START_HIGH",
     "START_LOW",
+    "THREAD_MIN_ROWS",
     "MountainCar",
     "mountaincar_row",
     "mountaincar_step",
@@ -56,10 +58,14 @@ MAX_EPISODE_STEPS = 200
 
 #: Rows per chunk of the batched step: small enough that temporaries stay in cache.
 _CHUNK = 8192
+#: The compiled step splits a batch over threads only when each thread gets at least this many
+#: rows (about 0.4 ms of work on one core, against a few tens of microseconds to hand a slice to
+#: a pool thread), so batches below twice this size run in the calling thread alone.
+THREAD_MIN_ROWS = 16_384
 
 
 def mountaincar_step(
-    states: FloatArray, actions: IntArray, backend: str | None = None
+    states: FloatArray, actions: IntArray, backend: str | None = None, threads: int | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
     """One step of MountainCar-v0 for a batch, in Gymnasium's arithmetic order.
 
@@ -69,14 +75,17 @@ def mountaincar_step(
         backend: ``"numba"`` (the compiled kernel) or ``"numpy"`` (the reference below); by
             default ``$IRLKIT_KERNELS``, else numba (:mod:`irlkit._compiled`). Both give the same
             bits.
+        threads: the most threads the compiled step may use; by default
+            :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
+            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
+            batches run in the calling thread; the result is the same whatever the split.
 
     Returns:
         ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
         including the terminating one (Gymnasium's ``reward = -1.0`` is unconditional).
     """
     if resolve_backend(backend) == "numba":
-        next_states, terminated = _compiled_step(states, actions)
-        return next_states, terminated, np.full(next_states.shape[0], -1.0)
+        return _compiled_step(states, actions, threads)
     return _mountaincar_step_numpy(states, actions)
 
 
@@ -127,11 +136,15 @@ def mountaincar_row(position: float, velocity: float, a: int) -> tuple[float, fl
 
 @njit(cache=True, nogil=True)
 def mountaincar_step_kernel(
-    states: np.ndarray, actions: np.ndarray, out: np.ndarray, terminated: np.ndarray
+    states: np.ndarray,
+    actions: np.ndarray,
+    out: np.ndarray,
+    terminated: np.ndarray,
+    reward: np.ndarray,
 ) -> int:
-    """MountainCar-v0 steps of ``states (B, 2)`` by ``actions (B,)`` into ``out`` and
-    ``terminated``; returns -1, or the first row with a non-finite state or an action not in
-    ``range(3)`` (rows before it are written)."""
+    """MountainCar-v0 steps of ``states (B, 2)`` by ``actions (B,)`` into ``out``,
+    ``terminated`` and ``reward``; returns -1, or the first row with a non-finite state or an
+    action not in ``range(3)`` (rows before it are written)."""
     for i in range(states.shape[0]):
         position = states[i, 0]
         velocity = states[i, 1]
@@ -139,20 +152,38 @@ def mountaincar_step_kernel(
         if not (math.isfinite(position) and math.isfinite(velocity)) or a < 0 or a > 2:
             return i
         out[i, 0], out[i, 1], terminated[i] = mountaincar_row(position, velocity, a)
+        reward[i] = -1.0
     return -1
 
 
-def _compiled_step(states: FloatArray, actions: IntArray) -> tuple[FloatArray, np.ndarray]:
-    """The compiled step with the reference checks' errors (see :func:`mountaincar_step`)."""
+def _compiled_step(
+    states: FloatArray, actions: IntArray, threads: int | None = None
+) -> tuple[FloatArray, np.ndarray, FloatArray]:
+    """The compiled step over threads, with the reference checks' errors (see
+    :func:`mountaincar_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 2, "mountaincar")
-    out = np.empty((arr.shape[0], 2))
-    terminated = np.empty(arr.shape[0], dtype=np.bool_)
-    bad = mountaincar_step_kernel(arr, acts, out, terminated)
+    B = arr.shape[0]
+    out = np.empty((B, 2))
+    terminated = np.empty(B, dtype=np.bool_)
+    reward = np.empty(B)
+
+    def kernel(lo: int, hi: int) -> int:
+        return int(
+            mountaincar_step_kernel(
+                arr[lo:hi], acts[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
+            )
+        )
+
+    bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
+    if len(bounds) == 1:  # a small batch: no slicing, no thread
+        bad = int(mountaincar_step_kernel(arr, acts, out, terminated, reward))
+    else:
+        bad = run_row_slices(kernel, bounds)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 2, "mountaincar")
-        check_actions(np.asarray(actions), arr.shape[0], 3, "mountaincar")
+        check_actions(np.asarray(actions), B, 3, "mountaincar")
         raise AssertionError(f"mountaincar: the kernel refused row {bad} that the checks accept")
-    return out, terminated
+    return out, terminated, reward
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,14 +221,16 @@ class MountainCar:
     deterministic: bool = True
     #: ``"numba"`` or ``"numpy"`` step (see :func:`mountaincar_step`); None: ``$IRLKIT_KERNELS``.
     backend: str | None = None
+    #: The most threads of the compiled step (see :func:`mountaincar_step`); None:
+    #: :func:`irlkit._compiled.thread_count`.
+    threads: int | None = None
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: no randomness)."""
         if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
-            next_states, terminated = _compiled_step(states, actions)
-            return StepResult(next_states, terminated, np.full(next_states.shape[0], -1.0))
+            return StepResult(*_compiled_step(states, actions, self.threads))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
         next_states, terminated, reward = _mountaincar_step_numpy(states, actions)

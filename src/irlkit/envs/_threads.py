@@ -1,0 +1,87 @@
+"""Large batches of a compiled step, split into contiguous slices of rows run in threads.
+
+The compiled steps (:func:`irlkit.envs.mountaincar.mountaincar_step_kernel`,
+:func:`irlkit.envs.acrobot.acrobot_step_kernel`) release the GIL and treat every row on its
+own, so a batch can be cut into contiguous slices that run at the same time and write disjoint
+parts of the same output arrays; every row's result is the same bits whatever the split.
+
+Threads come from one persistent pool per process (created on first use, grown when more
+threads are asked for, recreated after a ``fork``); the calling thread runs the first slice
+itself, so a batch in ``n`` slices wakes ``n - 1`` pool threads. The pool's threads run only
+slices of a kernel, which never wait on other work, so callers that are themselves threads
+(:func:`irlkit.planning.plan_many`, threaded rollouts) share it without deadlock: their slices
+queue. Plain Python threads are used rather than numba's ``parallel=True``, whose default
+threading layer aborts the process when parallel regions are launched from several threads at
+once.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import wait as wait_all
+from numbers import Integral
+
+from irlkit._compiled import thread_count
+
+__all__ = ["run_row_slices", "slice_bounds"]
+
+_lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
+_pool_workers = 0
+_pool_pid = 0
+
+
+def _get_pool(workers: int) -> ThreadPoolExecutor:
+    """The process's pool, with at least ``workers`` threads."""
+    global _pool, _pool_workers, _pool_pid
+    with _lock:
+        pid = os.getpid()
+        if _pool is None or _pool_pid != pid or _pool_workers < workers:
+            # A pool being replaced is not shut down: another thread may be submitting to it.
+            # Once unreferenced, its idle threads exit (ThreadPoolExecutor wakes them then).
+            _pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="irlkit-step")
+            _pool_workers, _pool_pid = workers, pid
+        return _pool
+
+
+def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list[tuple[int, int]]:
+    """Contiguous ``(lo, hi)`` slices covering ``range(n_rows)``: one per thread, at most
+    ``threads`` (default :func:`irlkit._compiled.thread_count`) and each of at least
+    ``min_rows`` rows, so a batch below ``2 * min_rows`` rows is one slice (no thread)."""
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, Integral) or threads < 1
+    ):
+        raise ValueError(f"threads must be a positive integer or None; got {threads!r}")
+    if n_rows < 2 * min_rows:
+        return [(0, n_rows)]
+    n = min(thread_count() if threads is None else int(threads), n_rows // min_rows)
+    return [(k * n_rows // n, (k + 1) * n_rows // n) for k in range(n)]
+
+
+def run_row_slices(kernel: Callable[[int, int], int], bounds: list[tuple[int, int]]) -> int:
+    """Run ``kernel(lo, hi)`` for every slice of ``bounds`` (the first in this thread, the
+    others in the pool) and wait for all of them, whatever happens.
+
+    ``kernel`` returns -1, or the index within its slice of the first row it refused. Returns
+    -1, or the batch index of the first refused row (slices are in order, so that is the one of
+    the first slice that refused). An exception from any slice is raised after every slice has
+    finished, so no thread writes to the outputs once this returns.
+    """
+    if len(bounds) == 1:
+        lo, hi = bounds[0]
+        bad = kernel(lo, hi)
+        return -1 if bad < 0 else lo + bad
+    pool = _get_pool(len(bounds) - 1)
+    futures: list[Future[int]] = [pool.submit(kernel, lo, hi) for lo, hi in bounds[1:]]
+    try:
+        first = kernel(*bounds[0])
+    finally:
+        wait_all(futures)
+    results = [first] + [f.result() for f in futures]
+    for (lo, _), bad in zip(bounds, results, strict=True):
+        if bad >= 0:
+            return lo + bad
+    return -1
