@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -206,6 +208,7 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
     name: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import threading
+    import time
 
     import irlkit.envs.acrobot as acrobot
     import irlkit.envs.mountaincar as mountaincar
@@ -217,17 +220,19 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
 
     def recording(states: np.ndarray, *args: object) -> int:
         calls.append((threading.get_ident(), states.shape[0]))
+        time.sleep(0.1)  # long enough for the pool's thread to take the next slice
         return int(kernel(states, *args))
 
     monkeypatch.setattr(module, kernel_name, recording)
     cls, _ = _ENVS[name]
     rng = np.random.default_rng(5)
-    n = 3 * module.THREAD_MIN_ROWS
+    n = 3 * module.THREAD_MIN_ROWS + 5
     states = _batch(name, rng, n)[:n]
     cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n))
-    assert sorted(rows for _, rows in calls) == [n // 2, n - n // 2]
+    rows = [r for _, r in calls]
+    assert len(rows) == 3 and sum(rows) == n and min(rows) >= module.THREAD_MIN_ROWS
     assert len({ident for ident, _ in calls}) == 2
-    assert threading.get_ident() in {ident for ident, _ in calls}  # the caller runs a slice
+    assert threading.get_ident() in {ident for ident, _ in calls}  # the caller takes slices
     calls.clear()
     small = 2 * module.THREAD_MIN_ROWS - 1  # below the threshold: one call, in this thread
     cls(backend="numba", threads=8).step(states[:small], rng.integers(0, 3, small))
@@ -300,3 +305,24 @@ def test_threaded_steps_from_many_threads_and_after_a_fork() -> None:
     with multiprocessing.get_context("fork").Pool(1) as pool:
         for name in sorted(_ENVS):
             assert np.array_equal(pool.apply(_step_in_child, (name,)), _step_in_child(name))
+
+
+def test_slice_bounds_cover_the_batch_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+    from irlkit._compiled import THREADS_VAR
+    from irlkit.envs._threads import SLICES_PER_THREAD, slice_bounds
+
+    for n_rows, min_rows, threads in [(100_000, 16_384, 2), (100_000, 2048, 2), (9, 2, 8)]:
+        bounds = slice_bounds(n_rows, min_rows, threads)
+        assert bounds[0][0] == 0 and bounds[-1][1] == n_rows
+        assert all(a[1] == b[0] for a, b in itertools.pairwise(bounds))
+        assert min(hi - lo for lo, hi in bounds) >= min_rows
+        assert len(bounds) == min(threads * SLICES_PER_THREAD, n_rows // min_rows)
+    assert slice_bounds(100_000, 2048, 1) == [(0, 100_000)]
+    assert slice_bounds(4095, 2048, 8) == [(0, 4095)]
+    monkeypatch.setenv(THREADS_VAR, "1")
+    assert slice_bounds(100_000, 2048) == [(0, 100_000)]
+    monkeypatch.setenv(THREADS_VAR, "3")
+    assert len(slice_bounds(100_000, 2048)) == 3 * SLICES_PER_THREAD
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="threads must be a positive integer"):
+            slice_bounds(100_000, 2048, bad)  # type: ignore[arg-type]

@@ -3,11 +3,13 @@
 The compiled steps (:func:`irlkit.envs.mountaincar.mountaincar_step_kernel`,
 :func:`irlkit.envs.acrobot.acrobot_step_kernel`) release the GIL and treat every row on its
 own, so a batch can be cut into contiguous slices that run at the same time and write disjoint
-parts of the same output arrays; every row's result is the same bits whatever the split.
+parts of the same output arrays; every row's result is the same bits whatever the split. Each
+thread takes the next slice not yet taken, a few slices per thread, so that on a busy machine a
+thread that is not scheduled does not hold the others back for long.
 
 Threads come from one persistent pool per process (created on first use, grown when more
-threads are asked for, recreated after a ``fork``); the calling thread runs the first slice
-itself, so a batch in ``n`` slices wakes ``n - 1`` pool threads. The pool's threads run only
+threads are asked for, recreated after a ``fork``); the calling thread takes slices too, so
+``n`` threads wake ``n - 1`` pool threads. The pool's threads run only
 slices of a kernel, which never wait on other work, so callers that are themselves threads
 (:func:`irlkit.planning.plan_many`, threaded rollouts) share it without deadlock: their slices
 queue. Plain Python threads are used rather than numba's ``parallel=True``, whose default
@@ -17,6 +19,7 @@ once.
 
 from __future__ import annotations
 
+import itertools
 import os
 import threading
 from collections.abc import Callable
@@ -27,6 +30,9 @@ from numbers import Integral
 from irlkit._compiled import thread_count
 
 __all__ = ["run_row_slices", "slice_bounds"]
+
+#: Slices per thread of a large batch (see :func:`slice_bounds`).
+SLICES_PER_THREAD = 4
 
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -48,39 +54,58 @@ def _get_pool(workers: int) -> ThreadPoolExecutor:
 
 
 def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list[tuple[int, int]]:
-    """Contiguous ``(lo, hi)`` slices covering ``range(n_rows)``: one per thread, at most
-    ``threads`` (default :func:`irlkit._compiled.thread_count`) and each of at least
-    ``min_rows`` rows, so a batch below ``2 * min_rows`` rows is one slice (no thread)."""
+    """Contiguous ``(lo, hi)`` slices covering ``range(n_rows)`` in order, for at most
+    ``threads`` threads (default :func:`irlkit._compiled.thread_count`): each of at least
+    ``min_rows`` rows, and ``SLICES_PER_THREAD`` per thread when the batch is large enough, so
+    that a thread the system holds back costs the others at most one slice's wait. A batch below
+    ``2 * min_rows`` rows is one slice (no thread)."""
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, Integral) or threads < 1
     ):
         raise ValueError(f"threads must be a positive integer or None; got {threads!r}")
     if n_rows < 2 * min_rows:
         return [(0, n_rows)]
-    n = min(thread_count() if threads is None else int(threads), n_rows // min_rows)
+    n_threads = thread_count() if threads is None else int(threads)
+    if n_threads == 1:
+        return [(0, n_rows)]
+    n = min(n_threads * SLICES_PER_THREAD, n_rows // min_rows)
     return [(k * n_rows // n, (k + 1) * n_rows // n) for k in range(n)]
 
 
-def run_row_slices(kernel: Callable[[int, int], int], bounds: list[tuple[int, int]]) -> int:
-    """Run ``kernel(lo, hi)`` for every slice of ``bounds`` (the first in this thread, the
-    others in the pool) and wait for all of them, whatever happens.
+def run_row_slices(
+    kernel: Callable[[int, int], int], bounds: list[tuple[int, int]], threads: int | None = None
+) -> int:
+    """Run ``kernel(lo, hi)`` for every slice of ``bounds`` in ``threads`` threads (default
+    :func:`irlkit._compiled.thread_count`: this one and the rest from the pool), each taking the
+    next slice not yet taken, and wait for all of them, whatever happens.
 
     ``kernel`` returns -1, or the index within its slice of the first row it refused. Returns
     -1, or the batch index of the first refused row (slices are in order, so that is the one of
     the first slice that refused). An exception from any slice is raised after every slice has
     finished, so no thread writes to the outputs once this returns.
     """
-    if len(bounds) == 1:
-        lo, hi = bounds[0]
-        bad = kernel(lo, hi)
-        return -1 if bad < 0 else lo + bad
-    pool = _get_pool(len(bounds) - 1)
-    futures: list[Future[int]] = [pool.submit(kernel, lo, hi) for lo, hi in bounds[1:]]
+    results = [-1] * len(bounds)
+    taken = itertools.count()  # next() of a count is atomic under the GIL
+
+    def work() -> None:
+        while (k := next(taken)) < len(bounds):
+            results[k] = kernel(*bounds[k])
+
+    helpers = min(thread_count() if threads is None else threads, len(bounds)) - 1
+    futures: list[Future[None]] = []
+    if helpers > 0:
+        pool = _get_pool(helpers)
+        futures = [pool.submit(work) for _ in range(helpers)]
     try:
-        first = kernel(*bounds[0])
+        work()
     finally:
+        # A helper still queued (behind other callers' slices) would find no slice left.
+        for f in futures:
+            f.cancel()
         wait_all(futures)
-    results = [first] + [f.result() for f in futures]
+    for f in futures:
+        if not f.cancelled():
+            f.result()  # raises a helper's exception
     for (lo, _), bad in zip(bounds, results, strict=True):
         if bad >= 0:
             return lo + bad

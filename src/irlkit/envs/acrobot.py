@@ -376,7 +376,7 @@ def _compiled_step(
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(acrobot_step_kernel(arr, acts, 2.0, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds)
+        bad = run_row_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 4, "acrobot")
         check_actions(np.asarray(actions), B, 3, "acrobot")

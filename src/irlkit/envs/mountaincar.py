@@ -178,7 +178,7 @@ def _compiled_step(
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(mountaincar_step_kernel(arr, acts, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds)
+        bad = run_row_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 2, "mountaincar")
         check_actions(np.asarray(actions), B, 3, "mountaincar")
