@@ -5,21 +5,34 @@ rate of each side is kept, which evens out load from other processes):
 
 - Gymnasium, bare: ``gymnasium.make(id).unwrapped``, the environment class itself without
   wrappers, one ``step`` per call with pre-drawn random actions, resetting when an episode
-  terminates or reaches the time limit (counted in the loop), for ``--gym-seconds``. This is the
-  fair peer of irlkit's step, which does no wrapper work either, and the ratio the targets use.
+  terminates or reaches the time limit (counted in the loop), for ``--gym-seconds`` of CPU time.
+  This is the fair peer of irlkit's step, which does no wrapper work either, and the ratio the
+  targets use. It is single-threaded Python, so its rate is taken per CPU second (which other
+  processes on a shared machine disturb much less than wall-clock time); its wall-clock rate is
+  reported too (``*_gym_steps_per_s_wall``).
 - Gymnasium through ``gymnasium.make(id)``: the same loop through the standard wrappers
   (TimeLimit, OrderEnforcing, PassiveEnvChecker), as most users call it (``*_make`` keys).
 - irlkit: ``env.step`` on a batch of ``--batch`` states (rolled forward: each call steps the
-  previous call's next states, terminated rows replaced by fresh starts) with random actions,
-  repeated for ``--seconds``: the compiled (numba) step, and the numpy reference
-  (``*_irlkit_numpy_*``, informative).
+  previous call's next states, terminated rows replaced by fresh starts) with random actions:
 
-Targets: MountainCar >= 1000x, Acrobot >= 400x (steps per second, irlkit / bare Gymnasium), with
-next states identical to Gymnasium's in float64.
+  - the compiled (numba) step with all its threads (:func:`irlkit._compiled.thread_count`:
+    ``$IRLKIT_THREADS``, else the CPUs this process may use; the JSON's ``threads``), for
+    ``--seconds`` of **wall-clock** time, its rate in steps per wall-clock second (CPU time would
+    count every thread's seconds). This is the rate of the targets;
+  - the same step on one thread (``threads=1``), per CPU second (``*_one_thread_*``);
+  - the numpy reference step, per CPU second (``*_irlkit_numpy_*``, informative).
 
-All sides are single-threaded, so the rates are computed from the process's CPU time, which
-other processes on a shared machine disturb much less than wall-clock time; wall-clock rates and
-ratios are reported too (``*_wall``), and the load average at the start and the end.
+Ratios (``steps per second / steps per second``):
+
+- ``*_ratio``: irlkit with all threads (wall-clock) / the bare env (CPU); the targets are
+  MountainCar >= 1000x and Acrobot >= 400x, with next states identical to Gymnasium's in
+  float64. ``*_ratio_wall`` divides by the bare env's wall-clock rate instead;
+- ``*_ratio_one_thread``: irlkit on one thread (CPU) / the bare env (CPU), core for core;
+- ``*_ratio_make``: irlkit with all threads (wall-clock) / ``gym.make`` (CPU);
+- ``*_numpy_ratio``: the numpy reference (CPU) / the bare env (CPU).
+
+The threaded rate needs the machine's cores free: on a loaded machine it falls towards the
+one-thread rate (or below), which the load average at the start and the end shows.
 
     python benchmarks/bench_envs.py           # a table
     python benchmarks/bench_envs.py --json    # one JSON object on stdout
@@ -36,6 +49,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from irlkit._compiled import thread_count
 from irlkit.envs import Acrobot, MountainCar
 from irlkit.envs.base import BatchedEnv
 
@@ -82,59 +96,91 @@ def gym_rate(gym_id: str, seconds: float, seed: int = 0, bare: bool = True) -> t
     return steps / cpu, steps / wall
 
 
-def batched_rate(env: BatchedEnv, batch: int, seconds: float, seed: int = 0) -> tuple[float, float]:
-    """(CPU, wall) steps per second of ``env.step`` on a rolled-forward batch of states."""
+def batched_rate(
+    env: BatchedEnv, batch: int, seconds: float, seed: int = 0, wall: bool = False
+) -> tuple[float, float]:
+    """(CPU, wall) steps per second of ``env.step`` on a rolled-forward batch of states, for
+    ``seconds`` of CPU time, or of wall-clock time if ``wall``."""
     rng = np.random.default_rng(seed)
     states = rng.uniform(env.state_low, env.state_high, size=(batch, env.state_dim))
     fresh = env.reset(rng, batch)
     action_sets = [rng.integers(0, env.n_actions, batch) for _ in range(4)]
-    env.step(states[:10], action_sets[0][:10])  # warm up
+    env.step(states, action_sets[0])  # warm up (compilation, the thread pool)
+    clock = time.perf_counter if wall else time.process_time
     calls = 0
     start, cpu_start = time.perf_counter(), time.process_time()
+    clock_start = clock()
     while True:
         result = env.step(states, action_sets[calls % 4])
         states = result.next_states
-        # terminated rows restart; copyto with a mask does it without the two fancy-index
-        # copies of ``states[done] = fresh[done]``
-        np.copyto(states, fresh, where=result.terminated[:, None])
+        # terminated rows restart (few per call once the batch is rolling)
+        done = np.flatnonzero(result.terminated)
+        if done.size:
+            states[done] = fresh[done]
         calls += 1
-        if time.process_time() - cpu_start >= seconds:
+        if clock() - clock_start >= seconds:
             break
-    cpu, wall = time.process_time() - cpu_start, time.perf_counter() - start
-    return calls * batch / cpu, calls * batch / wall
+    cpu, elapsed = time.process_time() - cpu_start, time.perf_counter() - start
+    return calls * batch / cpu, calls * batch / elapsed
 
 
 def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str, Any]:
     """Measure both envs; returns the flat result dictionary printed by ``--json``."""
-    out: dict[str, Any] = {"batch": batch, "rounds": rounds, "load_average_start": os.getloadavg()}
+    threads = thread_count()
+    out: dict[str, Any] = {
+        "batch": batch,
+        "rounds": rounds,
+        "threads": threads,
+        "load_average_start": os.getloadavg(),
+    }
     envs = (
-        ("mountaincar", MountainCar(backend="numba"), MountainCar(backend="numpy")),
-        ("acrobot", Acrobot(backend="numba"), Acrobot(backend="numpy")),
+        (
+            "mountaincar",
+            MountainCar(backend="numba"),
+            MountainCar(backend="numba", threads=1),
+            MountainCar(backend="numpy"),
+        ),
+        (
+            "acrobot",
+            Acrobot(backend="numba"),
+            Acrobot(backend="numba", threads=1),
+            Acrobot(backend="numpy"),
+        ),
     )
-    for name, env, reference in envs:
+    for name, env, one_thread, reference in envs:
         assert env.gym_id is not None
-        runs: dict[str, list[tuple[float, float]]] = {"bare": [], "make": [], "ours": [], "np": []}
+        runs: dict[str, list[tuple[float, float]]] = {
+            "bare": [],
+            "make": [],
+            "ours": [],
+            "one": [],
+            "np": [],
+        }
         for r in range(rounds):
             runs["bare"].append(gym_rate(env.gym_id, gym_seconds, seed=r, bare=True))
             runs["make"].append(gym_rate(env.gym_id, gym_seconds, seed=r, bare=False))
-            runs["ours"].append(batched_rate(env, batch, seconds, seed=r))
+            runs["ours"].append(batched_rate(env, batch, seconds, seed=r, wall=True))
+            runs["one"].append(batched_rate(one_thread, batch, seconds, seed=r))
             runs["np"].append(batched_rate(reference, batch, seconds, seed=r))
         best = {k: tuple(max(x) for x in zip(*v, strict=True)) for k, v in runs.items()}
         (bare_cpu, bare_wall), (make_cpu, make_wall) = best["bare"], best["make"]
-        (ours_cpu, ours_wall), (np_cpu, np_wall) = best["ours"], best["np"]
+        (ours_cpu, ours_wall), (one_cpu, one_wall) = best["ours"], best["one"]
+        np_cpu, np_wall = best["np"]
         out[f"{name}_gym_steps_per_s"] = bare_cpu
-        out[f"{name}_gym_make_steps_per_s"] = make_cpu
-        out[f"{name}_irlkit_steps_per_s"] = ours_cpu
-        out[f"{name}_irlkit_numpy_steps_per_s"] = np_cpu
-        out[f"{name}_ratio"] = ours_cpu / bare_cpu
-        out[f"{name}_ratio_make"] = ours_cpu / make_cpu
-        out[f"{name}_numpy_ratio"] = np_cpu / bare_cpu
         out[f"{name}_gym_steps_per_s_wall"] = bare_wall
+        out[f"{name}_gym_make_steps_per_s"] = make_cpu
         out[f"{name}_gym_make_steps_per_s_wall"] = make_wall
-        out[f"{name}_irlkit_steps_per_s_wall"] = ours_wall
+        out[f"{name}_irlkit_steps_per_s"] = ours_wall  # wall-clock, all threads
+        out[f"{name}_irlkit_steps_per_cpu_s"] = ours_cpu  # per CPU second of all threads
+        out[f"{name}_irlkit_one_thread_steps_per_s"] = one_cpu
+        out[f"{name}_irlkit_one_thread_steps_per_s_wall"] = one_wall
+        out[f"{name}_irlkit_numpy_steps_per_s"] = np_cpu
         out[f"{name}_irlkit_numpy_steps_per_s_wall"] = np_wall
+        out[f"{name}_ratio"] = ours_wall / bare_cpu
         out[f"{name}_ratio_wall"] = ours_wall / bare_wall
-        out[f"{name}_ratio_make_wall"] = ours_wall / make_wall
+        out[f"{name}_ratio_one_thread"] = one_cpu / bare_cpu
+        out[f"{name}_ratio_make"] = ours_wall / make_cpu
+        out[f"{name}_numpy_ratio"] = np_cpu / bare_cpu
         out[f"{name}_target"] = TARGETS[name]
     out["load_average_end"] = os.getloadavg()
     return out
@@ -143,7 +189,12 @@ def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=100_000, help="states per batched step")
-    parser.add_argument("--seconds", type=float, default=1.0, help="CPU s per batched measurement")
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=1.0,
+        help="s per batched measurement (wall-clock with all threads, else CPU)",
+    )
     parser.add_argument("--gym-seconds", type=float, default=1.5, help="CPU s per Gymnasium loop")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds; best is kept")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -153,22 +204,24 @@ def main() -> None:
         print(json.dumps(result, sort_keys=True))
         return
     print(
-        f"batch {args.batch:,}, best of {args.rounds} rounds (steps per CPU second); load "
+        f"batch {args.batch:,}, best of {args.rounds} rounds, steps per second; irlkit with "
+        f"{result['threads']} threads per wall-clock second, the others per CPU second; load "
         f"{result['load_average_start'][0]:.1f} -> {result['load_average_end'][0]:.1f}"
     )
     print(
-        f"{'env':<12} {'gym bare':>11} {'gym.make':>11} {'irlkit':>13} {'numpy ref':>12} "
-        f"{'vs bare':>8} {'vs make':>8} {'wall':>7} {'target':>7}"
+        f"{'env':<12} {'gym bare':>10} {'gym.make':>10} {'irlkit':>12} {'1 thread':>12} "
+        f"{'numpy ref':>11} {'vs bare':>8} {'1 thread':>8} {'vs make':>8} {'target':>7}"
     )
     for name in ("mountaincar", "acrobot"):
         ratio = result[f"{name}_ratio"]
         target = result[f"{name}_target"]
         print(
-            f"{name:<12} {result[f'{name}_gym_steps_per_s']:>11,.0f} "
-            f"{result[f'{name}_gym_make_steps_per_s']:>11,.0f} "
-            f"{result[f'{name}_irlkit_steps_per_s']:>13,.0f} "
-            f"{result[f'{name}_irlkit_numpy_steps_per_s']:>12,.0f} {ratio:>7.0f}x "
-            f"{result[f'{name}_ratio_make']:>7.0f}x {result[f'{name}_ratio_wall']:>6.0f}x "
+            f"{name:<12} {result[f'{name}_gym_steps_per_s']:>10,.0f} "
+            f"{result[f'{name}_gym_make_steps_per_s']:>10,.0f} "
+            f"{result[f'{name}_irlkit_steps_per_s']:>12,.0f} "
+            f"{result[f'{name}_irlkit_one_thread_steps_per_s']:>12,.0f} "
+            f"{result[f'{name}_irlkit_numpy_steps_per_s']:>11,.0f} {ratio:>7.0f}x "
+            f"{result[f'{name}_ratio_one_thread']:>7.0f}x {result[f'{name}_ratio_make']:>7.0f}x "
             f"{target:>6.0f}x{'' if ratio >= target else '  (below target)'}"
         )
 
