@@ -114,6 +114,13 @@ _CANDIDATE_SPAN = np.uint64(2 * _HALF_WIDTH)
 # exponent ``two`` as a run-time argument, which LLVM cannot see through, and call ``pow`` only for
 # the squares whose exact value lies near a rounding midpoint (the integer test of
 # ``gym_square``). The input is checked in the same pass; the first bad row's index comes back.
+#
+# The helpers are inlined into their callers by numba (``inline="always"``: the four stages of a
+# step then compile as one function, about 10% faster than four calls of ``_dsdt``), and
+# ``error_model="numpy"`` drops the divide-by-zero checks of Python's model, which cannot fire:
+# ``d1 = 3.5 + cos(theta2) >= 2.5`` and ``m2 lc2^2 + I2 - d2^2 / d1 >= 1.25 - 1.75^2 / 4.5 > 0.5``
+# (a NaN stage, from an overflowing state, divides to NaN in both models). Together about 12%
+# faster on one core; the arithmetic, and so every bit, is unchanged.
 
 
 _K_D1_CONST = float(_D1_CONST)
@@ -154,7 +161,7 @@ if math.cos(_K_NO_GOAL_T1) < 0.07:  # pragma: no cover - a fixed constant
     raise AssertionError("_K_NO_GOAL_T1 must keep cos(theta1) clear of 0")
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _gym_square_scalar(x: float, two: float) -> float:
     """``x ** 2`` as numpy computes it for a float64 scalar (libm ``pow``), for finite ``x``.
 
@@ -171,7 +178,7 @@ def _gym_square_scalar(x: float, two: float) -> float:
     return p
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _dsdt(
     t1: float, t2: float, w1: float, w2: float, torque: float, two: float
 ) -> tuple[float, float]:
@@ -194,7 +201,7 @@ def _dsdt(
     return dd1, dd2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _wrap_scalar(x: float) -> float:
     """Gymnasium's ``wrap(x, -pi, pi)``."""
     while x > _K_PI:
@@ -204,7 +211,7 @@ def _wrap_scalar(x: float) -> float:
     return x
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def acrobot_row(
     t1: float, t2: float, w1: float, w2: float, torque: float, two: float
 ) -> tuple[float, float, float, float, bool, bool]:
@@ -238,7 +245,7 @@ def acrobot_row(
     return n1, n2, n3, n4, done, True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def acrobot_torque(a: int) -> float:
     """The torque of action ``a`` (NaN for an action not in ``range(3)``)."""
     if a == 0:
@@ -250,7 +257,7 @@ def acrobot_torque(a: int) -> float:
     return math.nan
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def acrobot_step_kernel(
     states: np.ndarray,
     actions: np.ndarray,
