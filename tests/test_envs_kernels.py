@@ -304,7 +304,8 @@ def test_threaded_steps_from_many_threads_and_after_a_fork() -> None:
         assert np.array_equal(g.terminated, e.terminated)
     with multiprocessing.get_context("fork").Pool(1) as pool:
         for name in sorted(_ENVS):
-            assert np.array_equal(pool.apply(_step_in_child, (name,)), _step_in_child(name))
+            child = pool.apply_async(_step_in_child, (name,)).get(timeout=120)  # not a hang
+            assert np.array_equal(child, _step_in_child(name))
 
 
 def test_slice_bounds_cover_the_batch_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
