@@ -205,18 +205,21 @@ def main() -> None:
         return
     print(
         f"batch {args.batch:,}, best of {args.rounds} rounds, steps per second; irlkit with "
-        f"{result['threads']} threads per wall-clock second, the others per CPU second; load "
+        f"{result['threads']} threads and bare wall per wall-clock second, the others per CPU "
+        f"second; load "
         f"{result['load_average_start'][0]:.1f} -> {result['load_average_end'][0]:.1f}"
     )
     print(
-        f"{'env':<12} {'gym bare':>10} {'gym.make':>10} {'irlkit':>12} {'1 thread':>12} "
-        f"{'numpy ref':>11} {'vs bare':>8} {'1 thread':>8} {'vs make':>8} {'target':>7}"
+        f"{'env':<12} {'gym bare':>10} {'bare wall':>10} {'gym.make':>10} {'irlkit':>12} "
+        f"{'1 thread':>12} {'numpy ref':>11} {'vs bare':>8} {'1 thread':>8} {'vs make':>8} "
+        f"{'target':>7}"
     )
     for name in ("mountaincar", "acrobot"):
         ratio = result[f"{name}_ratio"]
         target = result[f"{name}_target"]
         print(
             f"{name:<12} {result[f'{name}_gym_steps_per_s']:>10,.0f} "
+            f"{result[f'{name}_gym_steps_per_s_wall']:>10,.0f} "
             f"{result[f'{name}_gym_make_steps_per_s']:>10,.0f} "
             f"{result[f'{name}_irlkit_steps_per_s']:>12,.0f} "
             f"{result[f'{name}_irlkit_one_thread_steps_per_s']:>12,.0f} "
