@@ -88,7 +88,7 @@ __all__ = [
 #: Columns per chunk of the batched step: small enough that the temporaries stay in cache.
 _CHUNK = 8192
 #: The compiled step splits a batch over threads only when each thread gets at least this many
-#: rows (about 0.6 ms of work on one core, against a few tens of microseconds to hand a slice to
+#: rows (about 0.5 ms of work on one core, against a few tens of microseconds to hand a slice to
 #: a pool thread), so batches below twice this size run in the calling thread alone.
 THREAD_MIN_ROWS = 2048
 #: The termination test is first decided in float32; values this close to 1 are redone in float64.
