@@ -24,7 +24,6 @@ import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from concurrent.futures import wait as wait_all
 from numbers import Integral
 
 from irlkit._compiled import thread_count
@@ -77,35 +76,42 @@ def run_row_slices(
 ) -> int:
     """Run ``kernel(lo, hi)`` for every slice of ``bounds`` in ``threads`` threads (default
     :func:`irlkit._compiled.thread_count`: this one and the rest from the pool), each taking the
-    next slice not yet taken, and wait for all of them, whatever happens.
+    next slice not yet taken, and return once every slice has finished.
 
     ``kernel`` returns -1, or the index within its slice of the first row it refused. Returns
     -1, or the batch index of the first refused row (slices are in order, so that is the one of
     the first slice that refused). An exception from any slice is raised after every slice has
-    finished, so no thread writes to the outputs once this returns.
+    finished, so no thread writes to the outputs once this returns. The wait is for the slices,
+    not for the pool's threads: one that the system wakes late finds no slice left and does
+    nothing, and a call does not wait for it.
     """
-    results = [-1] * len(bounds)
+    n = len(bounds)
+    results = [-1] * n
+    errors: list[BaseException] = []
     taken = itertools.count()  # next() of a count is atomic under the GIL
+    finished = itertools.count(1)
+    all_finished = threading.Event()
 
     def work() -> None:
-        while (k := next(taken)) < len(bounds):
-            results[k] = kernel(*bounds[k])
+        while (k := next(taken)) < n:
+            try:
+                results[k] = kernel(*bounds[k])
+            except BaseException as e:  # raised by the caller, once every slice is done
+                errors.append(e)
+            if next(finished) == n:
+                all_finished.set()
 
-    helpers = min(thread_count() if threads is None else threads, len(bounds)) - 1
+    helpers = min(thread_count() if threads is None else threads, n) - 1
     futures: list[Future[None]] = []
     if helpers > 0:
         pool = _get_pool(helpers)
         futures = [pool.submit(work) for _ in range(helpers)]
-    try:
-        work()
-    finally:
-        # A helper still queued (behind other callers' slices) would find no slice left.
-        for f in futures:
-            f.cancel()
-        wait_all(futures)
+    work()
+    all_finished.wait()
     for f in futures:
-        if not f.cancelled():
-            f.result()  # raises a helper's exception
+        f.cancel()  # still queued (behind other callers' slices): nothing left for it
+    if errors:
+        raise errors[0]
     for (lo, _), bad in zip(bounds, results, strict=True):
         if bad >= 0:
             return lo + bad
