@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -28,12 +29,17 @@ def mountaincar_demos(tmp_path_factory: pytest.TempPathFactory) -> str:
     return str(path)
 
 
-def test_every_method_beats_its_controls_on_mountaincar(
-    mountaincar_demos: str, tmp_path: Path
-) -> None:
+@pytest.fixture(scope="module")
+def run_all(mountaincar_demos: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path]:
+    out = tmp_path_factory.mktemp("runs") / "run"
     cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="all")
-    res = run_demos(cfg, tmp_path / "run")
-    assert set(res.metrics) == set(METHODS)
+    return run_demos(cfg, out), out
+
+
+def test_every_method_beats_its_controls_on_mountaincar(run_all: tuple[Any, Path]) -> None:
+    res, tmp_path = run_all
+    tmp_path = tmp_path.parent
+    assert list(res.metrics) == list(METHODS)
     for method, m in res.metrics.items():
         negated = m["control_negated_reoptimized_success_rate"]
         random = m["control_random_reoptimized_success_rate"]
@@ -46,6 +52,27 @@ def test_every_method_beats_its_controls_on_mountaincar(
     assert all(f"| {m} |" in report for m in METHODS)
     # the random controls are centred draws: nulls here
     assert res.shared["control_random_kind"] == "centred"
+
+
+def test_a_method_alone_is_judged_as_in_all(
+    run_all: tuple[Any, Path], mountaincar_demos: str
+) -> None:
+    """The trajectory LP fitted in the background of `all` and the lp baseline (whose clone and
+    EPIC draw the run's generator first in both) give what each gives alone; the plans of a run
+    are shared: the trajectory LP's selected reward is not planned again."""
+    res, _ = run_all
+    for method, same_epic in (("trajectory-lp", False), ("lp", True)):
+        cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method=method)
+        alone = run_demos(cfg).metrics[method]
+        both = res.metrics[method]
+        keys = [k for k in alone if "seconds" not in k and k not in ("plans_run", "plans_reused")]
+        if not same_epic:  # EPIC draws from the run's generator after the methods before it
+            keys.remove("epic_true")
+        assert {k: both[k] for k in keys} == {k: alone[k] for k in keys}, method
+    # 2 random, 4 methods x (reward, negation), 4 trajectory-LP iterations: each planned or reused
+    n = 2 + 2 * len(METHODS) + 4
+    assert res.shared["plans_run"] + res.shared["plans_reused"] == n
+    assert res.shared["plans_reused"] >= 1
 
 
 def test_warnings_name_useless_demonstrations() -> None:

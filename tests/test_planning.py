@@ -471,3 +471,37 @@ def test_racing_rollout_expert_arguments_are_checked():
     with pytest.raises(ValueError, match="deterministic env"):
         RolloutExpert(noisy, stay)
     assert isinstance(rollout_expert(noisy, stay), ImprovedPolicy)
+
+
+def test_plan_cache_plans_each_reward_once_and_returns_the_plan():
+    from irlkit.features import StepGrid
+    from irlkit.planning import PlanCache, plan_many
+    from irlkit.rewards import LinearReward
+
+    env = MountainCar()
+    model = GridModel.build(env, (25, 25))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 5, dims=(0,))
+    rng = np.random.default_rng(3)
+    r1 = LinearReward(feats, rng.uniform(-1, 1, 5))
+    r2 = LinearReward(feats, rng.uniform(-1, 1, 5))
+    zero = LinearReward(feats, np.zeros(5))
+    cache = PlanCache(model, gamma=0.95)
+    got = cache.plan_many([r1, r2, -r1, r1, zero, -zero], progress=False)
+    assert cache.planned == 4  # r1, r2, -r1, zero; the second r1 and -zero (-0.0) are reused
+    assert cache.reused == 2
+    assert got[3] is got[0] and got[5] is got[4]
+    fresh = plan_many(model, [r1, r2, -r1, zero], gamma=0.95)
+    for mine, ref in zip([got[0], got[1], got[2], got[4]], fresh, strict=True):
+        assert np.array_equal(mine.values, ref.values)
+        assert np.array_equal(mine.q, ref.q)
+        assert mine.iterations == ref.iterations
+    # a new reward object with the same weights is the same reward; a changed one is not
+    again = cache.plan(LinearReward(feats, r2.alpha.copy()))
+    assert again is got[1] and cache.planned == 4
+    other = cache.plan(LinearReward(feats, r2.alpha + 1e-9))
+    assert other is not got[1] and cache.planned == 5
+    task = cache.plan("task")
+    assert cache.plan("task") is task and cache.planned == 6
+    assert np.array_equal(task.values, plan(model, "task", gamma=0.95).values)
+    with pytest.raises(ValueError, match="gamma"):
+        PlanCache(model, gamma=1.5)

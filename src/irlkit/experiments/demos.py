@@ -22,7 +22,9 @@ whose action is among the best under the re-optimised policy's Q.
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -175,16 +177,26 @@ def _split(demos: Any, k: int) -> tuple[Any, Any | None]:
 def run_demos(
     config: DemoRunConfig, out: Path | None = None, *, progress: bool = False
 ) -> DemoRunResult:
-    """Fit every method of ``config`` and judge each recovered reward (module docstring)."""
+    """Fit every method of ``config`` and judge each recovered reward (module docstring).
+
+    Every plan of the run goes through one :class:`~irlkit.planning.PlanCache`, so a reward is
+    planned once (the trajectory LP's selected reward is not planned again to judge it) and each
+    batch of new rewards (the random controls; a reward and its negation) is planned in threads.
+    With ``--method all`` the trajectory LP, whose ten plans follow one another, is fitted in a
+    thread beside the other methods. Every metric is what the one-method-at-a-time loop gave:
+    plans and episodes are deterministic, and the run's generator is drawn in the same order
+    (starts, reference states, random controls, the clone, then EPIC method by method).
+    """
     from irlkit.data import load_demonstrations
     from irlkit.envs import make
     from irlkit.evaluation import centred_random_rewards
-    from irlkit.experiments._sampled import Stages
-    from irlkit.irl.demo_methods import clone_expert
+    from irlkit.experiments._sampled import Stages, epic_true, true_state_reward
+    from irlkit.planning import PlanCache
 
     check_free(out)
     cfg = config.resolved()
     assert cfg.planner_grid is not None and cfg.mce_grid is not None and cfg.n_cells is not None
+    t_run, cpu_run = time.perf_counter(), time.process_time()
     env = make(cfg.env)
     demos = load_demonstrations(cfg.demos)
     if demos.env_id is not None and env.gym_id is not None and demos.env_id != env.gym_id:
@@ -195,6 +207,7 @@ def run_demos(
     fit_demos, held = _split(demos, cfg.heldout_episodes)
     with st.stage(f"planner model {cfg.planner_grid}^{env.state_dim}"):
         model = _model(env, cfg.planner_grid)
+    plans = PlanCache(model, gamma=cfg.gamma)
     starts = env.reset(rng, cfg.n_eval)
     box = rng.uniform(env.state_low, env.state_high, size=(8192, env.state_dim))
     box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
@@ -210,8 +223,14 @@ def run_demos(
         "warnings": demonstration_warnings(demos, env.n_actions),
         "n_features": features.n_features,
     }
+    # The trajectory LP's plans follow one another: beside other methods, it runs in a thread
+    # (a daemon, so that an interrupted run does not wait for it).
+    background = "trajectory-lp" in cfg.methods and len(cfg.methods) > 1
+    tlp_job = _Job(lambda: _timed_fit("trajectory-lp", cfg, env, features, fit_demos, plans))
+    if background:
+        tlp_job.start()
     with st.stage(f"{cfg.n_random} centred random controls"):
-        each = [_reoptimised(env, model, r, starts, cfg.gamma) for r in randoms]
+        each = _behaviours(env, plans, randoms, starts, progress, "random controls")
     shared["control_random_reoptimized_success_rate_each"] = [b.success_rate for b in each]
     shared["control_random_reoptimized_mean_length_each"] = [b.mean_length for b in each]
     shared["control_random_reoptimized_success_rate"] = (
@@ -221,59 +240,160 @@ def run_demos(
     clone: BatchedPolicy | None = None
     succ: FloatArray | None = None
     pairs: Any = None
+    vb_owner = ""
     metrics: dict[str, dict[str, Any]] = {}
     rewards: dict[str, Any] = {}
-    for method in cfg.methods:
+    # the trajectory LP last when it runs in the background, the others in their order
+    order = [m for m in cfg.methods if not (background and m == "trajectory-lp")]
+    order += ["trajectory-lp"] if background else []
+    for method in order:
         t0 = time.perf_counter()
         info: dict[str, Any] = {"method": method}
         if method in ("lp", "likelihood") and succ is None:
-            from irlkit.irl.demo_methods import DemoPairs, demonstrated_pairs
-            from irlkit.values import successor_values
-
-            with st.stage("clone and value basis at the demonstrated states"):
-                clone, acc = clone_expert(fit_demos, env, seed=int(rng.integers(2**31)))
-                pairs = demonstrated_pairs(fit_demos, env)
-                if len(pairs) > cfg.n_states:
-                    pick = np.sort(rng.choice(len(pairs), cfg.n_states, replace=False))
-                    pairs = DemoPairs(
-                        pairs.states[pick], pairs.actions[pick], pairs.episode[pick], pairs.t[pick]
-                    )
-                succ = successor_values(
-                    env,
-                    clone,
-                    features,
-                    pairs.states,
-                    gamma=cfg.gamma,
-                    horizon=env.max_episode_steps,
-                    progress=progress,
-                )
+            clone, succ, pairs, acc = _value_basis(cfg, env, features, fit_demos, rng, progress)
             shared["clone_test_accuracy"] = acc
             shared["value_basis_seconds"] = time.perf_counter() - t0
-        with st.stage(f"fit: {method}"):
-            reward = _fit(method, cfg, env, features, fit_demos, model, clone, succ, pairs, info)
+            vb_owner = method  # its seconds include the value basis
+        if method == "trajectory-lp":
+            with st.stage(f"fit: {method}" + (" (in the background)" if background else "")):
+                if not background:
+                    tlp_job.run()
+                reward, tlp_info, fit_seconds = tlp_job.result()
+            info.update(tlp_info)
+        else:
+            with st.stage(f"fit: {method}"):
+                reward = _fit(
+                    method, cfg, env, features, fit_demos, plans, clone, succ, pairs, info
+                )
+            fit_seconds = time.perf_counter() - t0
         rewards[method] = reward
+        t1 = time.perf_counter()
         with st.stage(f"judge: {method}"):
-            m = _judge(env, model, reward, -reward, starts, cfg.gamma, held, rng)
+            m = _judge(env, plans, reward, starts, held, progress)
         m.update(info)
-        m.update(shared)
         m["alpha"] = np.asarray(reward.alpha).tolist()
-        m["seconds"] = time.perf_counter() - t0
+        m["fit_seconds"] = fit_seconds
+        m["judge_seconds"] = time.perf_counter() - t1
+        m["seconds"] = fit_seconds + m["judge_seconds"]
+        metrics[method] = m
+    with st.stage("EPIC to the task's reward"):
+        for method in cfg.methods:  # in the methods' order: the generator's draws as before
+            metrics[method]["epic_true"] = epic_true(
+                env, rewards[method], true_state_reward(env), gamma=cfg.gamma, rng=rng
+            )
+    metrics = {method: metrics[method] for method in cfg.methods}
+    shared["plans_run"] = plans.planned
+    shared["plans_reused"] = plans.reused
+    shared["planning_seconds"] = plans.seconds
+    shared["run_seconds"] = time.perf_counter() - t_run
+    shared["run_cpu_seconds"] = time.process_time() - cpu_run
+    for method, m in metrics.items():
+        m.update(shared)
         if method in ("lp", "likelihood"):
             m["seconds_including_value_basis"] = m["seconds"] + (
-                shared["value_basis_seconds"] if method != cfg.methods[0] else 0.0
+                shared["value_basis_seconds"] if method != vb_owner else 0.0
             )
-        metrics[method] = m
     res = DemoRunResult(metrics=metrics, shared=shared, rewards=rewards)
     if out is not None:
         res.out = _write(out, cfg, res)
     return res
 
 
-def _reoptimised(env: BatchedEnv, model: Any, reward: Any, starts: FloatArray, gamma: float) -> Any:
-    from irlkit.evaluation import behaviour
-    from irlkit.planning import plan
+class _Job:
+    """A call run once, in a daemon thread (:meth:`start`) or in the caller's (:meth:`run`);
+    :meth:`result` waits for it and returns its value or raises its exception."""
 
-    return behaviour(env, plan(model, reward, gamma=gamma).policy, starts)
+    def __init__(self, fn: Callable[[], Any]) -> None:
+        self._fn = fn
+        self._value: Any = None
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+
+    def run(self) -> None:
+        try:
+            self._value = self._fn()
+        except BaseException as err:  # re-raised by result() in the caller's thread
+            self._error = err
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self.run, daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        if self._thread is not None:
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+def _timed_fit(
+    method: str, cfg: DemoRunConfig, env: BatchedEnv, features: Any, demos: Any, plans: Any
+) -> tuple[Any, dict[str, Any], float]:
+    """``(reward, info, seconds)`` of a method that needs no clone (the trajectory LP)."""
+    t0 = time.perf_counter()
+    info: dict[str, Any] = {}
+    reward = _fit(method, cfg, env, features, demos, plans, None, None, None, info)
+    return reward, info, time.perf_counter() - t0
+
+
+def _value_basis(
+    cfg: DemoRunConfig,
+    env: BatchedEnv,
+    features: Any,
+    demos: Any,
+    rng: np.random.Generator,
+    progress: bool,
+) -> tuple[BatchedPolicy, FloatArray, Any, float]:
+    """The clone, its value basis at (at most ``n_states``) demonstrated states, those pairs
+    and the clone's held-out accuracy: what lp and likelihood share."""
+    from irlkit.experiments._sampled import Stages
+    from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
+    from irlkit.values import successor_values
+
+    with Stages(progress).stage("clone and value basis at the demonstrated states"):
+        clone, acc = clone_expert(demos, env, seed=int(rng.integers(2**31)))
+        pairs = demonstrated_pairs(demos, env)
+        if len(pairs) > cfg.n_states:
+            pick = np.sort(rng.choice(len(pairs), cfg.n_states, replace=False))
+            pairs = DemoPairs(
+                pairs.states[pick], pairs.actions[pick], pairs.episode[pick], pairs.t[pick]
+            )
+        succ = successor_values(
+            env,
+            clone,
+            features,
+            pairs.states,
+            gamma=cfg.gamma,
+            horizon=env.max_episode_steps,
+            progress=progress,
+        )
+    return clone, succ, pairs, acc
+
+
+def _behaviours(
+    env: BatchedEnv,
+    plans: Any,
+    rewards: list[Any],
+    starts: FloatArray,
+    progress: bool,
+    what: str,
+) -> list[Any]:
+    """The re-optimised policy of each reward (planned in threads, each reward once) run on
+    the true task from ``starts``."""
+    from irlkit._progress import ProgressBar
+    from irlkit.evaluation import behaviour
+
+    planned = plans.plan_many(rewards, progress=progress, description=f"value iteration: {what}")
+    out = []
+    bar = ProgressBar(progress and len(rewards) > 1, f"episodes: {what}", total=len(rewards))
+    try:
+        for p in planned:
+            out.append(behaviour(env, p.policy, starts))
+            bar.step()
+    finally:
+        bar.close()
+    return out
 
 
 def _fit(
@@ -282,14 +402,13 @@ def _fit(
     env: BatchedEnv,
     features: Any,
     demos: Any,
-    model: Any,
+    plans: Any,
     clone: Any,
     succ: Any,
     pairs: Any,
     info: dict[str, Any],
 ) -> Any:
-    from irlkit.planning import plan
-
+    model = plans.model
     if method == "lp":
         from irlkit.irl.lp_sampled import SampledLPIRL
 
@@ -328,7 +447,7 @@ def _fit(
         from irlkit.irl.demo_methods import DemoTrajectoryLPIRL
 
         tl = DemoTrajectoryLPIRL(gamma=cfg.gamma, n_iterations=cfg.trajectory_iterations).fit(
-            demos, env, features, planner=lambda r: plan(model, r, gamma=cfg.gamma).policy
+            demos, env, features, planner=lambda r: plans.plan(r).policy
         )
         info.update(
             iterations=cfg.trajectory_iterations,
@@ -355,37 +474,31 @@ def _fit(
 
 def _judge(
     env: BatchedEnv,
-    model: Any,
+    plans: Any,
     reward: Any,
-    negated: Any,
     starts: FloatArray,
-    gamma: float,
     held: Any,
-    rng: np.random.Generator,
+    progress: bool,
 ) -> dict[str, Any]:
+    """Re-optimised success of ``reward`` and of its negation (planned together), and held-out
+    satisfaction; EPIC is added by the caller."""
     from irlkit.evaluation import behaviour
-    from irlkit.experiments._sampled import epic_true, true_state_reward
     from irlkit.improve import tied_for_best
-    from irlkit.planning import plan
 
     out: dict[str, Any] = {}
-    policy = plan(model, reward, gamma=gamma).policy
-    for prefix, pol in (
-        ("", policy),
-        ("control_negated_", plan(model, negated, gamma=gamma).policy),
-    ):
+    mine, negated = plans.plan_many([reward, -reward], progress=progress)
+    for prefix, pol in (("", mine.policy), ("control_negated_", negated.policy)):
         b = behaviour(env, pol, starts)
         out[f"{prefix}reoptimized_success_rate"] = b.success_rate
         out[f"{prefix}reoptimized_mean_length"] = b.mean_length
         out[f"{prefix}reoptimized_success_interval"] = list(b.success_interval(0.95))
         out[f"{prefix}reoptimized_episodes"] = b.n_episodes
-    out["epic_true"] = epic_true(env, reward, true_state_reward(env), gamma=gamma, rng=rng)
     out["heldout_satisfaction"] = None
     if held is not None:
         from irlkit.irl.demo_methods import demonstrated_pairs
 
         hp = demonstrated_pairs(held, env)
-        best = tied_for_best(policy.q_values(hp.states))
+        best = tied_for_best(mine.policy.q_values(hp.states))
         out["heldout_satisfaction"] = float(np.mean(best[np.arange(len(hp)), hp.actions]))
         out["heldout_steps"] = len(hp)
     return out
