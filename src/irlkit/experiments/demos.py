@@ -26,6 +26,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,9 @@ __all__ = [
 
 #: The methods of ``--method`` (``all`` runs each).
 METHODS = ("lp", "trajectory-lp", "likelihood", "mce")
+#: The methods fitted on the value basis of the cloned policy (shared, and drawn from the run's
+#: generator); the others are fitted from the demonstrations and the planner's model alone.
+CLONE_METHODS = ("lp", "likelihood")
 #: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
 #: see the README).
 DEFAULT_METHOD = {"mountaincar": "trajectory-lp", "acrobot": "trajectory-lp"}
@@ -182,8 +186,9 @@ def run_demos(
     Every plan of the run goes through one :class:`~irlkit.planning.PlanCache`, so a reward is
     planned once (the trajectory LP's selected reward is not planned again to judge it) and each
     batch of new rewards (the random controls; a reward and its negation) is planned in threads.
-    With ``--method all`` the trajectory LP, whose ten plans follow one another, is fitted in a
-    thread beside the other methods. Every metric is what the one-method-at-a-time loop gave:
+    With several methods, each that needs no clone (the trajectory LP, whose plans follow one
+    another; MCE, whose time is its sparse LUs) is fitted in a thread of its own beside the
+    others, so that a run uses more than one core. Every metric is what the one-method-at-a-time loop gave:
     plans and episodes are deterministic, and the run's generator is drawn in the same order
     (starts, reference states, random controls, the clone, then EPIC method by method).
     """
@@ -223,12 +228,19 @@ def run_demos(
         "warnings": demonstration_warnings(demos, env.n_actions),
         "n_features": features.n_features,
     }
-    # The trajectory LP's plans follow one another: beside other methods, it runs in a thread
-    # (a daemon, so that an interrupted run does not wait for it).
-    background = "trajectory-lp" in cfg.methods and len(cfg.methods) > 1
-    tlp_job = _Job(lambda: _timed_fit("trajectory-lp", cfg, env, features, fit_demos, plans))
+    # The methods that need neither the clone nor the run's generator (the trajectory LP, whose
+    # plans follow one another, and MCE, whose time is its sparse LUs) are fitted each in a
+    # thread beside the rest when several methods run (daemons: an interrupted run does not
+    # wait for them); the clone's methods, the controls and the judging run in this thread.
+    jobs = {
+        method: _Job(partial(_timed_fit, method, cfg, env, features, fit_demos, plans))
+        for method in cfg.methods
+        if method not in CLONE_METHODS
+    }
+    background = len(cfg.methods) > 1
     if background:
-        tlp_job.start()
+        for job in jobs.values():
+            job.start()
     with st.stage(f"{cfg.n_random} centred random controls"):
         each = _behaviours(env, plans, randoms, starts, progress, "random controls")
     shared["control_random_reoptimized_success_rate_each"] = [b.success_rate for b in each]
@@ -243,23 +255,24 @@ def run_demos(
     vb_owner = ""
     metrics: dict[str, dict[str, Any]] = {}
     rewards: dict[str, Any] = {}
-    # the trajectory LP last when it runs in the background, the others in their order
-    order = [m for m in cfg.methods if not (background and m == "trajectory-lp")]
-    order += ["trajectory-lp"] if background else []
+    # the clone's methods first (their fits run here), then those fitted in the background
+    order = [m for m in cfg.methods if m in CLONE_METHODS]
+    order += [m for m in cfg.methods if m not in CLONE_METHODS]
     for method in order:
         t0 = time.perf_counter()
         info: dict[str, Any] = {"method": method}
-        if method in ("lp", "likelihood") and succ is None:
+        if method in CLONE_METHODS and succ is None:
             clone, succ, pairs, acc = _value_basis(cfg, env, features, fit_demos, rng, progress)
             shared["clone_test_accuracy"] = acc
             shared["value_basis_seconds"] = time.perf_counter() - t0
             vb_owner = method  # its seconds include the value basis
-        if method == "trajectory-lp":
+        if method in jobs:
+            job = jobs[method]
             with st.stage(f"fit: {method}" + (" (in the background)" if background else "")):
                 if not background:
-                    tlp_job.run()
-                reward, tlp_info, fit_seconds = tlp_job.result()
-            info.update(tlp_info)
+                    job.run()
+                reward, job_info, fit_seconds = job.result()
+            info.update(job_info)
         else:
             with st.stage(f"fit: {method}"):
                 reward = _fit(
@@ -289,7 +302,7 @@ def run_demos(
     shared["run_cpu_seconds"] = time.process_time() - cpu_run
     for method, m in metrics.items():
         m.update(shared)
-        if method in ("lp", "likelihood"):
+        if method in CLONE_METHODS:
             m["seconds_including_value_basis"] = m["seconds"] + (
                 shared["value_basis_seconds"] if method != vb_owner else 0.0
             )
@@ -330,7 +343,7 @@ class _Job:
 def _timed_fit(
     method: str, cfg: DemoRunConfig, env: BatchedEnv, features: Any, demos: Any, plans: Any
 ) -> tuple[Any, dict[str, Any], float]:
-    """``(reward, info, seconds)`` of a method that needs no clone (the trajectory LP)."""
+    """``(reward, info, seconds)`` of a method that needs no clone (:data:`CLONE_METHODS`)."""
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
     reward = _fit(method, cfg, env, features, demos, plans, None, None, None, info)
