@@ -188,9 +188,9 @@ def run_demos(
     batch of new rewards (the random controls; a reward and its negation) is planned in threads.
     With several methods, each that needs no clone (the trajectory LP, whose plans follow one
     another; MCE, whose time is its sparse LUs) is fitted in a thread of its own beside the
-    others, so that a run uses more than one core. Every metric is what the one-method-at-a-time loop gave:
-    plans and episodes are deterministic, and the run's generator is drawn in the same order
-    (starts, reference states, random controls, the clone, then EPIC method by method).
+    others, so that a run uses more than one core. Every metric is what the one-method-at-a-time
+    loop gave: plans and episodes are deterministic, and the run's generator is drawn in the same
+    order (starts, reference states, random controls, the clone, then EPIC method by method).
     """
     from irlkit.data import load_demonstrations
     from irlkit.envs import make
