@@ -50,6 +50,7 @@ def test_every_method_beats_its_controls_on_mountaincar(run_all: tuple[Any, Path
         assert saved["method"] == method
     report = (tmp_path / "run" / "report.md").read_text()
     assert all(f"| {m} |" in report for m in METHODS)
+    assert f"{res.shared['plans_run']} rewards planned" in report
     # the random controls are centred draws: nulls here
     assert res.shared["control_random_kind"] == "centred"
 

@@ -577,5 +577,17 @@ def _write(out: Path, cfg: DemoRunConfig, res: DemoRunResult) -> Path:
         for w in sh["warnings"]:
             lines += [f"**Warning:** {w}.", ""]
         lines += [report_table(res.metrics), ""]
+        lines += [
+            "Seconds: each method's fit and judging, wall clock"
+            + (
+                "; the methods that need no clone were fitted in threads beside the others, "
+                "so their seconds overlap"
+                if len(res.metrics) > 1
+                else ""
+            )
+            + f". The whole run: {sh['run_seconds']:.0f} s, {sh['run_cpu_seconds']:.0f} CPU s; "
+            f"{sh['plans_run']} rewards planned ({sh['plans_reused']} plans reused).",
+            "",
+        ]
         atomic_write_text(tmp / "report.md", "\n".join(lines))
     return out
