@@ -611,7 +611,7 @@ def _write(out: Path, cfg: DemoRunConfig, res: DemoRunResult) -> Path:
                 else ""
             )
             + f". The whole run: {sh['run_seconds']:.0f} s, {sh['run_cpu_seconds']:.0f} CPU s; "
-            f"{sh['plans_run']} rewards planned ({sh['plans_reused']} plans reused).",
+            f"{sh['plans_run']} rewards planned, {sh['plans_reused']} plans reused.",
             "",
         ]
         atomic_write_text(tmp / "report.md", "\n".join(lines))
