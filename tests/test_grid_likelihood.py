@@ -263,3 +263,31 @@ def test_the_demonstration_estimators_are_in_irlkit_irl() -> None:
     assert irl.LikelihoodIRL is likelihood.LikelihoodIRL
     assert irl.GridMCEIRL is demo_methods.GridMCEIRL
     assert irl.DemoTrajectoryLPIRL is demo_methods.DemoTrajectoryLPIRL
+
+
+def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
+    """A demonstrator that stays away from the flag (the planner for a reward that pays for
+    every step, most in the leftmost cell) gives a reward whose planned policy stays away too:
+    the level-free prior and the one-standard-error rule do not turn any demonstrations into
+    "every step costs"."""
+    from irlkit.data.synthetic import expert_trajectories
+    from irlkit.evaluation import behaviour
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (60, 60))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    # features are -1 outside a cell and 0 inside: R = 0.5 + 1[leftmost cell] > 0 everywhere
+    alpha = np.zeros(feats.n_features)
+    alpha[0] = 1.0
+    alpha -= 1.5 / (feats.n_features - 1)
+    stay = LinearReward(feats, alpha)
+    x = np.random.default_rng(0).uniform(env.state_low, env.state_high, (500, 2))
+    assert np.all(stay(x) > 0)
+    planned = plan(model, stay, gamma=0.99).policy
+    demos = Demonstrations(tuple(expert_trajectories(env, planned, 16, rng=0)), env_id=env.gym_id)
+    assert not any(t.terminated for t in demos.trajectories)  # the demonstrator never finishes
+    est = GridLikelihoodIRL(n_iterations=4).fit(demos, model, feats)
+    starts = env.reset(np.random.default_rng(1), 100)
+    found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
+    assert found.success_rate <= 0.1
+    assert float(np.mean(est.reward_(x))) > 0  # a step is worth having, as demonstrated
