@@ -1,5 +1,5 @@
 """IRL from demonstrations as they are (a person's play or the human-like demonstrator) on
-MountainCar and Acrobot: four methods, one table, controls that are nulls.
+MountainCar and Acrobot: five methods, one table, controls that are nulls.
 
 Methods (``--method``):
 
@@ -18,7 +18,7 @@ Methods (``--method``):
 Every recovered reward is judged the same way: the planner optimises a policy under it, which
 runs on the true task from ``n_eval`` starts (success with its Wilson interval, mean length);
 the same for its negation and for ``n_random`` centred random rewards from the same basis
-(:func:`irlkit.controls.centred_random_rewards`, shared by all methods); EPIC to the task's
+(:func:`irlkit.evaluation.centred_random_rewards`, shared by all methods); EPIC to the task's
 reward; and held-out satisfaction: the share of the demonstrated steps of held-out episodes
 whose action is among the best under the re-optimised policy's Q.
 """
