@@ -505,3 +505,30 @@ def test_plan_cache_plans_each_reward_once_and_returns_the_plan():
     assert np.array_equal(task.values, plan(model, "task", gamma=0.95).values)
     with pytest.raises(ValueError, match="gamma"):
         PlanCache(model, gamma=1.5)
+
+
+def test_grid_model_policy_transitions_and_node_features() -> None:
+    from irlkit.envs import make
+    from irlkit.features import StepGrid
+    from irlkit.planning import GridModel
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (12, 10))
+    N, A = model.n_nodes, model.n_actions
+    actions = np.random.default_rng(0).integers(0, A, N)
+    P = model.policy_transitions(actions)
+    onehot = np.zeros((A, N))
+    onehot[actions, np.arange(N)] = 1.0
+    assert P.shape == (N, N)
+    assert np.array_equal(P.toarray(), model.policy_transitions(onehot).toarray())
+    T = model.transitions.toarray()
+    assert np.array_equal(P.toarray()[5], T[actions[5] * N + 5])
+    with pytest.raises(ValueError, match="policy has shape"):
+        model.policy_transitions(np.zeros((A + 1, N)))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    Phi = model.node_features(feats)
+    assert Phi.shape == (N, feats.n_features)
+    assert model.terminal_nodes is not None and model.terminal_nodes.any()
+    assert np.all(Phi[model.terminal_nodes] == 0.0)
+    alive = ~model.terminal_nodes
+    assert np.array_equal(Phi[alive], feats(model.grid.nodes())[alive])

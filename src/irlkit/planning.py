@@ -204,6 +204,25 @@ class GridModel:
     def n_nodes(self) -> int:
         return self.grid.n_nodes
 
+    def node_features(self, features: Callable[[FloatArray], FloatArray]) -> FloatArray:
+        """``(N, d)``: ``features`` at the nodes, 0 at terminal nodes (they pay nothing)."""
+        Phi = np.asarray(features(self.grid.nodes()), dtype=np.float64)
+        if self.terminal_nodes is not None:
+            Phi[np.asarray(self.terminal_nodes, dtype=bool)] = 0.0
+        return Phi
+
+    def policy_transitions(self, policy: FloatArray) -> sp.csr_matrix:
+        """``(N, N)`` CSR: node-to-node transitions under a node policy, ``(N,)`` actions or
+        ``(A, N)`` action probabilities (the rows of :attr:`transitions` mixed by them)."""
+        N, A = self.n_nodes, self.n_actions
+        T = self.transitions.tocsr()
+        pol = np.asarray(policy)
+        if pol.shape == (N,):
+            return T[pol.astype(np.int64) * N + np.arange(N)]
+        if pol.shape == (A, N):
+            return sp.hstack([sp.diags(pol[a]) for a in range(A)], format="csr") @ T
+        raise ValueError(f"policy has shape {pol.shape}; expected ({N},) or ({A}, {N})")
+
     @classmethod
     def build(
         cls,

@@ -302,8 +302,7 @@ class GridMCEIRL:
         N, A = grid.n_nodes, model.n_actions
         T = model.transitions.tocsr()
         term = np.zeros(N, dtype=bool) if model.terminal_nodes is None else model.terminal_nodes
-        Phi = np.asarray(features(grid.nodes()), dtype=np.float64)  # (N, d)
-        Phi[term] = 0.0  # terminal nodes pay nothing
+        Phi = model.node_features(features)  # (N, d), 0 at terminal nodes
         g = float(self.gamma)
         visits, mu0 = demonstrated_visitation(demos, env, grid, gamma=g)
         f_demo = Phi.T @ visits
@@ -315,8 +314,7 @@ class GridMCEIRL:
             pi = state["pi"]  # warm start: the last soft policy
             for _ in range(self.max_policy_iterations):
                 # soft policy evaluation: V = r + H(pi) + gamma P_pi V, one sparse LU
-                P = sp.hstack([sp.diags(pi[a]) for a in range(A)], format="csr") @ T
-                lu = splu((eye - g * P).tocsc())
+                lu = splu((eye - g * model.policy_transitions(pi)).tocsc())
                 state["solves"] += 1
                 ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
                 rhs = np.where(term, 0.0, r + ent)
@@ -327,8 +325,7 @@ class GridMCEIRL:
                 pi = new
                 if done:
                     break
-            P = sp.hstack([sp.diags(pi[a]) for a in range(A)], format="csr") @ T
-            lu = splu((eye - g * P).tocsc())
+            lu = splu((eye - g * model.policy_transitions(pi)).tocsc())
             ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
             V = lu.solve(np.where(term, 0.0, r + ent))
             D = lu.solve(mu0, trans="T")  # D = mu0 + gamma P_pi^T D

@@ -546,16 +546,9 @@ def grid_basis_values(
     from scipy.sparse.linalg import bicgstab, splu
 
     grid = model.grid
-    N, A = grid.n_nodes, model.n_actions
-    T = model.transitions.tocsr()
-    Phi = _node_features(model, features)
-    pol = np.asarray(policy)
-    if pol.shape == (N,):
-        P = T[pol.astype(np.int64) * N + np.arange(N)]
-    elif pol.shape == (A, N):
-        P = sp.hstack([sp.diags(pol[a]) for a in range(A)], format="csr") @ T
-    else:
-        raise ValueError(f"policy has shape {pol.shape}; expected ({N},) or ({A}, {N})")
+    N = grid.n_nodes
+    Phi = model.node_features(features)
+    P = model.policy_transitions(policy)
     if guess is not None and np.shape(guess) != Phi.shape:
         raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
     M = sp.identity(N, format="csr") - gamma * P
@@ -571,13 +564,6 @@ def grid_basis_values(
         if info != 0:
             raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
     return Vb
-
-
-def _node_features(model: Any, features: Any) -> FloatArray:
-    Phi = np.asarray(features(model.grid.nodes()), dtype=np.float64)
-    if model.terminal_nodes is not None:
-        Phi[np.asarray(model.terminal_nodes, dtype=bool)] = 0.0
-    return Phi
 
 
 def grid_basis_q(
@@ -599,7 +585,7 @@ def grid_basis_q(
         if values is None
         else values
     )
-    Phi = _node_features(model, features)
+    Phi = model.node_features(features)
     A, N = model.n_actions, model.grid.n_nodes
     return np.asarray(Phi[None] + gamma * (model.transitions @ Vb).reshape(A, N, -1))
 
