@@ -154,3 +154,35 @@ def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> No
     own = [h["own_log_likelihood"] for h in m["history"]]
     assert m["mean_log_likelihood"] == max(own)
     assert not m["converged"] or m["settled"]
+
+
+def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """GridMCEIRL factors ``I - gamma T_pi`` with LU_ORDERING's ordering on 4-D grids (fewer
+    nonzeros in L + U on Acrobot) and COLAMD on 2-D ones; the fit is the same either way."""
+    import scipy.sparse.linalg as spla
+
+    from irlkit.experiments.demos import _features, _model
+    from irlkit.irl import demo_methods
+
+    env = make("acrobot")
+    trajs, meta = human_trajectories(env, 3, seed=1)
+    demos = Demonstrations(trajs, env_id=env.gym_id, metadata=meta)
+    model, features = _model(env, 4), _features(env, 4)
+    seen: list[str] = []
+    real = spla.splu
+
+    def spy(a: Any, **kw: Any) -> Any:
+        seen.append(kw.get("permc_spec", "COLAMD"))
+        return real(a, **kw)
+
+    monkeypatch.setattr(spla, "splu", spy)
+    est = demo_methods.GridMCEIRL(max_iter=15).fit(demos, model, features)
+    assert seen and set(seen) == {demo_methods.LU_ORDERING[4]}
+    seen.clear()
+    monkeypatch.setattr(demo_methods, "LU_ORDERING", {})
+    plain = demo_methods.GridMCEIRL(max_iter=15).fit(demos, model, features)
+    assert set(seen) == {"COLAMD"}
+    a, b = est.reward_.alpha, plain.reward_.alpha
+    assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * float(np.abs(b).max()))

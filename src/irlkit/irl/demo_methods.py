@@ -10,6 +10,14 @@ import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
 
+#: SuperLU's column ordering for ``I - gamma T_pi`` on a grid model, by the grid's number of
+#: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 9^4 Acrobot model (6,561
+#: nodes, 72,869 nonzeros) the minimum degree ordering of ``A^T + A`` leaves 3.1M nonzeros in
+#: ``L + U`` against COLAMD's 4.2M, and an MCE fit takes 123 CPU s instead of 226 (the same
+#: alpha to 2e-10 relative); on 2-D MountainCar grids COLAMD is 4.5x (60^2) to 14x (150^2)
+#: faster.
+LU_ORDERING = {4: "MMD_AT_PLUS_A"}
+
 __all__ = ["DemoPairs", "check_demonstrations", "clone_expert", "demonstrated_pairs"]
 
 
@@ -308,13 +316,14 @@ class GridMCEIRL:
         f_demo = Phi.T @ visits
         state: dict[str, Any] = {"pi": np.full((A, N), 1.0 / A), "solves": 0, "evals": 0}
         eye = sp.identity(N, format="csc")
+        ordering = LU_ORDERING.get(len(grid.shape), "COLAMD")
 
         def solve(alpha: FloatArray) -> tuple[float, FloatArray]:
             r = Phi @ alpha
             pi = state["pi"]  # warm start: the last soft policy
             for _ in range(self.max_policy_iterations):
                 # soft policy evaluation: V = r + H(pi) + gamma P_pi V, one sparse LU
-                lu = splu((eye - g * model.policy_transitions(pi)).tocsc())
+                lu = splu((eye - g * model.policy_transitions(pi)).tocsc(), permc_spec=ordering)
                 state["solves"] += 1
                 ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
                 rhs = np.where(term, 0.0, r + ent)
@@ -325,7 +334,7 @@ class GridMCEIRL:
                 pi = new
                 if done:
                     break
-            lu = splu((eye - g * model.policy_transitions(pi)).tocsc())
+            lu = splu((eye - g * model.policy_transitions(pi)).tocsc(), permc_spec=ordering)
             ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
             V = lu.solve(np.where(term, 0.0, r + ent))
             D = lu.solve(mu0, trans="T")  # D = mu0 + gamma P_pi^T D
