@@ -17,9 +17,12 @@ from irlkit.irl.likelihood import (
     GridLikelihoodIRL,
     cross_validate_l2,
     decision_events,
+    fit_lapse_logit,
     fit_logit,
     grid_basis_q,
     interpolate_basis_q,
+    lapse_log_likelihood,
+    lapse_objective,
     level_free_prior,
     logit_objective,
     logsumexp,
@@ -222,6 +225,9 @@ def test_fixed_lag_and_prior_skip_cross_validation(human_play: Demonstrations) -
         ({"n_iterations": 0}, "n_iterations"),
         ({"alpha_tol": 0.0}, "alpha_tol"),
         ({"gamma": 1.0}, "gamma"),
+        ({"lapse": 1.0}, "lapse"),
+        ({"lapse": "cv"}, "lapse"),
+        ({"first_key": "drop"}, "first_key"),
     ],
 )
 def test_bad_settings_are_named(
@@ -291,3 +297,146 @@ def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
     found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
     assert found.success_rate <= 0.1
     assert float(np.mean(est.reward_(x))) > 0  # a step is worth having, as demonstrated
+
+
+def _lapsing(
+    n: int, rates: tuple[float, ...], seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Masked Boltzmann choices of which a share ``rates[kind]`` are lapses (uniform over the
+    open actions); the kind of each choice drawn uniformly."""
+    x, a, mask, alpha = _masked(n, seed)
+    rng = np.random.default_rng(seed + 100)
+    kinds = rng.integers(0, len(rates), n)
+    lapsed = rng.random(n) < np.asarray(rates)[kinds]
+    for i in np.flatnonzero(lapsed):
+        a[i] = rng.choice(np.flatnonzero(mask[i]))
+    return x, a, mask, alpha, kinds
+
+
+@pytest.mark.parametrize("rate", [0.1, 0.3])
+def test_the_lapse_estimate_recovers_a_known_lapse_rate(rate: float) -> None:
+    x, a, mask, alpha, _ = _lapsing(4000, (rate,))
+    fit = fit_lapse_logit(x, a, l2=0.1, mask=mask)
+    assert fit.converged
+    assert abs(float(fit.lapse[0]) - rate) < 0.05
+    assert np.allclose(fit.alpha, alpha, atol=0.2)
+    # the plain logit explains the lapses by a flatter choice: alpha shrinks towards 0
+    plain = fit_logit(x, a, l2=0.1, mask=mask)
+    assert np.linalg.norm(plain.alpha) < 0.9 * np.linalg.norm(alpha)
+    # never worse than the lapse-free fit, which is a point of its model (the rate 0)
+    assert fit.nll <= plain.nll
+    # without lapses in the data the estimate stays near 0
+    x0, a0, mask0, _ = _masked(4000)
+    assert float(fit_lapse_logit(x0, a0, l2=0.1, mask=mask0).lapse[0]) < 0.03
+
+
+def test_a_lapse_rate_per_kind_of_choice() -> None:
+    x, a, mask, _, kinds = _lapsing(6000, (0.0, 0.4), seed=2)
+    fit = fit_lapse_logit(x, a, l2=0.1, mask=mask, lapse=[None, None], kinds=kinds)
+    assert fit.converged and fit.lapse.shape == (2,)
+    assert fit.lapse[0] < 0.04 and abs(fit.lapse[1] - 0.4) < 0.07
+    # one rate fixed, the other estimated
+    half = fit_lapse_logit(x, a, l2=0.1, mask=mask, lapse=[0.0, None], kinds=kinds)
+    assert half.lapse[0] == 0.0 and abs(half.lapse[1] - 0.4) < 0.07
+    with pytest.raises(ValueError, match="entries"):
+        fit_lapse_logit(x, a, l2=0.1, mask=mask, lapse=[None, None])  # no kinds
+    with pytest.raises(ValueError, match="kinds"):
+        fit_lapse_logit(x, a, l2=0.1, mask=mask, lapse=[None, None], kinds=kinds + 1)
+    with pytest.raises(ValueError, match="lapse rate"):
+        fit_lapse_logit(x, a, l2=0.1, mask=mask, lapse=1.0)
+
+
+def test_the_lapse_gradient_is_exact() -> None:
+    x, a, mask, _, kinds = _lapsing(80, (0.1, 0.3), seed=3)
+    th = np.array([0.3, -0.2, 0.1, 0.2, 0.05])
+
+    def f(t: np.ndarray) -> float:
+        return lapse_objective(x, a, t[:3], t[3:], 0.1, mask=mask, kinds=kinds)[0]
+
+    def g(t: np.ndarray) -> np.ndarray:
+        _, ga, ge = lapse_objective(x, a, t[:3], t[3:], 0.1, mask=mask, kinds=kinds)
+        return np.concatenate([ga, ge])
+
+    assert check_grad(f, g, th) < 1e-5
+    # the objective is the penalised negative sum of lapse_log_likelihood
+    ll = lapse_log_likelihood(x, a, th[:3], th[3:], mask, kinds)
+    assert np.isclose(f(th), -ll.sum() + 0.05 * th[:3] @ th[:3])
+    # a lapse of 1 is the uniform choice among the open keys
+    assert np.allclose(lapse_log_likelihood(x, a, th[:3], 1.0, mask), -np.log(mask.sum(1)))
+
+
+def test_a_lapse_rate_of_zero_is_todays_likelihood_exactly() -> None:
+    x, a, mask, _ = _masked(300, seed=4)
+    th = np.array([0.7, -0.4, 0.2])
+    z = np.where(mask, x @ th, -np.inf)
+    logp = (z - logsumexp(z, axis=1, keepdims=True))[np.arange(300), a]
+    assert np.array_equal(lapse_log_likelihood(x, a, th, 0.0, mask), logp)
+    plain = fit_logit(x, a, l2=1.0, mask=mask)
+    zero = fit_lapse_logit(x, a, l2=1.0, mask=mask, lapse=0.0)
+    assert np.array_equal(zero.alpha, plain.alpha) and zero.nll == plain.nll
+    assert zero.lapse.tolist() == [0.0] and zero.converged == plain.converged
+    # unit weights are the unweighted objective
+    f, g, H = logit_objective(x, a, th, 1.0, mask=mask)
+    fw, gw, Hw = logit_objective(x, a, th, 1.0, mask=mask, weights=np.ones(300))
+    assert np.isclose(f, fw) and np.allclose(g, gw) and H is not None and np.allclose(H, Hw)
+    groups = np.repeat(np.arange(15), 20)
+    assert cross_validate_l2(x, a, groups, mask=mask) == cross_validate_l2(
+        x, a, groups, mask=mask, lapse=0.0
+    )
+
+
+def test_weighted_logit_counts_each_choice_by_its_weight() -> None:
+    x, a, mask, _ = _masked(60, seed=5)
+    th = np.array([0.3, -0.2, 0.1])
+    w = np.random.default_rng(0).uniform(0, 2, 60)
+    # weight 2 is the choice twice
+    twice = np.r_[np.arange(60), np.arange(10)]
+    w2 = np.r_[np.full(10, 2.0), np.ones(50)]
+    assert np.isclose(
+        logit_objective(x, a, th, 0.1, mask=mask, weights=w2)[0],
+        logit_objective(x[twice], a[twice], th, 0.1, mask=mask[twice])[0],
+    )
+    _, _, H = logit_objective(x, a, th, 0.1, mask=mask, weights=w)
+    assert H is not None
+    h = 1e-6
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        num = (
+            logit_objective(x, a, th + e, 0.1, mask=mask, weights=w)[1]
+            - logit_objective(x, a, th - e, 0.1, mask=mask, weights=w)[1]
+        ) / (2 * h)
+        assert np.allclose(H[:, i], num, atol=1e-4)
+
+
+def test_first_keys_can_be_left_out_of_the_decisions() -> None:
+    pairs = _pairs([[0, 0, 2, 2, 1], [1, 1, 1]])
+    ev = decision_events(pairs, "switches", first=False)
+    assert ev.step.tolist() == [2, 4] and ev.previous.tolist() == [0, 2]
+    assert decision_events(pairs, "all", first=False).step.tolist() == [1, 2, 3, 4, 6, 7]
+
+
+def test_lapse_and_first_key_options_of_the_estimator(human_play: Demonstrations) -> None:
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    kw = {"l2": 100.0, "lag": 4, "n_iterations": 2}
+    base = GridLikelihoodIRL(**kw).fit(human_play, model, feats)  # type: ignore[arg-type]
+    assert base.lapse_ == 0.0 and base.first_key_lapse_ is None
+    zero = GridLikelihoodIRL(lapse=0.0, first_key="choice", **kw).fit(  # type: ignore[arg-type]
+        human_play, model, feats
+    )
+    assert np.array_equal(zero.alpha_, base.alpha_)
+    ml = GridLikelihoodIRL(lapse="ml", **kw).fit(human_play, model, feats)  # type: ignore[arg-type]
+    assert 0.0 <= ml.lapse_ < 1.0
+    assert all(len(h["lapse"]) == 1 for h in ml.history_)
+    free = GridLikelihoodIRL(first_key="free", **kw).fit(  # type: ignore[arg-type]
+        human_play, model, feats
+    )
+    assert len(free.events_) == len(base.events_) - len(human_play)
+    assert np.all(free.events_.previous >= 0)
+    own = GridLikelihoodIRL(first_key="lapse", **kw).fit(  # type: ignore[arg-type]
+        human_play, model, feats
+    )
+    assert own.lapse_ == 0.0 and own.first_key_lapse_ is not None
+    assert 0.0 <= own.first_key_lapse_ <= 1.0

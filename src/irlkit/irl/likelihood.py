@@ -67,19 +67,25 @@ BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "CHOICES",
+    "FIRST_KEYS",
     "L2_GRID",
     "LAG_GRID",
+    "LAPSE_START",
     "LU_MAX_DIMS",
     "DecisionEvents",
     "GridLikelihoodIRL",
+    "LapseFit",
     "LikelihoodIRL",
     "LogitFit",
     "cross_validate_l2",
     "decision_events",
+    "fit_lapse_logit",
     "fit_logit",
     "grid_basis_q",
     "grid_basis_values",
     "interpolate_basis_q",
+    "lapse_log_likelihood",
+    "lapse_objective",
     "level_free_prior",
     "logit_objective",
     "prior_matrix",
@@ -107,13 +113,15 @@ def logit_objective(
     *,
     hessian: bool = True,
     mask: BoolArray | None = None,
+    weights: FloatArray | None = None,
 ) -> tuple[float, FloatArray, FloatArray | None]:
     """The penalised negative log-likelihood of the logit, its gradient and its Hessian.
 
     ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions; the
     penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None). ``mask``
-    ``(n, A)``: the actions open to each choice (None: all; the chosen one must be open). The
-    Hessian is None when ``hessian`` is False.
+    ``(n, A)``: the actions open to each choice (None: all; the chosen one must be open).
+    ``weights`` ``(n,)``: each choice's weight in the log-likelihood (None: 1 each; the M-step
+    of :func:`fit_lapse_logit`). The Hessian is None when ``hessian`` is False.
     """
     n, A, d = x.shape
     P = np.eye(d) if prior is None else prior
@@ -124,14 +132,23 @@ def logit_objective(
     p = np.exp(z - lse[:, None])
     rows = np.arange(n)
     chosen = x[rows, actions]  # (n, d)
-    f = float(np.sum(lse) - np.sum(z[rows, actions]) + 0.5 * l2 * alpha @ P @ alpha)
     mean = np.einsum("na,nad->nd", p, x)
-    g = mean.sum(axis=0) - chosen.sum(axis=0) + l2 * (P @ alpha)
+    if weights is None:
+        f = float(np.sum(lse) - np.sum(z[rows, actions]) + 0.5 * l2 * alpha @ P @ alpha)
+        g = mean.sum(axis=0) - chosen.sum(axis=0) + l2 * (P @ alpha)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        f = float(w @ (lse - z[rows, actions]) + 0.5 * l2 * alpha @ P @ alpha)
+        g = w @ (mean - chosen) + l2 * (P @ alpha)
     if not hessian:
         return f, g, None
     flat = x.reshape(n * A, d)
-    second = (flat * p.reshape(n * A, 1)).T @ flat
-    H = second - mean.T @ mean + l2 * P
+    if weights is None:
+        second = (flat * p.reshape(n * A, 1)).T @ flat
+        H = second - mean.T @ mean + l2 * P
+    else:
+        second = (flat * (p * w[:, None]).reshape(n * A, 1)).T @ flat
+        H = second - (mean * w[:, None]).T @ mean + l2 * P
     return f, g, H
 
 
@@ -203,12 +220,23 @@ def fit_logit(
     gtol: float = 1e-8,
     max_iter: int = 100,
     mask: BoolArray | None = None,
+    weights: FloatArray | None = None,
+    alpha0: FloatArray | None = None,
 ) -> LogitFit:
-    """Minimise :func:`logit_objective` by damped Newton steps from ``alpha = 0``."""
+    """Minimise :func:`logit_objective` by damped Newton steps from ``alpha0`` (default 0).
+
+    ``weights``: as :func:`logit_objective`; the gradient is scaled by their sum (by ``n``
+    when None) in the convergence test."""
     n, _, d = x.shape
-    alpha = np.zeros(d)
-    f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior, mask=mask))
-    scale = max(1, n)
+    alpha = np.zeros(d) if alpha0 is None else np.array(alpha0, dtype=np.float64)
+
+    def objective(t: FloatArray, hessian: bool = True) -> tuple[float, FloatArray, Any]:
+        return logit_objective(
+            x, actions, t, l2, prior, hessian=hessian, mask=mask, weights=weights
+        )
+
+    f, g, H = _with_hessian(objective(alpha))
+    scale = max(1.0, float(n) if weights is None else float(np.sum(weights)))
     it = 0
     while it < max_iter and np.max(np.abs(g)) / scale > gtol:
         it += 1
@@ -222,16 +250,202 @@ def fit_logit(
         t = 1.0
         while True:
             cand = alpha + t * step
-            fc = logit_objective(x, actions, cand, l2, prior, hessian=False, mask=mask)[0]
+            fc = objective(cand, hessian=False)[0]
             if fc <= f + 1e-4 * t * slope or t < 1e-12:
                 break
             t *= 0.5
         if t < 1e-12:
             break
         alpha = cand
-        f, g, H = _with_hessian(logit_objective(x, actions, alpha, l2, prior, mask=mask))
+        f, g, H = _with_hessian(objective(alpha))
     gn = float(np.max(np.abs(g)) / scale)
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
+
+
+def _open_counts(mask: BoolArray | None, n: int, A: int) -> FloatArray:
+    return np.full(n, float(A)) if mask is None else mask.sum(axis=1).astype(np.float64)
+
+
+def _per_choice(lapse: Any, kinds: IntArray | None, n: int) -> FloatArray:
+    """``(n,)`` each choice's lapse rate from one rate or one per kind."""
+    rates = np.atleast_1d(np.asarray(lapse, dtype=np.float64))
+    if kinds is None:
+        if rates.size != 1:
+            raise ValueError(f"{rates.size} lapse rates need kinds (the kind of each choice)")
+        return np.full(n, float(rates[0]))
+    k = np.asarray(kinds)
+    if k.shape != (n,) or (n and (k.min() < 0 or k.max() >= rates.size)):
+        raise ValueError(f"kinds must be ({n},) integers in range({rates.size})")
+    return np.asarray(rates[k], dtype=np.float64)
+
+
+def lapse_log_likelihood(
+    x: FloatArray,
+    actions: IntArray,
+    alpha: FloatArray,
+    lapse: Any,
+    mask: BoolArray | None = None,
+    kinds: IntArray | None = None,
+) -> FloatArray:
+    """``(n,)``: ``log P(a_i | s_i)`` of the logit with lapses,
+    ``P = (1 - e_i) * softmax(x_i @ alpha)[a_i] + e_i / k_i`` over the ``k_i`` open actions
+    (``mask`` as :func:`logit_objective`), ``e_i`` the lapse rate (one number, or one per kind
+    with ``kinds`` ``(n,)`` the kind of each choice). A rate of 0 is the plain logit, exactly."""
+    n, A, _ = x.shape
+    z = x @ np.asarray(alpha, dtype=np.float64)
+    if mask is not None:
+        z = np.where(mask, z, -np.inf)
+    logp = (z - logsumexp(z, axis=1, keepdims=True))[np.arange(n), actions]
+    eps = _per_choice(lapse, kinds, n)
+    if not np.any(eps):
+        return np.asarray(logp, dtype=np.float64)
+    k = _open_counts(mask, n, A)
+    with np.errstate(divide="ignore"):
+        out = np.logaddexp(np.log1p(-eps) + logp, np.log(eps / k))
+    return np.asarray(out, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class LapseFit:
+    """:func:`fit_lapse_logit`'s answer: ``alpha``, the lapse rate of each kind of choice
+    (``(K,)``), the penalised negative log-likelihood, the scaled projected gradient,
+    iterations, and whether it converged."""
+
+    alpha: FloatArray
+    lapse: FloatArray
+    nll: float
+    grad_norm: float
+    n_iter: int
+    converged: bool
+
+
+#: The lapse rate an estimate starts from (inside ``(0, 1)``, where its gradient is informative).
+LAPSE_START = 0.05
+
+
+def lapse_objective(
+    x: FloatArray,
+    actions: IntArray,
+    alpha: FloatArray,
+    lapse: Any,
+    l2: float,
+    prior: FloatArray | None = None,
+    *,
+    mask: BoolArray | None = None,
+    kinds: IntArray | None = None,
+) -> tuple[float, FloatArray, FloatArray]:
+    """``(f, df/dalpha, df/dlapse)``: the penalised negative log-likelihood of the logit with
+    lapses (:func:`lapse_log_likelihood`) plus ``l2 / 2 * alpha @ prior @ alpha``; the last
+    has one entry per lapse rate."""
+    n, A, d = x.shape
+    P = np.eye(d) if prior is None else prior
+    rates = np.atleast_1d(np.asarray(lapse, dtype=np.float64))
+    eps = _per_choice(rates, kinds, n)
+    z = x @ alpha
+    if mask is not None:
+        z = np.where(mask, z, -np.inf)
+    lse = logsumexp(z, axis=1)
+    prob = np.exp(z - lse[:, None])
+    rows = np.arange(n)
+    logp = z[rows, actions] - lse
+    p = np.exp(logp)
+    k = _open_counts(mask, n, A)
+    with np.errstate(divide="ignore"):  # in logs: a choice the logit all but rules out
+        keep, lapsed = np.log1p(-eps) + logp, np.log(eps / k)
+    loglike = np.logaddexp(keep, lapsed)
+    f = float(-np.sum(loglike) + 0.5 * l2 * alpha @ P @ alpha)
+    r = np.exp(keep - loglike)  # the posterior share of each choice that is not a lapse
+    mean = np.einsum("na,nad->nd", prob, x)
+    g = r @ (mean - x[rows, actions]) + l2 * (P @ alpha)
+    per = -(1.0 / k - p) * np.exp(-loglike)
+    g_lapse = (
+        np.array([per.sum()])
+        if kinds is None
+        else np.bincount(np.asarray(kinds), weights=per, minlength=rates.size)
+    )
+    return f, g, np.asarray(g_lapse, dtype=np.float64)
+
+
+def fit_lapse_logit(
+    x: FloatArray,
+    actions: IntArray,
+    *,
+    l2: float,
+    prior: FloatArray | None = None,
+    lapse: Any = None,
+    kinds: IntArray | None = None,
+    gtol: float = 1e-8,
+    max_iter: int = 100,
+    mask: BoolArray | None = None,
+) -> LapseFit:
+    """The logit with lapses: ``alpha`` and the lapse rates by penalised maximum likelihood.
+
+    Each choice is, with probability ``e``, uniform over its open actions (a lapse of
+    attention, a slip of the finger), and otherwise the logit's Boltzmann choice: the lapse
+    model of psychophysics and of human choice data (Wichmann & Hill 2001, "The psychometric
+    function: I. Fitting, sampling, and goodness of fit"). A choice no reward explains then
+    costs at most ``log(e / k)`` instead of pulling ``alpha`` towards it.
+
+    ``lapse``: one entry per kind of choice (``kinds`` ``(n,)`` integers in ``range(K)``; no
+    ``kinds``: one kind), or one entry for all; ``None`` is estimated, a number in ``[0, 1)`` is
+    held fixed. The estimated rates are found jointly with ``alpha`` by L-BFGS-B on the exact
+    gradient, bounded to ``[0, 1]``, started from the plain logit's ``alpha``
+    (:func:`fit_logit`) and :data:`LAPSE_START`. The mixture is not convex (a local optimum is
+    possible; the start is the lapse-free answer, and when the other rates are 0 the answer is
+    never worse than it: the lapse-free fit is returned if it is). Every rate fixed at 0 is
+    :func:`fit_logit`
+    itself (the same call, the same answer). ``converged`` is True exactly when the largest
+    entry of the projected gradient (in ``alpha`` and the rates) divided by ``n`` is at most
+    ``gtol``."""
+    from scipy.optimize import minimize
+
+    n, _, d = x.shape
+    if isinstance(lapse, (list, tuple)):
+        spec = list(lapse)
+        K = len(spec) if kinds is not None else 1
+    else:
+        K = 1 if kinds is None else int(np.max(kinds, initial=-1)) + 1
+        spec = [lapse] * K
+    if len(spec) != K:
+        raise ValueError(f"lapse has {len(spec)} entries for {K} kinds of choice")
+    for e in spec:
+        if e is not None and not 0.0 <= float(e) < 1.0:
+            raise ValueError(f"a lapse rate must be in [0, 1) or None (estimated); got {e}")
+    plain = fit_logit(x, actions, l2=l2, prior=prior, gtol=gtol, max_iter=max_iter, mask=mask)
+    if all(e is not None and float(e) == 0.0 for e in spec):
+        return LapseFit(
+            plain.alpha, np.zeros(K), plain.nll, plain.grad_norm, plain.n_iter, plain.converged
+        )
+    free = np.array([e is None for e in spec])
+    rates0 = np.array([LAPSE_START if e is None else float(e) for e in spec])
+    scale = float(max(1, n))
+
+    def unpack(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        rates = rates0.copy()
+        rates[free] = theta[d:]
+        return theta[:d], rates
+
+    def fun(theta: FloatArray) -> tuple[float, FloatArray]:
+        alpha, rates = unpack(theta)
+        f, g, g_eps = lapse_objective(x, actions, alpha, rates, l2, prior, mask=mask, kinds=kinds)
+        return f / scale, np.append(g, g_eps[free]) / scale
+
+    res = minimize(
+        fun, np.append(plain.alpha, rates0[free]), jac=True, method="L-BFGS-B",
+        bounds=[(None, None)] * d + [(0.0, 1.0)] * int(free.sum()),
+        options={"maxiter": 50 * max_iter, "ftol": 0.0, "gtol": 0.1 * gtol},
+    )  # fmt: skip
+    alpha, rates = unpack(np.asarray(res.x, dtype=np.float64))
+    f, g, g_eps = lapse_objective(x, actions, alpha, rates, l2, prior, mask=mask, kinds=kinds)
+    if not np.any(rates0[~free]) and plain.nll < f:  # never worse than no lapse at all
+        alpha, rates = plain.alpha, np.where(free, 0.0, rates0)
+        f, g, g_eps = lapse_objective(x, actions, alpha, rates, l2, prior, mask=mask, kinds=kinds)
+    # projected: a rate at a bound counts only a push into the box; a fixed rate not at all
+    g_eps = np.where(rates <= 0.0, np.minimum(g_eps, 0.0), g_eps)
+    g_eps = np.where(rates >= 1.0, np.maximum(g_eps, 0.0), g_eps)
+    g_eps = np.where(free, g_eps, 0.0)
+    gn = float(max(np.max(np.abs(g)), np.max(np.abs(g_eps), initial=0.0)) / scale)
+    return LapseFit(alpha, rates, f, gn, int(res.nit), bool(gn <= gtol))
 
 
 def cross_validate_l2(
@@ -246,6 +460,8 @@ def cross_validate_l2(
     max_iter: int = 100,
     mask: BoolArray | None = None,
     rule: str = "best",
+    lapse: Any = 0.0,
+    kinds: IntArray | None = None,
 ) -> tuple[float, list[float]]:
     """``(chosen l2, held-out mean log-likelihood per grid value)``: ``folds``-fold
     cross-validation with whole groups (episodes) held out; fold ``k`` holds the groups whose
@@ -257,7 +473,11 @@ def cross_validate_l2(
     of the best value's mean over the folds, ``sd / sqrt(folds)`` of the folds' per-choice
     means): the one-standard-error rule (Breiman et al. 1984; Hastie, Tibshirani & Friedman
     2009, section 7.10; ``cv.glmnet``'s ``lambda.1se``), the most regularised fit the data
-    cannot tell from the best."""
+    cannot tell from the best.
+
+    ``lapse``, ``kinds``: the logit with lapses (:func:`fit_lapse_logit`: None estimates a rate
+    on each fold's training episodes, a number holds it fixed; 0, the default, is the plain
+    logit), scored by its own held-out log-likelihood."""
     if rule not in ("best", "1se"):
         raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
     uniq, rank = np.unique(groups, return_inverse=True)
@@ -275,15 +495,17 @@ def cross_validate_l2(
         for j in range(k):
             test = fold == j
             keep = None if mask is None else mask[~test]
-            fit = fit_logit(
-                x[~test], actions[~test], l2=l2, prior=prior, gtol=gtol, max_iter=max_iter,
+            fit = fit_lapse_logit(
+                x[~test], actions[~test], l2=l2, prior=prior, lapse=lapse,
+                kinds=None if kinds is None else kinds[~test], gtol=gtol, max_iter=max_iter,
                 mask=keep,
             )  # fmt: skip
-            z = x[test] @ fit.alpha
-            if mask is not None:
-                z = np.where(mask[test], z, -np.inf)
-            logp = z - logsumexp(z, axis=1, keepdims=True)
-            held = float(np.sum(logp[np.arange(int(test.sum())), actions[test]]))
+            held_kinds = None if kinds is None else kinds[test]
+            held_mask = None if mask is None else mask[test]
+            logp = lapse_log_likelihood(
+                x[test], actions[test], fit.alpha, fit.lapse, held_mask, held_kinds
+            )
+            held = float(np.sum(logp))
             total += held
             per_fold.append(held / max(1, int(test.sum())))
         scores.append(total / n)
@@ -601,6 +823,8 @@ def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatA
 LAG_GRID = tuple(range(11))
 #: The demonstrated steps taken as choices.
 CHOICES = ("switches", "all")
+#: How :class:`GridLikelihoodIRL` takes each episode's first key.
+FIRST_KEYS = ("free", "choice", "lapse")
 
 
 @dataclass(frozen=True, eq=False)
@@ -639,7 +863,7 @@ class DecisionEvents:
         return pairs.states[np.maximum(self.step - lag, first)]
 
 
-def decision_events(pairs: DemoPairs, choices: str) -> DecisionEvents:
+def decision_events(pairs: DemoPairs, choices: str, *, first: bool = True) -> DecisionEvents:
     """The choices of ``pairs`` (grouped by episode, in time order, as
     :func:`~irlkit.irl.demo_methods.demonstrated_pairs` returns them).
 
@@ -647,7 +871,10 @@ def decision_events(pairs: DemoPairs, choices: str) -> DecisionEvents:
     differs from the one before, each a choice among the actions *other than the one held* (a
     person holds a key for several steps and decides only now and then; a step that keeps the key
     may or may not be a decision, so only the changes are counted, and a change cannot pick the
-    key already held: conditioning on the change is what the mask does)."""
+    key already held: conditioning on the change is what the mask does).
+
+    ``first=False`` leaves out each episode's first step (the key an episode starts with, a
+    decision of another kind: :class:`GridLikelihoodIRL`'s ``first_key``)."""
     if choices not in CHOICES:
         raise ValueError(f"choices must be one of {CHOICES}; got {choices!r}")
     ep, a, t = pairs.episode, pairs.actions, pairs.t
@@ -663,6 +890,8 @@ def decision_events(pairs: DemoPairs, choices: str) -> DecisionEvents:
         prev = np.full(a.size, -1, dtype=np.int64)
     else:
         keep = new_episode | (a != prev)
+    if not first:
+        keep &= ~new_episode
     idx = np.flatnonzero(keep)
     return DecisionEvents(a[idx], idx, ep[idx], prev[idx].astype(np.int64))
 
@@ -706,6 +935,18 @@ class GridLikelihoodIRL:
     ``alpha`` that varies the reward between states, the level (the intercept) almost free, as in
     a regression; ``"ridge"``: the whole of ``alpha``.
 
+    **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
+    probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
+    choice (:func:`fit_lapse_logit`); ``"ml"`` estimates the rate with ``alpha`` in every fit
+    (each cross-validation fold its own). ``first_key``: each episode's first key is a choice
+    like the changes (``"choice"``, default), is left out of the likelihood (``"free"``: a
+    nuisance with a distribution of its own, the key an episode is started with, which in
+    ``irlkit record`` is the key that starts play), or a choice with a lapse rate of its own,
+    estimated (``"lapse"``). Measured on 20 human-like MountainCar episodes (seeds 0, 1, 2) the
+    estimated lapse rate is 0 (the Boltzmann choice absorbs the slips), and ``"free"``, which
+    lowers EPIC on seed 0, loses the level of the reward on a demonstrator that never
+    finishes: see the README.
+
     Args:
         gamma: discount of the planner and of the values.
         l2: prior precision on the total log-likelihood, or ``"cv"`` (from :data:`L2_GRID`).
@@ -718,14 +959,18 @@ class GridLikelihoodIRL:
         n_iterations: at most this many logit fits (each followed by one plan).
         alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
         gtol, max_iter: the Newton solver's tolerance and iteration limit.
+        lapse: the lapse rate of the decisions, in ``[0, 1)`` (default 0: none), or ``"ml"``.
+        first_key: ``"choice"``, ``"free"`` or ``"lapse"`` (above).
 
     Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
     ``history_``), ``history_`` (per iteration: ``alpha``, ``l2``, ``lag``, ``cv_score``,
     ``fit_log_likelihood``, ``own_log_likelihood`` and ``own_accuracy`` (the mean
     log-likelihood and the share of decisions whose action is the likeliest, under the
     iterate's own ``Q*``), ``converged``, ``policy_changed`` (share of nodes whose planned action
-    changed)); ``converged_`` (True exactly when the selected logit fit converged and ``alpha``
-    settled), ``settled_``, ``l2_``, ``lag_``, ``mean_log_likelihood_``,
+    changed), ``lapse`` (the rates: of the key changes, then of the first keys with
+    ``first_key="lapse"``)); ``converged_`` (True exactly when the selected logit fit converged
+    and ``alpha`` settled), ``settled_``, ``l2_``, ``lag_``, ``lapse_`` (the decisions' lapse
+    rate), ``first_key_lapse_`` (the first keys', or None), ``mean_log_likelihood_``,
     ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
     """
 
@@ -740,6 +985,8 @@ class GridLikelihoodIRL:
     alpha_tol: float = 1e-3
     gtol: float = 1e-8
     max_iter: int = 100
+    lapse: float | str = 0.0
+    first_key: str = "choice"
 
     def _check(self) -> None:
         if isinstance(self.l2, str):
@@ -764,6 +1011,13 @@ class GridLikelihoodIRL:
             raise ValueError(f"prior must be 'level-free' or 'ridge'; got {self.prior!r}")
         if self.n_iterations < 1:
             raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
+        if self.first_key not in FIRST_KEYS:
+            raise ValueError(f"first_key must be one of {FIRST_KEYS}; got {self.first_key!r}")
+        if isinstance(self.lapse, str):
+            if self.lapse != "ml":
+                raise ValueError(f"lapse must be a number in [0, 1) or 'ml'; got {self.lapse!r}")
+        elif not 0.0 <= self.lapse < 1.0:
+            raise ValueError(f"lapse must be a number in [0, 1) or 'ml'; got {self.lapse}")
 
     def fit(
         self, demos: Any, model: Any, features: FeatureMap, *, progress: bool = False
@@ -774,7 +1028,12 @@ class GridLikelihoodIRL:
 
         self._check()
         pairs = demonstrated_pairs(demos, model.env)
-        events = decision_events(pairs, self.choices)
+        events = decision_events(pairs, self.choices, first=self.first_key != "free")
+        if len(events) == 0:
+            raise ValueError(
+                "the demonstrations hold no decision to fit: no episode changes its key after "
+                "the first step (first_key='choice' counts the first keys too)"
+            )
         grid = model.grid
         N, A = grid.n_nodes, model.n_actions
         a, mask = events.actions, events.mask(A)
@@ -783,9 +1042,18 @@ class GridLikelihoodIRL:
         if model.terminal_nodes is not None:
             live = live[~np.asarray(model.terminal_nodes, dtype=bool)]
         P = level_free_prior(features, live) if self.prior == "level-free" else None
+        change_lapse = None if isinstance(self.lapse, str) else float(self.lapse)
+        kinds: IntArray | None = None
+        lapse: Any = change_lapse
+        if self.first_key == "lapse":  # kind 1: the first keys, with a rate of their own
+            kinds = np.r_[True, events.episode[1:] != events.episode[:-1]].astype(np.int64)
+            lapse = [change_lapse, None]
         cv = isinstance(self.l2, str) or len(lags) > 1
         if cv and np.unique(events.episode).size < 2:
-            raise ValueError("choosing l2 or lag by cross-validation needs at least 2 episodes")
+            raise ValueError(
+                "choosing l2 or lag by cross-validation needs decisions from at least 2 "
+                "episodes; give l2 and lag values"
+            )
 
         last_values: list[FloatArray] = []  # warm start of the iterative solver
 
@@ -805,7 +1073,7 @@ class GridLikelihoodIRL:
         def score_last(xs: dict[int, FloatArray]) -> None:  # xs are Q* of the last iterate
             h = self.history_[-1]
             h["own_log_likelihood"], h["own_accuracy"] = _mean_log_likelihood(
-                xs[h["lag"]], a, h["alpha"], mask
+                xs[h["lag"]], a, h["alpha"], mask, h["lapse"], kinds
             )
 
         node_policy: FloatArray = np.full((A, N), 1.0 / A)
@@ -826,7 +1094,7 @@ class GridLikelihoodIRL:
                         l2c, scores = cross_validate_l2(
                             xs[lag], a, events.episode, grid=grid_l2, folds=self.cv_folds,
                             prior=P, gtol=self.gtol, max_iter=self.max_iter, mask=mask,
-                            rule=self.l2_rule,
+                            rule=self.l2_rule, lapse=lapse, kinds=kinds,
                         )  # fmt: skip
                         score = max(scores)
                     else:
@@ -835,9 +1103,10 @@ class GridLikelihoodIRL:
                         best = (score, l2c, lag)
                 assert best is not None
                 cv_score, l2, lag = best
-                fit = fit_logit(
-                    xs[lag], a, l2=l2, prior=P, gtol=self.gtol, max_iter=self.max_iter, mask=mask
-                )
+                fit = fit_lapse_logit(
+                    xs[lag], a, l2=l2, prior=P, lapse=lapse, kinds=kinds, gtol=self.gtol,
+                    max_iter=self.max_iter, mask=mask,
+                )  # fmt: skip
                 planned = plan(model, LinearReward(features, fit.alpha), gamma=self.gamma)
                 greedy = np.argmax(planned.q, axis=0).astype(np.int64)
                 prev = None if node_policy.ndim == 2 else node_policy
@@ -847,8 +1116,11 @@ class GridLikelihoodIRL:
                         "alpha": fit.alpha,
                         "l2": l2,
                         "lag": lag,
+                        "lapse": fit.lapse.tolist(),
                         "cv_score": None if np.isnan(cv_score) else cv_score,
-                        "fit_log_likelihood": _mean_log_likelihood(xs[lag], a, fit.alpha, mask)[0],
+                        "fit_log_likelihood": _mean_log_likelihood(
+                            xs[lag], a, fit.alpha, mask, fit.lapse, kinds
+                        )[0],
                         "converged": fit.converged,
                         "policy_changed": 1.0 if prev is None else float(np.mean(greedy != prev)),
                         "own_log_likelihood": None,
@@ -871,6 +1143,8 @@ class GridLikelihoodIRL:
         self.reward_ = LinearReward(features, self.alpha_)
         self.l2_ = float(h["l2"])
         self.lag_ = int(h["lag"])
+        self.lapse_ = float(h["lapse"][0])
+        self.first_key_lapse_ = float(h["lapse"][1]) if kinds is not None else None
         self.settled_ = settled
         self.converged_ = bool(h["converged"] and settled)
         self.mean_log_likelihood_ = float(h["own_log_likelihood"])
@@ -882,14 +1156,17 @@ class GridLikelihoodIRL:
 
 
 def _mean_log_likelihood(
-    x: FloatArray, actions: IntArray, alpha: FloatArray, mask: BoolArray | None = None
+    x: FloatArray,
+    actions: IntArray,
+    alpha: FloatArray,
+    mask: BoolArray | None = None,
+    lapse: Any = 0.0,
+    kinds: IntArray | None = None,
 ) -> tuple[float, float]:
-    """``(mean log P(a | s), share of choices whose action is the likeliest)`` of the logit."""
+    """``(mean log P(a | s), share of choices whose action is the likeliest)`` of the logit
+    (with lapses at rate ``lapse``: :func:`lapse_log_likelihood`; they change no argmax)."""
     z = x @ np.asarray(alpha, dtype=np.float64)
     if mask is not None:
         z = np.where(mask, z, -np.inf)
-    logp = z - logsumexp(z, axis=1, keepdims=True)
-    n = actions.shape[0]
-    return float(np.mean(logp[np.arange(n), actions])), float(
-        np.mean(np.argmax(z, axis=1) == actions)
-    )
+    logp = lapse_log_likelihood(x, actions, alpha, lapse, mask, kinds)
+    return float(np.mean(logp)), float(np.mean(np.argmax(z, axis=1) == actions))
