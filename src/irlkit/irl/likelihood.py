@@ -120,8 +120,8 @@ def logit_objective(
     ``x`` ``(n, A, d)`` are the logit features, ``actions`` ``(n,)`` the chosen actions; the
     penalty is ``l2 / 2 * alpha @ prior @ alpha`` (``prior`` the identity when None). ``mask``
     ``(n, A)``: the actions open to each choice (None: all; the chosen one must be open).
-    ``weights`` ``(n,)``: each choice's weight in the log-likelihood (None: 1 each; the M-step
-    of :func:`fit_lapse_logit`). The Hessian is None when ``hessian`` is False.
+    ``weights`` ``(n,)``: each choice's weight in the log-likelihood (None: 1 each; e.g. the
+    posterior weights of an EM step for a mixture). The Hessian is None when ``hessian`` is False.
     """
     n, A, d = x.shape
     P = np.eye(d) if prior is None else prior
