@@ -490,9 +490,39 @@ def lag_fit(task: str, demos: Any, max_lag: int = 4) -> dict[str, float]:
     return out
 
 
+def reaction_delays(task: str, demos: Any) -> list[int]:
+    """For each change of the strategy's key on the motion the screen showed (from the
+    recorded states), the steps until the recorded action follows it (until the next change;
+    changes not followed before the next one are left out)."""
+    delays = []
+    for t in demos.trajectories:
+        acts = np.asarray(t.actions)
+        mv = seen_motion(task, np.asarray(t.observations)[:-1])
+        want = np.array([decide(task, float(m)) for m in mv])
+        changes = np.flatnonzero(np.diff(want) != 0) + 1
+        for k, c in enumerate(changes):
+            end = changes[k + 1] if k + 1 < len(changes) else len(acts)
+            hit = np.flatnonzero(acts[c:end] == want[c])
+            if hit.size:
+                delays.append(int(hit[0]))
+    return delays
+
+
+def _delay_summary(delays: list[int]) -> dict[str, Any]:
+    d = np.asarray(delays)
+    if not d.size:
+        return {"n": 0}
+    counts = np.bincount(d)
+    return {
+        "n": int(d.size),
+        "mean": float(d.mean()),
+        "median": float(np.median(d)),
+        "counts": {str(k): int(v) for k, v in enumerate(counts) if v},
+    }
+
+
 def summarise(task: str, out: Path, log: PlayLog, fps: int, seconds: float) -> dict[str, Any]:
     from irlkit.data import load_demonstrations
-    from irlkit.data.trajectory import demonstration_warnings
 
     report: dict[str, Any] = {"task": task, "fps": fps, "seconds": round(seconds, 1)}
     if not out.exists():
@@ -500,21 +530,11 @@ def summarise(task: str, out: Path, log: PlayLog, fps: int, seconds: float) -> d
         return report
     demos = load_demonstrations(out)
     lengths = [len(t) for t in demos.trajectories]
-    success = [bool(t.terminated) for t in demos.trajectories]
     intervals = np.asarray(log.frame_intervals) * fps  # in frames of the recorder's speed
     loop = np.asarray(log.loop_ms)
     poll = np.asarray(log.poll_ms)
-    lags = lag_fit(task, demos)
-    best = max(lags, key=lambda k: lags[k])
+    report.update(recording_report(task, demos))
     report.update(
-        episodes=len(lengths),
-        successes=int(sum(success)),
-        success_rate=float(np.mean(success)),
-        mean_length=float(np.mean(lengths)),
-        lengths=lengths,
-        summary=demos.metadata.get("summary"),
-        metadata_fps=demos.metadata.get("fps"),
-        warnings=demonstration_warnings(demos, 3),
         player={
             "episodes_started": log.episodes_started,
             "start_presses": log.start_presses,
@@ -546,10 +566,32 @@ def summarise(task: str, out: Path, log: PlayLog, fps: int, seconds: float) -> d
             "frames_median": float(np.median(loop + poll / 2) * fps / 1000) if loop.size else None,
             "frames_p95": float(np.percentile(loop + poll, 95) * fps / 1000) if loop.size else None,
         },
-        lag_agreement=lags,
-        lag_best=int(best),
     )
     return report
+
+
+def recording_report(task: str, demos: Any) -> dict[str, Any]:
+    """What a recording alone says (any recording, a person's too: ``--analyse``): episodes,
+    successes, lengths, the summary and warnings, and how its actions follow the strategy on
+    the motion its states show (the agreement at each lag, the delay after each change)."""
+    from irlkit.data.trajectory import demonstration_warnings
+
+    lengths = [len(t) for t in demos.trajectories]
+    success = [bool(t.terminated) for t in demos.trajectories]
+    lags = lag_fit(task, demos)
+    return {
+        "episodes": len(lengths),
+        "successes": int(sum(success)),
+        "success_rate": float(np.mean(success)),
+        "mean_length": float(np.mean(lengths)),
+        "lengths": lengths,
+        "summary": demos.metadata.get("summary"),
+        "metadata_fps": demos.metadata.get("fps"),
+        "warnings": demonstration_warnings(demos, 3),
+        "lag_agreement": lags,
+        "lag_best": int(max(lags, key=lambda k: lags[k])),
+        "reaction_delay_steps": _delay_summary(reaction_delays(task, demos)),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -562,7 +604,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--irlkit", default=str(Path(sys.executable).with_name("irlkit")))
     p.add_argument("--poll", type=float, default=0.006, help="seconds between grabs")
     p.add_argument("--timeout", type=float, default=20.0, help="Esc after this long frozen")
+    p.add_argument(
+        "--analyse",
+        action="store_true",
+        help="play nothing: print what the recording --out says (any recording, a person's too)",
+    )
     args = p.parse_args(argv)
+    if args.analyse:
+        from irlkit.data import load_demonstrations
+
+        print(json.dumps(recording_report(args.task, load_demonstrations(args.out)), indent=1))
+        return 0
     for tool in ("xdotool", "Xvfb"):
         if shutil.which(tool) is None:
             sys.exit(f"{tool} not found: apt-get install -y xvfb xdotool")

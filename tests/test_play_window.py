@@ -166,3 +166,36 @@ def test_the_screen_player_plays_the_recorder_window_to_the_goal(
     acts = np.concatenate([t.actions for t in rec.trajectories])
     assert set(np.unique(acts).tolist()) == {0, 2}
     assert np.count_nonzero(np.diff(acts)) < acts.size / 3
+
+
+RECORDINGS = Path(__file__).resolve().parents[1] / "data" / "recordings"
+
+
+@pytest.mark.parametrize(
+    ("name", "env_id"),
+    [("mountaincar-window", "MountainCar-v0"), ("acrobot-window", "Acrobot-v1")],
+)
+def test_the_committed_window_recordings(name: str, env_id: str) -> None:
+    """data/recordings: what scripts/play_window.py recorded through the real window (the
+    README's numbers come from its report beside each file)."""
+    import json
+
+    from irlkit.data import load_demonstrations
+    from irlkit.data.recording import COUNTDOWN, RecordingSummary
+    from irlkit.data.trajectory import demonstration_warnings
+
+    demos = load_demonstrations(RECORDINGS / f"{name}.npz", env_id=env_id)
+    report = json.loads((RECORDINGS / f"{name}.play.json").read_text())
+    meta = demos.metadata
+    assert meta["synthetic"] is False and meta["source"] == "keyboard"
+    assert meta["fps"] == PLAY_FPS[env_id] == report["fps"]  # the recorder's default speed
+    assert meta["countdown"] == COUNTDOWN and meta["seed"] == 0
+    summary = RecordingSummary.of(demos.trajectories, 0).as_dict()
+    assert meta["summary"] == summary == report["summary"]
+    assert demonstration_warnings(demos, 3) == [] == report["warnings"]
+    lengths = [len(t) for t in demos.trajectories]
+    assert lengths == report["lengths"] and len(lengths) == report["episodes"]
+    assert summary["successes"] == report["successes"]
+    assert np.mean(lengths) == pytest.approx(report["mean_length"])
+    # the player saw every picture of play but each episode's last (replaced by the next start)
+    assert report["player"]["steps_recorded_minus_seen"] == [1] * len(lengths)
