@@ -676,3 +676,23 @@ def test_check_display_rules() -> None:
         check_display({}, "linux")
     with pytest.raises(NoDisplayError, match="SDL_VIDEODRIVER=offscreen"):
         check_display({"SDL_VIDEODRIVER": "offscreen", "DISPLAY": ":0"}, "linux")
+
+
+def test_a_roll_over_from_one_arrow_to_the_other_records_the_new_one(tmp_path: Path) -> None:
+    """Both arrows held: the one pressed last counts (a person presses the new arrow before
+    lifting the old one); no key still gives the no-op."""
+    left, right = pygame.K_LEFT, pygame.K_RIGHT
+    plan = {3: [(pygame.KEYDOWN, right)], 6: [(pygame.KEYUP, left)], 8: [(pygame.KEYDOWN, left)]}
+    plan |= {10: [(pygame.KEYUP, right)], 12: [(pygame.KEYUP, left)]}
+
+    def roll(p: Player, st: RecordingStatus) -> bool:
+        if st.phase != Phase.play:
+            return False
+        for kind, key in plan.get(st.step, []):
+            p.post(kind, key)
+        return True
+
+    player = Player([[0]], extra=roll)
+    rec = _record("MountainCar-v0", tmp_path / "r.npz", player, [14])
+    # L held; R pressed over it at step 3, L lifted at 6; L pressed over R at 8, R lifted at 10
+    assert rec.trajectories[0].actions.tolist() == [0] * 3 + [2] * 5 + [0] * 4 + [1] * 2

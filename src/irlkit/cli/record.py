@@ -70,7 +70,8 @@ def record(
     ] = None,
     append: Annotated[bool, typer.Option(help="Add episodes to an existing dataset.")] = False,
 ) -> None:
-    """Play TASK with the arrow keys (left = push/torque left, right = right, none = no-op).
+    """Play TASK with the arrow keys (left = push/torque left, right = right, none = no-op;
+    both held: the one pressed last).
 
     Each episode counts down, then waits for an arrow key (or Space); a key held from before
     does not start it. P pauses and resumes, Backspace discards the episode in progress, Esc (or

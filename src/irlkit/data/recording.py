@@ -2,8 +2,12 @@
 
 :func:`record_demonstrations` plays an env made with ``render_mode="rgb_array"`` in its own pygame
 loop with an explicit key map: left arrow = action 0 (push / torque left), right arrow = action 2,
-no key (or both) = action 1 (no-op). The action of a step is the set of keys held when the step is
-taken (the key events of the frame are read first), so the held keys are recorded to the frame.
+no key = action 1 (no-op). The action of a step is the set of keys held when the step is taken (the
+key events of the frame are read first), so the held keys are recorded to the frame. A set of keys
+the map does not name (both arrows) gives the action of the mapped key pressed last: a person
+rolling from one arrow to the other presses the new one before lifting the old, and means the new
+one from then on (played through a real X display, a 0.25 s roll-over recorded 4 no-op steps per
+change when both arrows counted as no key).
 
 Each episode goes through three phases:
 
@@ -141,6 +145,7 @@ class _Recorder:
         self.saved_summary: RecordingSummary | None = None
         self.path: Path | None = None
         self.pressed: set[int] = set()
+        self.press_order: list[int] = []  # the held mapped keys, the last pressed last
         self.running = True
         self.frame_no = 0
         self.auto_paused = False
@@ -157,6 +162,7 @@ class _Recorder:
         self.acts: list[Any] = []
         self.rews: list[float] = []
         self.pressed.clear()  # keys held from before do not count until pressed again
+        self.press_order.clear()
         self.auto_paused = False
 
     def _reset(self) -> None:
@@ -191,6 +197,8 @@ class _Recorder:
             self._keydown(event.key)
         elif event.type == pg.KEYUP:
             self.pressed.discard(event.key)
+            if event.key in self.press_order:
+                self.press_order.remove(event.key)
         elif event.type in (pg.VIDEOEXPOSE, getattr(pg, "WINDOWEXPOSED", pg.VIDEOEXPOSE)):
             self._shown = None  # uncovered: draw again
         elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
@@ -206,6 +214,9 @@ class _Recorder:
             return  # ignored, and not held: it must be pressed again after the countdown
         if key in self.relevant:
             self.pressed.add(key)
+            if key in self.press_order:
+                self.press_order.remove(key)
+            self.press_order.append(key)
         if self.phase == Phase.ready:
             if key in self.relevant or key == pg.K_SPACE:
                 self.phase = Phase.play
@@ -232,8 +243,9 @@ class _Recorder:
             if self.countdown_left <= 0:
                 self.phase = Phase.ready
                 self.pressed.clear()
+                self.press_order.clear()
         elif self.phase == Phase.play:
-            action = self.keymap.get(tuple(sorted(self.pressed)), self.noop)
+            action = self._action()
             obs, rew, terminated, truncated, _ = self.env.step(action)
             self.obs.append(np.asarray(obs))
             self.acts.append(action)
@@ -241,6 +253,17 @@ class _Recorder:
             self._render_env()
             if terminated or truncated:
                 self._finish(bool(terminated), bool(truncated))
+
+    def _action(self) -> int:
+        """The action of the keys held: the key map's for the set, else (a set it does not
+        name, such as both arrows) the one of the mapped key pressed last, else the no-op."""
+        held = tuple(sorted(self.pressed))
+        if held in self.keymap:
+            return self.keymap[held]
+        for key in reversed(self.press_order):
+            if key in self.pressed and (key,) in self.keymap:
+                return self.keymap[(key,)]
+        return self.noop
 
     def _finish(self, terminated: bool, truncated: bool) -> None:
         traj = Trajectory(
