@@ -19,6 +19,8 @@
 # Session 2 (MountainCar, default speed): the push-with-the-motion actions from the same seeded
 #   start, each key held for its steps at 16 per second (keydown/keyup at absolute times): the
 #   recording must reach the flag, with no warning and the next command printed.
+# Session roll (MountainCar, --max-steps 48): Left held 1 s, Right pressed with Left still down
+#   for 0.25 s (a person's roll-over), then back the same way: no step may be a no-op.
 # Session 3 (Acrobot, --max-steps 20): started, then the focus moved to the root window for 4 s
 #   (longer than the episode): nothing may be saved until the window has focus again and P is
 #   pressed.
@@ -133,6 +135,26 @@ EOF
 wait "$REC" || true
 cat "$OUT/flag.log"
 
+echo "== session roll: rolling from one arrow to the other ($OUT/roll.npz)"
+"$IRLKIT" record mountaincar --episodes 1 --countdown 0.5 --max-steps 48 \
+    --out "$OUT/roll.npz" >"$OUT/roll.log" 2>&1 &
+REC=$!
+window "$REC"
+sleep 1.5
+xdotool keydown Left         # starts; 16 steps of Left
+sleep 1
+xdotool keydown Right        # pressed before Left is lifted, as a person switches
+sleep 0.25
+xdotool keyup Left
+sleep 1
+xdotool keydown Left         # and back
+sleep 0.25
+xdotool keyup Right
+sleep 1.5
+xdotool keyup Left
+wait "$REC" || true
+cat "$OUT/roll.log"
+
 echo "== session focus: the window losing focus pauses ($OUT/focus.npz)"
 "$IRLKIT" record acrobot --episodes 1 --countdown 0.5 --max-steps 20 \
     --out "$OUT/focus.npz" >"$OUT/focus.log" 2>&1 &
@@ -216,6 +238,10 @@ log = (out / "flag.log").read_text()
 check(f"the scheduled play reached the flag in {len(flag.trajectories[0])} steps, no warning",
       flag.trajectories[0].terminated and flag.metadata["summary"]["successes"] == 1
       and "warning" not in log and "next: irlkit run mountaincar --demos" in log)
+roll = load_demonstrations(out / "roll.npz").trajectories[0].actions
+print("session roll actions:", "".join("L.R"[a] for a in roll))
+check("a 0.25 s roll-over between the arrows records the new arrow at once, no no-op",
+      int((roll == 1).sum()) == 0 and roll[0] == 0 and 2 in roll and roll[-1] == 0)
 unfocused = (out / "focus.unfocused").read_text().strip()
 focus = [len(t) for t in load_demonstrations(out / "focus.npz")]
 check(f"unfocused for 4 s, nothing played (file {unfocused}); after P, {focus} steps",
