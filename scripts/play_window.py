@@ -53,6 +53,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -345,10 +346,15 @@ class ScreenPlayer:
     is shown, or the first picture: no key), ``play`` (from the picture after the countdown,
     whose state does not move: the strategy's key for no motion starts the episode; then the
     strategy on the motion between successive pictures), ``closed`` (the window, once drawn, is
-    gone)."""
+    gone). With ``delay`` > 0 it decides on the motion shown ``delay`` pictures ago (a slower
+    player than its own loop; the first pictures of an episode see its start)."""
 
-    def __init__(self, task: str) -> None:
+    def __init__(self, task: str, delay: int = 0) -> None:
+        if delay < 0:
+            raise ValueError(f"delay must be >= 0 pictures, got {delay}")
         self.task = task
+        self.delay = delay
+        self._history: deque[np.ndarray] = deque(maxlen=delay + 2)
         self.phase = "countdown"
         self.want: str | None = None
         self.log = PlayLog()
@@ -379,6 +385,9 @@ class ScreenPlayer:
             # the countdown is over and the episode waits for a fresh key: the strategy's key
             # for a state that does not move starts it
             self._seen = estimate(self.task, game)
+            self._history.clear()
+            if self._seen is not None:
+                self._history.extend([self._seen] * (self.delay + 2))
             self.want = KEYS[decide(self.task, 0.0)]
             self.log.start_presses += 1
             self.log.episodes_started += 1
@@ -389,7 +398,9 @@ class ScreenPlayer:
             if state is None or self._seen is None:
                 self.log.unreadable_frames += 1
             else:
-                self.want = KEYS[decide(self.task, motion(self.task, state, self._seen))]
+                self._history.append(state)
+                now_seen, before = self._history[-1 - self.delay], self._history[-2 - self.delay]
+                self.want = KEYS[decide(self.task, motion(self.task, now_seen, before))]
             self._seen = state if state is not None else self._seen
         return True
 
@@ -411,9 +422,9 @@ class ScreenPlayer:
             self.log.episodes_seen_end += 1
 
 
-def play(task: str, window: Window, poll: float, timeout: float) -> PlayLog:
+def play(task: str, window: Window, poll: float, timeout: float, delay: int = 0) -> PlayLog:
     """Play until the window closes (or Esc after ``timeout`` seconds without a new picture)."""
-    player = ScreenPlayer(task)
+    player = ScreenPlayer(task, delay)
     log = player.log
     keys = Keyboard(window.display)
     deadline = time.perf_counter() + 30
@@ -521,10 +532,13 @@ def _delay_summary(delays: list[int]) -> dict[str, Any]:
     }
 
 
-def summarise(task: str, out: Path, log: PlayLog, fps: int, seconds: float) -> dict[str, Any]:
+def summarise(
+    task: str, out: Path, log: PlayLog, fps: int, seconds: float, delay: int = 0
+) -> dict[str, Any]:
     from irlkit.data import load_demonstrations
 
     report: dict[str, Any] = {"task": task, "fps": fps, "seconds": round(seconds, 1)}
+    report["delay_frames"] = delay
     if not out.exists():
         report["saved"] = False
         return report
@@ -605,6 +619,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--poll", type=float, default=0.006, help="seconds between grabs")
     p.add_argument("--timeout", type=float, default=20.0, help="Esc after this long frozen")
     p.add_argument(
+        "--delay",
+        type=int,
+        default=0,
+        help="decide on the picture this many frames old (default 0: the loop's own latency)",
+    )
+    p.add_argument(
         "--analyse",
         action="store_true",
         help="play nothing: print what the recording --out says (any recording, a person's too)",
@@ -638,7 +658,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         window = Window(rec.pid, display)
         print(f"window {window.wid} at {window.bbox}; playing", flush=True)
-        log = play(args.task, window, args.poll, args.timeout)
+        log = play(args.task, window, args.poll, args.timeout, args.delay)
         rec.wait(timeout=30)
     finally:
         if window is not None:
@@ -651,7 +671,7 @@ def main(argv: list[str] | None = None) -> int:
             xvfb.wait(timeout=10)
     seconds = time.perf_counter() - t_start
     print(logfile.read_text(), end="")
-    report = summarise(args.task, args.out, log, FPS[args.task], seconds)
+    report = summarise(args.task, args.out, log, FPS[args.task], seconds, args.delay)
     path = args.out.with_suffix(".play.json")
     path.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "lengths"}, indent=1))

@@ -100,8 +100,8 @@ class WindowPlayer:
 
     KEYS: ClassVar[dict[str, int]] = {"Left": pygame.K_LEFT, "Right": pygame.K_RIGHT}
 
-    def __init__(self, task: str, env: gym.Env[Any, Any]) -> None:
-        self.player = pw.ScreenPlayer(task)
+    def __init__(self, task: str, env: gym.Env[Any, Any], delay: int = 0) -> None:
+        self.player = pw.ScreenPlayer(task, delay)
         self.env = env.unwrapped
         self.held: str | None = None
         self.countdown_seen: list[tuple[bool, bool]] = []
@@ -199,3 +199,22 @@ def test_the_committed_window_recordings(name: str, env_id: str) -> None:
     assert np.mean(lengths) == pytest.approx(report["mean_length"])
     # the player saw every picture of play but each episode's last (replaced by the next start)
     assert report["player"]["steps_recorded_minus_seen"] == [1] * len(lengths)
+
+
+def test_a_delayed_player_reacts_that_many_steps_late(tmp_path: Path) -> None:
+    """--delay 2: decisions on the picture 2 frames old; the recording shows it (the steps after
+    each change of the strategy's key before the recording follows), and Acrobot still swings
+    up (Acrobot: its angles read to a hundredth of a radian, MountainCar's car to a pixel)."""
+    from irlkit.data import load_demonstrations
+
+    env = gym.make("Acrobot-v1", render_mode="rgb_array")
+    player = WindowPlayer("acrobot", env, delay=2)
+    rec = record_demonstrations(
+        env, tmp_path / "late.npz", episodes=1, seed=0, fps=200, countdown=0.1, on_frame=player
+    )
+    env.close()
+    assert rec.summary.successes == 1
+    delays = pw.reaction_delays("acrobot", load_demonstrations(tmp_path / "late.npz"))
+    assert len(delays) >= 5 and np.median(delays) == 2
+    with pytest.raises(ValueError, match="delay"):
+        pw.ScreenPlayer("acrobot", -1)
