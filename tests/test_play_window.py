@@ -173,7 +173,11 @@ RECORDINGS = Path(__file__).resolve().parents[1] / "data" / "recordings"
 
 @pytest.mark.parametrize(
     ("name", "env_id"),
-    [("mountaincar-window", "MountainCar-v0"), ("acrobot-window", "Acrobot-v1")],
+    [
+        ("mountaincar-window", "MountainCar-v0"),
+        ("acrobot-window", "Acrobot-v1"),
+        ("acrobot-window-delay2", "Acrobot-v1"),
+    ],
 )
 def test_the_committed_window_recordings(name: str, env_id: str) -> None:
     """data/recordings: what scripts/play_window.py recorded through the real window (the
