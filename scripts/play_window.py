@@ -5,8 +5,10 @@ a script, not a person. It starts the recorder at its default speed (16 steps pe
 MountainCar, 8 on Acrobot, 3 s countdown), finds its window, and plays each episode from what the
 window shows:
 
-- **reading the screen**: the window is grabbed with pillow's ``ImageGrab`` from the X display
-  (every ``--poll`` seconds); a grab that differs from the last one is a new frame;
+- **reading the screen**: the window's pixels are grabbed from the X display with mss, through
+  one connection kept open (every ``--poll`` seconds; pillow's ``ImageGrab`` opens a connection
+  per grab, 35 ms each on a loaded machine, and Xvfb refused a third of them); a grab that
+  differs from the last one is a new frame;
 - **the phase**: the countdown's large yellow number in the game image means "wait"; when it is
   gone the episode waits for a fresh key, which the player presses (all keys are released when
   a countdown is seen, as the recorder asks); the window closing (its panel's colour gone) ends;
@@ -19,8 +21,11 @@ window shows:
 - **the strategy**: the simple one a person finds, the one `irlkit demos generate --expert human`
   plays (:func:`irlkit.experts.strategy_keys`): push with the car's motion (right when it does not
   move left); torque along the lower link's swing (right when it swings to positive theta2);
-- **the keys**: real X key events through XTEST (``xdotool keydown/keyup``), sent only when the
-  decided key changes, so keys are held as a person holds them.
+- **the keys**: real X key events through XTEST (``xdotool keydown/keyup``, from one
+  ``xdotool -`` process), sent only when the decided key changes, so keys are held as a person
+  holds them (the old key released, then the new one pressed);
+- **the delay**: its own loop's, unless ``--delay N``: then it decides on the picture N frames
+  old.
 
 It reads nothing from the recorder's process: not the env's state, not its stdout (which goes to
 ``OUT.log``, printed after the recorder has exited). It knows the recorder's process id only to
@@ -28,16 +33,20 @@ find its window (``xdotool search --pid``). Its own latency is measured: from th
 showed a new frame to the return of ``xdotool`` (grab, estimate, key), plus up to one polling
 interval before the frame was grabbed, in milliseconds and in frames at the recorder's speed. The
 recording then gives the end-to-end lag: the shift L for which the recorded actions best match the
-strategy applied to the state L frames earlier (as the screen showed it).
+strategy applied to the state L frames earlier (as the screen showed it), and the steps after
+each change of the strategy's key before the recording follows it.
 
 After the recorder exits, the saved file is read with :func:`irlkit.load_demonstrations`:
 episodes, successes, mean length, the recorder's frame intervals as the player saw them (frames
 dropped at the default speed would show as intervals of two frames or more), the steps the player
-saw against the steps recorded, and ``demonstration_warnings``. Everything goes into OUT.play.json.
+saw against the steps recorded, and ``demonstration_warnings``. Everything goes into
+OUT.play.json. ``--analyse`` prints the part that comes from the recording alone, for any
+recording (a person's too). The recordings in data/recordings were made with this script.
 
     apt-get install -y xvfb xdotool                          # Debian
     .venv/bin/python scripts/play_window.py mountaincar --episodes 20 --out mc.npz --seed 0
-    .venv/bin/python scripts/play_window.py acrobot --episodes 10 --out ac.npz --seed 0
+    .venv/bin/python scripts/play_window.py acrobot --episodes 20 --out ac.npz --seed 0
+    .venv/bin/python scripts/play_window.py acrobot --out ac.npz --analyse   # any recording
 
 Without a working ``DISPLAY`` it starts ``Xvfb :99`` (``--display``) for the run and stops it.
 """
