@@ -361,3 +361,29 @@ def test_a_call_waits_for_its_slices_not_for_late_pool_threads(
     caller.join(timeout=30)
     assert not caller.is_alive() and out == [21]
     assert seen == bounds
+
+
+def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> None:
+    """On glibc the compiled steps set malloc's thresholds (once per process) so that the next
+    step reuses the memory of the last one's outputs; ``IRLKIT_MALLOC_TUNING=0`` turns it off."""
+    import os
+    import subprocess
+    import sys
+
+    if not os.confstr("CS_GNU_LIBC_VERSION"):  # pragma: no cover - not glibc
+        pytest.skip("mallopt thresholds are glibc's")
+    code = (
+        "import numpy as np\n"
+        "from irlkit.envs import _threads\n"
+        "from irlkit.envs.mountaincar import mountaincar_step\n"
+        "assert not _threads._malloc_state\n"
+        "mountaincar_step(np.zeros((3, 2)), np.ones(3, dtype=int), backend='numba')\n"
+        "print(_threads._malloc_state, _threads.keep_freed_memory())\n"
+    )
+    for value, expected in (("", "[True] True"), ("0", "[False] False"), ("1", "[True] True")):
+        env = {**os.environ, "IRLKIT_MALLOC_TUNING": value}
+        done = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.strip() == expected, value

@@ -15,10 +15,23 @@ slices of a kernel, which never wait on other work, so callers that are themselv
 queue. Plain Python threads are used rather than numba's ``parallel=True``, whose default
 threading layer aborts the process when parallel regions are launched from several threads at
 once.
+
+The outputs of a large step are fresh arrays of a few MB. glibc's ``malloc`` may give that
+memory back to the system when they are freed (it trims the top of its heap once more than
+twice the largest block it has seen freed lies there) and take it again at the next step,
+where every page of it is faulted in anew: at 100,000 MountainCar rows with two threads that
+was about 200-280 page faults and 0.6-0.9 ms of system time per step on a KVM guest, a third of
+the step's own time, while the same loop on one thread reused its memory. Which pattern a
+process falls into depends on the order of its other allocations. :func:`keep_freed_memory`,
+called by the compiled steps, sets the thresholds once to the values glibc's own rule reaches
+after the largest block it adapts to (blocks below 32 MiB from the heap, up to 64 MiB of free
+heap kept), so that the memory of one step is reused by the next; ``IRLKIT_MALLOC_TUNING=0``
+leaves ``malloc`` alone.
 """
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import os
 import threading
@@ -28,7 +41,17 @@ from numbers import Integral
 
 from irlkit._compiled import thread_count
 
-__all__ = ["run_row_slices", "slice_bounds"]
+__all__ = ["keep_freed_memory", "run_row_slices", "slice_bounds"]
+
+#: Environment variable: ``0`` keeps :func:`keep_freed_memory` from changing ``malloc``.
+MALLOC_VAR = "IRLKIT_MALLOC_TUNING"
+#: glibc's ``mallopt`` parameters (``malloc.h``) and the values set: DEFAULT_MMAP_THRESHOLD_MAX
+#: on 64-bit systems, the largest threshold glibc's dynamic rule sets, and twice it for the
+#: trim threshold, as that rule sets it.
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+MMAP_THRESHOLD = 32 * 1024 * 1024
+TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
 
 #: Slices per thread of a large batch (see :func:`slice_bounds`).
 SLICES_PER_THREAD = 4
@@ -37,6 +60,38 @@ _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
 _pool_workers = 0
 _pool_pid = 0
+
+
+_malloc_state: list[bool] = []  # empty until keep_freed_memory has run
+
+
+def keep_freed_memory() -> bool:
+    """Once per process, on glibc: ``mallopt`` the mmap threshold to ``MMAP_THRESHOLD`` and the
+    trim threshold to ``TRIM_THRESHOLD`` (see the module's description), unless
+    ``$IRLKIT_MALLOC_TUNING`` is ``0``. Returns whether the thresholds are set (False on other
+    C libraries, when disabled, or when ``mallopt`` refuses)."""
+    if not _malloc_state:
+        with _lock:
+            if not _malloc_state:
+                _malloc_state.append(_set_malloc_thresholds())
+    return _malloc_state[0]
+
+
+def _set_malloc_thresholds() -> bool:
+    if os.environ.get(MALLOC_VAR, "").strip() == "0":
+        return False
+    try:
+        if not os.confstr("CS_GNU_LIBC_VERSION"):  # pragma: no cover - not glibc
+            return False
+        mallopt = ctypes.CDLL(None).mallopt
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not glibc
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    # mallopt returns 1 on success
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)
+    )
 
 
 def _get_pool(workers: int) -> ThreadPoolExecutor:

@@ -50,7 +50,7 @@ from irlkit.envs._acrobot_kernel import (
     acrobot_step_kernel,
     acrobot_torque,
 )
-from irlkit.envs._threads import run_row_slices, slice_bounds
+from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -361,6 +361,7 @@ def _compiled_step(
     :func:`acrobot_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 4, "acrobot")
     B = arr.shape[0]
+    keep_freed_memory()  # the next step reuses these outputs' memory (see envs/_threads.py)
     out = np.empty((B, 4))
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)

@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 from irlkit._compiled import resolve_backend
-from irlkit.envs._threads import run_row_slices, slice_bounds
+from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -163,6 +163,7 @@ def _compiled_step(
     :func:`mountaincar_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 2, "mountaincar")
     B = arr.shape[0]
+    keep_freed_memory()  # the next step reuses these outputs' memory (see envs/_threads.py)
     out = np.empty((B, 2))
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)
