@@ -1,7 +1,10 @@
 """Benchmark: irlkit's batched MountainCar and Acrobot against Gymnasium's single-env step loop.
 
-All sides run in the same process and the same run, alternating (``--rounds`` rounds; the best
-rate of each side is kept, which evens out load from other processes):
+All sides run in the same process and the same run, interleaved: ``--rounds`` short rounds
+(default 6), each measuring every side once in turn. Every side gets the same treatment: its
+best round (``*_steps_per_s``, the rate of the ratios, which discounts the rounds that other
+processes disturbed) and its median round (``*_median`` keys, ``*_ratio_median``) are both
+reported, and the ratios divide best by best and median by median.
 
 - Gymnasium, bare: ``gymnasium.make(id).unwrapped``, the environment class itself without
   wrappers, one ``step`` per call with pre-drawn random actions, resetting when an episode
@@ -32,7 +35,10 @@ Ratios (``steps per second / steps per second``):
 - ``*_numpy_ratio``: the numpy reference (CPU) / the bare env (CPU).
 
 The threaded rate needs the machine's cores free: on a loaded machine it falls towards the
-one-thread rate (or below), which the load average at the start and the end shows.
+one-thread rate (or below), which the load average at the start and the end shows. The minor
+page faults per batched call (``*_irlkit_faults_per_call``, all threads) show whether the step's
+output memory is reused from call to call (about 0) or faulted in anew (hundreds: see
+``keep_freed_memory`` in ``src/irlkit/envs/_threads.py``).
 
     python benchmarks/bench_envs.py           # a table
     python benchmarks/bench_envs.py --json    # one JSON object on stdout
@@ -43,6 +49,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
+import statistics
 import time
 from typing import Any
 
@@ -54,6 +62,9 @@ from irlkit.envs import Acrobot, MountainCar
 from irlkit.envs.base import BatchedEnv
 
 TARGETS = {"mountaincar": 1000.0, "acrobot": 400.0}
+#: The measured sides, in the order of each round: the bare env, ``gym.make``, irlkit with all
+#: threads, on one thread, and the numpy reference.
+SIDES = ("bare", "make", "ours", "one", "np")
 
 
 def gym_rate(gym_id: str, seconds: float, seed: int = 0, bare: bool = True) -> tuple[float, float]:
@@ -98,9 +109,10 @@ def gym_rate(gym_id: str, seconds: float, seed: int = 0, bare: bool = True) -> t
 
 def batched_rate(
     env: BatchedEnv, batch: int, seconds: float, seed: int = 0, wall: bool = False
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
     """(CPU, wall) steps per second of ``env.step`` on a rolled-forward batch of states, for
-    ``seconds`` of CPU time, or of wall-clock time if ``wall``."""
+    ``seconds`` of CPU time, or of wall-clock time if ``wall``, and the minor page faults per
+    call (of all the process's threads)."""
     rng = np.random.default_rng(seed)
     states = rng.uniform(env.state_low, env.state_high, size=(batch, env.state_dim))
     fresh = env.reset(rng, batch)
@@ -108,6 +120,7 @@ def batched_rate(
     env.step(states, action_sets[0])  # warm up (compilation, the thread pool)
     clock = time.perf_counter if wall else time.process_time
     calls = 0
+    faults_start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     start, cpu_start = time.perf_counter(), time.process_time()
     clock_start = clock()
     while True:
@@ -121,7 +134,8 @@ def batched_rate(
         if clock() - clock_start >= seconds:
             break
     cpu, elapsed = time.process_time() - cpu_start, time.perf_counter() - start
-    return calls * batch / cpu, calls * batch / elapsed
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults_start
+    return calls * batch / cpu, calls * batch / elapsed, faults / calls
 
 
 def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str, Any]:
@@ -149,38 +163,41 @@ def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str
     )
     for name, env, one_thread, reference in envs:
         assert env.gym_id is not None
-        runs: dict[str, list[tuple[float, float]]] = {
-            "bare": [],
-            "make": [],
-            "ours": [],
-            "one": [],
-            "np": [],
-        }
+        runs: dict[str, list[tuple[float, ...]]] = {k: [] for k in SIDES}
         for r in range(rounds):
             runs["bare"].append(gym_rate(env.gym_id, gym_seconds, seed=r, bare=True))
             runs["make"].append(gym_rate(env.gym_id, gym_seconds, seed=r, bare=False))
             runs["ours"].append(batched_rate(env, batch, seconds, seed=r, wall=True))
             runs["one"].append(batched_rate(one_thread, batch, seconds, seed=r))
             runs["np"].append(batched_rate(reference, batch, seconds, seed=r))
-        best = {k: tuple(max(x) for x in zip(*v, strict=True)) for k, v in runs.items()}
-        (bare_cpu, bare_wall), (make_cpu, make_wall) = best["bare"], best["make"]
-        (ours_cpu, ours_wall), (one_cpu, one_wall) = best["ours"], best["one"]
-        np_cpu, np_wall = best["np"]
-        out[f"{name}_gym_steps_per_s"] = bare_cpu
-        out[f"{name}_gym_steps_per_s_wall"] = bare_wall
-        out[f"{name}_gym_make_steps_per_s"] = make_cpu
-        out[f"{name}_gym_make_steps_per_s_wall"] = make_wall
-        out[f"{name}_irlkit_steps_per_s"] = ours_wall  # wall-clock, all threads
-        out[f"{name}_irlkit_steps_per_cpu_s"] = ours_cpu  # per CPU second of all threads
-        out[f"{name}_irlkit_one_thread_steps_per_s"] = one_cpu
-        out[f"{name}_irlkit_one_thread_steps_per_s_wall"] = one_wall
-        out[f"{name}_irlkit_numpy_steps_per_s"] = np_cpu
-        out[f"{name}_irlkit_numpy_steps_per_s_wall"] = np_wall
-        out[f"{name}_ratio"] = ours_wall / bare_cpu
-        out[f"{name}_ratio_wall"] = ours_wall / bare_wall
-        out[f"{name}_ratio_one_thread"] = one_cpu / bare_cpu
-        out[f"{name}_ratio_make"] = ours_wall / make_cpu
-        out[f"{name}_numpy_ratio"] = np_cpu / bare_cpu
+        # per side and per measure (CPU rate, wall rate): the best and the median round
+        best = {k: [max(x) for x in zip(*v, strict=True)] for k, v in runs.items()}
+        median = {k: [statistics.median(x) for x in zip(*v, strict=True)] for k, v in runs.items()}
+        for values, suffix in ((best, ""), (median, "_median")):
+            (bare_cpu, bare_wall), (make_cpu, make_wall) = values["bare"], values["make"]
+            ours_cpu, ours_wall = values["ours"][:2]
+            one_cpu, one_wall = values["one"][:2]
+            np_cpu, np_wall = values["np"][:2]
+            out[f"{name}_gym_steps_per_s{suffix}"] = bare_cpu
+            out[f"{name}_gym_steps_per_s_wall{suffix}"] = bare_wall
+            out[f"{name}_gym_make_steps_per_s{suffix}"] = make_cpu
+            out[f"{name}_gym_make_steps_per_s_wall{suffix}"] = make_wall
+            out[f"{name}_irlkit_steps_per_s{suffix}"] = ours_wall  # wall-clock, all threads
+            out[f"{name}_irlkit_steps_per_cpu_s{suffix}"] = ours_cpu  # CPU s of all threads
+            out[f"{name}_irlkit_one_thread_steps_per_s{suffix}"] = one_cpu
+            out[f"{name}_irlkit_one_thread_steps_per_s_wall{suffix}"] = one_wall
+            out[f"{name}_irlkit_numpy_steps_per_s{suffix}"] = np_cpu
+            out[f"{name}_irlkit_numpy_steps_per_s_wall{suffix}"] = np_wall
+            out[f"{name}_ratio{suffix}"] = ours_wall / bare_cpu
+            out[f"{name}_ratio_wall{suffix}"] = ours_wall / bare_wall
+            out[f"{name}_ratio_one_thread{suffix}"] = one_cpu / bare_cpu
+            out[f"{name}_ratio_make{suffix}"] = ours_wall / make_cpu
+            out[f"{name}_numpy_ratio{suffix}"] = np_cpu / bare_cpu
+        out[f"{name}_irlkit_faults_per_call"] = statistics.median(r[2] for r in runs["ours"])
+        out[f"{name}_irlkit_one_thread_faults_per_call"] = statistics.median(
+            r[2] for r in runs["one"]
+        )
+        out[f"{name}_rounds"] = {k: [list(r[:2]) for r in v] for k, v in runs.items()}
         out[f"{name}_target"] = TARGETS[name]
     out["load_average_end"] = os.getloadavg()
     return out
@@ -192,13 +209,17 @@ def main() -> None:
     parser.add_argument(
         "--seconds",
         type=float,
-        default=1.0,
+        default=0.4,
         help="s per batched measurement (wall-clock with all threads, else CPU)",
     )
-    parser.add_argument("--gym-seconds", type=float, default=1.5, help="CPU s per Gymnasium loop")
-    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds; best is kept")
+    parser.add_argument("--gym-seconds", type=float, default=0.6, help="CPU s per Gymnasium loop")
+    parser.add_argument(
+        "--rounds", type=int, default=6, help="interleaved rounds; best and median reported"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
+    if args.rounds < 1 or args.batch < 1 or args.seconds <= 0 or args.gym_seconds <= 0:
+        parser.error("--rounds and --batch must be positive integers, the seconds positive")
     result = run(args.batch, args.seconds, args.gym_seconds, args.rounds)
     if args.json:
         print(json.dumps(result, sort_keys=True))
@@ -211,8 +232,8 @@ def main() -> None:
     )
     print(
         f"{'env':<12} {'gym bare':>10} {'bare wall':>10} {'gym.make':>10} {'irlkit':>12} "
-        f"{'1 thread':>12} {'numpy ref':>11} {'vs bare':>8} {'1 thread':>8} {'vs make':>8} "
-        f"{'target':>7}"
+        f"{'1 thread':>12} {'numpy ref':>11} {'vs bare':>8} {'median':>7} {'1 thread':>8} "
+        f"{'vs make':>8} {'target':>7}"
     )
     for name in ("mountaincar", "acrobot"):
         ratio = result[f"{name}_ratio"]
@@ -224,6 +245,7 @@ def main() -> None:
             f"{result[f'{name}_irlkit_steps_per_s']:>12,.0f} "
             f"{result[f'{name}_irlkit_one_thread_steps_per_s']:>12,.0f} "
             f"{result[f'{name}_irlkit_numpy_steps_per_s']:>11,.0f} {ratio:>7.0f}x "
+            f"{result[f'{name}_ratio_median']:>6.0f}x "
             f"{result[f'{name}_ratio_one_thread']:>7.0f}x {result[f'{name}_ratio_make']:>7.0f}x "
             f"{target:>6.0f}x{'' if ratio >= target else '  (below target)'}"
         )
