@@ -387,3 +387,44 @@ def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> 
         )
         assert done.returncode == 0, done.stderr
         assert done.stdout.strip() == expected, value
+
+
+def test_acrobot_terminal_skips_cosines_only_where_the_answer_is_false() -> None:
+    """The compiled terminal test equals Gymnasium's ``-cos(t1) - cos(t2 + t1) > 1.0`` on a
+    dense grid of wrapped angles and at the edges of the regions where it skips the cosines."""
+    import math
+
+    from numba import njit
+
+    from irlkit.envs._acrobot_kernel import (
+        _K_COS_POSITIVE,
+        _K_COS_POSITIVE_BEYOND,
+        acrobot_terminal,
+    )
+
+    @njit
+    def terminal_all(t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+        out = np.empty(t1.shape[0], dtype=np.bool_)
+        for i in range(t1.shape[0]):
+            out[i] = acrobot_terminal(t1[i], t2[i])
+        return out
+
+    grid = np.linspace(-np.pi, np.pi, 1201)
+    edges = []
+    for e in (_K_COS_POSITIVE, _K_COS_POSITIVE_BEYOND, np.pi / 2, 3 * np.pi / 2, np.pi):
+        for sign in (-1.0, 1.0):
+            v = sign * e
+            edges += [np.nextafter(v, -np.inf), v, np.nextafter(v, np.inf)]
+    t1, t2 = (a.ravel() for a in np.meshgrid(grid, grid))
+    # sums at the edges: t1 on the grid, t2 = edge - t1 where that stays in [-pi, pi]
+    e1 = np.repeat(grid, len(edges))
+    e2 = np.tile(np.asarray(edges), len(grid)) - e1
+    keep = np.abs(e2) <= np.pi
+    edge_t1 = np.asarray([e for e in edges if abs(e) <= np.pi])
+    t1 = np.concatenate([t1, e1[keep], np.repeat(edge_t1, len(grid))])
+    t2 = np.concatenate([t2, e2[keep], np.tile(grid, len(edge_t1))])
+    pairs = zip(t1.tolist(), t2.tolist(), strict=True)
+    expected = np.array([-math.cos(a) - math.cos(b + a) > 1.0 for a, b in pairs])
+    got = terminal_all(t1, t2)
+    assert np.array_equal(got, expected)
+    assert 0.05 < expected.mean() < 0.5  # both answers are covered

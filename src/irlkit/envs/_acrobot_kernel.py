@@ -30,6 +30,7 @@ __all__ = [
     "WRAP_LIMIT",
     "acrobot_row",
     "acrobot_step_kernel",
+    "acrobot_terminal",
     "acrobot_torque",
 ]
 
@@ -155,10 +156,15 @@ _K_SQRT2_SIGNIFICAND = np.uint64(_SQRT2_SIGNIFICAND)
 _K_CANDIDATE_LOW = np.uint64(_CANDIDATE_LOW)
 _K_CANDIDATE_SPAN = np.uint64(_CANDIDATE_SPAN)
 _K_ONE = np.uint64(1)
-#: Below this |theta1|, cos(theta1) > 0.07 and the tip cannot be above the bar (see below).
-_K_NO_GOAL_T1 = 1.5
-if math.cos(_K_NO_GOAL_T1) < 0.07:  # pragma: no cover - a fixed constant
-    raise AssertionError("_K_NO_GOAL_T1 must keep cos(theta1) clear of 0")
+#: Where ``|x| <= _K_COS_POSITIVE`` or ``_K_COS_POSITIVE_BEYOND <= |x| <= 2 pi + pi / 2``,
+#: ``cos(x) > 0`` (at least about 8e-4, far beyond the C library's error of an ULP): the tip
+#: cannot be above the bar there (see :func:`acrobot_terminal`).
+_K_COS_POSITIVE = 1.57
+_K_COS_POSITIVE_BEYOND = 3 * math.pi / 2 + 0.001
+if not (
+    math.cos(_K_COS_POSITIVE) > 5e-4 and math.cos(_K_COS_POSITIVE_BEYOND) > 5e-4
+):  # pragma: no cover - fixed constants
+    raise AssertionError("the no-goal bounds must keep cos clear of 0")
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -236,13 +242,27 @@ def acrobot_row(
     n2 = _wrap_scalar(n2)
     n3 = min(max(n3, -_K_MAX_VEL_1), _K_MAX_VEL_1)
     n4 = min(max(n4, -_K_MAX_VEL_2), _K_MAX_VEL_2)
-    # -cos(t1) - cos(t2 + t1) > 1.0; for |t1| < 1.5, cos(t1) > 0.07 and cos(.) >= -1, so the
-    # rounded difference stays below 1 and the cosines are not needed.
-    if abs(n1) < _K_NO_GOAL_T1:
-        done = False
-    else:
-        done = -math.cos(n1) - math.cos(n2 + n1) > 1.0
-    return n1, n2, n3, n4, done, True
+    return n1, n2, n3, n4, acrobot_terminal(n1, n2), True
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def acrobot_terminal(t1: float, t2: float) -> bool:
+    """Gymnasium's ``-cos(t1) - cos(t2 + t1) > 1.0`` for wrapped angles (``|t1|, |t2| <= pi``),
+    skipping the cosines where the answer is known to be False.
+
+    Both cosines lie in ``[-1, 1]``. If either is ``>= 0``, the exact difference is at most
+    ``0 + 1 = 1``, so its rounding (monotonic, and 1 is a double) is at most 1, not above it.
+    ``cos(t1) > 0`` for ``|t1| <= _K_COS_POSITIVE``; ``cos(t2 + t1) > 0`` when the rounded sum
+    (the argument Gymnasium passes) is within ``_K_COS_POSITIVE`` of 0 or at least
+    ``_K_COS_POSITIVE_BEYOND`` from it (it is at most 2 pi). Elsewhere (about a quarter of
+    uniform angles) both cosines are computed as Gymnasium computes them.
+    """
+    if abs(t1) <= _K_COS_POSITIVE:
+        return False
+    x = t2 + t1
+    if abs(x) <= _K_COS_POSITIVE or abs(x) >= _K_COS_POSITIVE_BEYOND:
+        return False
+    return -math.cos(t1) - math.cos(x) > 1.0
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
