@@ -38,7 +38,9 @@ The threaded rate needs the machine's cores free: on a loaded machine it falls t
 one-thread rate (or below), which the load average at the start and the end shows. The minor
 page faults per batched call (``*_irlkit_faults_per_call``, all threads) show whether the step's
 output memory is reused from call to call (about 0) or faulted in anew (hundreds: see
-``keep_freed_memory`` in ``src/irlkit/envs/_threads.py``).
+``keep_freed_memory`` in ``src/irlkit/envs/_threads.py``, which the compiled steps call on their
+first use; the script calls it before any side runs, so that all sides run under the same
+``malloc`` settings: ``malloc_tuned`` in the JSON).
 
     python benchmarks/bench_envs.py           # a table
     python benchmarks/bench_envs.py --json    # one JSON object on stdout
@@ -59,6 +61,7 @@ import numpy as np
 
 from irlkit._compiled import thread_count
 from irlkit.envs import Acrobot, MountainCar
+from irlkit.envs._threads import keep_freed_memory
 from irlkit.envs.base import BatchedEnv
 
 TARGETS = {"mountaincar": 1000.0, "acrobot": 400.0}
@@ -141,10 +144,14 @@ def batched_rate(
 def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str, Any]:
     """Measure both envs; returns the flat result dictionary printed by ``--json``."""
     threads = thread_count()
+    # the compiled steps set malloc's thresholds on their first call; set them before any
+    # side runs, so that every round of every side runs under the same malloc settings
+    malloc_tuned = keep_freed_memory()
     out: dict[str, Any] = {
         "batch": batch,
         "rounds": rounds,
         "threads": threads,
+        "malloc_tuned": malloc_tuned,
         "load_average_start": os.getloadavg(),
     }
     envs = (
