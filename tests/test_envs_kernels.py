@@ -365,7 +365,8 @@ def test_a_call_waits_for_its_slices_not_for_late_pool_threads(
 
 def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> None:
     """On glibc the compiled steps set malloc's thresholds (once per process) so that the next
-    step reuses the memory of the last one's outputs; ``IRLKIT_MALLOC_TUNING=0`` turns it off."""
+    step reuses the memory of the last one's outputs; ``IRLKIT_MALLOC_TUNING=0`` or glibc's own
+    settings of the thresholds turn it off."""
     import os
     import subprocess
     import sys
@@ -380,13 +381,24 @@ def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> 
         "mountaincar_step(np.zeros((3, 2)), np.ones(3, dtype=int), backend='numba')\n"
         "print(_threads._malloc_state, _threads.keep_freed_memory())\n"
     )
-    for value, expected in (("", "[True] True"), ("0", "[False] False"), ("1", "[True] True")):
-        env = {**os.environ, "IRLKIT_MALLOC_TUNING": value}
+    cases = [
+        ({"IRLKIT_MALLOC_TUNING": ""}, "[True] True"),
+        ({"IRLKIT_MALLOC_TUNING": "0"}, "[False] False"),
+        ({"IRLKIT_MALLOC_TUNING": "1"}, "[True] True"),
+        # the user's own glibc settings win
+        ({"MALLOC_TRIM_THRESHOLD_": "1048576"}, "[False] False"),
+        ({"GLIBC_TUNABLES": "glibc.malloc.mmap_threshold=1048576"}, "[False] False"),
+    ]
+    glibc_names = ("IRLKIT_MALLOC_TUNING", "GLIBC_TUNABLES", "MALLOC_TRIM_THRESHOLD_")
+    base = {k: v for k, v in os.environ.items() if k not in glibc_names}
+    base.pop("MALLOC_MMAP_THRESHOLD_", None)
+    for extra, expected in cases:
+        env = {**base, **extra}
         done = subprocess.run(
             [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
         )
         assert done.returncode == 0, done.stderr
-        assert done.stdout.strip() == expected, value
+        assert done.stdout.strip() == expected, extra
 
 
 def test_acrobot_terminal_skips_cosines_only_where_the_answer_is_false() -> None:

@@ -26,7 +26,7 @@ process falls into depends on the order of its other allocations. :func:`keep_fr
 called by the compiled steps, sets the thresholds once to the values glibc's own rule reaches
 after the largest block it adapts to (blocks below 32 MiB from the heap, up to 64 MiB of free
 heap kept), so that the memory of one step is reused by the next; ``IRLKIT_MALLOC_TUNING=0``
-leaves ``malloc`` alone.
+leaves ``malloc`` alone, as do glibc's own settings of either threshold in the environment.
 """
 
 from __future__ import annotations
@@ -64,12 +64,25 @@ _pool_pid = 0
 
 _malloc_state: list[bool] = []  # empty until keep_freed_memory has run
 
+#: glibc's environment settings of the same thresholds; a process started with any of them
+#: keeps its own choice.
+_GLIBC_VARS = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_")
+_GLIBC_TUNABLES = ("glibc.malloc.trim_threshold", "glibc.malloc.mmap_threshold")
+
+
+def _user_set_thresholds() -> bool:
+    """Whether the process's environment sets glibc's trim or mmap threshold itself."""
+    tunables = os.environ.get("GLIBC_TUNABLES", "")
+    return any(v in os.environ for v in _GLIBC_VARS) or any(t in tunables for t in _GLIBC_TUNABLES)
+
 
 def keep_freed_memory() -> bool:
     """Once per process, on glibc: ``mallopt`` the mmap threshold to ``MMAP_THRESHOLD`` and the
     trim threshold to ``TRIM_THRESHOLD`` (see the module's description), unless
-    ``$IRLKIT_MALLOC_TUNING`` is ``0``. Returns whether the thresholds are set (False on other
-    C libraries, when disabled, or when ``mallopt`` refuses)."""
+    ``$IRLKIT_MALLOC_TUNING`` is ``0`` or the environment sets either threshold for glibc
+    (``GLIBC_TUNABLES``, ``MALLOC_TRIM_THRESHOLD_``, ``MALLOC_MMAP_THRESHOLD_``). Returns whether
+    the thresholds are set (False on other C libraries, when disabled or left to the user's
+    settings, or when ``mallopt`` refuses)."""
     if not _malloc_state:
         with _lock:
             if not _malloc_state:
@@ -78,7 +91,7 @@ def keep_freed_memory() -> bool:
 
 
 def _set_malloc_thresholds() -> bool:
-    if os.environ.get(MALLOC_VAR, "").strip() == "0":
+    if os.environ.get(MALLOC_VAR, "").strip() == "0" or _user_set_thresholds():
         return False
     try:
         if not os.confstr("CS_GNU_LIBC_VERSION"):  # pragma: no cover - not glibc
