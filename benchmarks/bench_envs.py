@@ -40,7 +40,9 @@ page faults per batched call (``*_irlkit_faults_per_call``, all threads) show wh
 output memory is reused from call to call (about 0) or faulted in anew (hundreds: see
 ``keep_freed_memory`` in ``src/irlkit/envs/_threads.py``, which the compiled steps call on their
 first use; the script calls it before any side runs, so that all sides run under the same
-``malloc`` settings: ``malloc_tuned`` in the JSON).
+``malloc`` settings: ``malloc_tuned`` in the JSON). ``handoff_us`` is the median wall-clock time
+of a threaded call on tiny slices (``handoff_us_one_thread``: the same slices in the calling
+thread alone), the fixed cost per step of the threads.
 
     python benchmarks/bench_envs.py           # a table
     python benchmarks/bench_envs.py --json    # one JSON object on stdout
@@ -61,8 +63,9 @@ import numpy as np
 
 from irlkit._compiled import thread_count
 from irlkit.envs import Acrobot, MountainCar
-from irlkit.envs._threads import keep_freed_memory
+from irlkit.envs._threads import SLICES_PER_THREAD, keep_freed_memory, run_row_slices
 from irlkit.envs.base import BatchedEnv
+from irlkit.envs.mountaincar import mountaincar_step_kernel
 
 TARGETS = {"mountaincar": 1000.0, "acrobot": 400.0}
 #: The measured sides, in the order of each round: the bare env, ``gym.make``, irlkit with all
@@ -141,6 +144,32 @@ def batched_rate(
     return calls * batch / cpu, calls * batch / elapsed, faults / calls
 
 
+def handoff_us(threads: int, n: int, calls: int = 2000, rows: int = 16) -> float:
+    """Median wall-clock microseconds of one call of the compiled MountainCar step on ``n``
+    slices of ``rows`` rows each (about 0.4 us of stepping per slice) in ``threads`` threads:
+    with the pool's threads, the fixed cost of handing slices to them and waiting for them,
+    which a large batch pays once per step."""
+    rng = np.random.default_rng(0)
+    states = np.column_stack([rng.uniform(-1.2, 0.6, n * rows), np.zeros(n * rows)])
+    actions = rng.integers(0, 3, n * rows)
+    out, terminated, reward = np.empty_like(states), np.empty(n * rows, bool), np.empty(n * rows)
+    bounds = [(k * rows, (k + 1) * rows) for k in range(n)]
+
+    def kernel(lo: int, hi: int) -> int:
+        return int(
+            mountaincar_step_kernel(
+                states[lo:hi], actions[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
+            )
+        )
+
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        run_row_slices(kernel, bounds, threads)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e6
+
+
 def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str, Any]:
     """Measure both envs; returns the flat result dictionary printed by ``--json``."""
     threads = thread_count()
@@ -153,6 +182,9 @@ def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str
         "threads": threads,
         "malloc_tuned": malloc_tuned,
         "load_average_start": os.getloadavg(),
+        # the same slices in the calling thread alone, then with the pool's threads
+        "handoff_us_one_thread": handoff_us(1, threads * SLICES_PER_THREAD),
+        "handoff_us": handoff_us(threads, threads * SLICES_PER_THREAD),
     }
     envs = (
         (
