@@ -132,9 +132,10 @@ def batched_rate(
     while True:
         result = env.step(states, action_sets[calls % 4])
         states = result.next_states
-        # terminated rows restart (few per call once the batch is rolling)
-        done = np.flatnonzero(result.terminated)
-        if done.size:
+        # terminated rows restart (few per call once the batch is rolling, often none: the
+        # cheap any() spares locating them then)
+        if result.terminated.any():
+            done = np.flatnonzero(result.terminated)
             states[done] = fresh[done]
         calls += 1
         if clock() - clock_start >= seconds:
