@@ -363,7 +363,9 @@ def test_a_call_waits_for_its_slices_not_for_late_pool_threads(
     assert seen == bounds
 
 
-def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> None:
+def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """On glibc the compiled steps set malloc's thresholds (once per process) so that the next
     step reuses the memory of the last one's outputs; ``IRLKIT_MALLOC_TUNING=0`` or glibc's own
     settings of the thresholds turn it off."""
@@ -371,8 +373,28 @@ def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> 
     import subprocess
     import sys
 
+    from irlkit.envs import _threads
+
     if not os.confstr("CS_GNU_LIBC_VERSION"):  # pragma: no cover - not glibc
         pytest.skip("mallopt thresholds are glibc's")
+    names = ("IRLKIT_MALLOC_TUNING", "GLIBC_TUNABLES", "MALLOC_TRIM_THRESHOLD_")
+    for name in (*names, "MALLOC_MMAP_THRESHOLD_"):
+        monkeypatch.delenv(name, raising=False)
+    cases = [
+        ({}, True),
+        ({"IRLKIT_MALLOC_TUNING": "0"}, False),
+        ({"IRLKIT_MALLOC_TUNING": "1"}, True),
+        # the user's own glibc settings win
+        ({"MALLOC_TRIM_THRESHOLD_": "1048576"}, False),
+        ({"GLIBC_TUNABLES": "glibc.malloc.mmap_threshold=1048576"}, False),
+        ({"GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}, True),
+    ]
+    for extra, expected in cases:
+        with monkeypatch.context() as m:
+            for name, value in extra.items():
+                m.setenv(name, value)
+            assert _threads._set_malloc_thresholds() is expected, extra
+    # a fresh process: nothing set before its first compiled step, then set once
     code = (
         "import numpy as np\n"
         "from irlkit.envs import _threads\n"
@@ -381,24 +403,15 @@ def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled() -> 
         "mountaincar_step(np.zeros((3, 2)), np.ones(3, dtype=int), backend='numba')\n"
         "print(_threads._malloc_state, _threads.keep_freed_memory())\n"
     )
-    cases = [
-        ({"IRLKIT_MALLOC_TUNING": ""}, "[True] True"),
-        ({"IRLKIT_MALLOC_TUNING": "0"}, "[False] False"),
-        ({"IRLKIT_MALLOC_TUNING": "1"}, "[True] True"),
-        # the user's own glibc settings win
-        ({"MALLOC_TRIM_THRESHOLD_": "1048576"}, "[False] False"),
-        ({"GLIBC_TUNABLES": "glibc.malloc.mmap_threshold=1048576"}, "[False] False"),
-    ]
-    glibc_names = ("IRLKIT_MALLOC_TUNING", "GLIBC_TUNABLES", "MALLOC_TRIM_THRESHOLD_")
-    base = {k: v for k, v in os.environ.items() if k not in glibc_names}
-    base.pop("MALLOC_MMAP_THRESHOLD_", None)
-    for extra, expected in cases:
-        env = {**base, **extra}
-        done = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
-        )
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.strip() == expected, extra
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(os.environ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[True] True"
 
 
 def test_acrobot_terminal_skips_cosines_only_where_the_answer_is_false() -> None:
