@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -453,3 +454,51 @@ def test_acrobot_terminal_skips_cosines_only_where_the_answer_is_false() -> None
     got = terminal_all(t1, t2)
     assert np.array_equal(got, expected)
     assert 0.05 < expected.mean() < 0.5  # both answers are covered
+
+
+def test_the_merged_sincos_gives_the_bits_of_sin_and_cos() -> None:
+    """LLVM merges the compiled Acrobot step's ``cos(theta2)`` and ``sin(theta2)`` into one call
+    of the C library's ``sincos``; Gymnasium calls ``cos`` and ``sin``. Both must give the same
+    bits (on this machine 300 million arguments agreed; here a few million)."""
+    import math
+
+    from numba import njit
+
+    @njit
+    def merged(x: np.ndarray, c: np.ndarray, s: np.ndarray) -> None:
+        for i in range(x.shape[0]):
+            v = x[i]
+            a = math.cos(v)
+            b = math.sin(v)
+            c[i] = a
+            s[i] = b
+
+    @njit
+    def separate(x: np.ndarray, zero: float, c: np.ndarray, s: np.ndarray) -> None:
+        for i in range(x.shape[0]):
+            v = x[i]
+            a = math.cos(v)
+            b = math.sin(v + zero)  # a different operand: no merge
+            c[i] = a
+            s[i] = b
+
+    rng = np.random.default_rng(9)
+    n = 1_000_000
+    x = np.concatenate(
+        [
+            rng.uniform(-3 * np.pi, 3 * np.pi, n),
+            rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-8, 6, n),
+        ]
+    )
+    c1, s1, c2, s2 = (np.empty_like(x) for _ in range(4))
+    merged(x, c1, s1)
+    separate(x, 0.0, c2, s2)
+
+    def calls(f: Any, name: str) -> int:  # call targets in the x86-64 asm: "$sincos,"
+        return "".join(f.inspect_asm().values()).count(f"${name},")
+
+    if calls(merged, "sincos") == 0:  # pragma: no cover - another compiler or C library
+        pytest.skip("cos and sin are not merged here")
+    assert calls(separate, "sincos") == 0 and calls(separate, "sin") > 0
+    assert np.array_equal(c1.view(np.int64), c2.view(np.int64))
+    assert np.array_equal(s1.view(np.int64), s2.view(np.int64))
