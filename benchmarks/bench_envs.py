@@ -41,8 +41,9 @@ output memory is reused from call to call (about 0) or faulted in anew (hundreds
 ``keep_freed_memory`` in ``src/irlkit/envs/_threads.py``, which the compiled steps call on their
 first use; the script calls it before any side runs, so that all sides run under the same
 ``malloc`` settings: ``malloc_tuned`` in the JSON). ``handoff_us`` is the median wall-clock time
-of a threaded call on tiny slices (``handoff_us_one_thread``: the same slices in the calling
-thread alone), the fixed cost per step of the threads.
+of a threaded call on tiny slices, as many as a MountainCar step of the batch is cut into
+(``handoff_us_one_thread``: the same slices in the calling thread alone), the fixed cost per
+step of the threads.
 
     python benchmarks/bench_envs.py           # a table
     python benchmarks/bench_envs.py --json    # one JSON object on stdout
@@ -63,9 +64,9 @@ import numpy as np
 
 from irlkit._compiled import thread_count
 from irlkit.envs import Acrobot, MountainCar
-from irlkit.envs._threads import SLICES_PER_THREAD, keep_freed_memory, run_row_slices
+from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
 from irlkit.envs.base import BatchedEnv
-from irlkit.envs.mountaincar import mountaincar_step_kernel
+from irlkit.envs.mountaincar import THREAD_MIN_ROWS, mountaincar_step_kernel
 
 TARGETS = {"mountaincar": 1000.0, "acrobot": 400.0}
 #: The measured sides, in the order of each round: the bare env, ``gym.make``, irlkit with all
@@ -177,6 +178,8 @@ def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str
     # the compiled steps set malloc's thresholds on their first call; set them before any
     # side runs, so that every round of every side runs under the same malloc settings
     malloc_tuned = keep_freed_memory()
+    # as many slices as a MountainCar step of the batch is cut into
+    handoff_slices = max(2, len(slice_bounds(batch, THREAD_MIN_ROWS, threads)))
     out: dict[str, Any] = {
         "batch": batch,
         "rounds": rounds,
@@ -184,8 +187,8 @@ def run(batch: int, seconds: float, gym_seconds: float, rounds: int) -> dict[str
         "malloc_tuned": malloc_tuned,
         "load_average_start": os.getloadavg(),
         # the same slices in the calling thread alone, then with the pool's threads
-        "handoff_us_one_thread": handoff_us(1, threads * SLICES_PER_THREAD),
-        "handoff_us": handoff_us(threads, threads * SLICES_PER_THREAD),
+        "handoff_us_one_thread": handoff_us(1, handoff_slices),
+        "handoff_us": handoff_us(threads, handoff_slices),
     }
     envs = (
         (

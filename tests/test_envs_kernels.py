@@ -213,6 +213,7 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
 
     import irlkit.envs.acrobot as acrobot
     import irlkit.envs.mountaincar as mountaincar
+    from irlkit.envs._threads import slice_bounds
 
     module = mountaincar if name == "mountaincar" else acrobot
     kernel_name = f"{name}_step_kernel"
@@ -231,7 +232,8 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
     states = _batch(name, rng, n)[:n]
     cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n))
     rows = [r for _, r in calls]
-    assert len(rows) == 3 and sum(rows) == n and min(rows) >= module.THREAD_MIN_ROWS
+    sizes = [hi - lo for lo, hi in slice_bounds(n, module.THREAD_MIN_ROWS, 2)]
+    assert sorted(rows) == sorted(sizes) and sum(rows) == n and len(rows) > 2
     assert len({ident for ident, _ in calls}) == 2
     assert threading.get_ident() in {ident for ident, _ in calls}  # the caller takes slices
     calls.clear()
@@ -309,22 +311,36 @@ def test_threaded_steps_from_many_threads_and_after_a_fork() -> None:
             assert np.array_equal(child, _step_in_child(name))
 
 
-def test_slice_bounds_cover_the_batch_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_slice_bounds_cover_the_batch_in_order_in_shrinking_slices(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     from irlkit._compiled import THREADS_VAR
-    from irlkit.envs._threads import SLICES_PER_THREAD, slice_bounds
+    from irlkit.envs._threads import GUIDED_DIVISOR, TAIL_DIVISOR, slice_bounds
 
-    for n_rows, min_rows, threads in [(100_000, 16_384, 2), (100_000, 2048, 2), (9, 2, 8)]:
+    cases = [(100_000, 16_384, 2), (100_000, 2048, 2), (32_768, 16_384, 2), (10**6, 2048, 8)]
+    for n_rows, min_rows, threads in [*cases, (9, 2, 8), (40, 20, 3)]:
         bounds = slice_bounds(n_rows, min_rows, threads)
+        sizes = [hi - lo for lo, hi in bounds]
+        tail = max(1, min_rows // TAIL_DIVISOR)
         assert bounds[0][0] == 0 and bounds[-1][1] == n_rows
         assert all(a[1] == b[0] for a, b in itertools.pairwise(bounds))
-        assert min(hi - lo for lo, hi in bounds) >= min_rows
-        assert len(bounds) == min(threads * SLICES_PER_THREAD, n_rows // min_rows)
+        assert min(sizes) >= tail and sizes[-1] <= 2 * tail + 1
+        # guided: each slice a share of the rows left (at least the tail), the last the rest
+        lo = 0
+        for size in sizes[:-1]:
+            rest = n_rows - lo
+            assert size == max(-(-rest // (GUIDED_DIVISOR * threads)), tail)
+            lo += size
+        assert sizes[0] >= sizes[len(sizes) // 2] >= sizes[-2]  # large first, small last
+    sizes = [hi - lo for lo, hi in slice_bounds(100_000, 16_384, 2)]
+    assert sizes[0] == 25_000 and len(sizes) == 12 and max(sizes[-3:]) < 4096
     assert slice_bounds(100_000, 2048, 1) == [(0, 100_000)]
     assert slice_bounds(4095, 2048, 8) == [(0, 4095)]
     monkeypatch.setenv(THREADS_VAR, "1")
     assert slice_bounds(100_000, 2048) == [(0, 100_000)]
     monkeypatch.setenv(THREADS_VAR, "3")
-    assert len(slice_bounds(100_000, 2048)) == 3 * SLICES_PER_THREAD
+    assert slice_bounds(100_000, 2048) == slice_bounds(100_000, 2048, 3)
+    assert slice_bounds(100_000, 2048, 3)[0] == (0, 16_667)
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="threads must be a positive integer"):
             slice_bounds(100_000, 2048, bad)  # type: ignore[arg-type]

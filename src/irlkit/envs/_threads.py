@@ -4,8 +4,12 @@ The compiled steps (:func:`irlkit.envs.mountaincar.mountaincar_step_kernel`,
 :func:`irlkit.envs.acrobot.acrobot_step_kernel`) release the GIL and treat every row on its
 own, so a batch can be cut into contiguous slices that run at the same time and write disjoint
 parts of the same output arrays; every row's result is the same bits whatever the split. Each
-thread takes the next slice not yet taken, a few slices per thread, so that on a busy machine a
-thread that is not scheduled does not hold the others back for long.
+thread takes the next slice not yet taken. Slices shrink along the batch (guided scheduling,
+:func:`slice_bounds`): large ones first, few and cheap to hand out, then smaller and smaller
+ones, so that the threads finish close together even when one of them runs slower or starts
+late. On a two-vCPU KVM guest, a pool thread ran the same rows about 35% slower than the caller
+at times and started 40 us to 3 ms late; with six equal slices of 100,000 MountainCar rows the
+caller then waited about 0.5 ms, a whole slice, for the pool's last one, in a step of 1.7 ms.
 
 Threads come from one persistent pool per process (created on first use, grown when more
 threads are asked for, recreated after a ``fork``); the calling thread takes slices too, so
@@ -53,8 +57,11 @@ _M_MMAP_THRESHOLD = -3
 MMAP_THRESHOLD = 32 * 1024 * 1024
 TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
 
-#: Slices per thread of a large batch (see :func:`slice_bounds`).
-SLICES_PER_THREAD = 4
+#: Guided scheduling (see :func:`slice_bounds`): each slice takes
+#: ``1 / (GUIDED_DIVISOR * threads)`` of the rows not yet handed out, and at least
+#: ``min_rows // TAIL_DIVISOR`` rows.
+GUIDED_DIVISOR = 2
+TAIL_DIVISOR = 8
 
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -122,10 +129,14 @@ def _get_pool(workers: int) -> ThreadPoolExecutor:
 
 def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list[tuple[int, int]]:
     """Contiguous ``(lo, hi)`` slices covering ``range(n_rows)`` in order, for at most
-    ``threads`` threads (default :func:`irlkit._compiled.thread_count`): each of at least
-    ``min_rows`` rows, and ``SLICES_PER_THREAD`` per thread when the batch is large enough, so
-    that a thread the system holds back costs the others at most one slice's wait. A batch below
-    ``2 * min_rows`` rows is one slice (no thread)."""
+    ``threads`` threads (default :func:`irlkit._compiled.thread_count`). A batch below
+    ``2 * min_rows`` rows, or one thread, is one slice (no thread). Otherwise the slices shrink
+    (guided scheduling): each takes ``ceil(rest / (GUIDED_DIVISOR * threads))`` of the ``rest``
+    rows not yet handed out, at least ``tail = max(1, min_rows // TAIL_DIVISOR)``, and the last
+    takes whatever is left once less than two tails remain. The first slices are large (few
+    hand-outs), the last ones small, so a thread that runs slower or starts late keeps the
+    others waiting at most about one small slice: 100,000 rows on two threads with a tail of
+    2048 make 12 slices, from 25,000 rows down to the tail."""
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, Integral) or threads < 1
     ):
@@ -135,8 +146,18 @@ def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list
     n_threads = thread_count() if threads is None else int(threads)
     if n_threads == 1:
         return [(0, n_rows)]
-    n = min(n_threads * SLICES_PER_THREAD, n_rows // min_rows)
-    return [(k * n_rows // n, (k + 1) * n_rows // n) for k in range(n)]
+    tail = max(1, min_rows // TAIL_DIVISOR)
+    share = GUIDED_DIVISOR * n_threads
+    bounds = []
+    lo = 0
+    while lo < n_rows:
+        rest = n_rows - lo
+        size = max(-(-rest // share), tail)
+        if rest - size < tail:
+            size = rest
+        bounds.append((lo, lo + size))
+        lo += size
+    return bounds
 
 
 def run_row_slices(
