@@ -333,7 +333,7 @@ def test_slice_bounds_cover_the_batch_in_order_in_shrinking_slices(
             lo += size
         assert sizes[0] >= sizes[len(sizes) // 2] >= sizes[-2]  # large first, small last
     sizes = [hi - lo for lo, hi in slice_bounds(100_000, 16_384, 2)]
-    assert sizes[0] == 25_000 and len(sizes) == 12 and max(sizes[-3:]) < 4096
+    assert sizes[0] == 25_000 and len(sizes) == 10 and max(sizes[-3:]) < 2 * 4096
     assert slice_bounds(100_000, 2048, 1) == [(0, 100_000)]
     assert slice_bounds(4095, 2048, 8) == [(0, 4095)]
     monkeypatch.setenv(THREADS_VAR, "1")

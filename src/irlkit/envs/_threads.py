@@ -61,7 +61,7 @@ TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
 #: ``1 / (GUIDED_DIVISOR * threads)`` of the rows not yet handed out, and at least
 #: ``min_rows // TAIL_DIVISOR`` rows.
 GUIDED_DIVISOR = 2
-TAIL_DIVISOR = 8
+TAIL_DIVISOR = 4
 
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -136,7 +136,7 @@ def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list
     takes whatever is left once less than two tails remain. The first slices are large (few
     hand-outs), the last ones small, so a thread that runs slower or starts late keeps the
     others waiting at most about one small slice: 100,000 rows on two threads with a tail of
-    2048 make 12 slices, from 25,000 rows down to the tail."""
+    4096 (MountainCar's) make 10 slices, from 25,000 rows down to the tail."""
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, Integral) or threads < 1
     ):
