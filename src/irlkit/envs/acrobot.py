@@ -87,9 +87,10 @@ __all__ = [
 
 #: Columns per chunk of the batched step: small enough that the temporaries stay in cache.
 _CHUNK = 8192
-#: The compiled step splits a batch over threads only when each thread gets at least this many
-#: rows (about 0.5 ms of work on one core, against a few tens of microseconds to hand a slice to
-#: a pool thread), so batches below twice this size run in the calling thread alone.
+#: The compiled step splits a batch over threads only from twice this many rows (this many are
+#: about 0.5 ms of work on one core, against a few tens of microseconds to hand a slice to a pool
+#: thread); smaller batches run in the calling thread alone. Slices shrink along the batch down
+#: to a quarter of this (see :func:`irlkit.envs._threads.slice_bounds`).
 THREAD_MIN_ROWS = 2048
 #: The termination test is first decided in float32; values this close to 1 are redone in float64.
 _TERMINAL_MARGIN = 1e-5
@@ -323,8 +324,9 @@ def acrobot_step(
             bits.
         threads: the most threads the compiled step may use; by default
             :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
-            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
-            batches run in the calling thread; the result is the same whatever the split.
+            of at least ``2 * THREAD_MIN_ROWS`` rows is split into contiguous slices that
+            shrink along the batch, smaller ones run in the calling thread; the result is the
+            same whatever the split.
 
     Returns:
         ``(next_states (B, 4), terminated (B,), reward (B,))``: reward -1, and 0 on the step that

@@ -58,9 +58,10 @@ MAX_EPISODE_STEPS = 200
 
 #: Rows per chunk of the batched step: small enough that temporaries stay in cache.
 _CHUNK = 8192
-#: The compiled step splits a batch over threads only when each thread gets at least this many
-#: rows (about 0.4 ms of work on one core, against a few tens of microseconds to hand a slice to
-#: a pool thread), so batches below twice this size run in the calling thread alone.
+#: The compiled step splits a batch over threads only from twice this many rows (this many are
+#: about 0.4 ms of work on one core, against a few tens of microseconds to hand a slice to a pool
+#: thread); smaller batches run in the calling thread alone. Slices shrink along the batch down
+#: to a quarter of this (see :func:`irlkit.envs._threads.slice_bounds`).
 THREAD_MIN_ROWS = 16_384
 
 
@@ -77,8 +78,9 @@ def mountaincar_step(
             bits.
         threads: the most threads the compiled step may use; by default
             :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
-            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
-            batches run in the calling thread; the result is the same whatever the split.
+            of at least ``2 * THREAD_MIN_ROWS`` rows is split into contiguous slices that
+            shrink along the batch, smaller ones run in the calling thread; the result is the
+            same whatever the split.
 
     Returns:
         ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
