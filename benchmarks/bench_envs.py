@@ -64,9 +64,9 @@ import numpy as np
 
 from irlkit._compiled import thread_count
 from irlkit.envs import Acrobot, MountainCar
-from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
+from irlkit.envs._threads import keep_freed_memory, run_counted_slices, slice_bounds
 from irlkit.envs.base import BatchedEnv
-from irlkit.envs.mountaincar import THREAD_MIN_ROWS, mountaincar_step_kernel
+from irlkit.envs.mountaincar import THREAD_MIN_ROWS, mountaincar_step_slices
 
 TARGETS = {"mountaincar": 1000.0, "acrobot": 400.0}
 #: The measured sides, in the order of each round: the bare env, ``gym.make``, irlkit with all
@@ -157,17 +157,13 @@ def handoff_us(threads: int, n: int, calls: int = 2000, rows: int = 16) -> float
     out, terminated, reward = np.empty_like(states), np.empty(n * rows, bool), np.empty(n * rows)
     bounds = [(k * rows, (k + 1) * rows) for k in range(n)]
 
-    def kernel(lo: int, hi: int) -> int:
-        return int(
-            mountaincar_step_kernel(
-                states[lo:hi], actions[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
-            )
-        )
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        mountaincar_step_slices(states, actions, out, terminated, reward, table, counter, results)
 
     times = []
     for _ in range(calls):
         start = time.perf_counter()
-        run_row_slices(kernel, bounds, threads)
+        run_counted_slices(kernel, bounds, threads)
         times.append(time.perf_counter() - start)
     return statistics.median(times) * 1e6
 

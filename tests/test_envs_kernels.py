@@ -213,35 +213,123 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
 
     import irlkit.envs.acrobot as acrobot
     import irlkit.envs.mountaincar as mountaincar
-    from irlkit.envs._threads import slice_bounds
 
     module = mountaincar if name == "mountaincar" else acrobot
-    kernel_name = f"{name}_step_kernel"
-    kernel = getattr(module, kernel_name)
-    calls: list[tuple[int, int]] = []
-
-    def recording(states: np.ndarray, *args: object) -> int:
-        calls.append((threading.get_ident(), states.shape[0]))
-        time.sleep(0.1)  # long enough for the pool's thread to take the next slice
-        return int(kernel(states, *args))
-
-    monkeypatch.setattr(module, kernel_name, recording)
     cls, _ = _ENVS[name]
     rng = np.random.default_rng(5)
     n = 3 * module.THREAD_MIN_ROWS + 5
     states = _batch(name, rng, n)[:n]
-    cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n))
-    rows = [r for _, r in calls]
-    sizes = [hi - lo for lo, hi in slice_bounds(n, module.THREAD_MIN_ROWS, 2)]
-    assert sorted(rows) == sorted(sizes) and sum(rows) == n and len(rows) > 2
-    assert len({ident for ident, _ in calls}) == 2
-    assert threading.get_ident() in {ident for ident, _ in calls}  # the caller takes slices
+    actions = rng.integers(0, 3, n)
+    expected = cls(backend="numba", threads=1).step(states, actions)
+    calls: list[tuple[str, int]] = []
+    for kernel_name in (f"{name}_step_kernel", f"{name}_step_slices"):
+        kernel = getattr(module, kernel_name)
+
+        def recording(
+            *args: object, kernel: object = kernel, kernel_name: str = kernel_name
+        ) -> object:
+            calls.append((kernel_name, threading.get_ident()))
+            if threading.current_thread() is threading.main_thread():
+                time.sleep(0.2)  # the pool's thread starts and takes slices meanwhile
+            return kernel(*args)  # type: ignore[operator]
+
+        monkeypatch.setattr(module, kernel_name, recording)
+    got = cls(backend="numba", threads=2).step(states, actions)
+    for field in ("next_states", "terminated", "reward"):
+        assert np.array_equal(getattr(got, field), getattr(expected, field)), field
+    # each of the two threads runs the slice loop once (the slices are taken inside it)
+    assert sorted(k for k, _ in calls) == [f"{name}_step_slices"] * 2
+    assert len({ident for _, ident in calls}) == 2
+    assert threading.get_ident() in {ident for _, ident in calls}
     calls.clear()
     small = 2 * module.THREAD_MIN_ROWS - 1  # below the threshold: one call, in this thread
-    cls(backend="numba", threads=8).step(states[:small], rng.integers(0, 3, small))
-    assert calls == [(threading.get_ident(), small)]
+    cls(backend="numba", threads=8).step(states[:small], actions[:small])
+    assert calls == [(f"{name}_step_kernel", threading.get_ident())]
     with pytest.raises(ValueError, match="threads must be a positive integer or None; got 0"):
-        cls(backend="numba", threads=0).step(states, rng.integers(0, 3, n))
+        cls(backend="numba", threads=0).step(states, actions)
+
+
+def _spin_loop_factory():  # type: ignore[no-untyped-def]
+    import math
+
+    from numba import njit
+
+    from irlkit.envs._threads import finish_slice, take_slice
+
+    @njit(nogil=True)
+    def loop(table, counter, results, owner, tid, spins, sink):  # type: ignore[no-untyped-def]
+        while True:
+            k = take_slice(counter)
+            if k >= table.shape[0]:
+                return
+            x = 0.0
+            for j in range(spins):
+                x += math.sqrt(j + x * 1e-300)
+            sink[tid] += x
+            owner[k] = tid
+            results[k] = 2 if k == 5 else -1  # slice 5 refuses its third row
+            finish_slice(counter)
+
+    return loop
+
+
+def test_counted_slices_run_in_the_caller_and_the_pool_and_name_the_first_refusal() -> None:
+    import threading
+
+    from irlkit.envs._threads import run_counted_slices
+
+    loop = _spin_loop_factory()
+    bounds = [(10 * k, 10 * k + 10) for k in range(8)]
+    owner = np.zeros(8, dtype=np.int64)
+    sink = np.zeros(3)
+
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        tid = 1 if threading.current_thread() is threading.main_thread() else 2
+        loop(table, counter, results, owner, tid, 3_000_000, sink)  # about 10 ms a slice
+
+    assert run_counted_slices(kernel, bounds, 2) == 52
+    assert set(owner.tolist()) == {1, 2}  # both threads took slices, every slice was taken
+    assert run_counted_slices(kernel, bounds[:5], 2) == -1
+
+    def failing(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        raise RuntimeError("before any slice")
+
+    with pytest.raises(RuntimeError, match="before any slice"):
+        run_counted_slices(failing, bounds, 2)
+
+
+def test_a_counted_call_waits_for_its_slices_not_for_late_pool_threads(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A pool thread that never runs does not hold the call back: the caller takes every slice."""
+    import threading
+    from concurrent.futures import Future
+
+    from irlkit.envs import _threads
+
+    class NeverScheduled:
+        def submit(self, fn: object) -> Future[None]:
+            future: Future[None] = Future()
+            future.set_running_or_notify_cancel()  # running, and never finishing
+            return future
+
+    monkeypatch.setattr(_threads, "_get_pool", lambda workers: NeverScheduled())
+    loop = _spin_loop_factory()
+    owner = np.zeros(4, dtype=np.int64)
+    sink = np.zeros(3)
+    bounds = [(0, 10), (10, 20), (20, 30), (30, 40)]
+    out: list[int] = []
+
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        loop(table, counter, results, owner, 1, 0, sink)
+
+    caller = threading.Thread(
+        target=lambda: out.append(_threads.run_counted_slices(kernel, bounds, 3)), daemon=True
+    )
+    caller.start()
+    caller.join(timeout=60)
+    assert not caller.is_alive() and out == [-1]
+    assert owner.tolist() == [1, 1, 1, 1]
 
 
 @pytest.mark.parametrize("name", sorted(_ENVS))

@@ -13,6 +13,8 @@ from math import pi
 import numpy as np
 from numba import njit
 
+from irlkit.envs._threads import finish_slice, take_slice
+
 __all__ = [
     "AVAIL_TORQUE",
     "DT",
@@ -30,6 +32,7 @@ __all__ = [
     "WRAP_LIMIT",
     "acrobot_row",
     "acrobot_step_kernel",
+    "acrobot_step_slices",
     "acrobot_terminal",
     "acrobot_torque",
 ]
@@ -313,3 +316,28 @@ def acrobot_step_kernel(
         terminated[i] = done
         reward[i] = 0.0 if done else -1.0
     return -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def acrobot_step_slices(
+    states: np.ndarray,
+    actions: np.ndarray,
+    two: float,
+    out: np.ndarray,
+    terminated: np.ndarray,
+    reward: np.ndarray,
+    table: np.ndarray,
+    counter: np.ndarray,
+    results: np.ndarray,
+) -> None:
+    """:func:`acrobot_step_kernel` on the slices ``table[k]`` that this thread takes, until none
+    is left (see :func:`irlkit.envs._threads.run_counted_slices`)."""
+    while True:
+        k = take_slice(counter)
+        if k >= table.shape[0]:
+            return
+        lo, hi = table[k, 0], table[k, 1]
+        results[k] = acrobot_step_kernel(
+            states[lo:hi], actions[lo:hi], two, out[lo:hi], terminated[lo:hi], reward[lo:hi]
+        )
+        finish_slice(counter)

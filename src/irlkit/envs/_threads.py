@@ -4,7 +4,10 @@ The compiled steps (:func:`irlkit.envs.mountaincar.mountaincar_step_kernel`,
 :func:`irlkit.envs.acrobot.acrobot_step_kernel`) release the GIL and treat every row on its
 own, so a batch can be cut into contiguous slices that run at the same time and write disjoint
 parts of the same output arrays; every row's result is the same bits whatever the split. Each
-thread takes the next slice not yet taken. Slices shrink along the batch (guided scheduling,
+thread takes the next slice not yet taken, inside the compiled code (an atomic counter:
+:func:`run_counted_slices`), so that it takes the GIL once per step rather than once per slice
+(:func:`run_row_slices` is the same scheduling for a Python ``kernel(lo, hi)``). Slices shrink
+along the batch (guided scheduling,
 :func:`slice_bounds`): large ones first, few and cheap to hand out, then smaller and smaller
 ones, so that the threads finish close together even when one of them runs slower or starts
 late. On a two-vCPU KVM guest, a pool thread ran the same rows about 35% slower than the caller
@@ -42,10 +45,22 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from numbers import Integral
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
 
 from irlkit._compiled import thread_count
 
-__all__ = ["keep_freed_memory", "run_row_slices", "slice_bounds"]
+__all__ = [
+    "finish_slice",
+    "keep_freed_memory",
+    "run_counted_slices",
+    "run_row_slices",
+    "slice_bounds",
+    "take_slice",
+]
 
 #: Environment variable: ``0`` keeps :func:`keep_freed_memory` from changing ``malloc``.
 MALLOC_VAR = "IRLKIT_MALLOC_TUNING"
@@ -202,6 +217,114 @@ def run_row_slices(
     if errors:
         raise errors[0]
     for (lo, _), bad in zip(bounds, results, strict=True):
+        if bad >= 0:
+            return lo + bad
+    return -1
+
+
+# Slices taken inside the compiled code (run_counted_slices). A compiled ``kernel(table,
+# counter, results)`` loops: ``k = take_slice(counter)`` (an atomic fetch-and-add of
+# ``counter[0]``), stops once ``k >= len(table)``, steps the rows ``table[k, 0]:table[k, 1]``
+# into its outputs, stores the slice's result in ``results[k]`` and then calls
+# ``finish_slice(counter)`` (an atomic increment of ``counter[1]``). Every thread calls it once,
+# so a thread takes the GIL twice per step, not twice per slice: with the GIL taken and handed
+# back between slices, two threads waited for each other at most slice ends (on a KVM guest each
+# hand-over of a contended GIL wakes a halted vCPU).
+
+
+def _fetch_add_typing(typingctx: Any, counter: Any, index: Any, value: Any) -> Any:
+    """``old = counter[index]; counter[index] += value; return old``, atomically (seq_cst)."""
+    if not (
+        isinstance(counter, types.Array)
+        and counter.dtype == types.int64
+        and isinstance(index, types.Integer)
+        and isinstance(value, types.Integer)
+    ):
+        return None
+    sig = types.int64(counter, index, value)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        array, i, v = args
+        ary = context.make_array(counter)(context, builder, array)
+        i = context.cast(builder, i, signature.args[1], types.intp)
+        v = context.cast(builder, v, signature.args[2], types.int64)
+        ptr = builder.gep(ary.data, [i])
+        return builder.atomic_rmw("add", ptr, v, "seq_cst")
+
+    return sig, codegen
+
+
+#: The compiled fetch-and-add, ``_fetch_add(counter, index, value)`` in compiled code.
+_fetch_add: Any = intrinsic(_fetch_add_typing)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def take_slice(counter: np.ndarray) -> int:
+    """The index of the next slice not yet taken (atomically; past the table: none left)."""
+    return _fetch_add(counter, 0, 1)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def finish_slice(counter: np.ndarray) -> None:
+    """Count one more slice as finished (atomically), once its outputs are written."""
+    _fetch_add(counter, 1, 1)
+
+
+@njit(cache=True, nogil=True)
+def _close(counter: np.ndarray, n: int) -> int:
+    """Take every slice left at once; returns how many slices had been taken before."""
+    return _fetch_add(counter, 0, n)
+
+
+def run_counted_slices(
+    kernel: Callable[[np.ndarray, np.ndarray, np.ndarray], object],
+    bounds: list[tuple[int, int]],
+    threads: int | None = None,
+) -> int:
+    """Run a compiled slice loop (see the comment above) in ``threads`` threads (default
+    :func:`irlkit._compiled.thread_count`: this one and the rest from the pool), each calling
+    ``kernel(table, counter, results)`` once, and return once every slice taken has finished.
+
+    ``table`` is ``bounds`` as an ``(n, 2)`` int64 array; ``results[k]`` (-1 before) is -1 or
+    the index within slice ``k`` of the first row it refused. Returns -1, or the batch index of
+    the first refused row. The kernel must not raise once it has taken a slice (compiled loops
+    without a ``raise`` do not); an exception before that (e.g. from the dispatcher) is raised
+    here after every slice taken by then has finished, and no slice is taken afterwards, so no
+    thread writes to the outputs once this returns. The wait is for the slices, not for the
+    pool's threads: one that the system wakes late finds no slice left and does nothing.
+    """
+    n = len(bounds)
+    table = np.asarray(bounds, dtype=np.int64).reshape(n, 2)
+    counter = np.zeros(2, dtype=np.int64)  # [slices taken, slices finished]
+    results = np.full(n, -1, dtype=np.int64)
+    errors: list[BaseException] = []
+    changed = threading.Condition()
+
+    def work() -> None:
+        try:
+            kernel(table, counter, results)
+        except BaseException as e:  # raised by the caller, once the slices taken are done
+            errors.append(e)
+        with changed:
+            changed.notify_all()
+
+    helpers = min(thread_count() if threads is None else threads, n) - 1
+    futures: list[Future[None]] = []
+    if helpers > 0:
+        pool = _get_pool(helpers)
+        futures = [pool.submit(work) for _ in range(helpers)]
+    try:
+        kernel(table, counter, results)
+    except BaseException as e:
+        errors.append(e)
+    taken = min(int(_close(counter, n)), n)  # no slice can be taken from here on
+    with changed:
+        changed.wait_for(lambda: int(counter[1]) >= taken)
+    for f in futures:
+        f.cancel()  # still queued (behind other callers' slices): nothing left for it
+    if errors:
+        raise errors[0]
+    for (lo, _), bad in zip(bounds, results.tolist(), strict=True):
         if bad >= 0:
             return lo + bad
     return -1

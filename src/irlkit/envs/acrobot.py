@@ -48,9 +48,10 @@ from irlkit.envs._acrobot_kernel import (
     WRAP_LIMIT,
     acrobot_row,
     acrobot_step_kernel,
+    acrobot_step_slices,
     acrobot_torque,
 )
-from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
+from irlkit.envs._threads import keep_freed_memory, run_counted_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -81,6 +82,7 @@ __all__ = [
     "acrobot_step",
     "acrobot_step_columns",
     "acrobot_step_kernel",
+    "acrobot_step_slices",
     "acrobot_torque",
     "gym_square",
 ]
@@ -368,18 +370,14 @@ def _compiled_step(
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)
 
-    def kernel(lo: int, hi: int) -> int:
-        return int(
-            acrobot_step_kernel(
-                arr[lo:hi], acts[lo:hi], 2.0, out[lo:hi], terminated[lo:hi], reward[lo:hi]
-            )
-        )
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        acrobot_step_slices(arr, acts, 2.0, out, terminated, reward, table, counter, results)
 
     bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(acrobot_step_kernel(arr, acts, 2.0, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds, threads)
+        bad = run_counted_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 4, "acrobot")
         check_actions(np.asarray(actions), B, 3, "acrobot")

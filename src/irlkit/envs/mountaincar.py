@@ -9,7 +9,13 @@ import numpy as np
 from numba import njit
 
 from irlkit._compiled import resolve_backend
-from irlkit.envs._threads import keep_freed_memory, run_row_slices, slice_bounds
+from irlkit.envs._threads import (
+    finish_slice,
+    keep_freed_memory,
+    run_counted_slices,
+    slice_bounds,
+    take_slice,
+)
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -36,6 +42,7 @@ __all__ = [
     "mountaincar_row",
     "mountaincar_step",
     "mountaincar_step_kernel",
+    "mountaincar_step_slices",
 ]
 
 FORCE = 0.001
@@ -158,6 +165,30 @@ def mountaincar_step_kernel(
     return -1
 
 
+@njit(cache=True, nogil=True)
+def mountaincar_step_slices(
+    states: np.ndarray,
+    actions: np.ndarray,
+    out: np.ndarray,
+    terminated: np.ndarray,
+    reward: np.ndarray,
+    table: np.ndarray,
+    counter: np.ndarray,
+    results: np.ndarray,
+) -> None:
+    """:func:`mountaincar_step_kernel` on the slices ``table[k]`` that this thread takes, until
+    none is left (see :func:`irlkit.envs._threads.run_counted_slices`)."""
+    while True:
+        k = take_slice(counter)
+        if k >= table.shape[0]:
+            return
+        lo, hi = table[k, 0], table[k, 1]
+        results[k] = mountaincar_step_kernel(
+            states[lo:hi], actions[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
+        )
+        finish_slice(counter)
+
+
 def _compiled_step(
     states: FloatArray, actions: IntArray, threads: int | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
@@ -170,18 +201,14 @@ def _compiled_step(
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)
 
-    def kernel(lo: int, hi: int) -> int:
-        return int(
-            mountaincar_step_kernel(
-                arr[lo:hi], acts[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
-            )
-        )
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        mountaincar_step_slices(arr, acts, out, terminated, reward, table, counter, results)
 
     bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(mountaincar_step_kernel(arr, acts, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds, threads)
+        bad = run_counted_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 2, "mountaincar")
         check_actions(np.asarray(actions), B, 3, "mountaincar")
