@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -214,31 +215,121 @@ def test_large_batches_run_in_several_threads_and_small_ones_in_the_caller(
     import irlkit.envs.mountaincar as mountaincar
 
     module = mountaincar if name == "mountaincar" else acrobot
-    kernel_name = f"{name}_step_kernel"
-    kernel = getattr(module, kernel_name)
-    calls: list[tuple[int, int]] = []
-
-    def recording(states: np.ndarray, *args: object) -> int:
-        calls.append((threading.get_ident(), states.shape[0]))
-        time.sleep(0.1)  # long enough for the pool's thread to take the next slice
-        return int(kernel(states, *args))
-
-    monkeypatch.setattr(module, kernel_name, recording)
     cls, _ = _ENVS[name]
     rng = np.random.default_rng(5)
     n = 3 * module.THREAD_MIN_ROWS + 5
     states = _batch(name, rng, n)[:n]
-    cls(backend="numba", threads=2).step(states, rng.integers(0, 3, n))
-    rows = [r for _, r in calls]
-    assert len(rows) == 3 and sum(rows) == n and min(rows) >= module.THREAD_MIN_ROWS
-    assert len({ident for ident, _ in calls}) == 2
-    assert threading.get_ident() in {ident for ident, _ in calls}  # the caller takes slices
+    actions = rng.integers(0, 3, n)
+    expected = cls(backend="numba", threads=1).step(states, actions)
+    calls: list[tuple[str, int]] = []
+    for kernel_name in (f"{name}_step_kernel", f"{name}_step_slices"):
+        kernel = getattr(module, kernel_name)
+
+        def recording(
+            *args: object, kernel: object = kernel, kernel_name: str = kernel_name
+        ) -> object:
+            calls.append((kernel_name, threading.get_ident()))
+            if threading.current_thread() is threading.main_thread():
+                time.sleep(0.2)  # the pool's thread starts and takes slices meanwhile
+            return kernel(*args)  # type: ignore[operator]
+
+        monkeypatch.setattr(module, kernel_name, recording)
+    got = cls(backend="numba", threads=2).step(states, actions)
+    for field in ("next_states", "terminated", "reward"):
+        assert np.array_equal(getattr(got, field), getattr(expected, field)), field
+    # each of the two threads runs the slice loop once (the slices are taken inside it)
+    assert sorted(k for k, _ in calls) == [f"{name}_step_slices"] * 2
+    assert len({ident for _, ident in calls}) == 2
+    assert threading.get_ident() in {ident for _, ident in calls}
     calls.clear()
     small = 2 * module.THREAD_MIN_ROWS - 1  # below the threshold: one call, in this thread
-    cls(backend="numba", threads=8).step(states[:small], rng.integers(0, 3, small))
-    assert calls == [(threading.get_ident(), small)]
+    cls(backend="numba", threads=8).step(states[:small], actions[:small])
+    assert calls == [(f"{name}_step_kernel", threading.get_ident())]
     with pytest.raises(ValueError, match="threads must be a positive integer or None; got 0"):
-        cls(backend="numba", threads=0).step(states, rng.integers(0, 3, n))
+        cls(backend="numba", threads=0).step(states, actions)
+
+
+def _spin_loop_factory():  # type: ignore[no-untyped-def]
+    import math
+
+    from numba import njit
+
+    from irlkit.envs._threads import finish_slice, take_slice
+
+    @njit(nogil=True)
+    def loop(table, counter, results, owner, tid, spins, sink):  # type: ignore[no-untyped-def]
+        while True:
+            k = take_slice(counter)
+            if k >= table.shape[0]:
+                return
+            x = 0.0
+            for j in range(spins):
+                x += math.sqrt(j + x * 1e-300)
+            sink[tid] += x
+            owner[k] = tid
+            results[k] = 2 if k == 5 else -1  # slice 5 refuses its third row
+            finish_slice(counter)
+
+    return loop
+
+
+def test_counted_slices_run_in_the_caller_and_the_pool_and_name_the_first_refusal() -> None:
+    import threading
+
+    from irlkit.envs._threads import run_counted_slices
+
+    loop = _spin_loop_factory()
+    bounds = [(10 * k, 10 * k + 10) for k in range(8)]
+    owner = np.zeros(8, dtype=np.int64)
+    sink = np.zeros(3)
+
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        tid = 1 if threading.current_thread() is threading.main_thread() else 2
+        loop(table, counter, results, owner, tid, 3_000_000, sink)  # about 10 ms a slice
+
+    assert run_counted_slices(kernel, bounds, 2) == 52
+    assert set(owner.tolist()) == {1, 2}  # both threads took slices, every slice was taken
+    assert run_counted_slices(kernel, bounds[:5], 2) == -1
+
+    def failing(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        raise RuntimeError("before any slice")
+
+    with pytest.raises(RuntimeError, match="before any slice"):
+        run_counted_slices(failing, bounds, 2)
+
+
+def test_a_counted_call_waits_for_its_slices_not_for_late_pool_threads(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A pool thread that never runs does not hold the call back: the caller takes every slice."""
+    import threading
+    from concurrent.futures import Future
+
+    from irlkit.envs import _threads
+
+    class NeverScheduled:
+        def submit(self, fn: object) -> Future[None]:
+            future: Future[None] = Future()
+            future.set_running_or_notify_cancel()  # running, and never finishing
+            return future
+
+    monkeypatch.setattr(_threads, "_get_pool", lambda workers: NeverScheduled())
+    loop = _spin_loop_factory()
+    owner = np.zeros(4, dtype=np.int64)
+    sink = np.zeros(3)
+    bounds = [(0, 10), (10, 20), (20, 30), (30, 40)]
+    out: list[int] = []
+
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        loop(table, counter, results, owner, 1, 0, sink)
+
+    caller = threading.Thread(
+        target=lambda: out.append(_threads.run_counted_slices(kernel, bounds, 3)), daemon=True
+    )
+    caller.start()
+    caller.join(timeout=60)
+    assert not caller.is_alive() and out == [-1]
+    assert owner.tolist() == [1, 1, 1, 1]
 
 
 @pytest.mark.parametrize("name", sorted(_ENVS))
@@ -308,22 +399,36 @@ def test_threaded_steps_from_many_threads_and_after_a_fork() -> None:
             assert np.array_equal(child, _step_in_child(name))
 
 
-def test_slice_bounds_cover_the_batch_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_slice_bounds_cover_the_batch_in_order_in_shrinking_slices(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     from irlkit._compiled import THREADS_VAR
-    from irlkit.envs._threads import SLICES_PER_THREAD, slice_bounds
+    from irlkit.envs._threads import GUIDED_DIVISOR, TAIL_DIVISOR, slice_bounds
 
-    for n_rows, min_rows, threads in [(100_000, 16_384, 2), (100_000, 2048, 2), (9, 2, 8)]:
+    cases = [(100_000, 16_384, 2), (100_000, 2048, 2), (32_768, 16_384, 2), (10**6, 2048, 8)]
+    for n_rows, min_rows, threads in [*cases, (9, 2, 8), (40, 20, 3)]:
         bounds = slice_bounds(n_rows, min_rows, threads)
+        sizes = [hi - lo for lo, hi in bounds]
+        tail = max(1, min_rows // TAIL_DIVISOR)
         assert bounds[0][0] == 0 and bounds[-1][1] == n_rows
         assert all(a[1] == b[0] for a, b in itertools.pairwise(bounds))
-        assert min(hi - lo for lo, hi in bounds) >= min_rows
-        assert len(bounds) == min(threads * SLICES_PER_THREAD, n_rows // min_rows)
+        assert min(sizes) >= tail and sizes[-1] <= 2 * tail + 1
+        # guided: each slice a share of the rows left (at least the tail), the last the rest
+        lo = 0
+        for size in sizes[:-1]:
+            rest = n_rows - lo
+            assert size == max(-(-rest // (GUIDED_DIVISOR * threads)), tail)
+            lo += size
+        assert sizes[0] >= sizes[len(sizes) // 2] >= sizes[-2]  # large first, small last
+    sizes = [hi - lo for lo, hi in slice_bounds(100_000, 16_384, 2)]
+    assert sizes[0] == 25_000 and len(sizes) == 10 and max(sizes[-3:]) < 2 * 4096
     assert slice_bounds(100_000, 2048, 1) == [(0, 100_000)]
     assert slice_bounds(4095, 2048, 8) == [(0, 4095)]
     monkeypatch.setenv(THREADS_VAR, "1")
     assert slice_bounds(100_000, 2048) == [(0, 100_000)]
     monkeypatch.setenv(THREADS_VAR, "3")
-    assert len(slice_bounds(100_000, 2048)) == 3 * SLICES_PER_THREAD
+    assert slice_bounds(100_000, 2048) == slice_bounds(100_000, 2048, 3)
+    assert slice_bounds(100_000, 2048, 3)[0] == (0, 16_667)
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="threads must be a positive integer"):
             slice_bounds(100_000, 2048, bad)  # type: ignore[arg-type]
@@ -361,3 +466,143 @@ def test_a_call_waits_for_its_slices_not_for_late_pool_threads(
     caller.join(timeout=30)
     assert not caller.is_alive() and out == [21]
     assert seen == bounds
+
+
+def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On glibc the compiled steps set malloc's thresholds (once per process) so that the next
+    step reuses the memory of the last one's outputs; ``IRLKIT_MALLOC_TUNING=0`` or glibc's own
+    settings of the thresholds turn it off."""
+    import os
+    import subprocess
+    import sys
+
+    from irlkit.envs import _threads
+
+    if not os.confstr("CS_GNU_LIBC_VERSION"):  # pragma: no cover - not glibc
+        pytest.skip("mallopt thresholds are glibc's")
+    names = ("IRLKIT_MALLOC_TUNING", "GLIBC_TUNABLES", "MALLOC_TRIM_THRESHOLD_")
+    for name in (*names, "MALLOC_MMAP_THRESHOLD_"):
+        monkeypatch.delenv(name, raising=False)
+    cases = [
+        ({}, True),
+        ({"IRLKIT_MALLOC_TUNING": "0"}, False),
+        ({"IRLKIT_MALLOC_TUNING": "1"}, True),
+        # the user's own glibc settings win
+        ({"MALLOC_TRIM_THRESHOLD_": "1048576"}, False),
+        ({"GLIBC_TUNABLES": "glibc.malloc.mmap_threshold=1048576"}, False),
+        ({"GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}, True),
+    ]
+    for extra, expected in cases:
+        with monkeypatch.context() as m:
+            for name, value in extra.items():
+                m.setenv(name, value)
+            assert _threads._set_malloc_thresholds() is expected, extra
+    # a fresh process: nothing set before its first compiled step, then set once
+    code = (
+        "import numpy as np\n"
+        "from irlkit.envs import _threads\n"
+        "from irlkit.envs.mountaincar import mountaincar_step\n"
+        "assert not _threads._malloc_state\n"
+        "mountaincar_step(np.zeros((3, 2)), np.ones(3, dtype=int), backend='numba')\n"
+        "print(_threads._malloc_state, _threads.keep_freed_memory())\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(os.environ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[True] True"
+
+
+def test_acrobot_terminal_skips_cosines_only_where_the_answer_is_false() -> None:
+    """The compiled terminal test equals Gymnasium's ``-cos(t1) - cos(t2 + t1) > 1.0`` on a
+    dense grid of wrapped angles and at the edges of the regions where it skips the cosines."""
+    import math
+
+    from numba import njit
+
+    from irlkit.envs._acrobot_kernel import (
+        _K_COS_POSITIVE,
+        _K_COS_POSITIVE_BEYOND,
+        acrobot_terminal,
+    )
+
+    @njit
+    def terminal_all(t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+        out = np.empty(t1.shape[0], dtype=np.bool_)
+        for i in range(t1.shape[0]):
+            out[i] = acrobot_terminal(t1[i], t2[i])
+        return out
+
+    grid = np.linspace(-np.pi, np.pi, 1201)
+    edges = []
+    for e in (_K_COS_POSITIVE, _K_COS_POSITIVE_BEYOND, np.pi / 2, 3 * np.pi / 2, np.pi):
+        for sign in (-1.0, 1.0):
+            v = sign * e
+            edges += [np.nextafter(v, -np.inf), v, np.nextafter(v, np.inf)]
+    t1, t2 = (a.ravel() for a in np.meshgrid(grid, grid))
+    # sums at the edges: t1 on the grid, t2 = edge - t1 where that stays in [-pi, pi]
+    e1 = np.repeat(grid, len(edges))
+    e2 = np.tile(np.asarray(edges), len(grid)) - e1
+    keep = np.abs(e2) <= np.pi
+    edge_t1 = np.asarray([e for e in edges if abs(e) <= np.pi])
+    t1 = np.concatenate([t1, e1[keep], np.repeat(edge_t1, len(grid))])
+    t2 = np.concatenate([t2, e2[keep], np.tile(grid, len(edge_t1))])
+    pairs = zip(t1.tolist(), t2.tolist(), strict=True)
+    expected = np.array([-math.cos(a) - math.cos(b + a) > 1.0 for a, b in pairs])
+    got = terminal_all(t1, t2)
+    assert np.array_equal(got, expected)
+    assert 0.05 < expected.mean() < 0.5  # both answers are covered
+
+
+def test_the_merged_sincos_gives_the_bits_of_sin_and_cos() -> None:
+    """LLVM merges the compiled Acrobot step's ``cos(theta2)`` and ``sin(theta2)`` into one call
+    of the C library's ``sincos``; Gymnasium calls ``cos`` and ``sin``. Both must give the same
+    bits (on this machine 300 million arguments agreed; here a few million)."""
+    import math
+
+    from numba import njit
+
+    @njit
+    def merged(x: np.ndarray, c: np.ndarray, s: np.ndarray) -> None:
+        for i in range(x.shape[0]):
+            v = x[i]
+            a = math.cos(v)
+            b = math.sin(v)
+            c[i] = a
+            s[i] = b
+
+    @njit
+    def separate(x: np.ndarray, zero: float, c: np.ndarray, s: np.ndarray) -> None:
+        for i in range(x.shape[0]):
+            v = x[i]
+            a = math.cos(v)
+            b = math.sin(v + zero)  # a different operand: no merge
+            c[i] = a
+            s[i] = b
+
+    rng = np.random.default_rng(9)
+    n = 1_000_000
+    x = np.concatenate(
+        [
+            rng.uniform(-3 * np.pi, 3 * np.pi, n),
+            rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-8, 6, n),
+        ]
+    )
+    c1, s1, c2, s2 = (np.empty_like(x) for _ in range(4))
+    merged(x, c1, s1)
+    separate(x, 0.0, c2, s2)
+
+    def calls(f: Any, name: str) -> int:  # call targets in the x86-64 asm: "$sincos,"
+        return "".join(f.inspect_asm().values()).count(f"${name},")
+
+    if calls(merged, "sincos") == 0:  # pragma: no cover - another compiler or C library
+        pytest.skip("cos and sin are not merged here")
+    assert calls(separate, "sincos") == 0 and calls(separate, "sin") > 0
+    assert np.array_equal(c1.view(np.int64), c2.view(np.int64))
+    assert np.array_equal(s1.view(np.int64), s2.view(np.int64))

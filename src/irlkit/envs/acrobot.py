@@ -48,9 +48,10 @@ from irlkit.envs._acrobot_kernel import (
     WRAP_LIMIT,
     acrobot_row,
     acrobot_step_kernel,
+    acrobot_step_slices,
     acrobot_torque,
 )
-from irlkit.envs._threads import run_row_slices, slice_bounds
+from irlkit.envs._threads import keep_freed_memory, run_counted_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -81,15 +82,17 @@ __all__ = [
     "acrobot_step",
     "acrobot_step_columns",
     "acrobot_step_kernel",
+    "acrobot_step_slices",
     "acrobot_torque",
     "gym_square",
 ]
 
 #: Columns per chunk of the batched step: small enough that the temporaries stay in cache.
 _CHUNK = 8192
-#: The compiled step splits a batch over threads only when each thread gets at least this many
-#: rows (about 0.5 ms of work on one core, against a few tens of microseconds to hand a slice to
-#: a pool thread), so batches below twice this size run in the calling thread alone.
+#: The compiled step splits a batch over threads only from twice this many rows (this many are
+#: about 0.5 ms of work on one core, against a few tens of microseconds to hand a slice to a pool
+#: thread); smaller batches run in the calling thread alone. Slices shrink along the batch down
+#: to a quarter of this (see :func:`irlkit.envs._threads.slice_bounds`).
 THREAD_MIN_ROWS = 2048
 #: The termination test is first decided in float32; values this close to 1 are redone in float64.
 _TERMINAL_MARGIN = 1e-5
@@ -323,8 +326,9 @@ def acrobot_step(
             bits.
         threads: the most threads the compiled step may use; by default
             :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
-            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
-            batches run in the calling thread; the result is the same whatever the split.
+            of at least ``2 * THREAD_MIN_ROWS`` rows is split into contiguous slices that
+            shrink along the batch, smaller ones run in the calling thread; the result is the
+            same whatever the split.
 
     Returns:
         ``(next_states (B, 4), terminated (B,), reward (B,))``: reward -1, and 0 on the step that
@@ -361,22 +365,19 @@ def _compiled_step(
     :func:`acrobot_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 4, "acrobot")
     B = arr.shape[0]
+    keep_freed_memory()  # the next step reuses these outputs' memory (see envs/_threads.py)
     out = np.empty((B, 4))
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)
 
-    def kernel(lo: int, hi: int) -> int:
-        return int(
-            acrobot_step_kernel(
-                arr[lo:hi], acts[lo:hi], 2.0, out[lo:hi], terminated[lo:hi], reward[lo:hi]
-            )
-        )
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        acrobot_step_slices(arr, acts, 2.0, out, terminated, reward, table, counter, results)
 
     bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(acrobot_step_kernel(arr, acts, 2.0, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds, threads)
+        bad = run_counted_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 4, "acrobot")
         check_actions(np.asarray(actions), B, 3, "acrobot")

@@ -9,7 +9,13 @@ import numpy as np
 from numba import njit
 
 from irlkit._compiled import resolve_backend
-from irlkit.envs._threads import run_row_slices, slice_bounds
+from irlkit.envs._threads import (
+    finish_slice,
+    keep_freed_memory,
+    run_counted_slices,
+    slice_bounds,
+    take_slice,
+)
 from irlkit.envs.base import (
     FloatArray,
     IntArray,
@@ -36,6 +42,7 @@ __all__ = [
     "mountaincar_row",
     "mountaincar_step",
     "mountaincar_step_kernel",
+    "mountaincar_step_slices",
 ]
 
 FORCE = 0.001
@@ -58,9 +65,10 @@ MAX_EPISODE_STEPS = 200
 
 #: Rows per chunk of the batched step: small enough that temporaries stay in cache.
 _CHUNK = 8192
-#: The compiled step splits a batch over threads only when each thread gets at least this many
-#: rows (about 0.4 ms of work on one core, against a few tens of microseconds to hand a slice to
-#: a pool thread), so batches below twice this size run in the calling thread alone.
+#: The compiled step splits a batch over threads only from twice this many rows (this many are
+#: about 0.4 ms of work on one core, against a few tens of microseconds to hand a slice to a pool
+#: thread); smaller batches run in the calling thread alone. Slices shrink along the batch down
+#: to a quarter of this (see :func:`irlkit.envs._threads.slice_bounds`).
 THREAD_MIN_ROWS = 16_384
 
 
@@ -77,8 +85,9 @@ def mountaincar_step(
             bits.
         threads: the most threads the compiled step may use; by default
             :func:`irlkit._compiled.thread_count` (``$IRLKIT_THREADS``, else the CPUs). A batch
-            is split into contiguous slices of at least ``THREAD_MIN_ROWS`` rows, so smaller
-            batches run in the calling thread; the result is the same whatever the split.
+            of at least ``2 * THREAD_MIN_ROWS`` rows is split into contiguous slices that
+            shrink along the batch, smaller ones run in the calling thread; the result is the
+            same whatever the split.
 
     Returns:
         ``(next_states (B, 2), terminated (B,), reward (B,))``. The reward is -1 on every step,
@@ -156,6 +165,30 @@ def mountaincar_step_kernel(
     return -1
 
 
+@njit(cache=True, nogil=True)
+def mountaincar_step_slices(
+    states: np.ndarray,
+    actions: np.ndarray,
+    out: np.ndarray,
+    terminated: np.ndarray,
+    reward: np.ndarray,
+    table: np.ndarray,
+    counter: np.ndarray,
+    results: np.ndarray,
+) -> None:
+    """:func:`mountaincar_step_kernel` on the slices ``table[k]`` that this thread takes, until
+    none is left (see :func:`irlkit.envs._threads.run_counted_slices`)."""
+    while True:
+        k = take_slice(counter)
+        if k >= table.shape[0]:
+            return
+        lo, hi = table[k, 0], table[k, 1]
+        results[k] = mountaincar_step_kernel(
+            states[lo:hi], actions[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
+        )
+        finish_slice(counter)
+
+
 def _compiled_step(
     states: FloatArray, actions: IntArray, threads: int | None = None
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
@@ -163,22 +196,19 @@ def _compiled_step(
     :func:`mountaincar_step`); on an error no result is returned."""
     arr, acts = prepare_kernel_input(states, actions, 2, "mountaincar")
     B = arr.shape[0]
+    keep_freed_memory()  # the next step reuses these outputs' memory (see envs/_threads.py)
     out = np.empty((B, 2))
     terminated = np.empty(B, dtype=np.bool_)
     reward = np.empty(B)
 
-    def kernel(lo: int, hi: int) -> int:
-        return int(
-            mountaincar_step_kernel(
-                arr[lo:hi], acts[lo:hi], out[lo:hi], terminated[lo:hi], reward[lo:hi]
-            )
-        )
+    def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+        mountaincar_step_slices(arr, acts, out, terminated, reward, table, counter, results)
 
     bounds = slice_bounds(B, THREAD_MIN_ROWS, threads)
     if len(bounds) == 1:  # a small batch: no slicing, no thread
         bad = int(mountaincar_step_kernel(arr, acts, out, terminated, reward))
     else:
-        bad = run_row_slices(kernel, bounds, threads)
+        bad = run_counted_slices(kernel, bounds, threads)
     if bad >= 0:  # the reference checks name the problem
         check_states(arr, 2, "mountaincar")
         check_actions(np.asarray(actions), B, 3, "mountaincar")
