@@ -14,7 +14,9 @@ from irlkit.envs import make
 from irlkit.experiments.demos import (
     METHODS,
     DemoRunConfig,
+    consistency_warnings,
     demonstration_warnings,
+    explains_demonstrated_success,
     run_demos,
 )
 from irlkit.experts import human_trajectories
@@ -48,7 +50,12 @@ def test_every_method_beats_its_controls_on_mountaincar(run_all: tuple[Any, Path
         assert (tmp_path / "run" / method / "metrics.json").exists()
         saved = json.loads((tmp_path / "run" / method / "metrics.json").read_text())
         assert saved["method"] == method
+        # every reward explains that the demonstrations reach the goal: no warning
+        assert m["planned_success_rate_from_demonstrated_starts"] > 0.5, method
+        assert saved["explains_demonstrated_success"] is True, method
+    assert consistency_warnings(res.metrics) == []
     report = (tmp_path / "run" / "report.md").read_text()
+    assert "does not explain" not in report and "Consistency with the demonstrations" in report
     assert all(f"| {m} |" in report for m in METHODS)
     assert f"{res.shared['plans_run']} rewards planned" in report
     # the random controls are centred draws: nulls here
@@ -74,6 +81,38 @@ def test_a_method_alone_is_judged_as_in_all(
     n = 2 + 2 * len(METHODS) + 4
     assert res.shared["plans_run"] + res.shared["plans_reused"] == n
     assert res.shared["plans_reused"] >= 1
+
+
+def test_the_run_says_when_a_reward_does_not_explain_the_demonstrations(
+    mountaincar_demos: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A method forced to return the negation of its reward (whose planned policy does not
+    reach the goal: the negated control of the test above) is flagged in metrics.json, in
+    report.md and by consistency_warnings (the console's summary), from the demonstrations and
+    the env's termination alone."""
+    from irlkit.experiments import demos as exp
+
+    real = exp._fit
+    monkeypatch.setattr(exp, "_fit", lambda *a, **k: -real(*a, **k))
+    cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="trajectory-lp")
+    m = run_demos(cfg, tmp_path / "run").metrics["trajectory-lp"]
+    assert m["demonstrator_success_rate"] == 1.0
+    assert m["planned_success_rate_from_demonstrated_starts"] <= 0.5
+    assert m["explains_demonstrated_success"] is False
+    saved = json.loads((tmp_path / "run" / "trajectory-lp" / "metrics.json").read_text())
+    assert saved["explains_demonstrated_success"] is False
+    (warning,) = consistency_warnings({"trajectory-lp": m})
+    assert warning.startswith("trajectory-lp: the demonstrations reach the goal in 100%")
+    assert f"**Warning:** {warning}." in (tmp_path / "run" / "report.md").read_text()
+
+
+def test_explains_demonstrated_success_rule() -> None:
+    assert explains_demonstrated_success(1.0, 0.0) is False
+    assert explains_demonstrated_success(0.9, 0.5) is False
+    assert explains_demonstrated_success(0.9, 0.55) is True
+    assert explains_demonstrated_success(0.5, 0.0) is None  # no success to explain
+    with pytest.raises(ValueError, match="planned"):
+        explains_demonstrated_success(1.0, 1.5)
 
 
 def test_warnings_name_useless_demonstrations() -> None:

@@ -124,6 +124,8 @@ def _run_demos(
         res = exp.run_demos(config, stage, progress=True)
     console = Console()
     console.print(exp.report_table(res.metrics))
+    for text in exp.consistency_warnings(res.metrics):
+        console.print(f"[bold yellow]warning:[/] {text}")
     console.print(f"run folder: {target}")
 
 

@@ -21,6 +21,13 @@ the same for its negation and for ``n_random`` centred random rewards from the s
 (:func:`irlkit.evaluation.centred_random_rewards`, shared by all methods); EPIC to the task's
 reward; and held-out satisfaction: the share of the demonstrated steps of held-out episodes
 whose action is among the best under the re-optimised policy's Q.
+
+One check needs nothing a user lacks (the demonstrations and the env's own termination, never
+the task's reward): whether the recovered reward explains that the demonstrations reach the goal
+(:func:`explains_demonstrated_success`). The re-optimised policy is run from the demonstrated
+episodes' own starts; when the demonstrations mostly reach the goal and that policy mostly does
+not, the run says so (``explains_demonstrated_success`` false in ``metrics.json``, a warning in
+``report.md`` and on the console: :func:`consistency_warnings`).
 """
 
 from __future__ import annotations
@@ -44,7 +51,9 @@ __all__ = [
     "DEFAULT_METHOD",
     "METHODS",
     "DemoRunConfig",
+    "consistency_warnings",
     "demonstration_warnings",
+    "explains_demonstrated_success",
     "run_demos",
 ]
 
@@ -65,6 +74,44 @@ DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 #: solved iteratively on the 4-D grid, about 2.6 s per basis function on 21^4 nodes, which would
 #: take the fit past ten minutes; 15^4 nodes cut that about fourfold.
 MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
+
+#: "Mostly": the share of episodes above which the demonstrations, or a planned policy, are said
+#: to reach the goal (:func:`explains_demonstrated_success`).
+MOSTLY = 0.5
+
+
+def explains_demonstrated_success(demonstrated: float, planned: float) -> bool | None:
+    """Whether a recovered reward is consistent with how often the demonstrations reach the goal.
+
+    ``demonstrated``: the share of the demonstrated episodes that reach the env's goal (its own
+    termination); ``planned``: the share of the episodes of the reward's planned policy, from the
+    demonstrated episodes' starts, that do. False when the demonstrations mostly reach the goal
+    (more than :data:`MOSTLY` of them) and the planned policy mostly does not (at most
+    :data:`MOSTLY`): the reward does not explain the demonstrated play. None when the
+    demonstrations mostly do not reach the goal (there is no success to explain); True otherwise.
+    """
+    for name, v in (("demonstrated", demonstrated), ("planned", planned)):
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{name} must be a share in [0, 1]; got {v}")
+    if demonstrated <= MOSTLY:
+        return None
+    return planned > MOSTLY
+
+
+def consistency_warnings(metrics: dict[str, dict[str, Any]]) -> list[str]:
+    """One warning per method whose reward does not explain the demonstrated successes
+    (``explains_demonstrated_success`` false in its metrics)."""
+    out = []
+    for method, m in metrics.items():
+        if m.get("explains_demonstrated_success") is False:
+            out.append(
+                f"{method}: the demonstrations reach the goal in "
+                f"{m['demonstrator_success_rate']:.0%} of their episodes, the policy planned "
+                "for its reward in "
+                f"{m['planned_success_rate_from_demonstrated_starts']:.0%} from the same starts: "
+                "the reward does not explain the demonstrated play"
+            )
+    return out
 
 
 @dataclass(frozen=True)
@@ -226,6 +273,7 @@ def run_demos(
         model = _model(env, cfg.planner_grid)
     plans = PlanCache(model, gamma=cfg.gamma)
     starts = env.reset(rng, cfg.n_eval)
+    demo_starts = _demonstrated_starts(demos, env)
     box = rng.uniform(env.state_low, env.state_high, size=(8192, env.state_dim))
     box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
     randoms = centred_random_rewards(features, cfg.n_random, rng, box)
@@ -294,7 +342,7 @@ def run_demos(
         rewards[method] = reward
         t1 = time.perf_counter()
         with st.stage(f"judge: {method}"):
-            m = _judge(env, plans, reward, starts, held, progress)
+            m = _judge(env, plans, reward, starts, held, progress, demo_starts)
         m.update(info)
         m["alpha"] = np.asarray(reward.alpha).tolist()
         m["fit_seconds"] = fit_seconds
@@ -314,6 +362,9 @@ def run_demos(
     shared["run_cpu_seconds"] = time.process_time() - cpu_run
     for method, m in metrics.items():
         m.update(shared)
+        m["explains_demonstrated_success"] = explains_demonstrated_success(
+            shared["demonstrator_success_rate"], m["planned_success_rate_from_demonstrated_starts"]
+        )
         if method in CLONE_METHODS:
             m["seconds_including_value_basis"] = m["seconds"] + (
                 shared["value_basis_seconds"] if method != vb_owner else 0.0
@@ -520,6 +571,14 @@ def _fit(
     return est2.reward_
 
 
+def _demonstrated_starts(demos: Any, env: BatchedEnv) -> FloatArray:
+    """The first state of every demonstrated episode that has a step (internal states)."""
+    first = [np.asarray(t.observations[0], dtype=np.float64) for t in demos if len(t) > 0]
+    if not first:
+        raise ValueError("the demonstrations hold no step")
+    return np.asarray(env.obs_to_state(np.stack(first)), dtype=np.float64)
+
+
 def _judge(
     env: BatchedEnv,
     plans: Any,
@@ -527,9 +586,11 @@ def _judge(
     starts: FloatArray,
     held: Any,
     progress: bool,
+    demo_starts: FloatArray,
 ) -> dict[str, Any]:
-    """Re-optimised success of ``reward`` and of its negation (planned together), and held-out
-    satisfaction; EPIC is added by the caller."""
+    """Re-optimised success of ``reward`` and of its negation (planned together), the
+    re-optimised policy's success from the demonstrated starts, and held-out satisfaction; EPIC
+    is added by the caller."""
     from irlkit.evaluation import behaviour
     from irlkit.improve import tied_for_best
 
@@ -541,6 +602,9 @@ def _judge(
         out[f"{prefix}reoptimized_mean_length"] = b.mean_length
         out[f"{prefix}reoptimized_success_interval"] = list(b.success_interval(0.95))
         out[f"{prefix}reoptimized_episodes"] = b.n_episodes
+    own = behaviour(env, mine.policy, demo_starts)
+    out["planned_success_rate_from_demonstrated_starts"] = own.success_rate
+    out["planned_mean_length_from_demonstrated_starts"] = own.mean_length
     out["heldout_satisfaction"] = None
     if held is not None:
         from irlkit.irl.demo_methods import demonstrated_pairs
@@ -612,6 +676,19 @@ def _write(out: Path, cfg: DemoRunConfig, res: DemoRunResult) -> Path:
         for w in sh["warnings"]:
             lines += [f"**Warning:** {w}.", ""]
         lines += [report_table(res.metrics), ""]
+        for w in consistency_warnings(res.metrics):
+            lines += [f"**Warning:** {w}.", ""]
+        lines += [
+            "Consistency with the demonstrations (the env's own termination, not the task's "
+            "reward): each method's re-optimised policy run from the starts of the "
+            f"{sh['n_episodes']} demonstrated episodes reaches the goal from "
+            + ", ".join(
+                f"{m['planned_success_rate_from_demonstrated_starts']:.0%} ({method})"
+                for method, m in res.metrics.items()
+            )
+            + f" of them, the demonstrations in {sh['demonstrator_success_rate']:.0%}.",
+            "",
+        ]
         lines += [
             "Seconds: each method's fit and judging, wall clock"
             + (
