@@ -4,6 +4,9 @@ prior, decision events and the grid model's basis action values."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+from typing import Any
+
 import numpy as np
 import pytest
 import scipy.special
@@ -212,6 +215,59 @@ def test_fixed_lag_and_prior_skip_cross_validation(human_play: Demonstrations) -
     assert all(h["cv_score"] is None for h in est.history_)
 
 
+def test_a_fit_whose_candidates_reach_the_goal_is_what_it_was(
+    human_play: Demonstrations,
+) -> None:
+    """goal="prefer" tries the next cross-validated candidate only when the best one's planned
+    policy does not reach the goal from the demonstrated starts: here it does, and the fit is
+    goal="ignore"'s."""
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    prefer = GridLikelihoodIRL(n_iterations=2).fit(human_play, model, feats)
+    ignore = GridLikelihoodIRL(n_iterations=2, goal="ignore").fit(human_play, model, feats)
+    assert prefer.demonstrated_goal_share_ > 0.5  # 15 of the 16 episodes
+    assert all(h["candidates_tried"] == 1 and h["goal_share"] > 0.5 for h in prefer.history_)
+    assert all(np.isnan(h["goal_share"]) for h in ignore.history_)
+    assert np.array_equal(prefer.alpha_, ignore.alpha_) and prefer.lag_ == ignore.lag_
+
+
+@pytest.mark.parametrize("passes_after", [1, None])
+def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
+    human_play: Demonstrations, monkeypatch: pytest.MonkeyPatch, passes_after: int | None
+) -> None:
+    """The planned policy of the best-scored candidate is made to miss the goal: the next
+    candidate by held-out score is taken; when every candidate misses, the best-scored one."""
+    from irlkit.envs.base import EpisodeStats
+    from irlkit.irl import likelihood
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    lags = (0, 3, 6)
+    monkeypatch.setattr(likelihood, "LAG_GRID", lags)
+    ignore = GridLikelihoodIRL(n_iterations=1, goal="ignore").fit(human_play, model, feats)
+    calls: list[int] = []
+    real = likelihood.run_episodes
+
+    def fake(env_: Any, policy: Any, starts: Any, **kw: Any) -> EpisodeStats:
+        stats = real(env_, policy, starts, **kw)
+        calls.append(1)
+        if passes_after is None or len(calls) <= passes_after:
+            return replace(stats, success=np.zeros_like(stats.success))
+        return stats
+
+    monkeypatch.setattr(likelihood, "run_episodes", fake)
+    est = GridLikelihoodIRL(n_iterations=1).fit(human_play, model, feats)
+    (h,) = est.history_
+    if passes_after is None:
+        assert h["candidates_tried"] == len(lags) and h["goal_share"] == 0.0
+        assert est.lag_ == ignore.lag_ and np.array_equal(est.alpha_, ignore.alpha_)
+    else:
+        assert h["candidates_tried"] == 2 and h["goal_share"] > 0.5
+        assert est.lag_ != ignore.lag_
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -228,6 +284,7 @@ def test_fixed_lag_and_prior_skip_cross_validation(human_play: Demonstrations) -
         ({"lapse": 1.0}, "lapse"),
         ({"lapse": "cv"}, "lapse"),
         ({"first_key": "drop"}, "first_key"),
+        ({"goal": "require"}, "goal"),
     ],
 )
 def test_bad_settings_are_named(

@@ -57,7 +57,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from irlkit._arrays import FloatArray, IntArray
-from irlkit.envs.base import BatchedEnv, BatchedPolicy
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, run_episodes
 from irlkit.features import FeatureMap
 from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
 from irlkit.irl.profile import ProfileIntervals, profile_intervals
@@ -821,6 +821,9 @@ def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatA
 
 #: The reaction delays (in steps) ``lag="cv"`` chooses from.
 LAG_GRID = tuple(range(11))
+#: More than this share of episodes reaching the goal is "mostly" (:class:`GridLikelihoodIRL`'s
+#: ``goal="prefer"``; the same share as ``irlkit.experiments.demos.MOSTLY``).
+GOAL_SHARE = 0.5
 #: The demonstrated steps taken as choices.
 CHOICES = ("switches", "all")
 #: How :class:`GridLikelihoodIRL` takes each episode's first key.
@@ -947,6 +950,17 @@ class GridLikelihoodIRL:
     lowers EPIC on seed 0, loses the level of the reward on a demonstrator that never
     finishes: see the README.
 
+    **Reaching the goal** (``goal="prefer"``, the default). When the demonstrations mostly reach
+    the env's goal (more than :data:`GOAL_SHARE` of their episodes end by the env's own
+    termination), a candidate reward should too: each iteration takes the cross-validated
+    candidates (one ``(lag, l2)`` per lag) in the order of their held-out scores and keeps the
+    first whose planned policy, run from the demonstrated episodes' starts, reaches the goal
+    from more than that share of them (the best-scored candidate when none does), and the
+    reward returned is the iterate of the highest own likelihood among those that reach it
+    (among all when none does). Only the demonstrations and the env's termination are used,
+    never the task's reward. Where the best-scored candidate reaches the goal, as on every
+    MountainCar fit measured, the fit is ``goal="ignore"``'s: the held-out score alone.
+
     Args:
         gamma: discount of the planner and of the values.
         l2: prior precision on the total log-likelihood, or ``"cv"`` (from :data:`L2_GRID`).
@@ -961,6 +975,7 @@ class GridLikelihoodIRL:
         gtol, max_iter: the Newton solver's tolerance and iteration limit.
         lapse: the lapse rate of the decisions, in ``[0, 1)`` (default 0: none), or ``"ml"``.
         first_key: ``"choice"``, ``"free"`` or ``"lapse"`` (above).
+        goal: ``"prefer"`` or ``"ignore"`` (above).
 
     Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
     ``history_``), ``history_`` (per iteration: ``alpha``, ``l2``, ``lag``, ``cv_score``,
@@ -968,7 +983,9 @@ class GridLikelihoodIRL:
     log-likelihood and the share of decisions whose action is the likeliest, under the
     iterate's own ``Q*``), ``converged``, ``policy_changed`` (share of nodes whose planned action
     changed), ``lapse`` (the rates: of the key changes, then of the first keys with
-    ``first_key="lapse"``)); ``converged_`` (True exactly when the selected logit fit converged
+    ``first_key="lapse"``), ``goal_share`` (the share of the demonstrated starts from which
+    the iterate's planned policy reaches the goal; NaN when not checked), ``candidates_tried``);
+    ``demonstrated_goal_share_``, ``converged_`` (True exactly when the selected logit fit converged
     and ``alpha`` settled), ``settled_``, ``l2_``, ``lag_``, ``lapse_`` (the decisions' lapse
     rate), ``first_key_lapse_`` (the first keys', or None), ``mean_log_likelihood_``,
     ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
@@ -987,8 +1004,11 @@ class GridLikelihoodIRL:
     max_iter: int = 100
     lapse: float | str = 0.0
     first_key: str = "choice"
+    goal: str = "prefer"
 
     def _check(self) -> None:
+        if self.goal not in ("prefer", "ignore"):
+            raise ValueError(f"goal must be 'prefer' or 'ignore'; got {self.goal!r}")
         if isinstance(self.l2, str):
             if self.l2 != "cv":
                 raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
@@ -1055,6 +1075,20 @@ class GridLikelihoodIRL:
                 "episodes; give l2 and lag values"
             )
 
+        env = model.env
+        starts = np.stack(
+            [env.obs_to_state(np.asarray(t.observations[0], dtype=np.float64)[None])[0]
+             for t in demos.trajectories if len(t) > 0]
+        )  # fmt: skip
+        self.demonstrated_goal_share_ = float(np.mean([t.terminated for t in demos.trajectories]))
+        check_goal = self.goal == "prefer" and self.demonstrated_goal_share_ > GOAL_SHARE
+
+        def reaches(policy: Any) -> float:  # the share of the demonstrated starts that do
+            if not check_goal:
+                return float("nan")
+            stats = run_episodes(env, policy, starts, rng=np.random.default_rng(0))
+            return float(stats.success_rate)
+
         last_values: list[FloatArray] = []  # warm start of the iterative solver
 
         def logit_features(policy: FloatArray) -> dict[int, FloatArray]:
@@ -1087,7 +1121,7 @@ class GridLikelihoodIRL:
                     score_last(xs)
                     if settled:
                         break
-                best: tuple[float, float, int] | None = None  # (cv score, l2, lag)
+                found: list[tuple[float, float, int]] = []  # (cv score, l2, lag)
                 for lag in lags:
                     if isinstance(self.l2, str) or len(lags) > 1:
                         grid_l2 = L2_GRID if isinstance(self.l2, str) else (float(self.l2),)
@@ -1099,15 +1133,26 @@ class GridLikelihoodIRL:
                         score = max(scores)
                     else:
                         l2c, score = float(self.l2), float("nan")
-                    if best is None or score > best[0]:
-                        best = (score, l2c, lag)
-                assert best is not None
-                cv_score, l2, lag = best
-                fit = fit_lapse_logit(
-                    xs[lag], a, l2=l2, prior=P, lapse=lapse, kinds=kinds, gtol=self.gtol,
-                    max_iter=self.max_iter, mask=mask,
-                )  # fmt: skip
-                planned = plan(model, LinearReward(features, fit.alpha), gamma=self.gamma)
+                    found.append((score, l2c, lag))
+                # the best held-out score first (ties to the smaller lag, as listed)
+                order = sorted(range(len(found)), key=lambda i: -found[i][0])
+                tried = 0
+                first: tuple[Any, ...] | None = None
+                for i in order:
+                    cv_score, l2, lag = found[i]
+                    fit = fit_lapse_logit(
+                        xs[lag], a, l2=l2, prior=P, lapse=lapse, kinds=kinds, gtol=self.gtol,
+                        max_iter=self.max_iter, mask=mask,
+                    )  # fmt: skip
+                    planned = plan(model, LinearReward(features, fit.alpha), gamma=self.gamma)
+                    reach = reaches(planned.policy)
+                    tried += 1
+                    if first is None:
+                        first = (cv_score, l2, lag, fit, planned, reach)
+                    if not check_goal or reach > GOAL_SHARE:
+                        break
+                else:  # no candidate explains the demonstrated successes: the best score's
+                    cv_score, l2, lag, fit, planned, reach = first  # type: ignore[misc]
                 greedy = np.argmax(planned.q, axis=0).astype(np.int64)
                 prev = None if node_policy.ndim == 2 else node_policy
                 self.history_.append(
@@ -1125,6 +1170,8 @@ class GridLikelihoodIRL:
                         "policy_changed": 1.0 if prev is None else float(np.mean(greedy != prev)),
                         "own_log_likelihood": None,
                         "own_accuracy": None,
+                        "goal_share": reach,
+                        "candidates_tried": tried,
                     }
                 )
                 if len(self.history_) > 1:
@@ -1137,7 +1184,12 @@ class GridLikelihoodIRL:
                 score_last(logit_features(node_policy))
         finally:
             bar.close()
-        self.selected_ = int(np.argmax([h["own_log_likelihood"] for h in self.history_]))
+        own = np.array([h["own_log_likelihood"] for h in self.history_], dtype=np.float64)
+        if check_goal:  # the iterates that explain the demonstrated successes, when any do
+            ok = np.array([h["goal_share"] > GOAL_SHARE for h in self.history_])
+            if ok.any():
+                own = np.where(ok, own, -np.inf)
+        self.selected_ = int(np.argmax(own))
         h = self.history_[self.selected_]
         self.alpha_ = np.asarray(h["alpha"], dtype=np.float64)
         self.reward_ = LinearReward(features, self.alpha_)
