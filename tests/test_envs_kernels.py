@@ -434,40 +434,6 @@ def test_slice_bounds_cover_the_batch_in_order_in_shrinking_slices(
             slice_bounds(100_000, 2048, bad)  # type: ignore[arg-type]
 
 
-def test_a_call_waits_for_its_slices_not_for_late_pool_threads(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    """A pool thread that the system has not run yet (its task started, no slice taken) does not
-    hold the call back: the caller takes every slice and returns."""
-    import threading
-    from concurrent.futures import Future
-
-    from irlkit.envs import _threads
-
-    class NeverScheduled:
-        def submit(self, fn: object) -> Future[None]:
-            future: Future[None] = Future()
-            future.set_running_or_notify_cancel()  # running, and never finishing
-            return future
-
-    monkeypatch.setattr(_threads, "_get_pool", lambda workers: NeverScheduled())
-    seen: list[tuple[int, int]] = []
-
-    def kernel(lo: int, hi: int) -> int:
-        seen.append((lo, hi))
-        return 1 if lo == 20 else -1
-
-    bounds = [(0, 10), (10, 20), (20, 30), (30, 40)]
-    out: list[int] = []
-    caller = threading.Thread(
-        target=lambda: out.append(_threads.run_row_slices(kernel, bounds, 3)), daemon=True
-    )
-    caller.start()
-    caller.join(timeout=30)
-    assert not caller.is_alive() and out == [21]
-    assert seen == bounds
-
-
 def test_keep_freed_memory_sets_the_malloc_thresholds_once_unless_disabled(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -5,9 +5,8 @@ The compiled steps (:func:`irlkit.envs.mountaincar.mountaincar_step_kernel`,
 own, so a batch can be cut into contiguous slices that run at the same time and write disjoint
 parts of the same output arrays; every row's result is the same bits whatever the split. Each
 thread takes the next slice not yet taken, inside the compiled code (an atomic counter:
-:func:`run_counted_slices`), so that it takes the GIL once per step rather than once per slice
-(:func:`run_row_slices` is the same scheduling for a Python ``kernel(lo, hi)``). Slices shrink
-along the batch (guided scheduling,
+:func:`run_counted_slices`), so that it takes the GIL once per step rather than once per slice.
+Slices shrink along the batch (guided scheduling,
 :func:`slice_bounds`): large ones first, few and cheap to hand out, then smaller and smaller
 ones, so that the threads finish close together even when one of them runs slower or starts
 late. On a two-vCPU KVM guest, a pool thread ran the same rows about 35% slower than the caller
@@ -39,7 +38,6 @@ leaves ``malloc`` alone, as do glibc's own settings of either threshold in the e
 from __future__ import annotations
 
 import ctypes
-import itertools
 import os
 import threading
 from collections.abc import Callable
@@ -57,7 +55,6 @@ __all__ = [
     "finish_slice",
     "keep_freed_memory",
     "run_counted_slices",
-    "run_row_slices",
     "slice_bounds",
     "take_slice",
 ]
@@ -173,53 +170,6 @@ def slice_bounds(n_rows: int, min_rows: int, threads: int | None = None) -> list
         bounds.append((lo, lo + size))
         lo += size
     return bounds
-
-
-def run_row_slices(
-    kernel: Callable[[int, int], int], bounds: list[tuple[int, int]], threads: int | None = None
-) -> int:
-    """Run ``kernel(lo, hi)`` for every slice of ``bounds`` in ``threads`` threads (default
-    :func:`irlkit._compiled.thread_count`: this one and the rest from the pool), each taking the
-    next slice not yet taken, and return once every slice has finished.
-
-    ``kernel`` returns -1, or the index within its slice of the first row it refused. Returns
-    -1, or the batch index of the first refused row (slices are in order, so that is the one of
-    the first slice that refused). An exception from any slice is raised after every slice has
-    finished, so no thread writes to the outputs once this returns. The wait is for the slices,
-    not for the pool's threads: one that the system wakes late finds no slice left and does
-    nothing, and a call does not wait for it.
-    """
-    n = len(bounds)
-    results = [-1] * n
-    errors: list[BaseException] = []
-    taken = itertools.count()  # next() of a count is atomic under the GIL
-    finished = itertools.count(1)
-    all_finished = threading.Event()
-
-    def work() -> None:
-        while (k := next(taken)) < n:
-            try:
-                results[k] = kernel(*bounds[k])
-            except BaseException as e:  # raised by the caller, once every slice is done
-                errors.append(e)
-            if next(finished) == n:
-                all_finished.set()
-
-    helpers = min(thread_count() if threads is None else threads, n) - 1
-    futures: list[Future[None]] = []
-    if helpers > 0:
-        pool = _get_pool(helpers)
-        futures = [pool.submit(work) for _ in range(helpers)]
-    work()
-    all_finished.wait()
-    for f in futures:
-        f.cancel()  # still queued (behind other callers' slices): nothing left for it
-    if errors:
-        raise errors[0]
-    for (lo, _), bad in zip(bounds, results, strict=True):
-        if bad >= 0:
-            return lo + bad
-    return -1
 
 
 # Slices taken inside the compiled code (run_counted_slices). A compiled ``kernel(table,
