@@ -75,10 +75,6 @@ DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 #: take the fit past ten minutes; 15^4 nodes cut that about fourfold.
 MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
 
-#: "Mostly": the share of episodes above which the demonstrations, or a planned policy, are said
-#: to reach the goal (:func:`explains_demonstrated_success`).
-MOSTLY = 0.5
-
 
 def explains_demonstrated_success(demonstrated: float, planned: float) -> bool | None:
     """Whether a recovered reward is consistent with how often the demonstrations reach the goal.
@@ -86,16 +82,19 @@ def explains_demonstrated_success(demonstrated: float, planned: float) -> bool |
     ``demonstrated``: the share of the demonstrated episodes that reach the env's goal (its own
     termination); ``planned``: the share of the episodes of the reward's planned policy, from the
     demonstrated episodes' starts, that do. False when the demonstrations mostly reach the goal
-    (more than :data:`MOSTLY` of them) and the planned policy mostly does not (at most
-    :data:`MOSTLY`): the reward does not explain the demonstrated play. None when the
-    demonstrations mostly do not reach the goal (there is no success to explain); True otherwise.
+    (more than :data:`irlkit.irl.likelihood.GOAL_SHARE` of them, the share mlirl's
+    ``goal="prefer"`` uses) and the planned policy mostly does not (at most that share): the
+    reward does not explain the demonstrated play. None when the demonstrations mostly do not
+    reach the goal (there is no success to explain); True otherwise.
     """
     for name, v in (("demonstrated", demonstrated), ("planned", planned)):
         if not 0.0 <= v <= 1.0:
             raise ValueError(f"{name} must be a share in [0, 1]; got {v}")
-    if demonstrated <= MOSTLY:
+    from irlkit.irl.likelihood import GOAL_SHARE
+
+    if demonstrated <= GOAL_SHARE:
         return None
-    return planned > MOSTLY
+    return planned > GOAL_SHARE
 
 
 def consistency_warnings(metrics: dict[str, dict[str, Any]]) -> list[str]:

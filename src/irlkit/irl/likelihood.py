@@ -822,7 +822,7 @@ def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatA
 #: The reaction delays (in steps) ``lag="cv"`` chooses from.
 LAG_GRID = tuple(range(11))
 #: More than this share of episodes reaching the goal is "mostly" (:class:`GridLikelihoodIRL`'s
-#: ``goal="prefer"``; the same share as ``irlkit.experiments.demos.MOSTLY``).
+#: ``goal="prefer"``, and of ``irlkit.experiments.demos.explains_demonstrated_success``).
 GOAL_SHARE = 0.5
 #: The demonstrated steps taken as choices.
 CHOICES = ("switches", "all")
