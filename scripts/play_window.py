@@ -642,13 +642,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.analyse:
         from irlkit.data import load_demonstrations
 
-        print(json.dumps(recording_report(args.task, load_demonstrations(args.out)), indent=1))
+        try:
+            demos = load_demonstrations(args.out)
+        except (OSError, ValueError) as e:  # DatasetError is a ValueError
+            p.error(f"--out: {e}")
+        print(json.dumps(recording_report(args.task, demos), indent=1))
         return 0
+    if args.episodes < 1:
+        p.error(f"--episodes must be >= 1; got {args.episodes}")
+    if args.delay < 0:
+        p.error(f"--delay must be >= 0 frames; got {args.delay}")
     for tool in ("xdotool", "Xvfb"):
         if shutil.which(tool) is None:
-            sys.exit(f"{tool} not found: apt-get install -y xvfb xdotool")
+            p.error(f"{tool} not found: apt-get install -y xvfb xdotool")
     if args.out.exists():
-        sys.exit(f"{args.out} exists; the recorder would refuse it (choose another --out)")
+        p.error(f"--out {args.out} exists; the recorder would refuse it (choose another)")
     logfile = args.out.with_suffix(".log")
     display = os.environ.get("DISPLAY", "")
     xvfb = None
@@ -681,8 +689,10 @@ def main(argv: list[str] | None = None) -> int:
     seconds = time.perf_counter() - t_start
     print(logfile.read_text(), end="")
     report = summarise(args.task, args.out, log, FPS[args.task], seconds, args.delay)
+    from irlkit._io import atomic_write_text
+
     path = args.out.with_suffix(".play.json")
-    path.write_text(json.dumps(report, indent=1) + "\n")
+    atomic_write_text(path, json.dumps(report, indent=1) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "lengths"}, indent=1))
     print(f"report: {path}")
     return 0 if report.get("saved", True) else 1

@@ -222,3 +222,23 @@ def test_a_delayed_player_reacts_that_many_steps_late(tmp_path: Path) -> None:
     assert len(delays) >= 5 and np.median(delays) == 2
     with pytest.raises(ValueError, match="delay"):
         pw.ScreenPlayer("acrobot", -1)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--delay", "-1"], "--delay must be >= 0 frames; got -1"),
+        (["--episodes", "0"], "--episodes must be >= 1; got 0"),
+        (["--analyse"], "--out: "),
+    ],
+)
+def test_bad_arguments_exit_2_with_a_line_naming_the_flag(
+    args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Bad arguments stop the player before any display, recorder or file is made."""
+    out = tmp_path / "missing.npz"
+    with pytest.raises(SystemExit) as exc:
+        pw.main(["mountaincar", "--out", str(out), *args])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
