@@ -225,3 +225,16 @@ def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
     assert set(seen) == {"COLAMD"}
     a, b = est.reward_.alpha, plain.reward_.alpha
     assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * float(np.abs(b).max()))
+
+
+def test_demonstrated_starts_are_the_first_states_of_the_episodes() -> None:
+    from irlkit.irl.demo_methods import demonstrated_starts
+
+    env = make("acrobot")
+    trajs, meta = human_trajectories(env, 3, seed=2)
+    demos = Demonstrations(trajs, env_id=env.gym_id, metadata=meta)
+    starts = demonstrated_starts(demos, env)
+    expected = [env.obs_to_state(np.asarray(t.observations[:1]))[0] for t in trajs]
+    assert starts.shape == (3, 4) and np.array_equal(starts, np.stack(expected))
+    with pytest.raises(ValueError, match="hold no step"):
+        demonstrated_starts([], env)

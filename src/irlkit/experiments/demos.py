@@ -254,6 +254,7 @@ def run_demos(
     from irlkit.envs import make
     from irlkit.evaluation import centred_random_rewards
     from irlkit.experiments._sampled import Stages, epic_true, true_state_reward
+    from irlkit.irl.demo_methods import demonstrated_starts
     from irlkit.planning import PlanCache
 
     check_free(out)
@@ -272,7 +273,7 @@ def run_demos(
         model = _model(env, cfg.planner_grid)
     plans = PlanCache(model, gamma=cfg.gamma)
     starts = env.reset(rng, cfg.n_eval)
-    demo_starts = _demonstrated_starts(demos, env)
+    demo_starts = demonstrated_starts(demos, env)
     box = rng.uniform(env.state_low, env.state_high, size=(8192, env.state_dim))
     box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
     randoms = centred_random_rewards(features, cfg.n_random, rng, box)
@@ -568,14 +569,6 @@ def _fit(
         optimizer_message=est2.message_,
     )
     return est2.reward_
-
-
-def _demonstrated_starts(demos: Any, env: BatchedEnv) -> FloatArray:
-    """The first state of every demonstrated episode that has a step (internal states)."""
-    first = [np.asarray(t.observations[0], dtype=np.float64) for t in demos if len(t) > 0]
-    if not first:
-        raise ValueError("the demonstrations hold no step")
-    return np.asarray(env.obs_to_state(np.stack(first)), dtype=np.float64)
 
 
 def _judge(

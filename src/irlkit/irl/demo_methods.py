@@ -18,7 +18,13 @@ from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
 #: faster.
 LU_ORDERING = {4: "MMD_AT_PLUS_A"}
 
-__all__ = ["DemoPairs", "check_demonstrations", "clone_expert", "demonstrated_pairs"]
+__all__ = [
+    "DemoPairs",
+    "check_demonstrations",
+    "clone_expert",
+    "demonstrated_pairs",
+    "demonstrated_starts",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,6 +58,15 @@ def check_demonstrations(demos: Any, env: BatchedEnv) -> Any:
     if demos.env_id is not None and env.gym_id is not None and demos.env_id != env.gym_id:
         raise ValueError(f"the demonstrations are of {demos.env_id}, not {env.gym_id}")
     return demos
+
+
+def demonstrated_starts(demos: Any, env: BatchedEnv) -> FloatArray:
+    """``(E, n)``: the first state of every demonstrated episode that has a step (internal
+    states); ValueError when none has one."""
+    first = [np.asarray(t.observations[0], dtype=np.float64) for t in demos if len(t) > 0]
+    if not first:
+        raise ValueError("the demonstrations hold no step")
+    return np.asarray(env.obs_to_state(np.stack(first)), dtype=np.float64)
 
 
 def demonstrated_pairs(demos: Any, env: BatchedEnv) -> DemoPairs:

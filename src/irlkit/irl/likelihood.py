@@ -59,7 +59,12 @@ from numpy.typing import NDArray
 from irlkit._arrays import FloatArray, IntArray
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, run_episodes
 from irlkit.features import FeatureMap
-from irlkit.irl.demo_methods import DemoPairs, clone_expert, demonstrated_pairs
+from irlkit.irl.demo_methods import (
+    DemoPairs,
+    clone_expert,
+    demonstrated_pairs,
+    demonstrated_starts,
+)
 from irlkit.irl.profile import ProfileIntervals, profile_intervals
 from irlkit.rewards import LinearReward
 
@@ -1076,10 +1081,7 @@ class GridLikelihoodIRL:
             )
 
         env = model.env
-        starts = np.stack(
-            [env.obs_to_state(np.asarray(t.observations[0], dtype=np.float64)[None])[0]
-             for t in demos.trajectories if len(t) > 0]
-        )  # fmt: skip
+        starts = demonstrated_starts(demos.trajectories, env)
         self.demonstrated_goal_share_ = float(np.mean([t.terminated for t in demos.trajectories]))
         check_goal = self.goal == "prefer" and self.demonstrated_goal_share_ > GOAL_SHARE
 
