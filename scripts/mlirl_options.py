@@ -11,6 +11,7 @@ seed (progress goes to standard error).
 
     python scripts/mlirl_options.py --seeds 0 1 2                      # the default, ~15 s a seed
     python scripts/mlirl_options.py --seeds 0 1 2 --lapse ml           # lapse rate estimated
+    python scripts/mlirl_options.py --seeds 0 1 2 --first-key choice   # no key bias (old default)
     python scripts/mlirl_options.py --seeds 0 1 2 --first-key free     # first keys left out
     python scripts/mlirl_options.py --seeds 0 1 2 --slip 0             # no slips in the play
 """
@@ -32,6 +33,7 @@ from irlkit.experiments._sampled import epic_true, true_state_reward
 from irlkit.experiments.demos import _features, _model, _split
 from irlkit.experts import HUMAN_DEFAULTS, human_trajectories
 from irlkit.irl import GridLikelihoodIRL
+from irlkit.irl.likelihood import FIRST_KEYS
 from irlkit.planning import plan
 
 
@@ -40,7 +42,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--lapse", default="0", help="a rate in [0, 1) or 'ml' (default 0)")
-    ap.add_argument("--first-key", default="choice", choices=["choice", "free", "lapse"])
+    ap.add_argument("--first-key", default="bias", choices=list(FIRST_KEYS))
     ap.add_argument("--slip", type=float, default=None, help="the demonstrator's slip rate")
     args = ap.parse_args()
     lapse: float | str = "ml" if args.lapse == "ml" else float(args.lapse)
@@ -80,6 +82,7 @@ def main() -> None:
             "lag": est.lag_,
             "lapse": est.lapse_,
             "first_key_lapse": est.first_key_lapse_,
+            "key_bias": None if est.key_bias_ is None else est.key_bias_.tolist(),
             "selected_iteration": est.selected_ + 1,
             "iterations": est.n_iter_,
             "decisions": len(est.events_),

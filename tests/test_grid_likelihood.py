@@ -478,8 +478,11 @@ def test_lapse_and_first_key_options_of_the_estimator(human_play: Demonstrations
     model = GridModel.build(env, (30, 30))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     kw = {"l2": 100.0, "lag": 4, "n_iterations": 2}
-    base = GridLikelihoodIRL(**kw).fit(human_play, model, feats)  # type: ignore[arg-type]
-    assert base.lapse_ == 0.0 and base.first_key_lapse_ is None
+    base = GridLikelihoodIRL(first_key="choice", **kw).fit(  # type: ignore[arg-type]
+        human_play, model, feats
+    )
+    assert base.lapse_ == 0.0 and base.first_key_lapse_ is None and base.key_bias_ is None
+    assert all(h["key_bias"] is None for h in base.history_)
     zero = GridLikelihoodIRL(lapse=0.0, first_key="choice", **kw).fit(  # type: ignore[arg-type]
         human_play, model, feats
     )
@@ -497,3 +500,29 @@ def test_lapse_and_first_key_options_of_the_estimator(human_play: Demonstrations
     )
     assert own.lapse_ == 0.0 and own.first_key_lapse_ is not None
     assert 0.0 <= own.first_key_lapse_ <= 1.0
+
+
+def test_first_key_biases_take_the_key_every_episode_starts_with(
+    human_play: Demonstrations,
+) -> None:
+    """The human-like player starts every episode at rest and pushes right (a slip aside): with
+    first_key="bias" (the default) a key bias for "right" on the first decisions explains that,
+    outside the reward, over the same decisions."""
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
+    first = [int(t.actions[0]) for t in human_play.trajectories]
+    assert first.count(2) >= len(first) - 2  # the habit the bias is for
+    kw = {"l2": 100.0, "lag": 4, "n_iterations": 2}
+    est = GridLikelihoodIRL(**kw).fit(human_play, model, feats)  # type: ignore[arg-type]
+    choice = GridLikelihoodIRL(first_key="choice", **kw).fit(  # type: ignore[arg-type]
+        human_play, model, feats
+    )
+    assert est.first_key == "bias"
+    assert est.key_bias_ is not None and est.key_bias_.shape == (3,)
+    assert est.key_bias_[2] > est.key_bias_[0] + 1.0 and est.key_bias_[2] > est.key_bias_[1] + 1.0
+    assert all(len(h["key_bias"]) == 3 and len(h["alpha"]) == 9 for h in est.history_)
+    assert est.alpha_.shape == (feats.n_features,)
+    assert np.array_equal(est.events_.step, choice.events_.step)
+    x = np.random.default_rng(0).uniform(env.state_low, env.state_high, (200, 2))
+    assert np.allclose(est.reward_(x), LinearReward(feats, est.alpha_)(x))

@@ -547,6 +547,8 @@ def _fit(
             l2=ml.l2_,
             lag=ml.lag_,
             n_decisions=len(ml.events_),
+            first_key=ml.first_key,
+            key_bias=None if ml.key_bias_ is None else ml.key_bias_.tolist(),
             mlirl_grid=n,
             choice_accuracy=ml.accuracy_,
             mean_log_likelihood=ml.mean_log_likelihood_,

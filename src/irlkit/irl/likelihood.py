@@ -73,6 +73,7 @@ BoolArray = NDArray[np.bool_]
 __all__ = [
     "CHOICES",
     "FIRST_KEYS",
+    "KEY_BIAS_PRIOR",
     "L2_GRID",
     "LAG_GRID",
     "LAPSE_START",
@@ -832,7 +833,12 @@ GOAL_SHARE = 0.5
 #: The demonstrated steps taken as choices.
 CHOICES = ("switches", "all")
 #: How :class:`GridLikelihoodIRL` takes each episode's first key.
-FIRST_KEYS = ("free", "choice", "lapse")
+FIRST_KEYS = ("free", "choice", "lapse", "bias")
+#: ``first_key="bias"``: the prior precision of the first keys' key biases relative to ``l2``,
+#: the same factor as the reward's level gets (:func:`level_free_prior`'s ``level``): the biases
+#: are as nearly free as the level, held back only enough to stay finite when every episode
+#: starts with the same key.
+KEY_BIAS_PRIOR = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -947,13 +953,21 @@ class GridLikelihoodIRL:
     probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
     choice (:func:`fit_lapse_logit`); ``"ml"`` estimates the rate with ``alpha`` in every fit
     (each cross-validation fold its own). ``first_key``: each episode's first key is a choice
-    like the changes (``"choice"``, default), is left out of the likelihood (``"free"``: a
-    nuisance with a distribution of its own, the key an episode is started with, which in
-    ``irlkit record`` is the key that starts play), or a choice with a lapse rate of its own,
-    estimated (``"lapse"``). Measured on 20 human-like MountainCar episodes (seeds 0, 1, 2) the
-    estimated lapse rate is 0 (the Boltzmann choice absorbs the slips), and ``"free"``, which
-    lowers EPIC on seed 0, loses the level of the reward on a demonstrator that never
-    finishes: see the README.
+    like the changes with a preference of its own for each key (``"bias"``, the default: one
+    more logit coefficient per key, on the first decisions only, outside the reward: the
+    alternative-specific constants of discrete choice (McFadden 1974); a person starts every
+    episode with the key they always start with, and in ``irlkit record`` that key also starts
+    play, so it need not be the reward's doing), a choice like the changes with no such
+    preference (``"choice"``, the default before: the reward must then explain the first keys),
+    is left out of the likelihood (``"free"``), or a choice with a lapse rate of its own,
+    estimated (``"lapse"``). The key biases are held back by :data:`KEY_BIAS_PRIOR` times
+    ``l2``, as nearly free as the reward's level; they change Q* nowhere, only the likelihood
+    of the first keys (``key_bias_``). Measured on 20 human-like MountainCar episodes (seeds 0,
+    1, 2) the estimated lapse rate is 0 (the Boltzmann choice absorbs the slips); ``"choice"``
+    explains the first keys, always "push right" from a start at rest, by a reward that varies
+    with the position; ``"free"`` loses the level of the reward on a demonstrator that never
+    finishes, which ``"bias"`` keeps (the first keys still carry Q* through their
+    differences): see the README.
 
     **Reaching the goal** (``goal="prefer"``, the default). When the demonstrations mostly reach
     the env's goal (more than :data:`GOAL_SHARE` of their episodes end by the env's own
@@ -979,7 +993,7 @@ class GridLikelihoodIRL:
         alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
         gtol, max_iter: the Newton solver's tolerance and iteration limit.
         lapse: the lapse rate of the decisions, in ``[0, 1)`` (default 0: none), or ``"ml"``.
-        first_key: ``"choice"``, ``"free"`` or ``"lapse"`` (above).
+        first_key: ``"bias"``, ``"choice"``, ``"free"`` or ``"lapse"`` (above).
         goal: ``"prefer"`` or ``"ignore"`` (above).
 
     Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
@@ -987,12 +1001,14 @@ class GridLikelihoodIRL:
     ``fit_log_likelihood``, ``own_log_likelihood`` and ``own_accuracy`` (the mean
     log-likelihood and the share of decisions whose action is the likeliest, under the
     iterate's own ``Q*``), ``converged``, ``policy_changed`` (share of nodes whose planned action
-    changed), ``lapse`` (the rates: of the key changes, then of the first keys with
+    changed), ``key_bias`` (the first keys' key biases, or None), ``lapse`` (the rates: of the
+    key changes, then of the first keys with
     ``first_key="lapse"``), ``goal_share`` (the share of the demonstrated starts from which
     the iterate's planned policy reaches the goal; NaN when not checked), ``candidates_tried``);
     ``demonstrated_goal_share_``, ``converged_`` (True exactly when the selected logit fit converged
     and ``alpha`` settled), ``settled_``, ``l2_``, ``lag_``, ``lapse_`` (the decisions' lapse
-    rate), ``first_key_lapse_`` (the first keys', or None), ``mean_log_likelihood_``,
+    rate), ``first_key_lapse_`` (the first keys', or None), ``key_bias_`` (``(A,)`` the first
+    keys' key biases with ``first_key="bias"``, else None), ``mean_log_likelihood_``,
     ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
     """
 
@@ -1008,7 +1024,7 @@ class GridLikelihoodIRL:
     gtol: float = 1e-8
     max_iter: int = 100
     lapse: float | str = 0.0
-    first_key: str = "choice"
+    first_key: str = "bias"
     goal: str = "prefer"
 
     def _check(self) -> None:
@@ -1067,11 +1083,22 @@ class GridLikelihoodIRL:
         if model.terminal_nodes is not None:
             live = live[~np.asarray(model.terminal_nodes, dtype=bool)]
         P = level_free_prior(features, live) if self.prior == "level-free" else None
+        d = int(features.n_features)
+        # first_key="bias": the first keys' logit gets one column per key, 1 for that key on an
+        # episode's first decision (0 elsewhere): a preference for the key an episode is started
+        # with that the reward does not have to explain (alternative-specific constants)
+        first_rows = np.r_[True, events.episode[1:] != events.episode[:-1]]
+        n_bias = A if self.first_key == "bias" else 0
+        if n_bias:
+            base = np.eye(d) if P is None else P
+            P = np.zeros((d + n_bias, d + n_bias))
+            P[:d, :d] = base
+            P[d:, d:] = KEY_BIAS_PRIOR * np.eye(n_bias)
         change_lapse = None if isinstance(self.lapse, str) else float(self.lapse)
         kinds: IntArray | None = None
         lapse: Any = change_lapse
         if self.first_key == "lapse":  # kind 1: the first keys, with a rate of their own
-            kinds = np.r_[True, events.episode[1:] != events.episode[:-1]].astype(np.int64)
+            kinds = first_rows.astype(np.int64)
             lapse = [change_lapse, None]
         cv = isinstance(self.l2, str) or len(lags) > 1
         if cv and np.unique(events.episode).size < 2:
@@ -1103,13 +1130,17 @@ class GridLikelihoodIRL:
             out = {}
             for lag in lags:
                 x = interpolate_basis_q(grid, qb, events.states_at(pairs, lag))
+                if n_bias:
+                    keys = np.zeros((x.shape[0], A, n_bias))
+                    keys[first_rows] = np.eye(A)
+                    x = np.concatenate([x, keys], axis=2)
                 out[lag] = x - x.mean(axis=1, keepdims=True)  # blind to per-state shifts
             return out
 
         def score_last(xs: dict[int, FloatArray]) -> None:  # xs are Q* of the last iterate
             h = self.history_[-1]
             h["own_log_likelihood"], h["own_accuracy"] = _mean_log_likelihood(
-                xs[h["lag"]], a, h["alpha"], mask, h["lapse"], kinds
+                xs[h["lag"]], a, _coefficients(h), mask, h["lapse"], kinds
             )
 
         node_policy: FloatArray = np.full((A, N), 1.0 / A)
@@ -1146,7 +1177,7 @@ class GridLikelihoodIRL:
                         xs[lag], a, l2=l2, prior=P, lapse=lapse, kinds=kinds, gtol=self.gtol,
                         max_iter=self.max_iter, mask=mask,
                     )  # fmt: skip
-                    planned = plan(model, LinearReward(features, fit.alpha), gamma=self.gamma)
+                    planned = plan(model, LinearReward(features, fit.alpha[:d]), gamma=self.gamma)
                     reach = reaches(planned.policy)
                     tried += 1
                     if first is None:
@@ -1160,7 +1191,8 @@ class GridLikelihoodIRL:
                 self.history_.append(
                     {
                         "iteration": it,
-                        "alpha": fit.alpha,
+                        "alpha": fit.alpha[:d],
+                        "key_bias": fit.alpha[d:].tolist() if n_bias else None,
                         "l2": l2,
                         "lag": lag,
                         "lapse": fit.lapse.tolist(),
@@ -1177,7 +1209,7 @@ class GridLikelihoodIRL:
                     }
                 )
                 if len(self.history_) > 1:
-                    last = np.asarray(self.history_[-2]["alpha"])
+                    last = _coefficients(self.history_[-2])
                     step = float(np.max(np.abs(fit.alpha - last)))
                     settled = step <= self.alpha_tol * max(1e-12, float(np.max(np.abs(last))))
                 node_policy = greedy
@@ -1199,6 +1231,7 @@ class GridLikelihoodIRL:
         self.lag_ = int(h["lag"])
         self.lapse_ = float(h["lapse"][0])
         self.first_key_lapse_ = float(h["lapse"][1]) if kinds is not None else None
+        self.key_bias_ = None if h["key_bias"] is None else np.asarray(h["key_bias"])
         self.settled_ = settled
         self.converged_ = bool(h["converged"] and settled)
         self.mean_log_likelihood_ = float(h["own_log_likelihood"])
@@ -1207,6 +1240,14 @@ class GridLikelihoodIRL:
         self.pairs_ = pairs
         self.events_ = events
         return self
+
+
+def _coefficients(h: dict[str, Any]) -> FloatArray:
+    """The logit's coefficients of one iteration's entry in ``history_``: ``alpha``, then the
+    first keys' key biases when there are any."""
+    alpha = np.asarray(h["alpha"], dtype=np.float64)
+    bias = h.get("key_bias")
+    return alpha if bias is None else np.r_[alpha, np.asarray(bias, dtype=np.float64)]
 
 
 def _mean_log_likelihood(
