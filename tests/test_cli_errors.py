@@ -50,6 +50,16 @@ def demos(tmp_path: Path) -> Path:
         (["run", "mountaincar-nr00", "--gamma", "1"], ["--gamma", "horizon"]),
         (["run", "acrobot", "--gamma", "-0.1"], ["--gamma must be in [0, 1)"]),
         (["clone", "nope.npz", "--out", "p"], ["nope.npz: no such npz file"]),
+        (["run", "mountaincar", "--mlirl-goal", "ignore"], ["--mlirl-goal needs --demos"]),
+        (["run", "acrobot", "--mlirl-first-key", "free"], ["--mlirl-first-key needs --demos"]),
+        (
+            ["run", "mountaincar", "--demos", "nope.npz", "--mlirl-first-key", "drop"],
+            ["--mlirl-first-key must be one of bias, choice, free, lapse; got 'drop'"],
+        ),
+        (
+            ["run", "acrobot", "--demos", "nope.npz", "--mlirl-goal", "require"],
+            ["--mlirl-goal must be one of prefer, ignore; got 'require'"],
+        ),
     ],
 )
 def test_bad_arguments_fail_up_front_with_one_line(

@@ -193,6 +193,28 @@ def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> No
     own = [h["own_log_likelihood"] for h in m["history"]]
     assert m["mean_log_likelihood"] == max(own)
     assert not m["converged"] or m["settled"]
+    assert m["first_key"] == "bias" and len(m["key_bias"]) == 3  # the default
+    assert all(h["goal_share"] > 0.5 for h in m["history"])  # goal="prefer" checked each
+
+
+def test_mlirl_options_reach_the_fit_and_the_config(mountaincar_demos: str, tmp_path: Path) -> None:
+    """``mlirl_first_key`` and ``mlirl_goal`` (``--mlirl-first-key``, ``--mlirl-goal``) are
+    the estimator's ``first_key`` and ``goal``, and the run folder's config repeats them."""
+    cfg = DemoRunConfig.quick(
+        env="mountaincar", demos=mountaincar_demos, method="mlirl",
+        mlirl_first_key="choice", mlirl_goal="ignore",
+    )  # fmt: skip
+    run_demos(cfg, tmp_path / "run")
+    m = json.loads((tmp_path / "run" / "mlirl" / "metrics.json").read_text())
+    assert m["first_key"] == "choice" and m["key_bias"] is None
+    # goal="ignore" never runs the planned policy from the demonstrated starts (NaN: null)
+    assert all(h["key_bias"] is None and h["goal_share"] is None for h in m["history"])
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["mlirl_first_key"] == "choice" and config["mlirl_goal"] == "ignore"
+    with pytest.raises(ValueError, match="mlirl_first_key"):
+        DemoRunConfig(env="mountaincar", demos=mountaincar_demos, mlirl_first_key="drop")
+    with pytest.raises(ValueError, match="mlirl_goal"):
+        DemoRunConfig(env="mountaincar", demos=mountaincar_demos, mlirl_goal="require")
 
 
 def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(

@@ -75,10 +75,24 @@ FORCE_HELP = (
     "Run even when the demonstrations never reach the goal or hold a single action "
     "(refused otherwise)."
 )
+MLIRL_FIRST_KEY_HELP = (
+    "With --demos: how mlirl counts each episode's first key: bias (default: a choice with a "
+    "key preference of its own, outside the reward), choice (the default before), free (left "
+    "out) or lapse (a lapse rate of its own)."
+)
+MLIRL_GOAL_HELP = (
+    "With --demos: prefer (default: among mlirl's cross-validated candidates, the best-scored "
+    "whose planned policy reaches the goal from the demonstrated starts) or ignore (the "
+    "held-out score alone, the rule before)."
+)
 DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "method": (str | None, typer.Option(None, help=METHOD_HELP)),
     "force": (bool, typer.Option(False, help=FORCE_HELP)),
+    "mlirl_first_key": (str | None, typer.Option(None, help=MLIRL_FIRST_KEY_HELP)),
+    "mlirl_goal": (str | None, typer.Option(None, help=MLIRL_GOAL_HELP)),
 }
+#: The demonstration run's options that are fields of DemoRunConfig, by flag.
+MLIRL_FLAGS = {"mlirl_first_key": "--mlirl-first-key", "mlirl_goal": "--mlirl-goal"}
 
 
 def _run_demos(
@@ -90,13 +104,23 @@ def _run_demos(
     seed: int | None,
     out: Path | None,
     overwrite: bool = False,
+    mlirl: dict[str, str] | None = None,
 ) -> None:
-    """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`)."""
+    """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`); ``mlirl``: the
+    given mlirl options (:data:`MLIRL_FLAGS`), by field."""
     from irlkit.data import load_demonstrations
     from irlkit.experiments import demos as exp
 
     if demos is None:
         raise typer.BadParameter("--method needs --demos", param_hint="--method")
+    from irlkit.irl.likelihood import FIRST_KEYS, GOALS
+
+    for name, value in (mlirl or {}).items():  # named before anything is read or written
+        allowed = FIRST_KEYS if name == "mlirl_first_key" else GOALS
+        if value not in allowed:
+            raise ValueError(
+                f"{MLIRL_FLAGS[name]} must be one of {', '.join(allowed)}; got {value!r}"
+            )
     target = out or default_run_dir(f"{env}-demos")
     check_out(target, overwrite=overwrite)  # before the demonstrations are read
     try:
@@ -114,6 +138,7 @@ def _run_demos(
             param_hint="--demos",
         )
     kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
+    kwargs.update(mlirl or {})
     if seed is not None:
         kwargs["seed"] = seed
     try:
@@ -137,7 +162,10 @@ def _demos_intercept(
     def intercept(
         extra: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
     ) -> bool:
+        mlirl = {k: extra[k] for k in MLIRL_FLAGS if extra.get(k) is not None}
         if given.get("demos") is None and extra["method"] is None:
+            if mlirl:
+                raise ValueError(f"{MLIRL_FLAGS[next(iter(mlirl))]} needs --demos")
             return False
         _run_demos(
             env,
@@ -148,6 +176,7 @@ def _demos_intercept(
             given.get("seed"),
             out,
             overwrite,
+            mlirl,
         )
         return True
 

@@ -133,6 +133,11 @@ class DemoRunConfig:
         trajectory_iterations: iterations of the trajectory LP.
         n_eval: start states of every re-optimised policy.
         n_random: centred random rewards in the control.
+        mlirl_first_key: how mlirl counts each episode's first key
+            (:class:`~irlkit.irl.GridLikelihoodIRL`'s ``first_key``: ``bias``, the default,
+            ``choice``, the default before, ``free`` or ``lapse``).
+        mlirl_goal: mlirl's ``goal``: ``prefer`` (default) or ``ignore`` (the held-out score
+            alone, the rule before).
         seed: seeds everything.
     """
 
@@ -148,6 +153,8 @@ class DemoRunConfig:
     trajectory_iterations: int = 10
     n_eval: int = 1000
     n_random: int = 5
+    mlirl_first_key: str = "bias"
+    mlirl_goal: str = "prefer"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -161,6 +168,17 @@ class DemoRunConfig:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.n_random < 0 or self.heldout_episodes < 0:
             raise ValueError("n_random and heldout_episodes must be >= 0")
+        from irlkit.irl.likelihood import FIRST_KEYS, GOALS
+
+        if self.mlirl_first_key not in FIRST_KEYS:
+            raise ValueError(
+                f"mlirl_first_key must be one of {', '.join(FIRST_KEYS)}; "
+                f"got {self.mlirl_first_key!r}"
+            )
+        if self.mlirl_goal not in GOALS:
+            raise ValueError(
+                f"mlirl_goal must be one of {', '.join(GOALS)}; got {self.mlirl_goal!r}"
+            )
 
     @classmethod
     def quick(cls, **overrides: Any) -> DemoRunConfig:
@@ -538,7 +556,9 @@ def _fit(
 
         n = min(cfg.planner_grid or 0, MLIRL_MAX_GRID.get(env.name, cfg.planner_grid or 0))
         ml_model = model if n == cfg.planner_grid else _model(env, n)
-        ml = GridLikelihoodIRL(gamma=cfg.gamma).fit(demos, ml_model, features)
+        ml = GridLikelihoodIRL(
+            gamma=cfg.gamma, first_key=cfg.mlirl_first_key, goal=cfg.mlirl_goal
+        ).fit(demos, ml_model, features)
         info.update(
             converged=ml.converged_,
             settled=ml.settled_,

@@ -73,6 +73,7 @@ BoolArray = NDArray[np.bool_]
 __all__ = [
     "CHOICES",
     "FIRST_KEYS",
+    "GOALS",
     "KEY_BIAS_PRIOR",
     "L2_GRID",
     "LAG_GRID",
@@ -833,7 +834,9 @@ GOAL_SHARE = 0.5
 #: The demonstrated steps taken as choices.
 CHOICES = ("switches", "all")
 #: How :class:`GridLikelihoodIRL` takes each episode's first key.
-FIRST_KEYS = ("free", "choice", "lapse", "bias")
+FIRST_KEYS = ("bias", "choice", "free", "lapse")
+#: How :class:`GridLikelihoodIRL` weighs reaching the goal (its ``goal``).
+GOALS = ("prefer", "ignore")
 #: ``first_key="bias"``: the prior precision of the first keys' key biases relative to ``l2``,
 #: the same factor as the reward's level gets (:func:`level_free_prior`'s ``level``): the biases
 #: are as nearly free as the level, held back only enough to stay finite when every episode
@@ -1028,8 +1031,8 @@ class GridLikelihoodIRL:
     goal: str = "prefer"
 
     def _check(self) -> None:
-        if self.goal not in ("prefer", "ignore"):
-            raise ValueError(f"goal must be 'prefer' or 'ignore'; got {self.goal!r}")
+        if self.goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}; got {self.goal!r}")
         if isinstance(self.l2, str):
             if self.l2 != "cv":
                 raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
