@@ -113,14 +113,18 @@ def _run_demos(
 
     if demos is None:
         raise typer.BadParameter("--method needs --demos", param_hint="--method")
-    from irlkit.irl.likelihood import FIRST_KEYS, GOALS
-
-    for name, value in (mlirl or {}).items():  # named before anything is read or written
-        allowed = FIRST_KEYS if name == "mlirl_first_key" else GOALS
-        if value not in allowed:
-            raise ValueError(
-                f"{MLIRL_FLAGS[name]} must be one of {', '.join(allowed)}; got {value!r}"
-            )
+    kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
+    kwargs.update(mlirl or {})
+    if seed is not None:
+        kwargs["seed"] = seed
+    try:  # the config checks its values before anything is read or written
+        config = exp.DemoRunConfig.quick(**kwargs) if quick else exp.DemoRunConfig(**kwargs)
+    except (TypeError, ValueError) as err:
+        text = str(err)
+        for name, flag in MLIRL_FLAGS.items():  # its message names the field: name the flag
+            if text.startswith(name):
+                raise ValueError(flag + text[len(name) :]) from None
+        raise typer.BadParameter(text) from None
     target = out or default_run_dir(f"{env}-demos")
     check_out(target, overwrite=overwrite)  # before the demonstrations are read
     try:
@@ -137,14 +141,6 @@ def _run_demos(
             "--force to run anyway)",
             param_hint="--demos",
         )
-    kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
-    kwargs.update(mlirl or {})
-    if seed is not None:
-        kwargs["seed"] = seed
-    try:
-        config = exp.DemoRunConfig.quick(**kwargs) if quick else exp.DemoRunConfig(**kwargs)
-    except (TypeError, ValueError) as err:
-        raise typer.BadParameter(str(err)) from None
     with replacing_dir(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
     console = Console()
