@@ -27,8 +27,13 @@ lint: $(STAMP_DEV)
 	$(BIN)/ruff format --check src tests benchmarks scripts
 	$(BIN)/mypy src
 
+# pytest's worker processes (pytest-xdist), one per core of the two-core machine the suite is
+# sized for; each test module stays in one worker (--dist loadscope), so its module fixtures are
+# built once. TEST_WORKERS=0 runs the suite in this process, one test after another.
+TEST_WORKERS ?= 2
+
 test: lint
-	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/pytest
+	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/pytest -n $(TEST_WORKERS) --dist loadscope
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .mypy_cache .ruff_cache
