@@ -383,8 +383,7 @@ class ScreenPlayer:
             return False
         if self._last is not None and same_picture(bgra, self._last):
             return False
-        if self.phase == "play" and self.frames > 0:
-            self.log.frame_intervals.append(now - self._last_new)
+        interval = now - self._last_new
         self._last, self._last_new = bgra, now
         game = rgb(bgra[PANEL:])
         if countdown_visible(game):
@@ -402,6 +401,10 @@ class ScreenPlayer:
             self.log.episodes_started += 1
             self.phase, self.frames = "play", 0
         elif self.phase == "play":
+            # between pictures of play only: the recorder holds an episode's last state on
+            # screen before the next countdown, which is not a slow frame
+            if self.frames > 0:
+                self.log.frame_intervals.append(interval)
             state = estimate(self.task, game)
             self.frames += 1
             if state is None or self._seen is None:

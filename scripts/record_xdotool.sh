@@ -11,6 +11,7 @@
 #   episode 1: Right pressed and held during the countdown and 1.5 s after it (must neither start
 #   the episode nor count), released; Left starts it (its first action must be 0), held 1 s;
 #   P, 2 s paused, P; Right held to the end (the pause must leave no run of no-ops);
+#   its last state stays on screen for 1 s (min(1 s, the countdown)) before the next countdown;
 #   episode 2: Right still held from episode 1 through the countdown and 1 s after it (must not
 #   start it), Left pressed with Right still down (the first actions must be Left, not the
 #   both-keys no-op), both released after 0.5 s: no-ops to the end;
@@ -81,12 +82,14 @@ sleep 1
 shot "$WID" paused
 sleep 1
 xdotool key p keydown Right  # resume; Right to the end (44 more steps at 16 fps: 2.75 s)
-sleep 4.75                   # episode 2's countdown (1 s) and 1 s of waiting, Right still down
+sleep 5.75                   # episode 1's last state (1 s), episode 2's countdown (1 s) and 1 s
+                             # of waiting, Right still down
 xdotool keydown Left         # starts episode 2 with Right still down
 sleep 0.5
 shot "$WID" play
 xdotool keyup Left keyup Right
-sleep 5                      # the rest of episode 2 (no keys) and episode 3's countdown
+sleep 6                      # the rest of episode 2 (no keys), its last state (1 s) and
+                             # episode 3's countdown
 xdotool keydown Left         # starts episode 3
 sleep 0.5
 xdotool key BackSpace        # discarded

@@ -155,10 +155,10 @@ def test_the_screen_player_plays_the_recorder_window_to_the_goal(
     assert not rec.warnings
     log = player.player.log
     assert log.episodes_started == episodes and log.unreadable_frames == 0
-    # every picture of play was seen (the last step's is replaced at once by the next start; the
-    # last episode's count is still open when the window closes)
+    # every picture of play was seen, the last step's too (held on screen before the next
+    # countdown); the last episode's count is still open when the window closes
     seen = [*log.play_frames, player.player.frames]
-    assert seen == [len(t) - 1 for t in rec.trajectories]
+    assert seen == [len(t) for t in rec.trajectories]
     assert all(shown == read for shown, read in player.countdown_seen)
     assert any(shown for shown, _ in player.countdown_seen)
     assert max(player.errors) < (0.006 if task == "mountaincar" else 0.4)

@@ -213,6 +213,58 @@ def test_countdown_and_a_key_held_from_before_start_nothing(
         assert len(ready) > 30 or (k == 0 and not countdown)
 
 
+@pytest.mark.parametrize("countdown", [0.04, 0.0])
+def test_the_last_state_stays_on_screen_before_the_next_countdown(
+    tmp_path: Path, countdown: float
+) -> None:
+    """An episode's last state is shown for min(FINAL_HOLD, countdown) seconds (the finished
+    phase; none without a countdown), after the last episode too; keys pressed meanwhile do not
+    start the next episode or count."""
+    from irlkit.data.recording import FINAL_HOLD
+    from irlkit.data.recording_parts import PANEL_HEIGHT
+
+    fps = 200
+    games: list[tuple[RecordingStatus, np.ndarray]] = []
+
+    def look(p: Player, st: RecordingStatus) -> bool:
+        shot = pygame.surfarray.array3d(pygame.display.get_surface()).swapaxes(0, 1)
+        games.append((st, shot[PANEL_HEIGHT:]))
+        if st.phase == Phase.finished:
+            p.hold(2)  # pressed and held while the last state is shown
+            return True
+        return False
+
+    script = [[0, 0, 2], [2, 2, 2, 2]]
+    player = Player(script, extra=look)
+    rec = _record(
+        "MountainCar-v0", tmp_path / "h.npz", player, [3, 4], fps=fps, countdown=countdown
+    )
+    assert [t.actions.tolist() for t in rec.trajectories] == script  # the held key did not count
+    hold = round(min(FINAL_HOLD, countdown) * fps)  # 8 frames, or none
+    # on_frame sees each frame's status and the picture the frame before drew: the step that
+    # ends an episode draws its last state, which the next ``hold`` frames (the finished phase)
+    # keep on screen
+    reference = gym.make("MountainCar-v0", render_mode="rgb_array")
+    reference.reset(seed=0)
+    for k, trajectory in enumerate(rec.trajectories):
+        finished = [
+            i for i, (st, _) in enumerate(games) if st.phase == Phase.finished and st.kept == k + 1
+        ]
+        assert len(finished) == hold
+        if not hold:
+            continue
+        assert all(games[i][0].episode == k + 1 for i in finished)
+        assert all(games[i][0].step == len(trajectory) for i in finished)
+        reference.unwrapped.state = np.asarray(trajectory.observations[-1], dtype=np.float64)
+        final = reference.render()
+        assert all(np.array_equal(games[i][1], final) for i in finished)
+        if k == 0:  # then the next start, counting down
+            after = games[finished[-1] + 1]
+            assert after[0].phase == Phase.countdown and not np.array_equal(after[1], final)
+    assert not any(st.phase == Phase.finished for st, _ in games) or hold
+    reference.close()
+
+
 def test_space_starts_with_no_key(tmp_path: Path) -> None:
     player = Player([[1, 1, 0]])
     rec = _record("Acrobot-v1", tmp_path / "s.npz", player, [3])

@@ -16,7 +16,12 @@ Each episode goes through three phases:
 2. **ready**: nothing moves until a key is pressed: an arrow (which is then the first step's
    action) or Space (a no-op start). A key still held from the countdown or from the previous
    episode does not start it and does not count until it is released and pressed again;
-3. **play**: one step per frame at ``fps`` steps per second.
+3. **play**: one step per frame at ``fps`` steps per second;
+4. **finished**: the episode's last state (the goal reached, or where the time limit cut it)
+   stays on screen for ``min(FINAL_HOLD, countdown)`` seconds (1 s by default; none with no
+   countdown), with the episode's length and end in the panel; keys are ignored, as in the
+   countdown. Then the next episode's countdown begins, or after the last episode the window
+   closes.
 
 P pauses and resumes (no step is taken while paused; losing the window's focus pauses too),
 Backspace discards the episode in progress (its steps are dropped, a new start state is drawn
@@ -76,6 +81,7 @@ from irlkit.data.trajectory import Demonstrations, Trajectory, demonstration_war
 __all__ = [
     "COUNTDOWN",
     "ENV_IDS",
+    "FINAL_HOLD",
     "GOALS",
     "INSTALL_HINT",
     "PLAY_FPS",
@@ -97,6 +103,8 @@ ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
 PLAY_FPS = {"MountainCar-v0": 16, "Acrobot-v1": 8}
 #: Default seconds of countdown before an episode waits for its start key.
 COUNTDOWN = 3.0
+#: Seconds an episode's last state stays on screen (at most the countdown's length).
+FINAL_HOLD = 1.0
 
 
 class _Recorder:
@@ -128,6 +136,8 @@ class _Recorder:
         self.seed = seed
         self.fps = fps
         self.countdown_total = round(countdown * fps)
+        self.hold_total = round(min(FINAL_HOLD, countdown) * fps)
+        self.hold_left = 0
         self.keymap = {tuple(sorted(k)): a for k, a in keymap.items()}
         self.relevant = {k for keys in keymap for k in keys}
         self.noop = noop
@@ -176,11 +186,12 @@ class _Recorder:
 
     def status(self) -> RecordingStatus:
         """The current :class:`RecordingStatus`."""
+        finished = self.phase == Phase.finished
         return RecordingStatus(
             phase=self.phase,
-            episode=min(len(self.kept) + 1, self.episodes),
+            episode=len(self.kept) if finished else min(len(self.kept) + 1, self.episodes),
             episodes=self.episodes,
-            step=len(self.acts),
+            step=len(self.kept[-1]) if finished else len(self.acts),
             keys=tuple(sorted(self.pygame.key.name(k) for k in self.pressed)),
             countdown_frames=self.countdown_left,
             kept=len(self.kept),
@@ -210,7 +221,7 @@ class _Recorder:
         if key == pg.K_ESCAPE:
             self.running = False
             return
-        if self.phase == Phase.countdown:
+        if self.phase in (Phase.countdown, Phase.finished):
             return  # ignored, and not held: it must be pressed again after the countdown
         if key in self.relevant:
             self.pressed.add(key)
@@ -238,7 +249,11 @@ class _Recorder:
 
     # -- stepping ----------------------------------------------------------------------------
     def _advance(self) -> None:
-        if self.phase == Phase.countdown:
+        if self.phase == Phase.finished:
+            self.hold_left -= 1
+            if self.hold_left <= 0:
+                self._next_or_end()
+        elif self.phase == Phase.countdown:
             self.countdown_left -= 1
             if self.countdown_left <= 0:
                 self.phase = Phase.ready
@@ -287,6 +302,13 @@ class _Recorder:
                 f"{'terminated' if traj.terminated else 'truncated'}; saved "
                 f"{len(self.existing) + len(self.kept)} episode(s) to {self.path}"
             )
+        self.hold_left = self.hold_total
+        if self.hold_left > 0:
+            self.phase = Phase.finished  # the last state, just rendered, stays on screen
+        else:
+            self._next_or_end()
+
+    def _next_or_end(self) -> None:
         if len(self.kept) >= self.episodes:
             self.running = False
         else:
@@ -327,6 +349,8 @@ class _Recorder:
         elif self.phase == Phase.paused:
             why = " (the window lost focus)" if self.auto_paused else ""
             phase = f"PAUSED{why}: P resumes"
+        elif self.phase == Phase.finished:
+            phase = self.last_result
         else:
             phase = f"playing   kept {st.kept}, discarded {st.discarded}"
         return [

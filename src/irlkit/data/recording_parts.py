@@ -91,19 +91,22 @@ def arrow_key_map() -> dict[tuple[int, ...], int]:
 
 
 class Phase(StrEnum):
-    """Where an episode is: counting down, waiting for its start key, playing, paused."""
+    """Where an episode is: counting down, waiting for its start key, playing, paused, or
+    finished (its last state held on screen before the next countdown or the end)."""
 
     countdown = "countdown"
     ready = "ready"
     play = "play"
     paused = "paused"
+    finished = "finished"
 
 
 @dataclass(frozen=True)
 class RecordingStatus:
     """What the window shows, passed to ``on_frame`` once per frame before its events are read.
 
-    ``episode`` counts from 1 (the episode in progress); ``step`` is its number of recorded steps;
+    ``episode`` counts from 1 (the episode in progress, or in the ``finished`` phase the one
+    that just ended); ``step`` is its number of recorded steps;
     ``keys`` the names of the mapped keys held (as they count for the next step);
     ``countdown_frames`` the frames of countdown left; ``kept`` and ``discarded`` count this
     recording's episodes.
