@@ -40,10 +40,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from numba import njit
 
+from bench_envs import gym_rate  # the bare env's loop, run as bench_envs.py runs it
 from irlkit.envs import Acrobot, MountainCar
 from irlkit.envs._acrobot_kernel import acrobot_step_kernel
 from irlkit.envs._threads import keep_freed_memory
@@ -158,29 +158,6 @@ def ns_per_row(step: Step, rows: int, min_seconds: float) -> float:
             return elapsed / (calls * rows) * 1e9
 
 
-def bare_rate(gym_id: str, seconds: float, seed: int) -> float:
-    """CPU steps per second of the bare env (``bench_envs.py``'s loop)."""
-    made = gym.make(gym_id)
-    limit = made.spec.max_episode_steps if made.spec is not None else None
-    horizon = limit if limit is not None else 1 << 62
-    env = made.unwrapped
-    env.reset(seed=seed)
-    actions = np.random.default_rng(seed).integers(0, 3, 1 << 16).tolist()
-    steps = episode = 0
-    start = time.process_time()
-    while time.process_time() - start < seconds:
-        for _ in range(1000):
-            _, _, terminated, _, _ = env.step(actions[steps & 0xFFFF])
-            steps += 1
-            episode += 1
-            if terminated or episode == horizon:
-                env.reset()
-                episode = 0
-    rate = steps / (time.process_time() - start)
-    made.close()
-    return rate
-
-
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and bool(np.array_equal(a.view(np.uint64), b.view(np.uint64)))
 
@@ -225,7 +202,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     names = ("as_given_ns", "identical_rows_ns", "presorted_ns", "ordered_ns")
     rounds: dict[str, list[float]] = {k: [] for k in (*names, "bare_steps_per_s")}
     for r in range(args.rounds):
-        rounds["bare_steps_per_s"].append(bare_rate(env.gym_id, args.gym_seconds, seed=r))
+        rounds["bare_steps_per_s"].append(gym_rate(env.gym_id, args.gym_seconds, seed=r)[0])
         rounds["as_given_ns"].append(ns_per_row(kernel(states, actions), n, args.seconds))
         rounds["presorted_ns"].append(
             ns_per_row(kernel(presorted, presorted_actions), n, args.seconds)

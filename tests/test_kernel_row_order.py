@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -17,6 +18,9 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "kernel_row_order.
 
 
 def _load() -> ModuleType:
+    # the script imports bench_envs from its own folder, as ``python benchmarks/...`` finds it
+    if str(SCRIPT.parent) not in sys.path:
+        sys.path.insert(0, str(SCRIPT.parent))
     spec = importlib.util.spec_from_file_location("kernel_row_order", SCRIPT)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
