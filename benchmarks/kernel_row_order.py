@@ -118,9 +118,9 @@ def ordered_step(
     next_states = np.empty((n, dim))
     done = np.empty(n, np.bool_)
     paid = np.empty(n)
-    bad = step_kernel(sorted_states, sorted_actions, next_states, done, paid)
-    if bad >= 0:
-        return order[bad]
+    if step_kernel(sorted_states, sorted_actions, next_states, done, paid) >= 0:
+        # the first refused row in the caller's order, as the kernel names it
+        return step_kernel(states, actions, out, terminated, reward)
     for j in range(n):
         i = order[j]
         for c in range(dim):
@@ -174,7 +174,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     out, terminated, reward = np.empty((n, dim)), np.empty(n, np.bool_), np.empty(n)
     if step_kernel(states, actions, out, terminated, reward) >= 0:
         raise RuntimeError("the kernel refused a row of the rolled batch")
-    reference, reference_done = out.copy(), terminated.copy()
+    reference, reference_done, reference_reward = out.copy(), terminated.copy(), reward.copy()
 
     order = np.argsort(state_keys(states, low, high, args.bins), kind="stable")
     presorted, presorted_actions = np.ascontiguousarray(states[order]), actions[order]
@@ -183,7 +183,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise AssertionError("the presorted rows stepped to other bits")
     if ordered_step(states, actions, out, terminated, reward, low, high, args.bins) >= 0:
         raise RuntimeError("the ordered step refused a row")
-    if not (same_bits(out, reference) and np.array_equal(terminated, reference_done)):
+    if not (
+        same_bits(out, reference)
+        and np.array_equal(terminated, reference_done)
+        and same_bits(reward, reference_reward)
+    ):
         raise AssertionError("the ordered step gave other bits than the kernel")
 
     rng = np.random.default_rng(args.seed + 1)

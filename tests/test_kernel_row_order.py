@@ -56,15 +56,17 @@ def test_the_ordered_step_gives_the_kernel_bits_on_a_batch_with_repeats(
     assert np.array_equal(reward, reference.reward)
 
 
-def test_the_ordered_step_names_the_refused_row_in_the_callers_order(script: ModuleType) -> None:
+def test_the_ordered_step_names_the_first_refused_row_in_caller_order(script: ModuleType) -> None:
     env = Acrobot()
     states = np.zeros((50, 4))
-    states[:, 0] = np.linspace(-3, 3, 50)  # rows in many cells, reordered by the sort
+    states[:, 0] = np.linspace(3, -3, 50)  # rows in many cells, the sort reverses them
     actions = np.ones(50, np.int64)
-    actions[31] = 5
+    actions[[5, 31]] = 5  # two refused rows
     low, high = np.asarray(env.state_low, float), np.asarray(env.state_high, float)
     out, terminated, reward = np.empty_like(states), np.empty(50, np.bool_), np.empty(50)
-    assert script.ordered_step(states, actions, out, terminated, reward, low, high, 8) == 31
+    keys = script.state_keys(states, low, high, 8)
+    assert keys[31] < keys[5]  # row 31 is stepped first in the sorted order
+    assert script.ordered_step(states, actions, out, terminated, reward, low, high, 8) == 5
 
 
 @pytest.mark.parametrize("env_name", ["mountaincar", "acrobot"])

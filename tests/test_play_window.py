@@ -159,6 +159,8 @@ def test_the_screen_player_plays_the_recorder_window_to_the_goal(
     # countdown); the last episode's count is still open when the window closes
     seen = [*log.play_frames, player.player.frames]
     assert seen == [len(t) for t in rec.trajectories]
+    # frame intervals only between pictures of play, none across the hold or the countdown
+    assert len(log.frame_intervals) == sum(len(t) - 1 for t in rec.trajectories)
     assert all(shown == read for shown, read in player.countdown_seen)
     assert any(shown for shown, _ in player.countdown_seen)
     assert max(player.errors) < (0.006 if task == "mountaincar" else 0.4)

@@ -230,7 +230,9 @@ def test_the_last_state_stays_on_screen_before_the_next_countdown(
         shot = pygame.surfarray.array3d(pygame.display.get_surface()).swapaxes(0, 1)
         games.append((st, shot[PANEL_HEIGHT:]))
         if st.phase == Phase.finished:
-            p.hold(2)  # pressed and held while the last state is shown
+            for key in (pygame.K_p, pygame.K_BACKSPACE, pygame.K_SPACE):
+                p.tap(key)  # would pause, discard, start: ignored while the last state is shown
+            p.hold(0)  # Left pressed and held (the episodes end on Right)
             return True
         return False
 
@@ -240,6 +242,10 @@ def test_the_last_state_stays_on_screen_before_the_next_countdown(
         "MountainCar-v0", tmp_path / "h.npz", player, [3, 4], fps=fps, countdown=countdown
     )
     assert [t.actions.tolist() for t in rec.trajectories] == script  # the held key did not count
+    assert rec.summary.discarded == 0 and rec.summary.episodes == 2
+    assert not any(st.phase == Phase.paused for st, _ in games)
+    held = [st for st, _ in games if st.phase in (Phase.finished, Phase.countdown) and st.kept]
+    assert all(st.keys == () for st in held)  # the keys held at the end count for nothing
     hold = round(min(FINAL_HOLD, countdown) * fps)  # 8 frames, or none
     # on_frame sees each frame's status and the picture the frame before drew: the step that
     # ends an episode draws its last state, which the next ``hold`` frames (the finished phase)

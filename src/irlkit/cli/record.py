@@ -62,8 +62,8 @@ def record(
         typer.Option(
             min=0.0,
             help="Seconds of countdown before each episode waits for its start key "
-            "(an arrow or Space). Before it, the last episode's final state stays on screen "
-            "for min(1 s, this).",
+            "(an arrow or Space). Before it, and before the window closes after the last "
+            "episode, the episode's final state stays on screen for min(1 s, this).",
         ),
     ] = 3.0,
     max_steps: Annotated[

@@ -9,7 +9,7 @@ rolling from one arrow to the other presses the new one before lifting the old, 
 one from then on (played through a real X display, a 0.25 s roll-over recorded 4 no-op steps per
 change when both arrows counted as no key).
 
-Each episode goes through three phases:
+Each episode goes through four phases:
 
 1. **countdown** (``countdown`` seconds): the start state is shown with the seconds left; keys
    pressed now are ignored;
@@ -305,6 +305,8 @@ class _Recorder:
         self.hold_left = self.hold_total
         if self.hold_left > 0:
             self.phase = Phase.finished  # the last state, just rendered, stays on screen
+            self.pressed.clear()  # keys still held count for nothing now, nor in the next one
+            self.press_order.clear()
         else:
             self._next_or_end()
 

@@ -107,8 +107,9 @@ class RecordingStatus:
 
     ``episode`` counts from 1 (the episode in progress, or in the ``finished`` phase the one
     that just ended); ``step`` is its number of recorded steps;
-    ``keys`` the names of the mapped keys held (as they count for the next step);
-    ``countdown_frames`` the frames of countdown left; ``kept`` and ``discarded`` count this
+    ``keys`` the names of the mapped keys held (as they count for the next step; none in the
+    ``finished`` phase, where keys are ignored); ``countdown_frames`` the frames of countdown
+    left (0 outside the countdown); ``kept`` and ``discarded`` count this
     recording's episodes.
     """
 
