@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import socket
@@ -22,7 +23,10 @@ from irlkit.activity.personas import get_persona, simulate_export
 from irlkit.activity.server import ActivityServerError, read_server
 from irlkit.cli import app
 
-pytest.importorskip("aw_server")
+# aw-server runs in its own process; importing it here would write its config file into the
+# user's own ActivityWatch folder, so only its presence is checked
+if importlib.util.find_spec("aw_server") is None:
+    pytest.skip("aw-server is not installed (the dev extra has it)", allow_module_level=True)
 aw_client = pytest.importorskip("aw_client")
 from aw_core.models import Event  # noqa: E402
 
@@ -36,13 +40,21 @@ def free_port() -> int:
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     home = tmp_path_factory.mktemp("aw-home")
-    port = free_port()
-    env = {
-        **os.environ,
+    dirs = {
         "XDG_DATA_HOME": str(home / "data"),
         "XDG_CONFIG_HOME": str(home / "config"),
         "XDG_CACHE_HOME": str(home / "cache"),
     }
+    # the server and this process's aw-client keep their config, queue and locks there, not
+    # in the user's own ActivityWatch folders
+    with pytest.MonkeyPatch.context() as mp:
+        for name, value in dirs.items():
+            mp.setenv(name, value)
+        yield from _serve({**os.environ, **dirs})
+
+
+def _serve(env: dict[str, str]) -> Iterator[str]:
+    port = free_port()
     proc = subprocess.Popen(
         [
             sys.executable,
