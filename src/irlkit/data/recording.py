@@ -171,9 +171,13 @@ class _Recorder:
         self.obs: list[Any] = []
         self.acts: list[Any] = []
         self.rews: list[float] = []
-        self.pressed.clear()  # keys held from before do not count until pressed again
-        self.press_order.clear()
+        self._forget_keys()  # keys held from before do not count until pressed again
         self.auto_paused = False
+
+    def _forget_keys(self) -> None:
+        """Keys held now count for nothing until they are released and pressed again."""
+        self.pressed.clear()
+        self.press_order.clear()
 
     def _reset(self) -> None:
         seed, self.seed = self.seed, None
@@ -257,8 +261,7 @@ class _Recorder:
             self.countdown_left -= 1
             if self.countdown_left <= 0:
                 self.phase = Phase.ready
-                self.pressed.clear()
-                self.press_order.clear()
+                self._forget_keys()
         elif self.phase == Phase.play:
             action = self._action()
             obs, rew, terminated, truncated, _ = self.env.step(action)
@@ -305,8 +308,7 @@ class _Recorder:
         self.hold_left = self.hold_total
         if self.hold_left > 0:
             self.phase = Phase.finished  # the last state, just rendered, stays on screen
-            self.pressed.clear()  # keys still held count for nothing now, nor in the next one
-            self.press_order.clear()
+            self._forget_keys()  # keys still held count for nothing now, nor in the next one
         else:
             self._next_or_end()
 
