@@ -4,8 +4,8 @@ Every ``import`` and ``from ... import`` of ``irlkit`` modules is read with ``as
 imports inside functions (a lazy import is still a dependency). The layers follow the data flow:
 
     envs, mdp, data -> features -> rewards -> values -> planning -> improve
-    -> policies, cloning, experts, reinforce -> irl -> evaluation, metrics
-    -> activity, experiments -> runs -> cli
+    -> policies, cloning, experts, reinforce -> irl -> evaluation, metrics, tasks
+    -> activity, experiments -> bench -> runs -> cli
 
 A module may import from its own layer and from the layers before it. ``irlkit`` (the root
 package), ``_io``, ``_compiled``, ``_arrays``, ``_progress``, ``_run_folder`` and ``plots`` are
@@ -49,10 +49,12 @@ LAYERS: dict[str, int] = {
     "irlkit.irl": 7,
     "irlkit.evaluation": 8,
     "irlkit.metrics": 8,
+    "irlkit.tasks": 8,
     "irlkit.activity": 9,
     "irlkit.experiments": 9,
-    "irlkit.runs": 10,
-    "irlkit.cli": 11,
+    "irlkit.bench": 10,
+    "irlkit.runs": 11,
+    "irlkit.cli": 12,
 }
 
 #: Utilities usable from any layer.
@@ -255,7 +257,7 @@ def test_runs_depends_on_the_experiments_it_loads() -> None:
     assert {"irlkit.experiments.mountaincar", "irlkit.experiments.acrobot"} <= graph["irlkit.runs"]
     upward = {**graph, "irlkit.evaluation": graph["irlkit.evaluation"] | {"irlkit.runs"}}
     assert _against_the_layers(upward) == [
-        "irlkit.evaluation (layer 8) imports irlkit.runs (layer 10)"
+        "irlkit.evaluation (layer 8) imports irlkit.runs (layer 11)"
     ]
     circle = {**graph, "irlkit.experiments.gym": graph["irlkit.experiments.gym"] | {"irlkit.runs"}}
     assert any("irlkit.runs" in c and "irlkit.experiments.gym" in c for c in _cycles(circle))
