@@ -30,16 +30,16 @@ def grid() -> tuple[FiniteMDP, np.ndarray]:
 def test_expert_optimal_under_recovered_reward(grid, lam) -> None:
     mdp, pi = grid
     est = FiniteLPIRL(lam=lam).fit(mdp, pi)
-    assert policy_agreement(mdp, est.reward_, pi) == 1.0
-    assert expected_value_difference(mdp, est.reward_, pi) <= 1e-6
+    assert policy_agreement(mdp, est.reward_table_, pi) == 1.0
+    assert expected_value_difference(mdp, est.reward_table_, pi) <= 1e-6
     assert est.result_.max_violation <= 1e-7
-    assert np.all(np.abs(est.reward_) <= 1.0 + 1e-9)
+    assert np.all(np.abs(est.reward_table_) <= 1.0 + 1e-9)
 
 
 def test_auto_lambda_recovers_goal(grid) -> None:
     mdp, pi = grid
     est = FiniteLPIRL(lam="auto").fit(mdp, pi)
-    R = est.reward_
+    R = est.reward_table_
     assert int(np.argmax(R)) == 24
     assert R[24] > R[:24].max()
     corr = pearson(R, mdp.reward)
@@ -91,8 +91,8 @@ def test_lambda_zero_objective_is_sum_of_min_margins(grid) -> None:
 def test_fit_twice_equals_fit_once(grid) -> None:
     mdp, pi = grid
     est = FiniteLPIRL(lam=0.3)
-    r1 = est.fit(mdp, pi).reward_.copy()
-    r2 = est.fit(mdp, pi).reward_
+    r1 = est.fit(mdp, pi).reward_table_.copy()
+    r2 = est.fit(mdp, pi).reward_table_
     np.testing.assert_array_equal(r1, r2)
 
 
@@ -136,7 +136,7 @@ def test_property_expert_optimal_for_some_reward(problem, lam) -> None:
     pi = value_iteration(mdp, R_true).policy
     est = FiniteLPIRL(lam=lam, r_max=1.0).fit(mdp, pi)
     assert est.result_.max_violation <= 1e-7
-    Q = value_iteration(mdp, est.reward_).Q
+    Q = value_iteration(mdp, est.reward_table_).Q
     assert maximisers(Q, rtol=1e-7)[np.arange(mdp.n_states), pi].all()
 
 
@@ -152,7 +152,7 @@ def test_a_constant_answer_is_flagged_degenerate() -> None:
     mdp, policy = _swap_mdp()
     est = FiniteLPIRL(lam=0.0).fit(mdp, policy)
     assert "Optimal" in est.result_.status
-    assert np.ptp(est.reward_) < 1e-9  # every policy is optimal under this reward
+    assert np.ptp(est.reward_table_) < 1e-9  # every policy is optimal under this reward
     assert est.degenerate_ and est.result_.degenerate
     grid = nr00_gridworld(gamma=0.9)
     assert not FiniteLPIRL(lam=0.0).fit(grid, value_iteration(grid).policy).degenerate_

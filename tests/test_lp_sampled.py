@@ -49,7 +49,7 @@ def test_finite_mdp_recast_gives_finite_lp_answer(grid) -> None:
     beta = finite_beta(mdp, pi, np.eye(mdp.n_states))
     finite = solve_finite_lp(mdp, pi, lam=0.0)
     sampled = solve_sampled_lp(beta, penalty=1000.0)
-    assert sampled.objective == pytest.approx(finite.objective, rel=1e-9)
+    assert sampled.objective == pytest.approx(finite.first_objective, rel=1e-9)  # the optimum
     assert sampled.margins.min() >= -1e-9
     assert sampled.max_violation <= 1e-9
     # the goal (absorbing, all rows zero) is dropped and counted
@@ -57,7 +57,7 @@ def test_finite_mdp_recast_gives_finite_lp_answer(grid) -> None:
     assert sampled.n_rows == 2 * 24 * 3
     # With penalty 2 the LP may trade a small violation for a larger sum, never less than finite
     p2 = solve_sampled_lp(beta, penalty=2.0)
-    assert p2.objective >= finite.objective - 1e-9
+    assert p2.objective >= finite.first_objective - 1e-9
 
 
 def test_basis_containing_true_reward_recovers_expert_optimal_reward(grid) -> None:

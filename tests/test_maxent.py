@@ -156,7 +156,7 @@ def test_discounted_recovery_from_expected_counts(cls: type) -> None:
         assert q is not None
         N = mass[:, None, None] * q
     est = cls(gtol=1e-12, l2=0.0).fit(mdp, N)
-    np.testing.assert_allclose(_centre(est.reward_), _centre(r_true), atol=1e-5)
+    np.testing.assert_allclose(_centre(est.reward_table_), _centre(r_true), atol=1e-5)
     assert est.converged_
     assert est.history_[-1] <= est.history_[0]
 
@@ -173,7 +173,7 @@ def test_finite_horizon_recovery_matches_feature_expectations() -> None:
     est = MaxCausalEntIRL(features=feats, horizon=T, gtol=1e-12, l2=0.0, gamma=1.0).fit(
         FiniteMDP(P, 0.9), counts
     )
-    np.testing.assert_allclose(est.theta_, theta_true, atol=1e-5)
+    np.testing.assert_allclose(est.alpha_, theta_true, atol=1e-5)
     assert est.policy_.shape == (T, S, A)
 
 
@@ -184,10 +184,10 @@ def test_state_action_features_give_sa_reward_and_fit_is_repeatable() -> None:
     N = rng.integers(1, 9, size=(4, 2, 4)).astype(float)
     a = MaxCausalEntIRL(features=feats, l2=0.1).fit(FiniteMDP(P, 0.9), N)
     b = MaxCausalEntIRL(features=feats, l2=0.1).fit(FiniteMDP(P, 0.9), N)
-    assert a.reward_.shape == (4, 2)
-    np.testing.assert_array_equal(a.theta_, b.theta_)
+    assert a.reward_table_.shape == (4, 2)
+    np.testing.assert_array_equal(a.alpha_, b.alpha_)
     c = a.fit(FiniteMDP(P, 0.9), N)
-    np.testing.assert_array_equal(c.theta_, b.theta_)
+    np.testing.assert_array_equal(c.alpha_, b.alpha_)
 
 
 def test_counts_helpers_and_errors() -> None:
@@ -225,9 +225,9 @@ def test_compare_with_finite_lp_on_nr00_gridworld() -> None:
         ("lp", lp_finite.FiniteLPIRL(lam="auto", r_max=1.0)),
     ):
         if name == "lp":
-            reward = est.fit(mdp, expert).reward_
+            reward = est.fit(mdp, expert).reward_table_
         else:
-            reward = est.fit(mdp, N).reward_
+            reward = est.fit(mdp, N).reward_table_
         results[name] = (
             policy_agreement(mdp, reward, expert),
             expected_value_difference(mdp, reward, expert),
@@ -329,7 +329,7 @@ def test_the_default_keeps_rewards_bounded_and_a_diverging_fit_is_not_converged(
     est = MaxCausalEntIRL(horizon=10).fit(mdp, counts)  # default l2 = DEFAULT_L2 > 0
     assert est.l2 == me.DEFAULT_L2 > 0
     assert est.converged_ and est.grad_norm_ <= est.tol
-    assert np.all(np.isfinite(est.reward_)) and est.reward_range_ < me.MAX_REWARD_RANGE
+    assert np.all(np.isfinite(est.reward_table_)) and est.reward_range_ < me.MAX_REWARD_RANGE
     assert est.policy_[counts > 0].min() > 0  # every demonstrated action keeps probability > 0
 
 
@@ -344,7 +344,7 @@ def test_converged_means_a_small_gradient_whatever_lbfgs_says(cls: type) -> None
     assert best.converged_ and best.grad_norm_ <= best.tol
     # Started a hair from the optimum with one iteration allowed, L-BFGS-B stops at its
     # iteration limit (it reports failure) where the gradient is already far below tol.
-    near = best.theta_ + 1e-6 * np.random.default_rng(1).normal(size=best.theta_.shape)
+    near = best.alpha_ + 1e-6 * np.random.default_rng(1).normal(size=best.alpha_.shape)
     warm = cls(l2=0.0, max_iter=1, theta0=near).fit(mdp, N)
     assert "ITERATIONS REACHED LIMIT" in warm.message_  # L-BFGS-B's own word: not converged
     assert warm.n_iter_ == 1 and warm.grad_norm_ < 1e-7
@@ -370,7 +370,7 @@ def test_the_finite_horizon_path_honours_the_discount() -> None:
     counts = 500.0 * visitation_fh(P, sol.pi, np.full(S, 1 / S))
     mdp = FiniteMDP(P, 0.8)
     est = MaxCausalEntIRL(features=feats, horizon=T, gtol=1e-12, l2=0.0).fit(mdp, counts)
-    np.testing.assert_allclose(est.theta_, theta_true, atol=1e-5)
-    np.testing.assert_allclose(est.policy_, mce_partition_fh(P, est.reward_, T, 0.8).pi)
+    np.testing.assert_allclose(est.alpha_, theta_true, atol=1e-5)
+    np.testing.assert_allclose(est.policy_, mce_partition_fh(P, est.reward_table_, T, 0.8).pi)
     with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\) for the discounted"):
         MaxCausalEntIRL(gamma=1.0).fit(mdp, np.ones((S, A, S)))

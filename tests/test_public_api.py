@@ -53,9 +53,12 @@ def test_finite_estimators_accept_demonstrations() -> None:
     policy = value_iteration(mdp).policy
     demos = _gridworld_demos(mdp, policy)
     lp = irlkit.FiniteLPIRL().fit(mdp, demos)
-    np.testing.assert_allclose(lp.reward_, irlkit.FiniteLPIRL().fit(mdp, policy).reward_)
-    with pytest.raises(ValueError, match="tabular reward"):
-        irlkit.FiniteLPIRL().fit(mdp, policy, np.eye(mdp.n_states))
+    tabular = irlkit.FiniteLPIRL().fit(mdp, policy)
+    np.testing.assert_allclose(lp.reward_table_, tabular.reward_table_)
+    eye = irlkit.FiniteLPIRL().fit(mdp, policy, np.eye(mdp.n_states))  # the same basis as a table
+    np.testing.assert_allclose(eye.reward_table_, tabular.reward_table_, atol=1e-9)
+    with pytest.raises(ValueError, match="takes state features"):
+        irlkit.FiniteLPIRL().fit(mdp, policy, np.ones((mdp.n_states, mdp.n_actions, 2)))
     from irlkit.irl.inputs import finite_counts
 
     counts = finite_counts(demos, mdp.n_states, mdp.n_actions)
@@ -63,7 +66,7 @@ def test_finite_estimators_accept_demonstrations() -> None:
     phi = np.eye(mdp.n_states)
     a = irlkit.MaxCausalEntIRL(max_iter=50).fit(mdp, demos, phi)
     b = irlkit.MaxCausalEntIRL(features=phi, max_iter=50).fit(mdp, counts)
-    np.testing.assert_allclose(a.theta_, b.theta_)
+    np.testing.assert_allclose(a.alpha_, b.alpha_)
     short = Demonstrations((Trajectory(np.array([[0], [1]]), np.array([0])),))
     with pytest.raises(ValueError, match="never act in state"):
         irlkit.FiniteLPIRL().fit(mdp, short)

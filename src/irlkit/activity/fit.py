@@ -248,7 +248,7 @@ def fit_reward(
     if method in ("mce", "maxent"):
         cls = MaxCausalEntIRL if method == "mce" else MaxEntIRL
         est = cls(features=space.features(), l2=l2, theta0=theta0, gtol=1e-6).fit(mdp, counts)
-        return np.asarray(est.theta_, dtype=np.float64)
+        return np.asarray(est.alpha_, dtype=np.float64)
     if method == "lp":
         try:
             from irlkit.irl.lp_finite import FiniteLPIRL
@@ -257,7 +257,7 @@ def fit_reward(
         n_sa = counts.sum(axis=2)
         expert = np.argmax(estimate_policy(n_sa), axis=1).astype(np.int64)
         lp = FiniteLPIRL(lam=0.0, r_max=1.0).fit(mdp, expert)
-        return aggregate(np.asarray(lp.reward_, dtype=np.float64), space, n_sa.sum(axis=1))
+        return aggregate(np.asarray(lp.reward_table_, dtype=np.float64), space, n_sa.sum(axis=1))
     raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
 
 

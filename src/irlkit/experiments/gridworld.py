@@ -109,7 +109,7 @@ def run(config: GridworldConfig, out: Path | None = None) -> GridworldResult:
         if est.lambda0_ is not None:
             lambda0 = est.lambda0_
             auto_est = est
-        R = est.reward_
+        R = est.reward_table_
         label = "auto" if est.lambda0_ is not None else f"{est.lam_:g}"
         rewards[label] = R
         goal = mdp.n_states - 1

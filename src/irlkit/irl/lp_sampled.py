@@ -17,13 +17,14 @@ index from the solution vector ``x = (alpha, b)``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
 from irlkit.features import FeatureMap
+from irlkit.irl._estimator import Estimator, learned
 from irlkit.irl.eq13 import (
     SampledLPResult,
     beta_from_successor_values,
@@ -63,7 +64,7 @@ def solve_eq13(
 
 
 @dataclass
-class SampledLPIRL:
+class SampledLPIRL(Estimator):
     """NR00 section 4 / the seed's eq. 13 as an estimator.
 
     ``fit(env, policy, features, states)`` estimates the expert's value under every basis at
@@ -102,14 +103,14 @@ class SampledLPIRL:
     method: str = "highs"
     seed: int = 0
 
-    alpha_: FloatArray = field(init=False, repr=False)
-    reward_: LinearReward = field(init=False, repr=False)
-    result_: SampledLPResult = field(init=False, repr=False)
-    degenerate_: bool = field(init=False, repr=False)
-    successor_values_: FloatArray = field(init=False, repr=False)
-    beta_: FloatArray = field(init=False, repr=False)
-    expert_actions_: IntArray = field(init=False, repr=False)
-    policy_: Any = field(init=False, repr=False)
+    alpha_: FloatArray = learned()
+    reward_: LinearReward = learned()
+    result_: SampledLPResult = learned()
+    degenerate_: bool = learned()
+    successor_values_: FloatArray = learned()
+    beta_: FloatArray = learned()
+    expert_actions_: IntArray = learned()
+    policy_: Any = learned()
 
     def fit(
         self,

@@ -19,7 +19,7 @@ sees carry far less Monte Carlo noise than independent estimates would; the esti
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ import numpy as np
 from irlkit._progress import ProgressBar
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.features import FeatureMap
+from irlkit.irl._estimator import Estimator, learned
 from irlkit.irl.eq13 import SampledLPResult
 from irlkit.irl.lp_sampled import solve_eq13
 from irlkit.rewards import LinearReward
@@ -91,7 +92,7 @@ def solve_trajectory_lp(
 
 
 @dataclass
-class TrajectoryLPIRL:
+class TrajectoryLPIRL(Estimator):
     """NR00 section 5 as an estimator.
 
     Args:
@@ -127,12 +128,12 @@ class TrajectoryLPIRL:
     solver: str = "structured"
     seed: int = 0
 
-    alpha_: FloatArray = field(init=False, repr=False)
-    reward_: LinearReward = field(init=False, repr=False)
-    values_: FloatArray = field(init=False, repr=False)
-    policies_: list[BatchedPolicy] = field(init=False, repr=False)
-    history_: list[dict[str, Any]] = field(init=False, repr=False)
-    results_: list[SampledLPResult] = field(init=False, repr=False)
+    alpha_: FloatArray = learned()
+    reward_: LinearReward = learned()
+    values_: FloatArray = learned()
+    policies_: list[BatchedPolicy] = learned()
+    history_: list[dict[str, Any]] = learned()
+    results_: list[SampledLPResult] = learned()
 
     def _check(self) -> None:
         if not 0.0 < float(self.gamma) <= 1.0:

@@ -52,12 +52,14 @@ every reward finite; pass ``l2=0`` for the unregularised maximum-likelihood fit.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
 from scipy.optimize import minimize
 
 from irlkit._arrays import FloatArray, IntArray
+from irlkit.irl._estimator import Estimator, finite_basis, learned
 from irlkit.irl.soft_bellman import (
     SoftSolution,
     _check_horizon,
@@ -72,6 +74,7 @@ from irlkit.irl.soft_bellman import (
     visitation_fh,
 )
 from irlkit.mdp import FiniteMDP
+from irlkit.rewards import LinearReward
 
 __all__ = [
     "DEFAULT_L2",
@@ -244,31 +247,33 @@ def time_indexed_counts(
 # Estimators
 
 
-class _SoftIRL:
-    _kind: Kind = "mce"
+@dataclass(kw_only=True, eq=False)
+class _SoftIRL(Estimator):
+    _kind: ClassVar[Kind] = "mce"
 
-    def __init__(
-        self,
-        *,
-        features: FloatArray | None = None,
-        horizon: int | None = None,
-        l2: float = DEFAULT_L2,
-        max_iter: int = 500,
-        gtol: float = 1e-9,
-        tol: float = DEFAULT_TOL,
-        theta0: FloatArray | None = None,
-        gamma: float | None = None,
-    ) -> None:
-        self.gamma = gamma
-        self.features = features
-        self.horizon = horizon
-        self.l2 = l2
-        self.max_iter = max_iter
-        self.gtol = gtol
-        self.tol = tol
-        self.theta0 = theta0
+    features: Any = None
+    horizon: int | None = None
+    l2: float = DEFAULT_L2
+    max_iter: int = 500
+    gtol: float = 1e-9
+    tol: float = DEFAULT_TOL
+    theta0: FloatArray | None = None
+    gamma: float | None = None
 
-    def fit(self, mdp: FiniteMDP, expert: Any, features: FloatArray | None = None) -> _SoftIRL:
+    alpha_: FloatArray = learned()
+    reward_: LinearReward = learned()
+    reward_table_: FloatArray = learned()
+    features_: Any = learned()
+    policy_: FloatArray = learned()
+    objective_: float = learned()
+    history_: FloatArray = learned()
+    n_iter_: int = learned()
+    grad_norm_: float = learned()
+    reward_range_: float = learned()
+    converged_: bool = learned()
+    message_: str = learned()
+
+    def fit(self, mdp: FiniteMDP, expert: Any, features: Any = None) -> Self:
         """Fit to the expert's observed steps of ``mdp``'s dynamics.
 
         ``expert``: :class:`~irlkit.data.Demonstrations` whose observations are state indices
@@ -277,14 +282,15 @@ class _SoftIRL:
         takes ``N(s, a)`` (S, A)); finite horizon: ``N_t(s, a)`` (T, S, A) with ``T = horizon``
         (see :func:`time_indexed_counts`).
 
-        ``features``: the reward basis, as in the constructor (``(S, d)`` or ``(S, A, d)``);
-        given here, it replaces the constructor's.
+        ``features``: the reward basis, as in the constructor (``None``, ``(S, d)``, ``(S, A, d)``
+        or a feature map of the state index); given here, it is used instead of the
+        constructor's (which stays as it is), and kept as ``features_``.
         """
         from irlkit.irl.inputs import finite_counts, is_demonstrations
 
-        if features is not None:
-            self.features = features
+        chosen = self.features if features is None else features
         A, S = mdp.n_actions, mdp.n_states
+        basis, table = finite_basis(chosen, S)
         if is_demonstrations(expert):
             if self.horizon is not None:
                 raise ValueError(
@@ -292,11 +298,7 @@ class _SoftIRL:
                     "(time_indexed_counts), not demonstrations"
                 )
             expert = finite_counts(expert, S, A)
-        phi = state_action_features(self.features, S, A)
-        state_features = self.features is None or np.asarray(self.features).ndim == 2
-        c = np.asarray(expert, dtype=np.float64)
-        if np.any(~np.isfinite(c)) or np.any(c < 0):
-            raise ValueError("counts must be finite and non-negative")
+        phi = state_action_features(table, S, A)
         if not np.isfinite(self.l2) or self.l2 < 0:
             raise ValueError(f"l2 must be a finite number >= 0; got {self.l2}")
         if not np.isfinite(self.tol) or self.tol <= 0:
@@ -309,6 +311,32 @@ class _SoftIRL:
                 f"{'a finite horizon' if self.horizon is not None else 'the discounted model'}; "
                 f"got {gamma}"
             )
+        res, history = self._minimise(self._loss(mdp, expert, phi, gamma), phi.shape[2])
+        theta = np.asarray(res.x, dtype=np.float64)
+        self.alpha_ = theta
+        self.features_ = chosen
+        self.reward_ = LinearReward(basis, theta)
+        r_sa = phi @ theta
+        self.reward_table_ = r_sa[:, 0].copy() if table.ndim == 2 else r_sa
+        if self.horizon is None:
+            solver: Callable[..., SoftSolution] = (
+                mce_soft_vi if self._kind == "mce" else maxent_soft_vi
+            )
+            self.policy_ = solver(mdp.P, r_sa, gamma).pi
+        else:
+            solver = mce_partition_fh if self._kind == "mce" else maxent_partition_fh
+            self.policy_ = solver(mdp.P, r_sa, int(self.horizon), gamma).pi
+        self._report(res, history, float(np.ptp(r_sa)))
+        return self
+
+    def _loss(
+        self, mdp: FiniteMDP, expert: Any, phi: FloatArray, gamma: float
+    ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
+        """The data's objective and gradient at ``theta``, after checking the counts."""
+        A, S = mdp.n_actions, mdp.n_states
+        c = np.asarray(expert, dtype=np.float64)
+        if np.any(~np.isfinite(c)) or np.any(c < 0):
+            raise ValueError("counts must be finite and non-negative")
         if self.horizon is None:
             if c.shape == (S, A) and self._kind == "mce":
                 c = np.concatenate([c[:, :, None], np.zeros((S, A, S - 1))], axis=2)
@@ -331,9 +359,14 @@ class _SoftIRL:
 
         if c.sum() <= 0:
             raise ValueError("counts are all zero: no demonstrations")
-        d = phi.shape[2]
-        lam = float(self.l2)
+        return f
 
+    def _minimise(
+        self, f: Callable[[FloatArray], tuple[float, FloatArray]], d: int
+    ) -> tuple[Any, list[float]]:
+        """L-BFGS-B on ``f`` plus the L2 prior from ``theta0``: scipy's result and the
+        objective at every accepted iterate."""
+        lam = float(self.l2)
         last: list[tuple[FloatArray, float]] = []  # the last point evaluated and its objective
 
         def objective(th: FloatArray) -> tuple[float, FloatArray]:
@@ -362,24 +395,16 @@ class _SoftIRL:
             callback=record,
             options={"maxiter": self.max_iter, "gtol": self.gtol, "ftol": 1e-15},
         )
-        theta = np.asarray(res.x, dtype=np.float64)
-        self.theta_ = theta
-        r_sa = phi @ theta
-        self.reward_ = r_sa[:, 0].copy() if state_features else r_sa
-        if self.horizon is None:
-            solver: Callable[..., SoftSolution] = (
-                mce_soft_vi if self._kind == "mce" else maxent_soft_vi
-            )
-            self.policy_ = solver(mdp.P, r_sa, gamma).pi
-        else:
-            solver = mce_partition_fh if self._kind == "mce" else maxent_partition_fh
-            self.policy_ = solver(mdp.P, r_sa, int(self.horizon), gamma).pi
+        return res, history
+
+    def _report(self, res: Any, history: list[float], reward_range: float) -> None:
+        """The fit's diagnostics: objective, history, gradient, convergence and its message."""
         final_grad = np.asarray(res.jac, dtype=np.float64)  # the gradient at res.x
         self.objective_ = float(res.fun)
         self.history_ = np.asarray(history)
         self.n_iter_ = int(res.nit)
         self.grad_norm_ = float(np.max(np.abs(final_grad))) if final_grad.size else 0.0
-        self.reward_range_ = float(np.ptp(r_sa))
+        self.reward_range_ = reward_range
         small = bool(np.isfinite(self.grad_norm_) and self.grad_norm_ <= self.tol)
         bounded = bool(np.isfinite(self.reward_range_) and self.reward_range_ <= MAX_REWARD_RANGE)
         self.converged_ = small and bounded
@@ -394,15 +419,17 @@ class _SoftIRL:
             )
         else:
             self.message_ = f"gradient {self.grad_norm_:.3g} <= tol {self.tol:g} ({res.message})"
-        return self
 
 
+@dataclass(kw_only=True, eq=False)
 class MaxCausalEntIRL(_SoftIRL):
     """Maximum causal entropy IRL (Ziebart, Bagnell & Dey 2010) for a finite MDP.
 
     Args:
-        features: None (one-hot state reward), ``(S, d)`` state features or ``(S, A, d)``
-            state-action features; the reward is ``features @ theta_``.
+        features: None (one-hot state reward), ``(S, d)`` state features, ``(S, A, d)``
+            state-action features or a feature map of the state index; the reward is
+            ``features @ alpha_``. ``fit``'s own ``features`` argument, when given, is used
+            instead (this setting is never written by ``fit``).
         horizon: None for the discounted infinite-horizon model, else ``T``.
         gamma: the discount; None (default) uses ``mdp.gamma`` on both paths. ``FiniteMDP``
             holds ``gamma < 1`` only, so the undiscounted finite-horizon model (Ziebart 2008)
@@ -415,17 +442,22 @@ class MaxCausalEntIRL(_SoftIRL):
             (default :data:`DEFAULT_TOL` = 1e-6), whatever L-BFGS-B's own stopping reason.
         theta0: starting point (zeros by default).
 
-    Attributes after ``fit``: ``theta_`` (d,), ``reward_`` ((S,) for state features, (S, A)
-    otherwise), ``policy_`` (soft-optimal, (S, A) or (T, S, A)), ``objective_``, ``history_``
-    (objective per L-BFGS iteration), ``n_iter_``, ``grad_norm_`` (largest entry of the final
-    gradient), ``reward_range_`` (nats), ``converged_`` (True exactly when ``grad_norm_ <= tol``
-    and ``reward_range_ <= MAX_REWARD_RANGE``: a fit whose rewards drifted toward infinity is
-    not converged even when its gradient vanished), ``message_``.
+    Attributes after ``fit``: ``alpha_`` (d,), ``reward_`` (a
+    :class:`~irlkit.rewards.LinearReward` over the basis: :class:`~irlkit.features.Tabular`
+    for ``None``, :class:`~irlkit.irl._estimator.FeatureTable` for a table, whose state-action
+    rows are ``[s, a]``), ``reward_table_`` (the reward in every state, (S,) for state features,
+    (S, A) otherwise), ``features_`` (the basis used), ``policy_`` (soft-optimal, (S, A) or
+    (T, S, A)), ``objective_``, ``history_`` (objective per L-BFGS iteration), ``n_iter_``,
+    ``grad_norm_`` (largest entry of the final gradient), ``reward_range_`` (nats),
+    ``converged_`` (True exactly when ``grad_norm_ <= tol`` and ``reward_range_ <=
+    MAX_REWARD_RANGE``: a fit whose rewards drifted toward infinity is not converged even when
+    its gradient vanished), ``message_``.
     """
 
-    _kind: Kind = "mce"
+    _kind: ClassVar[Kind] = "mce"
 
 
+@dataclass(kw_only=True, eq=False)
 class MaxEntIRL(_SoftIRL):
     """Maximum entropy IRL (Ziebart, Maas, Bagnell & Dey 2008) for a finite MDP.
 
@@ -433,4 +465,4 @@ class MaxEntIRL(_SoftIRL):
     trajectory distribution (see the module docstring). Discounted fitting needs ``N(s, a, s')``.
     """
 
-    _kind: Kind = "maxent"
+    _kind: ClassVar[Kind] = "maxent"
