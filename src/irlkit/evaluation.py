@@ -39,7 +39,6 @@ __all__ = [
     "centred_random_rewards",
     "constant_direction",
     "improved_behaviours",
-    "random_basis_rewards",
 ]
 
 #: ``on_step(idx, states, q, actions, terminated)`` of :func:`improved_behaviours`.

@@ -127,7 +127,8 @@ class FeatureTable:
         if bad.any():
             b, j = (int(v) for v in np.argwhere(bad)[0])
             raise ValueError(
-                f"states[{b}, {j}] = {x[b, j]!r} is not an index in 0..{self.table.shape[j] - 1}"
+                f"states[{b}, {j}] = {float(x[b, j])!r} is not an index in "
+                f"0..{self.table.shape[j] - 1}"
             )
         return np.asarray(self.table[tuple(idx.T)], dtype=np.float64)
 
