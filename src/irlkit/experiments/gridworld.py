@@ -123,6 +123,8 @@ def run(config: GridworldConfig, out: Path | None = None) -> GridworldResult:
                 "pearson_true": pearson(R, mdp.reward),
                 "max_violation": est.result_.max_violation,
                 "objective": est.result_.objective,
+                "first_objective": est.result_.first_objective,  # the first LP's optimum
+                "smallest_margin": est.result_.smallest_margin,  # of the expert, over deviations
                 "l1_norm": est.result_.l1_norm,
                 "goal_is_max": bool(R[goal] >= R.max() - 1e-12 and R[goal] > R.min()),
                 "degenerate": est.degenerate_,  # no state prefers the expert's action strictly
