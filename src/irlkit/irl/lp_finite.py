@@ -9,6 +9,17 @@ For an expert policy ``pi`` (``a1 = pi(s)``) in a finite MDP with known ``P`` an
 It is written with auxiliary variables ``t_s`` (the per-state minimum) and ``u_s >= |R_s|``
 (two-sided: ``u >= R`` and ``u >= -R``) as one sparse LP over ``x = (R, t, u)`` and solved by HiGHS.
 ``G`` is never formed: ``M_a`` comes from one LU solve with ``(I - gamma P_a1)^T``.
+
+The LP's optimum is often a whole face, and HiGHS returns a vertex of it, where some margins
+``(M_a R)_s`` are 0: the expert is then only weakly optimal there, and a learner that breaks the
+tie the other way loses value. A second LP over the optimal face (the objective held to within
+:data:`FACE_RTOL` of the optimum) maximises the smallest margin over the deviations a reward can
+separate (rows of ``M`` that are not 0; ``Q(s, a1) - Q(s, a) = gamma (M_a R)_s``), so the answer
+does not rest on ties. Where every exact optimum leaves a tie (NR00's grid world at lambda = 0),
+the margin it finds is bought with that tolerance and is proportional to it.
+
+A reward basis ``R = Phi alpha`` (``Phi`` a ``(S, d)`` table) gives the same LP in ``alpha``,
+with ``M Phi`` for ``M`` and the bounds on ``alpha``.
 """
 
 from __future__ import annotations
