@@ -274,19 +274,37 @@ class HumanLikePolicy:
         env_name: ``"mountaincar"`` or ``"acrobot"``.
         params: how it plays; default :data:`HUMAN_DEFAULTS` for the task.
         seed: seeds the hold lengths and the slips.
+        strategy: the key it means to press at a (delayed) batch of states, ``(B, n) -> (B,)``;
+            default :func:`strategy_keys` of the task (push with the motion, torque along the
+            swing). A planner's policy here steers it by that planner's reward.
+        strategy_name: how the metadata names ``strategy`` (default: the task's name, as
+            :func:`strategy_keys` is named by it).
     """
 
     deterministic = False
 
-    def __init__(self, env_name: str, params: HumanLikeParams | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        env_name: str,
+        params: HumanLikeParams | None = None,
+        seed: int = 0,
+        strategy: BatchedPolicy | None = None,
+        strategy_name: str | None = None,
+    ) -> None:
         if env_name not in HUMAN_DEFAULTS:
             raise ValueError(
                 f"no human-like demonstrator for {env_name!r}; choose one of "
                 f"{', '.join(HUMAN_DEFAULTS)}"
             )
+        if strategy is not None and not callable(strategy):
+            raise ValueError(f"strategy must be a batched policy (callable); got {strategy!r}")
         self.env_name = env_name
         self.params = HUMAN_DEFAULTS[env_name] if params is None else params
         self.seed = int(seed)
+        self.strategy = strategy
+        if strategy_name is None:
+            strategy_name = env_name if strategy is None else type(strategy).__name__
+        self.strategy_name = strategy_name
         self.rng = np.random.default_rng(self.seed)
         self.reset()
 
@@ -300,7 +318,12 @@ class HumanLikePolicy:
         """Everything that defines the demonstrations, for their metadata."""
         p = asdict(self.params)
         p["hold"] = list(self.params.hold)
-        return {"demonstrator": "human-like", "strategy": self.env_name, **p, "seed": self.seed}
+        return {
+            "demonstrator": "human-like",
+            "strategy": self.strategy_name,
+            **p,
+            "seed": self.seed,
+        }
 
     def __call__(self, states: FloatArray) -> IntArray:
         x = np.asarray(states, dtype=np.float64)
@@ -315,7 +338,10 @@ class HumanLikePolicy:
         decide = self._left <= 0
         n = int(np.count_nonzero(decide))
         if n:
-            keys = strategy_keys(self.env_name, seen[decide])
+            if self.strategy is None:
+                keys = strategy_keys(self.env_name, seen[decide])
+            else:
+                keys = np.asarray(self.strategy(seen[decide]), dtype=np.int64)
             slipped = self.rng.random(n) < self.params.slip
             self._key[decide] = np.where(slipped, NO_KEY, keys)
             lo, hi = self.params.hold
@@ -331,14 +357,21 @@ def human_trajectories(
     seed: int = 0,
     params: HumanLikeParams | None = None,
     max_steps: int | None = None,
+    strategy: BatchedPolicy | None = None,
+    strategy_name: str | None = None,
 ) -> tuple[list[Any], dict[str, Any]]:
     """``n_episodes`` of the human-like demonstrator on ``env`` and their metadata.
 
     The start states come from ``seed``; the demonstrator's own draws from ``seed + 1``.
+    ``strategy`` and ``strategy_name`` go to :class:`HumanLikePolicy` (default: the task's own
+    strategy). The rewards recorded are the env's; :func:`irlkit.tasks.demonstrate` records a
+    task's true reward instead.
     """
     from irlkit.cloning import expert_trajectories
 
-    policy = HumanLikePolicy(env.name, params, seed=seed + 1)
+    policy = HumanLikePolicy(
+        env.name, params, seed=seed + 1, strategy=strategy, strategy_name=strategy_name
+    )
     trajs = expert_trajectories(env, policy, n_episodes, rng=seed, max_steps=max_steps)
     return trajs, policy.metadata()
 

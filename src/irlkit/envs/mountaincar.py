@@ -99,9 +99,10 @@ def mountaincar_step(
 
 
 def _mountaincar_step_numpy(
-    states: FloatArray, actions: IntArray
+    states: FloatArray, actions: IntArray, force: float = FORCE, gravity: float = GRAVITY
 ) -> tuple[FloatArray, np.ndarray, FloatArray]:
-    """The numpy reference of :func:`mountaincar_step` (checked inputs)."""
+    """The numpy reference of :func:`mountaincar_step` (checked inputs); ``force`` and
+    ``gravity`` default to Gymnasium's (a changed-dynamics car passes its own)."""
     B = states.shape[0]
     out = np.empty((B, 2), dtype=np.float64)
     terminated = np.empty(B, dtype=np.bool_)
@@ -109,10 +110,10 @@ def _mountaincar_step_numpy(
         hi = min(lo + _CHUNK, B)
         p = states[lo:hi, 0]
         # velocity += (action - 1) * force + cos(3 * position) * (-gravity)
-        push = (actions[lo:hi] - 1) * FORCE
+        push = (actions[lo:hi] - 1) * force
         slope = np.multiply(3, p)
         np.cos(slope, out=slope)
-        slope *= -GRAVITY
+        slope *= -gravity
         push += slope
         v = np.add(states[lo:hi, 1], push, out=push)
         np.clip(v, -MAX_SPEED, MAX_SPEED, out=v)
@@ -239,6 +240,11 @@ class MountainCar:
     ``TimeLimit`` truncates after 200 steps (``max_episode_steps``; never reported as terminated).
 
     **Start**: position uniform on ``[-0.6, -0.4]``, velocity 0.
+
+    **Changed dynamics** (transfer): ``force`` and ``gravity`` default to Gymnasium's
+    ``FORCE`` and ``GRAVITY``. A car with any other value steps by the numpy reference with its
+    own constants (the compiled kernels hold Gymnasium's): its ``backend`` is set to
+    ``"numpy"``, and asking for ``"numba"`` is an error.
     """
 
     name: str = "mountaincar"
@@ -254,6 +260,31 @@ class MountainCar:
     #: The most threads of the compiled step (see :func:`mountaincar_step`); None:
     #: :func:`irlkit._compiled.thread_count`.
     threads: int | None = None
+    #: The engine's push per step (Gymnasium's ``force``).
+    force: float = FORCE
+    #: Gravity's pull along the slope per step (Gymnasium's ``gravity``).
+    gravity: float = GRAVITY
+
+    def __post_init__(self) -> None:
+        for key in ("force", "gravity"):
+            value = float(getattr(self, key))
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValueError(
+                    f"{self.name}: {key} must be a positive finite number; got {value}"
+                )
+            object.__setattr__(self, key, value)
+        if not self.default_dynamics:
+            if self.backend == "numba":
+                raise ValueError(
+                    f"{self.name}: changed dynamics (force={self.force}, gravity={self.gravity}) "
+                    "step by the numpy reference; the compiled kernel holds Gymnasium's constants"
+                )
+            object.__setattr__(self, "backend", "numpy")
+
+    @property
+    def default_dynamics(self) -> bool:
+        """True when ``force`` and ``gravity`` are Gymnasium's."""
+        return self.force == FORCE and self.gravity == GRAVITY
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
@@ -263,7 +294,9 @@ class MountainCar:
             return StepResult(*_compiled_step(states, actions, self.threads))
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
-        next_states, terminated, reward = _mountaincar_step_numpy(states, actions)
+        next_states, terminated, reward = _mountaincar_step_numpy(
+            states, actions, self.force, self.gravity
+        )
         return StepResult(next_states, terminated, reward)
 
     def reset(self, rng: np.random.Generator, n: int) -> FloatArray:

@@ -1,0 +1,90 @@
+"""NR00's grid worlds as tasks: the 5x5 grid world (finite) and the continuous grid, as they are.
+
+Their changed-dynamics variants move the noise: the 5x5 world's random direction comes with
+probability :data:`CHANGED_GRIDWORLD_NOISE` instead of 0.3; the continuous grid's uniform noise
+per coordinate spans +-:data:`CHANGED_CONTINUOUS_NOISE` instead of +-0.1
+(:class:`NoisyContinuousGrid`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from irlkit.envs import ContinuousGrid
+from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
+from irlkit.envs.continuous_grid import MOVES, STEP_SIZE, continuous_grid_reward
+from irlkit.envs.gridworld import nr00_gridworld
+from irlkit.features import GaussianGrid
+from irlkit.planning.spec import PlannerSpec
+from irlkit.tasks.base import ContinuousTask, FiniteTask
+
+__all__ = [
+    "CHANGED_CONTINUOUS_NOISE",
+    "CHANGED_GRIDWORLD_NOISE",
+    "NoisyContinuousGrid",
+    "continuous_grid_task",
+    "gridworld_task",
+]
+
+CHANGED_GRIDWORLD_NOISE = 0.5
+CHANGED_CONTINUOUS_NOISE = 0.2
+
+
+def gridworld_task() -> FiniteTask:
+    """NR00's 5x5 grid world: reward 1 at the absorbing upper-right square, noise 0.3, gamma
+    0.9, the start at the lower left; the features are the states themselves (tabular, as
+    :mod:`irlkit.irl.lp_finite` reads a reward on states)."""
+    mdp = nr00_gridworld()
+    assert mdp.reward is not None
+    return FiniteTask(
+        name="gridworld",
+        mdp=mdp,
+        true_reward=mdp.reward,
+        features=np.eye(mdp.n_states),
+        changed_mdp=nr00_gridworld(noise=CHANGED_GRIDWORLD_NOISE),
+        truth_in_basis=True,
+        description="NR00's 5x5 grid world (section 3), reward 1 at the upper-right square",
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class NoisyContinuousGrid(ContinuousGrid):
+    """NR00's continuous grid with the noise per coordinate uniform on ``[-noise, noise]``
+    (the changed-dynamics variant; ``noise=0.1`` steps as :class:`ContinuousGrid`)."""
+
+    noise: float = field(default=CHANGED_CONTINUOUS_NOISE)
+
+    def step(
+        self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
+    ) -> StepResult:
+        if rng is None:
+            raise ValueError(
+                f"{self.name} is stochastic: step needs rng (a numpy.random.Generator)"
+            )
+        x = check_states(states, self.state_dim, self.name)
+        a = check_actions(actions, x.shape[0], self.n_actions, self.name)
+        nxt = x + STEP_SIZE * MOVES[a] + rng.uniform(-self.noise, self.noise, size=x.shape)
+        np.clip(nxt, 0.0, 1.0, out=nxt)
+        return StepResult(nxt, np.zeros(x.shape[0], dtype=bool), continuous_grid_reward(x))
+
+
+def continuous_grid_task() -> ContinuousTask:
+    """NR00's continuous grid (section 5): reward 1 in ``[0.8, 1]^2``, noise +-0.1, uniform
+    starts, 30-step episodes (NR00's trajectories), planned on 50x50 nodes at gamma 0.9; the
+    basis is the 15x15 Gaussian grid of width 1/14 that ``irlkit run continuous-grid`` fits
+    over (the truth is not in it)."""
+    return ContinuousTask(
+        name="continuous-grid",
+        env=ContinuousGrid(),
+        true_reward=continuous_grid_reward,
+        features=GaussianGrid.from_bounds(
+            (0.0, 0.0), (1.0, 1.0), 15, dims=(0, 1), sigma=1.0 / 14.0
+        ),
+        planner=PlannerSpec(grid_shape=(50, 50), gamma=0.9, n_samples=16),
+        horizon=30,
+        changed_env=NoisyContinuousGrid(),
+        truth_in_basis=False,
+        description="NR00's continuous grid (section 5), reward 1 in [0.8, 1]^2",
+    )
