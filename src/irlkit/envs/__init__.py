@@ -15,6 +15,7 @@ from irlkit.envs.base import (
     StepResult,
     run_episodes,
 )
+from irlkit.envs.cartpole import CartPole, FixedHorizonCartPole
 from irlkit.envs.continuous_grid import (
     ContinuousGrid,
     ContinuousGridEnv,
@@ -30,6 +31,8 @@ _FACTORIES: dict[str, Callable[[], BatchedEnv]] = {
     "mountaincar": MountainCar,
     "acrobot": Acrobot,
     "continuous-grid": ContinuousGrid,
+    "cartpole": CartPole,
+    "seals-cartpole": FixedHorizonCartPole,
 }
 
 #: Accepted spellings (lower case) of each canonical env name.
@@ -41,6 +44,8 @@ _ALIASES: dict[str, str] = {
     "continuous-grid": "continuous-grid",
     "continuous_grid": "continuous-grid",
     "irlkit/continuousgrid-v0": "continuous-grid",
+    "cartpole": "cartpole",
+    "seals-cartpole": "seals-cartpole",
 }
 
 
@@ -99,9 +104,11 @@ __all__ = [
     "Acrobot",
     "BatchedEnv",
     "BatchedPolicy",
+    "CartPole",
     "ContinuousGrid",
     "ContinuousGridEnv",
     "EpisodeStats",
+    "FixedHorizonCartPole",
     "GymnasiumEnv",
     "MountainCar",
     "StepResult",

@@ -51,6 +51,7 @@ from irlkit.envs._acrobot_kernel import (
     acrobot_step_slices,
     acrobot_torque,
 )
+from irlkit.envs._acrobot_masses import acrobot_step_masses, changed_backend
 from irlkit.envs._threads import keep_freed_memory, run_counted_slices, slice_bounds
 from irlkit.envs.base import (
     FloatArray,
@@ -82,6 +83,7 @@ __all__ = [
     "acrobot_step",
     "acrobot_step_columns",
     "acrobot_step_kernel",
+    "acrobot_step_masses",
     "acrobot_step_slices",
     "acrobot_torque",
     "gym_square",
@@ -426,11 +428,27 @@ class Acrobot:
     #: The most threads of the compiled step (see :func:`acrobot_step`); None:
     #: :func:`irlkit._compiled.thread_count`.
     threads: int | None = None
+    #: Mass of each link, kg (Gymnasium's ``LINK_MASS_1``, ``LINK_MASS_2``). Other masses (the
+    #: changed dynamics) step by :func:`acrobot_step_masses`, ``backend`` then ``"numpy"``.
+    link_mass_1: float = LINK_MASS_1
+    link_mass_2: float = LINK_MASS_2
+
+    def __post_init__(self) -> None:
+        masses, gym = (self.link_mass_1, self.link_mass_2), (LINK_MASS_1, LINK_MASS_2)
+        object.__setattr__(self, "backend", changed_backend(self.name, masses, gym, self.backend))
+
+    @property
+    def default_dynamics(self) -> bool:  # the compiled kernel holds Gymnasium's masses
+        return (self.link_mass_1, self.link_mass_2) == (LINK_MASS_1, LINK_MASS_2)
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
     ) -> StepResult:
         """Advance every state by its action (``rng`` is ignored: there is no torque noise)."""
+        if not self.default_dynamics:  # checks its input itself
+            return StepResult(
+                *acrobot_step_masses(states, actions, self.link_mass_1, self.link_mass_2)
+            )
         if resolve_backend(self.backend) == "numba":  # the kernel checks its input itself
             return StepResult(*_compiled_step(states, actions, self.threads))
         states = check_states(states, self.state_dim, self.name)

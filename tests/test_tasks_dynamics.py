@@ -1,0 +1,80 @@
+"""The changed dynamics of the tasks' envs: Acrobot's link masses, equal to Gymnasium's with the
+same masses; the default path unchanged; the Unterminated wrapper."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from irlkit.envs import Acrobot
+from irlkit.envs._acrobot_masses import acrobot_step_masses
+from irlkit.tasks.wrappers import Unterminated
+
+
+def _states(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    lim = [np.pi, np.pi, 4 * np.pi, 9 * np.pi]
+    return rng.uniform(np.negative(lim), lim, (n, 4)), rng.integers(0, 3, n)
+
+
+def _gym(states: np.ndarray, actions: np.ndarray, m1: float, m2: float):  # type: ignore[no-untyped-def]
+    env = gym.make("Acrobot-v1").unwrapped
+    env.reset(seed=0)
+    env.LINK_MASS_1, env.LINK_MASS_2 = m1, m2
+    out = np.empty_like(states)
+    term = np.empty(len(states), dtype=bool)
+    for i in range(len(states)):
+        env.state = states[i].copy()
+        _, _, term[i], _, _ = env.step(int(actions[i]))
+        out[i] = env.state
+    return out, term
+
+
+@pytest.mark.parametrize(("m1", "m2"), [(1.0, 1.0), (1.0, 1.5), (0.8, 1.2)])
+def test_changed_masses_step_as_gymnasium_with_those_masses(m1: float, m2: float) -> None:
+    states, actions = _states(1500, 0)
+    nxt, term = _gym(states, actions, m1, m2)
+    res = Acrobot(link_mass_1=m1, link_mass_2=m2).step(states, actions)
+    assert np.array_equal(res.next_states, nxt)
+    assert np.array_equal(res.terminated, term)
+    np.testing.assert_array_equal(res.reward, np.where(term, 0.0, -1.0))
+
+
+def test_default_masses_keep_the_compiled_step() -> None:
+    states, actions = _states(500, 1)
+    default = Acrobot()
+    assert default.default_dynamics and default.backend is None
+    np.testing.assert_array_equal(
+        default.step(states, actions).next_states,
+        acrobot_step_masses(states, actions, 1.0, 1.0)[0],
+    )
+    heavy = Acrobot(link_mass_2=1.5)
+    assert heavy.backend == "numpy" and not heavy.default_dynamics
+    assert not np.array_equal(
+        heavy.step(states, actions).next_states, default.step(states, actions).next_states
+    )
+
+
+def test_changed_masses_name_bad_settings() -> None:
+    with pytest.raises(ValueError, match="compiled kernel holds Gymnasium's constants"):
+        Acrobot(link_mass_1=2.0, backend="numba")
+    with pytest.raises(ValueError, match="must be positive and finite"):
+        Acrobot(link_mass_2=0.0)
+    with pytest.raises(ValueError, match=r"actions\[0\] = 5 is not in range\(3\)"):
+        Acrobot(link_mass_2=2.0).step(np.zeros((1, 4)), np.array([5]))
+
+
+def test_unterminated_steps_as_its_env_and_never_ends() -> None:
+    env = Acrobot()
+    wrapped = Unterminated(env)
+    up = np.array([[np.pi, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    assert env.is_terminal(up)[0] and not wrapped.is_terminal(up).any()
+    states, actions = _states(200, 2)
+    a, b = env.step(states, actions), wrapped.step(states, actions)
+    np.testing.assert_array_equal(a.next_states, b.next_states)
+    assert a.terminated.any() and not b.terminated.any()
+    assert wrapped.name == "acrobot" and wrapped.state_dim == 4 and wrapped.n_actions == 3
+    np.testing.assert_array_equal(
+        wrapped.reset(np.random.default_rng(0), 3), env.reset(np.random.default_rng(0), 3)
+    )
