@@ -13,6 +13,7 @@ from irlkit.tasks import (
     TASK_NAMES,
     ContinuousTask,
     FiniteTask,
+    changed_task,
     demonstrate,
     get_task,
     plan_reward,
@@ -36,7 +37,16 @@ def pothole_plan(pothole: ContinuousTask):  # type: ignore[no-untyped-def]
 
 
 def test_every_named_task_builds_with_its_name() -> None:
-    assert {"mountaincar-pothole", "gridworld"} <= set(TASK_NAMES)
+    assert set(TASK_NAMES) == {
+        "mountaincar-pothole",
+        "mountaincar-lefthill",
+        "seals-mountaincar",
+        "seals-cartpole",
+        "acrobot-swingup",
+        "objectworld",
+        "gridworld",
+        "continuous-grid",
+    }
     for name in TASK_NAMES:
         task = get_task(name)
         assert isinstance(task, ContinuousTask | FiniteTask)
@@ -217,10 +227,16 @@ def test_mountaincar_changed_dynamics_step_by_their_own_constants() -> None:
 def test_every_task_has_a_changed_variant_of_the_same_shape() -> None:
     for name in TASK_NAMES:
         task = get_task(name)
+        moved = changed_task(task)
+        assert moved.name == f"{name}-changed"
         if isinstance(task, FiniteTask):
+            assert isinstance(moved, FiniteTask)
             assert task.changed_mdp is not None
-            assert not np.array_equal(task.changed_mdp.P, task.mdp.P)
+            new_p = not np.array_equal(moved.mdp.P, task.mdp.P)
+            new_layout = not np.array_equal(moved.features, task.features)
+            assert new_p or new_layout  # objectworld: a new layout on the same dynamics
         else:
+            assert isinstance(moved, ContinuousTask) and moved.env is task.changed_env
             assert task.changed_env is not None
             x = task.sample_starts(np.random.default_rng(0), 8)
             a = np.arange(8) % task.env.n_actions
@@ -233,3 +249,21 @@ def test_every_task_has_a_changed_variant_of_the_same_shape() -> None:
 def test_task_model_plans_on_the_changed_env(pothole) -> None:  # type: ignore[no-untyped-def]
     model = task_model(pothole, pothole.changed_env)
     assert model.env is pothole.changed_env
+
+
+def test_changed_task_names_a_task_without_one() -> None:
+    task = get_task("gridworld")
+    assert isinstance(task, FiniteTask)
+    bare = FiniteTask(
+        name="bare", mdp=task.mdp, true_reward=task.true_reward, features=task.features
+    )
+    with pytest.raises(ValueError, match="task 'bare' has no changed variant"):
+        changed_task(bare)
+    with pytest.raises(ValueError, match=r"changed_features must have shape \(25, 25\)"):
+        FiniteTask(
+            name="bad",
+            mdp=task.mdp,
+            true_reward=task.true_reward,
+            features=task.features,
+            changed_features=np.zeros((25, 3)),
+        )

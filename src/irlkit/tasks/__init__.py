@@ -8,7 +8,7 @@ changed-dynamics variant. :func:`get_task` builds the named ones (:data:`TASK_NA
 
 from irlkit.tasks.base import ContinuousTask, FiniteTask, StartSampler
 from irlkit.tasks.demonstrate import DEMONSTRATORS, Rollouts, demonstrate, plan_reward, rollouts
-from irlkit.tasks.registry import TASK_NAMES, get_task, register_task
+from irlkit.tasks.registry import TASK_NAMES, changed_task, get_task, register_task
 
 __all__ = [
     "DEMONSTRATORS",
@@ -17,6 +17,7 @@ __all__ = [
     "FiniteTask",
     "Rollouts",
     "StartSampler",
+    "changed_task",
     "demonstrate",
     "get_task",
     "plan_reward",

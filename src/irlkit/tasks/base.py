@@ -55,6 +55,8 @@ class ContinuousTask:
         truth_in_basis: whether ``true_reward`` is in the span of ``features`` (then the best
             representable reward is the truth itself).
         description: one line for tables and reports.
+        reference_reward: where the truth is not in the basis, the best representable reward
+            found for it (how: the task's documentation), or ``None``.
     """
 
     name: str
@@ -68,6 +70,7 @@ class ContinuousTask:
     starts: StartSampler | None = None
     truth_in_basis: bool = False
     description: str = ""
+    reference_reward: RewardFn | None = None
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -106,6 +109,10 @@ class FiniteTask:
             ``None``.
         truth_in_basis: whether ``true_reward`` is in the column span of ``features``.
         description: one line for tables and reports.
+        changed_features, changed_true_reward: where the changed variant moves the reward
+            rather than the dynamics (objectworld's new layout of the same colours), its
+            features ``(S, d)`` and true reward ``(S,)``; ``None``: the same as ``features``
+            and ``true_reward``.
     """
 
     name: str
@@ -115,6 +122,8 @@ class FiniteTask:
     changed_mdp: FiniteMDP | None = None
     truth_in_basis: bool = False
     description: str = ""
+    changed_features: FloatArray | None = None
+    changed_true_reward: FloatArray | None = None
 
     def __post_init__(self) -> None:
         S = self.mdp.n_states
@@ -135,3 +144,19 @@ class FiniteTask:
             )
         object.__setattr__(self, "true_reward", r)
         object.__setattr__(self, "features", phi)
+        if self.changed_features is not None:
+            moved = np.asarray(self.changed_features, dtype=np.float64)
+            if moved.shape != phi.shape:
+                raise ValueError(
+                    f"task {self.name!r}: changed_features must have shape {phi.shape}; got "
+                    f"{moved.shape}"
+                )
+            object.__setattr__(self, "changed_features", moved)
+        if self.changed_true_reward is not None:
+            moved_r = np.asarray(self.changed_true_reward, dtype=np.float64)
+            if moved_r.shape != (S,) or not np.all(np.isfinite(moved_r)):
+                raise ValueError(
+                    f"task {self.name!r}: changed_true_reward must be {S} finite values; got "
+                    f"shape {moved_r.shape}"
+                )
+            object.__setattr__(self, "changed_true_reward", moved_r)

@@ -24,9 +24,11 @@ __all__ = [
     "CHANGED_GRAVITY",
     "LEFT_HILL",
     "LEFT_HILL_COST",
+    "LEFT_HILL_REFERENCE",
     "POTHOLE_CELL",
     "POTHOLE_COST",
     "cell_reward",
+    "costs_reward",
     "left_hill_reward",
     "mountaincar_lefthill",
     "mountaincar_pothole",
@@ -46,6 +48,14 @@ POTHOLE_COST = 4.0
 #: The left hill: an extra cost per step where position < ``LEFT_HILL``.
 LEFT_HILL = -0.9
 LEFT_HILL_COST = 4.0
+#: The left hill's reference, its best representable reward: ``-1`` per step and ``-c0``,
+#: ``-c1`` more in cells 0 and 1 (``[-1.2, -1.0)``, ``[-1.0, -0.8)``), ``(c0, c1)`` the pair
+#: of ``{0, 1, 2, 3, 4, 6, 8}^2`` whose planned policy has the highest true return from the
+#: judge's 1,000 starts (seed 0), ties to the smallest ``c0 + c1``, then ``c0``
+#: (:func:`irlkit.tasks.reference.best_cell_costs`, checked in tests/test_tasks_reference.py).
+#: Measured: (3, 3) returns -119.3 against the optimum's -100.5 and the constant's -139.7, 52%
+#: of the gap; the L2 projection of the truth on the cells, (4, 2), returns -120.9.
+LEFT_HILL_REFERENCE = (3.0, 3.0)
 #: The changed dynamics of every MountainCar task: gravity 20% stronger than Gymnasium's.
 CHANGED_GRAVITY = 1.2 * GRAVITY
 #: The planner on every MountainCar task (the planner expert's grid, the whole box).
@@ -57,20 +67,29 @@ def position_cells() -> StepGrid:
     return StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
 
 
-def cell_reward(cell: int, cost: float, features: StepGrid | None = None) -> LinearReward:
-    """``-1`` per step plus ``-cost`` more in step cell ``cell``, as a reward in the basis.
+def costs_reward(costs: FloatArray, features: StepGrid | None = None) -> LinearReward:
+    """``-1`` per step plus ``-costs[k]`` more in step cell ``k``, as a reward in the basis.
 
-    With ``phi_k = 0`` inside cell ``k`` and -1 outside, ``1[s in cell] = phi_cell + 1`` and
-    ``sum_k phi_k = -(K - 1)`` on the track, so ``-1 - cost * 1[cell] = -cost * phi_cell +
-    (1 + cost) / (K - 1) * sum_k phi_k``.
+    With ``phi_k = 0`` inside cell ``k`` and -1 outside, ``1[s in cell k] = phi_k + 1`` and
+    ``sum_k phi_k = -(K - 1)`` on the track, so ``-1 - sum_k c_k 1[cell k] = sum_k (-c_k +
+    (1 + sum_j c_j) / (K - 1)) phi_k``.
     """
+    phi = position_cells() if features is None else features
+    c = np.asarray(costs, dtype=np.float64)
+    if c.shape != (phi.n_features,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"costs must be {phi.n_features} finite values; got shape {c.shape}")
+    return LinearReward(phi, -c + (1.0 + c.sum()) / (phi.n_features - 1))
+
+
+def cell_reward(cell: int, cost: float, features: StepGrid | None = None) -> LinearReward:
+    """``-1`` per step plus ``-cost`` more in step cell ``cell`` (:func:`costs_reward`)."""
     phi = position_cells() if features is None else features
     K = phi.n_features
     if not 0 <= cell < K:
         raise ValueError(f"cell must be in 0..{K - 1}; got {cell}")
-    alpha = np.full(K, (1.0 + cost) / (K - 1))
-    alpha[cell] -= cost
-    return LinearReward(phi, alpha)
+    costs = np.zeros(K)
+    costs[cell] = cost
+    return costs_reward(costs, phi)
 
 
 def left_hill_reward(states: FloatArray) -> FloatArray:
@@ -113,6 +132,7 @@ def mountaincar_lefthill() -> ContinuousTask:
         changed_env=_changed(),
         truth_in_basis=False,
         description="MountainCar, -1 per step and -4 more where position < -0.9",
+        reference_reward=costs_reward(np.r_[LEFT_HILL_REFERENCE, np.zeros(7)]),
     )
 
 

@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from irlkit.tasks.base import ContinuousTask, FiniteTask
+from irlkit.tasks.classic import acrobot_swingup, seals_cartpole
 from irlkit.tasks.grids import continuous_grid_task, gridworld_task
 from irlkit.tasks.mountaincar import mountaincar_lefthill, mountaincar_pothole, seals_mountaincar
+from irlkit.tasks.objectworld import objectworld
 
-__all__ = ["TASK_NAMES", "get_task", "register_task"]
+__all__ = ["TASK_NAMES", "changed_task", "get_task", "register_task"]
 
 _BUILDERS: dict[str, Callable[[], ContinuousTask | FiniteTask]] = {
     "mountaincar-pothole": mountaincar_pothole,
     "mountaincar-lefthill": mountaincar_lefthill,
     "seals-mountaincar": seals_mountaincar,
+    "seals-cartpole": seals_cartpole,
+    "acrobot-swingup": acrobot_swingup,
+    "objectworld": objectworld,
     "gridworld": gridworld_task,
     "continuous-grid": continuous_grid_task,
 }
@@ -40,3 +46,28 @@ def register_task(name: str, builder: Callable[[], ContinuousTask | FiniteTask])
     if not callable(builder):
         raise ValueError(f"task {name!r}: builder must be callable; got {builder!r}")
     _BUILDERS[key] = builder
+
+
+def changed_task(task: ContinuousTask | FiniteTask) -> ContinuousTask | FiniteTask:
+    """``task`` under its changed variant (transfer), as a task of its own named
+    ``NAME-changed``: a ContinuousTask on ``changed_env``; a FiniteTask on ``changed_mdp``
+    with ``changed_features`` and ``changed_true_reward`` where it has them. ``ValueError`` if
+    the task has no changed variant."""
+    if isinstance(task, FiniteTask):
+        if task.changed_mdp is None and task.changed_features is None:
+            raise ValueError(f"task {task.name!r} has no changed variant")
+        return replace(
+            task,
+            name=f"{task.name}-changed",
+            mdp=task.mdp if task.changed_mdp is None else task.changed_mdp,
+            true_reward=task.true_reward
+            if task.changed_true_reward is None
+            else task.changed_true_reward,
+            features=task.features if task.changed_features is None else task.changed_features,
+            changed_mdp=None,
+            changed_features=None,
+            changed_true_reward=None,
+        )
+    if task.changed_env is None:
+        raise ValueError(f"task {task.name!r} has no changed variant")
+    return replace(task, name=f"{task.name}-changed", env=task.changed_env, changed_env=None)
