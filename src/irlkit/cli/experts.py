@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -168,6 +168,44 @@ def evaluate(
     Console().print(table)
 
 
+def _task_trajectories(
+    name: str,
+    env: BatchedEnv,
+    expert: str,
+    episodes: int,
+    seed: int,
+    epsilon: float,
+    meta: dict[str, object],
+    max_steps: int | None = None,
+) -> tuple[list[Any], int]:
+    """``--task``'s episodes (:func:`irlkit.tasks.demonstrate`) and its horizon; ``meta`` gets
+    their metadata."""
+    from irlkit.tasks import ContinuousTask, demonstrate, get_task
+
+    try:
+        task = get_task(name)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--task") from exc
+    if not isinstance(task, ContinuousTask) or task.env.name != env.name:
+        on = task.env.name if isinstance(task, ContinuousTask) else "a finite MDP"
+        raise typer.BadParameter(f"task {name!r} is on {on}, not {env.name}", param_hint="--task")
+    if expert not in ("planner", "human") or epsilon:
+        raise typer.BadParameter(
+            "with --task, --expert is planner or human, without --epsilon", param_hint="--expert"
+        )
+    if max_steps is not None and max_steps != task.horizon:
+        raise typer.BadParameter(
+            f"task {name!r} runs {task.horizon} steps an episode", param_hint="--max-steps"
+        )
+    try:
+        demos = demonstrate(task, expert, episodes, seed)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--task") from exc
+    meta.update(demos.metadata)
+    meta["start_seed"] = seed
+    return list(demos.trajectories), task.horizon
+
+
 @demos_app.command("generate")
 def generate(
     env: Annotated[str, typer.Argument(help="mountaincar, acrobot or continuous-grid.")],
@@ -193,6 +231,15 @@ def generate(
     overwrite: Annotated[
         bool, typer.Option(help="Replace an existing --out written by irlkit (npz or Minari).")
     ] = False,
+    task_name: Annotated[
+        str | None,
+        typer.Option(
+            "--task",
+            help="A task of irlkit.tasks on ENV (e.g. mountaincar-pothole): --expert planner or "
+            "human plays under its true reward (its planner, its horizon rule), which the "
+            "demonstrations record as their rewards.",
+        ),
+    ] = None,
 ) -> None:
     """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata.
 
@@ -210,7 +257,11 @@ def generate(
     task = _make_env(env)
     limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
     meta: dict[str, object] = {"synthetic": True, "expert": expert, "env": task.name}
-    if expert == "human":
+    if task_name is not None:
+        trajs, limit = _task_trajectories(
+            task_name, task, expert, episodes, seed, epsilon, meta, max_steps
+        )
+    elif expert == "human":
         from irlkit.experts import human_trajectories
 
         if epsilon:
