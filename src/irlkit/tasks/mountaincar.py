@@ -36,12 +36,13 @@ __all__ = [
     "seals_mountaincar",
 ]
 
-#: The pothole's cell among the nine: cell 4 is ``[-0.4, -0.2)``, the stretch every car crosses
-#: twice, first on the way back from the start's swing and again on the run for the flag.
-#: Measured (planner 150x150, 1,000 starts of seed 0, 200 steps): the planner under the truth
-#: returns -119.3 there, under the constant -1 it returns -144.7 (21% less), because the truth's
-#: plan crosses the cell fast instead of rocking through it; cells 0-3 and 5-8 change the
-#: constant's return by less than 9% (``scripts/task_separation.py`` measures the chosen one).
+#: The pothole's cell among the nine: cell 4 is ``[-0.4, -0.2)``, just right of the starts,
+#: which every car crosses on its run for the flag. Measured (planner 150x150, 1,000 starts of
+#: seed 0, 200 steps): the planner under the truth returns -119.3, spending 4.7 steps in the
+#: cell in one pass (its episodes 2.5 steps longer); the planner under the constant -1 returns
+#: -144.7 (21% less), spending 11.7 steps there in 1.6 passes, as it rocks through it from the
+#: start. A pothole in any other cell costs the constant's plan less than 9% of the optimum
+#: (``scripts/task_separation.py`` measures the chosen one).
 POTHOLE_CELL = 4
 #: The pothole's extra cost per step spent in its cell (on top of -1 per step).
 POTHOLE_COST = 4.0
