@@ -78,3 +78,23 @@ def test_unterminated_steps_as_its_env_and_never_ends() -> None:
     np.testing.assert_array_equal(
         wrapped.reset(np.random.default_rng(0), 3), env.reset(np.random.default_rng(0), 3)
     )
+
+
+def test_noisy_continuous_grid_at_the_old_noise_is_the_continuous_grid() -> None:
+    from irlkit.envs import ContinuousGrid
+    from irlkit.tasks.grids import NoisyContinuousGrid
+
+    rng = np.random.default_rng(0)
+    x, a = rng.uniform(0, 1, (300, 2)), rng.integers(0, 4, 300)
+    base = ContinuousGrid().step(x, a, np.random.default_rng(1))
+    same = NoisyContinuousGrid(noise=0.1).step(x, a, np.random.default_rng(1))
+    np.testing.assert_array_equal(base.next_states, same.next_states)
+    np.testing.assert_array_equal(base.reward, same.reward)
+    wide = NoisyContinuousGrid().step(x, a, np.random.default_rng(1))
+    assert wide.next_states.std() > 0 and not np.array_equal(wide.next_states, base.next_states)
+    # the changed noise spreads successors twice as wide (interior states, away from the walls)
+    inner = np.all((x > 0.45) & (x < 0.55), axis=1)
+    spread = np.abs(wide.next_states - x - 0.2 * np.array([[0, 1], [1, 0], [0, -1], [-1, 0]])[a])
+    assert spread[inner].max() <= 0.2 + 1e-12 and spread[inner].max() > 0.1
+    with pytest.raises(ValueError, match="needs rng"):
+        NoisyContinuousGrid().step(x, a)

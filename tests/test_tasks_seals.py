@@ -75,3 +75,12 @@ def test_the_cartpole_planner_balances() -> None:
         ro = rollouts(task, plan_reward(task, task.true_reward).policy, starts)
         assert np.all(ro.returns == 500.0)
     assert rollouts(task, lowest_action, starts).returns.max() < 50
+
+
+def test_seals_demonstrations_observe_float32_whatever_was_imported() -> None:
+    from irlkit.tasks import demonstrate
+
+    task = _task("seals-cartpole", grid_shape=(5, 5, 5, 5))
+    demos = demonstrate(task, "planner", 1, seed=0)
+    assert demos.env_id == "seals/CartPole-v0"
+    assert demos[0].observations.dtype == np.float32

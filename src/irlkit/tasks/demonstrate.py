@@ -283,7 +283,7 @@ def _continuous_demonstrations(
         meta["demonstrator"] = "human"
     gen = np.random.default_rng(seed)
     ro = rollouts(task, policy, task.sample_starts(gen, n), gen)
-    obs_dtype = _observation_dtype(task.env)
+    obs_dtype = _obs_dtype(task.env)
     trajs = []
     for i in range(n):  # one Trajectory per episode
         T = int(ro.lengths[i])
@@ -304,6 +304,15 @@ def _continuous_demonstrations(
     meta["horizon"] = task.horizon
     meta["fixed_horizon"] = task.fixed_horizon
     return Demonstrations(tuple(trajs), env_id=task.env.gym_id, metadata=meta)
+
+
+def _obs_dtype(env: BatchedEnv) -> type[np.floating[Any]]:
+    """The dtype of the env's Gymnasium observations: float32 for seals' ids (both of seals'
+    envs cast their observations to float32; asked of Gymnasium, the answer would depend on
+    whether seals was imported), else what Gymnasium's registered space says."""
+    if (env.gym_id or "").startswith("seals/"):
+        return np.float32
+    return _observation_dtype(env)
 
 
 def _boltzmann_policy(
