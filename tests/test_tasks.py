@@ -157,6 +157,8 @@ def test_boltzmann_follows_q_and_at_low_temperature_is_the_planner(pothole, poth
 def test_human_is_steered_by_the_truths_planner(pothole, pothole_plan) -> None:  # type: ignore[no-untyped-def]
     demos = demonstrate(pothole, "human", 4, seed=2, plan=pothole_plan)
     assert demos.metadata["demonstrator"] == "human"
+    assert demos.metadata["seed"] == 2 and demos.metadata["human_seed"] == 3
+    assert demos.metadata["hold"] == [4, 10]  # the task's default way of playing
     assert demos.metadata["strategy"] == "planner of the true reward of mountaincar-pothole"
     assert all(len(t) <= 200 for t in demos)
     for traj in demos:
@@ -267,3 +269,22 @@ def test_changed_task_names_a_task_without_one() -> None:
             features=task.features,
             changed_features=np.zeros((25, 3)),
         )
+
+
+def test_human_like_policy_takes_its_strategy_as_a_parameter() -> None:
+    from irlkit.experts import HumanLikeParams, HumanLikePolicy, strategy_keys
+
+    exact = HumanLikeParams(hold=(1, 1), delay=0, slip=0.0, fps=30)
+    x = np.array([[-0.5, 0.01], [-0.5, -0.01], [0.1, 0.0]])
+    default = HumanLikePolicy("mountaincar", exact)
+    np.testing.assert_array_equal(default(x), strategy_keys("mountaincar", x))
+    assert default.metadata()["strategy"] == "mountaincar"
+
+    def right(states):  # type: ignore[no-untyped-def]
+        return np.full(len(states), 2)
+
+    steered = HumanLikePolicy("mountaincar", exact, strategy=right, strategy_name="always right")
+    np.testing.assert_array_equal(steered(x), [2, 2, 2])
+    assert steered.metadata()["strategy"] == "always right"
+    with pytest.raises(ValueError, match="strategy must be a batched policy"):
+        HumanLikePolicy("mountaincar", strategy=3)  # type: ignore[arg-type]

@@ -279,8 +279,9 @@ def _continuous_demonstrations(
             strategy_name=f"planner of the true reward of {task.name}",
         )
         policy = human
-        meta.update(human.metadata())
-        meta["demonstrator"] = "human"
+        played = human.metadata()
+        meta["human_seed"] = played.pop("seed")  # its own draws; "seed" stays the given one
+        meta.update({k: v for k, v in played.items() if k != "demonstrator"})
     gen = np.random.default_rng(seed)
     ro = rollouts(task, policy, task.sample_starts(gen, n), gen)
     obs_dtype = _obs_dtype(task.env)
