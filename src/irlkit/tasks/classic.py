@@ -35,7 +35,11 @@ __all__ = [
 ]
 
 #: The changed dynamics: seals' CartPole with a pole twice as long (half length 1.0 m, not
-#: 0.5 m); the swing-up with a lower link 50% heavier.
+#: 0.5 m); the swing-up with a lower link 50% heavier. Both leave the truth's planner of the
+#: original dynamics nearly as good there as the planner re-planned there (measured, 1,000
+#: starts: 500 and 500 on CartPole, as with a pole of half length 0.15 or mass 1 kg; 313.0
+#: against 320.2 on the swing-up, and at most 5% less with either link's mass halved or doubled
+#: on a 15^4 grid): a closed-loop plan absorbs these changes.
 CHANGED_POLE_LENGTH = 1.0
 CHANGED_LINK_MASS_2 = 1.5
 

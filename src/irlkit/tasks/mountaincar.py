@@ -4,8 +4,8 @@ horizon.
 Every task fits over the basis ``irlkit run --demos`` uses on MountainCar: the nine step bases
 of eq. 14 over position (:func:`position_cells`, cells of width 0.2 on ``[-1.2, 0.6]``; a feature
 is 0 inside its cell and -1 outside, so the nine sum to -8 everywhere on the track and the
-constant is in their span). The changed-dynamics variant of each is the same car under a
-stronger pull of gravity (:data:`CHANGED_GRAVITY`).
+constant is in their span). The changed-dynamics variant of each is the same car with a
+weaker engine (:data:`CHANGED_FORCE`).
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ import numpy as np
 
 from irlkit.envs import MountainCar
 from irlkit.envs.base import FloatArray
-from irlkit.envs.mountaincar import GRAVITY
+from irlkit.envs.mountaincar import FORCE
 from irlkit.features import StepGrid
 from irlkit.planning.spec import PlannerSpec
 from irlkit.rewards import LinearReward
 from irlkit.tasks.base import ContinuousTask
 
 __all__ = [
-    "CHANGED_GRAVITY",
+    "CHANGED_FORCE",
     "LEFT_HILL",
     "LEFT_HILL_COST",
     "LEFT_HILL_REFERENCE",
@@ -57,8 +57,13 @@ LEFT_HILL_COST = 4.0
 #: Measured: (3, 3) returns -119.3 against the optimum's -100.5 and the constant's -139.7, 52%
 #: of the gap; the L2 projection of the truth on the cells, (4, 2), returns -120.9.
 LEFT_HILL_REFERENCE = (3.0, 3.0)
-#: The changed dynamics of every MountainCar task: gravity 20% stronger than Gymnasium's.
-CHANGED_GRAVITY = 1.2 * GRAVITY
+#: The changed dynamics of every MountainCar task: an engine 10% weaker than Gymnasium's.
+#: Measured (1,000 starts, seed 0): the truth's planner of the original car, run on it,
+#: returns -150.5 against -139.8 for the planner re-planned there on the pothole (8% less),
+#: -158.4 against -128.5 on the left hill (23%), -119.5 against -111.3 on seals' (7%); the
+#: constant null loses 34%, 29% and 80% of the optimum there. (Gravity 20% stronger, tried
+#: first, leaves the flag out of reach in 200 steps: every policy returns about -205.)
+CHANGED_FORCE = 0.9 * FORCE
 #: The planner on every MountainCar task (the planner expert's grid, the whole box).
 PLANNER = PlannerSpec(grid_shape=(150, 150), gamma=0.99)
 
@@ -100,7 +105,7 @@ def left_hill_reward(states: FloatArray) -> FloatArray:
 
 
 def _changed() -> MountainCar:
-    return MountainCar(gravity=CHANGED_GRAVITY)
+    return MountainCar(force=CHANGED_FORCE)
 
 
 def mountaincar_pothole() -> ContinuousTask:
