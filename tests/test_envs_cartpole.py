@@ -84,6 +84,7 @@ def test_episodes_match_gymnasium_from_its_reset() -> None:
     env.close()
 
 
+@pytest.mark.filterwarnings("ignore:.*precision lowered.*")  # seals' own observation box
 def test_seals_cartpole_step_for_step() -> None:
     """seals/CartPole-v0: theta wrapped, no termination, reward 1 while upright, 500 steps."""
     seals = pytest.importorskip("seals")

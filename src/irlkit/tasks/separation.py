@@ -17,6 +17,24 @@ The constant's policy (:func:`constant_policy`):
 
 :func:`best_cell_costs` is the search that gives a task's reference reward where the truth is
 not in the basis (the left hill's :data:`~irlkit.tasks.mountaincar.LEFT_HILL_REFERENCE`).
+
+Measured by ``python scripts/task_separation.py`` (1,000 starts, seed 0, the tasks' own
+planner grids; about 45 s on two busy cores, 39 s of it Acrobot's 21^4 plans):
+
+=====================  ========  ========  ==========
+task                   optimum   constant  share lost
+=====================  ========  ========  ==========
+mountaincar-pothole    -119.34   -144.67   21%
+mountaincar-lefthill   -100.54   -139.69   39%
+seals-mountaincar       -97.93   -200.00   104%
+seals-cartpole          500.00      9.39   98%
+acrobot-swingup         344.76     14.68   96%
+objectworld               5.92     -2.80   147%
+gridworld                 3.28      0.13   96%
+continuous-grid          25.78      6.09   76%
+=====================  ========  ========  ==========
+
+(finite tasks: the discounted value of the start distribution.)
 """
 
 from __future__ import annotations
