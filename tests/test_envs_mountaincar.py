@@ -137,4 +137,4 @@ def test_make_accepts_names_and_gym_ids() -> None:
     assert isinstance(make("MountainCar-v0"), MountainCar)
     assert make("MountainCar-v0").max_episode_steps == 200
     with pytest.raises(ValueError, match="unknown environment"):
-        make("cartpole")
+        make("pinball")  # "cartpole" is a registered name now (envs/cartpole.py)
