@@ -126,3 +126,16 @@ def test_bad_input_is_named() -> None:
         CartPole().step(np.zeros((2, 3)), np.array([0, 1]))
     with pytest.raises(ValueError, match="length must be a positive"):
         CartPole(length=0.0)
+
+
+def test_the_planner_balances_on_the_envs_own_box() -> None:
+    """The planner on CartPole's box (the failure bounds, +-3 m/s, +-3.5 rad/s), for its own
+    reward, keeps the pole up for all 500 steps from 100 starts on a coarse 7x7x15x15 grid."""
+    from irlkit.envs import run_episodes
+    from irlkit.planning import GridModel, plan
+
+    env = CartPole()
+    policy = plan(GridModel.build(env, (7, 7, 15, 15)), "task", gamma=0.99).policy
+    starts = env.reset(np.random.default_rng(0), 100)
+    stats = run_episodes(env, policy, starts, max_steps=500)
+    assert np.all(stats.lengths == 500) and not np.any(stats.success)  # success: the pole fell
