@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -288,3 +290,21 @@ def test_human_like_policy_takes_its_strategy_as_a_parameter() -> None:
     assert steered.metadata()["strategy"] == "always right"
     with pytest.raises(ValueError, match="strategy must be a batched policy"):
         HumanLikePolicy("mountaincar", strategy=3)  # type: ignore[arg-type]
+
+
+def test_the_truths_plan_is_made_once_per_task_object() -> None:
+    from irlkit.tasks.demonstrate import truth_plan
+
+    task = get_task("mountaincar-pothole")
+    assert isinstance(task, ContinuousTask)
+    first = truth_plan(task, seed=0)
+    assert truth_plan(task, seed=5) is first  # a deterministic env: one plan for every seed
+    assert truth_plan(get_task("mountaincar-pothole")) is not first  # a new task object
+    grid = get_task("continuous-grid")
+    assert isinstance(grid, ContinuousTask)
+    small = replace(grid, planner=replace(grid.planner, grid_shape=(8, 8), n_samples=2))
+    assert truth_plan(small, 0) is not truth_plan(small, 1)  # sampled successors differ
+    assert truth_plan(small, 1) is truth_plan(small, 1)
+    a = demonstrate(task, "planner", 2, seed=1)
+    b = demonstrate(task, "planner", 2, seed=1, plan=first)
+    np.testing.assert_array_equal(a[0].actions, b[0].actions)

@@ -20,6 +20,8 @@ indices (as :mod:`irlkit.irl.lp_finite` and :mod:`irlkit.irl.maxent` read them),
 
 from __future__ import annotations
 
+import threading
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -45,6 +47,7 @@ __all__ = [
     "plan_reward",
     "rollouts",
     "task_model",
+    "truth_plan",
 ]
 
 DEMONSTRATORS = ("planner", "boltzmann", "human")
@@ -79,6 +82,29 @@ def plan_reward(
 ) -> PlanResult:
     """The planner's plan of ``reward`` on ``task`` (at the task's discount)."""
     return plan(task_model(task) if model is None else model, reward, gamma=task.planner.gamma)
+
+
+#: The truth's plans made by :func:`truth_plan`, per task object (dropped with it) and seed.
+_TRUTH_PLANS: weakref.WeakKeyDictionary[ContinuousTask, dict[int, PlanResult]] = (
+    weakref.WeakKeyDictionary()
+)
+_TRUTH_LOCK = threading.Lock()
+
+
+def truth_plan(task: ContinuousTask, seed: int = 0) -> PlanResult:
+    """The planner's plan of ``task``'s true reward, made once per task object (and per
+    ``seed`` of a stochastic env's successor samples; a deterministic env's plan is the same
+    for every seed) and kept while the task lives: :func:`demonstrate` uses it, so the
+    demonstrations of many seeds on one task plan its truth once (Acrobot's 21^4 grid takes
+    tens of seconds)."""
+    key = int(seed) if not task.env.deterministic else 0
+    with _TRUTH_LOCK:
+        hit = _TRUTH_PLANS.get(task, {}).get(key)
+    if hit is None:
+        hit = plan_reward(task, task.true_reward, task_model(task, seed=key))
+        with _TRUTH_LOCK:
+            _TRUTH_PLANS.setdefault(task, {})[key] = hit
+    return hit
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,7 +247,8 @@ def demonstrate(
         seed: seeds the starts and the env's noise (``default_rng(seed)``), and the
             demonstrator's own draws (``default_rng([seed, 1])``).
         options: ``plan`` (the truth's :class:`~irlkit.planning.PlanResult` or, on a finite
-            task, :class:`~irlkit.mdp.ValueIterationResult`, planned once for many calls);
+            task, :class:`~irlkit.mdp.ValueIterationResult`; default :func:`truth_plan`, made
+            once per task object);
             ``temperature`` (boltzmann); ``params`` (human:
             :class:`~irlkit.experts.HumanLikeParams`); ``horizon`` (a finite task's episode
             length, default :data:`FINITE_HORIZON`; on a continuous task, ``task.horizon``).
@@ -260,7 +287,7 @@ def _continuous_demonstrations(
         )
     truth = options.get("plan")
     if truth is None:
-        truth = plan_reward(task, task.true_reward, task_model(task, seed=seed))
+        truth = truth_plan(task, seed)
     own = np.random.default_rng([seed, 1])
     policy: Callable[[FloatArray], IntArray]
     if demonstrator == "planner":
