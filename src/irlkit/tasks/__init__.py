@@ -51,7 +51,15 @@ True
 """
 
 from irlkit.tasks.base import ContinuousTask, FiniteTask, StartSampler
-from irlkit.tasks.demonstrate import DEMONSTRATORS, Rollouts, demonstrate, plan_reward, rollouts
+from irlkit.tasks.demonstrate import (
+    DEMONSTRATORS,
+    Rollouts,
+    demonstrate,
+    plan_reward,
+    rollouts,
+    task_model,
+    truth_plan,
+)
 from irlkit.tasks.registry import TASK_NAMES, changed_task, get_task, register_task
 
 __all__ = [
@@ -67,4 +75,6 @@ __all__ = [
     "plan_reward",
     "register_task",
     "rollouts",
+    "task_model",
+    "truth_plan",
 ]
