@@ -98,3 +98,23 @@ def test_noisy_continuous_grid_at_the_old_noise_is_the_continuous_grid() -> None
     assert spread[inner].max() <= 0.2 + 1e-12 and spread[inner].max() > 0.1
     with pytest.raises(ValueError, match="needs rng"):
         NoisyContinuousGrid().step(x, a)
+
+
+def test_changed_envs_stay_off_the_compiled_rollouts() -> None:
+    """The compiled rollouts hold Gymnasium's constants: a changed car or arm never takes them
+    (its backend is numpy), the default ones still do."""
+    from irlkit._compiled import resolve_backend
+    from irlkit._planning_kernels import grid_policy_env_code
+    from irlkit.envs import MountainCar
+    from irlkit.planning import GridModel, plan
+
+    compiled = resolve_backend() == "numba"  # $IRLKIT_KERNELS=numpy takes neither
+
+    car = MountainCar()
+    policy = plan(GridModel.build(car, (10, 10)), "task").policy
+    assert (grid_policy_env_code(car, policy) is not None) == compiled
+    assert grid_policy_env_code(MountainCar(force=0.0009), policy) is None
+    arm = Acrobot(link_mass_2=1.5)
+    arm_policy = plan(GridModel.build(Acrobot(), (3, 3, 3, 3)), "task").policy
+    assert (grid_policy_env_code(Acrobot(), arm_policy) is not None) == compiled
+    assert grid_policy_env_code(arm, arm_policy) is None
