@@ -195,7 +195,7 @@ def test_gridworld_demonstrations_are_state_indices_under_the_optimum() -> None:
         assert np.all(P[traj.actions, s[:-1], s[1:]] > 0)  # every move is possible
     assert np.mean([t.rewards.sum() for t in demos]) > 5  # most reach the goal and stay
     mce = MaxCausalEntIRL().fit(task.mdp, demos)  # MCE IRL reads them as they are
-    assert mce.reward_.shape == (task.mdp.n_states,)
+    assert mce.reward_table_.shape == (task.mdp.n_states,)
 
 
 def test_finite_boltzmann_draws_from_the_softmax_of_q() -> None:
