@@ -1,4 +1,5 @@
-"""The README's "From Python" block runs as a doctest."""
+"""The README: at most 250 lines, its "From Python" block runs as a doctest (and the getting-started
+page holds the same block), and its commands exist with the flags it shows."""
 
 from __future__ import annotations
 
@@ -6,15 +7,27 @@ import doctest
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+GETTING_STARTED = ROOT / "docs" / "getting-started.md"
+
+
+def _python_blocks(text: str, heading: str) -> list[str]:
+    section = text.split(f"## {heading}", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
 
 
 def _from_python_block() -> str:
-    text = README.read_text()
-    section = text.split("## From Python", 1)[1].split("\n## ", 1)[0]
-    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    blocks = _python_blocks(README.read_text(), "From Python")
     assert len(blocks) == 1, "the From Python section holds one python block"
     return blocks[0]
+
+
+def test_readme_is_a_landing_page() -> None:
+    text = README.read_text()
+    assert len(text.splitlines()) <= 250
+    for words in ("the seed report", "the targets", "the issue's bar"):
+        assert words not in text.lower(), words
 
 
 def test_from_python_block_runs_as_a_doctest() -> None:
@@ -27,10 +40,17 @@ def test_from_python_block_runs_as_a_doctest() -> None:
     assert result.attempted >= 10 and result.failed == 0
 
 
+def test_getting_started_holds_the_same_python_block() -> None:
+    assert _python_blocks(GETTING_STARTED.read_text(), "From Python") == [_from_python_block()]
+
+
 def _usage_lines() -> list[str]:
-    block = README.read_text().split("## The commands", 1)[1].split("```", 2)[1]
+    section = README.read_text().split("## The commands", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```\n(.*?)```", section, flags=re.S)
+    irlkit_blocks = [b for b in blocks if b.lstrip().startswith("irlkit ")]
+    assert len(irlkit_blocks) == 1, "The commands section holds one block of irlkit commands"
     lines = []
-    for raw in block.strip().splitlines():
+    for raw in irlkit_blocks[0].strip().splitlines():
         for part in raw.split("#", 1)[0].split(" ; "):
             if part.strip():
                 lines.append(part.strip())
@@ -59,3 +79,13 @@ def test_the_commands_block_matches_the_help() -> None:
         shown = " ".join(result.output.replace("│", " ").split())
         for flag in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line):
             assert flag in shown, (line, flag)
+
+
+def test_the_make_targets_the_readme_names_exist() -> None:
+    makefile = (ROOT / "Makefile").read_text()
+    section = README.read_text().split("## The commands", 1)[1].split("\n## ", 1)[0]
+    targets = re.findall(r"^make ([a-z]+)", section, flags=re.M)
+    assert {"run", "test", "docs"} <= set(targets)
+    for target in targets:
+        assert re.search(rf"^{target}:", makefile, flags=re.M), target
+    assert re.search(r"^test: lint docs$", makefile, flags=re.M)

@@ -1,0 +1,151 @@
+"""The results page and the README's table are what scripts/results_page.py makes from the
+committed records, and benchmarks/record.py keeps a command's own JSON output with its context."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shlex
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load(path: str, name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, ROOT / path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+page = _load("scripts/results_page.py", "results_page")
+recorder = _load("benchmarks/record.py", "record")
+
+
+def test_the_committed_page_is_the_generated_one() -> None:
+    records = page.load_records()
+    names = {r["name"] for r in records}
+    assert {"gridworld", "mountaincar", "mountaincar-nr00", "acrobot", "mountaincar-demos"} <= names
+    assert (ROOT / "docs" / "results.md").read_text() == page.results_page(records)
+
+
+def test_the_readme_block_is_the_generated_table() -> None:
+    readme = (ROOT / "README.md").read_text()
+    table = page.headline_table(page.load_records())
+    assert page.readme_with_block(readme, table) == readme
+    assert table in readme
+
+
+def test_every_committed_record_has_its_context() -> None:
+    for path in sorted((ROOT / "benchmarks" / "results").glob("*.json")):
+        rec = json.loads(path.read_text())
+        assert rec["name"] == path.stem, path
+        for field in ("date", "commit", "command", "wall_seconds", "load_before", "load_after"):
+            assert rec[field] is not None, (path, field)
+        assert {"cpu", "cores", "memory_gb"} <= set(rec["machine"]), path
+        assert rec["result"], path
+
+
+def test_every_spec_reads_its_own_record() -> None:
+    """Each shown value of a committed record resolves (a renamed metric fails here)."""
+    for rec in page.load_records():
+        spec = page.SPECS.get(rec["name"])
+        if spec is None:
+            continue
+        assert page.fill(spec.headline, rec["result"], rec["name"])
+        for _, template in spec.keys:
+            assert page.fill(template, rec["result"], rec["name"])
+
+
+def test_lookup_paths() -> None:
+    obj = {"a": {"b": [1.5, 2.5]}, "r": [{"label": "0", "x": 1}, {"label": "auto", "x": 2}]}
+    assert page.lookup(obj, "a.b[1]") == 2.5
+    assert page.lookup(obj, "r[label=auto].x") == 2
+    with pytest.raises(KeyError, match="no key 'c'"):
+        page.lookup(obj, "a.c")
+    with pytest.raises(KeyError, match="no item with label = 7"):
+        page.lookup(obj, "r[label=7].x")
+    with pytest.raises(KeyError, match=r"benchmarks/results/x\.json: .*no key 'zz'"):
+        page.fill("{zz:.1f}", obj, "x")
+
+
+def test_readme_block_needs_its_markers() -> None:
+    with pytest.raises(ValueError, match="results:start"):
+        page.readme_with_block("no markers here", "table")
+    text = f"head\n{page.START}\nold\n{page.END}\ntail\n"
+    assert page.readme_with_block(text, "new") == f"head\n{page.START}\nnew\n{page.END}\ntail\n"
+
+
+def _python(code: str) -> list[str]:
+    return [sys.executable, "-c", code]
+
+
+def test_recorder_keeps_a_benchmarks_json_line(tmp_path: Path) -> None:
+    argv = _python("print('progress'); print('{\"ratio\": 2.5}')")
+    out = recorder.record(
+        "tiny",
+        argv,
+        setup=(_python("pass"),),
+        cwd=tmp_path,
+        results=tmp_path / "results",
+    )
+    rec = json.loads(out.read_text())
+    assert out == tmp_path / "results" / "tiny.json"
+    assert rec["result"] == {"ratio": 2.5} and rec["source"] == "stdout"
+    assert rec["timings"] is None
+    assert rec["command"] == shlex.join(argv)
+    assert len(rec["setup"]) == 1 and rec["setup"][0]["wall_seconds"] >= 0
+    assert rec["wall_seconds"] >= 0 and rec["cpu_seconds"] >= 0
+    assert rec["load_before"] >= 0 and rec["load_after"] >= 0
+    assert rec["machine"]["cores"] >= 1 and rec["machine"]["cpu"]
+    assert len(rec["date"]) == 20 and rec["date"].endswith("Z")
+
+
+def test_recorder_reads_a_new_run_folder(tmp_path: Path) -> None:
+    (tmp_path / "runs" / "old").mkdir(parents=True)
+    (tmp_path / "runs" / "old" / "metrics.json").write_text('{"x": 0}')
+    code = (
+        "import json, pathlib; d = pathlib.Path('runs/new-1'); d.mkdir(); "
+        "(d / 'metrics.json').write_text(json.dumps({'x': 1})); "
+        "(d / 'timings.json').write_text(json.dumps({'seconds': 3.0}))"
+    )
+    rec = json.loads(
+        recorder.record("run", _python(code), cwd=tmp_path, results=tmp_path).read_text()
+    )
+    assert rec["source"] == "runs/new-1"
+    assert rec["result"] == {"x": 1} and rec["timings"] == {"seconds": 3.0}
+
+
+def test_recorder_reads_a_methods_folder_named_by_out(tmp_path: Path) -> None:
+    code = (
+        "import json, pathlib, sys; d = pathlib.Path(sys.argv[2]); "
+        "(d / 'mlirl').mkdir(parents=True); "
+        "(d / 'mlirl' / 'metrics.json').write_text(json.dumps({'epic_true': 0.5}))"
+    )
+    argv = [sys.executable, "-c", code, "--out", "somewhere/run"]
+    rec = json.loads(recorder.record("demos", argv, cwd=tmp_path, results=tmp_path).read_text())
+    assert rec["source"] == "somewhere/run"
+    assert rec["result"] == {"mlirl": {"epic_true": 0.5}}
+
+
+def test_recorder_writes_nothing_for_a_failing_or_silent_command(tmp_path: Path) -> None:
+    with pytest.raises(recorder.RecordError, match="exited with status 3"):
+        recorder.record("bad", _python("raise SystemExit(3)"), cwd=tmp_path, results=tmp_path)
+    with pytest.raises(recorder.RecordError, match="no output found"):
+        recorder.record("quiet", _python("print('hello')"), cwd=tmp_path, results=tmp_path)
+    with pytest.raises(recorder.RecordError, match="could not be started"):
+        recorder.record("none", ["/nonexistent/command"], cwd=tmp_path, results=tmp_path)
+    with pytest.raises(recorder.RecordError, match="plain file name"):
+        recorder.record("../x", _python("pass"), cwd=tmp_path, results=tmp_path)
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_recorder_command_line_needs_the_separator(capsys: pytest.CaptureFixture[str]) -> None:
+    assert recorder.main(["name", "python", "-V"]) == 2
+    assert "usage" in capsys.readouterr().err
