@@ -150,6 +150,34 @@ SPECS: dict[str, Spec] = {
         "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
         _DEMOS,
     ),
+    "acrobot-demos": Spec(
+        "Acrobot from 20 human-like episodes",
+        "IRL from demonstrations as they are on Acrobot: 20 episodes of the human-like keyboard "
+        "demonstrator, the default method (mlirl), the reward re-optimised by the 21^4 planner "
+        "and run from 1,000 starts.",
+        "mlirl re-optimised success {mlirl.reoptimized_success_rate:.3f} (negated "
+        "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
+        _DEMOS,
+    ),
+    "continuous-grid": Spec(
+        "Continuous grid, NR00 section 5",
+        "The reward of NR00's continuous grid recovered from trajectories (225 Gaussians), "
+        "judged by the disagreement of its optimal policy with the true one on held-out "
+        "states, the mean over 5 runs (NR00 report 3-10%).",
+        "disagreement {disagreement[0]:.3f} after 1 iteration, {disagreement[24]:.3f} after 25",
+        (
+            (
+                "disagreement after 1, 15 and 25 iterations",
+                "{disagreement[0]:.3f}, {disagreement[14]:.3f}, {disagreement[24]:.3f}",
+            ),
+            ("mean over the last 10 iterations", "{mean_disagreement_last_10:.3f}"),
+            (
+                "the basis's floor (the true reward projected on it)",
+                "{projected_reward_disagreement:.4f}",
+            ),
+            ("LP certificate (max violation), last iteration", "{max_violation:.1e}"),
+        ),
+    ),
     "bench-values": Spec(
         "Value basis against a Gymnasium loop",
         "NR00's mountain car: 26 Gaussians, 5,000 states, every successor, gamma 0.99; "
@@ -312,20 +340,22 @@ def commands(rec: Mapping[str, Any]) -> list[str]:
 
 def headline_table(records: list[dict[str, Any]]) -> str:
     """The README's table: task, command, the number that matters, seconds; then the hardware."""
-    rows = ["| task | command | result | seconds |", "|---|---|---|---|"]
+    rows = ["| task | command | result | seconds (load) |", "|---|---|---|---|"]
     shown = [r for r in records if r["name"] in SPECS]
     for rec in shown:
         spec = SPECS[rec["name"]]
         cmd = "; ".join(commands(rec))
         seconds = rec["wall_seconds"] + sum(s["wall_seconds"] for s in rec.get("setup", []))
         result = _cell(fill(spec.headline, rec["result"], rec["name"]))
-        rows.append(f"| {spec.title} | `{_cell(cmd)}` | {result} | {seconds:.0f} |")
+        load = max(rec["load_before"], rec["load_after"])
+        rows.append(f"| {spec.title} | `{_cell(cmd)}` | {result} | {seconds:.0f} ({load:.1f}) |")
     machines = sorted({_machine(r["machine"]) for r in shown})
     loads = [x for r in shown for x in (r["load_before"], r["load_after"])]
     dates = sorted(r["date"][:10] for r in shown)
     note = (
-        f"Seconds are wall time on {' and '.join(machines)}, a machine shared with other work "
-        f"(1-minute load average {min(loads):.1f} to {max(loads):.1f} during these runs), "
+        f"Seconds are wall time on {' and '.join(machines)}, a machine shared with other work; "
+        "in brackets the higher of the 1-minute load averages before and after the command "
+        f"({min(loads):.1f} to {max(loads):.1f} over these runs), "
         f"recorded {dates[0]}" + (f" to {dates[-1]}" if dates[-1] != dates[0] else "") + "."
     )
     return "\n".join([*rows, "", note])
