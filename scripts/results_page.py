@@ -178,6 +178,40 @@ SPECS: dict[str, Spec] = {
             ("LP certificate (max violation), last iteration", "{max_violation:.1e}"),
         ),
     ),
+    "activity-breaks": Spec(
+        "Activity: how long a break must be",
+        "30 simulated days of the needs-real-breaks persona, whose reward of starting work "
+        "depends on the length of the break before; the analysis with break-length buckets "
+        "0, 5, 10 and 20 minutes, compared with the persona's true reward.",
+        "shortest break that restores work {break_restores_minutes} min (true "
+        "{break_restores_minutes_true}), Spearman {spearman_true:.3f}",
+        (
+            (
+                "shortest break after which starting work is about its best (true), minutes",
+                "{break_restores_minutes} ({break_restores_minutes_true})",
+            ),
+            ("Spearman with the true reward", "{spearman_true:.3f}"),
+            ("states compared", "{n_states_compared}"),
+            (
+                "profile-likelihood intervals covering the truth",
+                "{profile_interval_coverage_true:.2f}",
+            ),
+            ("bootstrap intervals covering the truth", "{bootstrap_interval_coverage_true:.2f}"),
+        ),
+    ),
+    "bench-rollout-expert": Spec(
+        "Rollout expert: racing the rollouts",
+        "Acrobot's rollout expert (the 21^4 planner improved by exact lookahead): racing the "
+        "successors' rollouts until the first finishes, against valuing every successor in "
+        "full, on the same decisions.",
+        "racing {rollout_expert_ratio:.1f}x faster, identical actions: {identical_actions}",
+        (
+            ("racing over valuing in full (wall time)", "{rollout_expert_ratio:.2f}"),
+            ("identical actions", "{identical_actions}"),
+            ("episodes: success (mean length)", "{success_rate:.3f} ({mean_length:.1f})"),
+            ("off-policy decisions", "{states}"),
+        ),
+    ),
     "bench-values": Spec(
         "Value basis against a Gymnasium loop",
         "NR00's mountain car: 26 Gaussians, 5,000 states, every successor, gamma 0.99; "
