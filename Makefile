@@ -31,7 +31,7 @@ lint: $(STAMP_DEV)
 # docs/results.md and the README's table must equal what scripts/results_page.py makes.
 docs: $(STAMP_DEV)
 	$(BIN)/python scripts/results_page.py --check
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 # pytest's worker processes (pytest-xdist), one per core of the two-core machine the suite is
 # sized for; each test module stays in one worker (--dist loadscope), so its module fixtures are

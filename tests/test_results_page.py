@@ -149,3 +149,27 @@ def test_recorder_writes_nothing_for_a_failing_or_silent_command(tmp_path: Path)
 def test_recorder_command_line_needs_the_separator(capsys: pytest.CaptureFixture[str]) -> None:
     assert recorder.main(["name", "python", "-V"]) == 2
     assert "usage" in capsys.readouterr().err
+
+
+def test_the_site_builds_with_warnings_as_errors(tmp_path: Path) -> None:
+    """mkdocs.yml and docs/ build with --strict (--quiet would hide the warnings strict counts)."""
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("mkdocstrings")
+    import os
+    import subprocess
+
+    makefile = (ROOT / "Makefile").read_text()
+    build = [line for line in makefile.splitlines() if "mkdocs build" in line]
+    assert len(build) == 1 and "--strict" in build[0] and "--quiet" not in build[0]
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (tmp_path / "site" / "api" / "index.html").is_file()
+    assert (tmp_path / "site" / "results" / "index.html").is_file()
