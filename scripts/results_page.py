@@ -183,12 +183,12 @@ SPECS: dict[str, Spec] = {
         "30 simulated days of the needs-real-breaks persona, whose reward of starting work "
         "depends on the length of the break before; the analysis with break-length buckets "
         "0, 5, 10 and 20 minutes, compared with the persona's true reward.",
-        "shortest break that restores work {break_restores_minutes} min (true "
-        "{break_restores_minutes_true}), Spearman {spearman_true:.3f}",
+        "shortest break that restores work {break_restores_minutes:g} min (true "
+        "{break_restores_minutes_true:g}), Spearman {spearman_true:.3f}",
         (
             (
                 "shortest break after which starting work is about its best (true), minutes",
-                "{break_restores_minutes} ({break_restores_minutes_true})",
+                "{break_restores_minutes:g} ({break_restores_minutes_true:g})",
             ),
             ("Spearman with the true reward", "{spearman_true:.3f}"),
             ("states compared", "{n_states_compared}"),
