@@ -178,6 +178,28 @@ SPECS: dict[str, Spec] = {
             ("LP certificate (max violation), last iteration", "{max_violation:.1e}"),
         ),
     ),
+    "gym-cartpole": Spec(
+        "CartPole-v1 through the Gymnasium adapter",
+        "Any state-settable Gymnasium env: the expert cloned from 20 planner episodes, the "
+        "sampled-state LP over 8x8 step bases on two state dimensions, every reward "
+        "re-optimised by the planner and run on the env from 100 starts; the mean return is "
+        "the env's own (500 at most). This run's random controls are uncentred draws.",
+        "recovered mean return {reoptimized_mean_return:.1f} (negated "
+        "{control_negated_reoptimized_mean_return:.1f}, random "
+        "{control_random_reoptimized_mean_return:.1f})",
+        (
+            ("recovered reward, re-optimised: mean return", "{reoptimized_mean_return:.1f}"),
+            ("expert: mean return", "{expert_mean_return:.1f}"),
+            ("negated reward: mean return", "{control_negated_reoptimized_mean_return:.1f}"),
+            (
+                "random rewards: mean return (each)",
+                "{control_random_reoptimized_mean_return:.1f} "
+                "({control_random_reoptimized_mean_return_each})",
+            ),
+            ("Pearson with the env's reward as paid", "{pearson_true:.3f}"),
+            ("EPIC distance to the env's reward", "{epic_true:.2f}"),
+        ),
+    ),
     "activity-breaks": Spec(
         "Activity: how long a break must be",
         "30 simulated days of the needs-real-breaks persona, whose reward of starting work "
