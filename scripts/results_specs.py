@@ -1,0 +1,295 @@
+"""What the results page shows of each record in ``benchmarks/results/``: a :class:`Spec` per name.
+
+Only keys are named here, never values: each template's fields are paths into a record's
+result, read by ``scripts/results_page.py``. A record whose name has no spec is shown with its
+values alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["SPECS", "Spec"]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How one record is shown: its title, what it measures, its headline and its key values.
+
+    ``headline`` and the second item of each ``keys`` pair are format strings whose fields are
+    paths into the record's result: ``a.b`` for nested keys, ``a[2]`` for a list's item and
+    ``a[label=auto]`` for the item of a list of objects whose ``label`` is ``auto``.
+    """
+
+    title: str
+    what: str
+    headline: str
+    keys: tuple[tuple[str, str], ...]
+
+
+_SAMPLED = (
+    (
+        "re-optimised policy: success (mean length)",
+        "{reoptimized_success_rate:.3f} ({reoptimized_mean_length:.1f})",
+    ),
+    (
+        "improved policy: success (mean length)",
+        "{improved_success_rate:.3f} ({improved_mean_length:.1f})",
+    ),
+    ("expert: success (mean length)", "{expert_success_rate:.3f} ({expert_mean_length:.1f})"),
+    ("negated reward, re-optimised", "{control_negated_reoptimized_success_rate:.3f}"),
+    (
+        "centred random rewards, re-optimised (mean)",
+        "{control_random_reoptimized_success_rate:.3f}",
+    ),
+    ("negated reward, improved", "{control_negated_improved_success_rate:.3f}"),
+    ("centred random rewards, improved (mean)", "{control_random_improved_success_rate:.3f}"),
+    ("EPIC distance to the true reward", "{epic_true:.4f}"),
+    ("held-out constraint satisfaction", "{heldout_constraint_satisfaction:.3f}"),
+    ("the expert's, under the true reward", "{expert_true_reward_satisfaction:.3f}"),
+    ("LP status", "{lp_status}"),
+)
+_DEMOS = (
+    (
+        "mlirl, re-optimised: success (mean length)",
+        "{mlirl.reoptimized_success_rate:.3f} ({mlirl.reoptimized_mean_length:.1f})",
+    ),
+    ("negated reward, re-optimised", "{mlirl.control_negated_reoptimized_success_rate:.3f}"),
+    (
+        "centred random rewards, re-optimised (mean)",
+        "{mlirl.control_random_reoptimized_success_rate:.3f}",
+    ),
+    ("EPIC distance to the true reward", "{mlirl.epic_true:.4f}"),
+    ("held-out satisfaction", "{mlirl.heldout_satisfaction:.3f}"),
+    (
+        "planned success from the demonstrated starts",
+        "{mlirl.planned_success_rate_from_demonstrated_starts:.3f}",
+    ),
+)
+
+SPECS: dict[str, Spec] = {
+    "gridworld": Spec(
+        "NR00 grid world",
+        "NR00 section 3 on the 5x5 grid world: the finite-state LP at lambda = 0 and at the "
+        "phase transition's lambda (auto), judged by policy agreement, EVD and the correlation "
+        "with the true reward.",
+        "Pearson with the true reward {results[label=auto].pearson_true:.3f} (lambda auto), "
+        "policy agreement {results[label=auto].policy_agreement:.3f}",
+        (
+            ("lambda0 (phase transition)", "{lambda0:.4f}"),
+            (
+                "lambda = 0: agreement, EVD, Pearson",
+                "{results[label=0].policy_agreement:.3f}, {results[label=0].evd:.3g}, "
+                "{results[label=0].pearson_true:.3f}",
+            ),
+            (
+                "lambda = 0: EVD under the least favourable tie-break",
+                "{results[label=0].evd_worst_tie:.3f}",
+            ),
+            (
+                "lambda auto: agreement, EVD, Pearson",
+                "{results[label=auto].policy_agreement:.3f}, {results[label=auto].evd:.3g}, "
+                "{results[label=auto].pearson_true:.3f}",
+            ),
+            (
+                "LP certificate (max violation), lambda auto",
+                "{results[label=auto].max_violation:.1e}",
+            ),
+        ),
+    ),
+    "mountaincar": Spec(
+        "MountainCar, step bases",
+        "The default experiment (`make run`): 9 step bases over position, an expert cloned "
+        "from 20 planner episodes, exact rollout values at 5,000 sampled states, the LP of "
+        "eq. 13; the recovered reward re-optimised by the planner and run on the true task.",
+        "re-optimised success {reoptimized_success_rate:.3f} (negated "
+        "{control_negated_reoptimized_success_rate:.3f}, centred random "
+        "{control_random_reoptimized_success_rate:.3f}), EPIC {epic_true:.3f}",
+        _SAMPLED,
+    ),
+    "mountaincar-nr00": Spec(
+        "MountainCar, NR00 task 1",
+        "NR00 section 4 on MountainCar: 26 Gaussians over position, the 120x120 planner as the "
+        "expert, 5,000 uniform states.",
+        "re-optimised success {reoptimized_success_rate:.3f} (negated "
+        "{control_negated_reoptimized_success_rate:.3f}, centred random "
+        "{control_random_reoptimized_success_rate:.3f}), EPIC {epic_true:.2f}",
+        _SAMPLED,
+    ),
+    "acrobot": Spec(
+        "Acrobot, step bases",
+        "12x12 step bases over the two angles, the rollout expert (the 21^4 planner improved "
+        "by one step of exact lookahead), on-policy states, gamma 0.99.",
+        "re-optimised success {reoptimized_success_rate:.3f} (negated "
+        "{control_negated_reoptimized_success_rate:.3f}, centred random "
+        "{control_random_reoptimized_success_rate:.3f}); improved {improved_success_rate:.3f} "
+        "(centred random {control_random_improved_success_rate:.3f}), EPIC {epic_true:.3f}",
+        _SAMPLED,
+    ),
+    "mountaincar-demos": Spec(
+        "MountainCar from 20 human-like episodes",
+        "IRL from demonstrations as they are: 20 episodes of the human-like keyboard "
+        "demonstrator, the default method (mlirl), the reward re-optimised by the 150x150 "
+        "planner and run from 1,000 starts.",
+        "mlirl re-optimised success {mlirl.reoptimized_success_rate:.3f} (negated "
+        "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
+        _DEMOS,
+    ),
+    "acrobot-demos": Spec(
+        "Acrobot from 20 human-like episodes",
+        "IRL from demonstrations as they are on Acrobot: 20 episodes of the human-like keyboard "
+        "demonstrator, the default method (mlirl), the reward re-optimised by the 21^4 planner "
+        "and run from 1,000 starts.",
+        "mlirl re-optimised success {mlirl.reoptimized_success_rate:.3f} (negated "
+        "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
+        _DEMOS,
+    ),
+    "continuous-grid": Spec(
+        "Continuous grid, NR00 section 5",
+        "The reward of NR00's continuous grid recovered from trajectories (225 Gaussians), "
+        "judged by the disagreement of its optimal policy with the true one on held-out "
+        "states, the mean over 5 runs (NR00 report 3-10%).",
+        "disagreement {disagreement[0]:.3f} after 1 iteration, {disagreement[24]:.3f} after 25",
+        (
+            (
+                "disagreement after 1, 15 and 25 iterations",
+                "{disagreement[0]:.3f}, {disagreement[14]:.3f}, {disagreement[24]:.3f}",
+            ),
+            ("mean over the last 10 iterations", "{mean_disagreement_last_10:.3f}"),
+            (
+                "the basis's floor (the true reward projected on it)",
+                "{projected_reward_disagreement:.4f}",
+            ),
+            ("LP certificate (max violation), last iteration", "{max_violation:.1e}"),
+        ),
+    ),
+    "gym-cartpole": Spec(
+        "CartPole-v1 through the Gymnasium adapter",
+        "Any state-settable Gymnasium env: the expert cloned from 20 planner episodes, the "
+        "sampled-state LP over 8x8 step bases on two state dimensions, every reward "
+        "re-optimised by the planner and run on the env from 100 starts; the mean return is "
+        "the env's own (500 at most). This run's random controls are uncentred draws.",
+        "recovered mean return {reoptimized_mean_return:.1f} (negated "
+        "{control_negated_reoptimized_mean_return:.1f}, random "
+        "{control_random_reoptimized_mean_return:.1f})",
+        (
+            ("recovered reward, re-optimised: mean return", "{reoptimized_mean_return:.1f}"),
+            ("expert: mean return", "{expert_mean_return:.1f}"),
+            ("negated reward: mean return", "{control_negated_reoptimized_mean_return:.1f}"),
+            (
+                "random rewards: mean return (each)",
+                "{control_random_reoptimized_mean_return:.1f} "
+                "({control_random_reoptimized_mean_return_each})",
+            ),
+            ("Pearson with the env's reward as paid", "{pearson_true:.3f}"),
+            ("EPIC distance to the env's reward", "{epic_true:.2f}"),
+        ),
+    ),
+    "activity-breaks": Spec(
+        "Activity: how long a break must be",
+        "30 simulated days of the needs-real-breaks persona, whose reward of starting work "
+        "depends on the length of the break before; the analysis with break-length buckets "
+        "0, 5, 10 and 20 minutes, compared with the persona's true reward.",
+        "shortest break that restores work {break_restores_minutes:g} min (true "
+        "{break_restores_minutes_true:g}), Spearman {spearman_true:.3f}",
+        (
+            (
+                "shortest break after which starting work is about its best (true), minutes",
+                "{break_restores_minutes:g} ({break_restores_minutes_true:g})",
+            ),
+            ("Spearman with the true reward", "{spearman_true:.3f}"),
+            ("states compared", "{n_states_compared}"),
+            (
+                "profile-likelihood intervals covering the truth",
+                "{profile_interval_coverage_true:.2f}",
+            ),
+            ("bootstrap intervals covering the truth", "{bootstrap_interval_coverage_true:.2f}"),
+        ),
+    ),
+    "bench-rollout-expert": Spec(
+        "Rollout expert: racing the rollouts",
+        "Acrobot's rollout expert (the 21^4 planner improved by exact lookahead): racing the "
+        "successors' rollouts until the first finishes, against valuing every successor in "
+        "full, on the same decisions.",
+        "racing {rollout_expert_ratio:.1f}x faster, identical actions: {identical_actions}",
+        (
+            ("racing over valuing in full (wall time)", "{rollout_expert_ratio:.2f}"),
+            ("identical actions", "{identical_actions}"),
+            ("episodes: success (mean length)", "{success_rate:.3f} ({mean_length:.1f})"),
+            ("off-policy decisions", "{states}"),
+        ),
+    ),
+    "bench-values": Spec(
+        "Value basis against a Gymnasium loop",
+        "NR00's mountain car: 26 Gaussians, 5,000 states, every successor, gamma 0.99; "
+        "irlkit's batched rollouts against Gymnasium's step loop with the policy and features "
+        "precomputed.",
+        "`values_ratio` {values_ratio:.0f}x",
+        (
+            ("values_ratio (baseline CPU s over irlkit wall s)", "{values_ratio:.1f}"),
+            ("irlkit seconds (wall)", "{values_seconds:.3f}"),
+            ("one thread: ratio", "{values_ratio_one_thread_cpu:.1f}"),
+        ),
+    ),
+    "bench-envs": Spec(
+        "Batched simulators against Gymnasium",
+        "Batches of 100,000 states stepped by irlkit's compiled MountainCar and Acrobot against "
+        "the bare `gym.make(id).unwrapped` loop.",
+        "`mountaincar_ratio` {mountaincar_ratio:.0f}x, `acrobot_ratio` {acrobot_ratio:.0f}x",
+        (
+            (
+                "mountaincar_ratio (best round; median)",
+                "{mountaincar_ratio:.0f} ({mountaincar_ratio_median:.0f})",
+            ),
+            (
+                "acrobot_ratio (best round; median)",
+                "{acrobot_ratio:.0f} ({acrobot_ratio_median:.0f})",
+            ),
+            (
+                "MountainCar steps/s: irlkit, Gymnasium",
+                "{mountaincar_irlkit_steps_per_s:.3g}, {mountaincar_gym_steps_per_s:.3g}",
+            ),
+            (
+                "Acrobot steps/s: irlkit, Gymnasium",
+                "{acrobot_irlkit_steps_per_s:.3g}, {acrobot_gym_steps_per_s:.3g}",
+            ),
+        ),
+    ),
+    "bench-lp": Spec(
+        "Structured LP solver against HiGHS",
+        "The sampled-state LP of eq. 13 built by the pipeline (Acrobot's 12x12 step grid and "
+        "MountainCar's 26 Gaussians), solved by irlkit's structured interior point and by "
+        "HiGHS's dual simplex and interior point, 5,000 states; the ratio is against the "
+        "faster HiGHS method, in wall time.",
+        "Acrobot: {rows[problem=acrobot12].ratio:.0f}x faster than HiGHS, objective gap "
+        "{rows[problem=acrobot12].rel_objective_gap:.0e}",
+        (
+            (
+                "Acrobot: irlkit, HiGHS dual simplex, HiGHS interior point (s)",
+                "{rows[problem=acrobot12].irlkit.seconds:.2f}, "
+                "{rows[problem=acrobot12].highs-ds.seconds:.1f}, "
+                "{rows[problem=acrobot12].highs-ipm.seconds:.1f}",
+            ),
+            (
+                "Acrobot: ratio (in CPU time)",
+                "{rows[problem=acrobot12].ratio:.1f} ({rows[problem=acrobot12].cpu_ratio:.1f})",
+            ),
+            (
+                "MountainCar: irlkit, HiGHS dual simplex, HiGHS interior point (s)",
+                "{rows[problem=mountaincar26].irlkit.seconds:.2f}, "
+                "{rows[problem=mountaincar26].highs-ds.seconds:.1f}, "
+                "{rows[problem=mountaincar26].highs-ipm.seconds:.1f}",
+            ),
+            (
+                "MountainCar: ratio (in CPU time)",
+                "{rows[problem=mountaincar26].ratio:.1f} "
+                "({rows[problem=mountaincar26].cpu_ratio:.1f})",
+            ),
+            ("largest relative objective gap to HiGHS", "{max_rel_objective_gap:.1e}"),
+            (
+                "irlkit's certified relative duality gap, Acrobot",
+                "{rows[problem=acrobot12].irlkit.relative_gap:.1e}",
+            ),
+        ),
+    ),
+}
