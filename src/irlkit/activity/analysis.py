@@ -185,6 +185,8 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         "minutes_uncategorised": tl.minutes_uncategorised,
         "n_events_dropped": tl.n_dropped,  # dated outside 1990 .. now + 1 day: left out
         "n_events_clipped": tl.n_clipped,  # lasting over a day: cut to one day
+        "timezone": tl.timezone,  # the zone hours and days are in (the machine's by default)
+        "day_start": tl.day_start,
     }
     ev = res.evidence
     if ev is not None:

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from irlkit._arrays import FloatArray
+from irlkit._progress import ProgressBar
 from irlkit.activity.categories import GroupMap
 from irlkit.activity.evidence import Evidence
 from irlkit.activity.localtime import DEFAULT_DAY_START, LocalClock
@@ -263,15 +264,20 @@ def fit_reward(
 
 @contextmanager
 def _progress(label: str, total: int, enabled: bool) -> Iterator[Callable[[], None]]:
-    """A transient rich progress bar of ``total`` steps (or nothing): yields "advance one"."""
-    if not enabled:
-        yield lambda: None
-        return
-    from rich.progress import Progress
+    """A progress bar of ``total`` steps whose text counts them (``label 3/50``), or nothing:
+    yields "one more done"."""
+    bar = ProgressBar(enabled, f"{label} 0/{total}", total=total)
+    done = 0
 
-    with Progress(transient=True) as bar:
-        task = bar.add_task(label, total=total)
-        yield lambda: bar.advance(task)
+    def step() -> None:
+        nonlocal done
+        done += 1
+        bar.step(f"{label} {done}/{total}")
+
+    try:
+        yield step
+    finally:
+        bar.close()
 
 
 def per_step_l2(l2: float, counts: FloatArray) -> float:

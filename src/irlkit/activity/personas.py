@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,11 +45,15 @@ __all__ = [
     "PERSONAS",
     "PERSONA_GAMMA",
     "SESSION_GAP_MINUTES",
+    "SIMULATION_MARKER",
     "Persona",
+    "check_simulation",
     "get_persona",
+    "has_simulation_marker",
     "persona_table",
     "simulate_export",
     "simulate_groups",
+    "simulation_bytes",
     "write_window_export",
 ]
 
@@ -176,6 +181,53 @@ def get_persona(name: str) -> Persona:
         raise ValueError(f"unknown persona {name!r}; choose one of {', '.join(PERSONAS)}") from None
 
 
+#: The first member of every export :func:`simulate_export` writes (``_`` sorts before
+#: ``buckets``, so it opens the file): how a file irlkit's simulator wrote is told from a real
+#: export, which ``--overwrite`` must never replace. Readers skip members other than ``buckets``.
+SIMULATION_MARKER = "_irlkit_simulation"
+_MARKER_HEAD = re.compile(
+    rb'\A(?:\xef\xbb\xbf)?\s*\{\s*"' + SIMULATION_MARKER.encode() + rb'"\s*:\s*\{'
+)
+
+#: Peak bytes per simulated minute, measured with tracemalloc over the export and its JSON
+#: text (2.2 to 2.8 KB for the shipped personas), with room to spare.
+BYTES_PER_MINUTE = 4096
+
+
+def has_simulation_marker(head: bytes) -> bool:
+    """Whether ``head``, the first bytes of a file, opens with :data:`SIMULATION_MARKER`."""
+    return _MARKER_HEAD.match(head) is not None
+
+
+def simulation_bytes(persona: Persona, days: int) -> int:
+    """An estimate of the memory simulating ``days`` days of ``persona`` needs (its export and
+    the export's JSON text): :data:`BYTES_PER_MINUTE` per minute of its sessions."""
+    minutes = sum(length_h * 60.0 + persona.jitter_minutes for _, length_h in persona.sessions)
+    return int(days * minutes * BYTES_PER_MINUTE)
+
+
+def _machine_bytes() -> int:
+    """The machine's physical memory in bytes (0 when it cannot be told)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+def check_simulation(persona: Persona, days: int) -> None:
+    """Refuse ``days`` below 1, or more days than this machine's memory holds (the estimate of
+    :func:`simulation_bytes` in the message), before anything is allocated."""
+    if days < 1:
+        raise ValueError(f"days must be >= 1; got {days}")
+    need, have = simulation_bytes(persona, days), _machine_bytes()
+    if have and need > have:
+        raise ValueError(
+            f"days={days} of persona {persona.name!r} needs about {need / 2**30:,.1f} GiB of "
+            f"memory (estimated), more than this machine's {have / 2**30:.1f} GiB; simulate "
+            f"at most {int(days * have / need):,} days"
+        )
+
+
 def simulate_groups(
     persona: Persona, days: int, rng: np.random.Generator
 ) -> list[tuple[int, float, IntArray]]:
@@ -183,8 +235,7 @@ def simulate_groups(
 
     Each session slot is rolled out for all days at once (a loop over minutes only).
     """
-    if days < 1:
-        raise ValueError(f"days must be >= 1; got {days}")
+    check_simulation(persona, days)
     sp = persona.space
     pi = persona.policy()
     cum = np.cumsum(pi, axis=1)
@@ -370,7 +421,13 @@ def simulate_export(
             ),
         )
     )
-    return {"buckets": buckets}
+    marker = {
+        "simulator": "irlkit activity simulate",
+        "persona": persona.name,
+        "days": days,
+        "seed": seed if isinstance(seed, int) else None,
+    }
+    return {SIMULATION_MARKER: marker, "buckets": buckets}
 
 
 def persona_table(names: Sequence[str] | None = None) -> list[tuple[str, str]]:

@@ -433,6 +433,8 @@ def write_run(
             "version": __version__,
             **config_dict(res.config),
         }
+        if cfg["timezone"] is None and cfg["utc_offset_hours"] is None:
+            cfg["timezone"] = res.timeline.timezone  # the zone used: the machine's, by name
         write_json(tmp / "config.json", cfg)
         write_json(tmp / "metrics.json", res.metrics)
         figs = tmp / "figures"

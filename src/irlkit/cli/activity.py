@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from pathlib import Path
@@ -14,16 +15,32 @@ from typer.core import TyperGroup
 
 from irlkit.cli._errors import check_discount, check_out
 
-__all__ = ["analyze_cmd", "app", "personas_cmd", "simulate_cmd", "uncategorised_cmd"]
+__all__ = [
+    "analyze_cmd",
+    "app",
+    "is_simulated_export",
+    "personas_cmd",
+    "simulate_cmd",
+    "uncategorised_cmd",
+]
 
 
 class _DefaultAnalyze(TyperGroup):
-    """A group whose unknown first word is an EXPORT: ``activity X`` is ``activity analyze X``."""
+    """A group whose unknown first word is an EXPORT: ``activity X`` is ``activity analyze X``;
+    its ``--help`` shows the analysis' options after the subcommands."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
             args = ["analyze", *args]
         return super().parse_args(ctx, args)
+
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        super().format_help(ctx, formatter)
+        cmd = self.get_command(ctx, "analyze")
+        if cmd is not None:
+            sub = type(ctx)(cmd, info_name="analyze", parent=ctx)
+            formatter.write_paragraph()
+            cmd.format_help(sub, formatter)
 
 
 app = typer.Typer(
@@ -39,12 +56,16 @@ def _parse_step(text: str) -> float:
     t = text.strip().lower()
     try:
         if t.endswith("m"):
-            return float(t[:-1])
-        if t.endswith("s"):
-            return float(t[:-1]) / 60.0
-        return float(t)
+            minutes = float(t[:-1])
+        elif t.endswith("s"):
+            minutes = float(t[:-1]) / 60.0
+        else:
+            minutes = float(t)
     except ValueError:
-        raise typer.BadParameter(f"{text!r} is not a step like 1m or 30s") from None
+        raise ValueError(f"--step {text!r} is not a step like 1m or 30s") from None
+    if not math.isfinite(minutes) or minutes <= 0:
+        raise ValueError(f"--step {text!r} must be a positive time like 1m or 30s")
+    return minutes
 
 
 def _parse_edges(text: str | None) -> tuple[float, ...] | None:
@@ -56,9 +77,9 @@ def _parse_edges(text: str | None) -> tuple[float, ...] | None:
         try:
             out.append(float(tok))
         except ValueError:
-            raise typer.BadParameter(
-                f"item {i} ({tok.strip()!r}) of {text!r} is not a number of minutes; "
-                "expected e.g. 0,5,15"
+            raise ValueError(
+                f"--break-edges {text!r}: item {i} ({tok.strip()!r}) is not a number of "
+                "minutes; expected e.g. 0,5,15"
             ) from None
     return tuple(out)
 
@@ -78,20 +99,41 @@ _FLAGS = {
     "timezone": "--timezone",
     "day_start": "--day-start",
     "utc_offset_hours": "--utc-offset",
+    "step_minutes": "--step",
+    "groups": "--groups",
 }
 _ARGUMENT = re.compile(r"\b(" + "|".join(_FLAGS) + r")=(\([^)]*\)|None|'[^']*'|[^\s;,]+)")
+#: A field named as the subject of a check ("step_minutes must be positive", "bootstrap and
+#: min_visits must be"): a name with an underscore anywhere, a plain word only before "must".
+_SUBJECT = re.compile(
+    r"\b(" + "|".join(k for k in _FLAGS if "_" in k) + r")\b"
+    r"|\b(" + "|".join(k for k in _FLAGS if "_" not in k) + r")\b(?= must| and [a-z_]+ must)"
+)
 
 
-def _as_flags(message: str) -> str:
-    """A library message with ``name=value`` arguments spelled as the flags that set them."""
+def _as_flags(message: str, flags: dict[str, str] | None = None) -> str:
+    """A library message with ``name=value`` arguments, and the fields its checks name, spelled
+    as the flags that set them (``flags``: name -> flag; default the analysis' own)."""
+    table = _FLAGS if flags is None else flags
+    argument, subject = (_ARGUMENT, _SUBJECT) if flags is None else _patterns(table)
 
     def flag(m: re.Match[str]) -> str:
-        name, value = _FLAGS[m[1]], m[2]
+        name, value = table[m[1]], m[2]
         if value == "None":
             return f"no {name}"
         return f"{name} {value.strip('()').replace(', ', ',').strip(chr(39))}"
 
-    return _ARGUMENT.sub(flag, message)
+    message = argument.sub(flag, message)
+    return subject.sub(lambda m: table[m[1] or m[2]], message)
+
+
+def _patterns(table: dict[str, str]) -> tuple[re.Pattern[str], re.Pattern[str]]:
+    """The ``name=value`` and ``name must`` patterns of the names of ``table``."""
+    names = "|".join(table)
+    return (
+        re.compile(r"\b(" + names + r")=(\([^)]*\)|None|'[^']*'|[^\s;,]+)"),
+        re.compile(r"\b(" + names + r")\b()(?= must)"),
+    )
 
 
 def _read_input(export: list[Path] | None, server: str | None) -> list[Any]:
@@ -192,26 +234,28 @@ def analyze_cmd(
     try:
         config.validate()  # bad options fail before the export is read
     except ValueError as e:
-        typer.echo(f"error: {_as_flags(str(e))}", err=True)
-        raise typer.Exit(2) from None
+        raise ValueError(_as_flags(str(e))) from None
     target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
     check_out(target, overwrite=overwrite)  # before the analysis; never an export or a file
-    if bool(export) == (server is not None):
-        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
-        raise typer.Exit(2)
+    _one_input(export, server)
     inputs = [server] if server is not None else [str(p) for p in export]
     try:
         res = analyze_buckets(_read_input(export, server), config, progress=progress)
-    except (ValueError, FileExistsError) as e:
-        typer.echo(f"error: {_as_flags(str(e))}", err=True)
-        raise typer.Exit(2) from None
-    try:
-        write_run(res, target, inputs=inputs, overwrite=overwrite)
-    except FileExistsError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+    except ValueError as e:
+        raise ValueError(_as_flags(str(e))) from None
+    write_run(res, target, inputs=inputs, overwrite=overwrite)
     typer.echo(res.summary)
     typer.echo(f"run folder: {target}")
+
+
+#: The same command under the docs' spelling (hidden from --help).
+app.command("analyse", hidden=True)(analyze_cmd)
+
+
+def _one_input(export: list[Path] | None, server: str | None) -> None:
+    """Refuse both or neither of EXPORT and --server."""
+    if bool(export) == (server is not None):
+        raise ValueError("give EXPORT file(s) or --server URL (one of them)")
 
 
 @app.command("simulate")
@@ -222,36 +266,54 @@ def simulate_cmd(
     out: Path = typer.Option(..., help="Output export file (.json)."),
     rust: bool = typer.Option(False, help="Write the Rust server's form (events keep ids)."),
     overwrite: bool = typer.Option(
-        False, help="Replace an existing --out that is an ActivityWatch export (JSON)."
+        False, help="Replace an existing --out that irlkit's simulator wrote (never another file)."
+    ),
+    replace_export: bool = typer.Option(
+        False,
+        "--replace-export",
+        help="Replace an existing --out file even when irlkit's simulator did not write it (a "
+        "real ActivityWatch export there is lost).",
     ),
 ) -> None:
     """Write an ActivityWatch export generated by a persona with a known reward."""
     from irlkit._io import check_free, write_json
-    from irlkit.activity.personas import get_persona, simulate_export
+    from irlkit.activity.personas import check_simulation, get_persona, simulate_export
 
-    check_free(out, overwrite=overwrite, replaceable=_is_export, what="an ActivityWatch export")
-
+    p = get_persona(persona)
     try:
-        p = get_persona(persona)
-        export: dict[str, Any] = simulate_export(p, days, seed, rust=rust)
+        check_simulation(p, days)  # before any work: the days, and the memory they need
     except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        raise ValueError(_as_flags(str(e), {"days": "--days"})) from None
+    check_free(
+        out,
+        overwrite=overwrite or replace_export,
+        replaceable=_is_file if replace_export else is_simulated_export,
+        what="an ActivityWatch export irlkit's simulator wrote (pass --replace-export to "
+        "replace any file)",
+    )
+    export: dict[str, Any] = simulate_export(p, days, seed, rust=rust)
     write_json(out, export)
     n = sum(len(b["events"]) for b in export["buckets"].values())
     typer.echo(f"wrote {out}: {n} events, {days} days of persona {persona!r}")
 
 
-def _is_export(path: Path) -> bool:
-    """Whether ``path`` is a regular file starting like an ActivityWatch export (``{"buckets"``)."""
-    if path.is_symlink() or not path.is_file():
+def _is_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file (not a folder, nor a link)."""
+    return path.is_file() and not path.is_symlink()
+
+
+def is_simulated_export(path: Path) -> bool:
+    """Whether ``path`` is a regular file that irlkit's simulator wrote (its marker first)."""
+    from irlkit.activity.personas import has_simulation_marker
+
+    if not _is_file(path):
         return False
     try:
         with path.open("rb") as fh:
-            head = fh.read(64)
+            head = fh.read(4096)
     except OSError:
         return False
-    return head.lstrip().startswith(b"{") and b'"buckets"' in head
+    return has_simulation_marker(head)
 
 
 @app.command("personas")
@@ -277,15 +339,9 @@ def uncategorised_cmd(
     from irlkit.activity.categories import load_rules
     from irlkit.activity.uncategorised import uncategorised_time
 
-    if bool(export) == (server is not None):
-        typer.echo("error: give EXPORT file(s) or --server URL (one of them)", err=True)
-        raise typer.Exit(2)
-    try:
-        rule_list = None if rules is None else load_rules(rules)
-        res = uncategorised_time(_read_input(export, server), rules=rule_list)
-    except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+    _one_input(export, server)
+    rule_list = None if rules is None else load_rules(rules)
+    res = uncategorised_time(_read_input(export, server), rules=rule_list)
     share = res.uncategorised_minutes / max(res.active_minutes, 1e-9)
     typer.echo(
         f"{res.active_minutes:.0f} active minutes; {res.uncategorised_minutes:.0f} "
