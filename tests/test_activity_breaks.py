@@ -260,10 +260,12 @@ def test_summary_follows_the_reward_not_a_constant(breaks_result) -> None:  # ty
     span = hi - lo
 
     def with_first(values: list[float], samples: np.ndarray | None = None) -> str:
+        """The summary with these first-bucket rewards; by default with bootstrap samples all
+        at the estimate (intervals of zero width: every difference is told apart)."""
         theta = res.theta.copy()
         theta[first] = np.asarray(values)[p[first]]  # inside the reward's range: span unchanged
         if samples is None:
-            samples = np.zeros((0, sp.n_reward_states))
+            samples = np.tile(theta, (20, 1))
         return summarize(dataclasses.replace(res, theta=theta, samples=samples))
 
     mid = (lo + hi) / 2
@@ -273,7 +275,8 @@ def test_summary_follows_the_reward_not_a_constant(breaks_result) -> None:  # ty
     near = hi - 0.5 * RESTORE_FRACTION * span
     text = with_first([lo, near, hi, hi])
     assert "after a break of at least 5 minutes" in text
-    assert f"{lo:+.2f} after 0-5 min" in text and "within 10% of the reward's range" in text
+    assert f"{lo:+.2f} [{lo:+.2f}, {lo:+.2f}] after 0-5 min" in text
+    assert "within 10% of the reward's range" in text
     # all equal: the break length does not matter
     text = with_first([mid, mid, mid, mid])
     assert "How long the break was does not change the value of starting Work" in text
@@ -291,6 +294,45 @@ def test_summary_follows_the_reward_not_a_constant(breaks_result) -> None:  # ty
     text = with_first(values, samples)
     assert "after a break of at least 5 minutes" in text
     assert "or within the 90% bootstrap interval of the difference" in text
+
+
+def test_worth_less_is_said_only_when_the_intervals_do_not_overlap(breaks_result) -> None:  # type: ignore[no-untyped-def]
+    res = breaks_result
+    sp = res.space
+    g, k, p, _h = sp.reward_index()
+    first = (g == 0) & (k == 0)
+    well = res.visits >= res.config.min_visits
+    lo, hi = float(res.theta[well].min()), float(res.theta[well].max())
+    span = hi - lo
+    theta = res.theta.copy()
+    theta[first] = np.asarray([lo, lo, hi, hi])[p[first]]
+
+    def summary(samples: np.ndarray) -> str:
+        return summarize(dataclasses.replace(res, theta=theta, samples=samples))
+
+    # intervals apart: "worth less", with both intervals
+    tight = np.tile(theta, (20, 1)) + np.linspace(-0.01, 0.01, 20)[:, None] * span
+    text = summary(tight)
+    assert "after a break of at least 10 minutes is worth about its best" in text
+    assert "after shorter breaks it is worth less: " in text
+    assert "do not tell" not in text
+    # every first-bucket reward moved together: the paired differences stay (so 10 minutes is
+    # still the first about the best), but the 90% intervals overlap: not "worth less"
+    shifted = np.tile(theta, (20, 1))
+    shifted[:, first] += np.linspace(-span, span, 20)[:, None]
+    eff = break_effect(dataclasses.replace(res, theta=theta, samples=shifted))
+    assert eff is not None and eff.first == 2 and eff.upper[0] > eff.lower[2]
+    text = summary(shifted)
+    assert "after a break of at least 10 minutes is worth about its best" in text
+    assert "worth less" not in text
+    assert (
+        "the data do not tell these apart from it, their 90% intervals overlapping its best's: "
+        f"{lo:+.2f} [{eff.lower[0]:+.2f}, {eff.upper[0]:+.2f}] after 0-5 min"
+    ) in text
+    # no intervals at all: nothing is said to be worth less either
+    text = summary(np.zeros((0, sp.n_reward_states)))
+    assert "worth less" not in text
+    assert "without 90% intervals of these values the data do not tell them apart" in text
 
 
 def test_first_restoring() -> None:
@@ -372,7 +414,7 @@ def test_cli_break_edges(tmp_path: Path) -> None:
     assert "Work 0-5 min prev 5-10 min" in (out / "report.md").read_text()
     # bad values: clear errors, nothing written
     for bad, msg in (
-        ("0,x", "item 1 ('x') of '0,x' is not a number of minutes"),
+        ("0,x", "--break-edges '0,x': item 1 ('x') is not a number of minutes"),
         ("0,90", "beyond the longest stretch"),
         ("5,10", "starting at 0"),
     ):

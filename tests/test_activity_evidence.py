@@ -171,6 +171,8 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
                 reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
             if c.n_switches == 0:
                 reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
+            else:
+                assert "switches away from it" not in m[1], s  # these exports have enough
             if c.n_days < res.config.min_days:
                 reasons.append(
                     f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} "
@@ -178,11 +180,12 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
                 )
             assert m[1] == "; ".join(reasons), s
         elif m := re.fullmatch(
-            r"A reward of staying and switching needs time in at least two groups, switches "
-            r"between them and at least (\d+) days, so no reward was fitted\.",
+            r"A reward of staying and switching needs two groups with at least (\d+) minutes and "
+            r"5 switches away from each, and at least (\d+) days, so no reward was fitted\.",
             s,
         ):
-            assert not res.fitted and int(m[1]) == res.config.min_days, s
+            assert not res.fitted and int(m[1]) == res.config.min_visits, s
+            assert int(m[2]) == res.config.min_days, s
         else:
             raise AssertionError(f"a sentence no check knows: {s!r}")
     assert no_afk_said == (not c.has_afk)
@@ -191,19 +194,35 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
 
 def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: dict) -> None:
     """States seen fewer than min_visits times: "not enough data" in the report's table, null
-    in the metrics, not drawn in the reward figure."""
+    in the metrics, not drawn in the reward figure; states never seen: not listed at all, and
+    no marker in the figure."""
     names = res.space.reward_state_names()
     rare = res.visits < res.config.min_visits
+    never = res.visits == 0
+    assert never.any()  # the exports here leave some state unvisited
     for i, name in enumerate(names):
-        row = next(r for r in report.splitlines() if r.startswith(f"| {name} |"))
-        assert ("not enough data" in row) == bool(rare[i]), row
+        rows = [r for r in report.splitlines() if r.startswith(f"| {name} |")]
+        assert len(rows) == int(not never[i]), (name, rows)
+        if rows:
+            assert ("not enough data" in rows[0]) == bool(rare[i]), rows[0]
         key = name.replace(" ", "_").replace("+", "plus")
         for suffix in ("", "_lower", "_upper", "_bootstrap_lower", "_profile_upper"):
             assert (metrics[f"reward_{key}{suffix}"] is None) >= bool(rare[i]), (key, suffix)
+    n = int(never.sum())
+    assert f"the {n} state{'' if n == 1 else 's'} never visited" in report
     fig = reward_figure(res)
     ax = fig.axes[0]
     estimates = [c for c in ax.containers if c.get_label() in GROUPS]
     assert estimates
+    # hollow markers: one per (group, bucket) seen but too rarely, none for one never seen
+    hollow = [ln for ln in ax.get_lines() if ln.get_markerfacecolor() == "none"]
+    n_hollow = sum(len(ln.get_xdata()) for ln in hollow)
+    sp = res.space
+    g, k, _p, _h = sp.reward_index()
+    cell = g * sp.n_buckets + k
+    cell_visits = np.bincount(cell, weights=res.visits, minlength=sp.n_groups * sp.n_buckets)
+    cell_well = np.bincount(cell, weights=~rare, minlength=sp.n_groups * sp.n_buckets) > 0
+    assert n_hollow == int(np.count_nonzero((cell_visits > 0) & ~cell_well))
     for cont in estimates:
         g = GROUPS.index(str(cont.get_label()))
         y = np.asarray(cont.lines[0].get_ydata(), dtype=float)

@@ -71,7 +71,7 @@ def analyze_buckets(
     ev = evidence_of(timeline, space)
     policy = estimate_policy(counts.sum(axis=2))
     nan = np.full(space.n_reward_states, np.nan)
-    verdict = thin_data_verdict(ev, space, config.min_days)
+    verdict = thin_data_verdict(ev, space, config.min_days, config.min_visits)
     if verdict is not None:
         res = AnalysisResult(
             config, space, timeline, data, mdp, nan, nan, nan, visits, policy,
@@ -85,14 +85,8 @@ def analyze_buckets(
     theta = fit_reward(mdp, space, counts, config.method, l2=per_step_l2(config.l2, counts))
     theta_c = centre(theta, well)
 
-    note = None
-    if config.bootstrap and ev.n_days < config.min_bootstrap_days:
-        note = (
-            f"Bootstrap intervals are not shown: the data span {ev.n_days} "
-            f"day{'' if ev.n_days == 1 else 's'}, and resampling days needs at least "
-            f"{config.min_bootstrap_days} ({ev.n_days} days have only "
-            f"{distinct_resamples(ev.n_days)} distinct resamples)."
-        )
+    note = _bootstrap_note(config, ev.n_days)
+    if note is not None:
         boot = np.zeros((0, space.n_reward_states))
     else:
         boot = bootstrap_days(data, mdp, space, config, theta, well, progress=progress)
@@ -144,6 +138,18 @@ def analyze_buckets(
     return res
 
 
+def _bootstrap_note(config: AnalysisConfig, n_days: int) -> str | None:
+    """Why bootstrap intervals asked for are not computed: too few days (None: they are)."""
+    if not config.bootstrap or n_days >= config.min_bootstrap_days:
+        return None
+    return (
+        f"Bootstrap intervals are not shown: the data span {n_days} "
+        f"day{'' if n_days == 1 else 's'}, and resampling days needs at least "
+        f"{config.min_bootstrap_days} ({n_days} days have only "
+        f"{distinct_resamples(n_days)} distinct resamples)."
+    )
+
+
 def _persona_truth(config: AnalysisConfig, space: ActivitySpace) -> FloatArray | None:
     """The true reward of ``config.persona`` (None without), checked against the space."""
     if config.persona is None:
@@ -187,6 +193,11 @@ def _metrics(res: AnalysisResult, buckets: Sequence[Bucket]) -> dict[str, Any]:
         "n_events_clipped": tl.n_clipped,  # lasting over a day: cut to one day
         "timezone": tl.timezone,  # the zone hours and days are in (the machine's by default)
         "day_start": tl.day_start,
+        "devices": [
+            {"name": d.name, "minutes": float(mins), "buckets": list(d.buckets), "idle": d.source}
+            for d, mins in zip(tl.devices, tl.minutes_by_device, strict=True)
+        ],
+        "minutes_without_afk": tl.minutes_without_afk,
     }
     ev = res.evidence
     if ev is not None:

@@ -9,7 +9,7 @@ is a stretch of the second group between two stretches of the first in the same 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from math import comb
 
 import numpy as np
@@ -20,6 +20,7 @@ from irlkit.activity.model import ActivitySpace, stretch_lengths
 from irlkit.activity.timeline import Timeline
 
 __all__ = [
+    "MIN_SWITCHES",
     "Evidence",
     "distinct_resamples",
     "evidence_of",
@@ -40,6 +41,8 @@ class Evidence:
             in its session (a break, when it is of the second group).
         bucket_steps: ``(G, K)`` steps per group and stretch bucket (hour blocks and previous
             buckets pooled); ``bucket_stretches``: ``(G, K)`` stretches that reach each bucket.
+        switches_from: ``(G,)`` switches away from each group (its stretches followed by another
+            in the same session).
     """
 
     n_steps: int
@@ -53,6 +56,7 @@ class Evidence:
     between: NDArray[np.bool_]
     bucket_steps: IntArray
     bucket_stretches: IntArray
+    switches_from: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def groups_seen(self) -> int:
@@ -94,6 +98,7 @@ def evidence_of(tl: Timeline, space: ActivitySpace) -> Evidence:
         between=first_before & first_after,
         bucket_steps=bucket_steps.astype(np.int64),
         bucket_stretches=bucket_stretches,
+        switches_from=np.bincount(grp[:-1][same_prev[1:]], minlength=G).astype(np.int64),
     )
 
 
@@ -103,16 +108,44 @@ def distinct_resamples(n_days: int) -> int:
     return comb(2 * n_days - 1, n_days) if n_days > 0 else 0
 
 
-def thin_data_verdict(ev: Evidence, space: ActivitySpace, min_days: int) -> str | None:
-    """Why the data is too thin to fit a reward (None when it is not): a single group with
-    time in it, no switch between groups, or fewer than ``min_days`` days."""
+#: A group supports a fit when it has at least this many switches away from it (and at least
+#: ``min_visits`` minutes): a reward of staying against switching is told from how often and
+#: when a person leaves, so one or two switches cannot fix it. A fit needs two such groups.
+MIN_SWITCHES = 5
+
+
+def thin_data_verdict(
+    ev: Evidence, space: ActivitySpace, min_days: int, min_visits: int = 20
+) -> str | None:
+    """Why the data is too thin to fit a reward (None when it is not).
+
+    The rule: a fit needs at least ``min_days`` days and two groups that each have at least
+    ``min_visits`` active minutes and at least :data:`MIN_SWITCHES` switches away from them.
+    Each reason that fails is named with its counts: a single group with time in it, no
+    switch at all, too few groups with enough minutes and switches, too few days.
+    """
     reasons = []
+    step = space.step_minutes
     if ev.groups_seen < 2:
         only = space.groups[int(np.argmax(ev.steps))]
-        minutes = ev.n_steps * space.step_minutes
+        minutes = ev.n_steps * step
         reasons.append(f"all {minutes:g} active minutes are in one group ({only})")
     if ev.n_switches == 0:
         reasons.append(f"there is no switch between groups in {ev.n_sessions} sessions")
+    elif ev.groups_seen >= 2:
+        left = ev.switches_from if ev.switches_from.size else np.zeros(space.n_groups, int)
+        enough = (ev.steps * step >= min_visits) & (left >= MIN_SWITCHES)
+        if np.count_nonzero(enough) < 2:
+            counts = ", ".join(
+                f"{g} {ev.steps[i] * step:g} minutes and {_switches(int(left[i]))} away"
+                for i, g in enumerate(space.groups)
+                if ev.steps[i]
+            )
+            reasons.append(
+                f"only {np.count_nonzero(enough)} group{'' if enough.sum() == 1 else 's'} "
+                f"{'has' if enough.sum() == 1 else 'have'} at least {min_visits:g} minutes and "
+                f"{MIN_SWITCHES} switches away from it ({counts})"
+            )
     if ev.n_days < min_days:
         reasons.append(
             f"the data span {ev.n_days} day{'' if ev.n_days == 1 else 's'}, fewer than the "
@@ -123,6 +156,11 @@ def thin_data_verdict(ev: Evidence, space: ActivitySpace, min_days: int) -> str 
     return (
         "Too little data to fit a reward: "
         + "; ".join(reasons)
-        + ". A reward of staying and switching needs time in at least two groups, switches "
-        f"between them and at least {min_days} days, so no reward was fitted."
+        + f". A reward of staying and switching needs two groups with at least {min_visits:g} "
+        f"minutes and {MIN_SWITCHES} switches away from each, and at least {min_days} days, so "
+        "no reward was fitted."
     )
+
+
+def _switches(n: int) -> str:
+    return f"{n} switch" + ("" if n == 1 else "es")

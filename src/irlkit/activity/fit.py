@@ -80,8 +80,9 @@ class AnalysisConfig:
         level: the intervals' coverage (0.9: 5th to 95th percentile; chi2_1 at 0.9).
         min_visits: reward states seen fewer times (steps) are shown as "not enough data" in
             the summary, report, figures and metrics (null there), never as estimates.
-        min_days: fewer local days give a verdict instead of a fit (as do a single group with
-            time in it and no switch between groups); see
+        min_days: fewer local days give a verdict instead of a fit (as do fewer than two groups
+            with ``min_visits`` minutes and
+            :data:`~irlkit.activity.evidence.MIN_SWITCHES` switches away from each); see
             :func:`irlkit.activity.evidence.thin_data_verdict`.
         min_bootstrap_days: the bootstrap over days runs only with at least this many days
             (``n`` days have ``C(2n - 1, n)`` distinct resamples: 3 for 2 days, 92,378 for 10);

@@ -12,14 +12,17 @@ from matplotlib.figure import Figure
 
 from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
 from irlkit.activity.fit import AnalysisResult, config_dict
-from irlkit.activity.summary import NO_AFK, previous_profile
+from irlkit.activity.summary import break_effect, devices_sentence, previous_profile
 
 __all__ = [
     "BREAK_FIGURE",
     "FIGURES",
+    "GROUP_COLOURS",
     "INTERVAL_NAMES",
+    "METHOD_NOTES",
     "break_figure",
     "figures",
+    "group_colour",
     "policy_figure",
     "report_markdown",
     "reward_figure",
@@ -36,6 +39,27 @@ BREAK_FIGURE = "break.png"
 
 #: How each kind of interval is named in figures and reports.
 INTERVAL_NAMES = {"profile": "profile-likelihood", "bootstrap": "bootstrap"}
+
+#: The one colour table of the figures: group ``g`` is drawn in ``GROUP_COLOURS[g % 10]`` in
+#: every figure (matplotlib's ten default colours, named so that no figure's own cycle decides).
+GROUP_COLOURS = tuple(f"C{i}" for i in range(10))
+
+
+def group_colour(g: int) -> str:
+    """The colour of group ``g`` in every figure (:data:`GROUP_COLOURS`)."""
+    return GROUP_COLOURS[g % len(GROUP_COLOURS)]
+
+
+#: The report's closing note on each method.
+METHOD_NOTES = {
+    "mce": "The MCE method (maximum causal entropy) finds the reward under which the observed "
+    "switching is the soft-optimal policy, by maximum likelihood with a Gaussian prior on the "
+    "rewards.",
+    "maxent": "The MaxEnt method (Ziebart 2008) finds the reward under which the observed "
+    "steps are most likely in a maximum-entropy distribution over paths, with a Gaussian prior "
+    "on the rewards.",
+    "lp": "The LP method uses the most likely action in each state as a deterministic expert.",
+}
 
 
 def _by_group_bucket(res: AnalysisResult, values: np.ndarray) -> np.ndarray:
@@ -68,24 +92,26 @@ def reward_figure(res: AnalysisResult) -> Figure:
     th, lo, hi = (_by_group_bucket(res, a) for a in masked)
     truth = None if res.truth is None else _by_group_bucket(res, np.where(seen, res.truth, np.nan))
     foot = ax.get_xaxis_transform()  # x in data, y in axes fraction
+    g_of, k_of, _p, _h = sp.reward_index()
+    cell_visits = np.bincount(g_of * sp.n_buckets + k_of, weights=res.visits, minlength=th.size)
+    visited = cell_visits.reshape(th.shape) > 0
     unseen_drawn = False
     for g, name in enumerate(sp.groups):
         off = (g - (sp.n_groups - 1) / 2) * 0.12
         has = np.isfinite(th[g])
+        color = group_colour(g)
         if has.any():
             # The full-data estimate can sit outside a percentile interval: clip the bars at 0.
             yerr = np.vstack([th[g] - lo[g], hi[g] - th[g]])
             yerr = np.where(np.isfinite(yerr), np.maximum(yerr, 0.0), 0.0)
-            line = ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name)
-            color = line[0].get_color()
+            ax.errorbar(x + off, th[g], yerr=yerr, marker="o", capsize=3, label=name, color=color)
             if truth is not None:
                 ax.plot(x + off, truth[g], "kx", ms=6)
-        else:
-            color = f"C{g}"
-        if (~has).any():
+        rare = ~has & visited[g]  # seen, but too rarely for an estimate; never-seen: not drawn
+        if rare.any():
             ax.plot(
-                x[~has] + off,
-                np.full(int((~has).sum()), 0.03),
+                x[rare] + off,
+                np.full(int(rare.sum()), 0.03),
                 "o",
                 mfc="none",
                 color=color,
@@ -161,7 +187,7 @@ def policy_figure(res: AnalysisResult) -> Figure:
     hi_edge = np.append(lo_edge[1:], M * sp.step_minutes)
     n_min, level = max(res.config.min_visits, 1), res.config.level
     for gi, name in enumerate(sp.groups):
-        color = f"C{gi}"
+        color = group_colour(gi)
         steps, switched = switch_counts(res, gi)
         if steps.any():
             axn.step(minutes, steps, where="mid", color=color, lw=1)
@@ -213,7 +239,8 @@ def policy_figure(res: AnalysisResult) -> Figure:
 
 def break_figure(res: AnalysisResult) -> Figure:
     """The reward of each group's first stretch bucket(s) by the length of the stretch before
-    (for Work: the break before it), with bootstrap intervals (and the truth if known)."""
+    (for Work: the break before it), with the shown kind of intervals where they exist (and
+    the truth if known); each group in its colour, the first bucket solid."""
     sp = res.space
     prev = sp.break_labels()
     fig = Figure(figsize=(7, 4), layout="constrained")
@@ -232,9 +259,11 @@ def break_figure(res: AnalysisResult) -> Figure:
             x + off,
             prof.value,
             yerr=yerr,
-            marker="o",
+            marker="osD^v"[k % 5],
             capsize=3,
             lw=2.0 if gi == 0 else 1.0,
+            ls="-" if k == 0 else "--",
+            color=group_colour(gi),
             label=f"{sp.groups[gi]} {labels[k]} min",
         )
         if prof.truth is not None:
@@ -245,8 +274,14 @@ def break_figure(res: AnalysisResult) -> Figure:
     )
     ax.set_ylabel(f"reward per step (centred; states seen >= {res.config.min_visits} times)")
     level = int(100 * res.config.level)
+    kind = INTERVAL_NAMES[res.config.interval_method]
+    shown = any(
+        np.isfinite(previous_profile(res, gi, k).lower).any()
+        for gi in range(sp.n_groups)
+        for k in range(sp.break_span)
+    )
     title = "First minutes of a stretch by the one before, " + (
-        f"{level}% bootstrap intervals" if res.samples.shape[0] else "no bootstrap intervals"
+        f"{level}% {kind} intervals" if shown else f"no {kind} intervals"
     )
     ax.set_title(title + (" ; x = truth" if res.truth is not None else ""), fontsize=9)
     ax.axhline(0.0, color="0.8", lw=0.8)
@@ -277,7 +312,7 @@ def time_figure(res: AnalysisResult) -> Figure:
     bottom = np.zeros(24)
     for gi, name in enumerate(sp.groups):
         if M[gi].any():  # a group without time draws nothing and gets no legend entry
-            ax.bar(np.arange(24), M[gi], bottom=bottom, color=f"C{gi}", label=name)
+            ax.bar(np.arange(24), M[gi], bottom=bottom, color=group_colour(gi), label=name)
             bottom += M[gi]
     ax.set_xlabel(f"hour of day (local time, {tl.timezone}; days start at {tl.day_start})")
     ax.set_ylabel(f"minutes per day (mean over {days} day{'' if days == 1 else 's'})")
@@ -303,7 +338,10 @@ def _method_line(res: AnalysisResult) -> str:
     shown = np.isfinite(res.lower[res.well]).any() if res.well.any() else False
     kind = INTERVAL_NAMES[cfg.interval_method]
     if shown:
-        line += f"The figures and summary show the {kind} intervals ({level}%)."
+        line += f"The figures and the table below show the {kind} intervals ({level}%)"
+        eff = break_effect(res) if res.fitted else None
+        in_summary = eff is not None and np.isfinite(eff.lower).any()
+        line += ", as the summary does for the break lengths." if in_summary else "."
     else:
         line += f"No {kind} intervals are shown."
     return line
@@ -317,7 +355,7 @@ def _local_time(res: AnalysisResult) -> str:
             f"Hours and days are local time in {tl.timezone}; a day starts at {tl.day_start} "
             f"({_plural(tl.n_days, 'day')} with activity)."
         )
-        + (" " + NO_AFK if res.all_foreground_active else "")
+        + (" " + devices if (devices := devices_sentence(tl)) else "")
         + _uncategorised(res)
     )
 
@@ -356,6 +394,7 @@ def report_markdown(res: AnalysisResult) -> str:
     sp = res.space
     names = sp.reward_state_names()
     well = res.well
+    never = res.visits == 0
     kinds = [k for k in ("profile", "bootstrap") if np.isfinite(getattr(res, f"{k}_lower")).any()]
     lines = [
         *_opening(res, _method_line(res)),
@@ -363,9 +402,19 @@ def report_markdown(res: AnalysisResult) -> str:
         "",
         "Rewards are per step, centred on the states seen at least "
         f"{res.config.min_visits} times (a state reward is identified only up to a constant); "
-        "the others have not enough data for an estimate. "
-        "Profile-likelihood intervals are computed for those states only; an open one reached "
-        "the search box on a side the data barely constrain.",
+        "the others have not enough data for an estimate"
+        + (
+            f"; the {_plural(int(never.sum()), 'state')} never visited "
+            f"{'is' if never.sum() == 1 else 'are'} not listed. "
+            if never.any()
+            else ". "
+        )
+        + (
+            "Profile-likelihood intervals are computed for those states only; an open one "
+            "reached the search box on a side the data barely constrain."
+            if "profile" in kinds
+            else ""
+        ),
         "",
         "| state | visits | reward |"
         + "".join(f" {INTERVAL_NAMES[k]} interval |" for k in kinds)
@@ -375,6 +424,8 @@ def report_markdown(res: AnalysisResult) -> str:
         + (" ---: |" if res.truth is not None else ""),
     ]
     for i, n in enumerate(names):
+        if never[i]:
+            continue  # never visited: nothing to say, not listed
         if not well[i]:
             row = f"| {n} | {int(res.visits[i])} | not enough data |" + " - |" * len(kinds)
         else:
@@ -391,7 +442,7 @@ def report_markdown(res: AnalysisResult) -> str:
     lines += ["", *_metrics_block(res)]
     lines += [
         "Notes: titles and URLs were used only to categorise events; no output contains them.",
-        "The LP method uses the most likely action in each state as a deterministic expert.",
+        METHOD_NOTES[res.config.method],
         "",
     ]
     return "\n".join(lines)

@@ -12,6 +12,7 @@ from irlkit._arrays import FloatArray
 from irlkit.activity.evidence import Evidence, evidence_of
 from irlkit.activity.fit import AnalysisResult
 from irlkit.activity.model import ActivitySpace
+from irlkit.activity.timeline import Timeline
 
 __all__ = [
     "NO_AFK",
@@ -19,6 +20,7 @@ __all__ = [
     "BreakEffect",
     "PreviousProfile",
     "break_effect",
+    "devices_sentence",
     "previous_profile",
     "summarize",
 ]
@@ -33,12 +35,13 @@ RESTORE_FRACTION = 0.1
 @dataclass(frozen=True)
 class BreakEffect:
     """The reward of the first stretch bucket of the first group (Work) by previous-stretch
-    bucket ``p`` (P,): ``value`` (visit-weighted over hour blocks), ``lower``/``upper`` (bootstrap,
-    NaN without), ``visits``, ``seen`` (visited ``min_visits`` times), ``restores`` (about the
-    best: see :data:`RESTORE_FRACTION`), ``first`` the shortest seen bucket that restores (None if
-    fewer than two are seen) and ``minutes`` its lower edge; the same from the truth (``truth``,
-    ``first_true``, ``minutes_true``; "about its best" is within the fraction there) when a
-    persona is compared."""
+    bucket ``p`` (P,): ``value`` (visit-weighted over hour blocks), ``lower``/``upper`` (the
+    shown intervals of :class:`PreviousProfile`, NaN without), ``visits``, ``seen`` (visited
+    ``min_visits`` times), ``restores`` (about the best: see :data:`RESTORE_FRACTION`),
+    ``first`` the shortest seen bucket that restores (None if fewer than two are seen) and
+    ``minutes`` its lower edge; the same from the truth (``truth``, ``first_true``,
+    ``minutes_true``; "about its best" is within the fraction there) when a persona is
+    compared."""
 
     value: FloatArray
     lower: FloatArray
@@ -64,8 +67,10 @@ def _first_restoring(seen: NDArray[np.bool_], ok: NDArray[np.bool_]) -> int | No
 @dataclass(frozen=True)
 class PreviousProfile:
     """One stretch bucket's reward by previous-stretch bucket (P,): ``value`` (visit-weighted
-    over hour blocks, NaN where unseen), ``lower``/``upper`` (bootstrap percentiles of the same
-    average; NaN without), ``truth`` (or None), ``visits`` of the states seen ``min_visits``
+    over hour blocks, NaN where unseen), ``lower``/``upper`` the intervals of the kind the
+    analysis shows (``kind``): bootstrap percentiles of the same average, or the profile
+    interval of the one reward state the average is over (NaN where it is over several, or
+    without intervals), ``truth`` (or None), ``visits`` of the states seen ``min_visits``
     times, ``seen``, and ``weights`` (P, R) the average's weights on the reward states."""
 
     value: FloatArray
@@ -75,6 +80,7 @@ class PreviousProfile:
     visits: FloatArray
     seen: NDArray[np.bool_]
     weights: FloatArray
+    kind: str = "bootstrap"
 
 
 def previous_profile(res: AnalysisResult, group: int, bucket: int) -> PreviousProfile:
@@ -94,13 +100,19 @@ def previous_profile(res: AnalysisResult, group: int, bucket: int) -> PreviousPr
     A = W / np.where(seen, visits, 1.0)[:, None]
     value = np.where(seen, A @ res.theta, np.nan)
     lower = upper = np.full(P, np.nan)
-    if res.samples.shape[0]:
+    kind = res.config.interval_method
+    if kind == "profile" and res.profile_lower.size:
+        one = np.count_nonzero(A, axis=1) == 1  # the average is one state's reward
+        state = np.argmax(A, axis=1)
+        lower = np.where(seen & one, res.profile_lower[state], np.nan)
+        upper = np.where(seen & one, res.profile_upper[state], np.nan)
+    elif kind == "bootstrap" and res.samples.shape[0]:
         q = (1.0 - res.config.level) / 2.0
         sv = res.samples @ A.T  # (B, P)
         lower = np.where(seen, np.quantile(sv, q, axis=0), np.nan)
         upper = np.where(seen, np.quantile(sv, 1.0 - q, axis=0), np.nan)
     truth = None if res.truth is None else np.where(seen, A @ res.truth, np.nan)
-    return PreviousProfile(value, lower, upper, truth, visits, seen, A)
+    return PreviousProfile(value, lower, upper, truth, visits, seen, A, kind)
 
 
 def break_effect(res: AnalysisResult) -> BreakEffect | None:
@@ -178,12 +190,15 @@ def _break_sentences(res: AnalysisResult, eff: BreakEffect | None) -> list[str]:
     n_best = _n(eff.visits[int(np.nanargmax(eff.value))], "minute")
 
     def worth(i: int) -> str:
-        iv = f" [{eff.lower[i]:+.2f}, {eff.upper[i]:+.2f}]" if np.isfinite(eff.lower[i]) else ""
-        return f"{eff.value[i]:+.2f}{iv} after {prev[i]} min ({_n(eff.visits[i], 'minute')})"
+        minutes = _n(eff.visits[i], "minute")
+        return f"{eff.value[i]:+.2f}{_interval(eff, i)} after {prev[i]} min ({minutes})"
 
+    b = int(np.nanargmax(eff.value))
     shorter = [int(i) for i in seen if i < f]
     longer_bad = [int(i) for i in seen if i > f and not eff.restores[i]]
     rare = [prev[i] for i in range(f) if not eff.seen[i]]
+    told = [i for i in shorter + longer_bad if _below(eff, i, b)]  # worth less: said
+    untold = [i for i in shorter + longer_bad if i not in told]
     if not shorter and not rare and not longer_bad:
         text = (
             f"How long the break was does not change the value of starting {work}: after every "
@@ -194,15 +209,15 @@ def _break_sentences(res: AnalysisResult, eff: BreakEffect | None) -> list[str]:
         text = (
             f"Starting {work} after a break of "
             + (f"{prev[f]} minutes" if longer_bad else f"at least {eff.minutes:g} minutes")
-            + f" is worth about its best ({best:+.2f} per minute in its first {first_lab} "
-            f"minutes, {n_best})"
+            + f" is worth about its best ({best:+.2f}{_interval(eff, b)} per minute in its "
+            f"first {first_lab} minutes, {n_best})"
         )
-        if shorter:
-            text += "; after shorter breaks it is worth less: " + ", ".join(
-                worth(i) for i in shorter
-            )
-        if longer_bad:
-            text += "; after longer ones less again: " + ", ".join(worth(i) for i in longer_bad)
+        if low := [i for i in shorter if i in told]:
+            text += "; after shorter breaks it is worth less: " + ", ".join(worth(i) for i in low)
+        if low := [i for i in longer_bad if i in told]:
+            text += "; after longer ones less again: " + ", ".join(worth(i) for i in low)
+        if untold:
+            text += "; " + _untold(res, eff, [worth(i) for i in untold])
         if rare:
             text += (
                 f"; breaks of {', '.join(rare)} min are too rare to judge (fewer than "
@@ -219,6 +234,35 @@ def _break_sentences(res: AnalysisResult, eff: BreakEffect | None) -> list[str]:
             )
         )
     return lines
+
+
+def _below(eff: BreakEffect, i: int, best: int) -> bool:
+    """Whether bucket ``i``'s interval lies wholly below the best bucket's (they do not
+    overlap): only then is it said to be worth less."""
+    lo, hi = eff.lower, eff.upper
+    ok = np.isfinite([hi[i], lo[best]]).all()
+    return bool(ok and hi[i] < lo[best])
+
+
+def _interval(eff: BreakEffect, i: int) -> str:
+    """`` [-0.12, +0.30]``: bucket ``i``'s interval ("" without)."""
+    if not (np.isfinite(eff.lower[i]) and np.isfinite(eff.upper[i])):
+        return ""
+    return f" [{eff.lower[i]:+.2f}, {eff.upper[i]:+.2f}]"
+
+
+def _untold(res: AnalysisResult, eff: BreakEffect, worths: list[str]) -> str:
+    """The clause for break lengths whose value the intervals do not tell from the best's."""
+    level = round(100 * res.config.level)
+    if not np.isfinite(eff.lower).any():
+        return (
+            f"without {level}% intervals of these values the data do not tell them apart from "
+            "it: " + ", ".join(worths)
+        )
+    return (
+        f"the data do not tell these apart from it, their {level}% intervals overlapping its "
+        "best's: " + ", ".join(worths)
+    )
 
 
 def _n(count: float, word: str, plural: str | None = None) -> str:
@@ -270,6 +314,40 @@ def _other_coverage(res: AnalysisResult) -> str:
 NO_AFK = "The input has no AFK data, so all foreground time is counted as active."
 
 
+def devices_sentence(tl: Timeline) -> str:
+    """What was merged and what has no AFK data: the devices (hostnames) with their minutes
+    and buckets when there are several; :data:`NO_AFK` when no device has AFK data, else the
+    devices without and their share of the minutes ("" when neither applies)."""
+    parts = []
+    devices, minutes = tl.devices, tl.minutes_by_device
+    if len(devices) > 1:
+        items = [
+            f"{d.label} ({m:g} minutes; bucket{'' if len(d.buckets) == 1 else 's'} "
+            f"{', '.join(d.buckets)})"
+            for d, m in zip(devices, minutes, strict=True)
+        ]
+        parts.append(
+            f"The input merges {len(devices)} devices (each step is counted once, for the device "
+            f"in front): {_and(items)}."
+        )
+    if tl.all_foreground_active:
+        parts.append(NO_AFK)
+    elif (none := tl.minutes_without_afk) > 0:
+        names = [d.label for d in devices if d.source == "foreground"]
+        one = len(names) == 1
+        parts.append(
+            f"{_and(names)} {'has' if one else 'have'} no AFK data, so {'its' if one else 'their'} "
+            f"{none:g} of the {tl.n_steps * tl.step / 60:g} active minutes are all counted as "
+            "active."
+        )
+    return " ".join(parts)
+
+
+def _and(items: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
 def bounds_sentence(n_dropped: int, n_clipped: int) -> str | None:
     """What reading left out or cut (:func:`irlkit.activity.timestamps.sane_events`): events
     dated before 1990 or more than a day ahead of now dropped, durations over a day clipped;
@@ -306,7 +384,7 @@ def _overview(res: AnalysisResult, ev: Evidence) -> str:
             for g, s, n in zip(sp.groups, share, ev.stretches, strict=True)
         )
         + "."
-        + (" " + NO_AFK if res.all_foreground_active else "")
+        + (" " + devices if (devices := devices_sentence(tl)) else "")
         + (" " + bounds if (bounds := bounds_sentence(tl.n_dropped, tl.n_clipped)) else "")
     )
 

@@ -6,12 +6,17 @@ Construction (all vectorised over events and steps):
    (``web.tab.current``) by their title and URL, with ActivityWatch-style rules; categories map
    to groups (:class:`~irlkit.activity.categories.GroupMap`).
 2. Time is cut into steps of ``step`` seconds (aligned to multiples of ``step`` since the epoch).
-   For each step and group the overlap in seconds is computed from cumulative coverage functions.
-3. Web events are placed inside the browser's window events: in each step, the time spent in
-   browser windows is shared among groups in proportion to the web events' time in that step
-   (when a step has no web events, the browser window's own title decides).
-4. A step is active when window events cover at least half of it and AFK events ("afk") cover
-   less than half. Its group is the group with the most time. Inactive steps are removed.
+   For each step and group the overlap in seconds is added up over the (event, step) pairs,
+   device by device (:mod:`irlkit.activity.devices`: buckets belong to the device of their
+   hostname).
+3. Web events are placed inside the windows of the browser that reports them: in each step,
+   that browser's window time is shared among groups in proportion to the web events' time in
+   that step (when a step has no web events, the browser window's own title decides); a web
+   page is never counted while another window is in front.
+4. A device's window time counts where its AFK events ("afk") or screen state ("off",
+   "locked") cover less than half the step; a step is active when the counted window time
+   covers at least half of it. Its group is the group with the most time, its device the one
+   with the most window time. Inactive steps are removed.
 5. Sessions: a gap of at least ``session_gap`` seconds between active steps starts a new session;
    shorter gaps are dropped (the stretch continues across them).
 6. Local time: each step's hour and day come from the person's :class:`LocalClock` (a time zone
@@ -24,7 +29,6 @@ Titles and URLs are read only for categorising, once per distinct string (pair);
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,6 +44,7 @@ from irlkit.activity.categories import (
     categorize,
     default_rules,
 )
+from irlkit.activity.devices import SCREEN_TYPE, UNLOCK_TYPE, Device, StepLayout
 from irlkit.activity.export import ActivityFormatError, Bucket
 from irlkit.activity.localtime import LocalClock
 
@@ -55,9 +60,6 @@ __all__ = [
     "interval_coverage",
 ]
 
-#: The Android app's screen-state bucket type (``screen``, ``keyguard``) and its unlocks.
-SCREEN_TYPE = "os.screen.state"
-UNLOCK_TYPE = "os.lockscreen.unlocks"
 
 #: Window apps whose time is attributed to the web watcher's tabs.
 BROWSER_REGEX = r"firefox|chrom|brave|edge|safari|opera|vivaldi|librewolf|zen"
@@ -84,6 +86,27 @@ class Timeline:
     n_unlocks: int = 0
     n_dropped: int = 0
     n_clipped: int = 0
+    #: ``(N,)`` the device in front at each step (the one with the most window time there),
+    #: an index into ``devices`` (None: not known, a timeline made by hand).
+    device: IntArray | None = None
+    devices: tuple[Device, ...] = ()
+
+    @property
+    def minutes_by_device(self) -> FloatArray:
+        """``(D,)`` active minutes with each device in front."""
+        if self.device is None:
+            return np.zeros(len(self.devices))
+        counts = np.bincount(self.device, minlength=len(self.devices))
+        return counts.astype(np.float64) * self.step / 60.0
+
+    @property
+    def minutes_without_afk(self) -> float:
+        """Active minutes on devices with neither AFK nor screen-state data (all their
+        foreground time counted as active)."""
+        if self.device is None or not self.devices:
+            return self.n_steps * self.step / 60.0 if self.all_foreground_active else 0.0
+        none = np.array([d.source == "foreground" for d in self.devices])
+        return float(self.minutes_by_device[none].sum())
 
     @property
     def minutes_uncategorised(self) -> float:
@@ -100,8 +123,11 @@ class Timeline:
 
     @property
     def all_foreground_active(self) -> bool:
-        """True when the export has no AFK and no screen-state data (phones): all foreground
-        time is then counted as active."""
+        """True when no device of the input has AFK or screen-state data (phones): all
+        foreground time is then counted as active (:attr:`minutes_without_afk` counts the
+        minutes of the devices without when only some have none)."""
+        if self.devices:
+            return all(d.source == "foreground" for d in self.devices)
         return self.activity_source == "foreground"
 
     @property
@@ -242,94 +268,17 @@ def build_timeline(
     rules = default_rules() if rules is None else rules
     gmap = GroupMap.from_mapping() if groups is None else groups
     G = len(gmap.names)
-    windows = [b for b in buckets if b.type == "currentwindow" and b.n_events]
-    webs = [b for b in buckets if b.type.startswith("web.tab") and b.n_events]
-    afks = [b for b in buckets if b.type == "afkstatus" and b.n_events]
-    if not windows:
-        ids = ", ".join(b.id for b in buckets) or "none"
-        raise ActivityFormatError(
-            f"no window events (a bucket of type 'currentwindow'); buckets: {ids}"
-        )
-    for b in windows:
-        if "app" not in b.data:
-            raise ActivityFormatError("no event has it", bucket=b.id, field_name="app")
-    browser = re.compile(browser_regex, re.IGNORECASE)
-
-    screens = [b for b in buckets if b.type == SCREEN_TYPE and b.n_events]
-    unlocks = [b for b in buckets if b.type == UNLOCK_TYPE]
-
+    windows = _checked_windows(buckets)
     w_start = np.concatenate([b.start for b in windows])
     w_end = np.concatenate([b.end for b in windows])
-    w_cat = [_event_categories(b, ("app", "title", "package"), rules, gmap) for b in windows]
-    w_group = np.concatenate([g for g, _ in w_cat])
-    w_unm = np.concatenate([u for _, u in w_cat])
-    w_browser = np.concatenate(
-        [
-            b.data["app"].lookup(np.array([bool(browser.search(a)) for a in b.data["app"].values]))
-            for b in windows
-        ]
-    )
-
     t0 = float(np.floor(w_start.min() / step) * step)
-    rel = -t0
-    cells = _touched_cells(w_start + rel, w_end + rel, step)  # (C,) step numbers from t0
-    left: FloatArray = cells.astype(np.float64) * float(step)
-    right: FloatArray = left + float(step)
-    n_cells = cells.size
-
-    def cover(start: FloatArray, end: FloatArray) -> FloatArray:
-        return np.asarray(cell_coverage(start + rel, end + rel, left, right))
-
+    cells = _touched_cells(w_start - t0, w_end - t0, step)  # (C,) step numbers from t0
+    layout = StepLayout(buckets, t0 + cells.astype(np.float64) * float(step), step, browser_regex)
     # lanes 0..G-1: the groups' rule-matched time; lane G: time matching no rule (group Other)
-    lane = np.where(w_unm, G, w_group)
-    cov = np.zeros((G + 1, n_cells))
-    browser_own = np.zeros((G + 1, n_cells))
-    for g in range(G + 1):
-        m = lane == g
-        nb = m & ~w_browser
-        if nb.any():
-            cov[g] = cover(w_start[nb], w_end[nb])
-        bm = m & w_browser
-        if bm.any():
-            browser_own[g] = cover(w_start[bm], w_end[bm])
-    browser_total = browser_own.sum(axis=0)
-    window_total = cov.sum(axis=0) + browser_total
+    lanes = {id(b): _lanes(b, rules, gmap) for b in buckets if _has_lanes(b)}
+    cov, device_time = layout.cover(lambda b: lanes[id(b)], G + 1)
 
-    if webs:
-        web_start = np.concatenate([b.start for b in webs])
-        web_end = np.concatenate([b.end for b in webs])
-        web_cat = [_event_categories(b, ("title", "url"), rules, gmap) for b in webs]
-        web_lane = np.where(
-            np.concatenate([u for _, u in web_cat]), G, np.concatenate([g for g, _ in web_cat])
-        )
-        web = np.stack(
-            [cover(web_start[web_lane == g], web_end[web_lane == g]) for g in range(G + 1)]
-        )
-        web_total = web.sum(axis=0)
-        has_web = web_total > 0
-        share = np.divide(web, web_total, out=np.zeros_like(web), where=has_web)
-        cov += np.where(has_web, browser_total * share, browser_own)
-    else:
-        cov += browser_own
-
-    away_cov = np.zeros(n_cells)
-    for b in afks:
-        if "status" not in b.data:
-            raise ActivityFormatError("no event has it", bucket=b.id, field_name="status")
-        status = b.data["status"]
-        away = status.lookup(np.array([s == "afk" for s in status.values], dtype=bool))
-        away_cov += cover(b.start[away], b.end[away])
-    for b in screens:
-        screen, keyguard = b.data.get("screen"), b.data.get("keyguard")
-        away = np.zeros(b.n_events, dtype=bool)
-        if screen is not None:
-            away |= screen.lookup(np.array([v == "non-interactive" for v in screen.values]))
-        if keyguard is not None:
-            away |= keyguard.lookup(np.array([v == "shown" for v in keyguard.values]))
-        away_cov += cover(b.start[away], b.end[away])
-    source = "afk" if afks else "screen" if screens else "foreground"
-
-    active = (window_total >= 0.5 * step) & (away_cov < 0.5 * step)
+    active = cov.sum(axis=0) >= 0.5 * step
     pos = np.flatnonzero(active)
     if pos.size == 0:
         raise ActivityFormatError("no active time: every step is AFK or has no window events")
@@ -339,20 +288,11 @@ def build_timeline(
     uncategorised = (group == G - 1) & (cov[G, pos] >= cov[G - 1, pos])
     idx = cells[pos]
     t: FloatArray = t0 + idx.astype(np.float64) * float(step)
-    gap_steps = session_gap / step
-    new = np.concatenate([[True], np.diff(idx) - 1 >= gap_steps])
-    n_unlocks = 0
-    if unlocks:
-        u = np.concatenate([b.start for b in unlocks])
-        u = u[(u >= t0) & (u <= t0 + (cells[-1] + 1) * step)]
-        n_unlocks = int(u.size)
-        # an unlock after an inactive step starts a session (the phone was locked)
-        k = np.searchsorted(idx, np.ceil((u + rel) / step - 1e-9).astype(np.int64))
-        k = k[k < idx.size]
-        after_gap = np.concatenate([[True], np.diff(idx) > 1])
-        new[k[after_gap[k]]] = True
-    session = (np.cumsum(new) - 1).astype(np.int64)
-
+    unlocks = [b for b in buckets if b.type == UNLOCK_TYPE]
+    end = t0 + (cells[-1] + 1) * step
+    session, n_unlocks = _sessions(idx, unlocks, t0, end, step, session_gap)
+    types = {b.type for b in buckets if b.n_events}
+    source = "afk" if "afkstatus" in types else "screen" if SCREEN_TYPE in types else "foreground"
     hour, day = clock.hour_and_day(t)
     return Timeline(
         t=t,
@@ -368,4 +308,65 @@ def build_timeline(
         n_unlocks=n_unlocks,
         n_dropped=int(sum(b.n_dropped for b in buckets)),
         n_clipped=int(sum(b.n_clipped for b in buckets)),
+        device=np.argmax(device_time[:, pos], axis=0).astype(np.int64),
+        devices=layout.devices,
     )
+
+
+def _checked_windows(buckets: Sequence[Bucket]) -> list[Bucket]:
+    """The window buckets with events, after checking that the buckets can be read: some
+    window events, each with its app, and a status for every AFK bucket."""
+    windows = [b for b in buckets if b.type == "currentwindow" and b.n_events]
+    if not windows:
+        ids = ", ".join(b.id for b in buckets) or "none"
+        raise ActivityFormatError(
+            f"no window events (a bucket of type 'currentwindow'); buckets: {ids}"
+        )
+    for b in windows:
+        if "app" not in b.data:
+            raise ActivityFormatError("no event has it", bucket=b.id, field_name="app")
+    for b in buckets:
+        if b.type == "afkstatus" and b.n_events and "status" not in b.data:
+            raise ActivityFormatError("no event has it", bucket=b.id, field_name="status")
+    return windows
+
+
+def _has_lanes(b: Bucket) -> bool:
+    return b.n_events > 0 and (b.type == "currentwindow" or b.type.startswith("web.tab"))
+
+
+#: The strings a window event and a web event are categorised by.
+WINDOW_KEYS = ("app", "title", "package")
+WEB_KEYS = ("title", "url")
+
+
+def _lanes(b: Bucket, rules: Sequence[CategoryRule], gmap: GroupMap) -> IntArray:
+    """``(E,)`` each event's lane: its group, or ``G`` when no rule matched it."""
+    keys = WINDOW_KEYS if b.type == "currentwindow" else WEB_KEYS
+    group, unmatched = _event_categories(b, keys, rules, gmap)
+    return np.where(unmatched, len(gmap.names), group).astype(np.int64)
+
+
+def _sessions(
+    idx: IntArray,
+    unlocks: Sequence[Bucket],
+    t0: float,
+    end: float,
+    step: float,
+    session_gap: float,
+) -> tuple[IntArray, int]:
+    """``(N,)`` the session of each active step (step numbers ``idx`` from ``t0``) and the
+    unlocks from ``t0`` to ``end`` counted: a gap of ``session_gap`` seconds, or an unlock
+    after an inactive step, starts a session."""
+    new = np.concatenate([[True], np.diff(idx) - 1 >= session_gap / step])
+    n_unlocks = 0
+    if unlocks:
+        u = np.concatenate([b.start for b in unlocks])
+        u = u[(u >= t0) & (u <= end)]
+        n_unlocks = int(u.size)
+        # an unlock after an inactive step starts a session (the phone was locked)
+        k = np.searchsorted(idx, np.ceil((u - t0) / step - 1e-9).astype(np.int64))
+        k = k[k < idx.size]
+        after_gap = np.concatenate([[True], np.diff(idx) > 1])
+        new[k[after_gap[k]]] = True
+    return (np.cumsum(new) - 1).astype(np.int64), n_unlocks

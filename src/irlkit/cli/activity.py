@@ -348,10 +348,14 @@ def uncategorised_cmd(
         f"({100 * share:.0f}%) match no rule and count as Other; "
         f"{res.other_rule_minutes:.0f} are Other by a rule."
     )
+    # the entries add up to the uncategorised minutes: each share is of that total
     table = Table("kind", "name", "app", "minutes", "share")
-    total = sum(r.minutes for r in res.entries)
+    total = max(res.uncategorised_minutes, 1e-9)
     for row in res.entries[:top]:
         table.add_row(
             row.kind, row.name, row.label, f"{row.minutes:.1f}", f"{100 * row.minutes / total:.0f}%"
         )
     Console().print(table)
+    if len(res.entries) > top:
+        rest = sum(r.minutes for r in res.entries[top:])
+        typer.echo(f"{len(res.entries) - top} more (--top) hold {rest:.1f} minutes.")
