@@ -72,18 +72,8 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
     seen = {k: c.bucket_minutes[("Work", k)] >= n_min for k in range(len(LABELS))}
     no_afk_said = bounds_said = False
     for s in SENTENCE.split(res.summary):
-        if m := re.fullmatch(
-            r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
-            r"sessions?, with (\d+) switch(?:es)? between groups: (.*)\.",
-            s,
-        ):
-            assert m[1] == f"{c.n_minutes / 60:.1f}" and int(m[2]) == c.n_minutes, s
-            assert (int(m[3]), int(m[4]), int(m[5])) == (c.n_days, c.n_sessions, c.n_switches)
-            want = ", ".join(
-                f"{g} {100 * c.share[g]:.0f}% ({_n(len(c.stretches[g]), 'stretch', 'stretches')})"
-                for g in GROUPS
-            )
-            assert m[6] == want, s
+        if overview_sentence(s, c):
+            pass
         elif m := re.fullmatch(
             r"Staying at Work is most rewarding (\S+) minutes into a stretch \((\d+) minutes? in "
             r"(\d+) stretch(?:es)?\)(?:; after about (\d+) minutes its value falls \(from "
@@ -163,33 +153,58 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
         elif s == "The input has no AFK data, so all foreground time is counted as active.":
             assert not c.has_afk, s
             no_afk_said = True
-        elif m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
-            assert not res.fitted, s
-            reasons = []
-            if sum(1 for g in GROUPS if c.share[g] > 0) < 2:
-                only = max(GROUPS, key=lambda g: c.share[g])
-                reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
-            if c.n_switches == 0:
-                reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
-            else:
-                assert "switches away from it" not in m[1], s  # these exports have enough
-            if c.n_days < res.config.min_days:
-                reasons.append(
-                    f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} "
-                    "needed"
-                )
-            assert m[1] == "; ".join(reasons), s
-        elif m := re.fullmatch(
-            r"A reward of staying and switching needs two groups with at least (\d+) minutes and "
-            r"5 switches away from each, and at least (\d+) days, so no reward was fitted\.",
-            s,
-        ):
-            assert not res.fitted and int(m[1]) == res.config.min_visits, s
-            assert int(m[2]) == res.config.min_days, s
-        else:
+        elif not verdict_sentence(s, res, c):
             raise AssertionError(f"a sentence no check knows: {s!r}")
     assert no_afk_said == (not c.has_afk)
     assert bounds_said == (bounds != (0, 0)), res.summary
+
+
+def overview_sentence(s: str, c: Counts) -> bool:
+    """Check ``s`` if it is the summary's first sentence (False: it is not)."""
+    m = re.fullmatch(
+        r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
+        r"sessions?, with (\d+) switch(?:es)? between groups: (.*)\.",
+        s,
+    )
+    if m is None:
+        return False
+    assert m[1] == f"{c.n_minutes / 60:.1f}" and int(m[2]) == c.n_minutes, s
+    assert (int(m[3]), int(m[4]), int(m[5])) == (c.n_days, c.n_sessions, c.n_switches)
+    want = ", ".join(
+        f"{g} {100 * c.share[g]:.0f}% ({_n(len(c.stretches[g]), 'stretch', 'stretches')})"
+        for g in GROUPS
+    )
+    assert m[6] == want, s
+    return True
+
+
+def verdict_sentence(s: str, res: AnalysisResult, c: Counts) -> bool:
+    """Check ``s`` if it is one of the verdict's two sentences (False: it is neither)."""
+    if m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
+        assert not res.fitted, s
+        reasons = []
+        if sum(1 for g in GROUPS if c.share[g] > 0) < 2:
+            only = max(GROUPS, key=lambda g: c.share[g])
+            reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
+        if c.n_switches == 0:
+            reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
+        else:
+            assert "switches away from it" not in m[1], s  # these exports have enough
+        if c.n_days < res.config.min_days:
+            reasons.append(
+                f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} needed"
+            )
+        assert m[1] == "; ".join(reasons), s
+        return True
+    if m := re.fullmatch(
+        r"A reward of staying and switching needs two groups with at least (\d+) minutes and "
+        r"5 switches away from each, and at least (\d+) days, so no reward was fitted\.",
+        s,
+    ):
+        assert not res.fitted and int(m[1]) == res.config.min_visits, s
+        assert int(m[2]) == res.config.min_days, s
+        return True
+    return False
 
 
 def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: dict) -> None:
