@@ -40,7 +40,7 @@ UNLOCK_TYPE = "os.lockscreen.unlocks"
 @dataclass(frozen=True)
 class Device:
     """One device of the input: its ``name`` (the buckets' hostname, "" when they name none),
-    the ``buckets`` read as its own (ids; window buckets first), and ``source``, what tells
+    the ``buckets`` read as its own (ids, sorted; window buckets first), and ``source``, what tells
     its idle time: ``afk`` (an AFK bucket), ``screen`` (the phone's screen state) or
     ``foreground`` (nothing: all its foreground time counts as active)."""
 
@@ -129,7 +129,8 @@ class StepLayout:
         self.step = float(step)
         browser = re.compile(browser_regex, re.IGNORECASE)
         windows = [b for b in buckets if b.type == "currentwindow" and b.n_events]
-        names = list(dict.fromkeys(b.hostname for b in windows))
+        # sorted, as the buckets' ids: the same devices whatever order a file or server lists
+        names = sorted({b.hostname for b in windows}, key=lambda n: (n.lower(), n))
         browsers = {n: _browsers(browser, [b for b in windows if b.hostname == n]) for n in names}
         own: dict[str, list[Bucket]] = {n: [] for n in names}
         for b in buckets:
@@ -145,7 +146,7 @@ class StepLayout:
             own_w = [b for b in windows if b.hostname == name]
             types = {b.type for b in own[name]}
             source = "afk" if "afkstatus" in types else "screen" if SCREEN_TYPE in types else None
-            ids = tuple(b.id for b in own_w + own[name])
+            ids = tuple(sorted(b.id for b in own_w) + sorted(b.id for b in own[name]))
             devices.append(Device(name, ids, source or "foreground"))
             self._parts.append(self._part(own_w, own[name], browser))
         self.devices = tuple(devices)
