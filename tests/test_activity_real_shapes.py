@@ -5,11 +5,14 @@ the report says of its method."""
 
 from __future__ import annotations
 
+import math
 from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from matplotlib.colors import same_color
 
 from irlkit.activity.analysis import analyze_buckets
@@ -388,3 +391,63 @@ def test_web_watcher_of_unknown_host_goes_to_the_device_showing_its_browser() ->
         by_name["desk"]
     )
     assert by_name["Pixel 7"] == ("aw-watcher-android-test",)
+
+
+_APPS = ("Firefox", "Google-chrome", "Frobnicator", "Code", "Zork")
+_URLS = ("https://chat.openai.com/", "https://www.youtube.com/", "https://a.example/")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 1), st.floats(0, 120), st.floats(0.1, 15), st.integers(0, 4)),
+        min_size=1,
+        max_size=25,
+    ),
+    st.lists(
+        st.tuples(st.integers(0, 1), st.floats(0, 120), st.floats(0.1, 40), st.integers(0, 2)),
+        max_size=12,
+    ),
+    st.lists(st.tuples(st.floats(0, 120), st.floats(0.1, 30)), max_size=4),
+)
+def test_uncategorised_entries_always_add_up_and_domains_stay_inside_their_browser(
+    windows: list[tuple[int, float, float, int]],
+    webs: list[tuple[int, float, float, int]],
+    away: list[tuple[float, float]],
+) -> None:
+    from irlkit.activity.uncategorised import uncategorised_time
+
+    def minute(x: float) -> float:
+        return DAY0 + 60.0 * x
+
+    browsers = ("firefox", "chrome")
+    export: dict[str, Any] = {"buckets": {}}
+    win = [(minute(a), 60.0 * n, {"app": _APPS[i], "title": "t"}) for _, a, n, i in windows]
+    export["buckets"]["w"] = bucket("aw-watcher-window_desk", "currentwindow", "desk", win)
+    for k, name in enumerate(browsers):
+        rows = [(minute(a), 60.0 * n, {"url": _URLS[u]}) for b, a, n, u in webs if b == k]
+        bid = f"aw-watcher-web-{name}_unknown"
+        export["buckets"][bid] = bucket(bid, "web.tab.current", "unknown", rows)
+    afk = [(minute(a), 60.0 * n, {"status": "afk"}) for a, n in away]
+    export["buckets"]["a"] = bucket("aw-watcher-afk_desk", "afkstatus", "desk", afk)
+    try:
+        buckets = buckets_from_json(export)
+        res = uncategorised_time(buckets, step=60.0)
+    except ValueError as e:  # every step AFK or too thin: the documented refusal
+        assert "no active time" in str(e) or "no window events" in str(e), e
+        return
+    total = sum(e.minutes for e in res.entries)
+    assert total == pytest.approx(res.uncategorised_minutes, abs=1e-6)
+    assert all(e.minutes > 0 for e in res.entries)
+    # Firefox's watcher's domains count only in the steps (whole minutes) that a Firefox
+    # window reaches, however long its tabs were reported
+    front = {
+        m
+        for _, a, n, i in windows
+        if _APPS[i] == "Firefox"
+        for m in range(math.floor(a), math.ceil(a + n))
+    }
+    firefox_domains = {"chat.openai.com", "a.example"}  # youtube.com matches a rule
+    if not any(b == 1 for b, *_ in webs):  # Chrome's watcher names the same domains
+        got = sum(e.minutes for e in res.entries if e.name in firefox_domains)
+        assert got <= len(front) + 1e-9

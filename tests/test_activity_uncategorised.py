@@ -68,3 +68,13 @@ def test_cli_prints_names_only(tmp_path: Path) -> None:
     assert "25 (71%) match no rule" in res.output
     res = CliRunner().invoke(app, ["activity", "uncategorised"])
     assert res.exit_code == 2
+
+
+def test_cli_top_says_what_it_leaves_out(tmp_path: Path) -> None:
+    p = tmp_path / "e.json"
+    p.write_text(json.dumps(export()))
+    res = CliRunner().invoke(app, ["activity", "uncategorised", str(p), "--top", "1"])
+    assert res.exit_code == 0, res.output
+    assert "Frobnicator" in res.output and "60%" in res.output  # 15 of the 25 minutes
+    assert "unknown-site.example" not in res.output
+    assert "2 more (--top) hold 10.0 minutes." in res.output
