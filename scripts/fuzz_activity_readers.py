@@ -1,12 +1,13 @@
 """A longer fuzz run of the activity readers: random inputs for SECONDS per reader, counting the
-inputs tried, the documented errors (ActivityFormatError, RulesError) and anything else.
+inputs tried, the documented errors (ActivityFormatError, RulesError) and anything else;
+the ``uncategorised`` target also checks that the listing's entries add up to its total.
 
     python scripts/fuzz_activity_readers.py 170            # 170 s per reader
     python scripts/fuzz_activity_readers.py 30 --readers csv,rules
 
 Prints one JSON object: per reader the inputs, the documented errors, the other exceptions (by
 type, with one example message each) and the slowest input's seconds. Exits 1 if any other
-exception was seen. The targets and their strategies are in tests/activity_fuzz.py.
+exception was seen. The readers' targets and their strategies are in tests/activity_fuzz.py.
 """
 
 from __future__ import annotations
@@ -24,11 +25,28 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import seed as seed_
 from hypothesis import strategies as st
 
-from activity_fuzz import TARGETS
+from activity_fuzz import TARGETS as READERS
+from activity_fuzz import exports
 from irlkit.activity.buckets import ActivityFormatError
 from irlkit.activity.categories import RulesError
+from irlkit.activity.localtime import LocalClock
+from irlkit.activity.reader import buckets_from_json
+from irlkit.activity.uncategorised import uncategorised_time
 
 DOCUMENTED = (ActivityFormatError, RulesError)
+
+
+def uncategorised_target(obj: Any) -> None:
+    """``activity uncategorised`` on a random export: its entries add up to its total."""
+    res = uncategorised_time(buckets_from_json(obj), clock=LocalClock("Europe/Berlin"))
+    total = sum(e.minutes for e in res.entries)
+    want = res.uncategorised_minutes
+    assert abs(total - want) <= 1e-6 * max(1.0, want), f"entries {total} != total {want}"
+    assert all(e.minutes > 0 for e in res.entries), res.entries
+
+
+#: The readers' targets (tests/activity_fuzz.py) and the uncategorised listing's.
+TARGETS = {**READERS, "uncategorised": (uncategorised_target, (exports(),))}
 
 
 def fuzz(name: str, seconds: float, seed: int) -> dict[str, Any]:
