@@ -93,7 +93,7 @@ def test_a_76_minute_phone_export_with_one_switch_gets_the_verdict() -> None:
     assert ev is not None and ev.n_steps == 76 and ev.n_switches == 1 and ev.n_days == 2
     assert not res.fitted and np.all(np.isnan(res.theta))
     assert res.summary.startswith(
-        "Too little data to fit a reward: only 0 groups have at least 20 minutes and "
+        "Too little data to fit a reward: no group has at least 20 minutes and "
         f"{MIN_SWITCHES} switches away from it (Work 40 minutes and 1 switch away, "
         "Entertainment 36 minutes and 0 switches away). A reward of staying and switching "
         f"needs two groups with at least 20 minutes and {MIN_SWITCHES} switches away from "
@@ -112,6 +112,7 @@ def test_the_rule_on_both_sides_of_its_switch_count(pairs: int) -> None:
     assert ev.steps[0] >= 20 and ev.steps[1] >= 20 and ev.n_days == 2
     assert res.fitted == (pairs >= MIN_SWITCHES), res.summary
     if not res.fitted:
+        assert "no group has at least 20 minutes and 5 switches away from it (Work " in res.summary
         assert f"(Work {5 * (pairs + 1)} minutes and {pairs} switches away" in res.summary
 
 
@@ -120,6 +121,7 @@ def test_the_rule_counts_minutes_too() -> None:
     export = phone([(0, 9.0, alternate("W", "E", 5, minutes=2)), (1, 9.0, [("W", 30)])])
     res = run(export, intervals="bootstrap")
     assert not res.fitted and "Entertainment 10 minutes and 5 switches away" in res.summary
+    assert "only one group (Work) has at least 20 minutes" in res.summary
     assert run(export, intervals="bootstrap", min_visits=10).fitted  # the rule's minutes
 
 

@@ -141,10 +141,14 @@ def thin_data_verdict(
                 for i, g in enumerate(space.groups)
                 if ev.steps[i]
             )
+            who = (
+                "no group has"
+                if not enough.any()
+                else f"only one group ({space.groups[int(np.argmax(enough))]}) has"
+            )
             reasons.append(
-                f"only {np.count_nonzero(enough)} group{'' if enough.sum() == 1 else 's'} "
-                f"{'has' if enough.sum() == 1 else 'have'} at least {min_visits:g} minutes and "
-                f"{MIN_SWITCHES} switches away from it ({counts})"
+                f"{who} at least {min_visits:g} minutes and {MIN_SWITCHES} switches away from "
+                f"it ({counts})"
             )
     if ev.n_days < min_days:
         reasons.append(
