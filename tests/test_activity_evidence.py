@@ -72,18 +72,8 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
     seen = {k: c.bucket_minutes[("Work", k)] >= n_min for k in range(len(LABELS))}
     no_afk_said = bounds_said = False
     for s in SENTENCE.split(res.summary):
-        if m := re.fullmatch(
-            r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
-            r"sessions?, with (\d+) switch(?:es)? between groups: (.*)\.",
-            s,
-        ):
-            assert m[1] == f"{c.n_minutes / 60:.1f}" and int(m[2]) == c.n_minutes, s
-            assert (int(m[3]), int(m[4]), int(m[5])) == (c.n_days, c.n_sessions, c.n_switches)
-            want = ", ".join(
-                f"{g} {100 * c.share[g]:.0f}% ({_n(len(c.stretches[g]), 'stretch', 'stretches')})"
-                for g in GROUPS
-            )
-            assert m[6] == want, s
+        if overview_sentence(s, c):
+            pass
         elif m := re.fullmatch(
             r"Staying at Work is most rewarding (\S+) minutes into a stretch \((\d+) minutes? in "
             r"(\d+) stretch(?:es)?\)(?:; after about (\d+) minutes its value falls \(from "
@@ -163,47 +153,91 @@ def check_summary(res: AnalysisResult, c: Counts, bounds: tuple[int, int] = (0, 
         elif s == "The input has no AFK data, so all foreground time is counted as active.":
             assert not c.has_afk, s
             no_afk_said = True
-        elif m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
-            assert not res.fitted, s
-            reasons = []
-            if sum(1 for g in GROUPS if c.share[g] > 0) < 2:
-                only = max(GROUPS, key=lambda g: c.share[g])
-                reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
-            if c.n_switches == 0:
-                reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
-            if c.n_days < res.config.min_days:
-                reasons.append(
-                    f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} "
-                    "needed"
-                )
-            assert m[1] == "; ".join(reasons), s
-        elif m := re.fullmatch(
-            r"A reward of staying and switching needs time in at least two groups, switches "
-            r"between them and at least (\d+) days, so no reward was fitted\.",
-            s,
-        ):
-            assert not res.fitted and int(m[1]) == res.config.min_days, s
-        else:
+        elif not verdict_sentence(s, res, c):
             raise AssertionError(f"a sentence no check knows: {s!r}")
     assert no_afk_said == (not c.has_afk)
     assert bounds_said == (bounds != (0, 0)), res.summary
 
 
+def overview_sentence(s: str, c: Counts) -> bool:
+    """Check ``s`` if it is the summary's first sentence (False: it is not)."""
+    m = re.fullmatch(
+        r"(\d+\.\d) hours of activity \((\d+) minutes\) over (\d+) days? and (\d+) "
+        r"sessions?, with (\d+) switch(?:es)? between groups: (.*)\.",
+        s,
+    )
+    if m is None:
+        return False
+    assert m[1] == f"{c.n_minutes / 60:.1f}" and int(m[2]) == c.n_minutes, s
+    assert (int(m[3]), int(m[4]), int(m[5])) == (c.n_days, c.n_sessions, c.n_switches)
+    want = ", ".join(
+        f"{g} {100 * c.share[g]:.0f}% ({_n(len(c.stretches[g]), 'stretch', 'stretches')})"
+        for g in GROUPS
+    )
+    assert m[6] == want, s
+    return True
+
+
+def verdict_sentence(s: str, res: AnalysisResult, c: Counts) -> bool:
+    """Check ``s`` if it is one of the verdict's two sentences (False: it is neither)."""
+    if m := re.fullmatch(r"Too little data to fit a reward: (.*)\.", s):
+        assert not res.fitted, s
+        reasons = []
+        if sum(1 for g in GROUPS if c.share[g] > 0) < 2:
+            only = max(GROUPS, key=lambda g: c.share[g])
+            reasons.append(f"all {c.n_minutes} active minutes are in one group ({only})")
+        if c.n_switches == 0:
+            reasons.append(f"there is no switch between groups in {c.n_sessions} sessions")
+        else:
+            assert "switches away from it" not in m[1], s  # these exports have enough
+        if c.n_days < res.config.min_days:
+            reasons.append(
+                f"the data span {_n(c.n_days, 'day')}, fewer than the {res.config.min_days} needed"
+            )
+        assert m[1] == "; ".join(reasons), s
+        return True
+    if m := re.fullmatch(
+        r"A reward of staying and switching needs two groups with at least (\d+) minutes and "
+        r"5 switches away from each, and at least (\d+) days, so no reward was fitted\.",
+        s,
+    ):
+        assert not res.fitted and int(m[1]) == res.config.min_visits, s
+        assert int(m[2]) == res.config.min_days, s
+        return True
+    return False
+
+
 def check_no_estimate_without_data(res: AnalysisResult, report: str, metrics: dict) -> None:
     """States seen fewer than min_visits times: "not enough data" in the report's table, null
-    in the metrics, not drawn in the reward figure."""
+    in the metrics, not drawn in the reward figure; states never seen: not listed at all, and
+    no marker in the figure."""
     names = res.space.reward_state_names()
     rare = res.visits < res.config.min_visits
+    never = res.visits == 0
+    assert never.any()  # the exports here leave some state unvisited
     for i, name in enumerate(names):
-        row = next(r for r in report.splitlines() if r.startswith(f"| {name} |"))
-        assert ("not enough data" in row) == bool(rare[i]), row
+        rows = [r for r in report.splitlines() if r.startswith(f"| {name} |")]
+        assert len(rows) == int(not never[i]), (name, rows)
+        if rows:
+            assert ("not enough data" in rows[0]) == bool(rare[i]), rows[0]
         key = name.replace(" ", "_").replace("+", "plus")
         for suffix in ("", "_lower", "_upper", "_bootstrap_lower", "_profile_upper"):
             assert (metrics[f"reward_{key}{suffix}"] is None) >= bool(rare[i]), (key, suffix)
+    n = int(never.sum())
+    assert f"the {n} state{'' if n == 1 else 's'} never visited" in report
     fig = reward_figure(res)
     ax = fig.axes[0]
     estimates = [c for c in ax.containers if c.get_label() in GROUPS]
     assert estimates
+    # hollow markers: one per (group, bucket) seen but too rarely, none for one never seen
+    hollow = [ln for ln in ax.get_lines() if ln.get_markerfacecolor() == "none"]
+    n_hollow = sum(len(ln.get_xdata()) for ln in hollow)
+    sp = res.space
+    g, k, _p, _h = sp.reward_index()
+    cell = g * sp.n_buckets + k
+    cell_visits = np.bincount(cell, weights=res.visits, minlength=sp.n_groups * sp.n_buckets)
+    cell_well = np.bincount(cell, weights=~rare, minlength=sp.n_groups * sp.n_buckets) > 0
+    assert n_hollow == int(np.count_nonzero((cell_visits > 0) & ~cell_well))
     for cont in estimates:
         g = GROUPS.index(str(cont.get_label()))
         y = np.asarray(cont.lines[0].get_ydata(), dtype=float)

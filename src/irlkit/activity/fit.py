@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from irlkit._arrays import FloatArray
+from irlkit._progress import ProgressBar
 from irlkit.activity.categories import GroupMap
 from irlkit.activity.evidence import Evidence
 from irlkit.activity.localtime import DEFAULT_DAY_START, LocalClock
@@ -79,8 +80,9 @@ class AnalysisConfig:
         level: the intervals' coverage (0.9: 5th to 95th percentile; chi2_1 at 0.9).
         min_visits: reward states seen fewer times (steps) are shown as "not enough data" in
             the summary, report, figures and metrics (null there), never as estimates.
-        min_days: fewer local days give a verdict instead of a fit (as do a single group with
-            time in it and no switch between groups); see
+        min_days: fewer local days give a verdict instead of a fit (as do fewer than two groups
+            with ``min_visits`` minutes and
+            :data:`~irlkit.activity.evidence.MIN_SWITCHES` switches away from each); see
             :func:`irlkit.activity.evidence.thin_data_verdict`.
         min_bootstrap_days: the bootstrap over days runs only with at least this many days
             (``n`` days have ``C(2n - 1, n)`` distinct resamples: 3 for 2 days, 92,378 for 10);
@@ -263,15 +265,20 @@ def fit_reward(
 
 @contextmanager
 def _progress(label: str, total: int, enabled: bool) -> Iterator[Callable[[], None]]:
-    """A transient rich progress bar of ``total`` steps (or nothing): yields "advance one"."""
-    if not enabled:
-        yield lambda: None
-        return
-    from rich.progress import Progress
+    """A progress bar of ``total`` steps whose text counts them (``label 3/50``), or nothing:
+    yields "one more done"."""
+    bar = ProgressBar(enabled, f"{label} 0/{total}", total=total)
+    done = 0
 
-    with Progress(transient=True) as bar:
-        task = bar.add_task(label, total=total)
-        yield lambda: bar.advance(task)
+    def step() -> None:
+        nonlocal done
+        done += 1
+        bar.step(f"{label} {done}/{total}")
+
+    try:
+        yield step
+    finally:
+        bar.close()
 
 
 def per_step_l2(l2: float, counts: FloatArray) -> float:
