@@ -450,6 +450,8 @@ def test_uncategorised_entries_always_add_up_and_domains_stay_inside_their_brows
         for m in range(math.floor(a), math.ceil(a + n))
     }
     firefox_domains = {"chat.openai.com", "a.example"}  # youtube.com matches a rule
-    if not any(b == 1 for b, *_ in webs):  # Chrome's watcher names the same domains
+    # (Chrome's watcher names the same domains; a device with no Firefox window at all pairs
+    # Firefox's watcher with every browser window, as irlkit.activity.devices documents)
+    if front and not any(b == 1 for b, *_ in webs):
         got = sum(e.minutes for e in res.entries if e.name in firefox_domains)
         assert got <= len(front) + 1e-9
