@@ -30,7 +30,8 @@ from irlkit.data import Demonstrations
 from irlkit.envs import make
 from irlkit.evaluation import behaviour
 from irlkit.experiments._sampled import epic_true, true_state_reward
-from irlkit.experiments.demos import _features, _model, _split
+from irlkit.experiments.demos import task_features, task_model
+from irlkit.experiments.demos.pipeline import _split
 from irlkit.experts import HUMAN_DEFAULTS, human_trajectories
 from irlkit.irl import GridLikelihoodIRL
 from irlkit.irl.likelihood import FIRST_KEYS
@@ -51,8 +52,8 @@ def main() -> None:
     if args.slip is not None:
         params = replace(params, slip=args.slip)
     print("building the 150x150 grid model", file=sys.stderr)
-    model = _model(env, 150)
-    features = _features(env, 9)
+    model = task_model(env, 150)
+    features = task_features(env, 9)
     starts = env.reset(np.random.default_rng(0), 1000)  # the run's starts (its first draw)
     for seed in args.seeds:
         trajs, meta = human_trajectories(
@@ -62,7 +63,7 @@ def main() -> None:
         fit_demos, _ = _split(demos, 4)
         t0 = time.perf_counter()
         est = GridLikelihoodIRL(gamma=0.99, lapse=lapse, first_key=args.first_key)
-        est.fit(fit_demos, model, features)
+        est.fit(model, fit_demos, features)
         seconds = time.perf_counter() - t0
         found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
         epic = epic_true(

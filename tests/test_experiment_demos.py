@@ -90,10 +90,15 @@ def test_the_run_says_when_a_reward_does_not_explain_the_demonstrations(
     reach the goal: the negated control of the test above) is flagged in metrics.json, in
     report.md and by consistency_warnings (the console's summary), from the demonstrations and
     the env's termination alone."""
-    from irlkit.experiments import demos as exp
+    from irlkit.experiments.demos import Fitted
 
-    real = exp._fit
-    monkeypatch.setattr(exp, "_fit", lambda *a, **k: -real(*a, **k))
+    real = METHODS["trajectory-lp"]
+
+    def negated(inputs: Any) -> Fitted:
+        fitted = real(inputs)
+        return Fitted(-fitted.reward, fitted.info)
+
+    monkeypatch.setitem(METHODS, "trajectory-lp", negated)
     cfg = DemoRunConfig.quick(env="mountaincar", demos=mountaincar_demos, method="trajectory-lp")
     m = run_demos(cfg, tmp_path / "run").metrics["trajectory-lp"]
     assert m["demonstrator_success_rate"] == 1.0
@@ -171,16 +176,16 @@ def test_trajectory_lp_selects_the_policy_nearest_the_demonstrations() -> None:
     def planner(r):
         return plan(model, r, gamma=0.99).policy
 
-    near = DemoTrajectoryLPIRL(n_iterations=3).fit(demos, env, feats, planner=planner)
+    near = DemoTrajectoryLPIRL(n_iterations=3).fit(env, demos, feats, planner=planner)
     dist = np.linalg.norm(near.values_[2:] - near.values_[0], axis=1)
     assert near.selected_ == int(np.argmin(dist))
     assert np.array_equal(near.alpha_, near.results_[near.selected_].alpha)
     last = DemoTrajectoryLPIRL(n_iterations=3, select="last").fit(
-        demos, env, feats, planner=planner
+        env, demos, feats, planner=planner
     )
     assert last.selected_ == 2 and np.array_equal(last.alpha_, near.results_[2].alpha)
     with pytest.raises(ValueError, match="select"):
-        DemoTrajectoryLPIRL(select="best").fit(demos, env, feats, planner=planner)
+        DemoTrajectoryLPIRL(select="best").fit(env, demos, feats, planner=planner)
 
 
 def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> None:
@@ -209,7 +214,7 @@ def test_mlirl_options_reach_the_fit_and_the_config(mountaincar_demos: str, tmp_
     assert m["first_key"] == "choice" and m["key_bias"] is None
     # goal="ignore" never runs the planned policy from the demonstrated starts (NaN: null)
     assert all(h["key_bias"] is None and h["goal_share"] is None for h in m["history"])
-    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    config = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
     assert config["mlirl_first_key"] == "choice" and config["mlirl_goal"] == "ignore"
     with pytest.raises(ValueError, match="mlirl_first_key"):
         DemoRunConfig(env="mountaincar", demos=mountaincar_demos, mlirl_first_key="drop")
@@ -224,13 +229,13 @@ def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
     nonzeros in L + U on Acrobot) and COLAMD on 2-D ones; the fit is the same either way."""
     import scipy.sparse.linalg as spla
 
-    from irlkit.experiments.demos import _features, _model
+    from irlkit.experiments.demos import task_features, task_model
     from irlkit.irl import demo_methods
 
     env = make("acrobot")
     trajs, meta = human_trajectories(env, 3, seed=1)
     demos = Demonstrations(trajs, env_id=env.gym_id, metadata=meta)
-    model, features = _model(env, 4), _features(env, 4)
+    model, features = task_model(env, 4), task_features(env, 4)
     seen: list[str] = []
     real = spla.splu
 
@@ -239,11 +244,11 @@ def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
         return real(a, **kw)
 
     monkeypatch.setattr(spla, "splu", spy)
-    est = demo_methods.GridMCEIRL(max_iter=15).fit(demos, model, features)
+    est = demo_methods.GridMCEIRL(max_iter=15).fit(model, demos, features)
     assert seen and set(seen) == {demo_methods.LU_ORDERING[4]}
     seen.clear()
     monkeypatch.setattr(demo_methods, "LU_ORDERING", {})
-    plain = demo_methods.GridMCEIRL(max_iter=15).fit(demos, model, features)
+    plain = demo_methods.GridMCEIRL(max_iter=15).fit(model, demos, features)
     assert set(seen) == {"COLAMD"}
     a, b = est.reward_.alpha, plain.reward_.alpha
     assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * float(np.abs(b).max()))
@@ -260,3 +265,87 @@ def test_demonstrated_starts_are_the_first_states_of_the_episodes() -> None:
     assert starts.shape == (3, 4) and np.array_equal(starts, np.stack(expected))
     with pytest.raises(ValueError, match="hold no step"):
         demonstrated_starts([], env)
+
+
+def test_a_demos_run_repeats_from_its_config(tmp_path: Path) -> None:
+    """``irlkit run --config RUN/config.json`` on a ``--demos`` run gives the same
+    ``metrics.json``, byte for byte (wall-clock times in ``timings.json``), and the run folder
+    holds its figures."""
+    from typer.testing import CliRunner
+
+    from irlkit.cli import app
+
+    env = make("mountaincar")
+    trajs, meta = human_trajectories(env, 5, seed=3)
+    demos = tmp_path / "mc.npz"
+    save_demonstrations(demos, trajs, env_id=env.gym_id, metadata=meta)
+    runner = CliRunner()
+    one, two = tmp_path / "one", tmp_path / "two"
+    first = runner.invoke(app, ["run", "mountaincar", "--demos", str(demos), "--quick",
+                                "--method", "trajectory-lp", "--out", str(one)])  # fmt: skip
+    assert first.exit_code == 0, first.output + repr(first.exception)
+    config = json.loads((one / "config.json").read_text())
+    assert config["experiment"] == "mountaincar-demos"
+    assert config["config"]["method"] == "trajectory-lp" and config["config"]["n_eval"] == 100
+    again = runner.invoke(app, ["run", "--config", str(one / "config.json"), "--out", str(two)])
+    assert again.exit_code == 0, again.output + repr(again.exception)
+    assert (one / "metrics.json").read_bytes() == (two / "metrics.json").read_bytes()
+    metrics = json.loads((one / "metrics.json").read_text())
+    (m,) = metrics["methods"].values()
+    assert not [k for k in m if "seconds" in k] and "seconds" not in metrics
+    timings = json.loads((one / "timings.json").read_text())
+    assert timings["seconds"] > 0 and timings["stage_seconds"]["trajectory-lp"]["fit_seconds"] > 0
+    saved = json.loads((one / "trajectory-lp" / "metrics.json").read_text())
+    assert {k: v for k, v in saved.items() if "seconds" not in k} == m
+    for name in ("rewards.png", "behaviour.png"):
+        assert (one / "figures" / name).stat().st_size > 0
+        assert f"(figures/{name})" in (one / "report.md").read_text()
+
+
+def test_the_reward_figure_sets_each_reward_beside_the_task_s() -> None:
+    from irlkit.experiments._sampled import true_state_reward
+    from irlkit.experiments.demos import task_features
+    from irlkit.experiments.demos.report import reward_figure
+    from irlkit.rewards import LinearReward
+
+    for name, n_axes in (("mountaincar", 3), ("acrobot", 6)):
+        env = make(name)
+        feats = task_features(env, 4)
+        alpha = np.arange(feats.n_features, dtype=float) - 1.5
+        rewards = {"a": LinearReward(feats, alpha), "b": LinearReward(feats, -alpha)}
+        fig = reward_figure(env, feats, rewards, true_state_reward(env))
+        titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+        assert titles == ["the task's", "a", "b"], name
+        assert len(fig.axes) == n_axes, name  # heatmaps have a colour bar each
+        if name == "mountaincar":  # each line divided by its largest magnitude
+            ys = [ax.lines[0].get_ydata() for ax in fig.axes]
+            assert all(np.isclose(np.max(np.abs(y)), 1.0) for y in ys)
+            assert np.allclose(ys[1], -ys[2])
+
+
+def test_an_unknown_method_is_named_and_a_fit_function_takes_the_task_s_basis_and_model(
+    mountaincar_demos: str,
+) -> None:
+    """The table's fit functions fit on the basis and grid model they are given (a benchmark's
+    own), and never run another method for a name they do not know."""
+    from irlkit.data import load_demonstrations
+    from irlkit.experiments.demos import FitInputs, MethodSettings, fit_method
+    from irlkit.features import StepGrid
+    from irlkit.planning import GridModel, PlanCache
+
+    env = make("mountaincar")
+    demos = load_demonstrations(mountaincar_demos)
+    feats = StepGrid.from_bounds((-1.2, -0.07), (0.6, 0.07), 3, dims=(0, 1))  # not the run's
+    plans = PlanCache(GridModel.build(env, (24, 24)), gamma=0.99)
+    small = GridModel.build(env, (18, 18))
+    inputs = FitInputs(env, demos, feats, plans, settings=MethodSettings(trajectory_iterations=2))
+    with pytest.raises(ValueError, match="unknown method 'gail'; known: lp, trajectory-lp"):
+        fit_method("gail", inputs)
+    with pytest.raises(ValueError, match="'lp' needs the clone's value basis"):
+        fit_method("lp", inputs)
+    mce = fit_method("mce", FitInputs(env, demos, feats, plans, model=small))
+    assert mce.reward.features is feats and mce.info["mce_grid"] == 18
+    planned_before = plans.planned
+    tl = fit_method("trajectory-lp", inputs)
+    assert tl.reward.features is feats and tl.info["iterations"] == 2
+    assert plans.planned > planned_before  # its inner step is the given planner's

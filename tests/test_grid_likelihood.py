@@ -187,12 +187,12 @@ def test_recovers_a_reward_that_reaches_the_goal_from_human_play(
     env = make("mountaincar")
     model = GridModel.build(env, (60, 60))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
-    est = GridLikelihoodIRL(n_iterations=4).fit(human_play, model, feats)
+    est = GridLikelihoodIRL(n_iterations=4).fit(model, human_play, feats)
     assert len(est.events_) < len(demonstrated_pairs(human_play, env)) // 5  # keys are held
-    own = [h["own_log_likelihood"] for h in est.history_]
+    own = [h.own_log_likelihood for h in est.history_]
     assert all(v is not None and v <= 0 for v in own)
     assert est.selected_ == int(np.argmax(own))
-    assert np.array_equal(est.alpha_, est.history_[est.selected_]["alpha"])
+    assert np.array_equal(est.alpha_, est.history_[est.selected_].alpha)
     assert est.mean_log_likelihood_ > np.log(0.5)  # better than a coin between the open keys
     assert not est.converged_ or est.settled_
     from irlkit.evaluation import behaviour
@@ -209,10 +209,10 @@ def test_fixed_lag_and_prior_skip_cross_validation(human_play: Demonstrations) -
     model = GridModel.build(env, (30, 30))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     est = GridLikelihoodIRL(l2=10.0, lag=3, n_iterations=2, prior="ridge").fit(
-        human_play, model, feats
+        model, human_play, feats
     )
     assert est.l2_ == 10.0 and est.lag_ == 3
-    assert all(h["cv_score"] is None for h in est.history_)
+    assert all(h.cv_score is None for h in est.history_)
 
 
 def test_a_fit_whose_candidates_reach_the_goal_is_what_it_was(
@@ -224,11 +224,11 @@ def test_a_fit_whose_candidates_reach_the_goal_is_what_it_was(
     env = make("mountaincar")
     model = GridModel.build(env, (30, 30))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
-    prefer = GridLikelihoodIRL(n_iterations=2).fit(human_play, model, feats)
-    ignore = GridLikelihoodIRL(n_iterations=2, goal="ignore").fit(human_play, model, feats)
+    prefer = GridLikelihoodIRL(n_iterations=2).fit(model, human_play, feats)
+    ignore = GridLikelihoodIRL(n_iterations=2, goal="ignore").fit(model, human_play, feats)
     assert prefer.demonstrated_goal_share_ > 0.5  # 15 of the 16 episodes
-    assert all(h["candidates_tried"] == 1 and h["goal_share"] > 0.5 for h in prefer.history_)
-    assert all(np.isnan(h["goal_share"]) for h in ignore.history_)
+    assert all(h.candidates_tried == 1 and h.goal_share > 0.5 for h in prefer.history_)
+    assert all(np.isnan(h.goal_share) for h in ignore.history_)
     assert np.array_equal(prefer.alpha_, ignore.alpha_) and prefer.lag_ == ignore.lag_
 
 
@@ -239,14 +239,14 @@ def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
     """The planned policy of the best-scored candidate is made to miss the goal: the next
     candidate by held-out score is taken; when every candidate misses, the best-scored one."""
     from irlkit.envs.base import EpisodeStats
-    from irlkit.irl import likelihood
+    from irlkit.irl.likelihood import grid_steps as likelihood
 
     env = make("mountaincar")
     model = GridModel.build(env, (30, 30))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     lags = (0, 3, 6)
     monkeypatch.setattr(likelihood, "LAG_GRID", lags)
-    ignore = GridLikelihoodIRL(n_iterations=1, goal="ignore").fit(human_play, model, feats)
+    ignore = GridLikelihoodIRL(n_iterations=1, goal="ignore").fit(model, human_play, feats)
     calls: list[int] = []
     real = likelihood.run_episodes
 
@@ -258,13 +258,13 @@ def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
         return stats
 
     monkeypatch.setattr(likelihood, "run_episodes", fake)
-    est = GridLikelihoodIRL(n_iterations=1).fit(human_play, model, feats)
+    est = GridLikelihoodIRL(n_iterations=1).fit(model, human_play, feats)
     (h,) = est.history_
     if passes_after is None:
-        assert h["candidates_tried"] == len(lags) and h["goal_share"] == 0.0
+        assert h.candidates_tried == len(lags) and h.goal_share == 0.0
         assert est.lag_ == ignore.lag_ and np.array_equal(est.alpha_, ignore.alpha_)
     else:
-        assert h["candidates_tried"] == 2 and h["goal_share"] > 0.5
+        assert h.candidates_tried == 2 and h.goal_share > 0.5
         assert est.lag_ != ignore.lag_
 
 
@@ -294,11 +294,11 @@ def test_bad_settings_are_named(
     model = GridModel.build(env, (10, 10))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     with pytest.raises(ValueError, match=match):
-        GridLikelihoodIRL(**kwargs).fit(human_play, model, feats)  # type: ignore[arg-type]
+        GridLikelihoodIRL(**kwargs).fit(model, human_play, feats)  # type: ignore[arg-type]
 
 
 def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.MonkeyPatch) -> None:
-    import irlkit.irl.likelihood as lik
+    import irlkit.irl.likelihood.grid_basis as lik
 
     env = make("mountaincar")
     model = GridModel.build(env, (25, 25))
@@ -349,7 +349,7 @@ def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
     planned = plan(model, stay, gamma=0.99).policy
     demos = Demonstrations(tuple(expert_trajectories(env, planned, 16, rng=0)), env_id=env.gym_id)
     assert not any(t.terminated for t in demos.trajectories)  # the demonstrator never finishes
-    est = GridLikelihoodIRL(n_iterations=4).fit(demos, model, feats)
+    est = GridLikelihoodIRL(n_iterations=4).fit(model, demos, feats)
     starts = env.reset(np.random.default_rng(1), 100)
     found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
     assert found.success_rate <= 0.1
@@ -479,24 +479,24 @@ def test_lapse_and_first_key_options_of_the_estimator(human_play: Demonstrations
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     kw = {"l2": 100.0, "lag": 4, "n_iterations": 2}
     base = GridLikelihoodIRL(first_key="choice", **kw).fit(  # type: ignore[arg-type]
-        human_play, model, feats
+        model, human_play, feats
     )
     assert base.lapse_ == 0.0 and base.first_key_lapse_ is None and base.key_bias_ is None
-    assert all(h["key_bias"] is None for h in base.history_)
+    assert all(h.key_bias is None for h in base.history_)
     zero = GridLikelihoodIRL(lapse=0.0, first_key="choice", **kw).fit(  # type: ignore[arg-type]
-        human_play, model, feats
+        model, human_play, feats
     )
     assert np.array_equal(zero.alpha_, base.alpha_)
-    ml = GridLikelihoodIRL(lapse="ml", **kw).fit(human_play, model, feats)  # type: ignore[arg-type]
+    ml = GridLikelihoodIRL(lapse="ml", **kw).fit(model, human_play, feats)  # type: ignore[arg-type]
     assert 0.0 <= ml.lapse_ < 1.0
-    assert all(len(h["lapse"]) == 1 for h in ml.history_)
+    assert all(len(h.lapse) == 1 for h in ml.history_)
     free = GridLikelihoodIRL(first_key="free", **kw).fit(  # type: ignore[arg-type]
-        human_play, model, feats
+        model, human_play, feats
     )
     assert len(free.events_) == len(base.events_) - len(human_play)
     assert np.all(free.events_.previous >= 0)
     own = GridLikelihoodIRL(first_key="lapse", **kw).fit(  # type: ignore[arg-type]
-        human_play, model, feats
+        model, human_play, feats
     )
     assert own.lapse_ == 0.0 and own.first_key_lapse_ is not None
     assert 0.0 <= own.first_key_lapse_ <= 1.0
@@ -514,14 +514,14 @@ def test_first_key_biases_take_the_key_every_episode_starts_with(
     first = [int(t.actions[0]) for t in human_play.trajectories]
     assert first.count(2) >= len(first) - 2  # the habit the bias is for
     kw = {"l2": 100.0, "lag": 4, "n_iterations": 2}
-    est = GridLikelihoodIRL(**kw).fit(human_play, model, feats)  # type: ignore[arg-type]
+    est = GridLikelihoodIRL(**kw).fit(model, human_play, feats)  # type: ignore[arg-type]
     choice = GridLikelihoodIRL(first_key="choice", **kw).fit(  # type: ignore[arg-type]
-        human_play, model, feats
+        model, human_play, feats
     )
     assert est.first_key == "bias"
     assert est.key_bias_ is not None and est.key_bias_.shape == (3,)
     assert est.key_bias_[2] > est.key_bias_[0] + 1.0 and est.key_bias_[2] > est.key_bias_[1] + 1.0
-    assert all(len(h["key_bias"]) == 3 and len(h["alpha"]) == 9 for h in est.history_)
+    assert all(len(h.key_bias) == 3 and len(h.alpha) == 9 for h in est.history_)
     assert est.alpha_.shape == (feats.n_features,)
     assert np.array_equal(est.events_.step, choice.events_.step)
     x = np.random.default_rng(0).uniform(env.state_low, env.state_high, (200, 2))

@@ -107,7 +107,7 @@ def test_bad_input_is_named() -> None:
     with pytest.raises(ValueError, match="Demonstrations"):
         from irlkit.envs import make
 
-        LikelihoodIRL().fit([1, 2], make("mountaincar"), feats)
+        LikelihoodIRL().fit(make("mountaincar"), [1, 2], feats)
 
 
 def test_smooth_prior_is_the_cell_grid_laplacian() -> None:

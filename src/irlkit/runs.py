@@ -33,6 +33,8 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "continuous-grid": ("irlkit.experiments.continuous_grid", "ContinuousGridConfig"),
     "gridworld": ("irlkit.experiments.gridworld", "GridworldConfig"),
     "gym": ("irlkit.experiments.gym", "GymConfig"),
+    "mountaincar-demos": ("irlkit.experiments.demos", "DemoRunConfig"),
+    "acrobot-demos": ("irlkit.experiments.demos", "DemoRunConfig"),
 }
 
 

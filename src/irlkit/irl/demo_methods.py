@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
+from irlkit.irl._estimator import Estimator, learned
 
 #: SuperLU's column ordering for ``I - gamma T_pi`` on a grid model, by the grid's number of
 #: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 9^4 Acrobot model (6,561
@@ -19,11 +20,17 @@ from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
 LU_ORDERING = {4: "MMD_AT_PLUS_A"}
 
 __all__ = [
+    "LU_ORDERING",
     "DemoPairs",
+    "DemoTrajectoryLPIRL",
+    "GridMCEIRL",
     "check_demonstrations",
+    "check_grid_model",
     "clone_expert",
     "demonstrated_pairs",
     "demonstrated_starts",
+    "demonstrated_values",
+    "demonstrated_visitation",
 ]
 
 
@@ -45,6 +52,17 @@ class DemoPairs:
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
+
+
+def check_grid_model(problem: Any) -> Any:
+    """``problem`` when it is a ``GridModel`` (TypeError naming what it is otherwise): the
+    problem of the estimators fitted on the planner's grid model."""
+    if not hasattr(problem, "grid") or not hasattr(problem, "env"):
+        raise TypeError(
+            f"fit(problem, expert, features): problem must be a GridModel; got "
+            f"{type(problem).__name__} (the demonstrations are the expert, second)"
+        )
+    return problem
 
 
 def check_demonstrations(demos: Any, env: BatchedEnv) -> Any:
@@ -135,7 +153,7 @@ def demonstrated_values(
 
 
 @dataclass
-class DemoTrajectoryLPIRL:
+class DemoTrajectoryLPIRL(Estimator):
     """NR00 section 5 from demonstrations: the expert's basis values are the demonstrated
     discounted feature sums (no cloned policy), each compared policy is valued from the
     demonstrated start states by exact rollouts (the tasks are deterministic), and the inner
@@ -173,21 +191,30 @@ class DemoTrajectoryLPIRL:
     select: str = "closest"
     seed: int = 0
 
+    alpha_: FloatArray = learned()
+    reward_: Any = learned()
+    selected_: int = learned()
+    values_: FloatArray = learned()
+    history_: list[dict[str, Any]] = learned()
+    results_: list[Any] = learned()
+
     def fit(
         self,
-        demos: Any,
-        env: BatchedEnv,
+        problem: BatchedEnv,
+        expert: Any,
         features: Any,
         *,
         planner: Any,
         progress: bool = False,
     ) -> DemoTrajectoryLPIRL:
-        """Run the iterations; ``planner(reward)`` returns a policy optimal for ``reward``."""
+        """Run the iterations on the env ``problem`` from :class:`~irlkit.data.Demonstrations`
+        of it (the ``expert``); ``planner(reward)`` returns a policy optimal for ``reward``."""
         from irlkit.irl.lp_trajectories import solve_trajectory_lp
         from irlkit.policies import RandomPolicy
         from irlkit.rewards import LinearReward
         from irlkit.values import rollout_values
 
+        env, demos = problem, expert
         if self.n_iterations < 1:
             raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
         if self.select not in ("closest", "last"):
@@ -212,8 +239,8 @@ class DemoTrajectoryLPIRL:
 
         first = RandomPolicy(env.n_actions, np.random.default_rng([self.seed, 1]))
         values = [v_demo, value_of(first)]
-        self.history_: list[dict[str, Any]] = []
-        self.results_: list[Any] = []
+        self.history_ = []
+        self.results_ = []
         for it in range(1, self.n_iterations + 1):
             V = np.asarray(values)
             res = solve_trajectory_lp(V, penalty=self.penalty, solver=self.solver)
@@ -269,7 +296,7 @@ def demonstrated_visitation(
 
 
 @dataclass
-class GridMCEIRL:
+class GridMCEIRL(Estimator):
     """Maximum causal entropy IRL on the planner's grid model of a continuous task.
 
     The model is :class:`irlkit.planning.GridModel`: ``N`` nodes, the sparse ``(A N, N)``
@@ -295,6 +322,12 @@ class GridMCEIRL:
     exactly when the largest entry of the final gradient is at most ``gtol`` times the largest
     entry of ``f_demo``.
 
+    The soft policy iteration is this module's, not
+    :func:`irlkit.irl.soft_bellman.mce_soft_vi`: that one takes a dense ``(A, S, S)`` kernel
+    (1 GB on a 9^4 Acrobot model, 0.3 GB on a 60^2 MountainCar one, against the model's sparse
+    ``T``), has no absorbing terminal nodes outside the kernel, starts from values rather than
+    the last policy and stops on the values' change, so it gives other iterates.
+
     Args:
         gamma: discount (0.99: the tasks' goal is a few hundred steps away).
         l2: precision of a Gaussian prior on ``alpha`` (keeps the optimum finite).
@@ -311,71 +344,114 @@ class GridMCEIRL:
     gtol: float = 1e-4
     max_iter: int = 200
 
-    def fit(self, demos: Any, model: Any, features: Any) -> GridMCEIRL:
-        """Fit from :class:`~irlkit.data.Demonstrations` and a ``GridModel`` of their env."""
-        import scipy.sparse as sp
+    alpha_: FloatArray = learned()
+    reward_: Any = learned()
+    grad_norm_: float = learned()
+    converged_: bool = learned()
+    n_iter_: int = learned()
+    n_evals_: int = learned()
+    n_solves_: int = learned()
+    message_: str = learned()
+    demo_features_: FloatArray = learned()
+
+    def fit(self, problem: Any, expert: Any, features: Any) -> GridMCEIRL:
+        """Fit from a ``GridModel`` (the ``problem``) and :class:`~irlkit.data.Demonstrations`
+        of its env (the ``expert``); returns ``self``."""
         from scipy.optimize import minimize
-        from scipy.sparse.linalg import splu
-        from scipy.special import logsumexp
 
         from irlkit.rewards import LinearReward
 
-        env = model.env
-        grid = model.grid
-        N, A = grid.n_nodes, model.n_actions
-        T = model.transitions.tocsr()
-        term = np.zeros(N, dtype=bool) if model.terminal_nodes is None else model.terminal_nodes
+        model = check_grid_model(problem)
         Phi = model.node_features(features)  # (N, d), 0 at terminal nodes
-        g = float(self.gamma)
-        visits, mu0 = demonstrated_visitation(demos, env, grid, gamma=g)
+        visits, mu0 = demonstrated_visitation(expert, model.env, model.grid, gamma=self.gamma)
         f_demo = Phi.T @ visits
-        state: dict[str, Any] = {"pi": np.full((A, N), 1.0 / A), "solves": 0, "evals": 0}
-        eye = sp.identity(N, format="csc")
-        ordering = LU_ORDERING.get(len(grid.shape), "COLAMD")
+        soft = _SoftPolicyIteration(
+            model, Phi, mu0, self.gamma, self.pi_tol, self.max_policy_iterations
+        )
 
-        def solve(alpha: FloatArray) -> tuple[float, FloatArray]:
-            r = Phi @ alpha
-            pi = state["pi"]  # warm start: the last soft policy
-            for _ in range(self.max_policy_iterations):
-                # soft policy evaluation: V = r + H(pi) + gamma P_pi V, one sparse LU
-                lu = splu((eye - g * model.policy_transitions(pi)).tocsc(), permc_spec=ordering)
-                state["solves"] += 1
-                ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
-                rhs = np.where(term, 0.0, r + ent)
-                V = lu.solve(rhs)
-                Q = r[None, :] + g * (T @ V).reshape(A, N)
-                new = np.exp(Q - logsumexp(Q, axis=0)[None, :])
-                done = float(np.max(np.abs(new - pi))) <= self.pi_tol
-                pi = new
-                if done:
-                    break
-            lu = splu((eye - g * model.policy_transitions(pi)).tocsc(), permc_spec=ordering)
-            ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
-            V = lu.solve(np.where(term, 0.0, r + ent))
-            D = lu.solve(mu0, trans="T")  # D = mu0 + gamma P_pi^T D
-            state["pi"] = pi
-            state["evals"] += 1
+        def objective(alpha: FloatArray) -> tuple[float, FloatArray]:
+            V, D = soft.solve(alpha)
             value = float(mu0 @ V - alpha @ f_demo + 0.5 * self.l2 * alpha @ alpha)
-            grad = Phi.T @ D - f_demo + self.l2 * alpha
-            return value, grad
+            return value, Phi.T @ D - f_demo + self.l2 * alpha
 
         res = minimize(
-            solve,
+            objective,
             np.zeros(Phi.shape[1]),
             jac=True,
             method="L-BFGS-B",
             options={"maxiter": self.max_iter, "gtol": 1e-12, "ftol": 1e-14},
         )
         alpha = np.asarray(res.x, dtype=np.float64)
-        _, grad = solve(alpha)
+        _, grad = objective(alpha)
         scale = max(1e-12, float(np.max(np.abs(f_demo))))
         self.grad_norm_ = float(np.max(np.abs(grad)) / scale)
         self.converged_ = bool(self.grad_norm_ <= self.gtol)
         self.alpha_ = alpha
         self.reward_ = LinearReward(features, alpha)
         self.n_iter_ = int(res.nit)
-        self.n_evals_ = int(state["evals"])
-        self.n_solves_ = int(state["solves"])
+        self.n_evals_ = soft.evaluations
+        self.n_solves_ = soft.solves
         self.message_ = str(res.message)
         self.demo_features_ = f_demo
         return self
+
+
+class _SoftPolicyIteration:
+    """Soft policy iteration on a grid model, warm started from the last soft policy
+    (:class:`GridMCEIRL`): :meth:`solve` gives the soft values ``V`` and the discounted node
+    visitation ``D`` of the soft-optimal policy of the node reward ``Phi @ alpha``."""
+
+    def __init__(
+        self,
+        model: Any,
+        Phi: FloatArray,
+        mu0: FloatArray,
+        gamma: float,
+        pi_tol: float,
+        max_iterations: int,
+    ) -> None:
+        import scipy.sparse as sp
+
+        N, A = model.grid.n_nodes, model.n_actions
+        self.model, self.Phi, self.mu0 = model, Phi, mu0
+        self.gamma, self.pi_tol = float(gamma), float(pi_tol)
+        self.max_iterations = int(max_iterations)
+        self.T = model.transitions.tocsr()
+        tn = model.terminal_nodes
+        self.terminal = np.zeros(N, dtype=bool) if tn is None else tn
+        self.eye = sp.identity(N, format="csc")
+        self.ordering = LU_ORDERING.get(len(model.grid.shape), "COLAMD")
+        self.pi: FloatArray = np.full((A, N), 1.0 / A)
+        self.solves = 0
+        self.evaluations = 0
+
+    def _evaluate(self, pi: FloatArray, r: FloatArray) -> tuple[Any, FloatArray]:
+        """Soft policy evaluation ``V = r + H(pi) + gamma P_pi V`` (0 at terminal nodes): the
+        sparse LU of ``I - gamma P_pi`` and ``V``."""
+        from scipy.sparse.linalg import splu
+
+        M = (self.eye - self.gamma * self.model.policy_transitions(pi)).tocsc()
+        lu = splu(M, permc_spec=self.ordering)
+        ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
+        return lu, lu.solve(np.where(self.terminal, 0.0, r + ent))
+
+    def solve(self, alpha: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(V, D)`` under ``alpha``; ``D = mu0 + gamma P_pi^T D``."""
+        from scipy.special import logsumexp
+
+        A, N = self.pi.shape
+        r = self.Phi @ alpha
+        pi = self.pi
+        for _ in range(self.max_iterations):
+            _, V = self._evaluate(pi, r)
+            self.solves += 1
+            Q = r[None, :] + self.gamma * (self.T @ V).reshape(A, N)
+            new = np.exp(Q - logsumexp(Q, axis=0)[None, :])
+            done = float(np.max(np.abs(new - pi))) <= self.pi_tol
+            pi = new
+            if done:
+                break
+        lu, V = self._evaluate(pi, r)
+        self.pi = pi
+        self.evaluations += 1
+        return V, lu.solve(self.mu0, trans="T")

@@ -1,0 +1,266 @@
+"""The demonstration run: the task's basis and planner, the shared controls, each method fitted
+(:data:`~irlkit.experiments.demos.methods.METHODS`) and judged, EPIC, the run folder."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from irlkit._io import check_free
+from irlkit.data.trajectory import demonstration_warnings
+from irlkit.envs.base import BatchedEnv
+from irlkit.experiments.demos.config import MLIRL_MAX_GRID, DemoRunConfig
+from irlkit.experiments.demos.judge import behaviours, explains_demonstrated_success, judge
+from irlkit.experiments.demos.methods import (
+    CLONE_METHODS,
+    FitInputs,
+    Fitted,
+    clone_basis,
+    fit_method,
+)
+
+__all__ = ["DemoRunResult", "run", "run_demos", "task_features", "task_model"]
+
+
+@dataclass
+class DemoRunResult:
+    """Per-method metrics (``metrics[method]``), the shared ones, and the run folder."""
+
+    metrics: dict[str, dict[str, Any]]
+    shared: dict[str, Any]
+    rewards: dict[str, Any] = field(default_factory=dict)
+    out: Path | None = None
+
+
+def task_features(env: BatchedEnv, n_cells: int) -> Any:
+    """The step bases of the task: MountainCar's over position, Acrobot's over its two angles."""
+    from irlkit.features import StepGrid
+
+    if env.name == "mountaincar":
+        return StepGrid.from_bounds((-1.2,), (0.6,), n_cells, dims=(0,))
+    return StepGrid.from_bounds((-np.pi, -np.pi), (np.pi, np.pi), n_cells, dims=(0, 1))
+
+
+def task_model(env: BatchedEnv, n: int) -> Any:
+    """The task's planner grid model with ``n`` nodes per dimension."""
+    from irlkit.planning import PLANNER_DEFAULTS, GridModel
+
+    if env.name == "acrobot":
+        d = PLANNER_DEFAULTS["acrobot"]
+        return GridModel.build(env, (n,) * 4, low=d["low"], high=d["high"])  # type: ignore[arg-type]
+    return GridModel.build(env, (n, n))
+
+
+def _split(demos: Any, k: int) -> tuple[Any, Any | None]:
+    """The demonstrations fitted on and the last ``k`` episodes held out (at most a fifth)."""
+    from irlkit.data import Demonstrations
+
+    n = len(demos)
+    k = min(k, n // 5)
+    if k == 0:
+        return demos, None
+    fit = Demonstrations(demos.trajectories[: n - k], env_id=demos.env_id, metadata=demos.metadata)
+    held = Demonstrations(demos.trajectories[n - k :], env_id=demos.env_id, metadata=demos.metadata)
+    return fit, held
+
+
+def _grid_size(cfg: DemoRunConfig, env: BatchedEnv, method: str) -> int:
+    """Nodes per dimension of the grid model ``method`` fits on (the planner's for the others)."""
+    assert cfg.planner_grid is not None and cfg.mce_grid is not None
+    if method == "mce":
+        return cfg.mce_grid
+    if method == "mlirl":
+        return min(cfg.planner_grid, MLIRL_MAX_GRID.get(env.name, cfg.planner_grid))
+    return cfg.planner_grid
+
+
+def _fit_timed(method: str, inputs: FitInputs, cfg: DemoRunConfig) -> tuple[Fitted, float]:
+    """``(fitted, seconds)``; a grid method's own model is built first when its size is not
+    the planner's."""
+    t0 = time.perf_counter()
+    n = _grid_size(cfg, inputs.env, method)
+    if n != cfg.planner_grid:
+        inputs = replace(inputs, model=task_model(inputs.env, n))
+    return fit_method(method, inputs), time.perf_counter() - t0
+
+
+@dataclass
+class _Run:
+    """The state of one run that the fits and the judging share."""
+
+    cfg: DemoRunConfig
+    env: BatchedEnv
+    inputs: FitInputs
+    held: Any
+    starts: Any
+    demo_starts: Any
+    rng: np.random.Generator
+    progress: bool
+    shared: dict[str, Any]
+
+
+def _shared(cfg: DemoRunConfig, env: BatchedEnv, demos: Any, fit: Any, held: Any) -> dict:
+    return {
+        "env": env.name,
+        "demos": cfg.demos,
+        "n_episodes": len(demos),
+        "n_fit_episodes": len(fit),
+        "n_heldout_episodes": 0 if held is None else len(held),
+        "demonstrator_success_rate": float(np.mean([t.terminated for t in demos])),
+        "demonstrator_mean_length": float(np.mean([len(t) for t in demos])),
+        "warnings": demonstration_warnings(demos, env.n_actions),
+    }
+
+
+def _controls(run: _Run, st: Any, randoms: list[Any]) -> None:
+    """The centred random rewards re-optimised and run: the control shared by every method."""
+    with st.stage(f"{run.cfg.n_random} centred random controls"):
+        each = behaviours(
+            run.env, run.inputs.plans, randoms, run.starts, run.progress, "random controls"
+        )
+    sh = run.shared
+    sh["control_random_reoptimized_success_rate_each"] = [b.success_rate for b in each]
+    sh["control_random_reoptimized_mean_length_each"] = [b.mean_length for b in each]
+    sh["control_random_reoptimized_success_rate"] = (
+        float(np.mean([b.success_rate for b in each])) if each else None
+    )
+    sh["control_random_kind"] = "centred"
+
+
+def _fit_and_judge(
+    run: _Run, st: Any, jobs: dict[str, Future[tuple[Fitted, float]]]
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any], str]:
+    """Every method fitted (those in ``jobs`` by a worker, the others here) and judged, the
+    clone's first; ``(metrics, rewards, the method whose seconds include the value basis)``."""
+    cfg, metrics, rewards, vb_owner = run.cfg, {}, {}, ""
+    order = [m for m in cfg.methods if m in CLONE_METHODS]
+    order += [m for m in cfg.methods if m not in CLONE_METHODS]
+    for method in order:
+        t0 = time.perf_counter()
+        if method in CLONE_METHODS and run.inputs.basis is None:
+            with st.stage("clone and value basis at the demonstrated states"):
+                basis = clone_basis(
+                    run.env, run.inputs.demos, run.inputs.features, run.rng,
+                    gamma=cfg.gamma, n_states=cfg.n_states, progress=run.progress,
+                )  # fmt: skip
+            run.inputs = replace(run.inputs, basis=basis)
+            run.shared["clone_test_accuracy"] = basis.accuracy
+            run.shared["value_basis_seconds"] = time.perf_counter() - t0
+            vb_owner = method  # its seconds include the value basis
+        with st.stage(f"fit: {method}" + (" (in the background)" if method in jobs else "")):
+            if method in jobs:
+                fitted, fit_seconds = jobs[method].result()
+            elif method in CLONE_METHODS:
+                fitted = fit_method(method, run.inputs)
+                fit_seconds = time.perf_counter() - t0
+            else:  # one method alone: fitted here
+                fitted, fit_seconds = _fit_timed(method, run.inputs, cfg)
+        rewards[method] = fitted.reward
+        t1 = time.perf_counter()
+        with st.stage(f"judge: {method}"):
+            m = judge(
+                run.env, run.inputs.plans, fitted.reward, run.starts, run.held, run.progress,
+                run.demo_starts,
+            )  # fmt: skip
+        m.update({"method": method, **fitted.info})
+        m["alpha"] = np.asarray(fitted.reward.alpha).tolist()
+        m["fit_seconds"] = fit_seconds
+        m["judge_seconds"] = time.perf_counter() - t1
+        m["seconds"] = fit_seconds + m["judge_seconds"]
+        metrics[method] = m
+    return metrics, rewards, vb_owner
+
+
+def _finish(run: _Run, metrics: dict[str, dict[str, Any]], vb_owner: str) -> None:
+    """The shared metrics into every method's, and the consistency check."""
+    for method, m in metrics.items():
+        m.update(run.shared)
+        m["explains_demonstrated_success"] = explains_demonstrated_success(
+            run.shared["demonstrator_success_rate"],
+            m["planned_success_rate_from_demonstrated_starts"],
+        )
+        if method in CLONE_METHODS:
+            m["seconds_including_value_basis"] = m["seconds"] + (
+                run.shared["value_basis_seconds"] if method != vb_owner else 0.0
+            )
+
+
+def run_demos(
+    config: DemoRunConfig, out: Path | None = None, *, progress: bool = False
+) -> DemoRunResult:
+    """Fit every method of ``config`` and judge each recovered reward (package docstring).
+
+    Every plan of the run goes through one :class:`~irlkit.planning.PlanCache`, so a reward is
+    planned once and each batch of new rewards is planned in threads. With several methods, each
+    that needs no clone (the trajectory LP, MCE, mlirl) is fitted in a worker thread
+    (:mod:`concurrent.futures`) beside the others. Every metric is what the one-method-at-a-time
+    loop gives: plans and episodes are deterministic, and the run's generator is drawn in the
+    same order (starts, reference states, random controls, the clone, then EPIC method by
+    method).
+    """
+    from irlkit.data import load_demonstrations
+    from irlkit.envs import make
+    from irlkit.evaluation import centred_random_rewards
+    from irlkit.experiments._sampled import Stages, epic_true, true_state_reward
+    from irlkit.irl.demo_methods import demonstrated_starts
+    from irlkit.planning import PlanCache
+
+    check_free(out)
+    cfg = config.resolved()
+    assert cfg.planner_grid is not None and cfg.n_cells is not None
+    t_run, cpu_run = time.perf_counter(), time.process_time()
+    env = make(cfg.env)
+    demos = load_demonstrations(cfg.demos)
+    if demos.env_id is not None and env.gym_id is not None and demos.env_id != env.gym_id:
+        raise ValueError(f"{cfg.demos} holds {demos.env_id} demonstrations, not {env.gym_id}")
+    rng = np.random.default_rng(cfg.seed)
+    st = Stages(progress)
+    features = task_features(env, cfg.n_cells)
+    fit_demos, held = _split(demos, cfg.heldout_episodes)
+    with st.stage(f"planner model {cfg.planner_grid}^{env.state_dim}"):
+        plans = PlanCache(task_model(env, cfg.planner_grid), gamma=cfg.gamma)
+    starts = env.reset(rng, cfg.n_eval)
+    box = rng.uniform(env.state_low, env.state_high, size=(8192, env.state_dim))
+    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
+    randoms = centred_random_rewards(features, cfg.n_random, rng, box)
+    run = _Run(
+        cfg, env, FitInputs(env, fit_demos, features, plans, settings=cfg.settings()), held,
+        starts, demonstrated_starts(demos, env), rng, progress,
+        {**_shared(cfg, env, demos, fit_demos, held), "n_features": features.n_features},
+    )  # fmt: skip
+    background = len(cfg.methods) > 1
+    own = [m for m in cfg.methods if m not in CLONE_METHODS]
+    pool = ThreadPoolExecutor(max(1, len(own)), thread_name_prefix="demos-fit")
+    try:
+        jobs = {m: pool.submit(_fit_timed, m, run.inputs, cfg) for m in own if background}
+        _controls(run, st, randoms)
+        metrics, rewards, vb_owner = _fit_and_judge(run, st, jobs)
+    finally:  # an interrupted run does not wait for the fits still queued
+        pool.shutdown(wait=False, cancel_futures=True)
+    with st.stage("EPIC to the task's reward"):
+        for method in cfg.methods:  # in the methods' order: the generator's draws as before
+            metrics[method]["epic_true"] = epic_true(
+                env, rewards[method], true_state_reward(env), gamma=cfg.gamma, rng=rng
+            )
+    metrics = {method: metrics[method] for method in cfg.methods}
+    run.shared.update(plans_run=plans.planned, plans_reused=plans.reused)
+    run.shared["planning_seconds"] = plans.seconds
+    run.shared["run_seconds"] = time.perf_counter() - t_run
+    run.shared["run_cpu_seconds"] = time.process_time() - cpu_run
+    _finish(run, metrics, vb_owner)
+    res = DemoRunResult(metrics=metrics, shared=run.shared, rewards=rewards)
+    if out is not None:
+        from irlkit.experiments.demos.report import write_run
+
+        res.out = write_run(Path(out), cfg, res, env, features, true_state_reward(env))
+    return res
+
+
+def run(config: DemoRunConfig, out: Path | None = None, *, progress: bool = False) -> Any:
+    """:func:`run_demos` (the experiment's entry point, as :mod:`irlkit.runs` calls it)."""
+    return run_demos(config, out, progress=progress)

@@ -1,0 +1,123 @@
+"""The likelihood version of eq. 13: demonstrated choices as Boltzmann-rational, a convex logit.
+
+Eq. 13 asks that every demonstrated action be the best one under the expert's values; a person's
+choices are not, and each mistake then breaks a constraint. Here each demonstrated pair
+``(s, a)`` is a noisy choice instead::
+
+    P(a | s) = exp(Q(s, a) / T) / sum_b exp(Q(s, b) / T),
+    Q(s, a) = R(s) + gamma * V^pi(next(s, a)) = alpha @ (phi(s) + gamma * V_basis(next(s, a)))
+
+with ``T`` the ``temperature`` and ``V_basis`` the value basis of the expert ``pi`` (the policy
+cloned from the demonstrations unless one is given) at each action's successor, the very
+``(n, A, d)`` array eq. 13 is built from (:func:`irlkit.values.successor_values`). ``R(s)`` is
+common to every action of ``s`` and cancels, so the logits are ``alpha @ x_sa`` with
+``x_sa = gamma * V_basis(next(s, a)) / T``: a multinomial logit, whose negative log-likelihood is
+convex in ``alpha``. A demonstrated mistake then costs likelihood rather than feasibility.
+
+**Regulariser.** ``alpha`` gets a Gaussian prior of precision ``l2`` on the *total*
+log-likelihood, ``l2 / 2 * ||alpha||^2``: it keeps the optimum finite when the choices are
+separable (a perfect demonstrator) and makes the objective strictly convex, so the optimum is
+unique. ``l2="cv"`` (the default) chooses it from :data:`L2_GRID` by ``cv_folds``-fold
+cross-validation over *episodes* (whole episodes are held out, since the steps of an episode are
+not independent choices): the value with the best held-out mean log-likelihood, then refitted on
+everything. On a person's play this matters: with a weak prior the fit explains the noise of held
+keys and late reactions with cell-by-cell rewards that do not carry to other episodes (measured on
+20 human-like MountainCar episodes: held-out log-likelihood -1.083 per step at ``l2 = 0.1``,
+-0.939 at the chosen 1000, and only the latter's reward reaches the goal when re-optimised).
+``temperature`` only rescales ``alpha`` (``alpha / T`` is what the data pin); it is kept for users
+who want ``alpha`` in a known scale. Rewards are judged by behaviour and EPIC, both blind to
+positive scale.
+
+**Solver.** Newton's method on the exact gradient and Hessian (``sum_s Cov_p(x_s) + l2 I``) with
+a backtracking line search (scipy's ``trust-exact`` would do the same with more bookkeeping).
+``converged_`` is True exactly when the largest entry of the penalised gradient, divided by the
+number of demonstrated pairs, is at most ``gtol``.
+
+**Intervals.** With ``intervals=True`` (the default), ``intervals_`` holds profile-likelihood
+intervals of every ``alpha_i`` at ``level`` (:func:`irlkit.irl.profile.profile_intervals`, as the
+activity analysis computes them).
+
+**Under the planner's values.** :class:`GridLikelihoodIRL` (``--method mlirl``) takes ``Q`` from
+the planner's grid model under the reward being fitted instead of the clone's (maximum-likelihood
+IRL, Babes-Vroman et al. 2011), the demonstrated key changes as the choices, a reaction delay, the
+level of the reward left free by the prior (:func:`level_free_prior`) and the prior's precision
+by the one-standard-error rule (:func:`cross_validate_l2`). Measured on 20 human-like MountainCar
+episodes it gives a reward whose planner reaches the goal from every start, where the clone's
+values gave none; with little data the prior leaves a nearly constant cost per step (the task's
+own shape), with more data (100 episodes) the fit explains the demonstrator's systematic
+departures from the optimum by cell-to-cell reward again.
+"""
+
+from __future__ import annotations
+
+from irlkit.irl.likelihood.cross_validation import cross_validate_l2
+from irlkit.irl.likelihood.events import CHOICES, DecisionEvents, decision_events
+from irlkit.irl.likelihood.grid_basis import (
+    LU_MAX_DIMS,
+    grid_basis_q,
+    grid_basis_values,
+    interpolate_basis_q,
+)
+from irlkit.irl.likelihood.grid_irl import (
+    FIRST_KEYS,
+    GOAL_SHARE,
+    GOALS,
+    LAG_GRID,
+    GridLikelihoodIRL,
+)
+from irlkit.irl.likelihood.grid_steps import GridIterate
+from irlkit.irl.likelihood.lapse import (
+    LAPSE_START,
+    LapseFit,
+    fit_lapse_logit,
+    lapse_log_likelihood,
+    lapse_objective,
+    mean_log_likelihood,
+)
+from irlkit.irl.likelihood.likelihood_irl import LikelihoodIRL
+from irlkit.irl.likelihood.logit import L2_GRID, LogitFit, fit_logit, logit_objective, logsumexp
+from irlkit.irl.likelihood.priors import (
+    KEY_BIAS_PRIOR,
+    PRIORS,
+    SMOOTH_RIDGE,
+    level_free_prior,
+    prior_matrix,
+)
+
+#: ``mlirl`` (``--method mlirl``) is :class:`GridLikelihoodIRL`.
+mlirl = GridLikelihoodIRL
+
+__all__ = [
+    "CHOICES",
+    "FIRST_KEYS",
+    "GOALS",
+    "GOAL_SHARE",
+    "KEY_BIAS_PRIOR",
+    "L2_GRID",
+    "LAG_GRID",
+    "LAPSE_START",
+    "LU_MAX_DIMS",
+    "PRIORS",
+    "SMOOTH_RIDGE",
+    "DecisionEvents",
+    "GridIterate",
+    "GridLikelihoodIRL",
+    "LapseFit",
+    "LikelihoodIRL",
+    "LogitFit",
+    "cross_validate_l2",
+    "decision_events",
+    "fit_lapse_logit",
+    "fit_logit",
+    "grid_basis_q",
+    "grid_basis_values",
+    "interpolate_basis_q",
+    "lapse_log_likelihood",
+    "lapse_objective",
+    "level_free_prior",
+    "logit_objective",
+    "logsumexp",
+    "mean_log_likelihood",
+    "mlirl",
+    "prior_matrix",
+]

@@ -1,0 +1,87 @@
+"""The value basis of a node policy on the planner's grid model, its action values, and their
+interpolation at states (what the grid likelihood's logit is built from)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from irlkit._arrays import FloatArray
+
+__all__ = ["LU_MAX_DIMS", "grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
+
+
+#: ``grid_basis_q`` solves by sparse LU on grids of at most this many dimensions, otherwise by
+#: BiCGSTAB (the LU's fill-in grows fast with the dimension: a 15^4 Acrobot grid needs gigabytes).
+LU_MAX_DIMS = 2
+
+
+def grid_basis_values(
+    model: Any,
+    features: Any,
+    policy: FloatArray,
+    *,
+    gamma: float,
+    rtol: float = 1e-10,
+    guess: FloatArray | None = None,
+) -> FloatArray:
+    """``(N, d)``: the value basis ``V_b = phi + gamma T_pi V_b`` at the nodes of a
+    ``GridModel`` under a node policy, solved exactly: one sparse LU on grids of at most
+    :data:`LU_MAX_DIMS` dimensions, else BiCGSTAB per basis function to relative residual
+    ``rtol`` (RuntimeError if it fails), started from ``guess`` (``(N, d)``, e.g. the basis under
+    the last policy) when given. ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities.
+    Terminal nodes pay nothing (``phi = 0`` there)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import bicgstab, splu
+
+    grid = model.grid
+    N = grid.n_nodes
+    Phi = model.node_features(features)
+    P = model.policy_transitions(policy)
+    if guess is not None and np.shape(guess) != Phi.shape:
+        raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
+    M = sp.identity(N, format="csr") - gamma * P
+    if len(grid.shape) <= LU_MAX_DIMS:
+        return np.asarray(splu(M.tocsc()).solve(Phi), dtype=np.float64)
+    Vb = np.zeros_like(Phi)
+    for j in range(Phi.shape[1]):
+        b = Phi[:, j]
+        if not np.any(b):
+            continue
+        x0 = None if guess is None else np.asarray(guess[:, j], dtype=np.float64)
+        Vb[:, j], info = bicgstab(M, b, x0=x0, rtol=rtol, atol=0.0, maxiter=10 * N)
+        if info != 0:
+            raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
+    return Vb
+
+
+def grid_basis_q(
+    model: Any,
+    features: Any,
+    policy: FloatArray,
+    *,
+    gamma: float,
+    rtol: float = 1e-10,
+    values: FloatArray | None = None,
+) -> FloatArray:
+    """``(A, N, d)``: the value basis's action values at the nodes of a ``GridModel`` under a
+    node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)``, ``V_b`` from
+    :func:`grid_basis_values` (or ``values``, already computed for that policy). Terminal nodes
+    pay nothing, so ``Q_b @ alpha`` is the planner's ``Q`` of the reward ``features @ alpha``
+    under that policy."""
+    Vb = (
+        grid_basis_values(model, features, policy, gamma=gamma, rtol=rtol)
+        if values is None
+        else values
+    )
+    Phi = model.node_features(features)
+    A, N = model.n_actions, model.grid.n_nodes
+    return np.asarray(Phi[None] + gamma * (model.transitions @ Vb).reshape(A, N, -1))
+
+
+def interpolate_basis_q(grid: Any, qb: FloatArray, states: FloatArray) -> FloatArray:
+    """``(M, A, d)``: ``qb`` ``(A, N, d)`` interpolated at ``states`` ``(M, n)`` with the
+    planner's multilinear weights (the Q a :class:`~irlkit.planning.GridPolicy` acts on)."""
+    idx, w = grid.weights(states)  # (M, C)
+    return np.asarray(np.einsum("mc,amcd->mad", w, qb[:, idx, :]), dtype=np.float64)

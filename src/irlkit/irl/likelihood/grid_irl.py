@@ -1,0 +1,263 @@
+"""Maximum-likelihood IRL on the planner's grid model (:class:`GridLikelihoodIRL`, ``mlirl``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from irlkit._arrays import FloatArray
+from irlkit.features import FeatureMap
+from irlkit.irl._estimator import Estimator, learned
+from irlkit.irl.demo_methods import DemoPairs
+from irlkit.irl.likelihood.events import CHOICES, DecisionEvents
+from irlkit.irl.likelihood.grid_steps import (
+    GOAL_SHARE,
+    LAG_GRID,
+    GridIterate,
+    GridProblem,
+    choose_candidate,
+    grid_problem,
+    iterate_record,
+    logit_features,
+    score_candidates,
+    select_iterate,
+    with_own_scores,
+)
+from irlkit.rewards import LinearReward
+
+__all__ = ["FIRST_KEYS", "GOALS", "GOAL_SHARE", "LAG_GRID", "GridLikelihoodIRL"]
+
+#: How :class:`GridLikelihoodIRL` takes each episode's first key.
+FIRST_KEYS = ("bias", "choice", "free", "lapse")
+#: How :class:`GridLikelihoodIRL` weighs reaching the goal (its ``goal``).
+GOALS = ("prefer", "ignore")
+
+
+@dataclass
+class GridLikelihoodIRL(Estimator):
+    """Maximum-likelihood IRL (Babes-Vroman, Marivate, Subramanian & Littman 2011) on the
+    planner's grid model: the demonstrated decisions as Boltzmann choices under the *planned*
+    action values of the reward, not the clone's.
+
+    **Choice model.** A decision picks ``a`` with probability proportional to
+    ``exp(Q*_alpha(s_{t - lag}, a))`` among the actions open to it, with ``Q*_alpha`` the
+    optimal action values of ``R = features @ alpha`` on the
+    :class:`~irlkit.planning.GridModel` (interpolated, as the planner acts), ``lag`` a reaction
+    delay in steps (the decision is made on a state seen a little earlier) and the scale of
+    ``alpha`` playing the temperature. With ``choices="switches"`` (the default) the decisions
+    are the steps where the demonstrated action changes, each among the actions other than the
+    one held (:func:`decision_events`): the way a person plays a keyboard, holding a key and
+    changing it now and then. ``choices="all"``, ``lag=0`` is the textbook model, every step a
+    fresh choice. A demonstrated mistake costs likelihood, it breaks no constraint.
+
+    **Fitting.** The likelihood is not convex in ``alpha``, but with the policy held fixed ``Q``
+    is linear in it (:func:`grid_basis_q`), so each iteration is a convex logit:
+
+    1. ``pi_0`` is the uniformly random node policy;
+    2. the basis action values under ``pi_k`` at the (lagged) decision states give the logit's
+       features; ``alpha_{k+1}`` maximises the penalised likelihood on them, with the prior
+       precision and the lag chosen by cross-validation over episodes when ``l2="cv"`` and
+       ``lag="cv"`` (held-out log-likelihood; ties to the larger ``l2`` and the smaller lag);
+    3. ``pi_{k+1}`` is the planner's greedy policy for ``alpha_{k+1}``, back to 2.
+
+    Under ``pi_k = plan(alpha_k)`` those features give ``Q*_{alpha_k}`` exactly, so the mean
+    log-likelihood of ``alpha_k`` on them is the model's own likelihood of ``alpha_k``. The
+    iterations stop when ``alpha`` settles (no entry moves by more than ``alpha_tol`` times its
+    largest entry) or after ``n_iterations``; the reward returned is the iterate of the highest
+    own likelihood (``selected_``). The iterations need not settle: the prior chosen by
+    cross-validation can alternate between a smooth and a detailed reward, each best under the
+    other's policy; the own likelihood then decides.
+
+    **Prior.** ``prior="level-free"`` (default, :func:`level_free_prior`): a ridge on the part of
+    ``alpha`` that varies the reward between states, the level (the intercept) almost free, as in
+    a regression; ``"ridge"``: the whole of ``alpha``.
+
+    **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
+    probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
+    choice (:func:`fit_lapse_logit`); ``"ml"`` estimates the rate with ``alpha`` in every fit
+    (each cross-validation fold its own). ``first_key``: each episode's first key is a choice
+    like the changes with a preference of its own for each key (``"bias"``, the default: one
+    more logit coefficient per key, on the first decisions only, outside the reward: the
+    alternative-specific constants of discrete choice (McFadden 1974); a person starts every
+    episode with the key they always start with, and in ``irlkit record`` that key also starts
+    play, so it need not be the reward's doing), a choice like the changes with no such
+    preference (``"choice"``, the default before: the reward must then explain the first keys),
+    is left out of the likelihood (``"free"``), or a choice with a lapse rate of its own,
+    estimated (``"lapse"``). The key biases are held back by :data:`KEY_BIAS_PRIOR` times
+    ``l2``, as nearly free as the reward's level; they change Q* nowhere, only the likelihood
+    of the first keys (``key_bias_``). Measured on 20 human-like MountainCar episodes (seeds 0,
+    1, 2) the estimated lapse rate is 0 (the Boltzmann choice absorbs the slips); ``"choice"``
+    explains the first keys, always "push right" from a start at rest, by a reward that varies
+    with the position; ``"free"`` loses the level of the reward on a demonstrator that never
+    finishes, which ``"bias"`` keeps (the first keys still carry Q* through their
+    differences): see the README.
+
+    **Reaching the goal** (``goal="prefer"``, the default). When the demonstrations mostly reach
+    the env's goal (more than :data:`GOAL_SHARE` of their episodes end by the env's own
+    termination), a candidate reward should too: each iteration takes the cross-validated
+    candidates (one ``(lag, l2)`` per lag) in the order of their held-out scores and keeps the
+    first whose planned policy, run from the demonstrated episodes' starts, reaches the goal
+    from more than that share of them (the best-scored candidate when none does), and the
+    reward returned is the iterate of the highest own likelihood among those that reach it
+    (among all when none does). Only the demonstrations and the env's termination are used,
+    never the task's reward. Where the best-scored candidate reaches the goal, as on every
+    MountainCar fit measured, the fit is ``goal="ignore"``'s: the held-out score alone.
+
+    Args:
+        gamma: discount of the planner and of the values.
+        l2: prior precision on the total log-likelihood, or ``"cv"`` (from :data:`L2_GRID`).
+        lag: the reaction delay in steps, or ``"cv"`` (from :data:`LAG_GRID`).
+        choices: ``"switches"`` or ``"all"`` (above).
+        l2_rule: how cross-validation picks ``l2``: ``"1se"`` (default), the largest within one
+            standard error of the best held-out score, or ``"best"`` (:func:`cross_validate_l2`).
+        prior: ``"level-free"`` or ``"ridge"`` (above).
+        cv_folds: folds of the cross-validation over episodes.
+        n_iterations: at most this many logit fits (each followed by one plan).
+        alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
+        gtol, max_iter: the Newton solver's tolerance and iteration limit.
+        lapse: the lapse rate of the decisions, in ``[0, 1)`` (default 0: none), or ``"ml"``.
+        first_key: ``"bias"``, ``"choice"``, ``"free"`` or ``"lapse"`` (above).
+        goal: ``"prefer"`` or ``"ignore"`` (above).
+
+    Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
+    ``history_``), ``history_`` (a :class:`~irlkit.irl.likelihood.grid_steps.GridIterate` per
+    iteration), ``demonstrated_goal_share_``, ``converged_`` (True exactly when the selected
+    logit fit converged and ``alpha`` settled), ``settled_``, ``l2_``, ``lag_``, ``lapse_`` (the
+    decisions' lapse rate), ``first_key_lapse_`` (the first keys', or None), ``key_bias_``
+    (``(A,)`` the first keys' key biases with ``first_key="bias"``, else None),
+    ``mean_log_likelihood_``, ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
+    """
+
+    gamma: float = 0.99
+    l2: float | str = "cv"
+    lag: int | str = "cv"
+    l2_rule: str = "1se"
+    choices: str = "switches"
+    prior: str = "level-free"
+    cv_folds: int = 5
+    n_iterations: int = 8
+    alpha_tol: float = 1e-3
+    gtol: float = 1e-8
+    max_iter: int = 100
+    lapse: float | str = 0.0
+    first_key: str = "bias"
+    goal: str = "prefer"
+
+    alpha_: FloatArray = learned()
+    reward_: LinearReward = learned()
+    history_: list[GridIterate] = learned()
+    selected_: int = learned()
+    demonstrated_goal_share_: float = learned()
+    converged_: bool = learned()
+    settled_: bool = learned()
+    l2_: float = learned()
+    lag_: int = learned()
+    lapse_: float = learned()
+    first_key_lapse_: float | None = learned()
+    key_bias_: FloatArray | None = learned()
+    mean_log_likelihood_: float = learned()
+    accuracy_: float = learned()
+    n_iter_: int = learned()
+    pairs_: DemoPairs = learned()
+    events_: DecisionEvents = learned()
+
+    def _check(self) -> None:
+        if self.goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}; got {self.goal!r}")
+        if isinstance(self.l2, str):
+            if self.l2 != "cv":
+                raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
+        elif not self.l2 > 0:
+            raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
+        if not self.alpha_tol > 0:
+            raise ValueError(f"alpha_tol must be > 0; got {self.alpha_tol}")
+        if isinstance(self.lag, str):
+            if self.lag != "cv":
+                raise ValueError(f"lag must be an integer >= 0 or 'cv'; got {self.lag!r}")
+        elif int(self.lag) != self.lag or self.lag < 0:
+            raise ValueError(f"lag must be an integer >= 0 or 'cv'; got {self.lag}")
+        if self.choices not in CHOICES:
+            raise ValueError(f"choices must be one of {CHOICES}; got {self.choices!r}")
+        if self.l2_rule not in ("best", "1se"):
+            raise ValueError(f"l2_rule must be 'best' or '1se'; got {self.l2_rule!r}")
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1); got {self.gamma}")
+        if self.prior not in ("level-free", "ridge"):
+            raise ValueError(f"prior must be 'level-free' or 'ridge'; got {self.prior!r}")
+        if self.n_iterations < 1:
+            raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
+        if self.first_key not in FIRST_KEYS:
+            raise ValueError(f"first_key must be one of {FIRST_KEYS}; got {self.first_key!r}")
+        if isinstance(self.lapse, str):
+            if self.lapse != "ml":
+                raise ValueError(f"lapse must be a number in [0, 1) or 'ml'; got {self.lapse!r}")
+        elif not 0.0 <= self.lapse < 1.0:
+            raise ValueError(f"lapse must be a number in [0, 1) or 'ml'; got {self.lapse}")
+
+    def fit(
+        self, problem: object, expert: object, features: FeatureMap, *, progress: bool = False
+    ) -> GridLikelihoodIRL:
+        """Fit from a ``GridModel`` (the ``problem``) and :class:`~irlkit.data.Demonstrations`
+        of its env (the ``expert``); returns ``self``."""
+        self._check()
+        pb = grid_problem(self, problem, expert, features)
+        history, settled = self._iterate(pb, progress)
+        self.history_ = history
+        self.selected_ = select_iterate(pb, history)
+        self._keep(pb, history[self.selected_], settled)
+        return self
+
+    def _iterate(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], bool]:
+        """The iterations (class docstring), each scored under its own planned policy; and
+        whether ``alpha`` settled."""
+        from irlkit._progress import ProgressBar
+
+        A, N = pb.model.n_actions, pb.model.grid.n_nodes
+        node_policy: FloatArray = np.full((A, N), 1.0 / A)
+        history: list[GridIterate] = []
+        settled = False
+        values: FloatArray | None = None  # the last value basis: the next solve's warm start
+        bar = ProgressBar(progress, "maximum-likelihood IRL")
+        try:
+            for it in range(1, self.n_iterations + 1):
+                xs, values = logit_features(pb, node_policy, self.gamma, values)
+                if history:
+                    history[-1] = with_own_scores(pb, history[-1], xs)
+                    if settled:
+                        break
+                cand = choose_candidate(self, pb, xs, score_candidates(self, pb, xs))
+                greedy = np.argmax(cand.planned.q, axis=0).astype(np.int64)
+                changed = 1.0 if node_policy.ndim == 2 else float(np.mean(greedy != node_policy))
+                history.append(iterate_record(pb, it, cand, xs, changed))
+                if len(history) > 1:
+                    last = history[-2].coefficients()
+                    step = float(np.max(np.abs(cand.fit.alpha - last)))
+                    settled = step <= self.alpha_tol * max(1e-12, float(np.max(np.abs(last))))
+                node_policy = greedy
+                bar.step(f"maximum-likelihood IRL: iteration {it}")
+            if history[-1].own_log_likelihood is None:
+                xs, _ = logit_features(pb, node_policy, self.gamma, values)
+                history[-1] = with_own_scores(pb, history[-1], xs)
+        finally:
+            bar.close()
+        return history, settled
+
+    def _keep(self, pb: GridProblem, h: GridIterate, settled: bool) -> None:
+        """The learned results of the selected iterate ``h``."""
+        assert h.own_log_likelihood is not None and h.own_accuracy is not None
+        self.demonstrated_goal_share_ = pb.demonstrated_goal_share
+        self.alpha_ = np.asarray(h.alpha, dtype=np.float64)
+        self.reward_ = LinearReward(pb.features, self.alpha_)
+        self.l2_ = float(h.l2)
+        self.lag_ = int(h.lag)
+        self.lapse_ = float(h.lapse[0])
+        self.first_key_lapse_ = float(h.lapse[1]) if pb.kinds is not None else None
+        self.key_bias_ = None if h.key_bias is None else np.asarray(h.key_bias)
+        self.settled_ = settled
+        self.converged_ = bool(h.converged and settled)
+        self.mean_log_likelihood_ = float(h.own_log_likelihood)
+        self.accuracy_ = float(h.own_accuracy)
+        self.n_iter_ = len(self.history_)
+        self.pairs_ = pb.pairs
+        self.events_ = pb.events
