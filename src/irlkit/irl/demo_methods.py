@@ -12,11 +12,9 @@ from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
 from irlkit.irl._estimator import Estimator, learned
 
 #: SuperLU's column ordering for ``I - gamma T_pi`` on a grid model, by the grid's number of
-#: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 9^4 Acrobot model (6,561
-#: nodes, 72,869 nonzeros) the minimum degree ordering of ``A^T + A`` leaves 3.1M nonzeros in
-#: ``L + U`` against COLAMD's 4.2M, and an MCE fit takes 123 CPU s instead of 226 (the same
-#: alpha to 2e-10 relative); on 2-D MountainCar grids COLAMD is 4.5x (60^2) to 14x (150^2)
-#: faster.
+#: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 4-D Acrobot models the
+#: minimum degree ordering of ``A^T + A`` leaves fewer nonzeros in ``L + U`` than COLAMD (the
+#: same answer, sooner); on 2-D MountainCar grids COLAMD is the faster.
 LU_ORDERING = {4: "MMD_AT_PLUS_A"}
 
 __all__ = [

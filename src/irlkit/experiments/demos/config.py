@@ -9,17 +9,14 @@ from irlkit.experiments.demos.methods import METHODS, MethodSettings
 
 __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 
-#: The method ``--demos`` uses when none is named, per task (chosen from the measured table:
-#: see the README). ``mlirl``: on 20 human-like episodes (seeds 0, 1, 2) it reaches the goal
-#: from every one of 1,000 starts, quicker than the demonstrator, on both tasks, where
-#: trajectory-lp fell to 0.77 on a MountainCar seed and its EPIC stayed above 0.6.
+#: The method ``--demos`` uses when none is named, per task (the results page gives the
+#: measurements it was chosen by).
 DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 
 #: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
-#: judged on the planner's grid as every other. On Acrobot the value basis (144 step bases) is
-#: solved iteratively on the 4-D grid, about 2.6 s per basis function on 21^4 nodes, which would
-#: take the fit past ten minutes; 15^4 nodes cut that about fourfold.
+#: judged on the planner's grid as every other. On Acrobot the value basis is solved
+#: iteratively on the 4-D grid, whose cost grows with its nodes.
 MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
 
 
@@ -45,9 +42,9 @@ class DemoRunConfig:
         n_random: centred random rewards in the control.
         mlirl_first_key: how mlirl counts each episode's first key
             (:class:`~irlkit.irl.GridLikelihoodIRL`'s ``first_key``: ``bias``, the default,
-            ``choice``, the default before, ``free`` or ``lapse``).
+            ``choice``, ``free`` or ``lapse``).
         mlirl_goal: mlirl's ``goal``: ``prefer`` (default) or ``ignore`` (the held-out score
-            alone, the rule before).
+            alone).
         seed: seeds everything.
     """
 

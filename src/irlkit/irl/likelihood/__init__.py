@@ -21,9 +21,7 @@ unique. ``l2="cv"`` (the default) chooses it from :data:`L2_GRID` by ``cv_folds`
 cross-validation over *episodes* (whole episodes are held out, since the steps of an episode are
 not independent choices): the value with the best held-out mean log-likelihood, then refitted on
 everything. On a person's play this matters: with a weak prior the fit explains the noise of held
-keys and late reactions with cell-by-cell rewards that do not carry to other episodes (measured on
-20 human-like MountainCar episodes: held-out log-likelihood -1.083 per step at ``l2 = 0.1``,
--0.939 at the chosen 1000, and only the latter's reward reaches the goal when re-optimised).
+keys and late reactions with cell-by-cell rewards that do not carry to other episodes.
 ``temperature`` only rescales ``alpha`` (``alpha / T`` is what the data pin); it is kept for users
 who want ``alpha`` in a known scale. Rewards are judged by behaviour and EPIC, both blind to
 positive scale.
@@ -41,11 +39,15 @@ activity analysis computes them).
 the planner's grid model under the reward being fitted instead of the clone's (maximum-likelihood
 IRL, Babes-Vroman et al. 2011), the demonstrated key changes as the choices, a reaction delay, the
 level of the reward left free by the prior (:func:`level_free_prior`) and the prior's precision
-by the one-standard-error rule (:func:`cross_validate_l2`). Measured on 20 human-like MountainCar
-episodes it gives a reward whose planner reaches the goal from every start, where the clone's
-values gave none; with little data the prior leaves a nearly constant cost per step (the task's
-own shape), with more data (100 episodes) the fit explains the demonstrator's systematic
-departures from the optimum by cell-to-cell reward again.
+by the one-standard-error rule (:func:`cross_validate_l2`).
+
+The package's modules: :mod:`~irlkit.irl.likelihood.logit` (the logit and Newton's method),
+:mod:`~irlkit.irl.likelihood.lapse` (the logit with lapses), :mod:`~irlkit.irl.likelihood.priors`,
+:mod:`~irlkit.irl.likelihood.cross_validation`, :mod:`~irlkit.irl.likelihood.grid_basis` (the
+value basis on the grid model), :mod:`~irlkit.irl.likelihood.events` (the decisions),
+:mod:`~irlkit.irl.likelihood.likelihood_irl` (:class:`LikelihoodIRL`),
+:mod:`~irlkit.irl.likelihood.grid_steps` and :mod:`~irlkit.irl.likelihood.grid_irl`
+(:class:`GridLikelihoodIRL`).
 """
 
 from __future__ import annotations

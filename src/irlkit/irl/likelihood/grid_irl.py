@@ -82,16 +82,13 @@ class GridLikelihoodIRL(Estimator):
     alternative-specific constants of discrete choice (McFadden 1974); a person starts every
     episode with the key they always start with, and in ``irlkit record`` that key also starts
     play, so it need not be the reward's doing), a choice like the changes with no such
-    preference (``"choice"``, the default before: the reward must then explain the first keys),
+    preference (``"choice"``: the reward must then explain the first keys),
     is left out of the likelihood (``"free"``), or a choice with a lapse rate of its own,
     estimated (``"lapse"``). The key biases are held back by :data:`KEY_BIAS_PRIOR` times
     ``l2``, as nearly free as the reward's level; they change Q* nowhere, only the likelihood
-    of the first keys (``key_bias_``). Measured on 20 human-like MountainCar episodes (seeds 0,
-    1, 2) the estimated lapse rate is 0 (the Boltzmann choice absorbs the slips); ``"choice"``
-    explains the first keys, always "push right" from a start at rest, by a reward that varies
-    with the position; ``"free"`` loses the level of the reward on a demonstrator that never
-    finishes, which ``"bias"`` keeps (the first keys still carry Q* through their
-    differences): see the README.
+    of the first keys (``key_bias_``). With ``"free"`` the level of the reward is left to the
+    key changes alone, which ``"bias"`` keeps tied to the first keys through their differences
+    in Q*.
 
     **Reaching the goal** (``goal="prefer"``, the default). When the demonstrations mostly reach
     the env's goal (more than :data:`GOAL_SHARE` of their episodes end by the env's own
@@ -101,8 +98,8 @@ class GridLikelihoodIRL(Estimator):
     from more than that share of them (the best-scored candidate when none does), and the
     reward returned is the iterate of the highest own likelihood among those that reach it
     (among all when none does). Only the demonstrations and the env's termination are used,
-    never the task's reward. Where the best-scored candidate reaches the goal, as on every
-    MountainCar fit measured, the fit is ``goal="ignore"``'s: the held-out score alone.
+    never the task's reward. Where the best-scored candidate reaches the goal, the fit is
+    ``goal="ignore"``'s: the held-out score alone.
 
     Args:
         gamma: discount of the planner and of the values.
