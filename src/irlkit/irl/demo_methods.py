@@ -4,12 +4,15 @@ pairs as internal states, and the expert cloned from them."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
 from irlkit.irl._estimator import Estimator, learned
+
+if TYPE_CHECKING:
+    from irlkit.rewards import LinearReward
 
 #: SuperLU's column ordering for ``I - gamma T_pi`` on a grid model, by the grid's number of
 #: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 4-D Acrobot models the
@@ -190,7 +193,7 @@ class DemoTrajectoryLPIRL(Estimator):
     seed: int = 0
 
     alpha_: FloatArray = learned()
-    reward_: Any = learned()
+    reward_: LinearReward = learned()
     selected_: int = learned()
     values_: FloatArray = learned()
     history_: list[dict[str, Any]] = learned()
@@ -343,7 +346,7 @@ class GridMCEIRL(Estimator):
     max_iter: int = 200
 
     alpha_: FloatArray = learned()
-    reward_: Any = learned()
+    reward_: LinearReward = learned()
     grad_norm_: float = learned()
     converged_: bool = learned()
     n_iter_: int = learned()
