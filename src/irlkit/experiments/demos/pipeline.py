@@ -198,10 +198,14 @@ def run_demos(
     Every plan of the run goes through one :class:`~irlkit.planning.PlanCache`, so a reward is
     planned once and each batch of new rewards is planned in threads. With several methods, each
     that needs no clone (the trajectory LP, MCE, mlirl) is fitted in a worker thread
-    (:mod:`concurrent.futures`) beside the others. Every metric is what the one-method-at-a-time
-    loop gives: plans and episodes are deterministic, and the run's generator is drawn in the
-    same order (starts, reference states, random controls, the clone, then EPIC method by
-    method).
+    (:mod:`concurrent.futures`) beside the others. Plans and episodes are deterministic and the
+    run's generator is drawn in the same order (starts, reference states, random controls, the
+    clone, then EPIC method by method), so every metric is what the one-method-at-a-time loop
+    gives, with one exception: BLAS's thread count is process-wide, and the clone's training and
+    the LP solves set it to one while they run (:mod:`irlkit.cloning`,
+    :mod:`irlkit.irl.sampled_solver`); a matrix product of mlirl's logit that falls in such a
+    window in its worker rounds differently (its Hessian, in the last bits), so with several
+    methods mlirl's iterates can differ from a run of its own in their last digits.
     """
     from irlkit.data import load_demonstrations
     from irlkit.envs import make
