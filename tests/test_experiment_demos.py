@@ -180,6 +180,12 @@ def test_trajectory_lp_selects_the_policy_nearest_the_demonstrations() -> None:
     dist = np.linalg.norm(near.values_[2:] - near.values_[0], axis=1)
     assert near.selected_ == int(np.argmin(dist))
     assert np.array_equal(near.alpha_, near.results_[near.selected_].alpha)
+    assert [h.iteration for h in near.history_] == [1, 2, 3]
+    assert np.array_equal(near.history_[near.selected_].alpha, near.alpha_)
+    # each margin is alpha @ (V_demo - V(planned)), row 2 + i of values_ iteration i's plan
+    for i, h in enumerate(near.history_):
+        expected = (near.values_[0] - near.values_[2 + i]) @ h.alpha
+        assert np.isclose(h.new_policy_margin, expected)
     last = DemoTrajectoryLPIRL(n_iterations=3, select="last").fit(
         env, demos, feats, planner=planner
     )

@@ -25,6 +25,7 @@ __all__ = [
     "DemoPairs",
     "DemoTrajectoryLPIRL",
     "GridMCEIRL",
+    "TrajectoryLPIterate",
     "check_demonstrations",
     "check_grid_model",
     "clone_expert",
@@ -153,6 +154,20 @@ def demonstrated_values(
     return np.mean(sums, axis=0), np.asarray(starts)
 
 
+@dataclass(frozen=True, eq=False)
+class TrajectoryLPIterate:
+    """One iteration of :class:`DemoTrajectoryLPIRL`: the LP's ``alpha``, objective, status and
+    largest constraint violation, and the margin ``alpha @ (V_demo - V(pi_new))`` of the policy
+    planned for its reward (negative: that policy beats the demonstrations under it)."""
+
+    iteration: int
+    alpha: FloatArray
+    objective: float
+    status: str
+    max_violation: float
+    new_policy_margin: float
+
+
 @dataclass
 class DemoTrajectoryLPIRL(Estimator):
     """NR00 section 5 from demonstrations: the expert's basis values are the demonstrated
@@ -180,8 +195,8 @@ class DemoTrajectoryLPIRL(Estimator):
 
     Attributes (after ``fit``): ``alpha_``, ``reward_`` (the selected iteration's),
     ``selected_`` (its index into ``history_``), ``values_`` ``(k, d)``
-    (row 0 the demonstrations), ``history_`` (per iteration: ``alpha``, ``objective``,
-    ``status``, ``max_violation``, ``new_policy_margin``), ``results_``.
+    (row 0 the demonstrations), ``history_`` (a :class:`TrajectoryLPIterate` per iteration),
+    ``results_``.
     """
 
     gamma: float = 0.99
@@ -196,7 +211,7 @@ class DemoTrajectoryLPIRL(Estimator):
     reward_: LinearReward = learned()
     selected_: int = learned()
     values_: FloatArray = learned()
-    history_: list[dict[str, Any]] = learned()
+    history_: list[TrajectoryLPIterate] = learned()
     results_: list[Any] = learned()
 
     def fit(
@@ -247,15 +262,11 @@ class DemoTrajectoryLPIRL(Estimator):
             res = solve_trajectory_lp(V, penalty=self.penalty, solver=self.solver)
             reward = LinearReward(features, res.alpha)
             v_new = value_of(planner(reward))
+            margin = float((V[0] - v_new) @ res.alpha)
             self.history_.append(
-                {
-                    "iteration": it,
-                    "alpha": res.alpha.tolist(),
-                    "objective": res.objective,
-                    "status": res.status,
-                    "max_violation": res.max_violation,
-                    "new_policy_margin": float((V[0] - v_new) @ res.alpha),
-                }
+                TrajectoryLPIterate(
+                    it, res.alpha, res.objective, res.status, res.max_violation, margin
+                )
             )
             self.results_.append(res)
             values.append(v_new)

@@ -192,9 +192,9 @@ def fit_trajectory_lp(inputs: FitInputs) -> Fitted:
     )
     info = {
         "iterations": s.trajectory_iterations,
-        "lp_objective": tl.history_[-1]["objective"],
-        "lp_status": tl.history_[-1]["status"],
-        "new_policy_margin": tl.history_[-1]["new_policy_margin"],
+        "lp_objective": tl.history_[-1].objective,
+        "lp_status": tl.history_[-1].status,
+        "new_policy_margin": tl.history_[-1].new_policy_margin,
         "selected_iteration": tl.selected_ + 1,
     }
     return Fitted(tl.reward_, info)
