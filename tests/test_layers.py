@@ -64,6 +64,7 @@ UTILITIES = frozenset(
         "irlkit._io",
         "irlkit._compiled",
         "irlkit._arrays",
+        "irlkit._memory",
         "irlkit._progress",
         "irlkit._run_folder",
         "irlkit.plots",
