@@ -13,10 +13,16 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import sys
+from collections.abc import Sequence
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 import typer
+from typer import _click as click  # Typer's own copy of Click: its exceptions and contexts
+from typer._click import exceptions as _exc
 from typer.core import TyperGroup
 
 __all__ = [
@@ -29,7 +35,13 @@ __all__ = [
 ]
 
 #: Exceptions that are the user's input, not irlkit's bug: printed as one line, exit status 2.
-LIBRARY_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, ImportError, RuntimeError)
+LIBRARY_ERRORS: tuple[type[BaseException], ...] = (
+    ValueError,
+    OSError,
+    ImportError,
+    RuntimeError,
+    MemoryError,
+)
 #: Click's own control flow (Exit and Abort are RuntimeErrors): passed through untouched.
 _CONTROL: tuple[type[BaseException], ...] = (typer.Exit, typer.Abort)
 
@@ -41,13 +53,92 @@ def _debug(ctx: Any) -> bool:
 
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
+    if isinstance(exc, MemoryError):
+        text = f"not enough memory: {text}; choose smaller sizes"
     if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) not in text:
         text = f"{exc.filename}: {text}"
+    return " ".join(text.split())  # one line
+
+
+def option_flags(command: click.Command | None) -> dict[str, str]:
+    """``{parameter name: flag as typed}`` of ``command``'s options (``n_states: --states``)."""
+    if command is None:
+        return {}
+    out: dict[str, str] = {}
+    for param in command.params:
+        if param.param_type_name == "option" and param.name and param.opts:
+            out[param.name] = next((o for o in param.opts if o.startswith("--")), param.opts[0])
+        elif param.param_type_name == "argument" and param.name:
+            out[param.name] = param.name.upper()
+    return out
+
+
+def name_flags(text: str, flags: dict[str, str]) -> str:
+    """``text`` with the config fields it names replaced by their flags.
+
+    A field with an underscore (``n_states``, ``grid_shape``) is replaced wherever it stands as
+    a word; any other field only where it opens the message (``gamma must be ...``), since a
+    plain word (``seed``) may be prose.
+    """
+    for name, flag in sorted(flags.items(), key=lambda kv: -len(kv[0])):
+        if "_" in name:
+            text = re.sub(rf"(?<![\w-]){re.escape(name)}(?![\w-])", flag, text)
+        else:
+            text = re.sub(rf"^(['\"]?){re.escape(name)}\1(?![\w-])", flag, text, count=1)
     return text
+
+
+def _leaf_command(tb: TracebackType | None) -> click.Command | None:
+    """The innermost command being invoked when the error was raised (from its traceback)."""
+    found: click.Command | None = None
+    while tb is not None:
+        ctx = tb.tb_frame.f_locals.get("ctx")
+        if isinstance(ctx, click.Context):
+            found = ctx.command
+        tb = tb.tb_next
+    return found
+
+
+def usage_line(exc: _exc.ClickException) -> str:
+    """A Click/Typer usage error as one line naming the flag (no usage block, no box)."""
+    if isinstance(exc, _exc.BadParameter) and exc.param_hint is None and exc.param is None:
+        text = exc.message
+    else:
+        text = exc.format_message()
+    ctx = getattr(exc, "ctx", None)
+    return _one_line(ValueError(name_flags(text, option_flags(ctx.command if ctx else None))))
 
 
 class ErrorPathGroup(TyperGroup):
     """The root group: library errors become ``error: ...`` and exit 2 (see the module doc)."""
+
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        windows_expand_args: bool = True,
+        **extra: Any,
+    ) -> Any:
+        """Click's main, with its usage errors printed as one ``error: ...`` line, exit 2."""
+        run = super().main
+        if not standalone_mode:
+            return run(args, prog_name, complete_var, False, windows_expand_args, **extra)
+        try:
+            code = run(args, prog_name, complete_var, False, windows_expand_args, **extra)
+        except _exc.NoArgsIsHelpError as exc:
+            typer.echo(exc.ctx.get_help() if exc.ctx else exc.format_message())
+            sys.exit(2)
+        except _exc.ClickException as exc:
+            if "--debug" in (sys.argv[1:] if args is None else list(args))[:1]:
+                raise
+            typer.echo(f"error: {usage_line(exc)}", err=True)
+            sys.exit(2)
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        sys.exit(code if isinstance(code, int) else 0)
 
     def invoke(self, ctx: Any) -> Any:
         try:
@@ -57,7 +148,8 @@ class ErrorPathGroup(TyperGroup):
         except LIBRARY_ERRORS as exc:
             if _debug(ctx) or _is_click(exc):
                 raise
-            typer.echo(f"error: {_one_line(exc)}", err=True)
+            text = name_flags(_one_line(exc), option_flags(_leaf_command(exc.__traceback__)))
+            typer.echo(f"error: {text}", err=True)
             raise typer.Exit(2) from None
         except Exception as exc:
             if _debug(ctx) or _is_click(exc):

@@ -48,8 +48,15 @@ def _run(
 
     try:
         name, _ = load_run_config(config)  # a bad config fails before --out is looked at
+    except UnicodeDecodeError:
+        raise typer.BadParameter(
+            f"{config} is not a config.json (not UTF-8 text: a binary file?); give the "
+            "config.json of a run folder, or the folder",
+            param_hint="--config",
+        ) from None
     except (ValueError, FileNotFoundError) as exc:
-        raise typer.BadParameter(str(exc), param_hint="--config") from None
+        text = str(exc) if str(config) in str(exc) else f"{config}: {exc}"
+        raise typer.BadParameter(text, param_hint="--config") from None
     target = out if out is not None else default_run_dir(name)
     with replacing_dir(target, overwrite=overwrite) as stage:  # checked before the work
         repeat_run(config, stage, progress=True)

@@ -130,7 +130,8 @@ def _run_demos(
     try:
         loaded = load_demonstrations(demos)
     except (OSError, ValueError) as err:
-        raise typer.BadParameter(f"{demos}: {err}", param_hint="--demos") from None
+        text = str(err) if str(demos) in str(err) else f"{demos}: {err}"
+        raise typer.BadParameter(text, param_hint="--demos") from None
     problems = exp.demonstration_warnings(loaded, 3)
     console = Console(stderr=True)
     for text in problems:

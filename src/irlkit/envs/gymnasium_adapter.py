@@ -60,8 +60,10 @@ __all__ = [
 ]
 
 
-class StateNotSettableError(TypeError):
-    """The env keeps no state irlkit can read and write (pass ``get_state``/``set_state``)."""
+class StateNotSettableError(TypeError, ValueError):
+    """The env keeps no state irlkit can read and write (pass ``get_state``/``set_state``).
+
+    A ``ValueError`` too: the command line refuses such an env in one line, as bad input."""
 
 
 def _default_get_state(env: Any) -> FloatArray:
@@ -290,6 +292,19 @@ def _box(
     return out
 
 
+def _make(gym: Any, env_id: str, make_kwargs: dict[str, Any]) -> Any:
+    """``gym.make(env_id)``, with Gymnasium's refusals (unknown or deprecated id, a missing
+    dependency such as Box2D) as a ``ValueError`` naming the id."""
+    try:
+        return gym.make(env_id, **make_kwargs)
+    except gym.error.Error as exc:
+        raise ValueError(
+            f"{env_id}: {' '.join(str(exc).split()) or type(exc).__name__} "
+            f"({type(exc).__name__}; irlkit takes a registered Gymnasium id whose state can be "
+            "set, such as CartPole-v1, Pendulum-v1, MountainCar-v0 or Acrobot-v1)"
+        ) from None
+
+
 def from_gymnasium(
     env_id_or_env: Any,
     *,
@@ -333,7 +348,7 @@ def from_gymnasium(
 
     made: Any
     if isinstance(env_id_or_env, str):
-        made = gym.make(env_id_or_env, **make_kwargs)
+        made = _make(gym, env_id_or_env, make_kwargs)
         gym_id: str | None = env_id_or_env
     else:
         if make_kwargs:
