@@ -209,6 +209,9 @@ def generate(
         raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")
     task = _make_env(env)
     limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
+    from irlkit.cli._sizes import check_demos
+
+    check_demos(episodes, limit, task.state_dim)  # before the episodes are allocated
     meta: dict[str, object] = {"synthetic": True, "expert": expert, "env": task.name}
     if expert == "human":
         from irlkit.experts import human_trajectories

@@ -20,8 +20,10 @@ app = typer.Typer()
 
 
 def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
+    from irlkit.cli._sizes import check_gridworld
     from irlkit.experiments import gridworld as exp
 
+    check_gridworld(config.size)  # before the transition matrix is allocated
     out_dir = out or default_run_dir("gridworld")
     with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage)

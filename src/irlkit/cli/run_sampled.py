@@ -55,6 +55,9 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
     def execute(config: Any, out: Path | None, overwrite: bool) -> None:
         import importlib
 
+        from irlkit.cli._sizes import check_sampled
+
+        check_sampled(config, name)  # before the folder, the env or any array
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
         out = out or default_run_dir(slug)
         with replacing_dir(out, overwrite=overwrite) as stage:  # checked before the work
