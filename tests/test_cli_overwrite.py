@@ -15,6 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 from irlkit import _io
+from irlkit._run_folder import MANIFEST, foreign_files
 from irlkit.cli import app
 
 #: Every command that writes a run folder from a config dataclass (`config_command`).
@@ -45,7 +46,7 @@ def _one_error(code: int, output: str, *needles: str) -> None:
 def _irlkit_folder(path: Path) -> Path:
     path.mkdir()
     (path / "config.json").write_text(json.dumps({"experiment": "x", "irlkit_version": "0"}))
-    (path / "old.txt").write_text("the old run")
+    (path / "report.md").write_text("the old run")
     return path
 
 
@@ -74,7 +75,7 @@ def test_overwrite_refuses_a_file_and_a_foreign_folder_before_the_work(
     # without --overwrite even irlkit's own folder is refused, naming the flag to pass
     own = _irlkit_folder(tmp_path / "own")
     _one_error(*_run(*command, "--out", str(own)), "--out", "exists", "--overwrite")
-    assert (own / "old.txt").exists()
+    assert (own / "report.md").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "own", "theirs"]
 
 
@@ -83,11 +84,13 @@ def test_gridworld_overwrite_replaces_its_own_run_folder(tmp_path: Path) -> None
     code, output = _run("gridworld", "--out", str(out))
     assert code == 0, output
     first = (out / "config.json").read_bytes()
-    (out / "stale.txt").write_text("left from the last run")
+    listed = json.loads((out / MANIFEST).read_text())["files"]
+    assert "config.json" in listed and "report.md" in listed and MANIFEST not in listed
+    (out / "figures" / "rewards.png").unlink()  # gone from irlkit's own files: still irlkit's
     code, output = _run("gridworld", "--out", str(out), "--overwrite")
     assert code == 0, output
     assert "run folder:" in output and ".tmp" not in output  # the user's folder, not the stage
-    assert not (out / "stale.txt").exists()  # a new folder, not a merge
+    assert (out / "figures" / "rewards.png").is_file()  # a new folder, not a merge
     assert (out / "metrics.json").is_file() and (out / "report.md").is_file()
     assert (out / "config.json").read_bytes() == first  # --overwrite is not part of the config
     assert "overwrite" not in (out / "config.json").read_text()
@@ -102,13 +105,13 @@ def test_a_failed_overwrite_keeps_the_old_folder_whole(
     out = _irlkit_folder(tmp_path / "run")
 
     def broken_report(*_args: object) -> str:
-        assert not (out / "old.txt").exists() or (out / "old.txt").read_text() == "the old run"
+        assert (out / "report.md").read_text() == "the old run"
         raise RuntimeError("disk full (simulated)")
 
     monkeypatch.setattr(gridworld, "report_markdown", broken_report)
     _one_error(*_run("gridworld", "--out", str(out), "--overwrite"), "disk full")
-    assert (out / "old.txt").read_text() == "the old run"
-    assert sorted(p.name for p in out.iterdir()) == ["config.json", "old.txt"]
+    assert (out / "report.md").read_text() == "the old run"
+    assert sorted(p.name for p in out.iterdir()) == ["config.json", "report.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
@@ -131,7 +134,7 @@ def test_the_old_folder_stays_until_the_new_one_is_complete(
     code, output = _run("gridworld", "--out", str(out), "--overwrite")
     assert code == 0, output
     assert seen == [(True, True)]
-    assert not (out / "old.txt").exists() and (out / "report.md").is_file()
+    assert (out / "report.md").read_text() != "the old run" and (out / "report.md").is_file()
 
 
 @pytest.mark.parametrize(
@@ -171,7 +174,7 @@ def test_run_overwrite_replaces_a_sampled_run_folder(
     assert (
         len(calls) == 1 and calls[0] != out and calls[0].name == "r"
     )  # built beside, then swapped
-    assert not (out / "old.txt").exists() and (out / "metrics.json").is_file()
+    assert not (out / "report.md").exists() and (out / "metrics.json").is_file()
     record = json.loads((out / "config.json").read_text())
     assert set(record) == {
         "experiment", "config", "irlkit_version", "numpy_version", "python_version",
@@ -185,7 +188,7 @@ def test_continuous_grid_overwrite_replaces_its_run_folder(tmp_path: Path) -> No
     out = _irlkit_folder(tmp_path / "cg")
     code, output = _run("run", "continuous-grid", "--quick", "--out", str(out), "--overwrite")
     assert code == 0, output
-    assert not (out / "old.txt").exists() and (out / "metrics.json").is_file()
+    assert (out / "report.md").read_text() != "the old run" and (out / "metrics.json").is_file()
     assert json.loads((out / "config.json").read_text())["experiment"] == "continuous-grid"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cg"]
 
@@ -207,7 +210,7 @@ def test_repeat_overwrite_follows_the_same_rules(tmp_path: Path) -> None:
         "run", "--config", str(one / "config.json"), "--out", str(again), "--overwrite"
     )
     assert code == 0, output
-    assert not (again / "old.txt").exists()
+    assert (again / "report.md").read_text() != "the old run"
     assert (again / "metrics.json").read_bytes() == metrics
     assert sorted(p.name for p in tmp_path.iterdir()) == ["again", "mine.txt", "one"]
 
@@ -220,4 +223,36 @@ def test_run_with_demos_checks_out_before_reading_the_demonstrations(tmp_path: P
     mine.write_text("mine")
     args = ["run", "mountaincar", "--demos", missing, "--out", str(mine), "--overwrite"]
     _one_error(*_run(*args), "not a run folder")
-    assert mine.read_text() == "mine" and (own / "old.txt").exists()
+    assert mine.read_text() == "mine" and (own / "report.md").exists()
+
+
+@pytest.mark.parametrize("extra", ["my_notes.txt", "figures/my_plot.png", "analysis/fit.py"])
+def test_overwrite_refuses_a_run_folder_holding_the_users_files(extra: str, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code, output = _run("gridworld", "--out", str(out))
+    assert code == 0, output
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    theirs = out / extra
+    theirs.parent.mkdir(exist_ok=True)
+    theirs.write_text("mine")
+    assert foreign_files(out) == [extra]
+    _one_error(
+        *_run("gridworld", "--out", str(out), "--overwrite"),
+        "holds files irlkit did not write",
+        extra,
+    )
+    assert theirs.read_text() == "mine"
+    assert all(p.read_bytes() == data for p, data in before.items())  # nothing touched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_run_folder_without_manifest_is_judged_by_irlkits_names(tmp_path: Path) -> None:
+    out = _irlkit_folder(tmp_path / "old")
+    (out / "figures").mkdir()
+    (out / "figures" / "reward.png").write_bytes(b"png")
+    assert foreign_files(out) == []
+    (out / "my_notes.txt").write_text("mine")
+    (out / "notes.md").write_text("mine too")
+    assert foreign_files(out) == ["my_notes.txt", "notes.md"]
+    _one_error(*_run("gridworld", "--out", str(out), "--overwrite"), "my_notes.txt, notes.md")
+    assert (out / "my_notes.txt").read_text() == "mine"

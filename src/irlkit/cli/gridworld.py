@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit._io import replacing_dir
+from irlkit._run_folder import replacing_run
 from irlkit.cli._errors import check_discount, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
@@ -25,7 +25,7 @@ def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
 
     check_gridworld(config.size)  # before the transition matrix is allocated
     out_dir = out or default_run_dir("gridworld")
-    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+    with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage)
     console = Console()
     table = Table(title=f"NR00 grid world (lambda0 = {result.metrics['lambda0']:.4f})")

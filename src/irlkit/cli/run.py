@@ -43,7 +43,7 @@ def _run(
     if config is None:
         typer.echo(ctx.get_help())
         raise typer.Exit(0)
-    from irlkit._io import replacing_dir
+    from irlkit._run_folder import replacing_run
     from irlkit.runs import default_run_dir, load_run_config, repeat_run
 
     try:
@@ -58,6 +58,6 @@ def _run(
         text = str(exc) if str(config) in str(exc) else f"{config}: {exc}"
         raise typer.BadParameter(text, param_hint="--config") from None
     target = out if out is not None else default_run_dir(name)
-    with replacing_dir(target, overwrite=overwrite) as stage:  # checked before the work
+    with replacing_run(target, overwrite=overwrite) as stage:  # checked before the work
         repeat_run(config, stage, progress=True)
     typer.echo(f"repeated {config}: run folder {target}")

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit._io import replacing_dir
+from irlkit._run_folder import replacing_run
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -22,7 +22,7 @@ def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     from irlkit.experiments import continuous_grid as exp
 
     out_dir = out or default_run_dir("continuous-grid")
-    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+    with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage, progress=True)
     m = result.metrics
     console = Console()

@@ -15,8 +15,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit._io import replacing_dir
-from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
+from irlkit._run_folder import check_replaceable, replacing_run
+from irlkit.cli._errors import check_at_least, check_discount, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -60,7 +60,7 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
         check_sampled(config, name)  # before the folder, the env or any array
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
         out = out or default_run_dir(slug)
-        with replacing_dir(out, overwrite=overwrite) as stage:  # checked before the work
+        with replacing_run(out, overwrite=overwrite) as stage:  # checked before the work
             exp = importlib.import_module(module)
             res = exp.run(config, stage, progress=True)
         _print_summary(title(config) if title else name, res.metrics, out)
@@ -129,7 +129,7 @@ def _run_demos(
                 raise ValueError(flag + text[len(name) :]) from None
         raise typer.BadParameter(text) from None
     target = out or default_run_dir(f"{env}-demos")
-    check_out(target, overwrite=overwrite)  # before the demonstrations are read
+    check_replaceable(target, overwrite=overwrite)  # before the demonstrations are read
     try:
         loaded = load_demonstrations(demos)
     except (OSError, ValueError) as err:
@@ -145,7 +145,7 @@ def _run_demos(
             "--force to run anyway)",
             param_hint="--demos",
         )
-    with replacing_dir(target, overwrite=overwrite) as stage:
+    with replacing_run(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
     console = Console()
     console.print(exp.report_table(res.metrics))
