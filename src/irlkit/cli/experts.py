@@ -168,6 +168,32 @@ def evaluate(
     Console().print(table)
 
 
+def _check_not_recording(out: str, *, overwrite: bool, replace: bool) -> None:
+    """Refuse to replace a person's ``irlkit record`` recording unless --replace-recording."""
+    if replace and not overwrite:
+        raise typer.BadParameter("--replace-recording needs --overwrite")
+    if not overwrite or replace:
+        return
+    from irlkit.data.npz import is_recording
+
+    if out.endswith(".npz"):
+        recorded = is_recording(out)
+    else:  # a Minari dataset: its metadata says so too
+        from irlkit.data import load_demonstrations
+
+        try:
+            meta = load_demonstrations(out).metadata
+        except Exception:  # nothing readable there: check_target has judged it
+            meta = {}
+        recorded = meta.get("source") == "keyboard" and meta.get("synthetic") is False
+    if recorded:
+        raise FileExistsError(
+            f"--out {out} is a recording made with irlkit record (a person's play, which cannot "
+            "be generated again); --overwrite never replaces one: choose another --out, or pass "
+            "--replace-recording as well"
+        )
+
+
 @demos_app.command("generate")
 def generate(
     env: Annotated[str, typer.Argument(help="mountaincar, acrobot or continuous-grid.")],
@@ -191,7 +217,18 @@ def generate(
         ),
     ] = None,
     overwrite: Annotated[
-        bool, typer.Option(help="Replace an existing --out written by irlkit (npz or Minari).")
+        bool,
+        typer.Option(
+            help="Replace an existing --out written by irlkit (npz or Minari), but never a "
+            "person's irlkit record recording."
+        ),
+    ] = False,
+    replace_recording: Annotated[
+        bool,
+        typer.Option(
+            help="With --overwrite: also replace an irlkit record recording (a person's play, "
+            "which cannot be generated again)."
+        ),
     ] = False,
 ) -> None:
     """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata.
@@ -204,6 +241,7 @@ def generate(
     from irlkit.data import save_demonstrations
     from irlkit.data.io import check_target
 
+    _check_not_recording(out, overwrite=overwrite, replace=replace_recording)
     check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are generated
     if expert not in (*EXPERTS, "human"):
         raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")

@@ -48,10 +48,17 @@ from irlkit.data.trajectory import (
 
 __all__ = [
     "FORMAT",
+    "RECORDING_SOURCE",
     "REQUIRED_KEYS",
+    "is_recording",
     "load_npz",
     "save_npz",
 ]
+
+#: The ``source`` that ``irlkit record`` writes into a recording's metadata.
+RECORDING_SOURCE = "keyboard"
+#: The largest metadata member :func:`is_recording` reads.
+_META_MAX_BYTES = 16 << 20
 
 FORMAT = "irlkit-npz-1"
 REQUIRED_KEYS = ("obs", "acts", "terminal", "indices")
@@ -192,3 +199,32 @@ def load_npz(
         except ValueError as exc:
             raise DatasetError(f"{path}: episode {i}: {exc}") from exc
     return Demonstrations(tuple(trajs), env_id=env_id or None, metadata=metadata)
+
+
+def is_recording(path: str | os.PathLike[str]) -> bool:
+    """Whether the npz file ``path`` is a person's recording: ``irlkit record`` writes
+    ``source: "keyboard"`` and ``synthetic: false`` into its ``irlkit_metadata``.
+
+    Only that member is read (``allow_pickle=False``); a file that cannot be read as such is
+    not a recording.
+    """
+    import zipfile
+
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with zipfile.ZipFile(path) as zf:
+            info = zf.getinfo("irlkit_metadata.npy")
+            if info.file_size > _META_MAX_BYTES:
+                return False
+            with zf.open(info) as member:
+                text = str(np.lib.format.read_array(member, allow_pickle=False))
+        meta = json.loads(text)
+    except Exception:  # anything unreadable is not a recording irlkit can recognise
+        return False
+    return (
+        isinstance(meta, dict)
+        and meta.get("source") == RECORDING_SOURCE
+        and meta.get("synthetic") is False
+    )
