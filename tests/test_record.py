@@ -726,7 +726,7 @@ def test_cli_record_refuses_to_start_without_a_display(tmp_path: Path) -> None:
 def test_check_display_rules() -> None:
     from irlkit.data.recording import NoDisplayError, check_display
 
-    check_display({"DISPLAY": ":0"}, "linux")
+    check_display({"DISPLAY": ":0"}, "linux", answers=lambda display: True)
     check_display({"WAYLAND_DISPLAY": "wayland-0"}, "linux")
     check_display({}, "darwin")
     check_display({"SDL_VIDEODRIVER": "kmsdrm"}, "linux")

@@ -62,6 +62,7 @@ import gymnasium as gym
 import numpy as np
 
 from irlkit.data.io import save_demonstrations
+from irlkit.data.recording_keys import KeyState
 from irlkit.data.recording_parts import (
     GOALS,
     INSTALL_HINT,
@@ -74,6 +75,7 @@ from irlkit.data.recording_parts import (
     RecordingSummary,
     arrow_key_map,
     check_display,
+    check_driver,
     import_pygame,
 )
 from irlkit.data.trajectory import Demonstrations, Trajectory, demonstration_warnings
@@ -138,9 +140,7 @@ class _Recorder:
         self.countdown_total = round(countdown * fps)
         self.hold_total = round(min(FINAL_HOLD, countdown) * fps)
         self.hold_left = 0
-        self.keymap = {tuple(sorted(k)): a for k, a in keymap.items()}
-        self.relevant = {k for keys in keymap for k in keys}
-        self.noop = noop
+        self.keys = KeyState(keymap, noop)
         self.existing = list(existing)
         self.earlier_discarded = earlier_discarded
         self.metadata = metadata
@@ -154,8 +154,6 @@ class _Recorder:
         self.discarded = 0
         self.saved_summary: RecordingSummary | None = None
         self.path: Path | None = None
-        self.pressed: set[int] = set()
-        self.press_order: list[int] = []  # the held mapped keys, the last pressed last
         self.running = True
         self.frame_no = 0
         self.auto_paused = False
@@ -171,13 +169,8 @@ class _Recorder:
         self.obs: list[Any] = []
         self.acts: list[Any] = []
         self.rews: list[float] = []
-        self._forget_keys()  # keys held from before do not count until pressed again
+        self.keys.forget()  # keys held from before do not count until pressed again
         self.auto_paused = False
-
-    def _forget_keys(self) -> None:
-        """Keys held now count for nothing until they are released and pressed again."""
-        self.pressed.clear()
-        self.press_order.clear()
 
     def _reset(self) -> None:
         seed, self.seed = self.seed, None
@@ -196,7 +189,7 @@ class _Recorder:
             episode=len(self.kept) if finished else min(len(self.kept) + 1, self.episodes),
             episodes=self.episodes,
             step=len(self.kept[-1]) if finished else len(self.acts),
-            keys=tuple(sorted(self.pygame.key.name(k) for k in self.pressed)),
+            keys=tuple(sorted(self.pygame.key.name(k) for k in self.keys.pressed)),
             countdown_frames=self.countdown_left,
             kept=len(self.kept),
             discarded=self.discarded,
@@ -211,9 +204,7 @@ class _Recorder:
         elif event.type == pg.KEYDOWN:
             self._keydown(event.key)
         elif event.type == pg.KEYUP:
-            self.pressed.discard(event.key)
-            if event.key in self.press_order:
-                self.press_order.remove(event.key)
+            self.keys.release(event.key)
         elif event.type in (pg.VIDEOEXPOSE, getattr(pg, "WINDOWEXPOSED", pg.VIDEOEXPOSE)):
             self._shown = None  # uncovered: draw again
         elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
@@ -227,13 +218,9 @@ class _Recorder:
             return
         if self.phase in (Phase.countdown, Phase.finished):
             return  # ignored, and not held: it must be pressed again after the countdown
-        if key in self.relevant:
-            self.pressed.add(key)
-            if key in self.press_order:
-                self.press_order.remove(key)
-            self.press_order.append(key)
+        mapped = self.keys.press(key)
         if self.phase == Phase.ready:
-            if key in self.relevant or key == pg.K_SPACE:
+            if mapped or key == pg.K_SPACE:
                 self.phase = Phase.play
         elif key == pg.K_p:
             self.phase = Phase.play if self.phase == Phase.paused else Phase.paused
@@ -261,9 +248,9 @@ class _Recorder:
             self.countdown_left -= 1
             if self.countdown_left <= 0:
                 self.phase = Phase.ready
-                self._forget_keys()
+                self.keys.forget()
         elif self.phase == Phase.play:
-            action = self._action()
+            action = self.keys.action()
             obs, rew, terminated, truncated, _ = self.env.step(action)
             self.obs.append(np.asarray(obs))
             self.acts.append(action)
@@ -271,17 +258,6 @@ class _Recorder:
             self._render_env()
             if terminated or truncated:
                 self._finish(bool(terminated), bool(truncated))
-
-    def _action(self) -> int:
-        """The action of the keys held: the key map's for the set, else (a set it does not
-        name, such as both arrows) the one of the mapped key pressed last, else the no-op."""
-        held = tuple(sorted(self.pressed))
-        if held in self.keymap:
-            return self.keymap[held]
-        for key in reversed(self.press_order):
-            if key in self.pressed and (key,) in self.keymap:
-                return self.keymap[(key,)]
-        return self.noop
 
     def _finish(self, terminated: bool, truncated: bool) -> None:
         traj = Trajectory(
@@ -308,7 +284,7 @@ class _Recorder:
         self.hold_left = self.hold_total
         if self.hold_left > 0:
             self.phase = Phase.finished  # the last state, just rendered, stays on screen
-            self._forget_keys()  # keys still held count for nothing now, nor in the next one
+            self.keys.forget()  # keys still held count for nothing now, nor in the next one
         else:
             self._next_or_end()
 
@@ -383,6 +359,7 @@ class _Recorder:
     def run(self) -> None:
         pg = self.pygame
         pg.display.init()
+        check_driver(pg.display.get_driver())  # SDL's offscreen fallback: no key ever comes
         self._reset()
         w, h = self.image.get_size()
         overlay = Overlay(w)

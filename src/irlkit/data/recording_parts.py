@@ -5,8 +5,10 @@ the text overlay drawn with fonts made once, and the summary and result types of
 from __future__ import annotations
 
 import os
+import re
+import socket
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -30,7 +32,9 @@ __all__ = [
     "RecordingSummary",
     "arrow_key_map",
     "check_display",
+    "check_driver",
     "import_pygame",
+    "x_server_answers",
 ]
 
 INSTALL_HINT = "keyboard recording needs pygame: pip install 'irlkit[record]'"
@@ -49,13 +53,73 @@ class NoDisplayError(RuntimeError):
 HEADLESS_DRIVERS = ("dummy", "offscreen", "evdev")
 
 
-def check_display(environ: Mapping[str, str] | None = None, platform: str | None = None) -> None:
+#: Where the X server of display N listens (``X11_DIR/XN``, also as a Linux abstract socket).
+X11_DIR = "/tmp/.X11-unix"
+#: Seconds to wait for an X server to accept a connection.
+X_TIMEOUT = 1.0
+
+
+def x_server_answers(display: str, timeout: float = X_TIMEOUT) -> bool:
+    """Whether an X server accepts a connection at ``display`` (``[host]:N[.S]``): its local
+    socket for ``:N`` and ``unix:N``, TCP port 6000 + N on ``host`` otherwise."""
+    match = re.fullmatch(r"([^:]*):(\d+)(?:\.\d+)?", display.strip())
+    if match is None:
+        return False
+    host, number = match.group(1), int(match.group(2))
+    if host in ("", "unix"):
+        path = f"{X11_DIR}/X{number}"
+        for address in ("\0" + path, path):  # the abstract socket first, as Xlib on Linux
+            try:
+                with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+                    sock.settimeout(timeout)
+                    sock.connect(address)
+                    return True
+            except OSError:
+                continue
+        return False
+    try:
+        socket.create_connection((host, 6000 + number), timeout=timeout).close()
+    except OSError:
+        return False
+    return True
+
+
+def _wayland_answers(env: Mapping[str, str]) -> bool:
+    name = env.get("WAYLAND_DISPLAY", "")
+    if not name:
+        return False
+    path = Path(name) if os.path.isabs(name) else Path(env.get("XDG_RUNTIME_DIR", "")) / name
+    return path.is_socket()
+
+
+def check_driver(driver: str, environ: Mapping[str, str] | None = None) -> None:
+    """Refuse the video driver SDL chose when it opens no window (it falls back to
+    ``offscreen`` when no display answers, and would wait for keys forever). A driver named in
+    ``SDL_VIDEODRIVER`` was chosen, not fallen back to (:func:`check_display` judges it)."""
+    env = os.environ if environ is None else environ
+    if env.get("SDL_VIDEODRIVER", "").strip():
+        return
+    if driver.strip().lower() in HEADLESS_DRIVERS:
+        raise NoDisplayError(
+            f"no display: SDL could open no window and chose its {driver} driver, where no key "
+            "can be pressed; run irlkit record where a display is available"
+        )
+
+
+def check_display(
+    environ: Mapping[str, str] | None = None,
+    platform: str | None = None,
+    *,
+    answers: Callable[[str], bool] = x_server_answers,
+) -> None:
     """Refuse to record without a display, before a window or a file is made.
 
     Without one, the play window is invisible and never gets a key. Refused: ``SDL_VIDEODRIVER``
     set to a headless driver (``dummy``, ``offscreen``); on Linux and other X11/Wayland systems,
     neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` set (unless ``SDL_VIDEODRIVER`` names a console
-    driver such as ``kmsdrm``). Raises :class:`NoDisplayError` naming the variable.
+    driver such as ``kmsdrm``), or ``DISPLAY`` set where no X server answers (``answers``, at
+    most :data:`X_TIMEOUT` seconds) and no Wayland socket either. Raises
+    :class:`NoDisplayError` naming the variable.
     """
     env = os.environ if environ is None else environ
     plat = sys.platform if platform is None else platform
@@ -71,6 +135,12 @@ def check_display(environ: Mapping[str, str] | None = None, platform: str | None
         raise NoDisplayError(
             "no display: neither DISPLAY nor WAYLAND_DISPLAY is set, so the play window cannot "
             "open (over ssh, use ssh -X or run irlkit record on the machine's own screen)"
+        )
+    display = env.get("DISPLAY", "")
+    if display and not _wayland_answers(env) and not answers(display):
+        raise NoDisplayError(
+            f"no display: DISPLAY={display} is set but no X server answers there, so the play "
+            "window cannot open (is the X server running? over ssh, use ssh -X)"
         )
 
 
