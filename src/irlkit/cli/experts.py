@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -168,6 +169,29 @@ def evaluate(
     Console().print(table)
 
 
+#: Steps (episodes x limit) from which ``demos generate`` shows its progress.
+PROGRESS_STEPS = 200_000
+
+
+def _with_progress(
+    run: Callable[[BatchedPolicy], Any], policy: BatchedPolicy, what: str, total: int, show: bool
+) -> Any:
+    """``run(policy)`` with a progress bar of the batched rollout's time steps: the policy is
+    called once per step of the whole batch."""
+    from irlkit._progress import ProgressBar
+
+    bar = ProgressBar(show, what, total=total)
+
+    def stepped(states: Any) -> Any:
+        bar.step()
+        return policy(states)
+
+    try:
+        return run(stepped)
+    finally:
+        bar.close()
+
+
 def _check_not_recording(out: str, *, overwrite: bool, replace: bool) -> None:
     """Refuse to replace a person's ``irlkit record`` recording unless --replace-recording."""
     if replace and not overwrite:
@@ -270,7 +294,15 @@ def generate(
             pol = builtin_expert(expert, task)
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--expert") from exc
-        trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
+        trajs = _with_progress(
+            lambda policy: expert_trajectories(
+                task, policy, episodes, rng=seed, epsilon=epsilon, max_steps=limit
+            ),
+            pol,
+            f"{expert} expert, {episodes} episodes: time steps",
+            limit,
+            show=episodes * limit >= PROGRESS_STEPS,
+        )
         # A discretised continuous action is saved as the env's own value (Pendulum's torque).
         from irlkit.envs.gymnasium_adapter import with_env_actions
 
