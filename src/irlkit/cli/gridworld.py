@@ -27,20 +27,29 @@ def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     out_dir = out or default_run_dir("gridworld")
     with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage)
+    print_summary(result.metrics, out_dir)
+
+
+def print_summary(metrics: dict[str, Any], out_dir: Path) -> None:
+    """The grid world's table, its degenerate rewards, its folder and its verdict."""
+    from irlkit.cli._verdict import gridworld_verdict
+    from irlkit.experiments import gridworld as exp
+
     console = Console()
-    table = Table(title=f"NR00 grid world (lambda0 = {result.metrics['lambda0']:.4f})")
+    table = Table(title=f"NR00 grid world (lambda0 = {metrics['lambda0']:.4f})")
     for name in exp.SUMMARY_HEADER:
         table.add_column(name)
-    for row in exp.summary_rows(result.metrics):
+    for row in exp.summary_rows(metrics):
         table.add_row(*row)
     console.print(table)
-    for r in result.metrics["results"]:
+    for r in metrics["results"]:
         if r["degenerate"]:
             console.print(
                 f"lambda {r['label']}: DEGENERATE: no state prefers the expert's action strictly "
                 "(every policy is optimal under this reward)"
             )
     console.print(f"run folder: {out_dir}")
+    console.print(gridworld_verdict(metrics), soft_wrap=True, highlight=False)
 
 
 def _precheck(given: dict[str, Any]) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -47,7 +48,7 @@ def _run(
     from irlkit.runs import default_run_dir, load_run_config, repeat_run
 
     try:
-        name, _ = load_run_config(config)  # a bad config fails before --out is looked at
+        name, loaded = load_run_config(config)  # a bad config fails before --out is looked at
     except UnicodeDecodeError:
         raise typer.BadParameter(
             f"{config} is not a config.json (not UTF-8 text: a binary file?); give the "
@@ -59,5 +60,19 @@ def _run(
         raise typer.BadParameter(text, param_hint="--config") from None
     target = out if out is not None else default_run_dir(name)
     with replacing_run(target, overwrite=overwrite) as stage:  # checked before the work
-        repeat_run(config, stage, progress=True)
-    typer.echo(f"repeated {config}: run folder {target}")
+        result = repeat_run(config, stage, progress=True)
+    typer.echo(f"repeated {config}:")
+    _print_summary(name, loaded, result.metrics, target)
+
+
+def _print_summary(name: str, config: Any, metrics: dict[str, Any], out: Path) -> None:
+    """The summary the experiment's own command prints: its table, folder and verdict."""
+    from irlkit.cli import gridworld
+
+    if name == "gridworld":
+        gridworld.print_summary(metrics, out)
+    elif name == "continuous-grid":
+        run_continuous_grid.print_summary(config, metrics, out)
+    else:
+        title = f"gym {config.env_id}" if name == "gym" else name
+        run_sampled.print_summary(title, metrics, out)

@@ -24,7 +24,13 @@ def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     out_dir = out or default_run_dir("continuous-grid")
     with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage, progress=True)
-    m = result.metrics
+    print_summary(config, result.metrics, out_dir)
+
+
+def print_summary(config: Any, m: dict[str, Any], out_dir: Path) -> None:
+    """The continuous grid's table, its target, its basis floor and its folder."""
+    from irlkit.experiments import continuous_grid as exp
+
     console = Console()
     table = Table(title=f"NR00 continuous grid: disagreement ({config.runs} runs)")
     for name in exp.SUMMARY_HEADER:

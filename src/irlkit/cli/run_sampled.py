@@ -28,17 +28,21 @@ __all__ = ["app"]
 app = typer.Typer()
 
 
-def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
+def print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
+    """The run's metrics table (success rates left out on a goal-less task), its folder, and
+    the verdict from its controls last."""
+    from irlkit.cli._verdict import run_verdict, task_metrics
     from irlkit.experiments.report import metrics_table
 
     table = Table(title=title)
     table.add_column("metric")
     table.add_column("value", justify="right")
-    for label, value in metrics_table(metrics):
+    for label, value in metrics_table(task_metrics(metrics)):
         table.add_row(label, value)
     console = Console()
     console.print(table)
     console.print(f"run folder: {out}")
+    console.print(run_verdict(metrics), soft_wrap=True, highlight=False)
 
 
 def _check(given: dict[str, Any]) -> None:
@@ -63,7 +67,7 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
         with replacing_run(out, overwrite=overwrite) as stage:  # checked before the work
             exp = importlib.import_module(module)
             res = exp.run(config, stage, progress=True)
-        _print_summary(title(config) if title else name, res.metrics, out)
+        print_summary(title(config) if title else name, res.metrics, out)
 
     return execute
 
@@ -147,11 +151,29 @@ def _run_demos(
         )
     with replacing_run(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
+    print_demos_summary(env, res.metrics, target)
+
+
+def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path) -> None:
+    """A ``--demos`` run's table as a terminal table, its warnings, its folder and one verdict
+    per method."""
+    from irlkit.cli._verdict import demos_verdicts
+    from irlkit.experiments import demos as exp
+
+    lines = exp.report_table(metrics).splitlines()
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+    table = Table(title=f"{env}: IRL from demonstrations")
+    for name in cells[0]:
+        table.add_column(name, justify="left" if name == "method" else "right")
+    for row in cells[2:]:
+        table.add_row(*row)
     console = Console()
-    console.print(exp.report_table(res.metrics))
-    for text in exp.consistency_warnings(res.metrics):
+    console.print(table)
+    for text in exp.consistency_warnings(metrics):
         console.print(f"[bold yellow]warning:[/] {text}")
-    console.print(f"run folder: {target}")
+    console.print(f"run folder: {out}")
+    for text in demos_verdicts({m: {"experiment": env, **v} for m, v in metrics.items()}):
+        console.print(f"verdict, {text}", soft_wrap=True, highlight=False)
 
 
 def _demos_intercept(

@@ -19,7 +19,7 @@ from irlkit.envs.base import BoolArray, FloatArray
 #: A map between batches of observations and of internal states.
 StatesFn = Callable[[FloatArray], FloatArray]
 
-__all__ = ["PRESETS", "Preset", "StatesFn"]
+__all__ = ["PRESETS", "Preset", "StatesFn", "has_goal"]
 
 
 def _pendulum_obs_to_state(obs: FloatArray) -> FloatArray:
@@ -60,6 +60,9 @@ class Preset:
         terminal: builds the terminal test from the unwrapped env (reading its thresholds).
         planner: the planner's default ``grid_shape``/``gamma`` (see
             :func:`irlkit.planning.planner_expert`).
+        goal: whether an episode's termination is reaching a goal (MountainCar, Acrobot), so
+            that a success rate means something; False where termination is failure
+            (CartPole) or never comes (Pendulum), and the return is what to report.
     """
 
     state_low: tuple[float | None, ...] | None = None
@@ -69,6 +72,7 @@ class Preset:
     state_to_obs: StatesFn | None = None
     terminal: Callable[[Any], Callable[[FloatArray], BoolArray]] | None = None
     planner: dict[str, object] = field(default_factory=dict)
+    goal: bool = False
 
 
 #: Presets for Gymnasium's classic-control ids. CartPole's velocity bounds (+-3 m/s, +-3.5 rad/s)
@@ -89,11 +93,19 @@ PRESETS: dict[str, Preset] = {
         state_to_obs=_pendulum_state_to_obs,
         planner={"grid_shape": (101, 101), "gamma": 0.99},
     ),
-    "MountainCar-v0": Preset(terminal=_mountaincar_terminal),
-    "MountainCarContinuous-v0": Preset(terminal=_mountaincar_terminal),
+    "MountainCar-v0": Preset(terminal=_mountaincar_terminal, goal=True),
+    "MountainCarContinuous-v0": Preset(terminal=_mountaincar_terminal, goal=True),
     "Acrobot-v1": Preset(
         state_low=(-np.pi, -np.pi, None, None),
         state_high=(np.pi, np.pi, None, None),
         periodic=(True, True, False, False),
+        goal=True,
     ),
 }
+
+
+def has_goal(env_id: str | None) -> bool:
+    """Whether ``env_id``'s termination is reaching a goal (:attr:`Preset.goal`); an id without a
+    preset is taken as goal-less: its return is reported, not a "success" rate."""
+    preset = PRESETS.get(env_id or "")
+    return preset is not None and preset.goal

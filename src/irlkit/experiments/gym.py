@@ -23,7 +23,7 @@ from irlkit._io import check_free
 from irlkit._run_folder import run_folder
 from irlkit.envs.base import BatchedEnv, FloatArray
 from irlkit.envs.gymnasium_adapter import GymnasiumEnv, from_gymnasium
-from irlkit.evaluation import behaviour, random_basis_rewards
+from irlkit.evaluation import behaviour, centred_random_rewards
 from irlkit.experiments._config import QuickConfig
 from irlkit.experiments._sampled import Stages, cloned_expert, epic_true, interval
 from irlkit.experiments.report import write_report
@@ -217,10 +217,14 @@ def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -
     with st.stage("expert on the true task"):
         eb = behaviour(env, expert, starts, seed=seed)
     recovered = fitted.reward_
+    # The random controls are centred (no constant left; see centred_random_rewards): uniform
+    # weights over step bases are mostly "every step costs" or "every step pays", not nulls.
+    box = rng.uniform(env.state_low, env.state_high, size=(4096, env.state_dim))
+    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
     rewards: list[LinearReward] = [
         recovered,
         -recovered,
-        *random_basis_rewards(features, config.n_random, rng),
+        *centred_random_rewards(features, config.n_random, rng, box),
     ]
     names = ["", "control_negated_", *[f"control_random{i}_" for i in range(config.n_random)]]
     metrics: dict[str, Any] = {
@@ -240,6 +244,7 @@ def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -
         "alpha": fitted.alpha_.tolist(),
         "lp_trivial": bool(np.all(np.abs(fitted.alpha_) <= 1e-9)),
         "degenerate": fitted.degenerate_,  # the estimator's own flag (alpha = 0)
+        "control_random_kind": "centred",
     }
     reoptimized: Any = None
     for name, r in zip(names, rewards, strict=True):
