@@ -173,5 +173,5 @@ def test_demonstrations_of_the_wrong_env_are_one_named_error(tmp_path: Path) -> 
     code, output = _run(
         "run", "mountaincar", "--quick", "--demos", str(acro), "--out", str(tmp_path / "r")
     )
-    _one_error(code, output, "acro.npz holds Acrobot-v1 demonstrations, not MountainCar-v0")
+    _one_error(code, output, "acro.npz: these are Acrobot-v1 demonstrations, not MountainCar-v0")
     assert not (tmp_path / "r").exists()

@@ -17,38 +17,94 @@ from typing import Any
 
 import typer
 
-__all__ = ["OVERWRITE_HELP", "config_command", "field_docs", "option_help"]
+__all__ = ["OVERWRITE_HELP", "config_command", "field_docs", "first_sentence", "option_help"]
 
 #: The help of every command's ``--overwrite`` that writes a run folder.
 OVERWRITE_HELP = "Replace an existing --out run folder written by irlkit (never a file)."
 
 
-def field_docs(cls: type) -> dict[str, str]:
-    """``{field: text}`` from the ``Attributes:`` section of ``cls``'s docstring.
-
-    An entry ``a, b: text`` documents both fields; continuation lines are joined.
-    """
+def _entries(cls: type) -> list[tuple[list[str], str]]:
+    """``(names, text)`` of each entry of the ``Attributes:`` section of ``cls``'s docstring."""
     doc = inspect.cleandoc(cls.__doc__ or "")
     lines = doc.split("\n")
     try:
         start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes:")
     except StopIteration:
-        return {}
-    out: dict[str, str] = {}
-    names: list[str] = []
+        return []
+    out: list[tuple[list[str], str]] = []
     entry = re.compile(r"^    ([a-z_][a-z0-9_]*(?:, [a-z_][a-z0-9_]*)*): (.*)$")
     for line in lines[start + 1 :]:
         if line and not line.startswith(" "):
             break
         match = entry.match(line)
         if match:
-            names = match.group(1).split(", ")
-            for name in names:
-                out[name] = match.group(2).strip()
-        elif line.strip() and names:
-            for name in names:
-                out[name] += " " + line.strip()
-    return {k: re.sub(r"``([^`]*)``", r"\1", v) for k, v in out.items()}
+            out.append((match.group(1).split(", "), match.group(2).strip()))
+        elif line.strip() and out and not line.strip().startswith("(the rest as in"):
+            out[-1] = (out[-1][0], out[-1][1] + " " + line.strip())
+    return [(names, re.sub(r"``([^`]*)``", r"\1", text)) for names, text in out]
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """``{field: text}`` from the ``Attributes:`` section of ``cls``'s docstring.
+
+    An entry ``a, b: text`` documents both fields; continuation lines are joined. A field the
+    section leaves out takes its entry from the class that a line ``(the rest as in
+    :class:`Other`)`` names (in ``cls``'s module).
+    """
+    out = {name: text for names, text in _entries(cls) for name in names}
+    rest = re.search(r"\(the rest as in :class:`~?([A-Za-z_.]+)`\)", cls.__doc__ or "")
+    if rest is not None:
+        import sys
+
+        other = getattr(sys.modules.get(cls.__module__), rest.group(1).rsplit(".", 1)[-1], None)
+        if isinstance(other, type) and other is not cls:
+            out = {**field_docs(other), **out}
+    return out
+
+
+def _group(cls: type, name: str) -> list[str]:
+    """The fields documented together with ``name`` (``a, b: text``), ``[name]`` alone."""
+    for names, _ in _entries(cls):
+        if name in names:
+            return names
+    return [name]
+
+
+def first_sentence(text: str) -> str:
+    """``text`` up to its first full stop that ends a sentence: one followed by a capital
+    letter, outside parentheses (so ``(eq. 14; ...)`` and ``e.g. x`` stay whole)."""
+    depth = 0
+    for i, char in enumerate(text):
+        if char == "(":
+            depth += 1
+        elif char == ")":
+            depth = max(depth - 1, 0)
+        elif char == "." and depth == 0 and re.match(r"\. +[A-Z]", text[i:]):
+            if i >= _SHORT:
+                return text[:i]
+            rest = first_sentence(text[i + 1 :].lstrip())  # too short alone: one more
+            return f"{text[: i + 1]} {rest}"
+    return text.rstrip().rstrip(".")
+
+
+#: A first sentence shorter than this takes the next one along ("their width. NR00 ...").
+_SHORT = 12
+#: One spelling per field across every command (``--states`` as ``--heldout``, ``--eval``).
+CANONICAL_FLAGS = {
+    "n_states": "--states",
+    "n_heldout": "--heldout",
+    "held_out": "--heldout",
+    "n_eval": "--eval",
+    "n_improved": "--improved",
+    "n_control": "--controls",
+}
+#: The old spellings, still accepted (hidden from the help) so that old commands work.
+HIDDEN_ALIASES = {
+    "--heldout": ("--held-out",),
+    "--eval": ("--n-eval",),
+    "--improved": ("--n-improved",),
+    "--controls": ("--n-control",),
+}
 
 
 def _show(value: Any) -> str:
@@ -57,13 +113,18 @@ def _show(value: Any) -> str:
     return "none" if value is None else str(value)
 
 
-def option_help(cls: type, name: str) -> str:
-    """The help of field ``name``: its docstring entry and its default(s), from ``cls`` itself."""
+def option_help(cls: type, name: str, flags: dict[str, str] | None = None) -> str:
+    """The help of field ``name``: its docstring entry's first sentence and its default(s), from
+    ``cls`` itself; an entry shared by several fields (``n_states, n_heldout: ...``) says which
+    of them this option is, by ``flags`` (field: flag; default ``--field-name``)."""
     text = field_docs(cls).get(name, "")
     text = re.sub(r":[a-z]+:`~?([^`]*)`", r"\1", text)
-    text = re.split(r"(?<=[a-z0-9)])(?<!e\.g)(?<!i\.e)\. ", text, maxsplit=1)[0].rstrip(
-        "."
-    )  # the first sentence
+    text = first_sentence(text)
+    group = _group(cls, name)
+    if text and len(group) > 1:
+        spelled = [(flags or {}).get(n, "--" + n.replace("_", "-")) for n in group]
+        ordinal = ("first", "second", "third", "fourth")[min(group.index(name), 3)]
+        text += f"; this option is the {ordinal} of {', '.join(spelled)}"
     default = getattr(cls(), name)
     quick = getattr(cls.quick(), name) if hasattr(cls, "quick") else default
     shown = f"default {_show(default)}"
@@ -148,15 +209,16 @@ def config_command(
         precheck: ``(given) -> None`` checks the given values (``None`` = not given) before the
             config is built, so that its errors name the flags rather than the fields.
     """
-    spellings = flags or {}
+    spellings = {**CANONICAL_FLAGS, **(flags or {})}
     fields = [f for f in dataclasses.fields(cls) if f.name not in skip]
+    aliases: dict[str, str] = {}  # hidden parameter: the field it stands for
     kinds = {f.name: _kind(str(f.type)) for f in fields}
     params: list[inspect.Parameter] = []
     for f in fields:
         kind = kinds[f.name]
-        help_text = option_help(cls, f.name)
+        help_text = option_help(cls, f.name, spellings)
         if f.name == argument:
-            text = option_help(cls, f.name).rsplit(" (default", 1)[0]
+            text = help_text.rsplit(" (default", 1)[0]
             info: Any = typer.Argument(help=text, show_default=False)
             annotation: Any = str
         else:
@@ -165,6 +227,15 @@ def config_command(
                 flag = f"{flag}/--no-{flag[2:]}"
             info = typer.Option(None, flag, help=help_text, show_default=False)
             annotation = _TYPES[kind]
+            for i, old in enumerate(HIDDEN_ALIASES.get(flag, ())):
+                pname = f"alias_{i}_{f.name}"
+                aliases[pname] = f.name
+                hidden = typer.Option(None, old, hidden=True, show_default=False)
+                params.append(
+                    inspect.Parameter(
+                        pname, inspect.Parameter.KEYWORD_ONLY, default=hidden, annotation=annotation
+                    )
+                )
         params.append(
             inspect.Parameter(
                 f.name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
@@ -209,6 +280,13 @@ def config_command(
         out = kwargs.pop("out", None)
         overwrite = bool(kwargs.pop("overwrite", False))
         extra_values = {k: kwargs.pop(k) for k in extra}
+        for pname, field_name in aliases.items():  # an old spelling stands for the field
+            value = kwargs.pop(pname)
+            if value is not None:
+                if kwargs.get(field_name) is not None:
+                    flag = spellings[field_name]
+                    raise typer.BadParameter(f"{flag} is given twice (also by its old name)")
+                kwargs[field_name] = value
         given = {
             k: _convert(kinds[k], v, spellings.get(k, "--" + k.replace("_", "-")))
             for k, v in kwargs.items()

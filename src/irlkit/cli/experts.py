@@ -116,7 +116,9 @@ def clone(
 def evaluate(
     policy: Annotated[
         str,
-        typer.Argument(help="A cloned-policy folder, or a built-in expert: planner, heuristic."),
+        typer.Argument(
+            help="A cloned-policy folder, or a built-in expert: " + ", ".join(EXPERTS) + "."
+        ),
     ],
     env: Annotated[str, typer.Option(help="mountaincar, acrobot or continuous-grid.")],
     episodes: Annotated[int, typer.Option(min=1, help="Episodes from sampled starts.")] = 1000,
@@ -257,9 +259,9 @@ def generate(
 ) -> None:
     """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata.
 
-    ``--expert human`` plays like a person at a keyboard (:class:`irlkit.experts.HumanLikePolicy`:
-    keys held for a few frames, a reaction delay, occasional slips to no key); its parameters
-    and seed are written to the metadata. It takes no ``--epsilon``: its mistakes are its own.
+    --expert human plays like a person at a keyboard (irlkit.experts.HumanLikePolicy: keys held
+    for a few frames, a reaction delay, occasional slips to no key); its parameters and seed are
+    written to the metadata. It takes no --epsilon: its mistakes are its own.
     """
     from irlkit.cloning import expert_trajectories
     from irlkit.data import save_demonstrations

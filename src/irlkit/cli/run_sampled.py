@@ -98,6 +98,8 @@ DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "mlirl_first_key": (str | None, typer.Option(None, help=MLIRL_FIRST_KEY_HELP)),
     "mlirl_goal": (str | None, typer.Option(None, help=MLIRL_GOAL_HELP)),
 }
+#: The Gymnasium id of the demonstrations each ``irlkit run ENV --demos`` takes.
+DEMO_ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
 #: The demonstration run's options that are fields of DemoRunConfig, by flag.
 MLIRL_FLAGS = {"mlirl_first_key": "--mlirl-first-key", "mlirl_goal": "--mlirl-goal"}
 
@@ -139,6 +141,14 @@ def _run_demos(
     except (OSError, ValueError) as err:
         text = str(err) if str(demos) in str(err) else f"{demos}: {err}"
         raise typer.BadParameter(text, param_hint="--demos") from None
+    expected = DEMO_ENV_IDS[env]
+    if loaded.env_id is not None and loaded.env_id != expected:  # before what follows from it
+        raise typer.BadParameter(
+            f"{demos}: these are {loaded.env_id} demonstrations, not {expected}; irlkit run "
+            f"{env} needs {expected} demonstrations (irlkit record {env}, or irlkit demos "
+            f"generate {env})",
+            param_hint="--demos",
+        )
     problems = exp.demonstration_warnings(loaded, 3)
     console = Console(stderr=True)
     for text in problems:
@@ -216,7 +226,6 @@ def _register() -> None:
         doc="The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
-        flags={"n_states": "--states", "n_heldout": "--heldout"},
         precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("mountaincar"),
@@ -231,7 +240,6 @@ def _register() -> None:
             lambda c: f"mountaincar-nr00 ({c.task})",
         ),
         doc="NR00 section 4 on MountainCar: 26 Gaussians, the 120x120 planner's expert.",
-        flags={"n_states": "--states", "n_heldout": "--heldout"},
         precheck=_check,
     )
 
@@ -243,12 +251,6 @@ def _register() -> None:
         doc="Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
-        flags={
-            "n_states": "--states",
-            "n_heldout": "--heldout",
-            "n_improved": "--improved",
-            "n_control": "--controls",
-        },
         precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("acrobot"),
@@ -260,7 +262,6 @@ def _register() -> None:
         _execute("gym", "irlkit.experiments.gym", lambda c: f"gym {c.env_id}"),
         doc="Any state-settable Gymnasium env: step bases, the planner, eq. 13, re-optimised "
         "controls.",
-        flags={"n_states": "--states", "n_heldout": "--heldout", "n_eval": "--eval"},
         precheck=_check,
         argument="env_id",
     )
