@@ -186,7 +186,22 @@ def replacing_run(out: str | Path, *, overwrite: bool, flag: str = "--out") -> I
     (:func:`check_replaceable`), and the manifest written into the finished folder before it
     replaces ``out``."""
     check_replaceable(out, overwrite=overwrite, flag=flag)
-    with replacing_dir(out, overwrite=overwrite, replaceable=replaceable_run, flag=flag) as stage:
-        yield stage
-        if stage.is_dir() and not stage.is_symlink():
-            write_manifest(stage)
+    made = []  # the folders above out that the run creates: removed again if it fails
+    parent = Path(os.path.abspath(out)).parent
+    while not parent.exists() and parent != parent.parent:
+        made.append(parent)
+        parent = parent.parent
+    try:
+        with replacing_dir(
+            out, overwrite=overwrite, replaceable=replaceable_run, flag=flag
+        ) as stage:
+            yield stage
+            if stage.is_dir() and not stage.is_symlink():
+                write_manifest(stage)
+    except BaseException:
+        for folder in made:  # the deepest first; one holding anything stays
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise

@@ -81,6 +81,8 @@ def name_flags(text: str, flags: dict[str, str]) -> str:
     plain word (``seed``) may be prose.
     """
     for name, flag in sorted(flags.items(), key=lambda kv: -len(kv[0])):
+        if flag == name.upper():  # an argument: Click quotes its name ("for 'task'")
+            text = text.replace(f"'{name}'", flag)
         if "_" in name:
             text = re.sub(rf"(?<![\w-]){re.escape(name)}(?![\w-])", flag, text)
         else:

@@ -68,7 +68,9 @@ def _hidden(text: str) -> tuple[int, ...]:
     try:
         sizes = tuple(int(part) for part in text.split(",") if part.strip())
     except ValueError as exc:
-        raise typer.BadParameter(f"{text!r} is not a comma-separated list of widths") from exc
+        raise typer.BadParameter(
+            f"{text!r} is not a comma-separated list of widths", param_hint="--hidden"
+        ) from exc
     if not sizes or any(s < 1 for s in sizes):
         raise typer.BadParameter(
             f"{text!r}: widths must be positive integers", param_hint="--hidden"
@@ -268,7 +270,10 @@ def generate(
     from irlkit.data.io import check_target
 
     _check_not_recording(out, overwrite=overwrite, replace=replace_recording)
-    check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are generated
+    try:
+        check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are made
+    except ValueError as exc:
+        raise ValueError(f"--out {out!r}: {exc}") from None
     if expert not in (*EXPERTS, "human"):
         raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")
     task = _make_env(env)

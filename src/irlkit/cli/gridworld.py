@@ -53,6 +53,13 @@ def print_summary(metrics: dict[str, Any], out_dir: Path) -> None:
 
 
 def _precheck(given: dict[str, Any]) -> None:
+    from irlkit.experiments.gridworld import parse_lambda
+
+    for lam in given.get("lams") or ():
+        try:
+            parse_lambda(lam)
+        except ValueError as exc:
+            raise ValueError(f"--lam {lam!r}: {exc}") from None
     check_discount(given.get("gamma"))
     check_positive(given.get("r_max"), "--rmax")
 

@@ -87,7 +87,10 @@ def record(
     from irlkit.data.recording import ENV_IDS, NoDisplayError, record_demonstrations
 
     if not math.isfinite(countdown):
-        typer.echo(f"error: --countdown must be a finite number of seconds >= 0; got {countdown}")
+        typer.echo(
+            f"error: --countdown must be a finite number of seconds >= 0; got {countdown}",
+            err=True,
+        )
         raise typer.Exit(code=2)
     try:
         recording.check_display()  # before a window or a file is made

@@ -51,6 +51,10 @@ def _check(given: dict[str, Any]) -> None:
     check_at_least(given.get("penalty"), 1.0, "--penalty")
     check_positive(given.get("step_width"), "--step-width")
     check_positive(given.get("sigma"), "--sigma")
+    grid = given.get("planner_grid")
+    for nodes in grid if isinstance(grid, tuple) else (grid,):
+        if nodes is not None and nodes < 2:
+            raise ValueError(f"--planner-grid needs at least 2 nodes per dimension; got {grid}")
 
 
 def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) -> Any:
@@ -121,7 +125,7 @@ def _run_demos(
     from irlkit.experiments import demos as exp
 
     if demos is None:
-        raise typer.BadParameter("--method needs --demos", param_hint="--method")
+        raise ValueError("--method needs --demos")
     kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
     kwargs.update(mlirl or {})
     if seed is not None:

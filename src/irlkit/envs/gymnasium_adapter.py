@@ -295,14 +295,21 @@ def _box(
 def _make(gym: Any, env_id: str, make_kwargs: dict[str, Any]) -> Any:
     """``gym.make(env_id)``, with Gymnasium's refusals (unknown or deprecated id, a missing
     dependency such as Box2D) as a ``ValueError`` naming the id."""
+    import warnings
+
     try:
-        return gym.make(env_id, **make_kwargs)
-    except gym.error.Error as exc:
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
+            made = gym.make(env_id, **make_kwargs)
+    except gym.error.Error as exc:  # its warnings ("out of date") only repeat the error
         raise ValueError(
             f"{env_id}: {' '.join(str(exc).split()) or type(exc).__name__} "
             f"({type(exc).__name__}; irlkit takes a registered Gymnasium id whose state can be "
             "set, such as CartPole-v1, Pendulum-v1, MountainCar-v0 or Acrobot-v1)"
         ) from None
+    for warning in said:
+        warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    return made
 
 
 def from_gymnasium(
