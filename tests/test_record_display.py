@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 
 from irlkit.data import recording_parts
-from irlkit.data.recording_keys import KeyState
 from irlkit.data.recording_parts import (
     NoDisplayError,
     check_display,
     check_driver,
     x_server_answers,
 )
+from irlkit.data.recording_state import KeyState
 
 
 def _free_display() -> int:

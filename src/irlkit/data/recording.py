@@ -62,7 +62,6 @@ import gymnasium as gym
 import numpy as np
 
 from irlkit.data.io import save_demonstrations
-from irlkit.data.recording_keys import KeyState
 from irlkit.data.recording_parts import (
     GOALS,
     INSTALL_HINT,
@@ -78,6 +77,7 @@ from irlkit.data.recording_parts import (
     check_driver,
     import_pygame,
 )
+from irlkit.data.recording_state import Key, KeyState, PhaseMachine
 from irlkit.data.trajectory import Demonstrations, Trajectory, demonstration_warnings
 
 __all__ = [
@@ -137,10 +137,10 @@ class _Recorder:
         self.episodes = episodes
         self.seed = seed
         self.fps = fps
-        self.countdown_total = round(countdown * fps)
-        self.hold_total = round(min(FINAL_HOLD, countdown) * fps)
-        self.hold_left = 0
         self.keys = KeyState(keymap, noop)
+        self.machine = PhaseMachine(
+            round(countdown * fps), round(min(FINAL_HOLD, countdown) * fps), self.keys
+        )
         self.existing = list(existing)
         self.earlier_discarded = earlier_discarded
         self.metadata = metadata
@@ -156,29 +156,28 @@ class _Recorder:
         self.path: Path | None = None
         self.running = True
         self.frame_no = 0
-        self.auto_paused = False
         self.last_result = ""
         self._shown: tuple[Any, ...] | None = None
         self.image_no = 0
         self._new_episode_state()
 
     # -- state -------------------------------------------------------------------------------
+    @property
+    def phase(self) -> Phase:
+        """The episode's phase (:class:`PhaseMachine`)."""
+        return self.machine.phase
+
     def _new_episode_state(self) -> None:
-        self.phase = Phase.countdown
-        self.countdown_left = self.countdown_total
+        self.machine.new_episode()
         self.obs: list[Any] = []
         self.acts: list[Any] = []
         self.rews: list[float] = []
-        self.keys.forget()  # keys held from before do not count until pressed again
-        self.auto_paused = False
 
     def _reset(self) -> None:
         seed, self.seed = self.seed, None
         obs, _ = self.env.reset(seed=seed)
         self._new_episode_state()
         self.obs.append(np.asarray(obs))
-        if self.countdown_total == 0:
-            self.phase = Phase.ready
         self._render_env()
 
     def status(self) -> RecordingStatus:
@@ -190,7 +189,7 @@ class _Recorder:
             episodes=self.episodes,
             step=len(self.kept[-1]) if finished else len(self.acts),
             keys=tuple(sorted(self.pygame.key.name(k) for k in self.keys.pressed)),
-            countdown_frames=self.countdown_left,
+            countdown_frames=self.machine.countdown_left,
             kept=len(self.kept),
             discarded=self.discarded,
             frame=self.frame_no,
@@ -207,25 +206,16 @@ class _Recorder:
             self.keys.release(event.key)
         elif event.type in (pg.VIDEOEXPOSE, getattr(pg, "WINDOWEXPOSED", pg.VIDEOEXPOSE)):
             self._shown = None  # uncovered: draw again
-        elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
-            self.phase = Phase.paused
-            self.auto_paused = True
+        elif event.type == getattr(pg, "WINDOWFOCUSLOST", None):
+            self.machine.focus_lost()
 
     def _keydown(self, key: int) -> None:
         pg = self.pygame
         if key == pg.K_ESCAPE:
             self.running = False
             return
-        if self.phase in (Phase.countdown, Phase.finished):
-            return  # ignored, and not held: it must be pressed again after the countdown
-        mapped = self.keys.press(key)
-        if self.phase == Phase.ready:
-            if mapped or key == pg.K_SPACE:
-                self.phase = Phase.play
-        elif key == pg.K_p:
-            self.phase = Phase.play if self.phase == Phase.paused else Phase.paused
-            self.auto_paused = False
-        elif key == pg.K_BACKSPACE:
+        kinds = {pg.K_SPACE: Key.start, pg.K_p: Key.pause, pg.K_BACKSPACE: Key.discard}
+        if self.machine.press(key, kinds.get(key, Key.other)):
             self._discard()
 
     def _discard(self) -> None:
@@ -240,16 +230,10 @@ class _Recorder:
 
     # -- stepping ----------------------------------------------------------------------------
     def _advance(self) -> None:
-        if self.phase == Phase.finished:
-            self.hold_left -= 1
-            if self.hold_left <= 0:
-                self._next_or_end()
-        elif self.phase == Phase.countdown:
-            self.countdown_left -= 1
-            if self.countdown_left <= 0:
-                self.phase = Phase.ready
-                self.keys.forget()
-        elif self.phase == Phase.play:
+        what = self.machine.tick()
+        if what == "next":
+            self._next_or_end()
+        elif what == "step":
             action = self.keys.action()
             obs, rew, terminated, truncated, _ = self.env.step(action)
             self.obs.append(np.asarray(obs))
@@ -281,11 +265,7 @@ class _Recorder:
                 f"{'terminated' if traj.terminated else 'truncated'}; saved "
                 f"{len(self.existing) + len(self.kept)} episode(s) to {self.path}"
             )
-        self.hold_left = self.hold_total
-        if self.hold_left > 0:
-            self.phase = Phase.finished  # the last state, just rendered, stays on screen
-            self.keys.forget()  # keys still held count for nothing now, nor in the next one
-        else:
+        if not self.machine.episode_over():  # else the last state stays on screen a while
             self._next_or_end()
 
     def _next_or_end(self) -> None:
@@ -322,12 +302,12 @@ class _Recorder:
         keys = "+".join(st.keys) if st.keys else "none"
         head = f"episode {st.episode} of {st.episodes}   step {st.step}   keys: {keys}"
         if self.phase == Phase.countdown:
-            secs = -(-self.countdown_left // self.fps)
+            secs = -(-self.machine.countdown_left // self.fps)
             phase = f"get ready: {secs}" + (f"   ({self.last_result})" if self.last_result else "")
         elif self.phase == Phase.ready:
             phase = "press an arrow key (or Space) to start"
         elif self.phase == Phase.paused:
-            why = " (the window lost focus)" if self.auto_paused else ""
+            why = " (the window lost focus)" if self.machine.auto_paused else ""
             phase = f"PAUSED{why}: P resumes"
         elif self.phase == Phase.finished:
             phase = self.last_result
@@ -343,7 +323,7 @@ class _Recorder:
     def _draw(self, screen: Any, overlay: Overlay) -> bool:
         """Draw the frame; False (nothing drawn) when it would be the frame already shown."""
         lines = self._lines()
-        secs = -(-self.countdown_left // self.fps) if self.phase == Phase.countdown else 0
+        secs = -(-self.machine.countdown_left // self.fps) if self.phase == Phase.countdown else 0
         shown = (self.image_no, tuple(lines), secs)
         if shown == self._shown:
             return False
