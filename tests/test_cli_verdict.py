@@ -143,3 +143,36 @@ def test_pendulum_quick_says_its_reward_is_worse_than_random_and_shows_no_succes
     assert ("does not work" in last) == (not beat or abs(m["lp_objective"]) <= 1e-9)
     table = output[: output.index("run folder:")]
     assert "success" not in table
+
+
+def _method(success: float, negated: float) -> dict[str, Any]:
+    return {
+        "reoptimized_success_rate": success,
+        "reoptimized_success_interval": [max(success - 0.1, 0.0), min(success + 0.1, 1.0)],
+        "reoptimized_mean_length": 120.0,
+        "control_negated_reoptimized_success_rate": negated,
+        "control_random_reoptimized_success_rate": 0.05,
+        "control_random_reoptimized_success_rate_each": [0.0, 0.1],
+        "epic_true": 0.3,
+        "heldout_satisfaction": None,
+        "seconds": 12.0,
+    }
+
+
+def test_a_demos_run_prints_a_terminal_table_and_a_verdict_per_method(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from irlkit.cli.run_sampled import print_demos_summary
+
+    metrics = {"lp": _method(0.9, 0.0), "trajectory-lp": _method(0.02, 0.5)}
+    print_demos_summary("mountaincar", metrics, tmp_path / "r")
+    out = capsys.readouterr().out
+    assert "| --- |" not in out and "|---|" not in out  # not markdown
+    assert "┃" in out or "│" in out  # a rich table
+    rows = [line for line in out.splitlines() if line.startswith("│ trajectory-lp ")]
+    assert len(rows) == 1, out  # the method's row, its name whole
+    assert "0.020 (0.000 to 0.120)" in rows[0], out  # piped: the whole row on one line
+    lines = out.strip().splitlines()
+    assert lines[-2].startswith("verdict, lp: the recovered reward beats its controls")
+    assert lines[-1].startswith("verdict, trajectory-lp: the recovered reward")
+    assert "NO better than its controls" in lines[-1]

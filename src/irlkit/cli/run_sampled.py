@@ -178,10 +178,15 @@ def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path)
     cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
     table = Table(title=f"{env}: IRL from demonstrations")
     for name in cells[0]:
-        table.add_column(name, justify="left" if name == "method" else "right")
+        if name == "method":  # the method's name whole: the other cells wrap inside their row
+            table.add_column(name, no_wrap=True, min_width=max(len(r[0]) for r in cells))
+        else:
+            table.add_column(name, justify="right", overflow="fold")
     for row in cells[2:]:
         table.add_row(*row)
     console = Console()
+    if not console.is_terminal:  # a file or a pipe: no screen to fit, one line per row
+        console = Console(width=max(console.width, 160))
     console.print(table)
     for text in exp.consistency_warnings(metrics):
         console.print(f"[bold yellow]warning:[/] {text}")
