@@ -134,3 +134,33 @@ def test_a_bad_input_is_one_line_naming_the_flag(
 def test_the_traceback_is_shown_only_with_debug(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["--debug", "run", "mountaincar", "--states", "0"])
     assert result.exit_code != 0 and result.exception is not None
+
+
+def test_a_field_named_in_any_commands_error_becomes_its_flag() -> None:
+    """The mapping is central: a command of any module (as `irlkit activity`'s) gets it."""
+    import typer
+
+    from irlkit.cli._errors import ErrorPathGroup, name_flags
+
+    root = typer.Typer(cls=ErrorPathGroup)
+
+    @root.callback()
+    def _root() -> None:
+        """Root."""
+
+    @root.command()
+    def simulate(step_minutes: int = 5, days: int = 1) -> None:
+        """A command raising errors that name its fields."""
+        if step_minutes < 1:
+            raise ValueError(f"step_minutes must be >= 1; got {step_minutes}")
+        if days < 1:
+            raise ValueError(f"days must be >= 1 (with step_minutes {step_minutes})")
+
+    result = CliRunner().invoke(root, ["simulate", "--step-minutes", "0"])
+    assert result.exit_code == 2
+    assert result.output.strip() == "error: --step-minutes must be >= 1; got 0"
+    result = CliRunner().invoke(root, ["simulate", "--days", "0"])
+    assert result.output.strip() == "error: --days must be >= 1 (with --step-minutes 5)"
+    flags = {"n_states": "--states", "seed": "--seed"}
+    assert name_flags("the seed of n_states", flags) == "the seed of --states"  # prose stays
+    assert name_flags("seed must be >= 0", flags) == "--seed must be >= 0"
