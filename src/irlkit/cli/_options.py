@@ -171,6 +171,42 @@ def _convert(kind: str, value: Any, flag: str) -> Any:
     return value
 
 
+def _keyword(name: str, info: Any, annotation: Any) -> inspect.Parameter:
+    return inspect.Parameter(
+        name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
+    )
+
+
+def _field_params(
+    cls: type,
+    fields: list[Any],
+    kinds: dict[str, str],
+    spellings: dict[str, str],
+    argument: str | None,
+) -> tuple[list[inspect.Parameter], dict[str, str]]:
+    """The command's parameters of ``cls``'s fields (an old spelling of a flag as a hidden
+    parameter before it), and ``{hidden parameter: the field it stands for}``."""
+    params: list[inspect.Parameter] = []
+    aliases: dict[str, str] = {}
+    for f in fields:
+        kind = kinds[f.name]
+        help_text = option_help(cls, f.name, spellings)
+        if f.name == argument:
+            text = help_text.rsplit(" (default", 1)[0]
+            params.append(_keyword(f.name, typer.Argument(help=text, show_default=False), str))
+            continue
+        flag = spellings.get(f.name, "--" + f.name.replace("_", "-"))
+        if kind == "bool" and "/" not in flag:
+            flag = f"{flag}/--no-{flag[2:]}"
+        for i, old in enumerate(HIDDEN_ALIASES.get(flag, ())):
+            aliases[f"alias_{i}_{f.name}"] = f.name
+            hidden = typer.Option(None, old, hidden=True, show_default=False)
+            params.append(_keyword(f"alias_{i}_{f.name}", hidden, _TYPES[kind]))
+        info = typer.Option(None, flag, help=help_text, show_default=False)
+        params.append(_keyword(f.name, info, _TYPES[kind]))
+    return params, aliases
+
+
 def config_command(
     app: typer.Typer,
     name: str,
@@ -211,69 +247,17 @@ def config_command(
     """
     spellings = {**CANONICAL_FLAGS, **(flags or {})}
     fields = [f for f in dataclasses.fields(cls) if f.name not in skip]
-    aliases: dict[str, str] = {}  # hidden parameter: the field it stands for
     kinds = {f.name: _kind(str(f.type)) for f in fields}
-    params: list[inspect.Parameter] = []
-    for f in fields:
-        kind = kinds[f.name]
-        help_text = option_help(cls, f.name, spellings)
-        if f.name == argument:
-            text = help_text.rsplit(" (default", 1)[0]
-            info: Any = typer.Argument(help=text, show_default=False)
-            annotation: Any = str
-        else:
-            flag = spellings.get(f.name, "--" + f.name.replace("_", "-"))
-            if kind == "bool" and "/" not in flag:
-                flag = f"{flag}/--no-{flag[2:]}"
-            info = typer.Option(None, flag, help=help_text, show_default=False)
-            annotation = _TYPES[kind]
-            for i, old in enumerate(HIDDEN_ALIASES.get(flag, ())):
-                pname = f"alias_{i}_{f.name}"
-                aliases[pname] = f.name
-                hidden = typer.Option(None, old, hidden=True, show_default=False)
-                params.append(
-                    inspect.Parameter(
-                        pname, inspect.Parameter.KEYWORD_ONLY, default=hidden, annotation=annotation
-                    )
-                )
-        params.append(
-            inspect.Parameter(
-                f.name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
-            )
-        )
+    params, aliases = _field_params(cls, fields, kinds, spellings, argument)
     extra = extras or {}
     for pname, (annotation, info) in extra.items():
-        params.append(
-            inspect.Parameter(
-                pname, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=annotation
-            )
-        )
-    has_quick = hasattr(cls, "quick")
-    if has_quick:
-        params.append(
-            inspect.Parameter(
-                "quick",
-                inspect.Parameter.KEYWORD_ONLY,
-                default=typer.Option(False, help="A small, fast variant (for CI)."),
-                annotation=bool,
-            )
-        )
-    params.append(
-        inspect.Parameter(
-            "out",
-            inspect.Parameter.KEYWORD_ONLY,
-            default=typer.Option(None, help=f"Run folder (default runs/{name}-TIME)."),
-            annotation=Path | None,
-        )
-    )
-    params.append(
-        inspect.Parameter(
-            "overwrite",
-            inspect.Parameter.KEYWORD_ONLY,
-            default=typer.Option(False, help=OVERWRITE_HELP),
-            annotation=bool,
-        )
-    )
+        params.append(_keyword(pname, info, annotation))
+    if hasattr(cls, "quick"):
+        quick_info = typer.Option(False, help="A small, fast variant (for CI).")
+        params.append(_keyword("quick", quick_info, bool))
+    out_info = typer.Option(None, help=f"Run folder (default runs/{name}-TIME).")
+    params.append(_keyword("out", out_info, Path | None))
+    params.append(_keyword("overwrite", typer.Option(False, help=OVERWRITE_HELP), bool))
 
     def command(**kwargs: Any) -> None:
         quick = bool(kwargs.pop("quick", False))

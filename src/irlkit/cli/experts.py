@@ -196,6 +196,41 @@ def _with_progress(
         bar.close()
 
 
+def _expert_episodes(
+    task: BatchedEnv, expert: str, episodes: int, *, epsilon: float, seed: int, limit: int
+) -> list[Any]:
+    """``episodes`` of the built-in ``expert`` on ``task``, with a progress bar on large runs;
+    a discretised continuous action saved as the env's own value (Pendulum's torque)."""
+    from irlkit.cloning import expert_trajectories
+    from irlkit.envs.gymnasium_adapter import with_env_actions
+
+    try:
+        pol = builtin_expert(expert, task)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--expert") from exc
+    trajs = _with_progress(
+        lambda policy: expert_trajectories(
+            task, policy, episodes, rng=seed, epsilon=epsilon, max_steps=limit
+        ),
+        pol,
+        f"{expert} expert, {episodes} episodes: time steps",
+        limit,
+        show=episodes * limit >= PROGRESS_STEPS,
+    )
+    return list(with_env_actions(task, trajs))
+
+
+def _check_target(out: str, *, overwrite: bool, replace: bool) -> None:
+    """Before the episodes: the --out a demonstrations file may be written to."""
+    from irlkit.data.io import check_target
+
+    _check_not_recording(out, overwrite=overwrite, replace=replace)
+    try:
+        check_target(out, overwrite=overwrite, flag="--out")
+    except ValueError as exc:
+        raise ValueError(f"--out {out!r}: {exc}") from None
+
+
 def _check_not_recording(out: str, *, overwrite: bool, replace: bool) -> None:
     """Refuse to replace a person's ``irlkit record`` recording unless --replace-recording."""
     if replace and not overwrite:
@@ -265,15 +300,9 @@ def generate(
     for a few frames, a reaction delay, occasional slips to no key); its parameters and seed are
     written to the metadata. It takes no --epsilon: its mistakes are its own.
     """
-    from irlkit.cloning import expert_trajectories
     from irlkit.data import save_demonstrations
-    from irlkit.data.io import check_target
 
-    _check_not_recording(out, overwrite=overwrite, replace=replace_recording)
-    try:
-        check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are made
-    except ValueError as exc:
-        raise ValueError(f"--out {out!r}: {exc}") from None
+    _check_target(out, overwrite=overwrite, replace=replace_recording)  # before the episodes
     if expert not in (*EXPERTS, "human"):
         raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")
     task = _make_env(env)
@@ -297,23 +326,7 @@ def generate(
         meta.update(played)
         meta["start_seed"] = seed
     else:
-        try:
-            pol = builtin_expert(expert, task)
-        except ValueError as exc:
-            raise typer.BadParameter(str(exc), param_hint="--expert") from exc
-        trajs = _with_progress(
-            lambda policy: expert_trajectories(
-                task, policy, episodes, rng=seed, epsilon=epsilon, max_steps=limit
-            ),
-            pol,
-            f"{expert} expert, {episodes} episodes: time steps",
-            limit,
-            show=episodes * limit >= PROGRESS_STEPS,
-        )
-        # A discretised continuous action is saved as the env's own value (Pendulum's torque).
-        from irlkit.envs.gymnasium_adapter import with_env_actions
-
-        trajs = with_env_actions(task, trajs)
+        trajs = _expert_episodes(task, expert, episodes, epsilon=epsilon, seed=seed, limit=limit)
         meta.update(epsilon=epsilon, seed=seed)
     meta["max_steps"] = limit
     where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta, overwrite=overwrite)

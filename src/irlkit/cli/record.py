@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -84,19 +84,11 @@ def record(
     import gymnasium as gym
 
     from irlkit.data import recording
-    from irlkit.data.recording import ENV_IDS, NoDisplayError, record_demonstrations
+    from irlkit.data.recording import ENV_IDS, record_demonstrations
 
     if not math.isfinite(countdown):
-        typer.echo(
-            f"error: --countdown must be a finite number of seconds >= 0; got {countdown}",
-            err=True,
-        )
-        raise typer.Exit(code=2)
-    try:
-        recording.check_display()  # before a window or a file is made
-    except NoDisplayError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(code=2) from None
+        raise ValueError(f"--countdown must be a finite number of seconds >= 0; got {countdown}")
+    recording.check_display()  # before a window or a file is made: NoDisplayError, one line
     env_id = ENV_IDS[task.value]
     target = out if out is not None else str(Path("demos") / f"{task.value}-keyboard.npz")
     env = gym.make(env_id, render_mode="rgb_array", max_episode_steps=max_steps)
@@ -120,6 +112,11 @@ def record(
         raise typer.Exit(code=2) from exc
     finally:
         env.close()
+    _report(rec, task, target, append)
+
+
+def _report(rec: Any, task: Task, target: str, append: bool) -> None:
+    """What was kept, where it was saved, and the command to run next (or why not)."""
     typer.echo(f"summary: {rec.summary.text()}")
     if rec.path is None:
         typer.echo("nothing was saved")

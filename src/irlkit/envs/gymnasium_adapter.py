@@ -312,6 +312,45 @@ def _make(gym: Any, env_id: str, make_kwargs: dict[str, Any]) -> Any:
     return made
 
 
+def _settable_state(raw: Any, getter: StateGetter, setter: StateSetter, label: str) -> FloatArray:
+    """The state read from the reset env, checked to come back when set
+    (:class:`StateNotSettableError` otherwise)."""
+    try:
+        raw.reset(seed=0)
+        state = np.asarray(getter(raw), dtype=np.float64).reshape(-1)
+        setter(raw, state)
+        again = np.asarray(getter(raw), dtype=np.float64).reshape(-1)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise StateNotSettableError(
+            f"{label}: cannot read and set the env's state ({type(exc).__name__}: {exc}). "
+            "irlkit steps an env from arbitrary states; pass get_state= and set_state= "
+            "(functions of the unwrapped env) for an env that keeps its state elsewhere"
+        ) from None
+    if state.size == 0 or not np.array_equal(state, again):
+        raise StateNotSettableError(
+            f"{label}: setting the state read from the env did not give it back "
+            f"({state} vs {again}); pass get_state= and set_state="
+        )
+    return state
+
+
+def _default_terminal(
+    raw: Any, setter: StateSetter, preset: Preset
+) -> Callable[[FloatArray], BoolArray] | None:
+    """The env's own ``_terminal`` test, state by state, else the preset's, else none."""
+    if callable(getattr(raw, "_terminal", None)):
+
+        def terminal(states: FloatArray) -> BoolArray:
+            flags = np.empty(states.shape[0], dtype=np.bool_)
+            for i, s in enumerate(states):
+                setter(raw, s)
+                flags[i] = bool(raw._terminal())
+            return flags
+
+        return terminal
+    return preset.terminal(raw) if preset.terminal is not None else None
+
+
 def from_gymnasium(
     env_id_or_env: Any,
     *,
@@ -367,22 +406,7 @@ def from_gymnasium(
     preset = PRESETS.get(gym_id or "", Preset())
     getter = get_state or _default_get_state
     setter = set_state or _default_set_state
-    try:
-        raw.reset(seed=0)
-        state = np.asarray(getter(raw), dtype=np.float64).reshape(-1)
-        setter(raw, state)
-        again = np.asarray(getter(raw), dtype=np.float64).reshape(-1)
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise StateNotSettableError(
-            f"{label}: cannot read and set the env's state ({type(exc).__name__}: {exc}). "
-            "irlkit steps an env from arbitrary states; pass get_state= and set_state= "
-            "(functions of the unwrapped env) for an env that keeps its state elsewhere"
-        ) from None
-    if state.size == 0 or not np.array_equal(state, again):
-        raise StateNotSettableError(
-            f"{label}: setting the state read from the env did not give it back "
-            f"({state} vs {again}); pass get_state= and set_state="
-        )
+    state = _settable_state(raw, getter, setter, label)
     dim = int(state.size)
     obs_space: Any = made.observation_space
     space_low = space_high = None
@@ -403,18 +427,7 @@ def from_gymnasium(
     )
     if wrap.shape != (dim,):
         raise ValueError(f"{label}: periodic needs {dim} entries; got {wrap.shape[0]}")
-    terminal = is_terminal
-    if terminal is None and callable(getattr(raw, "_terminal", None)):
-
-        def terminal(states: FloatArray) -> BoolArray:  # the env's own test, state by state
-            flags = np.empty(states.shape[0], dtype=np.bool_)
-            for i, s in enumerate(states):
-                setter(raw, s)
-                flags[i] = bool(raw._terminal())
-            return flags
-
-    if terminal is None and preset.terminal is not None:
-        terminal = preset.terminal(raw)
+    terminal = is_terminal if is_terminal is not None else _default_terminal(raw, setter, preset)
     limit = max_episode_steps
     if limit is None and getattr(made, "spec", None) is not None:
         limit = made.spec.max_episode_steps

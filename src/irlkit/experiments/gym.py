@@ -175,6 +175,51 @@ def _landscape(env: BatchedEnv, dims: tuple[int, ...], n: int = 61) -> tuple[Flo
     return states, (n, n)
 
 
+def _reoptimized(
+    env: GymnasiumEnv,
+    model: GridModel,
+    features: PeriodicSteps,
+    config: GymConfig,
+    rng: np.random.Generator,
+    starts: FloatArray,
+    seed: int,
+    recovered: LinearReward,
+    st: Stages,
+    metrics: dict[str, Any],
+) -> Any:
+    """The recovered reward and its controls (its negation, centred random rewards)
+    re-optimised by the planner and run on the true task, into ``metrics``; returns the
+    recovered reward's policy."""
+    # The random controls are centred (no constant left; see centred_random_rewards): uniform
+    # weights over step bases are mostly "every step costs" or "every step pays", not nulls.
+    box = rng.uniform(env.state_low, env.state_high, size=(4096, env.state_dim))
+    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
+    rewards: list[LinearReward] = [
+        recovered,
+        -recovered,
+        *centred_random_rewards(features, config.n_random, rng, box),
+    ]
+    names = ["", "control_negated_", *[f"control_random{i}_" for i in range(config.n_random)]]
+    reoptimized: Any = None
+    for name, r in zip(names, rewards, strict=True):
+        with st.stage(f"re-optimised policy ({name or 'recovered'})"):
+            policy = plan(model, r, gamma=config.gamma).policy
+            b = behaviour(env, policy, starts, seed=seed)
+        if not name:
+            reoptimized = policy
+        metrics[f"{name}reoptimized_mean_return"] = b.mean_return
+        metrics[f"{name}reoptimized_mean_length"] = b.mean_length
+        metrics[f"{name}reoptimized_success_rate"] = b.success_rate
+        if name in ("", "control_negated_"):
+            metrics[f"{name}reoptimized_episodes"] = b.n_episodes
+            metrics[f"{name}reoptimized_success_interval"] = interval(b)
+    for key in ("mean_return", "mean_length", "success_rate"):
+        each = [metrics.pop(f"control_random{i}_reoptimized_{key}") for i in range(config.n_random)]
+        metrics[f"control_random_reoptimized_{key}"] = float(np.mean(each)) if each else None
+        metrics[f"control_random_reoptimized_{key}_each"] = each
+    return reoptimized
+
+
 def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -> GymResult:
     """Run the experiment and, with ``out``, write its run folder."""
     check_free(out)
@@ -217,16 +262,6 @@ def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -
     with st.stage("expert on the true task"):
         eb = behaviour(env, expert, starts, seed=seed)
     recovered = fitted.reward_
-    # The random controls are centred (no constant left; see centred_random_rewards): uniform
-    # weights over step bases are mostly "every step costs" or "every step pays", not nulls.
-    box = rng.uniform(env.state_low, env.state_high, size=(4096, env.state_dim))
-    box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
-    rewards: list[LinearReward] = [
-        recovered,
-        -recovered,
-        *centred_random_rewards(features, config.n_random, rng, box),
-    ]
-    names = ["", "control_negated_", *[f"control_random{i}_" for i in range(config.n_random)]]
     metrics: dict[str, Any] = {
         "experiment": "gym",
         "env_id": config.env_id,
@@ -246,23 +281,9 @@ def run(config: GymConfig, out: Path | None = None, *, progress: bool = False) -
         "degenerate": fitted.degenerate_,  # the estimator's own flag (alpha = 0)
         "control_random_kind": "centred",
     }
-    reoptimized: Any = None
-    for name, r in zip(names, rewards, strict=True):
-        with st.stage(f"re-optimised policy ({name or 'recovered'})"):
-            policy = plan(model, r, gamma=config.gamma).policy
-            b = behaviour(env, policy, starts, seed=seed)
-        if not name:
-            reoptimized = policy
-        metrics[f"{name}reoptimized_mean_return"] = b.mean_return
-        metrics[f"{name}reoptimized_mean_length"] = b.mean_length
-        metrics[f"{name}reoptimized_success_rate"] = b.success_rate
-        if name in ("", "control_negated_"):
-            metrics[f"{name}reoptimized_episodes"] = b.n_episodes
-            metrics[f"{name}reoptimized_success_interval"] = interval(b)
-    for key in ("mean_return", "mean_length", "success_rate"):
-        each = [metrics.pop(f"control_random{i}_reoptimized_{key}") for i in range(config.n_random)]
-        metrics[f"control_random_reoptimized_{key}"] = float(np.mean(each)) if each else None
-        metrics[f"control_random_reoptimized_{key}_each"] = each
+    reoptimized = _reoptimized(
+        env, model, features, config, rng, starts, seed, recovered, st, metrics
+    )
     truth = task_state_reward(env)
     with st.stage("held-out agreement, EPIC and correlations"):
         metrics["policy_agreement_reoptimized"] = float(
