@@ -256,3 +256,23 @@ def test_a_run_folder_without_manifest_is_judged_by_irlkits_names(tmp_path: Path
     assert foreign_files(out) == ["my_notes.txt", "notes.md"]
     _one_error(*_run("gridworld", "--out", str(out), "--overwrite"), "my_notes.txt, notes.md")
     assert (out / "my_notes.txt").read_text() == "mine"
+
+
+def test_clone_overwrite_refuses_a_policy_folder_holding_the_users_files(tmp_path: Path) -> None:
+    demos = tmp_path / "d.npz"
+    code, output = _run(
+        "demos", "generate", "mountaincar", "--expert", "heuristic", "--episodes", "2",
+        "--out", str(demos),
+    )  # fmt: skip
+    assert code == 0, output
+    out = tmp_path / "policy"
+    code, output = _run("clone", str(demos), "--out", str(out), "--max-iter", "5")
+    assert code == 0, output
+    code, output = _run("clone", str(demos), "--out", str(out), "--max-iter", "5", "--overwrite")
+    assert code == 0, output  # its own folder: replaced
+    (out / "my_notes.txt").write_text("mine")
+    _one_error(
+        *_run("clone", str(demos), "--out", str(out), "--max-iter", "5", "--overwrite"),
+        "my_notes.txt",
+    )
+    assert (out / "my_notes.txt").read_text() == "mine"

@@ -44,6 +44,7 @@ OWN_NAMES = (
     "figures/*.png",
     "*/metrics.json",
     "*/figures/*.png",
+    "weights.npz",  # a cloned policy's (irlkit clone)
     MANIFEST,
 )
 #: How many foreign names a refusal lists.
