@@ -176,3 +176,15 @@ def test_a_demos_run_prints_a_terminal_table_and_a_verdict_per_method(
     assert lines[-2].startswith("verdict, lp: the recovered reward beats its controls")
     assert lines[-1].startswith("verdict, trajectory-lp: the recovered reward")
     assert "NO better than its controls" in lines[-1]
+
+
+def test_evaluate_and_generate_report_return_on_a_goal_less_task(tmp_path: Path) -> None:
+    code, output = _run("evaluate", "planner", "--env", "CartPole-v1", "--episodes", "3")
+    assert code == 0, output
+    assert "mean return" in output and "success" not in output
+    code, output = _run("evaluate", "heuristic", "--env", "mountaincar", "--episodes", "3")
+    assert code == 0 and "success rate" in output, output
+    out = tmp_path / "cp.npz"
+    code, output = _run("demos", "generate", "CartPole-v1", "--episodes", "2", "--out", str(out))
+    assert code == 0, output
+    assert "mean return" in output and "goal" not in output and "success" not in output

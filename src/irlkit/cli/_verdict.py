@@ -19,6 +19,7 @@ __all__ = [
     "GOAL_EXPERIMENTS",
     "LP_ZERO",
     "demos_verdicts",
+    "goal_less_env",
     "gridworld_verdict",
     "is_goal_task",
     "run_verdict",
@@ -36,6 +37,15 @@ def is_goal_task(metrics: dict[str, Any]) -> bool:
     if metrics.get("experiment") in GOAL_EXPERIMENTS:
         return True
     return has_goal(metrics.get("env_id"))
+
+
+def goal_less_env(gym_id: str | None) -> bool:
+    """Whether the Gymnasium id is a known goal-less task (CartPole, Pendulum: a preset that
+    says so), where a "success" rate would count terminations, not goals reached."""
+    from irlkit.envs.gymnasium_presets import PRESETS
+
+    preset = PRESETS.get(gym_id or "")
+    return preset is not None and not preset.goal
 
 
 def task_metrics(metrics: dict[str, Any]) -> dict[str, Any]:

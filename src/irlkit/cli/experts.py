@@ -164,12 +164,19 @@ def evaluate(
     from rich.console import Console
     from rich.table import Table
 
+    from irlkit.cli._verdict import goal_less_env
+
     table = Table(title=f"{label} on {task.name} ({episodes} episodes, seed {seed})")
-    for col in ("success rate", "mean return", "mean length"):
+    cells = {
+        "success rate": f"{stats.success_rate:.3f}",
+        "mean return": f"{stats.mean_return:.2f}",
+        "mean length": f"{stats.mean_length:.1f}",
+    }
+    if goal_less_env(task.gym_id):  # its terminations are failures (or never come)
+        del cells["success rate"]
+    for col in cells:
         table.add_column(col, justify="right")
-    table.add_row(
-        f"{stats.success_rate:.3f}", f"{stats.mean_return:.2f}", f"{stats.mean_length:.1f}"
-    )
+    table.add_row(*cells.values())
     Console().print(table)
 
 
@@ -332,8 +339,14 @@ def generate(
     where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta, overwrite=overwrite)
     done = sum(t.terminated for t in trajs)
     steps = sum(len(t) for t in trajs)
+    from irlkit.cli._verdict import goal_less_env
+
+    if goal_less_env(task.gym_id):  # a termination there is no goal reached
+        returns = [float(t.rewards.sum()) for t in trajs if t.rewards is not None]
+        outcome = f"mean return {sum(returns) / max(len(returns), 1):.4g}"
+    else:
+        outcome = f"{done} reached the goal: success rate {done / episodes:.3f}"
     typer.echo(
-        f"{episodes} episodes of the {expert} expert on {task.name} ({done} reached the goal: "
-        f"success rate {done / episodes:.3f}; {steps} steps, mean length "
-        f"{steps / episodes:.1f}) saved to {where}"
+        f"{episodes} episodes of the {expert} expert on {task.name} ({outcome}; {steps} steps, "
+        f"mean length {steps / episodes:.1f}) saved to {where}"
     )
