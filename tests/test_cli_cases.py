@@ -164,3 +164,15 @@ def test_a_field_named_in_any_commands_error_becomes_its_flag() -> None:
     flags = {"n_states": "--states", "seed": "--seed"}
     assert name_flags("the seed of n_states", flags) == "the seed of --states"  # prose stays
     assert name_flags("seed must be >= 0", flags) == "--seed must be >= 0"
+
+
+def test_a_field_inside_a_path_is_left_alone() -> None:
+    from irlkit.cli._errors import name_flags
+
+    flags = {"n_states": "--states"}
+    assert name_flags("runs/n_states/x.json: n_states must be >= 1.", flags) == (
+        "runs/n_states/x.json: --states must be >= 1."
+    )
+    assert name_flags("my_n_states.json and n_states.json", flags) == (
+        "my_n_states.json and n_states.json"
+    )

@@ -5,8 +5,12 @@ Every command runs inside :class:`ErrorPathGroup`, the root group: an error from
 ``FileExistsError``, ``ImportError`` with its install hint, ``RuntimeError``) is printed as one
 line ``error: MESSAGE`` on standard error and the command exits with status 2; anything else is
 a bug in irlkit and exits with status 1 after ``error: internal error ...``. The traceback is
-shown only with ``irlkit --debug ...``. Library messages name the file (or field); the checks
-below name the flag.
+shown only with ``irlkit --debug ...``. Click's and Typer's own usage errors (an unknown option,
+a value that is not a number, a missing argument) are printed the same way by the group's
+``main``: one line, exit 2, no usage block and no box. A config field a message names
+(``n_states``) is written as the flag of the command that raised it (``--states``), read from
+the command's own options, so that every command (whatever module defines it) names the flag as
+typed; the checks below name the flag themselves.
 """
 
 from __future__ import annotations
@@ -84,7 +88,8 @@ def name_flags(text: str, flags: dict[str, str]) -> str:
         if flag == name.upper():  # an argument: Click quotes its name ("for 'task'")
             text = text.replace(f"'{name}'", flag)
         if "_" in name:
-            text = re.sub(rf"(?<![\w-]){re.escape(name)}(?![\w-])", flag, text)
+            # a word, not part of a path or a file name (my_run/n_states.json)
+            text = re.sub(rf"(?<![\w\-/.]){re.escape(name)}(?![\w\-/]|\.\w)", flag, text)
         else:
             text = re.sub(rf"^(['\"]?){re.escape(name)}\1(?![\w-])", flag, text, count=1)
     return text
