@@ -201,9 +201,11 @@ def check_at_least(value: float | None, least: float, flag: str) -> None:
 def check_out(
     path: str | os.PathLike[str], *, overwrite: bool = False, flag: str = "--out"
 ) -> None:
-    """Before any work: refuse an existing run folder (unless ``overwrite`` and irlkit wrote it,
-    holding nothing else; never a plain file) and a folder that cannot be written, naming the
-    user's path (and the files irlkit did not write)."""
-    from irlkit._run_folder import check_replaceable
+    """Before any work: refuse an existing run folder (unless ``overwrite`` and irlkit wrote it;
+    never a plain file) and a folder that cannot be written, naming the user's path.
 
-    check_replaceable(Path(path), overwrite=overwrite, flag=flag)
+    The stricter rule, which also refuses a run folder holding files irlkit did not write, is
+    :func:`irlkit._run_folder.check_replaceable` (what the run commands and ``clone`` use)."""
+    from irlkit._io import check_free
+
+    check_free(Path(path), overwrite=overwrite, flag=flag)

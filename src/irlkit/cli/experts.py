@@ -10,7 +10,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from irlkit.cli._errors import check_out
+from irlkit._run_folder import check_replaceable
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.experts import EXPERTS, builtin_expert
 
@@ -96,7 +96,7 @@ def clone(
 
     overwrite = overwrite or force  # --force: the old name, kept hidden
     sizes = _hidden(hidden)
-    check_out(out, overwrite=overwrite)  # before the training; never the demonstrations file
+    check_replaceable(out, overwrite=overwrite)  # before the training; never the demos file
     data = load_demonstrations(demos)
     X, y = trajectory_arrays(data.trajectories)
     policy = ClonedPolicy(sizes, seed=seed, max_iter=max_iter).fit(X, y)
