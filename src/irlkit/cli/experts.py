@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import typer
 
-from irlkit.cli._errors import check_out
+from irlkit._run_folder import check_replaceable
 from irlkit.envs.base import BatchedEnv, BatchedPolicy
 from irlkit.experts import EXPERTS, builtin_expert
 
@@ -67,7 +68,9 @@ def _hidden(text: str) -> tuple[int, ...]:
     try:
         sizes = tuple(int(part) for part in text.split(",") if part.strip())
     except ValueError as exc:
-        raise typer.BadParameter(f"{text!r} is not a comma-separated list of widths") from exc
+        raise typer.BadParameter(
+            f"{text!r} is not a comma-separated list of widths", param_hint="--hidden"
+        ) from exc
     if not sizes or any(s < 1 for s in sizes):
         raise typer.BadParameter(
             f"{text!r}: widths must be positive integers", param_hint="--hidden"
@@ -93,7 +96,7 @@ def clone(
 
     overwrite = overwrite or force  # --force: the old name, kept hidden
     sizes = _hidden(hidden)
-    check_out(out, overwrite=overwrite)  # before the training; never the demonstrations file
+    check_replaceable(out, overwrite=overwrite)  # before the training; never the demos file
     data = load_demonstrations(demos)
     X, y = trajectory_arrays(data.trajectories)
     policy = ClonedPolicy(sizes, seed=seed, max_iter=max_iter).fit(X, y)
@@ -115,7 +118,9 @@ def clone(
 def evaluate(
     policy: Annotated[
         str,
-        typer.Argument(help="A cloned-policy folder, or a built-in expert: planner, heuristic."),
+        typer.Argument(
+            help="A cloned-policy folder, or a built-in expert: " + ", ".join(EXPERTS) + "."
+        ),
     ],
     env: Annotated[str, typer.Option(help="mountaincar, acrobot or continuous-grid.")],
     episodes: Annotated[int, typer.Option(min=1, help="Episodes from sampled starts.")] = 1000,
@@ -159,12 +164,19 @@ def evaluate(
     from rich.console import Console
     from rich.table import Table
 
+    from irlkit.cli._verdict import goal_less_env
+
     table = Table(title=f"{label} on {task.name} ({episodes} episodes, seed {seed})")
-    for col in ("success rate", "mean return", "mean length"):
+    cells = {
+        "success rate": f"{stats.success_rate:.3f}",
+        "mean return": f"{stats.mean_return:.2f}",
+        "mean length": f"{stats.mean_length:.1f}",
+    }
+    if goal_less_env(task.gym_id):  # its terminations are failures (or never come)
+        del cells["success rate"]
+    for col in cells:
         table.add_column(col, justify="right")
-    table.add_row(
-        f"{stats.success_rate:.3f}", f"{stats.mean_return:.2f}", f"{stats.mean_length:.1f}"
-    )
+    table.add_row(*cells.values())
     Console().print(table)
 
 
@@ -206,6 +218,90 @@ def _task_trajectories(
     return list(demos.trajectories), task.horizon
 
 
+#: Steps (episodes x limit) from which ``demos generate`` shows its progress.
+PROGRESS_STEPS = 200_000
+
+
+def _with_progress(
+    run: Callable[[BatchedPolicy], Any], policy: BatchedPolicy, what: str, total: int, show: bool
+) -> Any:
+    """``run(policy)`` with a progress bar of the batched rollout's time steps: the policy is
+    called once per step of the whole batch."""
+    from irlkit._progress import ProgressBar
+
+    bar = ProgressBar(show, what, total=total)
+
+    def stepped(states: Any) -> Any:
+        bar.step()
+        return policy(states)
+
+    try:
+        return run(stepped)
+    finally:
+        bar.close()
+
+
+def _expert_episodes(
+    task: BatchedEnv, expert: str, episodes: int, *, epsilon: float, seed: int, limit: int
+) -> list[Any]:
+    """``episodes`` of the built-in ``expert`` on ``task``, with a progress bar on large runs;
+    a discretised continuous action saved as the env's own value (Pendulum's torque)."""
+    from irlkit.cloning import expert_trajectories
+    from irlkit.envs.gymnasium_adapter import with_env_actions
+
+    try:
+        pol = builtin_expert(expert, task)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--expert") from exc
+    trajs = _with_progress(
+        lambda policy: expert_trajectories(
+            task, policy, episodes, rng=seed, epsilon=epsilon, max_steps=limit
+        ),
+        pol,
+        f"{expert} expert, {episodes} episodes: time steps",
+        limit,
+        show=episodes * limit >= PROGRESS_STEPS,
+    )
+    return list(with_env_actions(task, trajs))
+
+
+def _check_target(out: str, *, overwrite: bool, replace: bool) -> None:
+    """Before the episodes: the --out a demonstrations file may be written to."""
+    from irlkit.data.io import check_target
+
+    _check_not_recording(out, overwrite=overwrite, replace=replace)
+    try:
+        check_target(out, overwrite=overwrite, flag="--out")
+    except ValueError as exc:
+        raise ValueError(f"--out {out!r}: {exc}") from None
+
+
+def _check_not_recording(out: str, *, overwrite: bool, replace: bool) -> None:
+    """Refuse to replace a person's ``irlkit record`` recording unless --replace-recording."""
+    if replace and not overwrite:
+        raise typer.BadParameter("--replace-recording needs --overwrite")
+    if not overwrite or replace:
+        return
+    from irlkit.data.npz import is_recording
+
+    if out.endswith(".npz"):
+        recorded = is_recording(out)
+    else:  # a Minari dataset: its metadata says so too
+        from irlkit.data import load_demonstrations
+
+        try:
+            meta = load_demonstrations(out).metadata
+        except Exception:  # nothing readable there: check_target has judged it
+            meta = {}
+        recorded = meta.get("source") == "keyboard" and meta.get("synthetic") is False
+    if recorded:
+        raise FileExistsError(
+            f"--out {out} is a recording made with irlkit record (a person's play, which cannot "
+            "be generated again); --overwrite never replaces one: choose another --out, or pass "
+            "--replace-recording as well"
+        )
+
+
 @demos_app.command("generate")
 def generate(
     env: Annotated[str, typer.Argument(help="mountaincar, acrobot or continuous-grid.")],
@@ -229,7 +325,18 @@ def generate(
         ),
     ] = None,
     overwrite: Annotated[
-        bool, typer.Option(help="Replace an existing --out written by irlkit (npz or Minari).")
+        bool,
+        typer.Option(
+            help="Replace an existing --out written by irlkit (npz or Minari), but never a "
+            "person's irlkit record recording."
+        ),
+    ] = False,
+    replace_recording: Annotated[
+        bool,
+        typer.Option(
+            help="With --overwrite: also replace an irlkit record recording (a person's play, "
+            "which cannot be generated again)."
+        ),
     ] = False,
     task_name: Annotated[
         str | None,
@@ -243,19 +350,20 @@ def generate(
 ) -> None:
     """Synthetic demonstrations from a built-in expert, marked synthetic in the metadata.
 
-    ``--expert human`` plays like a person at a keyboard (:class:`irlkit.experts.HumanLikePolicy`:
-    keys held for a few frames, a reaction delay, occasional slips to no key); its parameters
-    and seed are written to the metadata. It takes no ``--epsilon``: its mistakes are its own.
+    --expert human plays like a person at a keyboard (irlkit.experts.HumanLikePolicy: keys held
+    for a few frames, a reaction delay, occasional slips to no key); its parameters and seed are
+    written to the metadata. It takes no --epsilon: its mistakes are its own.
     """
-    from irlkit.cloning import expert_trajectories
     from irlkit.data import save_demonstrations
-    from irlkit.data.io import check_target
 
-    check_target(out, overwrite=overwrite, flag="--out")  # before the episodes are generated
+    _check_target(out, overwrite=overwrite, replace=replace_recording)  # before the episodes
     if expert not in (*EXPERTS, "human"):
         raise typer.BadParameter(f"choose one of {(*EXPERTS, 'human')}", param_hint="--expert")
     task = _make_env(env)
     limit = max_steps if max_steps is not None else task.max_episode_steps or UNLIMITED_STEPS
+    from irlkit.cli._sizes import check_demos
+
+    check_demos(episodes, limit, task.state_dim)  # before the episodes are allocated
     meta: dict[str, object] = {"synthetic": True, "expert": expert, "env": task.name}
     if task_name is not None:
         trajs, limit = _task_trajectories(
@@ -276,22 +384,20 @@ def generate(
         meta.update(played)
         meta["start_seed"] = seed
     else:
-        try:
-            pol = builtin_expert(expert, task)
-        except ValueError as exc:
-            raise typer.BadParameter(str(exc), param_hint="--expert") from exc
-        trajs = expert_trajectories(task, pol, episodes, rng=seed, epsilon=epsilon, max_steps=limit)
-        # A discretised continuous action is saved as the env's own value (Pendulum's torque).
-        from irlkit.envs.gymnasium_adapter import with_env_actions
-
-        trajs = with_env_actions(task, trajs)
+        trajs = _expert_episodes(task, expert, episodes, epsilon=epsilon, seed=seed, limit=limit)
         meta.update(epsilon=epsilon, seed=seed)
     meta["max_steps"] = limit
     where = save_demonstrations(out, trajs, env_id=task.gym_id, metadata=meta, overwrite=overwrite)
     done = sum(t.terminated for t in trajs)
     steps = sum(len(t) for t in trajs)
+    from irlkit.cli._verdict import goal_less_env
+
+    if goal_less_env(task.gym_id):  # a termination there is no goal reached
+        returns = [float(t.rewards.sum()) for t in trajs if t.rewards is not None]
+        outcome = f"mean return {sum(returns) / max(len(returns), 1):.4g}"
+    else:
+        outcome = f"{done} reached the goal: success rate {done / episodes:.3f}"
     typer.echo(
-        f"{episodes} episodes of the {expert} expert on {task.name} ({done} reached the goal: "
-        f"success rate {done / episodes:.3f}; {steps} steps, mean length "
-        f"{steps / episodes:.1f}) saved to {where}"
+        f"{episodes} episodes of the {expert} expert on {task.name} ({outcome}; {steps} steps, "
+        f"mean length {steps / episodes:.1f}) saved to {where}"
     )

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit._io import replacing_dir
+from irlkit._run_folder import replacing_run
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -22,9 +22,15 @@ def _execute(config: Any, out: Path | None, overwrite: bool) -> None:
     from irlkit.experiments import continuous_grid as exp
 
     out_dir = out or default_run_dir("continuous-grid")
-    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+    with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = exp.run(config, stage, progress=True)
-    m = result.metrics
+    print_summary(config, result.metrics, out_dir)
+
+
+def print_summary(config: Any, m: dict[str, Any], out_dir: Path) -> None:
+    """The continuous grid's table, its target, its basis floor and its folder."""
+    from irlkit.experiments import continuous_grid as exp
+
     console = Console()
     table = Table(title=f"NR00 continuous grid: disagreement ({config.runs} runs)")
     for name in exp.SUMMARY_HEADER:

@@ -15,8 +15,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from irlkit._io import replacing_dir
-from irlkit.cli._errors import check_at_least, check_discount, check_out, check_positive
+from irlkit._run_folder import check_replaceable, replacing_run
+from irlkit.cli._errors import check_at_least, check_discount, check_positive
 from irlkit.cli._options import config_command
 from irlkit.runs import default_run_dir
 
@@ -28,17 +28,21 @@ __all__ = ["app"]
 app = typer.Typer()
 
 
-def _print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
+def print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
+    """The run's metrics table (success rates left out on a goal-less task), its folder, and
+    the verdict from its controls last."""
+    from irlkit.cli._verdict import run_verdict, task_metrics
     from irlkit.experiments.report import metrics_table
 
     table = Table(title=title)
     table.add_column("metric")
     table.add_column("value", justify="right")
-    for label, value in metrics_table(metrics):
+    for label, value in metrics_table(task_metrics(metrics)):
         table.add_row(label, value)
     console = Console()
     console.print(table)
     console.print(f"run folder: {out}")
+    console.print(run_verdict(metrics), soft_wrap=True, highlight=False)
 
 
 def _check(given: dict[str, Any]) -> None:
@@ -47,6 +51,10 @@ def _check(given: dict[str, Any]) -> None:
     check_at_least(given.get("penalty"), 1.0, "--penalty")
     check_positive(given.get("step_width"), "--step-width")
     check_positive(given.get("sigma"), "--sigma")
+    grid = given.get("planner_grid")
+    for nodes in grid if isinstance(grid, tuple) else (grid,):
+        if nodes is not None and nodes < 2:
+            raise ValueError(f"--planner-grid needs at least 2 nodes per dimension; got {grid}")
 
 
 def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) -> Any:
@@ -55,12 +63,15 @@ def _execute(name: str, module: str, title: Callable[[Any], str] | None = None) 
     def execute(config: Any, out: Path | None, overwrite: bool) -> None:
         import importlib
 
+        from irlkit.cli._sizes import check_sampled
+
+        check_sampled(config, name)  # before the folder, the env or any array
         slug = name if name != "gym" else f"gym-{config.env_id.replace('/', '-')}"
         out = out or default_run_dir(slug)
-        with replacing_dir(out, overwrite=overwrite) as stage:  # checked before the work
+        with replacing_run(out, overwrite=overwrite) as stage:  # checked before the work
             exp = importlib.import_module(module)
             res = exp.run(config, stage, progress=True)
-        _print_summary(title(config) if title else name, res.metrics, out)
+        print_summary(title(config) if title else name, res.metrics, out)
 
     return execute
 
@@ -91,6 +102,8 @@ DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "mlirl_first_key": (str | None, typer.Option(None, help=MLIRL_FIRST_KEY_HELP)),
     "mlirl_goal": (str | None, typer.Option(None, help=MLIRL_GOAL_HELP)),
 }
+#: The Gymnasium id of the demonstrations each ``irlkit run ENV --demos`` takes.
+DEMO_ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
 #: The demonstration run's options that are fields of DemoRunConfig, by flag.
 MLIRL_FLAGS = {"mlirl_first_key": "--mlirl-first-key", "mlirl_goal": "--mlirl-goal"}
 
@@ -112,7 +125,7 @@ def _run_demos(
     from irlkit.experiments import demos as exp
 
     if demos is None:
-        raise typer.BadParameter("--method needs --demos", param_hint="--method")
+        raise ValueError("--method needs --demos")
     kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
     kwargs.update(mlirl or {})
     if seed is not None:
@@ -126,11 +139,20 @@ def _run_demos(
                 raise ValueError(flag + text[len(name) :]) from None
         raise typer.BadParameter(text) from None
     target = out or default_run_dir(f"{env}-demos")
-    check_out(target, overwrite=overwrite)  # before the demonstrations are read
+    check_replaceable(target, overwrite=overwrite)  # before the demonstrations are read
     try:
         loaded = load_demonstrations(demos)
     except (OSError, ValueError) as err:
-        raise typer.BadParameter(f"{demos}: {err}", param_hint="--demos") from None
+        text = str(err) if str(demos) in str(err) else f"{demos}: {err}"
+        raise typer.BadParameter(text, param_hint="--demos") from None
+    expected = DEMO_ENV_IDS[env]
+    if loaded.env_id is not None and loaded.env_id != expected:  # before what follows from it
+        raise typer.BadParameter(
+            f"{demos}: these are {loaded.env_id} demonstrations, not {expected}; irlkit run "
+            f"{env} needs {expected} demonstrations (irlkit record {env}, or irlkit demos "
+            f"generate {env})",
+            param_hint="--demos",
+        )
     problems = exp.demonstration_warnings(loaded, 3)
     console = Console(stderr=True)
     for text in problems:
@@ -141,13 +163,36 @@ def _run_demos(
             "--force to run anyway)",
             param_hint="--demos",
         )
-    with replacing_dir(target, overwrite=overwrite) as stage:
+    with replacing_run(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
+    print_demos_summary(env, res.metrics, target)
+
+
+def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path) -> None:
+    """A ``--demos`` run's table as a terminal table, its warnings, its folder and one verdict
+    per method."""
+    from irlkit.cli._verdict import demos_verdicts
+    from irlkit.experiments import demos as exp
+
+    lines = exp.report_table(metrics).splitlines()
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+    table = Table(title=f"{env}: IRL from demonstrations")
+    for name in cells[0]:
+        if name == "method":  # the method's name whole: the other cells wrap inside their row
+            table.add_column(name, no_wrap=True, min_width=max(len(r[0]) for r in cells))
+        else:
+            table.add_column(name, justify="right", overflow="fold")
+    for row in cells[2:]:
+        table.add_row(*row)
     console = Console()
-    console.print(exp.report_table(res.metrics))
-    for text in exp.consistency_warnings(res.metrics):
+    if not console.is_terminal:  # a file or a pipe: no screen to fit, one line per row
+        console = Console(width=max(console.width, 160))
+    console.print(table)
+    for text in exp.consistency_warnings(metrics):
         console.print(f"[bold yellow]warning:[/] {text}")
-    console.print(f"run folder: {target}")
+    console.print(f"run folder: {out}")
+    for text in demos_verdicts({m: {"experiment": env, **v} for m, v in metrics.items()}):
+        console.print(f"verdict, {text}", soft_wrap=True, highlight=False)
 
 
 def _demos_intercept(
@@ -190,7 +235,6 @@ def _register() -> None:
         doc="The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
-        flags={"n_states": "--states", "n_heldout": "--heldout"},
         precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("mountaincar"),
@@ -205,7 +249,6 @@ def _register() -> None:
             lambda c: f"mountaincar-nr00 ({c.task})",
         ),
         doc="NR00 section 4 on MountainCar: 26 Gaussians, the 120x120 planner's expert.",
-        flags={"n_states": "--states", "n_heldout": "--heldout"},
         precheck=_check,
     )
 
@@ -217,12 +260,6 @@ def _register() -> None:
         doc="Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
-        flags={
-            "n_states": "--states",
-            "n_heldout": "--heldout",
-            "n_improved": "--improved",
-            "n_control": "--controls",
-        },
         precheck=_check,
         extras=DEMO_OPTIONS,
         intercept=_demos_intercept("acrobot"),
@@ -234,7 +271,6 @@ def _register() -> None:
         _execute("gym", "irlkit.experiments.gym", lambda c: f"gym {c.env_id}"),
         doc="Any state-settable Gymnasium env: step bases, the planner, eq. 13, re-optimised "
         "controls.",
-        flags={"n_states": "--states", "n_heldout": "--heldout", "n_eval": "--eval"},
         precheck=_check,
         argument="env_id",
     )

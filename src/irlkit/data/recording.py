@@ -74,8 +74,10 @@ from irlkit.data.recording_parts import (
     RecordingSummary,
     arrow_key_map,
     check_display,
+    check_driver,
     import_pygame,
 )
+from irlkit.data.recording_state import Key, KeyState, PhaseMachine
 from irlkit.data.trajectory import Demonstrations, Trajectory, demonstration_warnings
 
 __all__ = [
@@ -135,12 +137,10 @@ class _Recorder:
         self.episodes = episodes
         self.seed = seed
         self.fps = fps
-        self.countdown_total = round(countdown * fps)
-        self.hold_total = round(min(FINAL_HOLD, countdown) * fps)
-        self.hold_left = 0
-        self.keymap = {tuple(sorted(k)): a for k, a in keymap.items()}
-        self.relevant = {k for keys in keymap for k in keys}
-        self.noop = noop
+        self.keys = KeyState(keymap, noop)
+        self.machine = PhaseMachine(
+            round(countdown * fps), round(min(FINAL_HOLD, countdown) * fps), self.keys
+        )
         self.existing = list(existing)
         self.earlier_discarded = earlier_discarded
         self.metadata = metadata
@@ -154,38 +154,30 @@ class _Recorder:
         self.discarded = 0
         self.saved_summary: RecordingSummary | None = None
         self.path: Path | None = None
-        self.pressed: set[int] = set()
-        self.press_order: list[int] = []  # the held mapped keys, the last pressed last
         self.running = True
         self.frame_no = 0
-        self.auto_paused = False
         self.last_result = ""
         self._shown: tuple[Any, ...] | None = None
         self.image_no = 0
         self._new_episode_state()
 
     # -- state -------------------------------------------------------------------------------
+    @property
+    def phase(self) -> Phase:
+        """The episode's phase (:class:`PhaseMachine`)."""
+        return self.machine.phase
+
     def _new_episode_state(self) -> None:
-        self.phase = Phase.countdown
-        self.countdown_left = self.countdown_total
+        self.machine.new_episode()
         self.obs: list[Any] = []
         self.acts: list[Any] = []
         self.rews: list[float] = []
-        self._forget_keys()  # keys held from before do not count until pressed again
-        self.auto_paused = False
-
-    def _forget_keys(self) -> None:
-        """Keys held now count for nothing until they are released and pressed again."""
-        self.pressed.clear()
-        self.press_order.clear()
 
     def _reset(self) -> None:
         seed, self.seed = self.seed, None
         obs, _ = self.env.reset(seed=seed)
         self._new_episode_state()
         self.obs.append(np.asarray(obs))
-        if self.countdown_total == 0:
-            self.phase = Phase.ready
         self._render_env()
 
     def status(self) -> RecordingStatus:
@@ -196,8 +188,8 @@ class _Recorder:
             episode=len(self.kept) if finished else min(len(self.kept) + 1, self.episodes),
             episodes=self.episodes,
             step=len(self.kept[-1]) if finished else len(self.acts),
-            keys=tuple(sorted(self.pygame.key.name(k) for k in self.pressed)),
-            countdown_frames=self.countdown_left,
+            keys=tuple(sorted(self.pygame.key.name(k) for k in self.keys.pressed)),
+            countdown_frames=self.machine.countdown_left,
             kept=len(self.kept),
             discarded=self.discarded,
             frame=self.frame_no,
@@ -211,34 +203,19 @@ class _Recorder:
         elif event.type == pg.KEYDOWN:
             self._keydown(event.key)
         elif event.type == pg.KEYUP:
-            self.pressed.discard(event.key)
-            if event.key in self.press_order:
-                self.press_order.remove(event.key)
+            self.keys.release(event.key)
         elif event.type in (pg.VIDEOEXPOSE, getattr(pg, "WINDOWEXPOSED", pg.VIDEOEXPOSE)):
             self._shown = None  # uncovered: draw again
-        elif event.type == getattr(pg, "WINDOWFOCUSLOST", None) and self.phase == Phase.play:
-            self.phase = Phase.paused
-            self.auto_paused = True
+        elif event.type == getattr(pg, "WINDOWFOCUSLOST", None):
+            self.machine.focus_lost()
 
     def _keydown(self, key: int) -> None:
         pg = self.pygame
         if key == pg.K_ESCAPE:
             self.running = False
             return
-        if self.phase in (Phase.countdown, Phase.finished):
-            return  # ignored, and not held: it must be pressed again after the countdown
-        if key in self.relevant:
-            self.pressed.add(key)
-            if key in self.press_order:
-                self.press_order.remove(key)
-            self.press_order.append(key)
-        if self.phase == Phase.ready:
-            if key in self.relevant or key == pg.K_SPACE:
-                self.phase = Phase.play
-        elif key == pg.K_p:
-            self.phase = Phase.play if self.phase == Phase.paused else Phase.paused
-            self.auto_paused = False
-        elif key == pg.K_BACKSPACE:
+        kinds = {pg.K_SPACE: Key.start, pg.K_p: Key.pause, pg.K_BACKSPACE: Key.discard}
+        if self.machine.press(key, kinds.get(key, Key.other)):
             self._discard()
 
     def _discard(self) -> None:
@@ -253,17 +230,11 @@ class _Recorder:
 
     # -- stepping ----------------------------------------------------------------------------
     def _advance(self) -> None:
-        if self.phase == Phase.finished:
-            self.hold_left -= 1
-            if self.hold_left <= 0:
-                self._next_or_end()
-        elif self.phase == Phase.countdown:
-            self.countdown_left -= 1
-            if self.countdown_left <= 0:
-                self.phase = Phase.ready
-                self._forget_keys()
-        elif self.phase == Phase.play:
-            action = self._action()
+        what = self.machine.tick()
+        if what == "next":
+            self._next_or_end()
+        elif what == "step":
+            action = self.keys.action()
             obs, rew, terminated, truncated, _ = self.env.step(action)
             self.obs.append(np.asarray(obs))
             self.acts.append(action)
@@ -271,17 +242,6 @@ class _Recorder:
             self._render_env()
             if terminated or truncated:
                 self._finish(bool(terminated), bool(truncated))
-
-    def _action(self) -> int:
-        """The action of the keys held: the key map's for the set, else (a set it does not
-        name, such as both arrows) the one of the mapped key pressed last, else the no-op."""
-        held = tuple(sorted(self.pressed))
-        if held in self.keymap:
-            return self.keymap[held]
-        for key in reversed(self.press_order):
-            if key in self.pressed and (key,) in self.keymap:
-                return self.keymap[(key,)]
-        return self.noop
 
     def _finish(self, terminated: bool, truncated: bool) -> None:
         traj = Trajectory(
@@ -305,11 +265,7 @@ class _Recorder:
                 f"{'terminated' if traj.terminated else 'truncated'}; saved "
                 f"{len(self.existing) + len(self.kept)} episode(s) to {self.path}"
             )
-        self.hold_left = self.hold_total
-        if self.hold_left > 0:
-            self.phase = Phase.finished  # the last state, just rendered, stays on screen
-            self._forget_keys()  # keys still held count for nothing now, nor in the next one
-        else:
+        if not self.machine.episode_over():  # else the last state stays on screen a while
             self._next_or_end()
 
     def _next_or_end(self) -> None:
@@ -346,12 +302,12 @@ class _Recorder:
         keys = "+".join(st.keys) if st.keys else "none"
         head = f"episode {st.episode} of {st.episodes}   step {st.step}   keys: {keys}"
         if self.phase == Phase.countdown:
-            secs = -(-self.countdown_left // self.fps)
+            secs = -(-self.machine.countdown_left // self.fps)
             phase = f"get ready: {secs}" + (f"   ({self.last_result})" if self.last_result else "")
         elif self.phase == Phase.ready:
             phase = "press an arrow key (or Space) to start"
         elif self.phase == Phase.paused:
-            why = " (the window lost focus)" if self.auto_paused else ""
+            why = " (the window lost focus)" if self.machine.auto_paused else ""
             phase = f"PAUSED{why}: P resumes"
         elif self.phase == Phase.finished:
             phase = self.last_result
@@ -367,7 +323,7 @@ class _Recorder:
     def _draw(self, screen: Any, overlay: Overlay) -> bool:
         """Draw the frame; False (nothing drawn) when it would be the frame already shown."""
         lines = self._lines()
-        secs = -(-self.countdown_left // self.fps) if self.phase == Phase.countdown else 0
+        secs = -(-self.machine.countdown_left // self.fps) if self.phase == Phase.countdown else 0
         shown = (self.image_no, tuple(lines), secs)
         if shown == self._shown:
             return False
@@ -383,6 +339,7 @@ class _Recorder:
     def run(self) -> None:
         pg = self.pygame
         pg.display.init()
+        check_driver(pg.display.get_driver())  # SDL's offscreen fallback: no key ever comes
         self._reset()
         w, h = self.image.get_size()
         overlay = Overlay(w)
