@@ -203,10 +203,13 @@ def run_demos(
     clone, then EPIC method by method), so every metric is what the one-method-at-a-time loop
     gives, with one exception: BLAS's thread count is process-wide, and the clone's training and
     the LP solves set it to one while they run (:mod:`irlkit.cloning`,
-    :mod:`irlkit.irl.sampled_solver`); a matrix product of mlirl's logit that falls in such a
-    window in its worker rounds differently (its Hessian, in the last bits), so with several
-    methods mlirl's iterates can differ from a run of its own in their last digits.
+    :mod:`irlkit.irl.sampled_solver`). So that no worker's matrix product depends on when those
+    windows fall, a run of several methods holds BLAS to one thread throughout: it repeats bit
+    for bit, and mlirl's iterates there can differ from a run of its own in their last digits
+    (a product rounds differently on one BLAS thread than on several).
     """
+    from threadpoolctl import threadpool_limits
+
     from irlkit.data import load_demonstrations
     from irlkit.envs import make
     from irlkit.evaluation import centred_random_rewards
@@ -240,12 +243,15 @@ def run_demos(
     background = len(cfg.methods) > 1
     own = [m for m in cfg.methods if m not in CLONE_METHODS]
     pool = ThreadPoolExecutor(max(1, len(own)), thread_name_prefix="demos-fit")
+    # one BLAS thread for the whole of a several-method run (docstring); a no-op limit otherwise
+    blas = threadpool_limits(limits=1 if background else None, user_api="blas")
     try:
         jobs = {m: pool.submit(_fit_timed, m, run.inputs, cfg) for m in own if background}
         _controls(run, st, randoms)
         metrics, rewards, vb_owner = _fit_and_judge(run, st, jobs)
     finally:  # an interrupted run does not wait for the fits still queued
         pool.shutdown(wait=False, cancel_futures=True)
+        blas.restore_original_limits()
     with st.stage("EPIC to the task's reward"):
         for method in cfg.methods:  # in the methods' order: the generator's draws as before
             metrics[method]["epic_true"] = epic_true(
