@@ -58,6 +58,7 @@ def test_simulate_then_analyze_both_spellings(tmp_path: Path) -> None:
         assert res.exit_code == 0, res.output
         assert "hours of activity" in res.output
         assert {p.name for p in out.iterdir()} == {
+            ".irlkit-files.json",
             "config.json",
             "metrics.json",
             "figures",
@@ -200,10 +201,16 @@ def test_existing_out_is_refused_before_the_analysis(tmp_path: Path, monkeypatch
     assert res.exit_code == 2 and "not a run folder irlkit wrote" in res.output
     assert calls == [] and [p.name for p in out.iterdir()] == ["keep.txt"]
     (out / "config.json").write_text('{"command": "activity"}')  # as an earlier run left it
+    res = runner.invoke(app, [*args, "--overwrite"])  # a run folder, but keep.txt is the user's
+    assert res.exit_code == 2 and "files irlkit did not write (keep.txt)" in res.output
+    assert calls == [] and (out / "keep.txt").read_text() == "mine"
+    (out / "keep.txt").unlink()
     res = runner.invoke(app, [*args, "--overwrite"])
     assert res.exit_code == 0, res.output
-    assert len(calls) == 1
-    assert not (out / "keep.txt").exists() and (out / "metrics.json").exists()
+    assert len(calls) == 1 and (out / "metrics.json").exists()
+    (out / "notes.txt").write_text("mine")  # beside a finished run: its manifest names its files
+    res = runner.invoke(app, [*args, "--overwrite"])
+    assert res.exit_code == 2 and "notes.txt" in res.output and len(calls) == 1
 
 
 def test_group_help_shows_the_analysis_options() -> None:
@@ -280,8 +287,11 @@ def test_simulate_refuses_days_beyond_memory_before_allocating(tmp_path: Path, m
     assert code == 2 and "Traceback" not in output and "MemoryError" not in output
     line = next(x for x in output.splitlines() if x.startswith("error: "))
     assert line.startswith("error: --days 100000000 of persona 'deep-worker' needs about ")
-    want = personas.simulation_bytes(personas.get_persona("deep-worker"), 100_000_000) / 2**30
-    assert f"{want:,.1f} GiB" in line and "more than this machine's" in line
+    from irlkit._memory import format_bytes
+
+    want = personas.simulation_bytes(personas.get_persona("deep-worker"), 100_000_000)
+    assert f"needs about {format_bytes(want)} of memory, more than the " in line
+    assert "available" in line and "simulate at most" in line
     assert not out.exists()
     code, output = _simulate(out, days="0")
     assert code == 2 and "error: --days must be >= 1; got 0" in output

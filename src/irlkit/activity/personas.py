@@ -206,26 +206,20 @@ def simulation_bytes(persona: Persona, days: int) -> int:
     return int(days * minutes * BYTES_PER_MINUTE)
 
 
-def _machine_bytes() -> int:
-    """The machine's physical memory in bytes (0 when it cannot be told)."""
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 0
-
-
 def check_simulation(persona: Persona, days: int) -> None:
-    """Refuse ``days`` below 1, or more days than this machine's memory holds (the estimate of
-    :func:`simulation_bytes` in the message), before anything is allocated."""
+    """Refuse ``days`` below 1, or more days than the available memory holds (the estimate of
+    :func:`simulation_bytes` in the message, :func:`irlkit._memory.check_memory`), before
+    anything is allocated."""
+    from irlkit._memory import available_memory, check_memory
+
     if days < 1:
         raise ValueError(f"days must be >= 1; got {days}")
-    need, have = simulation_bytes(persona, days), _machine_bytes()
-    if have and need > have:
-        raise ValueError(
-            f"days={days} of persona {persona.name!r} needs about {need / 2**30:,.1f} GiB of "
-            f"memory (estimated), more than this machine's {have / 2**30:.1f} GiB; simulate "
-            f"at most {int(days * have / need):,} days"
-        )
+    need = simulation_bytes(persona, days)
+    try:
+        check_memory(need, f"days={days} of persona {persona.name!r}")
+    except ValueError as exc:
+        fits = int(days * available_memory() / max(need, 1))
+        raise ValueError(f"{exc} (simulate at most {fits:,} days)") from None
 
 
 def simulate_groups(

@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from irlkit._io import atomic_dir, atomic_write_text, to_json, write_json
+from irlkit._run_folder import write_manifest
 from irlkit.activity.fit import AnalysisResult, config_dict
 from irlkit.activity.summary import break_effect, devices_sentence, previous_profile
 
@@ -493,4 +494,5 @@ def write_run(
         for name, make in figures(res):
             make(res).savefig(figs / name, dpi=110)
         atomic_write_text(tmp / "report.md", report_markdown(res))
+        write_manifest(tmp)  # what irlkit wrote: --overwrite replaces nothing else
     return out

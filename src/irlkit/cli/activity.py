@@ -13,7 +13,8 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperGroup
 
-from irlkit.cli._errors import check_discount, check_out
+from irlkit._run_folder import check_replaceable
+from irlkit.cli._errors import check_discount
 
 __all__ = [
     "analyze_cmd",
@@ -236,7 +237,8 @@ def analyze_cmd(
     except ValueError as e:
         raise ValueError(_as_flags(str(e))) from None
     target = out if out is not None else Path("runs") / time.strftime("activity-%Y%m%d-%H%M%S")
-    check_out(target, overwrite=overwrite)  # before the analysis; never an export or a file
+    # before the analysis; never an export, a file, or a folder holding files irlkit did not write
+    check_replaceable(target, overwrite=overwrite)
     _one_input(export, server)
     inputs = [server] if server is not None else [str(p) for p in export]
     try:
