@@ -142,3 +142,57 @@ def test_check_helpers() -> None:
     assert check_actions(np.array([0, 1], dtype=np.int32), 2, 3, "x").dtype == np.int64
     with pytest.raises(ValueError, match=r"x: actions\[0\] = -1"):
         check_actions(np.array([-1, 1]), 2, 3, "x")
+
+
+def test_periodic_dims_and_planner_spec_default_to_none_on_an_env_without_them() -> None:
+    from irlkit.envs.base import periodic_dims, planner_spec
+
+    env = Counter()
+    assert not hasattr(env, "periodic") and not hasattr(env, "planner")
+    assert periodic_dims(env) == (False,)
+    assert planner_spec(env) is None
+
+
+def test_the_builtin_envs_carry_their_periodic_dimensions_and_planner_settings() -> None:
+    from irlkit.envs import ContinuousGrid
+    from irlkit.envs.base import periodic_dims, planner_spec
+    from irlkit.planning.spec import PlannerSpec
+
+    mc, ac, cg = MountainCar(), Acrobot(), ContinuousGrid()
+    assert periodic_dims(mc) == (False, False)
+    assert periodic_dims(ac) == (True, True, False, False)
+    assert periodic_dims(cg) == (False, False)
+    assert planner_spec(mc) == PlannerSpec((150, 150), gamma=0.99)
+    assert planner_spec(ac) == PlannerSpec(
+        (21, 21, 21, 21), gamma=0.99, low=(-np.pi, -np.pi, -8.0, -16.0), high=(np.pi, np.pi, 8, 16)
+    )
+    assert planner_spec(cg) == PlannerSpec((50, 50), gamma=0.9, n_samples=16)
+    # the planner's box lies inside the env's box, angles on the full circle
+    assert np.all(np.asarray(ac.planner.low) >= ac.state_low)
+    assert np.all(np.asarray(ac.planner.high) <= ac.state_high)
+    # a frozen value: an env built with other settings carries those
+    custom = MountainCar(planner=PlannerSpec((7, 9), gamma=0.5))
+    assert planner_spec(custom) == PlannerSpec((7, 9), gamma=0.5)
+    assert planner_spec(MountainCar()) == PlannerSpec((150, 150), gamma=0.99)
+
+
+def test_bad_periodic_or_planner_fields_name_the_env() -> None:
+    from irlkit.envs.base import periodic_dims, planner_spec
+    from irlkit.planning.spec import PlannerSpec
+
+    @dataclass(frozen=True, eq=False)
+    class Odd(Counter):
+        name: str = "odd"
+        periodic: object = (True, False)
+        planner: object = None
+
+    with pytest.raises(ValueError, match=r"env 'odd': periodic must hold 1 booleans"):
+        periodic_dims(Odd())
+    with pytest.raises(ValueError, match=r"env 'odd': periodic must hold 1 booleans"):
+        periodic_dims(Odd(periodic=("yes",)))
+    assert periodic_dims(Odd(periodic=np.array([True]))) == (True,)
+    with pytest.raises(ValueError, match=r"env 'odd': planner must be a PlannerSpec"):
+        planner_spec(Odd(planner={"grid_shape": (5,)}))
+    with pytest.raises(ValueError, match=r"env 'odd': planner.grid_shape has 2 entries"):
+        planner_spec(Odd(planner=PlannerSpec((5, 5))))
+    assert planner_spec(Odd(planner=PlannerSpec((5,)))) == PlannerSpec((5,))

@@ -6,16 +6,17 @@ and :func:`builtin_expert`, which builds any of them by name (as ``irlkit evalua
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
 import numpy as np
 
 from irlkit import policies
 from irlkit.envs import canonical_name, make
-from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray
+from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray, IntArray, planner_spec
 from irlkit.improve import ImprovedPolicy, RolloutExpert
-from irlkit.planning import PLANNER_DEFAULTS, GridModel, GridPolicy, plan
+from irlkit.planning import GridModel, GridPolicy, plan
+from irlkit.planning.spec import PlannerSpec
 from irlkit.policies import AcrobotEnergyPolicy
 from irlkit.rewards import pays_unit_cost, task_state_reward
 
@@ -53,51 +54,46 @@ def planner_expert(
 ) -> GridPolicy:
     """The planner's policy for the true task reward of ``env_name``.
 
-    ``env_name`` is "mountaincar", "acrobot" or "continuous-grid", or any alias
-    :func:`irlkit.envs.canonical_name` accepts (e.g. "irlkit/ContinuousGrid-v0"); the defaults are
-    :data:`PLANNER_DEFAULTS` (``grid_shape``, ``low``, ``high``, ``gamma``, ``n_samples`` can be
-    overridden by keyword). Any other env is planned when it is given as ``env``: its defaults
-    are ``env.planner_defaults`` where it has them (the Gymnasium adapter's presets), else the
-    keywords, which must then include ``grid_shape`` (``gamma`` defaults to 0.99). ``env``
-    defaults to ``irlkit.envs.make(env_name)``; ``seed`` drives the successor samples of a
+    ``env_name`` is any name :func:`irlkit.envs.make` accepts (e.g. "mountaincar",
+    "irlkit/ContinuousGrid-v0"), and ``env`` defaults to ``make(env_name)``. The planner's
+    settings are the env's own (``env.planner``, a :class:`~irlkit.planning.spec.PlannerSpec`;
+    else ``env.planner_defaults``, the Gymnasium adapter's preset), each of ``grid_shape``,
+    ``low``, ``high``, ``gamma``, ``n_samples`` overridden by keyword; an env with neither needs
+    ``grid_shape`` (``gamma`` defaults to 0.99). ``seed`` drives the successor samples of a
     stochastic env. Nothing is cached, on disk or in memory.
     """
-    key = _canonical(env_name)
     if env is None:
         try:
-            env = make(key)
-        except ValueError:
-            raise ValueError(
-                f"unknown environment {env_name!r} for the planner; known: "
-                f"{sorted(PLANNER_DEFAULTS)}, or pass env= (any BatchedEnv) with grid_shape="
-            ) from None
-    defaults: dict[str, object] = dict(PLANNER_DEFAULTS.get(key, {}))
-    if not defaults:
-        defaults = {"gamma": 0.99, **dict(getattr(env, "planner_defaults", None) or {})}
-    cfg: dict[str, object] = {**defaults, **overrides}
-    unknown = set(cfg) - {"grid_shape", "low", "high", "gamma", "n_samples"}
+            env = make(_canonical(env_name))
+        except ValueError as err:
+            raise ValueError(f"unknown environment {env_name!r} for the planner: {err}") from None
+    spec = _planner_settings(env, env_name, overrides)
+    model = GridModel.from_spec(env, spec, rng=seed)
+    return plan(model, "task", gamma=spec.gamma, tol=tol).policy
+
+
+def _planner_settings(env: BatchedEnv, env_name: str, overrides: dict[str, object]) -> PlannerSpec:
+    """``env``'s planner settings with ``overrides`` applied (their names checked)."""
+    spec = planner_spec(env)
+    base = {"gamma": 0.99, **dict(getattr(env, "planner_defaults", None) or {})}
+    cfg = {**({} if spec is not None else base), **overrides}
+    unknown = set(cfg) - {f.name for f in fields(PlannerSpec)}
     if unknown:
         raise ValueError(f"unknown planner settings {sorted(unknown)}")
+    if spec is not None:
+        return replace(spec, **cfg)
     if "grid_shape" not in cfg:
         raise ValueError(
             f"no planner defaults for {env_name!r}: pass grid_shape= (nodes per state dimension)"
         )
-    model = GridModel.build(
-        env,
-        cfg["grid_shape"],  # type: ignore[arg-type]
-        low=cfg.get("low"),  # type: ignore[arg-type]
-        high=cfg.get("high"),  # type: ignore[arg-type]
-        n_samples=int(cfg.get("n_samples", 1)),  # type: ignore[call-overload]
-        rng=seed,
-    )
-    return plan(model, "task", gamma=float(cfg["gamma"]), tol=tol).policy  # type: ignore[arg-type]
+    return PlannerSpec(**cfg)
 
 
 def acrobot_expert(
     env: BatchedEnv | None = None,
     kind: Literal["planner", "controller", "rollout"] = "planner",
 ) -> BatchedPolicy:
-    """irlkit's Acrobot expert: the planner (21^4 grid, see :data:`PLANNER_DEFAULTS`).
+    """irlkit's Acrobot expert: the planner (21^4 grid, the env's ``planner``).
 
     Measured over 1000 standard starts (seed 0): the planner reaches the goal every time in 78.7
     steps on average; the energy-pumping controller

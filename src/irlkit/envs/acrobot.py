@@ -60,6 +60,7 @@ from irlkit.envs.base import (
     check_states,
     prepare_kernel_input,
 )
+from irlkit.envs.spec import PlannerSpec
 
 __all__ = [
     "AVAIL_TORQUE",
@@ -421,6 +422,19 @@ class Acrobot:
     state_high: FloatArray = field(default_factory=lambda: np.array([pi, pi, MAX_VEL_1, MAX_VEL_2]))
     max_episode_steps: int | None = MAX_EPISODE_STEPS
     deterministic: bool = True
+    #: theta1 and theta2 are angles that wrap from pi to -pi; the velocities are clipped.
+    periodic: tuple[bool, ...] = (True, True, False, False)
+    #: The grid planner's default: 21^4 nodes with the velocity box narrowed to +-8 and +-16
+    #: rad/s (states beyond are clipped to it when interpolating), which plans better than the
+    #: full +-4 pi, +-9 pi box at the same size.
+    planner: PlannerSpec = field(
+        default=PlannerSpec(
+            grid_shape=(21, 21, 21, 21),
+            gamma=0.99,
+            low=(-pi, -pi, -8.0, -16.0),
+            high=(pi, pi, 8.0, 16.0),
+        )
+    )
     #: ``"numba"`` or ``"numpy"`` step (see :func:`acrobot_step`); None: ``$IRLKIT_KERNELS``.
     backend: str | None = None
     #: The most threads of the compiled step (see :func:`acrobot_step`); None:

@@ -9,6 +9,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from irlkit._arrays import BoolArray, FloatArray, IntArray
+from irlkit.envs.spec import PlannerSpec
 
 __all__ = [
     "BatchedEnv",
@@ -22,6 +23,8 @@ __all__ = [
     "as_generator",
     "check_actions",
     "check_states",
+    "periodic_dims",
+    "planner_spec",
     "run_episodes",
 ]
 
@@ -73,6 +76,14 @@ class BatchedEnv(Protocol):
     Internal states are float64 arrays of shape ``(B, state_dim)``; actions are int64 ``(B,)`` in
     ``range(n_actions)``. ``state_low``/``state_high`` bound the state box that samplers and
     planners use. ``max_episode_steps`` is Gymnasium's time limit (``None`` for none).
+
+    Two members are optional, so that an env without them still is one; read them through
+    :func:`periodic_dims` and :func:`planner_spec`, which fill in the defaults:
+
+    - ``periodic: tuple[bool, ...]``, which state dimensions are angles that wrap from
+      ``state_high`` to ``state_low`` (default: none);
+    - ``planner: PlannerSpec``, the grid planner's default settings on this task (default: none,
+      the caller then names a grid).
     """
 
     # Read-only members, so that frozen dataclasses (and plain attributes) implement them.
@@ -114,6 +125,39 @@ class BatchedEnv(Protocol):
     def state_to_obs(self, states: FloatArray) -> FloatArray:
         """Internal states ``(B, state_dim)`` to Gymnasium observations ``(B, obs_dim)``."""
         ...
+
+
+def periodic_dims(env: BatchedEnv) -> tuple[bool, ...]:
+    """Which state dimensions of ``env`` wrap: ``env.periodic`` where the env has it (any
+    sequence of ``state_dim`` booleans), else none. ``ValueError`` naming the env if its
+    ``periodic`` has the wrong length."""
+    attr = getattr(env, "periodic", None)
+    if attr is None:
+        return (False,) * int(env.state_dim)
+    flags = np.asarray(attr).reshape(-1)
+    if flags.shape != (env.state_dim,) or flags.dtype.kind not in "bui":
+        raise ValueError(
+            f"env {env.name!r}: periodic must hold {env.state_dim} booleans (one per state "
+            f"dimension); got {attr!r}"
+        )
+    return tuple(bool(f) for f in flags)
+
+
+def planner_spec(env: BatchedEnv) -> PlannerSpec | None:
+    """``env.planner``, the grid planner's default settings on ``env``, or None where the env has
+    none. ``ValueError`` naming the env if it is not a :class:`PlannerSpec` with one grid
+    dimension per state dimension."""
+    spec = getattr(env, "planner", None)
+    if spec is None:
+        return None
+    if not isinstance(spec, PlannerSpec):
+        raise ValueError(f"env {env.name!r}: planner must be a PlannerSpec; got {spec!r}")
+    if len(spec.grid_shape) != env.state_dim:
+        raise ValueError(
+            f"env {env.name!r}: planner.grid_shape has {len(spec.grid_shape)} entries; the env "
+            f"has state_dim {env.state_dim}"
+        )
+    return spec
 
 
 def check_states(states: FloatArray, state_dim: int, name: str) -> FloatArray:

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
+from irlkit.envs.spec import PlannerSpec
 
 __all__ = [
     "ACTION_NAMES",
@@ -95,6 +96,11 @@ class ContinuousGrid:
     state_high: FloatArray = field(default_factory=lambda: np.ones(2))
     max_episode_steps: int | None = None
     deterministic: bool = False
+    #: No dimension wraps: the walls clip the position.
+    periodic: tuple[bool, ...] = (False, False)
+    #: The grid planner's default: 50 x 50 nodes as in NR00 section 5, gamma 0.9, each node's
+    #: successors averaged over 16 samples of the noise.
+    planner: PlannerSpec = field(default=PlannerSpec(grid_shape=(50, 50), gamma=0.9, n_samples=16))
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None

@@ -24,6 +24,7 @@ from irlkit.envs.base import (
     check_states,
     prepare_kernel_input,
 )
+from irlkit.envs.spec import PlannerSpec
 
 #: Push of the engine per step, in velocity units per step (Gymnasium's ``force``).
 __all__ = [
@@ -249,6 +250,10 @@ class MountainCar:
     state_high: FloatArray = field(default_factory=lambda: np.array([MAX_POSITION, MAX_SPEED]))
     max_episode_steps: int | None = MAX_EPISODE_STEPS
     deterministic: bool = True
+    #: No dimension wraps: position and velocity are clipped to their bounds.
+    periodic: tuple[bool, ...] = (False, False)
+    #: The grid planner's default: 150 x 150 nodes over the whole box (NR00 used 120 x 120).
+    planner: PlannerSpec = field(default=PlannerSpec(grid_shape=(150, 150), gamma=0.99))
     #: ``"numba"`` or ``"numpy"`` step (see :func:`mountaincar_step`); None: ``$IRLKIT_KERNELS``.
     backend: str | None = None
     #: The most threads of the compiled step (see :func:`mountaincar_step`); None:

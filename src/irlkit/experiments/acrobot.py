@@ -5,7 +5,7 @@ improved by exact lookahead, the default) or cloned from demonstrations."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -32,7 +32,7 @@ from irlkit.experiments._sampled import (
 from irlkit.experiments.report import write_report
 from irlkit.features import StepGrid
 from irlkit.irl.samplers import demonstration_states, on_policy_states
-from irlkit.planning import PLANNER_DEFAULTS, GridModel
+from irlkit.planning import GridModel
 from irlkit.policies import AcrobotEnergyPolicy
 from irlkit.rewards import paid_reward
 
@@ -221,13 +221,8 @@ def run(config: AcrobotConfig, out: Path | None = None, *, progress: bool = Fals
     model = None
     if config.reoptimize:
         with st.stage(f"planner model {config.planner_grid}^4"):
-            defaults = PLANNER_DEFAULTS["acrobot"]
-            model = GridModel.build(
-                env,
-                (config.planner_grid,) * 4,
-                low=defaults["low"],  # type: ignore[arg-type]
-                high=defaults["high"],  # type: ignore[arg-type]
-            )
+            spec = replace(env.planner, grid_shape=(config.planner_grid,) * 4)
+            model = GridModel.from_spec(env, spec)  # the env's planner box, the config's grid
     landscape, shape = angle_grid()
     judged_from = Starts.draw(env, rng, config, heldout=heldout, landscape=landscape)
     problem = Problem(

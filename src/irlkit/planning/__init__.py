@@ -11,26 +11,37 @@ pinned to 0. Each value-iteration sweep under any reward is one sparse mat-vec::
 
 ``R`` is a reward on states, paid for the state occupied (the convention of :mod:`irlkit.mdp`).
 ``reward="task"`` plans for the env's own step reward instead (``Q = r(s, a) + gamma T V``).
-Re-planning under a new reward reuses the model. Periodic dimensions (angles) wrap.
+Re-planning under a new reward reuses the model. Periodic dimensions (angles, the env's
+``periodic``) wrap; an env's own planner settings are its ``planner`` (a :class:`PlannerSpec`).
+
+Modules: :mod:`~irlkit.planning.grid` (the grid and its interpolation),
+:mod:`~irlkit.planning.model` (:class:`GridModel`), :mod:`~irlkit.planning.policy`
+(:class:`GridPolicy`), :mod:`~irlkit.planning.value_iteration` (:func:`plan`),
+:mod:`~irlkit.planning.cache` (:class:`PlanCache`, :func:`plan_many`),
+:mod:`~irlkit.planning.spec` (:class:`PlannerSpec`).
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import asdict
 
+from irlkit.envs.acrobot import Acrobot
+from irlkit.envs.continuous_grid import ContinuousGrid
+from irlkit.envs.mountaincar import MountainCar
 from irlkit.planning.cache import PlanCache, plan_many
 from irlkit.planning.grid import Grid, interpolation_weights
 from irlkit.planning.model import GridModel, RewardFn
 from irlkit.planning.policy import GridPolicy
+from irlkit.planning.spec import PlannerSpec
 from irlkit.planning.value_iteration import PlanResult, bellman_backup, plan
 
 __all__ = [
-    "PLANNER_DEFAULTS",
     "Grid",
     "GridModel",
     "GridPolicy",
     "PlanCache",
     "PlanResult",
+    "PlannerSpec",
     "RewardFn",
     "bellman_backup",
     "interpolation_weights",
@@ -38,18 +49,10 @@ __all__ = [
     "plan_many",
 ]
 
-#: Default discretisation and discount of the planner expert per task (see :func:`planner_expert`).
-#: MountainCar: 150x150 over the whole box (NR00 used 120x120). Acrobot: 21^4 with the velocity box
-#: narrowed to +-8 and +-16 rad/s (states beyond are clipped to it when interpolating), which
-#: plans better than the full +-4pi, +-9pi box at the same size. The continuous grid: 50x50 as in
-#: NR00 section 5, successors averaged over sampled noise.
+
+#: The built-in envs' planner settings (each env's ``planner``) as plain dicts, kept for callers
+#: that do not read ``env.planner`` yet; new code reads the env's own.
 PLANNER_DEFAULTS: dict[str, dict[str, object]] = {
-    "mountaincar": {"grid_shape": (150, 150), "gamma": 0.99},
-    "acrobot": {
-        "grid_shape": (21, 21, 21, 21),
-        "low": (-np.pi, -np.pi, -8.0, -16.0),
-        "high": (np.pi, np.pi, 8.0, 16.0),
-        "gamma": 0.99,
-    },
-    "continuous-grid": {"grid_shape": (50, 50), "gamma": 0.9, "n_samples": 16},
+    env.name: {k: v for k, v in asdict(env.planner).items() if v is not None}
+    for env in (MountainCar(), Acrobot(), ContinuousGrid())
 }

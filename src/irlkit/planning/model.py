@@ -10,24 +10,13 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from irlkit.envs.base import BatchedEnv, FloatArray, IntArray
+from irlkit.envs.base import BatchedEnv, FloatArray, IntArray, periodic_dims, planner_spec
+from irlkit.envs.spec import PlannerSpec
 from irlkit.planning.grid import Grid
 
 RewardFn = Callable[[FloatArray], FloatArray]
 
 __all__ = ["GridModel", "RewardFn"]
-
-
-def _periodic_of(env: BatchedEnv, periodic: Sequence[bool] | None) -> NDArray[np.bool_]:
-    if periodic is not None:
-        return np.asarray(periodic, dtype=bool)
-    attr = getattr(env, "periodic", None)
-    if attr is not None:
-        return np.asarray(attr, dtype=bool)
-    out = np.zeros(env.state_dim, dtype=bool)
-    if env.name == "acrobot":  # theta1, theta2 are angles in [-pi, pi)
-        out[:2] = True
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,7 +87,8 @@ class GridModel:
         ``low``/``high`` default to ``env.state_low``/``env.state_high``. A stochastic env (e.g.
         the continuous grid) needs ``rng`` (a Generator or int seed) and averages ``n_samples``
         sampled successors per node and action; a deterministic env uses one. ``periodic``
-        defaults to ``env.periodic`` if the env has it, else the two angles for ``"acrobot"``.
+        (which dimensions wrap) defaults to the env's own (:func:`irlkit.envs.base.periodic_dims`:
+        ``env.periodic``, else none).
         """
         shape = tuple(int(s) for s in grid_shape)
         if len(shape) != env.state_dim:
@@ -108,7 +98,8 @@ class GridModel:
             )
         lo = np.asarray(env.state_low if low is None else low, dtype=np.float64)
         hi = np.asarray(env.state_high if high is None else high, dtype=np.float64)
-        grid = Grid(lo, hi, shape, _periodic_of(env, periodic))
+        wrap = periodic_dims(env) if periodic is None else periodic
+        grid = Grid(lo, hi, shape, np.asarray(wrap, dtype=bool))
         if n_samples < 1:
             raise ValueError(f"n_samples must be >= 1; got {n_samples}")
         gen: np.random.Generator | None = None
@@ -153,6 +144,26 @@ class GridModel:
             terminal_prob=term,
             step_reward=rew,
             terminal_nodes=at_goal,
+        )
+
+    @classmethod
+    def from_spec(
+        cls,
+        env: BatchedEnv,
+        spec: PlannerSpec | None = None,
+        rng: np.random.Generator | int | None = None,
+    ) -> GridModel:
+        """:meth:`build` with the grid, box and samples of ``spec`` (default ``env.planner``,
+        the env's own planner settings; its ``gamma`` is for :func:`~irlkit.planning.plan`).
+        ``ValueError`` naming the env when it has no planner settings and none is given."""
+        if spec is None:
+            spec = planner_spec(env)
+            if spec is None:
+                raise ValueError(
+                    f"env {env.name!r} has no planner settings (env.planner): pass a PlannerSpec"
+                )
+        return cls.build(
+            env, spec.grid_shape, low=spec.low, high=spec.high, n_samples=spec.n_samples, rng=rng
         )
 
     def state_reward(self, reward: RewardFn) -> FloatArray:
