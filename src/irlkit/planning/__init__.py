@@ -18,6 +18,8 @@ Modules: :mod:`~irlkit.planning.grid` (the grid and its interpolation),
 :mod:`~irlkit.planning.model` (:class:`GridModel`), :mod:`~irlkit.planning.policy`
 (:class:`GridPolicy`), :mod:`~irlkit.planning.value_iteration` (:func:`plan`),
 :mod:`~irlkit.planning.cache` (:class:`PlanCache`, :func:`plan_many`),
+:mod:`~irlkit.planning.evaluation` (:class:`PolicyEvaluation`, :func:`evaluate_policy`: the one
+solve of ``(I - gamma T_pi) V = r``),
 :mod:`~irlkit.planning.spec` (:class:`PlannerSpec`).
 """
 
@@ -29,6 +31,7 @@ from irlkit.envs.acrobot import Acrobot
 from irlkit.envs.continuous_grid import ContinuousGrid
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.planning.cache import PlanCache, plan_many
+from irlkit.planning.evaluation import PolicyEvaluation, evaluate_policy
 from irlkit.planning.grid import Grid, interpolation_weights
 from irlkit.planning.model import GridModel, RewardFn
 from irlkit.planning.policy import GridPolicy
@@ -42,8 +45,10 @@ __all__ = [
     "PlanCache",
     "PlanResult",
     "PlannerSpec",
+    "PolicyEvaluation",
     "RewardFn",
     "bellman_backup",
+    "evaluate_policy",
     "interpolation_weights",
     "plan",
     "plan_many",
