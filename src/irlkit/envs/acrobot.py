@@ -424,16 +424,10 @@ class Acrobot:
     deterministic: bool = True
     #: theta1 and theta2 are angles that wrap from pi to -pi; the velocities are clipped.
     periodic: tuple[bool, ...] = (True, True, False, False)
-    #: The grid planner's default: 21^4 nodes with the velocity box narrowed to +-8 and +-16
-    #: rad/s (states beyond are clipped to it when interpolating), which plans better than the
-    #: full +-4 pi, +-9 pi box at the same size.
+    #: The grid planner's default: 21^4 nodes, the velocity box narrowed to +-8 and +-16 rad/s
+    #: (states beyond are clipped to it), which plans better than the full box at that size.
     planner: PlannerSpec = field(
-        default=PlannerSpec(
-            grid_shape=(21, 21, 21, 21),
-            gamma=0.99,
-            low=(-pi, -pi, -8.0, -16.0),
-            high=(pi, pi, 8.0, 16.0),
-        )
+        default=PlannerSpec((21,) * 4, 0.99, low=(-pi, -pi, -8.0, -16.0), high=(pi, pi, 8.0, 16.0))
     )
     #: ``"numba"`` or ``"numpy"`` step (see :func:`acrobot_step`); None: ``$IRLKIT_KERNELS``.
     backend: str | None = None

@@ -26,7 +26,8 @@ __all__ = ["PlanCache", "plan_many"]
 
 
 class PlanCache:
-    """:func:`plan` and :func:`plan_many` for one model and discount, each reward planned once.
+    """:func:`~irlkit.planning.plan` and :func:`plan_many` for one model and discount, each
+    reward planned once.
 
     A run that plans the same reward twice (the trajectory LP's selected iteration and its
     re-optimisation, the negation of a zero reward, the same reward found by two methods) gets
@@ -82,7 +83,8 @@ class PlanCache:
         return res
 
     def plan(self, reward: RewardFn | Literal["task"], progress: bool = False) -> PlanResult:
-        """:func:`plan` of ``reward`` (the cached plan if this reward was planned before)."""
+        """:func:`~irlkit.planning.plan` of ``reward`` (the cached plan if this reward was planned
+        before)."""
         key, same, R = self._key(reward)
         hit = self._lookup(key, same)
         return hit if hit is not None else self._run(key, same, R, progress)

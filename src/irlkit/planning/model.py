@@ -33,8 +33,8 @@ class GridModel:
             (1 at terminal nodes).
         step_reward: ``(A, N)`` mean env reward of that step (for ``reward="task"``).
         terminal_nodes: ``(N,)`` True at nodes that are terminal states (``env.is_terminal``):
-            their transition rows are zero and :func:`plan` pins their value to 0. ``None``
-            (a model assembled by hand) means no node is terminal.
+            their transition rows are zero and :func:`~irlkit.planning.plan` pins their value to
+            0. ``None`` (a model assembled by hand) means no node is terminal.
     """
 
     env: BatchedEnv
