@@ -67,12 +67,3 @@ def test_planner_expert_plans_with_the_envs_settings_and_the_overrides() -> None
         planner_expert("anything", env=env, resolution=3)
     with pytest.raises(ValueError, match="gamma must be in"):
         planner_expert("anything", env=env, gamma=2.0)
-
-
-def test_planner_defaults_table_is_the_envs_settings() -> None:
-    from irlkit.planning import PLANNER_DEFAULTS
-
-    for env in (MountainCar(), Acrobot(), ContinuousGrid()):
-        assert PlannerSpec(**PLANNER_DEFAULTS[env.name]) == env.planner  # type: ignore[arg-type]
-    assert PLANNER_DEFAULTS["acrobot"]["low"] == (-np.pi, -np.pi, -8.0, -16.0)
-    assert PLANNER_DEFAULTS["continuous-grid"]["n_samples"] == 16

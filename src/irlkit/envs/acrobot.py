@@ -9,8 +9,6 @@ import numpy as np
 
 from irlkit._compiled import resolve_backend
 from irlkit.envs._acrobot_kernel import (
-    _CANDIDATE_LOW,
-    _CANDIDATE_SPAN,
     _D1_CONST,
     _D1_INNER,
     _D2_CONST,
@@ -22,15 +20,9 @@ from irlkit.envs._acrobot_kernel import (
     _HALF_PI,
     _I1,
     _I2,
-    _IMPLICIT_BIT,
-    _LOW53,
-    _MANTISSA,
     _PHI1_COS,
     _PHI1_W2SQ,
     _PHI2,
-    _POW_SAFE_LIMIT,
-    _SMALLEST_NORMAL,
-    _SQRT2_SIGNIFICAND,
     _TWO_PI,
     AVAIL_TORQUE,
     DT,
@@ -50,6 +42,7 @@ from irlkit.envs._acrobot_kernel import (
     acrobot_step_kernel,
     acrobot_step_slices,
     acrobot_torque,
+    gym_square,
 )
 from irlkit.envs._acrobot_masses import acrobot_step_masses, changed_backend
 from irlkit.envs._threads import keep_freed_memory, run_counted_slices, slice_bounds
@@ -101,48 +94,6 @@ THREAD_MIN_ROWS = 2048
 _TERMINAL_MARGIN = 1e-5
 _VEL_LOW = np.array([[-MAX_VEL_1], [-MAX_VEL_2]])
 _VEL_HIGH = np.array([[MAX_VEL_1], [MAX_VEL_2]])
-
-
-#: Arrays up to this size are squared by ``pow`` outright (faster than the test below this size).
-_POW_DIRECT_SIZE = 256
-
-
-def gym_square(x: FloatArray) -> FloatArray:
-    """``x ** 2`` as numpy computes it for a float64 *scalar* (libm ``pow``), for an array ``x``.
-
-    Gymnasium squares scalars (``dtheta2**2``), which numpy sends to libm's ``pow``; that is not
-    always the correctly rounded ``x * x`` that an array's ``x ** 2`` gives (about 1 square in
-    1,000 differs by one ULP). Calling ``pow`` on a large array is slow, so the bits that
-    rounding ``x * x`` discards are computed exactly in integers (the low bits of the 53-bit
-    significand squared, modulo 2**64) and only the squares whose exact value lies within
-    ``0.5 - _POW_MARGIN`` ULP of a rounding midpoint (about 6%) go through ``pow``. Arrays of up
-    to ``_POW_DIRECT_SIZE`` squares, where that test costs more than it saves, all go through
-    ``pow``.
-
-    Args:
-        x: finite float64 array of any shape.
-    """
-    if x.size <= _POW_DIRECT_SIZE:  # few squares: pow itself is cheaper than the bit test
-        return np.float_power(x, 2.0)
-    p = x * x
-    if p.max() >= _POW_SAFE_LIMIT:
-        return np.float_power(x, np.full(x.shape, 2.0))
-    m = x.view(np.uint64) & _MANTISSA
-    m |= _IMPLICIT_BIT
-    # m * m has 105 bits below 2**105, and then rounding drops 52 bits, else 53: scale to 53.
-    shift = (m < _SQRT2_SIGNIFICAND).view(np.uint8).astype(np.uint64)
-    m *= m  # modulo 2**64: the low bits are exact
-    m <<= shift
-    m &= _LOW53
-    m -= _CANDIDATE_LOW  # wraps around below the window
-    candidates = m <= _CANDIDATE_SPAN
-    if p.min() < _SMALLEST_NORMAL:  # subnormal or zero squares: pow decides (0 is exact)
-        candidates |= (x != 0) & (np.abs(x) < 2.0**-511)
-    idx = np.flatnonzero(candidates)
-    if idx.size:
-        flat = p.reshape(-1)
-        flat[idx] = np.float_power(x.reshape(-1)[idx], np.full(idx.size, 2.0))
-    return p
 
 
 def _derivs(

@@ -25,11 +25,6 @@ solve of ``(I - gamma T_pi) V = r``),
 
 from __future__ import annotations
 
-from dataclasses import asdict
-
-from irlkit.envs.acrobot import Acrobot
-from irlkit.envs.continuous_grid import ContinuousGrid
-from irlkit.envs.mountaincar import MountainCar
 from irlkit.planning.cache import PlanCache, plan_many
 from irlkit.planning.evaluation import PolicyEvaluation, evaluate_policy
 from irlkit.planning.grid import Grid, interpolation_weights
@@ -53,11 +48,3 @@ __all__ = [
     "plan",
     "plan_many",
 ]
-
-
-#: The built-in envs' planner settings (each env's ``planner``) as plain dicts, kept for callers
-#: that do not read ``env.planner`` yet; new code reads the env's own.
-PLANNER_DEFAULTS: dict[str, dict[str, object]] = {
-    env.name: {k: v for k, v in asdict(env.planner).items() if v is not None}
-    for env in (MountainCar(), Acrobot(), ContinuousGrid())
-}

@@ -47,13 +47,17 @@ def task_features(env: BatchedEnv, n_cells: int) -> Any:
 
 
 def task_model(env: BatchedEnv, n: int) -> Any:
-    """The task's planner grid model with ``n`` nodes per dimension."""
-    from irlkit.planning import PLANNER_DEFAULTS, GridModel
+    """The task's planner grid model (the env's own :class:`~irlkit.envs.spec.PlannerSpec`: its
+    box and samples) with ``n`` nodes per dimension."""
+    from dataclasses import replace
 
-    if env.name == "acrobot":
-        d = PLANNER_DEFAULTS["acrobot"]
-        return GridModel.build(env, (n,) * 4, low=d["low"], high=d["high"])  # type: ignore[arg-type]
-    return GridModel.build(env, (n, n))
+    from irlkit.envs.base import planner_spec
+    from irlkit.planning import GridModel
+
+    spec = planner_spec(env)
+    if spec is None:
+        raise ValueError(f"env {env.name!r} has no planner settings (env.planner)")
+    return GridModel.from_spec(env, replace(spec, grid_shape=(n,) * env.state_dim))
 
 
 def _split(demos: Any, k: int) -> tuple[Any, Any | None]:
