@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 import irlkit.envs.acrobot
 from irlkit.envs import Acrobot, make, run_episodes
-from irlkit.envs.acrobot import _POW_DIRECT_SIZE, MAX_VEL_1, MAX_VEL_2, gym_square
+from irlkit.envs._acrobot_kernel import _POW_DIRECT_SIZE
+from irlkit.envs.acrobot import MAX_VEL_1, MAX_VEL_2, gym_square
 
 
 def _gym_steps(states: np.ndarray, actions: np.ndarray):
