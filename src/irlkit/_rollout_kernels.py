@@ -34,7 +34,13 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from irlkit._planning_kernels import GridArgs, grid_policy_env_code, scratch, step_grid_rewards
+from irlkit._planning_kernels import (
+    GridArgs,
+    Scratch,
+    grid_policy_env_code,
+    scratch,
+    step_grid_rewards,
+)
 from irlkit._planning_kernels import _cell as _cell_called
 from irlkit._planning_kernels import _q_row as _q_row_called
 from irlkit._planning_kernels import _step_row as _step_row_called
@@ -201,6 +207,80 @@ def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @njit(cache=True, nogil=True)
+def _record_tail(
+    code: int,
+    anchor: np.ndarray,
+    horizon: int,
+    two: float,
+    grid: GridArgs,
+    work: Scratch,
+    qrow: np.ndarray,
+    cur: np.ndarray,
+    kind: int,
+    gdims: np.ndarray,
+    centers: np.ndarray,
+    coffsets: np.ndarray,
+    coef: np.ndarray,
+    cdims: np.ndarray,
+    edges: np.ndarray,
+    eoffsets: np.ndarray,
+    negsum: np.ndarray,
+    W: np.ndarray,
+    floor: float,
+    z: np.ndarray,
+    fac: np.ndarray,
+    tail: np.ndarray,
+) -> int:
+    """The bases along the trajectory from ``anchor (n,)`` into ``tail (horizon, d)``, row ``u``
+    at step ``u``, as :func:`planner_sums_kernel`'s loop runs it from ``t = 0``; returns the
+    rows written (up to termination or the horizon), or -1 when a step refused.
+
+    The anchor is a state where trajectories merge (MountainCar's rest at the left wall, where
+    every car that hits the wall stops): a trajectory that reaches it (bit for bit) adds these
+    rows (:func:`_replay_tail`) instead of running the same steps again. ``cur (n,)`` ends at
+    the last state; ``work``, ``qrow``, ``z`` and ``fac`` are the kernel's scratch."""
+    for i in range(cur.shape[0]):
+        cur[i] = anchor[i]
+    for u in range(horizon):
+        _phi_row(
+            kind, cur, gdims, centers, coffsets, coef, cdims, edges, eoffsets, negsum, W,
+            floor, z, fac, tail[u],
+        )  # fmt: skip
+        if u == horizon - 1:
+            break
+        a = _q_row(cur, grid, work, qrow)
+        done, ok = _step_row(code, cur, a, two)
+        if not ok:
+            return -1
+        if done:
+            return u + 1
+    return horizon
+
+
+@njit(cache=True, nogil=True)
+def _replay_tail(
+    tail: np.ndarray,
+    tail_len: int,
+    t: int,
+    horizon: int,
+    weight: float,
+    gamma: float,
+    acc: np.ndarray,
+) -> None:
+    """``acc (d,) += tail[u] * weight * gamma**u`` (the discount by repeated products) for a
+    trajectory at the anchor at step ``t``: its steps ``t, t + 1, ...`` are the anchor's
+    ``0, 1, ...`` of :func:`_record_tail`, cut by termination (the end of the ``tail_len``
+    recorded rows of ``tail (horizon, d)``) or the horizon, whichever comes first."""
+    for u in range(tail_len):
+        row = tail[u]
+        for k in range(acc.shape[0]):
+            acc[k] += row[k] * weight
+        if t + u == horizon - 1:
+            break
+        weight *= gamma
+
+
+@njit(cache=True, nogil=True)
 def planner_sums_kernel(
     code: int,
     states: np.ndarray,
@@ -232,11 +312,8 @@ def planner_sums_kernel(
     as :func:`irlkit._planning_kernels.step_grid_rewards` gives them). Returns -1, or the first
     row whose steps produced an angle too far out to wrap (``two`` must be 2.0).
 
-    ``anchor (n,)`` (or empty) is a state where trajectories merge (MountainCar's rest at the
-    left wall, where every car that hits the wall stops): the trajectory from it is run once,
-    its bases recorded step by step, and a trajectory that reaches the anchor (bit for bit)
-    adds the recorded rows instead of running the same steps again. The additions are the
-    same, in the same order, so the sums are the same.
+    ``anchor (n,)`` (or empty) is a state where trajectories merge, run once and replayed
+    (:func:`_record_tail`, :func:`_replay_tail`): the sums are the same.
 
     Gaussians over one dimension skip the terms too small to change their sums
     (:func:`_add_gaussians_1d`), with thresholds refreshed every ``refresh`` steps (0: none is
@@ -267,34 +344,14 @@ def planner_sums_kernel(
         for t in range(horizon):
             if use_anchor and _same_bits(cur, anchor):
                 if tail_len < 0:
-                    # the anchor's own trajectory, as the loop below would run it from t = 0
                     tail = np.empty((horizon, d))
-                    for i in range(n):
-                        cur[i] = anchor[i]
-                    tail_len = horizon
-                    for u in range(horizon):
-                        _phi_row(
-                            kind, cur, gdims, centers, coffsets, coef, cdims, edges,
-                            eoffsets, negsum, W, floor, z, fac, tail[u],
-                        )  # fmt: skip
-                        if u == horizon - 1:
-                            break
-                        a = _q_row(cur, grid, work, qrow)
-                        done, ok = _step_row(code, cur, a, two)
-                        if not ok:
-                            return j
-                        if done:
-                            tail_len = u + 1
-                            break
-                # steps t, t + 1, ... are the anchor's 0, 1, ...: cut by termination (the end
-                # of the recorded rows) or the horizon, whichever comes first
-                for u in range(tail_len):
-                    row = tail[u]
-                    for k in range(d):
-                        acc[k] += row[k] * weight
-                    if t + u == horizon - 1:
-                        break
-                    weight *= gamma
+                    tail_len = _record_tail(
+                        code, anchor, horizon, two, grid, work, qrow, cur, kind, gdims, centers,
+                        coffsets, coef, cdims, edges, eoffsets, negsum, W, floor, z, fac, tail,
+                    )  # fmt: skip
+                    if tail_len < 0:
+                        return j
+                _replay_tail(tail, tail_len, t, horizon, weight, gamma, acc)
                 break
             if one_dim:
                 if refresh > 0 and t >= 1 and (t - 1) % refresh == 0:
