@@ -222,12 +222,12 @@ def evaluate(
 
     The improved policies of the recovered reward (from ``starts.improved``), its negation and
     the random rewards (from ``starts.control``) run as one batch; with a planner model, each
-    reward is also re-optimised and run from ``starts.reoptimized``.
+    reward is also re-optimised and run from ``starts.reoptimized``
+    (:func:`_reoptimized_metrics`); then :func:`_heldout_metrics`, EPIC and correlations.
     """
     env, expert, features = problem.env, problem.expert, problem.features
-    gamma, horizon, true_reward = problem.gamma, problem.horizon, problem.true_reward
-    heldout, model, n_random = starts.heldout, controls.model, controls.n_random
-    recovered = fitted.reward_
+    n_random, recovered = controls.n_random, fitted.reward_
+    gamma, true_reward = problem.gamma, problem.true_reward
     seed = int(rng.integers(2**31))
     # The random controls are centred (no constant left; see centred_random_rewards): uniform
     # weights over step bases are mostly "every step costs" or "every step pays", not nulls.
@@ -236,107 +236,133 @@ def evaluate(
     randoms = centred_random_rewards(features, n_random, rng, box)
     rewards: list[LinearReward] = [recovered, -recovered, *randoms]
     names = ["", "control_negated_", *[f"control_random{i}_" for i in range(n_random)]]
-    out: dict[str, Any] = {}
     # With no control starts only the recovered reward's improved policy is run (the controls'
     # improved_* are then None): an expensive expert can still be judged by re-optimisation.
     n_imp = len(rewards) if starts.control.shape[0] else 1
     with stages.stage(f"improved policies of {n_imp} rewards"):
+        alphas = np.stack([r.alpha for r in rewards[:n_imp]])
         imp = improved_behaviours(
-            env,
-            expert,
-            features,
-            np.stack([r.alpha for r in rewards[:n_imp]]),
-            [starts.improved] + [starts.control] * (n_imp - 1),
-            gamma=gamma,
-            horizon=horizon,
-            seed=seed,
-            ties=IMPROVED_TIES,
-        )
-    out["improved_ties"] = IMPROVED_TIES
+            env, expert, features, alphas, [starts.improved] + [starts.control] * (n_imp - 1),
+            gamma=gamma, horizon=problem.horizon, seed=seed, ties=IMPROVED_TIES,
+        )  # fmt: skip
+    out: dict[str, Any] = {"improved_ties": IMPROVED_TIES}
     for i, name in enumerate(names):
-        b = imp[i] if i < n_imp else None
-        out[f"{name}improved_success_rate"] = None if b is None else b.success_rate
-        out[f"{name}improved_mean_length"] = None if b is None else b.mean_length
-        if name in WITH_INTERVAL:
-            out[f"{name}improved_episodes"] = 0 if b is None else b.n_episodes
-            out[f"{name}improved_success_interval"] = None if b is None else interval(b)
-    reoptimized: BatchedPolicy | None = None
-    plans = None
-    if model is not None:  # every reward's value iteration, in threads
-        with stages.stage(f"value iteration of {len(rewards)} rewards"):
-            plans = plan_many(model, rewards, gamma=controls.plan_gamma)
-    for k, name in enumerate(names):
-        if model is None:
-            out[f"{name}reoptimized_success_rate"] = None
-            out[f"{name}reoptimized_mean_length"] = None
-            if name in WITH_INTERVAL:
-                out[f"{name}reoptimized_episodes"] = 0
-                out[f"{name}reoptimized_success_interval"] = None
-            continue
-        with stages.stage(f"re-optimised policy ({name or 'recovered'})"):
-            assert plans is not None
-            policy = plans[k].policy
-            b = behaviour(env, policy, starts.reoptimized, seed=seed)
-        if not name:
-            reoptimized = policy
-        out[f"{name}reoptimized_success_rate"] = b.success_rate
-        out[f"{name}reoptimized_mean_length"] = b.mean_length
-        if name in WITH_INTERVAL:
-            out[f"{name}reoptimized_episodes"] = b.n_episodes
-            out[f"{name}reoptimized_success_interval"] = interval(b)
-    for key in (
-        "improved_success_rate",
-        "improved_mean_length",
-        "reoptimized_success_rate",
-        "reoptimized_mean_length",
-    ):
+        out.update(_behaviour_metrics(name, "improved", imp[i] if i < n_imp else None))
+    reopt, reoptimized = _reoptimized_metrics(
+        env, rewards, names, starts.reoptimized, controls, seed=seed, stages=stages
+    )
+    out.update(reopt)
+    # the random controls' success rates and lengths as their mean and their list
+    for key in [
+        f"{k}_{q}" for k in ("improved", "reoptimized") for q in ("success_rate", "mean_length")
+    ]:
         each = [out.pop(f"control_random{i}_{key}") for i in range(n_random)]
         each = [v for v in each if v is not None]
         out[f"control_random_{key}"] = float(np.mean(each)) if each else None
         out[f"control_random_{key}_each"] = each
-
     with stages.stage("held-out checks"):
-        expert_actions = expert(heldout)
-        # One rollout batch values the recovered reward and the true one at every successor.
-        both = Concat(
-            (
-                ProjectedRewards(features, recovered.alpha[None, :]),
-                RewardFeature(true_reward, env.state_dim, float(features.max_abs)),
-            )
-        )
-        succ = successor_values(env, expert, both, heldout, gamma=gamma, horizon=horizon, rng=rng)
-        q = succ[:, :, 0]
-        chosen = greedy_keep_expert(q, expert_actions)
-        # The improved policy keeps the expert's action exactly where every margin is >= 0.
-        out["heldout_constraint_satisfaction"] = float(np.mean(chosen == expert_actions))
-        # The same test under the true reward: how near optimal the expert is in the sense the
-        # LP's constraints ask. Where it is low, a reward that explains the expert's choices
-        # must differ from the task's, and improving on the expert under it misleads.
-        out["expert_true_reward_satisfaction"] = float(
-            np.mean(greedy_keep_expert(succ[:, :, 1], expert_actions) == expert_actions)
-        )
-        # Ties satisfy the constraints too (alpha = 0 satisfies them everywhere); the strict
-        # share counts only states where the expert's action is better than every other.
-        tied = tied_for_best(q)
-        alone = tied[np.arange(q.shape[0]), expert_actions] & (tied.sum(axis=1) == 1)
-        out["heldout_strict_satisfaction"] = float(np.mean(alone))
-        out["policy_agreement_reoptimized"] = (
-            float(np.mean(reoptimized(heldout) == expert_actions))
-            if reoptimized is not None
-            else None
-        )
-        out["policy_agreement"] = (
-            out["policy_agreement_reoptimized"]
-            if out["policy_agreement_reoptimized"] is not None
-            else out["heldout_constraint_satisfaction"]
-        )
-        out["n_heldout"] = int(heldout.shape[0])
+        out.update(_heldout_metrics(problem, recovered, starts.heldout, reoptimized, rng=rng))
     with stages.stage("EPIC and correlations"):
         out["epic_true"] = epic_true(env, recovered, true_reward, gamma=gamma, rng=rng)
         truth = paid_reward(env, true_reward, starts.landscape)
         mine = paid_reward(env, recovered, starts.landscape)
         out["pearson_true"] = pearson(mine, truth)
         out["spearman_true"] = spearman(mine, truth)
+    return out
+
+
+def _behaviour_metrics(name: str, kind: str, b: Behaviour | None) -> dict[str, Any]:
+    """The ``{name}{kind}_*`` metrics of the behaviour ``b`` (None: not run): success rate and
+    mean length, and for the rewards of :data:`WITH_INTERVAL` the episodes and the interval."""
+    out: dict[str, Any] = {
+        f"{name}{kind}_success_rate": None if b is None else b.success_rate,
+        f"{name}{kind}_mean_length": None if b is None else b.mean_length,
+    }
+    if name in WITH_INTERVAL:
+        out[f"{name}{kind}_episodes"] = 0 if b is None else b.n_episodes
+        out[f"{name}{kind}_success_interval"] = None if b is None else interval(b)
+    return out
+
+
+def _reoptimized_metrics(
+    env: BatchedEnv,
+    rewards: list[LinearReward],
+    names: list[str],
+    starts: FloatArray,
+    controls: Controls,
+    *,
+    seed: int,
+    stages: Stages,
+) -> tuple[dict[str, Any], BatchedPolicy | None]:
+    """``(the {name}reoptimized_* metrics of every reward, the recovered reward's re-optimised
+    policy)``: each reward's value iteration on ``controls.model`` (in threads), its policy run
+    from ``starts (B, state_dim)``; without a model, None everywhere (and no policy)."""
+    out: dict[str, Any] = {}
+    if controls.model is None:
+        for name in names:
+            out.update(_behaviour_metrics(name, "reoptimized", None))
+        return out, None
+    with stages.stage(f"value iteration of {len(rewards)} rewards"):
+        plans = plan_many(controls.model, rewards, gamma=controls.plan_gamma)
+    reoptimized: BatchedPolicy | None = None
+    for k, name in enumerate(names):
+        with stages.stage(f"re-optimised policy ({name or 'recovered'})"):
+            policy = plans[k].policy
+            b = behaviour(env, policy, starts, seed=seed)
+        if not name:
+            reoptimized = policy
+        out.update(_behaviour_metrics(name, "reoptimized", b))
+    return out, reoptimized
+
+
+def _heldout_metrics(
+    problem: Problem,
+    recovered: LinearReward,
+    heldout: FloatArray,
+    reoptimized: BatchedPolicy | None,
+    *,
+    rng: np.random.Generator,
+) -> dict[str, Any]:
+    """The held-out checks at ``heldout (B, state_dim)``: how often the recovered reward's
+    improved policy keeps the expert's action (ties allowed, and strictly), the same under the
+    true reward, and the re-optimised policy's agreement with the expert."""
+    env, expert, features = problem.env, problem.expert, problem.features
+    out: dict[str, Any] = {}
+    expert_actions = expert(heldout)
+    # One rollout batch values the recovered reward and the true one at every successor.
+    both = Concat(
+        (
+            ProjectedRewards(features, recovered.alpha[None, :]),
+            RewardFeature(problem.true_reward, env.state_dim, float(features.max_abs)),
+        )
+    )
+    succ = successor_values(
+        env, expert, both, heldout, gamma=problem.gamma, horizon=problem.horizon, rng=rng
+    )
+    q = succ[:, :, 0]
+    chosen = greedy_keep_expert(q, expert_actions)
+    # The improved policy keeps the expert's action exactly where every margin is >= 0.
+    out["heldout_constraint_satisfaction"] = float(np.mean(chosen == expert_actions))
+    # The same test under the true reward: how near optimal the expert is in the sense the
+    # LP's constraints ask. Where it is low, a reward that explains the expert's choices
+    # must differ from the task's, and improving on the expert under it misleads.
+    out["expert_true_reward_satisfaction"] = float(
+        np.mean(greedy_keep_expert(succ[:, :, 1], expert_actions) == expert_actions)
+    )
+    # Ties satisfy the constraints too (alpha = 0 satisfies them everywhere); the strict
+    # share counts only states where the expert's action is better than every other.
+    tied = tied_for_best(q)
+    alone = tied[np.arange(q.shape[0]), expert_actions] & (tied.sum(axis=1) == 1)
+    out["heldout_strict_satisfaction"] = float(np.mean(alone))
+    out["policy_agreement_reoptimized"] = (
+        float(np.mean(reoptimized(heldout) == expert_actions)) if reoptimized is not None else None
+    )
+    out["policy_agreement"] = (
+        out["policy_agreement_reoptimized"]
+        if out["policy_agreement_reoptimized"] is not None
+        else out["heldout_constraint_satisfaction"]
+    )
+    out["n_heldout"] = int(heldout.shape[0])
     return out
 
 
