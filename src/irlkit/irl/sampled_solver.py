@@ -280,101 +280,84 @@ def solve_sampled_structured(
     beta = check_beta(beta, penalty)
     if not tol > 0 or not require > 0 or max_iter < 1 or chunk < 1:
         raise ValueError("tol and require must be > 0; max_iter and chunk must be >= 1")
-    n, K, d = beta.shape
+    n = beta.shape[0]
     coefs = _pieces(float(penalty))
     used = np.any(np.abs(beta) > ZERO_ROW_ATOL, axis=(1, 2))
     idx = np.flatnonzero(used)
     m = idx.size
-    alpha = np.zeros(d)
-    b = np.zeros(n)
     if m == 0:
-        margins = beta @ alpha
-        cert = SampledLPCertificate(0.0, 0.0, 0.0, 0.0, 0, False, 0)
-        return (
-            SampledLPResult(
-                alpha=alpha,
-                objective=0.0,
-                margins=margins,
-                b=b,
-                used=used,
-                n_states_used=0,
-                n_states_dropped=int(n),
-                n_rows=0,
-                status="no state gave a constraint: alpha = 0",
-                max_violation=0.0,
-                penalty=float(penalty),
-            ),
-            cert,
-        )
+        return _no_constraint(beta, used, float(penalty))
     sub = beta[idx] if m < n else beta
-    scale = float(np.max(np.abs(sub)))
-    scaled = sub / scale
+    scaled = sub / float(np.max(np.abs(sub)))
     with _blas_limit(blas_threads):
-        alpha, y, _, _, iters = _ipm(scaled, coefs, tol, max_iter, chunk, progress)
-        lower, upper = certificate_bounds(sub, alpha, y, float(penalty))
-        if _rel_gap(lower, upper) > tol and lower <= 0.0 <= upper:  # alpha = 0 may be optimal
-            lower0 = float(primal_value(sub, np.zeros(d), float(penalty)).sum())  # exactly 0
-            y0 = _dual_polish(scaled, coefs, y)
-            upper0 = dual_bound(sub, y0, float(penalty))
-            if _rel_gap(lower0, upper0) < _rel_gap(lower, upper):
-                alpha, lower, y, upper = np.zeros(d), lower0, y0, upper0
+        alpha, lower, upper, iters = _ipm_bounds(
+            sub, scaled, coefs, float(penalty), tol=tol, max_iter=max_iter, chunk=chunk,
+            progress=progress,
+        )  # fmt: skip
         polished, kept = False, 0
         if polish:
-            cand, kept, y_pol = _polish(scaled, coefs, alpha, polish_rtol, max_polish_states)
-            if y_pol is not None:
-                upper_pol = dual_bound(sub, y_pol, float(penalty))
-                if upper_pol < upper:
-                    upper = upper_pol
-            if cand is not None:
-                f_cand = float(primal_value(sub, cand, float(penalty)).sum())
-                if f_cand >= lower - 1e-12 * max(1.0, abs(lower)):
-                    alpha, lower, polished = cand, f_cand, True
-    gap = _rel_gap(lower, upper)
-    ipm_gap = gap  # the interior point method's own gap, for the status message
-    used_fallback = False
-    certified = True
+            alpha, lower, upper, polished, kept = _polished(
+                sub, scaled, coefs, float(penalty), alpha, lower, upper, rtol=polish_rtol,
+                max_states=max_polish_states,
+            )  # fmt: skip
+    gap = ipm_gap = _rel_gap(lower, upper)  # the IPM's own gap, for the status message
+    used_fallback, certified = False, True
     if not gap <= require:  # NaN (a broken bound) falls back too
         if fallback is None:
             raise LPError(
                 f"structured solver stopped at relative gap {gap:.3g} > {require:.3g} after "
                 f"{iters} iterations (lower {lower:.10g}, upper {upper:.10g})"
             )
-        ref = solve_sampled_lp(beta, penalty=penalty, method=fallback)
-        alpha = np.clip(ref.alpha, -1.0, 1.0)
-        lower = float(primal_value(sub, alpha, float(penalty)).sum())  # HiGHS's objective, exact
+        alpha, lower, upper, gap, certified = _fall_back(beta, sub, penalty, fallback, upper)
         used_fallback = True
-        # the IPM's dual bound still certifies HiGHS's alpha if it is a valid bound on it
-        certified = bool(np.isfinite(upper)) and upper >= lower - 1e-12 * max(1.0, abs(lower))
-        if certified:
-            gap = max(_rel_gap(lower, upper), 0.0)
-        else:
-            upper, gap = np.inf, np.inf
-    margins = beta @ alpha
-    rows = _row_values(margins[idx], coefs)
-    b[idx] = rows.min(axis=1)
-    viol = max(float(np.max(b[idx][:, None] - rows)), float(np.max(np.abs(alpha))) - 1.0, 0.0)
-    cert = SampledLPCertificate(
-        lower=lower,
-        upper=upper,
-        relative_gap=gap,
-        max_violation=viol,
-        iterations=iters,
-        polished=polished,
-        polish_states=kept,
-        fallback=used_fallback,
-    )
-    status = (
-        f"optimal (structured IPM, {iters} iterations, certified relative gap {gap:.2e}"
-        f"{', polished vertex' if polished else ''})"
-    )
     if used_fallback:
         bound = f"certified relative gap {gap:.2e}" if certified else "uncertified: no valid bound"
         status = (
             f"optimal (plain HiGHS {fallback} after the IPM stalled at gap {ipm_gap:.2e}; {bound})"
         )
-    result = SampledLPResult(
+    else:
+        vertex = ", polished vertex" if polished else ""
+        status = (
+            f"optimal (structured IPM, {iters} iterations, certified relative gap {gap:.2e}"
+            f"{vertex})"
+        )
+    result = _result(beta, used, coefs, alpha, lower, float(penalty), status)
+    cert = SampledLPCertificate(
+        lower=lower,
+        upper=upper,
+        relative_gap=gap,
+        max_violation=result.max_violation,
+        iterations=iters,
+        polished=polished,
+        polish_states=kept,
+        fallback=used_fallback,
+    )
+    return result, cert
+
+
+def _result(
+    beta: FloatArray,
+    used: np.ndarray,
+    coefs: FloatArray,
+    alpha: FloatArray,
+    objective: float,
+    penalty: float,
+    status: str,
+) -> SampledLPResult:
+    """The :class:`SampledLPResult` of ``alpha (d,)`` on ``beta (n, K, d)``: the margins, each
+    used state's ``b_s`` (the minimum of its pieces; 0 for the others) and the largest violation
+    of any row or bound at ``(alpha, b)``."""
+    n, K, _ = beta.shape
+    idx = np.flatnonzero(used)
+    m = idx.size
+    margins = beta @ alpha
+    rows = _row_values(margins[idx], coefs)
+    b = np.zeros(n)
+    b[idx] = rows.min(axis=1)
+    viol = max(float(np.max(b[idx][:, None] - rows)), float(np.max(np.abs(alpha))) - 1.0, 0.0)
+    return SampledLPResult(
         alpha=alpha,
-        objective=lower,
+        objective=objective,
         margins=margins,
         b=b,
         used=used,
@@ -383,6 +366,102 @@ def solve_sampled_structured(
         n_rows=int(m * K * coefs.size),
         status=status,
         max_violation=viol,
-        penalty=float(penalty),
+        penalty=penalty,
     )
-    return result, cert
+
+
+def _no_constraint(
+    beta: FloatArray, used: np.ndarray, penalty: float
+) -> tuple[SampledLPResult, SampledLPCertificate]:
+    """The answer ``alpha = 0`` (exact, gap 0) when no state of ``beta (n, K, d)`` gave a
+    constraint (``used (n,)`` all False)."""
+    n, _, d = beta.shape
+    alpha = np.zeros(d)
+    result = SampledLPResult(
+        alpha=alpha,
+        objective=0.0,
+        margins=beta @ alpha,
+        b=np.zeros(n),
+        used=used,
+        n_states_used=0,
+        n_states_dropped=int(n),
+        n_rows=0,
+        status="no state gave a constraint: alpha = 0",
+        max_violation=0.0,
+        penalty=penalty,
+    )
+    return result, SampledLPCertificate(0.0, 0.0, 0.0, 0.0, 0, False, 0)
+
+
+def _ipm_bounds(
+    sub: FloatArray,
+    scaled: FloatArray,
+    coefs: FloatArray,
+    penalty: float,
+    *,
+    tol: float,
+    max_iter: int,
+    chunk: int,
+    progress: bool,
+) -> tuple[FloatArray, float, float, int]:
+    """``(alpha (d,), lower, upper, iterations)``: the interior point method on
+    ``scaled`` (``sub (m, K, d)``, the used states' rows, over its largest magnitude) and its
+    exact certificate on ``sub``; where the gap stays above ``tol`` with 0 inside the bounds,
+    ``alpha = 0`` and the dual corrected by :func:`_dual_polish` replace them when their gap
+    is smaller."""
+    d = sub.shape[2]
+    alpha, y, _, _, iters = _ipm(scaled, coefs, tol, max_iter, chunk, progress)
+    lower, upper = certificate_bounds(sub, alpha, y, penalty)
+    if _rel_gap(lower, upper) > tol and lower <= 0.0 <= upper:  # alpha = 0 may be optimal
+        lower0 = float(primal_value(sub, np.zeros(d), penalty).sum())  # exactly 0
+        y0 = _dual_polish(scaled, coefs, y)
+        upper0 = dual_bound(sub, y0, penalty)
+        if _rel_gap(lower0, upper0) < _rel_gap(lower, upper):
+            alpha, lower, y, upper = np.zeros(d), lower0, y0, upper0
+    return alpha, lower, upper, iters
+
+
+def _polished(
+    sub: FloatArray,
+    scaled: FloatArray,
+    coefs: FloatArray,
+    penalty: float,
+    alpha: FloatArray,
+    lower: float,
+    upper: float,
+    *,
+    rtol: float,
+    max_states: int,
+) -> tuple[FloatArray, float, float, bool, int]:
+    """``(alpha (d,), lower, upper, polished, kept)`` after :func:`_polish` from ``alpha``: its
+    dual tightens ``upper`` when its bound is lower, and its vertex replaces ``alpha`` (and
+    ``lower`` by its objective on ``sub (m, K, d)``) when it is at least as good; ``kept`` is
+    the polish LP's state count."""
+    cand, kept, y_pol = _polish(scaled, coefs, alpha, rtol, max_states)
+    polished = False
+    if y_pol is not None:
+        upper_pol = dual_bound(sub, y_pol, penalty)
+        if upper_pol < upper:
+            upper = upper_pol
+    if cand is not None:
+        f_cand = float(primal_value(sub, cand, penalty).sum())
+        if f_cand >= lower - 1e-12 * max(1.0, abs(lower)):
+            alpha, lower, polished = cand, f_cand, True
+    return alpha, lower, upper, polished, kept
+
+
+def _fall_back(
+    beta: FloatArray, sub: FloatArray, penalty: float, method: str, upper: float
+) -> tuple[FloatArray, float, float, float, bool]:
+    """``(alpha (d,), lower, upper, gap, certified)`` from plain HiGHS (``method``) on
+    ``beta (n, K, d)``: ``lower`` is its objective on the used states' rows ``sub``, certified
+    by the IPM's dual bound ``upper`` where that is a valid bound on it (else ``upper`` and the
+    gap are ``inf``)."""
+    ref = solve_sampled_lp(beta, penalty=penalty, method=method)
+    alpha = np.clip(ref.alpha, -1.0, 1.0)
+    lower = float(primal_value(sub, alpha, float(penalty)).sum())  # HiGHS's objective, exact
+    # the IPM's dual bound still certifies HiGHS's alpha if it is a valid bound on it
+    certified = bool(np.isfinite(upper)) and upper >= lower - 1e-12 * max(1.0, abs(lower))
+    if not certified:
+        return alpha, lower, np.inf, np.inf, False
+    return alpha, lower, upper, max(_rel_gap(lower, upper), 0.0), True
