@@ -310,17 +310,7 @@ def solve_sampled_structured(
             )
         alpha, lower, upper, gap, certified = _fall_back(beta, sub, penalty, fallback, upper)
         used_fallback = True
-    if used_fallback:
-        bound = f"certified relative gap {gap:.2e}" if certified else "uncertified: no valid bound"
-        status = (
-            f"optimal (plain HiGHS {fallback} after the IPM stalled at gap {ipm_gap:.2e}; {bound})"
-        )
-    else:
-        vertex = ", polished vertex" if polished else ""
-        status = (
-            f"optimal (structured IPM, {iters} iterations, certified relative gap {gap:.2e}"
-            f"{vertex})"
-        )
+    status = _status(iters, gap, polished, ipm_gap, fallback if used_fallback else None, certified)
     result = _result(beta, used, coefs, alpha, lower, float(penalty), status)
     cert = SampledLPCertificate(
         lower=lower,
@@ -333,6 +323,21 @@ def solve_sampled_structured(
         fallback=used_fallback,
     )
     return result, cert
+
+
+def _status(
+    iters: int, gap: float, polished: bool, ipm_gap: float, fallback: str | None, certified: bool
+) -> str:
+    """The result's status: the IPM's iterations and certified relative ``gap``; or, where plain
+    HiGHS (the method ``fallback``) answered, the gap ``ipm_gap`` the IPM stalled at and whether
+    its dual bound still certifies HiGHS's answer."""
+    if fallback is not None:
+        bound = f"certified relative gap {gap:.2e}" if certified else "uncertified: no valid bound"
+        return (
+            f"optimal (plain HiGHS {fallback} after the IPM stalled at gap {ipm_gap:.2e}; {bound})"
+        )
+    vertex = ", polished vertex" if polished else ""
+    return f"optimal (structured IPM, {iters} iterations, certified relative gap {gap:.2e}{vertex})"
 
 
 def _result(
