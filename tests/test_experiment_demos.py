@@ -231,10 +231,10 @@ def test_mlirl_options_reach_the_fit_and_the_config(mountaincar_demos: str, tmp_
 def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """GridMCEIRL factors ``I - gamma T_pi`` with LU_ORDERING's ordering on 4-D grids (fewer
-    nonzeros in L + U on Acrobot) and COLAMD on 2-D ones; the fit is the same either way."""
-    import scipy.sparse.linalg as spla
-
+    """GridMCEIRL solves through the one policy evaluation (irlkit.planning.evaluation): on a
+    small 4-D grid a sparse LU with the minimum degree ordering of ``A^T + A``; the fit is the
+    same with COLAMD."""
+    import irlkit.planning.evaluation as evaluation
     from irlkit.experiments.demos import task_features, task_model
     from irlkit.irl import demo_methods
 
@@ -243,17 +243,17 @@ def test_mce_on_a_4d_grid_orders_its_lu_and_keeps_the_solution(
     demos = Demonstrations(trajs, env_id=env.gym_id, metadata=meta)
     model, features = task_model(env, 4), task_features(env, 4)
     seen: list[str] = []
-    real = spla.splu
+    real = evaluation.splu
 
     def spy(a: Any, **kw: Any) -> Any:
         seen.append(kw.get("permc_spec", "COLAMD"))
         return real(a, **kw)
 
-    monkeypatch.setattr(spla, "splu", spy)
+    monkeypatch.setattr(evaluation, "splu", spy)
     est = demo_methods.GridMCEIRL(max_iter=15).fit(model, demos, features)
-    assert seen and set(seen) == {demo_methods.LU_ORDERING[4]}
+    assert seen and set(seen) == {"MMD_AT_PLUS_A"}
     seen.clear()
-    monkeypatch.setattr(demo_methods, "LU_ORDERING", {})
+    monkeypatch.setattr(evaluation, "lu_ordering", lambda grid: "COLAMD")
     plain = demo_methods.GridMCEIRL(max_iter=15).fit(model, demos, features)
     assert set(seen) == {"COLAMD"}
     a, b = est.reward_.alpha, plain.reward_.alpha

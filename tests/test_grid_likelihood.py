@@ -305,7 +305,10 @@ def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.Mo
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 5, dims=(0,))
     pol = np.random.default_rng(0).integers(0, 3, model.n_nodes)
     lu = grid_basis_q(model, feats, pol, gamma=0.99)
-    monkeypatch.setattr(lik, "LU_MAX_DIMS", 0)  # as on a 4-D grid
+    import irlkit.planning.evaluation as evaluation
+
+    monkeypatch.setattr(evaluation, "LU_MAX_DIMS", 0)  # as on a large 4-D grid
+    monkeypatch.setattr(evaluation, "LU_MAX_NODES", 0)
     it = grid_basis_q(model, feats, pol, gamma=0.99)
     assert np.allclose(it, lu, atol=1e-6)
     # started from the basis of a policy that differs at a few nodes: the same answer

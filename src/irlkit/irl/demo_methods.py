@@ -14,14 +14,7 @@ from irlkit.irl._estimator import Estimator, learned
 if TYPE_CHECKING:
     from irlkit.rewards import LinearReward
 
-#: SuperLU's column ordering for ``I - gamma T_pi`` on a grid model, by the grid's number of
-#: dimensions (any other: ``"COLAMD"``, SuperLU's default). On the 4-D Acrobot models the
-#: minimum degree ordering of ``A^T + A`` leaves fewer nonzeros in ``L + U`` than COLAMD (the
-#: same answer, sooner); on 2-D MountainCar grids COLAMD is the faster.
-LU_ORDERING = {4: "MMD_AT_PLUS_A"}
-
 __all__ = [
-    "LU_ORDERING",
     "DemoPairs",
     "DemoTrajectoryLPIRL",
     "GridMCEIRL",
@@ -422,8 +415,6 @@ class _SoftPolicyIteration:
         pi_tol: float,
         max_iterations: int,
     ) -> None:
-        import scipy.sparse as sp
-
         N, A = model.grid.n_nodes, model.n_actions
         self.model, self.Phi, self.mu0 = model, Phi, mu0
         self.gamma, self.pi_tol = float(gamma), float(pi_tol)
@@ -431,21 +422,19 @@ class _SoftPolicyIteration:
         self.T = model.transitions.tocsr()
         tn = model.terminal_nodes
         self.terminal = np.zeros(N, dtype=bool) if tn is None else tn
-        self.eye = sp.identity(N, format="csc")
-        self.ordering = LU_ORDERING.get(len(model.grid.shape), "COLAMD")
         self.pi: FloatArray = np.full((A, N), 1.0 / A)
         self.solves = 0
         self.evaluations = 0
 
     def _evaluate(self, pi: FloatArray, r: FloatArray) -> tuple[Any, FloatArray]:
-        """Soft policy evaluation ``V = r + H(pi) + gamma P_pi V`` (0 at terminal nodes): the
-        sparse LU of ``I - gamma P_pi`` and ``V``."""
-        from scipy.sparse.linalg import splu
+        """Soft policy evaluation ``V = r + H(pi) + gamma P_pi V`` (0 at terminal nodes), by the
+        one policy-evaluation solve (:class:`irlkit.planning.evaluation.PolicyEvaluation`): the
+        system and ``V``."""
+        from irlkit.planning.evaluation import PolicyEvaluation
 
-        M = (self.eye - self.gamma * self.model.policy_transitions(pi)).tocsc()
-        lu = splu(M, permc_spec=self.ordering)
+        system = PolicyEvaluation(self.model, pi, self.gamma)
         ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
-        return lu, lu.solve(np.where(self.terminal, 0.0, r + ent))
+        return system, system.solve(np.where(self.terminal, 0.0, r + ent))
 
     def solve(self, alpha: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(V, D)`` under ``alpha``; ``D = mu0 + gamma P_pi^T D``."""
@@ -463,7 +452,7 @@ class _SoftPolicyIteration:
             pi = new
             if done:
                 break
-        lu, V = self._evaluate(pi, r)
+        system, V = self._evaluate(pi, r)
         self.pi = pi
         self.evaluations += 1
-        return V, lu.solve(self.mu0, trans="T")
+        return V, system.solve(self.mu0, transpose=True)

@@ -55,7 +55,6 @@ from __future__ import annotations
 from irlkit.irl.likelihood.cross_validation import cross_validate_l2
 from irlkit.irl.likelihood.events import CHOICES, DecisionEvents, decision_events
 from irlkit.irl.likelihood.grid_basis import (
-    LU_MAX_DIMS,
     grid_basis_q,
     grid_basis_values,
     interpolate_basis_q,
@@ -98,7 +97,6 @@ __all__ = [
     "L2_GRID",
     "LAG_GRID",
     "LAPSE_START",
-    "LU_MAX_DIMS",
     "PRIORS",
     "SMOOTH_RIDGE",
     "DecisionEvents",

@@ -9,12 +9,7 @@ import numpy as np
 
 from irlkit._arrays import FloatArray
 
-__all__ = ["LU_MAX_DIMS", "grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
-
-
-#: ``grid_basis_q`` solves by sparse LU on grids of at most this many dimensions, otherwise by
-#: BiCGSTAB (the LU's fill-in grows fast with the dimension: a 15^4 Acrobot grid needs gigabytes).
-LU_MAX_DIMS = 2
+__all__ = ["grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
 
 
 def grid_basis_values(
@@ -27,33 +22,18 @@ def grid_basis_values(
     guess: FloatArray | None = None,
 ) -> FloatArray:
     """``(N, d)``: the value basis ``V_b = phi + gamma T_pi V_b`` at the nodes of a
-    ``GridModel`` under a node policy, solved exactly: one sparse LU on grids of at most
-    :data:`LU_MAX_DIMS` dimensions, else BiCGSTAB per basis function to relative residual
-    ``rtol`` (RuntimeError if it fails), started from ``guess`` (``(N, d)``, e.g. the basis under
-    the last policy) when given. ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities.
-    Terminal nodes pay nothing (``phi = 0`` there)."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import bicgstab, splu
+    ``GridModel`` under a node policy, by the one policy-evaluation solve of
+    :class:`irlkit.planning.evaluation.PolicyEvaluation` (a sparse LU, or BiCGSTAB per basis
+    function to relative residual ``rtol`` on large grids of more than two dimensions, started
+    from ``guess``, ``(N, d)``, e.g. the basis under the last policy, when given; RuntimeError if
+    it fails). ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities. Terminal nodes pay
+    nothing (``phi = 0`` there)."""
+    from irlkit.planning.evaluation import PolicyEvaluation
 
-    grid = model.grid
-    N = grid.n_nodes
     Phi = model.node_features(features)
-    P = model.policy_transitions(policy)
     if guess is not None and np.shape(guess) != Phi.shape:
         raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
-    M = sp.identity(N, format="csr") - gamma * P
-    if len(grid.shape) <= LU_MAX_DIMS:
-        return np.asarray(splu(M.tocsc()).solve(Phi), dtype=np.float64)
-    Vb = np.zeros_like(Phi)
-    for j in range(Phi.shape[1]):
-        b = Phi[:, j]
-        if not np.any(b):
-            continue
-        x0 = None if guess is None else np.asarray(guess[:, j], dtype=np.float64)
-        Vb[:, j], info = bicgstab(M, b, x0=x0, rtol=rtol, atol=0.0, maxiter=10 * N)
-        if info != 0:
-            raise RuntimeError(f"BiCGSTAB did not converge for basis function {j} ({info})")
-    return Vb
+    return PolicyEvaluation(model, policy, gamma, rtol=rtol).solve(Phi, guess=guess)
 
 
 def grid_basis_q(
