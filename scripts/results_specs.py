@@ -49,22 +49,46 @@ _SAMPLED = (
     ("the expert's, under the true reward", "{expert_true_reward_satisfaction:.3f}"),
     ("LP status", "{lp_status}"),
 )
-_DEMOS = (
-    (
-        "mlirl, re-optimised: success (mean length)",
-        "{mlirl.reoptimized_success_rate:.3f} ({mlirl.reoptimized_mean_length:.1f})",
-    ),
-    ("negated reward, re-optimised", "{mlirl.control_negated_reoptimized_success_rate:.3f}"),
-    (
-        "centred random rewards, re-optimised (mean)",
-        "{mlirl.control_random_reoptimized_success_rate:.3f}",
-    ),
-    ("EPIC distance to the true reward", "{mlirl.epic_true:.4f}"),
-    ("held-out satisfaction", "{mlirl.heldout_satisfaction:.3f}"),
-    (
-        "planned success from the demonstrated starts",
-        "{mlirl.planned_success_rate_from_demonstrated_starts:.3f}",
-    ),
+
+
+def _demos(at: str) -> tuple[tuple[str, str], ...]:
+    """The key values of a demonstration run whose mlirl metrics are at the path ``at``."""
+    return (
+        (
+            "mlirl, re-optimised: success (mean length)",
+            f"{{{at}.reoptimized_success_rate:.3f}} ({{{at}.reoptimized_mean_length:.1f}})",
+        ),
+        ("negated reward, re-optimised", f"{{{at}.control_negated_reoptimized_success_rate:.3f}}"),
+        (
+            "centred random rewards, re-optimised (mean)",
+            f"{{{at}.control_random_reoptimized_success_rate:.3f}}",
+        ),
+        ("EPIC distance to the true reward", f"{{{at}.epic_true:.4f}}"),
+        ("held-out satisfaction", f"{{{at}.heldout_satisfaction:.3f}}"),
+        (
+            "planned success from the demonstrated starts",
+            f"{{{at}.planned_success_rate_from_demonstrated_starts:.3f}}",
+        ),
+    )
+
+
+def _demos_headline(at: str) -> str:
+    return (
+        f"mlirl re-optimised success {{{at}.reoptimized_success_rate:.3f}} (negated "
+        f"{{{at}.control_negated_reoptimized_success_rate:.3f}}), EPIC {{{at}.epic_true:.3f}}"
+    )
+
+
+#: The named tasks of ``scripts/task_separation.py``'s table and their labels.
+_TASKS = (
+    ("mountaincar-pothole", "MountainCar with a pothole"),
+    ("mountaincar-lefthill", "MountainCar with a left-hill cost"),
+    ("seals-mountaincar", "seals MountainCar (200 steps)"),
+    ("seals-cartpole", "seals CartPole (500 steps)"),
+    ("acrobot-swingup", "Acrobot swing-up"),
+    ("objectworld", "objectworld"),
+    ("gridworld", "NR00 grid world"),
+    ("continuous-grid", "NR00 continuous grid"),
 )
 
 SPECS: dict[str, Spec] = {
@@ -131,18 +155,17 @@ SPECS: dict[str, Spec] = {
         "IRL from demonstrations as they are: 20 episodes of the human-like keyboard "
         "demonstrator, the default method (mlirl), the reward re-optimised by the 150x150 "
         "planner and run from 1,000 starts.",
-        "mlirl re-optimised success {mlirl.reoptimized_success_rate:.3f} (negated "
-        "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
-        _DEMOS,
+        _demos_headline("methods.mlirl"),
+        _demos("methods.mlirl"),
     ),
     "acrobot-demos": Spec(
         "Acrobot from 20 human-like episodes",
         "IRL from demonstrations as they are on Acrobot: 20 episodes of the human-like keyboard "
         "demonstrator, the default method (mlirl), the reward re-optimised by the 21^4 planner "
-        "and run from 1,000 starts.",
-        "mlirl re-optimised success {mlirl.reoptimized_success_rate:.3f} (negated "
-        "{mlirl.control_negated_reoptimized_success_rate:.3f}), EPIC {mlirl.epic_true:.3f}",
-        _DEMOS,
+        "and run from 1,000 starts. Recorded before a run folder held its methods under "
+        "`methods` in one `metrics.json` (it then wrote one `METHOD/metrics.json` each).",
+        _demos_headline("mlirl"),
+        _demos("mlirl"),
     ),
     "continuous-grid": Spec(
         "Continuous grid, NR00 section 5",
@@ -168,21 +191,76 @@ SPECS: dict[str, Spec] = {
         "Any state-settable Gymnasium env: the expert cloned from 20 planner episodes, the "
         "sampled-state LP over 8x8 step bases on two state dimensions, every reward "
         "re-optimised by the planner and run on the env from 100 starts; the mean return is "
-        "the env's own (500 at most). This run's random controls are uncentred draws.",
+        "the env's own (500 at most). The random controls are the centred ones of the other "
+        "runs (`control_random_kind`).",
         "recovered mean return {reoptimized_mean_return:.1f} (negated "
-        "{control_negated_reoptimized_mean_return:.1f}, random "
+        "{control_negated_reoptimized_mean_return:.1f}, centred random "
         "{control_random_reoptimized_mean_return:.1f})",
         (
             ("recovered reward, re-optimised: mean return", "{reoptimized_mean_return:.1f}"),
             ("expert: mean return", "{expert_mean_return:.1f}"),
             ("negated reward: mean return", "{control_negated_reoptimized_mean_return:.1f}"),
             (
-                "random rewards: mean return (each)",
+                "centred random rewards: mean return (each)",
                 "{control_random_reoptimized_mean_return:.1f} "
                 "({control_random_reoptimized_mean_return_each})",
             ),
+            ("random controls", "{control_random_kind}"),
             ("Pearson with the env's reward as paid", "{pearson_true:.3f}"),
             ("EPIC distance to the env's reward", "{epic_true:.2f}"),
+        ),
+    ),
+    "task-separation": Spec(
+        "Tasks: does the constant reward lose?",
+        "For every named task (`irlkit.tasks.TASK_NAMES`), the planner under the true reward "
+        "(the optimum) against the constant null (the planner under -1 per step where an "
+        "episode can end, else the lowest action everywhere), both scored by the true reward "
+        "from the same 1,000 starts (finite tasks: the discounted value of the starts). The "
+        "share lost is (optimum - constant) / |optimum|; a task is kept when it is at least "
+        "the target. The script prints indented JSON, so the recorded command compacts it to "
+        "the one line the recorder reads.",
+        "share of the optimum the constant null loses: pothole "
+        "{rows[task=mountaincar-pothole].share_lost:.0%}, left hill "
+        "{rows[task=mountaincar-lefthill].share_lost:.0%}, seals MountainCar "
+        "{rows[task=seals-mountaincar].share_lost:.0%}, seals CartPole "
+        "{rows[task=seals-cartpole].share_lost:.0%}, Acrobot swing-up "
+        "{rows[task=acrobot-swingup].share_lost:.0%}, objectworld "
+        "{rows[task=objectworld].share_lost:.0%}, grid world "
+        "{rows[task=gridworld].share_lost:.0%}, continuous grid "
+        "{rows[task=continuous-grid].share_lost:.0%} (target {target_share_lost:.0%})",
+        (
+            ("target share lost", "{target_share_lost:.0%}"),
+            *(
+                (
+                    f"{label}: optimum, constant, share lost",
+                    f"{{rows[task={task}].optimum:.1f}}, {{rows[task={task}].constant:.1f}}, "
+                    f"{{rows[task={task}].share_lost:.0%}}",
+                )
+                for task, label in _TASKS
+            ),
+        ),
+    ),
+    "fuzz-cli": Spec(
+        "The command line fuzzed",
+        "`scripts/fuzz_cli.py`: random values and types for one to four options of a random "
+        "command of `irlkit --help`'s tree, each case in its own process with a timeout, "
+        "`DISPLAY` set to a display with no X server, beside files of the user's that must not "
+        "change. A small run (60 cases, at most 300 s); `--cases 200 --budget 900` is the "
+        "script's default. The script prints indented JSON, so the recorded command compacts "
+        "it to the one line the recorder reads.",
+        "{cases} cases: {counts.internal} internal errors, {counts.hang} hangs, "
+        "{counts.box} boxes, {counts.traceback} tracebacks, {counts.lost} files lost",
+        (
+            ("cases run", "{cases}"),
+            ("ok (exit 0)", "{counts.ok}"),
+            ("refused (one error line, exit 2)", "{counts.refused}"),
+            ("internal errors", "{counts.internal}"),
+            ("Typer boxes or usage blocks", "{counts.box}"),
+            ("tracebacks", "{counts.traceback}"),
+            ("hangs (timeout, nothing printed)", "{counts.hang}"),
+            ("slow (timeout while printing progress)", "{counts.slow}"),
+            ("other exits", "{counts.other}"),
+            ("cases that changed a file of the user's", "{counts.lost}"),
         ),
     ),
     "activity-breaks": Spec(
