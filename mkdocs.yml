@@ -14,6 +14,7 @@ nav:
   - Getting started: getting-started.md
   - Results: results.md
   - Demonstrations: demonstrations.md
+  - Tasks: tasks.md
   - Acrobot: acrobot.md
   - Recording: recording.md
   - Metrics: metrics.md

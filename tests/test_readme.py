@@ -74,7 +74,8 @@ def test_the_commands_block_matches_the_help() -> None:
             if w.startswith(("[", "-")) or not re.fullmatch(r"[a-z][a-z0-9-]*(\|[a-z0-9-]+)*", w):
                 break
             path.append(w.split("|")[0])  # mountaincar|acrobot: the first stands for both
-        result = CliRunner().invoke(app, [*path, "--help"], terminal_width=200)
+        # Rich reads the width from COLUMNS: at 80 a long flag is cut ("--replace-reco…").
+        result = CliRunner().invoke(app, [*path, "--help"], env={"COLUMNS": "200"})
         assert result.exit_code == 0, (line, result.output)
         shown = " ".join(result.output.replace("│", " ").split())
         for flag in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line):
