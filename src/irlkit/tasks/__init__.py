@@ -13,6 +13,7 @@ MountainCar with a stretch of rough road (positions -0.4 to -0.2) where a step c
 as much, and the same car with a stronger engine as its changed variant; :func:`register_task`
 makes it a named task for every command that takes one:
 
+```python
 >>> import numpy as np
 >>> from irlkit.envs import MountainCar
 >>> from irlkit.features import StepGrid
@@ -48,6 +49,8 @@ True
 >>> row = separation(task, n_starts=200)
 >>> row["constant"] < row["optimum"]
 True
+
+```
 """
 
 from irlkit.tasks.base import ContinuousTask, FiniteTask, StartSampler
