@@ -67,7 +67,7 @@ def test_the_cut_duplicated_and_missing_helps_of_the_issue() -> None:
         n: {p.opts[0]: p.help for p in c.params if p.param_type_name == "option"}
         for n, c in COMMANDS
     }
-    assert "(eq. 14; the seed report: 0.2)" in helps["run mountaincar"]["--step-width"]
+    assert "over position (eq. 14)" in helps["run mountaincar"]["--step-width"]
     nr00 = helps["run mountaincar-nr00"]
     for flag in ("--heldout", "--penalty", "--eval", "--improved", "--controls", "--seed"):
         assert nr00[flag] and "(default" in nr00[flag] and not nr00[flag].startswith("(")

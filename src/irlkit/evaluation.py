@@ -218,8 +218,9 @@ class _ImprovedPolicies:
 def random_basis_rewards(features: Any, n: int, rng: np.random.Generator) -> list[LinearReward]:
     """``n`` rewards with weights uniform in ``[-1, 1]^d`` over ``features``.
 
-    Not a null over step bases (see :func:`centred_random_rewards`, the control the experiments
-    use): kept for comparison with earlier runs."""
+    Not a null over step bases: every step function is -1 outside its cell, so the weights' sum
+    is a constant that dominates the reward (:func:`centred_random_rewards` is the control the
+    experiments use)."""
     return [LinearReward(features, rng.uniform(-1.0, 1.0, features.n_features)) for _ in range(n)]
 
 

@@ -1,6 +1,6 @@
 """REINFORCE with a learned state-value baseline: a linear softmax policy over RBF features.
 
-The seed report's first attempt at an expert (Williams 1992; Sutton & Barto 2018, section 13.4).
+A policy-gradient expert (Williams 1992; Sutton & Barto 2018, section 13.4).
 Plain numpy, batched episodes through a :class:`~irlkit.envs.base.BatchedEnv`, seeded. It is not
 irlkit's default expert (the planner and the energy controllers are); it is here to measure how far
 a policy gradient gets on the same tasks with a bounded budget.

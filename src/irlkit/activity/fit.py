@@ -72,9 +72,8 @@ class AnalysisConfig:
             Bootstrap intervals are computed whenever ``bootstrap`` > 0 (the break-length
             sentences use them), profile ones when shown; ``metrics.json`` has the coverage of
             each computed kind. Where nobody leaves a state its reward is pinned from one side
-            only; the resamples then all land near the estimate and percentile intervals miss
-            the truth (measured on the ``needs-real-breaks`` persona), while the likelihood
-            ratio sees the flat side.
+            only; the resamples then all land near the estimate and percentile intervals can
+            miss the truth, while the likelihood ratio sees the flat side.
         bootstrap: resamples over days for the bootstrap intervals (0 = none; shown
             bootstrap intervals are then NaN).
         level: the intervals' coverage (0.9: 5th to 95th percentile; chi2_1 at 0.9).

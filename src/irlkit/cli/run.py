@@ -1,4 +1,4 @@
-"""`irlkit run NAME`: the seed report's experiments and NR00's, each writing a run folder."""
+"""`irlkit run NAME`: the experiments (MountainCar, Acrobot, NR00's), each writing a run folder."""
 
 from __future__ import annotations
 

@@ -80,7 +80,7 @@ METHOD_HELP = (
     "With --demos: lp (eq. 13 on the cloned policy), trajectory-lp (NR00 s. 5 from the "
     "demonstrated returns), likelihood (Boltzmann choices), mce (MCE IRL on the planner's "
     "grid), mlirl (maximum-likelihood IRL on the planner's grid), all (one table), or default "
-    "(the task's default; see the README)."
+    "(the task's default method, irlkit.experiments.demos.DEFAULT_METHOD)."
 )
 FORCE_HELP = (
     "Run even when the demonstrations never reach the goal or hold a single action "
@@ -88,13 +88,13 @@ FORCE_HELP = (
 )
 MLIRL_FIRST_KEY_HELP = (
     "With --demos: how mlirl counts each episode's first key: bias (default: a choice with a "
-    "key preference of its own, outside the reward), choice (the default before), free (left "
-    "out) or lapse (a lapse rate of its own)."
+    "key preference of its own, outside the reward), choice (a choice among the keys like any "
+    "other), free (left out) or lapse (a lapse rate of its own)."
 )
 MLIRL_GOAL_HELP = (
     "With --demos: prefer (default: among mlirl's cross-validated candidates, the best-scored "
     "whose planned policy reaches the goal from the demonstrated starts) or ignore (the "
-    "held-out score alone, the rule before)."
+    "held-out score alone)."
 )
 DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "method": (str | None, typer.Option(None, help=METHOD_HELP)),
@@ -232,7 +232,7 @@ def _register() -> None:
         "mountaincar",
         mountaincar.MountainCarConfig,
         _execute("mountaincar", "irlkit.experiments.mountaincar"),
-        doc="The seed report's MountainCar experiment: step bases, a cloned expert, eq. 13. "
+        doc="MountainCar: step bases over position, a cloned expert, the sampled-state LP. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
         precheck=_check,
@@ -257,7 +257,7 @@ def _register() -> None:
         "acrobot",
         acrobot.AcrobotConfig,
         _execute("acrobot", "irlkit.experiments.acrobot"),
-        doc="Acrobot, where the seed report failed: step bases over theta1 x theta2, eq. 13. "
+        doc="Acrobot: step bases over theta1 x theta2, the rollout expert, the sampled-state LP. "
         "With --demos: IRL from the demonstrations as they are (--method), judged against the "
         "negated and centred random rewards.",
         precheck=_check,

@@ -218,7 +218,7 @@ def evaluate(
     rng: np.random.Generator,
     stages: Stages,
 ) -> dict[str, Any]:
-    """Every metric of a recovered reward (see the README's metrics table).
+    """Every metric of a recovered reward (the keys: ``docs/metrics.md``).
 
     The improved policies of the recovered reward (from ``starts.improved``), its negation and
     the random rewards (from ``starts.control``) run as one batch; with a planner model, each

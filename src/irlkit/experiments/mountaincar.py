@@ -1,5 +1,5 @@
-"""MountainCar experiments: the seed report's (step bases, cloned expert) and NR00's (26 Gaussians,
-planner expert, both of NR00's tasks)."""
+"""MountainCar experiments: step bases over position with a cloned expert, and NR00's (26
+Gaussians, planner expert, both of NR00's tasks)."""
 
 from __future__ import annotations
 
@@ -70,12 +70,13 @@ class _MountainCarFields:
 
 @dataclass(frozen=True)
 class MountainCarConfig(SampledConfig, _MountainCarFields):
-    """Settings of ``irlkit run mountaincar`` (the seed report's experiment, done right).
+    """Settings of ``irlkit run mountaincar``: step bases over position, an expert cloned from
+    demonstrations, the sampled-state LP (eq. 13).
 
     Attributes:
-        step_width: width of the step bases over position (eq. 14; the seed report: 0.2).
-        seed_exact: use the seed's literal 8 steps over [-1.2, 0.4] instead of 9 covering the
-            whole range [-1.2, 0.6] (the goal region x >= 0.5 then has no basis).
+        step_width: width of the step bases over position (eq. 14).
+        seed_exact: use 8 step bases over [-1.2, 0.4] instead of 9 covering the whole range
+            [-1.2, 0.6] (the goal region x >= 0.5 then has no basis).
         values: value-basis estimator: rollout (exact), td0, td1 or gradient-mc.
         demos: demonstrations to clone the expert from (npz or Minari); default synthetic
             episodes of the planner.
@@ -126,8 +127,7 @@ class MountainCarNR00Config(SampledConfig, _NR00Fields):
         n_gaussians: Gaussian bases evenly spaced over position (NR00: 26).
         sigma: their width. NR00 gives none; the default is one centre spacing,
             range / (n_gaussians - 1), so that the bases' sum is nearly flat and a constant
-            reward is in their span. (A reimplementation's guess of 0.25 * range / 26 leaves
-            gaps between the bumps, and the LP then returns the trivial alpha = 0: measured.)
+            reward is in their span (a narrower width leaves gaps between the bumps).
         n_states: |S0| uniform over the state box (NR00: 5000).
         planner_grid: discretisation of the expert's planner (NR00: 120x120).
         gamma: discount of the value basis and of the bump task (NR00's task 2: 0.99).
@@ -144,7 +144,7 @@ class MountainCarNR00Config(SampledConfig, _NR00Fields):
 
 
 def step_bases(width: float, seed_exact: bool) -> StepGrid:
-    """The seed's eq. 14 step functions over position (dimension 0)."""
+    """The step bases of eq. 14 over position (dimension 0)."""
     high = -1.2 + 8 * 0.2 if seed_exact else X_HIGH
     if seed_exact:
         return StepGrid.from_bounds((X_LOW,), (high,), 8, dims=(0,))
@@ -359,7 +359,7 @@ def _write(
 def _intro(config: Any, name: str) -> str:
     if name == "mountaincar":
         return (
-            "The seed report's MountainCar experiment: step bases of width "
+            "MountainCar with step bases: cells of width "
             f"{config.step_width} over position, the expert cloned from demonstrations, value "
             f"basis by {config.values}, |S0| = {config.n_states} ({config.sampler}), the LP of "
             "eq. 13 with penalty 2, and the recovered reward judged by the behaviour it produces."

@@ -28,7 +28,7 @@ __all__ = ["GaussianGrid", "StepGrid"]
 
 @dataclass(frozen=True)
 class StepGrid:
-    """Step functions on a regular grid of cells: 0 inside the cell, -1 outside (seed eq. 14).
+    """Step functions on a regular grid of cells: 0 inside the cell, -1 outside (eq. 14).
 
     The cells tile the box spanned by ``edges`` over the state dimensions ``dims``. Along each
     dimension the cells are half-open ``[e_i, e_{i+1})`` except the last, which also includes its
@@ -38,8 +38,8 @@ class StepGrid:
 
     Build with :meth:`from_edges`, :meth:`from_bounds` (``n_cells`` per dimension) or
     :meth:`from_width` (cells of a given width). MountainCar: ``StepGrid.from_width(-1.2, 0.6,
-    0.2)`` gives 9 cells over the whole track; the seed report's literal eq. 15 is
-    ``StepGrid.from_width(-1.2, 0.4, 0.2)`` (8 cells, no basis over the goal region). Acrobot:
+    0.2)`` gives 9 cells over the whole track; ``StepGrid.from_width(-1.2, 0.4, 0.2)`` gives 8
+    (no basis over the goal region, ``irlkit run mountaincar --seed-exact``). Acrobot:
     ``StepGrid.from_bounds([-pi, -pi], [pi, pi], 12, dims=(0, 1))``.
     """
 
@@ -181,7 +181,7 @@ class GaussianGrid:
     the default ``sigma = 0.25 * (high - low) / n_centers`` is one reimplementation's guess.
     NR00's continuous grid world: ``GaussianGrid.from_bounds(0, 1, 15, dims=(0, 1))``.
     Activations are floored at ``exp(-700)`` (about 1e-304) per dimension instead of underflowing
-    to 0: numpy's ``exp`` is about 5x slower on underflow, and this map is the rollouts' hot path.
+    to 0: numpy's ``exp`` is slower on underflow, and this map is the rollouts' hot path.
     """
 
     centers: tuple[tuple[float, ...], ...]
@@ -270,8 +270,8 @@ class GaussianGrid:
             z = x[:, j : j + 1] - c[None, :]
             z *= z
             z *= -0.5 / (s * s)
-            # Exponents below -700 are raised to -700: numpy's exp is ~5x slower when it
-            # underflows, and exp(-700) ~ 1e-304 is 0 for every purpose here.
+            # Exponents below -700 are raised to -700: numpy's exp is slower when it underflows
+            # (docs/performance.md), and exp(-700) ~ 1e-304 is 0 for every purpose here.
             np.maximum(z, _MIN_EXPONENT, out=z)
             np.exp(z, out=z)
             out = z if out is None else (out[:, :, None] * z[:, None, :]).reshape(B, -1)

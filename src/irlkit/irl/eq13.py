@@ -1,4 +1,4 @@
-"""The sampled-state LP of NR00 section 4, the seed report's eq. 13, as a problem on ``beta``.
+"""The sampled-state LP of NR00 section 4 ("eq. 13"), as a problem on ``beta``.
 
 ``beta`` ``(n, A - 1, d)`` holds, for each sampled state ``s`` and non-expert action ``a``,
 ``V(next(s, pi(s))) - V(next(s, a))`` in each of the ``d`` basis functions. The LP is

@@ -298,7 +298,7 @@ def _ipm(
             )
             dv = _direction(beta, coefs, fr, state, res, rc)
             ap, ad = _steps(state, dv)
-            eta = 0.99  # fraction of the step to the boundary (measured: fewest iterations)
+            eta = 0.99  # fraction of the step to the boundary (the fraction-to-the-boundary rule)
             ap, ad = min(1.0, eta * ap), min(1.0, eta * ad)
             for k in state:
                 step = ap if k in ("alpha", "b", "z", "zu", "zl") else ad

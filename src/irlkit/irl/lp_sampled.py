@@ -1,4 +1,4 @@
-"""Sampled-state LP IRL with a linear reward basis: NR00 section 4, the seed report's eq. 13.
+"""Sampled-state LP IRL with a linear reward basis: NR00 section 4 ("eq. 13").
 
 With a reward ``R(s) = sum_i alpha_i phi_i(s)``, the expert's value is ``V = sum_i alpha_i V_i``
 where ``V_i`` is its value under ``phi_i`` alone. For each sampled state ``s`` and non-expert action
@@ -10,7 +10,7 @@ successors in stochastic envs), and the LP is
                 |alpha_i| <= 1,  b_s free,
 
 which is ``max sum_s min_a p(beta_sa @ alpha)`` with ``p(x) = min(x, penalty * x)`` (penalty 2 in
-NR00 and the seed report). States whose rows are all zero constrain nothing and are dropped (and
+NR00). States whose rows are all zero constrain nothing and are dropped (and
 counted). The LP is assembled as one sparse matrix and solved by HiGHS; ``alpha`` is read back by
 index from the solution vector ``x = (alpha, b)``.
 """
@@ -65,7 +65,7 @@ def solve_eq13(
 
 @dataclass
 class SampledLPIRL(Estimator):
-    """NR00 section 4 / the seed's eq. 13 as an estimator.
+    """NR00 section 4 (eq. 13) as an estimator.
 
     ``fit(env, policy, features, states)`` estimates the expert's value under every basis at
     every successor of every sampled state by exact batched rollouts
@@ -75,7 +75,7 @@ class SampledLPIRL(Estimator):
 
     Args:
         gamma: discount of the value basis.
-        penalty: ``c`` in ``p(x) = min(x, c x)`` (2 in NR00 and the seed report).
+        penalty: ``c`` in ``p(x) = min(x, c x)`` (2 in NR00).
         horizon: rollout horizon; default NR00's ``H_eps`` for ``eps``.
         eps: tolerance of the default horizon.
         n_samples: successors sampled per (state, action) in stochastic envs (required there).

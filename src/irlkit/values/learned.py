@@ -396,7 +396,8 @@ class TDLambda(_LinearValueEstimator):
     features, ``z[active] <- 1`` after the decay (``"replacing"``); ``W += step * z delta^T`` with
     the ``(d,)`` TD error of TD(0). The trace is shared by all ``d`` bases (the gradient of a
     linear estimate does not depend on the reward) and is reset at each episode start.
-    ``lam = 1`` is the seed report's TD(1).
+    ``lam = 1`` is TD(1), whose accumulating-trace updates sum over an episode to the Monte Carlo
+    return's (when the weights change only at the episode's end).
     """
 
     def __init__(

@@ -9,8 +9,7 @@ from irlkit.experiments.demos.methods import METHODS, MethodSettings
 
 __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 
-#: The method ``--demos`` uses when none is named, per task (the results page gives the
-#: measurements it was chosen by).
+#: The method ``--demos`` uses when none is named, per task.
 DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 

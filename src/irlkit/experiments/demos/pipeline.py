@@ -253,7 +253,7 @@ def run_demos(
         pool.shutdown(wait=False, cancel_futures=True)
         blas.restore_original_limits()
     with st.stage("EPIC to the task's reward"):
-        for method in cfg.methods:  # in the methods' order: the generator's draws as before
+        for method in cfg.methods:  # in the methods' order: the generator's draws fixed by it
             metrics[method]["epic_true"] = epic_true(
                 env, rewards[method], true_state_reward(env), gamma=cfg.gamma, rng=rng
             )
