@@ -116,6 +116,10 @@ SPECS: dict[str, Spec] = {
                 "{results[label=auto].pearson_true:.3f}",
             ),
             (
+                "lambda = 0: smallest margin (M_a R)_s of the reward returned",
+                "{results[label=0].smallest_margin:.1e}",
+            ),
+            (
                 "LP certificate (max violation), lambda auto",
                 "{results[label=auto].max_violation:.1e}",
             ),
