@@ -67,3 +67,38 @@ def test_bad_arguments_are_named() -> None:
         profile_intervals(f, np.zeros(2), np.eye(2), box=0.0)
     with pytest.raises(ValueError, match="columns"):
         profile_intervals(f, np.zeros(2), np.eye(3))
+
+
+def test_an_end_where_slsqp_stalls_feasibly_is_kept_and_flagged(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """SLSQP stopping at a feasible point without its convergence test (as "Positive directional
+    derivative for linesearch" does at an optimum) gives that end, flagged stalled; an answer
+    outside the region is still an error."""
+    import irlkit.irl.profile as profile
+
+    real = profile.minimize
+    H, mu = np.diag([4.0, 1.0]), np.array([0.5, -1.0])
+
+    def unconverged(*args, **kwargs):  # type: ignore[no-untyped-def]
+        res = real(*args, **kwargs)
+        if kwargs.get("method") == "SLSQP":
+            res.success = False
+            res.message = "Positive directional derivative for linesearch"
+        return res
+
+    exact = profile_intervals(quadratic(mu, H), mu, np.eye(2))
+    assert not exact.stalled_lower.any() and not exact.stalled_upper.any()
+    monkeypatch.setattr(profile, "minimize", unconverged)
+    res = profile_intervals(quadratic(mu, H), mu, np.eye(2))
+    assert res.stalled_lower.all() and res.stalled_upper.all()
+    np.testing.assert_allclose(res.lower, exact.lower, atol=1e-5)
+    np.testing.assert_allclose(res.upper, exact.upper, atol=1e-5)
+
+    def outside(*args, **kwargs):  # type: ignore[no-untyped-def]
+        res = real(*args, **kwargs)
+        if kwargs.get("method") == "SLSQP":
+            res.success, res.x = False, res.x + 10.0  # far outside the region
+        return res
+
+    monkeypatch.setattr(profile, "minimize", outside)
+    with pytest.raises(RuntimeError, match=r"contrast 0 \(lower end\): SLSQP did not converge"):
+        profile_intervals(quadratic(mu, H), mu, np.eye(2))

@@ -40,8 +40,11 @@ class ProfileIntervals:
     """Likelihood-ratio intervals ``[lower[k], upper[k]]`` of ``contrasts[k] @ theta``.
 
     ``open_lower`` / ``open_upper`` mark ends that reached the search box (``theta_hat +- box``):
-    the likelihood barely constrains that side, and the true end lies further out. ``estimate``
-    is ``contrasts @ theta_hat``, ``f0`` the minimum and ``threshold`` the ``q`` above it.
+    the likelihood barely constrains that side, and the true end lies further out.
+    ``stalled_lower`` / ``stalled_upper`` mark ends where SLSQP stopped at a feasible point
+    (inside the likelihood-ratio region) without meeting its convergence test: the end shown is
+    inside the interval, so the true interval is at least that wide. ``estimate`` is
+    ``contrasts @ theta_hat``, ``f0`` the minimum and ``threshold`` the ``q`` above it.
     """
 
     estimate: FloatArray
@@ -53,6 +56,8 @@ class ProfileIntervals:
     f0: float
     threshold: float
     n_evals: int
+    stalled_lower: NDArray[np.bool_] | None = None
+    stalled_upper: NDArray[np.bool_] | None = None
 
 
 class _Memo:
@@ -114,7 +119,9 @@ def profile_intervals(
     minimum. ``box``: every coordinate stays within ``box`` of ``theta_hat``; an end that needs
     more is returned at the box and flagged open. ``on_step`` is called after each contrast.
 
-    Raises RuntimeError (naming the contrast and side) if SLSQP does not converge.
+    An end where SLSQP stops at a feasible point without converging is kept and flagged
+    (``stalled_lower``/``stalled_upper``); RuntimeError (naming the contrast and side) where no
+    answer is feasible.
     """
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1); got {level}")
@@ -148,33 +155,13 @@ def profile_intervals(
         "fun": lambda th: np.array([f0 + q - memo(th)[0]]),
         "jac": lambda th: -memo(th)[1][None, :],
     }
+    stalled = np.zeros((2, K), dtype=bool)
     for k in range(K):
-        c = C[k]
-        for side, sign in enumerate((1.0, -1.0)):  # minimise c @ theta, then maximise it
-            # from the quadratic approximation's end; if SLSQP stalls there (it can when that
-            # point is already optimal), once more from the estimate itself
-            for x0 in (starts[side, k], theta):
-                res = minimize(
-                    lambda th, c=c, sign=sign: (sign * float(c @ th), sign * c),
-                    x0,
-                    jac=True,
-                    method="SLSQP",
-                    bounds=bounds,
-                    constraints=[cons],
-                    options={"maxiter": max_iter, "ftol": 1e-10},
-                )
-                slack = f0 + q - memo(res.x)[0]
-                feasible = slack >= -1e-6 * max(1.0, abs(f0))
-                if res.success and feasible:
-                    break
-            else:
-                which = "lower" if side == 0 else "upper"
-                raise RuntimeError(
-                    f"profile interval of contrast {k} ({which} end): SLSQP did not converge "
-                    f"({res.message}; constraint slack {slack:.3g})"
-                )
-            x = np.asarray(res.x, dtype=np.float64)
-            ends[side, k] = float(c @ x)
+        for side in (0, 1):  # minimise c @ theta, then maximise it
+            x, stalled[side, k] = _profile_end(
+                memo, C[k], side, (starts[side, k], theta), bounds, cons, (f0 + q, f0), max_iter, k
+            )
+            ends[side, k] = float(C[k] @ x)
             tol = 1e-6 * box
             open_[side, k] = bool(np.any((x <= lo_box + tol) | (x >= hi_box - tol)))
         if on_step is not None:
@@ -189,4 +176,54 @@ def profile_intervals(
         f0=f0,
         threshold=q,
         n_evals=memo.n_evals,
+        stalled_lower=stalled[0],
+        stalled_upper=stalled[1],
+    )
+
+
+def _profile_end(
+    memo: _Memo,
+    c: FloatArray,
+    side: int,
+    x0s: tuple[FloatArray, FloatArray],
+    bounds: list[tuple[float, float]],
+    cons: dict[str, object],
+    levels: tuple[float, float],
+    max_iter: int,
+    k: int,
+) -> tuple[FloatArray, bool]:
+    """One end of contrast ``k``'s interval: ``(theta at the end, stalled)``.
+
+    SLSQP minimises (``side`` 0) or maximises (1) ``c @ theta`` subject to
+    ``memo(theta) <= levels[0]`` (``levels``: the region's level and the minimum), from each start of ``x0s`` in turn (the quadratic
+    approximation's end, then the estimate: SLSQP can stall where its start is already optimal).
+    The first converged and feasible answer is returned; else the best feasible one, flagged
+    stalled; RuntimeError (naming the contrast and side) when no answer is feasible."""
+    sign = 1.0 if side == 0 else -1.0
+    level_f, f0 = levels
+    best: FloatArray | None = None
+    last = ""
+    for x0 in x0s:
+        res = minimize(
+            lambda th: (sign * float(c @ th), sign * c),
+            x0,
+            jac=True,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=[cons],
+            options={"maxiter": max_iter, "ftol": 1e-10},
+        )
+        slack = level_f - memo(res.x)[0]
+        last = f"{res.message}; constraint slack {slack:.3g}"
+        if slack >= -1e-6 * max(1.0, abs(f0)):  # feasible
+            x = np.asarray(res.x, dtype=np.float64)
+            if res.success:
+                return x, False
+            if best is None or sign * float(c @ x) < sign * float(c @ best):
+                best = x
+    if best is not None:
+        return best, True
+    which = "lower" if side == 0 else "upper"
+    raise RuntimeError(
+        f"profile interval of contrast {k} ({which} end): SLSQP did not converge ({last})"
     )

@@ -178,6 +178,11 @@ def fit_likelihood(inputs: FitInputs) -> Fitted:
         info["alpha_interval_lower"] = est.intervals_.lower.tolist()
         info["alpha_interval_upper"] = est.intervals_.upper.tolist()
         info["alpha_interval_level"] = est.level
+        iv = est.intervals_
+        if iv.stalled_lower is not None and iv.stalled_upper is not None:
+            stalled = iv.stalled_lower | iv.stalled_upper
+            if stalled.any():  # ends inside the interval: it is at least that wide
+                info["alpha_interval_stalled"] = stalled.tolist()
     return Fitted(est.reward_, info)
 
 
