@@ -195,8 +195,9 @@ def _profile_end(
     """One end of contrast ``k``'s interval: ``(theta at the end, stalled)``.
 
     SLSQP minimises (``side`` 0) or maximises (1) ``c @ theta`` subject to
-    ``memo(theta) <= levels[0]`` (``levels``: the region's level and the minimum), from each start of ``x0s`` in turn (the quadratic
-    approximation's end, then the estimate: SLSQP can stall where its start is already optimal).
+    ``memo(theta) <= levels[0]`` (``levels``: the region's level and the minimum), from each
+    start of ``x0s`` in turn (the quadratic approximation's end, then the estimate: SLSQP can
+    stall where its start is already optimal).
     The first converged and feasible answer is returned; else the best feasible one, flagged
     stalled; RuntimeError (naming the contrast and side) when no answer is feasible."""
     sign = 1.0 if side == 0 else -1.0
