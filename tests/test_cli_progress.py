@@ -75,3 +75,39 @@ def test_demos_generate_shows_its_steps_when_piped(tmp_path, monkeypatch) -> Non
     assert lines[0].startswith("heuristic expert, 3 episodes: time steps: 1/200 (0%)")
     assert re.fullmatch(r".*time steps: \d+/200 \(\d+%\)( done)?, \d+ s", lines[-1]), lines
     assert out.is_file()
+
+
+def test_a_piped_stage_says_it_started_and_that_it_is_alive() -> None:
+    import io
+    import time
+
+    from irlkit._progress import piped_stage
+
+    out = io.StringIO()
+    with piped_stage("planner model 15^4", out, interval=0.05):
+        time.sleep(0.3)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "planner model 15^4 ..."
+    assert len(lines) >= 3 and all(x.endswith("s so far") for x in lines[1:])
+    n = len(lines)
+    time.sleep(0.15)  # the heartbeat stops with the stage
+    assert len(out.getvalue().splitlines()) == n
+
+
+def test_an_experiment_stage_on_a_pipe_prints_lines_not_a_spinner(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import io
+    import time
+
+    import irlkit._progress as progress_mod
+    from irlkit.experiments._sampled import Stages
+
+    monkeypatch.setattr(progress_mod, "PIPED_INTERVAL", 0.05)
+    st = Stages(progress=True)
+    out = io.StringIO()
+    st._console.file = out  # a pipe, not a terminal
+    with st.stage("improved policies"):
+        time.sleep(0.2)
+    text = out.getvalue()
+    assert text.startswith("improved policies ...\n") and "s so far" in text
+    assert re.search(r"improved policies: \d+\.\d s", text)
+    assert st.seconds["improved policies"] >= 0.2

@@ -4,11 +4,13 @@ few seconds when the output is piped (or a log file), or nothing when not shown.
 from __future__ import annotations
 
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any, TextIO
 
-__all__ = ["PIPED_INTERVAL", "PipedProgress", "ProgressBar"]
+__all__ = ["PIPED_INTERVAL", "PipedProgress", "ProgressBar", "piped_stage"]
 
 #: Seconds between two lines of a piped progress report.
 PIPED_INTERVAL = 5.0
@@ -136,3 +138,28 @@ def _is_terminal(stream: Any) -> bool:
         return bool(stream.isatty())
     except (AttributeError, ValueError):
         return False
+
+
+@contextmanager
+def piped_stage(
+    name: str, stream: TextIO | None = None, interval: float | None = None
+) -> Iterator[None]:
+    """A stage of unknown length on piped output: a line ``"name ..."`` when it starts, then
+    ``"name: 12 s so far"`` every ``interval`` seconds (default :data:`PIPED_INTERVAL`) while it
+    runs, so a log shows it is alive; the caller reports the stage's end."""
+    out = sys.stderr if stream is None else stream
+    every = PIPED_INTERVAL if interval is None else float(interval)
+    print(f"{name} ...", file=out, flush=True)
+    t0, stop = time.perf_counter(), threading.Event()
+
+    def beat() -> None:
+        while not stop.wait(every):
+            print(f"{name}: {time.perf_counter() - t0:.0f} s so far", file=out, flush=True)
+
+    thread = threading.Thread(target=beat, name="irlkit-stage", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()

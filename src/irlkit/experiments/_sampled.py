@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from irlkit._progress import piped_stage
 from irlkit.envs.base import BatchedEnv, BatchedPolicy, FloatArray
 from irlkit.evaluation import Behaviour, behaviour, centred_random_rewards, improved_behaviours
 from irlkit.experiments._config import SampledConfig
@@ -80,8 +81,9 @@ class Stages:
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
         t0 = time.perf_counter()
-        if self._console is not None:
-            with self._console.status(f"{name} ..."):
+        if self._console is not None:  # a spinner on a terminal, lines every few s when piped
+            c = self._console
+            with c.status(f"{name} ...") if c.is_terminal else piped_stage(name, c.file):
                 yield
             self._console.log(f"{name}: {time.perf_counter() - t0:.1f} s")
         else:
