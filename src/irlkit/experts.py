@@ -95,12 +95,11 @@ def acrobot_expert(
 ) -> BatchedPolicy:
     """irlkit's Acrobot expert: the planner (21^4 grid, the env's ``planner``).
 
-    Measured over 1000 standard starts (seed 0): the planner reaches the goal every time in 78.7
-    steps on average; the energy-pumping controller
-    :class:`irlkit.policies.AcrobotEnergyPolicy` in 85.6 (rule ``"dtheta1"``) or 89.9 (rule
-    ``"dtheta2"``), also every time. So the planner is the default; it takes a few seconds to
-    build and plan. ``kind="controller"`` returns the ``"dtheta1"`` controller instead, and
-    ``kind="rollout"`` the planner improved by exact rollouts (:func:`rollout_expert`).
+    The planner is the default (it reaches the goal in fewer steps than the energy-pumping
+    controller :class:`irlkit.policies.AcrobotEnergyPolicy`: ``scripts/acrobot_experts.py``
+    measures both); it takes a few seconds to build and plan. ``kind="controller"`` returns the
+    ``"dtheta1"`` controller instead, and ``kind="rollout"`` the planner improved by exact
+    rollouts (:func:`rollout_expert`).
     """
     if kind == "controller":
         return AcrobotEnergyPolicy("dtheta1")

@@ -1,4 +1,4 @@
-"""The Acrobot experiment, where the seed report failed: step bases over theta1 x theta2, exact
+"""The Acrobot experiment: the sampled-state LP with step bases over theta1 x theta2, exact
 rollout values, on-policy S0, and an expert that is either the rollout expert (the planner
 improved by exact lookahead, the default) or cloned from demonstrations."""
 
@@ -77,13 +77,13 @@ class AcrobotConfig(SampledConfig, _AcrobotFields):
         expert: ``rollout`` (default): the 21^4 planner improved by one step of exact lookahead
             (:func:`irlkit.experts.rollout_expert`, about 65 steps); ``cloned``: a network
             cloned from demonstrations (``demos``, else synthetic episodes of ``teacher``).
-            The LP needs an expert whose action is best under its own values: measured under
-            the task's reward on held-out states, the rollout expert's is in about 90% of them,
-            the planner's and its clones' in under half, and then no reward in the span explains
-            the clone and the improved policy misleads. A decision of the rollout expert runs
-            the planner from its three successors until the first of them finishes
-            (:class:`irlkit.improve.RolloutExpert`), so the counts below are sized for it
-            (nearly all of the run's time is the controls' improved policies, which a cloned
+            The LP needs an expert whose action is best under its own values (on held-out
+            states, under the task's reward, the rollout expert's mostly is; the planner's and
+            its clones' often are not, and then no reward in the span explains the clone: see
+            the docs' Acrobot page for the measurements and their commands). A decision of the
+            rollout expert runs the planner from its three successors until the first of them
+            finishes (:class:`irlkit.improve.RolloutExpert`), so the counts below are sized for
+            it (nearly all of the run's time is the controls' improved policies, which a cloned
             expert runs far faster; ``stage_seconds`` in ``metrics.json`` records what a run
             took).
         teacher: whose synthetic episodes the expert is cloned from when ``expert`` is
@@ -98,7 +98,7 @@ class AcrobotConfig(SampledConfig, _AcrobotFields):
             alpha = 0: the expert's choices there carry no information.)
         epsilon: random-action probability of the on-policy sampler. 0 by default: with 0.2
             the states off the expert's path, where it acts poorly, outweigh the rest and the LP
-            returns alpha = 0 (measured at gamma 0.97 and 0.99).
+            returns alpha = 0 (the docs' Acrobot page).
         n_states, n_heldout: |S0| and the held-out states (same sampler, not in S0).
         gamma: discount of the value basis and of the improvement step. With 0.95 the
             expert's values are flat (gamma^80 is 0.017) and the LP returns alpha = 0; 0.99 keeps
@@ -295,8 +295,8 @@ def _write(
                 f"Acrobot-v1 with {config.n_cells}x{config.n_cells} step bases over theta1 x "
                 f"theta2, the expert {expert_phrase(m)}, value basis by "
                 f"{config.values}, |S0| = {config.n_states} {config.sampler} states, gamma "
-                f"{config.gamma}. The seed report's recovered reward looked random; a reward is "
-                "judged here by the behaviour it produces."
+                f"{config.gamma}. A reward is judged here by the behaviour it produces on the "
+                "true task, beside controls that must fail."
             ),
             metrics=m,
             figures=[("landscapes.png", "Reward landscapes")],
