@@ -1,0 +1,150 @@
+"""Every call of the bench into the IRL methods, behind one function: :func:`fit`.
+
+The methods are today's, untuned: for a :class:`~irlkit.tasks.ContinuousTask` the five of
+``irlkit run ENV --demos D --method all`` (:data:`irlkit.experiments.demos.METHODS`), fitted on
+the task's own features (``task.features``), horizon and planner model (``task.planner``, not
+the env's defaults); for a :class:`~irlkit.tasks.FiniteTask` the finite LP (NR00 section 3, a
+tabular reward), MCE and MaxEnt over ``task.features``. The estimators' defaults are kept; where
+``irlkit run`` sets one (the trajectory LP's iterations, the states of the value basis), its
+value is the run's default.
+
+This module is the one place that knows the estimators' signatures.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from irlkit.envs.base import BatchedPolicy, FloatArray
+from irlkit.planning import GridModel, PlanCache
+from irlkit.rewards import LinearReward
+from irlkit.tasks import ContinuousTask, FiniteTask
+
+__all__ = ["CONTINUOUS_METHODS", "FINITE_METHODS", "clone", "fit", "methods_for", "planner_of"]
+
+#: The methods of a continuous task (those of ``irlkit run ENV --demos D --method all``).
+CONTINUOUS_METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
+#: The methods of a finite task: ``lp`` (:class:`~irlkit.irl.FiniteLPIRL`), ``mce``
+#: (:class:`~irlkit.irl.MaxCausalEntIRL`), ``maxent`` (:class:`~irlkit.irl.MaxEntIRL`).
+FINITE_METHODS = ("lp", "mce", "maxent")
+#: Demonstrated states of the value basis of ``lp`` and ``likelihood`` (``irlkit run``'s).
+N_STATES = 3000
+#: Iterations of the trajectory LP (``irlkit run``'s default).
+TRAJECTORY_ITERATIONS = 10
+
+
+def methods_for(task: ContinuousTask | FiniteTask) -> tuple[str, ...]:
+    """The method names :func:`fit` takes for ``task``."""
+    return FINITE_METHODS if isinstance(task, FiniteTask) else CONTINUOUS_METHODS
+
+
+def planner_of(task: ContinuousTask, seed: int = 0) -> PlanCache:
+    """The task's planner: its grid model (``task.planner``) and a plan cache over it."""
+    spec = task.planner
+    model = GridModel.build(
+        task.env, spec.grid_shape, low=spec.low, high=spec.high, n_samples=spec.n_samples, rng=seed
+    )
+    return PlanCache(model, gamma=spec.gamma)
+
+
+def clone(task: ContinuousTask | FiniteTask, demos: Any, seed: int) -> Any:
+    """Behaviour cloning from ``demos``: a batched policy on a continuous task (an MLP,
+    :class:`irlkit.cloning.ClonedPolicy`, seeded); on a finite task the tabular clone, the most
+    demonstrated action of each state (action 0 where the demonstrations never act)."""
+    if isinstance(task, FiniteTask):
+        from irlkit.irl.inputs import finite_counts
+
+        n = finite_counts(demos, task.mdp.n_states, task.mdp.n_actions).sum(axis=2)
+        return np.argmax(n, axis=1).astype(np.int64)
+    from irlkit.irl.demo_methods import clone_expert
+
+    policy, _ = clone_expert(demos, task.env, seed=seed)
+    return policy
+
+
+def fit(
+    method: str,
+    task: ContinuousTask | FiniteTask,
+    demos: Any,
+    seed: int,
+    *,
+    plans: PlanCache | None = None,
+) -> LinearReward | FloatArray:
+    """The reward ``method`` recovers from ``demos`` on ``task`` (a :class:`LinearReward` on a
+    continuous task, ``(S,)`` on a finite one). ``seed`` seeds the clone and any subsample;
+    ``plans`` is the task's planner (:func:`planner_of`) when the caller has it built."""
+    allowed = methods_for(task)
+    if method not in allowed:
+        kind = "finite" if isinstance(task, FiniteTask) else "continuous"
+        raise ValueError(
+            f"unknown method {method!r} for the {kind} task {task.name!r}; "
+            f"known: {', '.join(allowed)}"
+        )
+    if isinstance(task, FiniteTask):
+        return _fit_finite(method, task, demos)
+    if plans is None:
+        plans = planner_of(task, seed)
+    if method in ("lp", "likelihood"):
+        return _fit_on_clone(method, task, demos, seed)
+    gamma, features = task.planner.gamma, task.features
+    if method == "trajectory-lp":
+        from irlkit.irl.demo_methods import DemoTrajectoryLPIRL
+
+        est = DemoTrajectoryLPIRL(
+            gamma=gamma, n_iterations=TRAJECTORY_ITERATIONS, horizon=task.horizon
+        )
+        return est.fit(demos, task.env, features, planner=lambda r: plans.plan(r).policy).reward_
+    if method == "mlirl":
+        from irlkit.irl.likelihood import GridLikelihoodIRL
+
+        return GridLikelihoodIRL(gamma=gamma).fit(demos, plans.model, features).reward_
+    from irlkit.irl.demo_methods import GridMCEIRL
+
+    return GridMCEIRL(gamma=gamma).fit(demos, plans.model, features).reward_
+
+
+def _fit_on_clone(method: str, task: ContinuousTask, demos: Any, seed: int) -> LinearReward:
+    """``lp`` or ``likelihood``: the value basis of the clone at the demonstrated states."""
+    from irlkit.irl.demo_methods import DemoPairs, demonstrated_pairs
+    from irlkit.values import successor_values
+
+    rng = np.random.default_rng(seed)
+    gamma, features = task.planner.gamma, task.features
+    policy: BatchedPolicy = clone(task, demos, int(rng.integers(2**31)))
+    pairs = demonstrated_pairs(demos, task.env)
+    if len(pairs) > N_STATES:
+        pick = np.sort(rng.choice(len(pairs), N_STATES, replace=False))
+        pairs = DemoPairs(
+            pairs.states[pick], pairs.actions[pick], pairs.episode[pick], pairs.t[pick]
+        )
+    succ = successor_values(
+        task.env,
+        policy,
+        features,
+        pairs.states,
+        gamma=gamma,
+        horizon=task.horizon,
+        rng=None if task.env.deterministic else rng,
+    )
+    if method == "lp":
+        from irlkit.irl.lp_sampled import SampledLPIRL
+
+        lp = SampledLPIRL(gamma=gamma).fit_values(succ, policy(pairs.states), features)
+        return lp.reward_
+    from irlkit.irl.likelihood import LikelihoodIRL
+
+    est = LikelihoodIRL(gamma=gamma, intervals=False)
+    return est.fit_values(succ, pairs.actions, features, groups=pairs.episode).reward_
+
+
+def _fit_finite(method: str, task: FiniteTask, demos: Any) -> FloatArray:
+    if method == "lp":
+        from irlkit.irl.lp_finite import FiniteLPIRL
+
+        return np.asarray(FiniteLPIRL().fit(task.mdp, demos).reward_, dtype=np.float64)
+    from irlkit.irl.maxent import MaxCausalEntIRL, MaxEntIRL
+
+    cls = MaxCausalEntIRL if method == "mce" else MaxEntIRL
+    return np.asarray(cls().fit(task.mdp, demos, task.features).reward_, dtype=np.float64)
