@@ -141,10 +141,15 @@ def test_fixed_horizon_constant_ties_to_the_lowest_action() -> None:
     j = ContinuousJudge(task(fixed=True), n_starts=50, n_random=0, n_boot=20, seed=1)
     plan = j.plans.plan(constant_reward(True))
     assert np.all(plan.policy(j.starts) == 0)
-    # a negative constant on a fixed-horizon task is still the null, not the shortest path
+    assert j.judge(lambda s: np.zeros(len(s)), epic=False).scores["method"].gap.estimate == 0.0
+    assert j.judge(lambda s: np.full(len(s), 1e-13), epic=False).scores["method"].gap == GapClosed(
+        0.0, 0.0, 0.0
+    )
+    # a negative constant pays less than the absorbing goal (worth 0): it plans to reach it
     jc = j.judge(lambda s: -np.ones(len(s)), epic=False)
-    assert jc.scores["method"].gap.estimate == 0.0
     assert jc.scores["constant"].success_rate == 0.0
+    assert jc.scores["method"].success_rate == 1.0
+    assert jc.scores["method"].gap.estimate > 0.5
 
 
 def gridworld_task(changed: bool = False) -> FiniteTask:

@@ -33,6 +33,7 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "continuous-grid": ("irlkit.experiments.continuous_grid", "ContinuousGridConfig"),
     "gridworld": ("irlkit.experiments.gridworld", "GridworldConfig"),
     "gym": ("irlkit.experiments.gym", "GymConfig"),
+    "bench": ("irlkit.bench.runner", "BenchConfig"),
 }
 
 

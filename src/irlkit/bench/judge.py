@@ -12,12 +12,16 @@ reaches the goal early earns nothing more). The nulls:
 - ``constant``: the constant reward, the headline null. On a task that ends at the goal it is
   -1 per step (the shortest way to the goal); on a fixed-horizon task a constant reward makes
   every policy equally good, so its policy is the planner's under a constant: every action tied,
-  ties to the lowest action. Any recovered reward constant over the planner's nodes is judged as
-  this null (a negative constant, on a task that ends at the goal; a positive one plans to stay
-  away from it).
+  ties to the lowest action (the planner under the zero reward). On a task that ends at the
+  goal any negative constant is judged as this null (a positive one plans to stay away).
 - ``negated``: the negated truth; ``random``: centred random rewards over the task's features
   (:func:`irlkit.evaluation.centred_random_rewards`), each and their mean; ``clone``: behaviour
   cloning's own true return (the imitation baseline), when a clone is given.
+
+Every reward is paid as the planner pays it (and as the methods fit it): in the states
+occupied before the goal, 0 in the absorbing goal. So on a fixed-horizon task only the zero
+reward is the constant null; a negative constant pays less than the goal and plans to reach it
+(on seals' MountainCar, -1 per step with the goal worth 0, that is the truth).
 
 The share of the gap closed is ``(method - constant) / (optimum - constant)`` with ``optimum``
 the planner under the truth; its 95% interval is a seeded paired bootstrap over the starts of
@@ -183,15 +187,15 @@ def true_returns(
 CONSTANT_RTOL = 1e-9
 
 
-def _is_constant(model: GridModel, reward: RewardFn) -> float | None:
-    """The mean of ``reward`` if it is constant (:data:`CONSTANT_RTOL`) over the model's
-    non-terminal nodes."""
-    r = model.state_reward(reward)
-    if model.terminal_nodes is not None:
-        r = r[~np.asarray(model.terminal_nodes, dtype=bool)]
+def _constant_value(r: FloatArray) -> float | None:
+    """The mean of the node rewards ``r`` if they are constant (:data:`CONSTANT_RTOL`)."""
     if r.size == 0 or np.ptp(r) > CONSTANT_RTOL * float(np.max(np.abs(r))):
         return None
     return float(np.mean(r))
+
+
+def _shifted(reward: RewardFn, shift: float) -> RewardFn:
+    return lambda states: np.asarray(reward(states), dtype=np.float64) - shift
 
 
 class _Planned:
@@ -204,15 +208,20 @@ class _Planned:
             env, spec.grid_shape, low=spec.low, high=spec.high, n_samples=spec.n_samples, rng=seed
         )
         self.plans = PlanCache(self.model, gamma=spec.gamma)
+        term = self.model.terminal_nodes
+        self.goal = np.zeros(self.model.n_nodes, bool) if term is None else np.asarray(term, bool)
 
     def canonical(self, reward: RewardFn) -> RewardFn:
-        """A reward constant over the nodes becomes its canonical constant (module docstring)."""
-        c = _is_constant(self.model, reward)
+        """What the planner plans for ``reward``: a reward constant over the non-terminal nodes
+        becomes -1, 0 or +1 per step (the same policy as any constant of its sign: the plan of
+        the null, from the cache, bit for bit)."""
+        r = self.model.state_reward(reward)
+        c = _constant_value(r[~self.goal])
         if c is None:
             return reward
-        if self.task.fixed_horizon or abs(c) <= CONSTANT_RTOL:
+        if abs(c) <= CONSTANT_RTOL:
             return constant_reward(True)
-        return constant_reward(False) if c < 0 else (lambda s: -constant_reward(False)(s))
+        return constant_reward(False) if c < 0 else _shifted(constant_reward(False), -2.0)
 
     def run(self, policy: Callable[[FloatArray], IntArray]) -> tuple[FloatArray, FloatArray]:
         rng = None if self.env.deterministic else np.random.default_rng(self.seed)
@@ -220,6 +229,7 @@ class _Planned:
         return true_returns(self.env, t.true_reward, policy, self.starts, t.horizon, rng)
 
     def returns(self, rewards: list[RewardFn]) -> list[tuple[FloatArray, FloatArray]]:
+        """Per reward, the planned policy's ``(true returns, reached)``."""
         planned = self.plans.plan_many([self.canonical(r) for r in rewards])
         return [self.run(p.policy) for p in planned]
 
@@ -256,13 +266,9 @@ class ContinuousJudge:
         self.here = _Planned(task, task.env, self.starts, seed)
         truth, const = self.here.returns([task.true_reward, constant_reward(task.fixed_horizon)])
         self.optimum, self.constant = truth, const
-        self.nulls = dict(
-            zip(
-                ["negated", *(f"random_{k}" for k in range(len(self.randoms)))],
-                self.here.returns([_negated(task.true_reward), *self.randoms]),
-                strict=True,
-            )
-        )
+        self.nulls = {"negated": self.here.returns([_negated(task.true_reward)])[0]}
+        randoms = self.here.returns(list(self.randoms))
+        self.nulls.update({f"random_{k}": v for k, v in enumerate(randoms)})
         self.there: _Planned | None = None
         if task.changed_env is not None:
             self.there = _Planned(task, task.changed_env, self.starts, seed)
@@ -385,8 +391,12 @@ class FiniteJudge:
         gap = gap_closed(np.array([value]), np.array([const]), np.array([opt]), None, self.level)
         return Score(value, gap)
 
-    def judge(self, reward: FloatArray, clone: IntArray | None = None) -> Judgement:
-        """Score the ``(S,)`` reward (and the ``clone`` policy ``(S,)``, if given)."""
+    def judge(
+        self, reward: FloatArray, clone: IntArray | None = None, *, epic: bool = False
+    ) -> Judgement:
+        """Score the ``(S,)`` reward (and the ``clone`` policy ``(S,)``, if given); ``epic`` is
+        accepted for the judges' common call and ignored (no EPIC on a finite task)."""
+        del epic
         t = self.task
         r = np.asarray(reward, dtype=np.float64)
         if r.shape != (t.mdp.n_states,):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from irlkit.cli import activity, experts, gridworld, record, run
+from irlkit.cli import activity, bench, experts, gridworld, record, run
 from irlkit.cli._errors import ErrorPathGroup
 
 __all__ = [
@@ -36,6 +36,7 @@ def _root(
 app.add_typer(experts.app)
 app.add_typer(gridworld.app)
 app.add_typer(record.app)
+app.add_typer(bench.app)
 app.add_typer(activity.app, name="activity")
 app.add_typer(experts.demos_app, name="demos")
 app.add_typer(run.app, name="run")

@@ -1,0 +1,168 @@
+"""One cell of the bench, run anywhere: :func:`run_cell` (a worker process, a Ray task or this
+process) fits one method and judges its reward.
+
+The task, its judge (starts, planner, nulls) and the demonstrations are built once per process
+and reused by the cells that share them (:func:`functools.lru_cache`); each is a function of the
+config and the cell's coordinates alone, so a cell's metrics do not depend on where it ran or
+what ran there before.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Any
+
+from irlkit.bench.config import BenchConfig, Cell, derived_seed
+from irlkit.tasks import ContinuousTask, FiniteTask
+
+__all__ = ["CellJob", "list_cells", "load_task", "run_cell", "task_facts"]
+
+Task = ContinuousTask | FiniteTask
+
+
+@dataclass(frozen=True)
+class CellJob:
+    """What a worker needs to run a cell: the cell and the config's judging settings."""
+
+    cell: Cell
+    n_starts: int
+    n_random: int
+    n_boot: int
+    planner_grid: int | None
+    seed: int
+
+    @classmethod
+    def of(cls, config: BenchConfig, cell: Cell) -> CellJob:
+        return cls(
+            cell, config.n_starts, config.n_random, config.n_boot, config.planner_grid, config.seed
+        )
+
+
+def _resolve(name: str) -> Task:
+    if ":" in name:  # a task of the user's own: module:attribute (a task or a function)
+        module, _, attr = name.partition(":")
+        try:
+            obj = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as exc:
+            raise ValueError(
+                f"task {name!r}: cannot import {attr!r} from {module!r} ({exc})"
+            ) from None
+        task = obj if isinstance(obj, ContinuousTask | FiniteTask) else obj()
+        if not isinstance(task, ContinuousTask | FiniteTask):
+            raise ValueError(f"task {name!r} is a {type(task).__name__}, not a task")
+        return task
+    from irlkit.tasks import get_task
+
+    return get_task(name)
+
+
+@lru_cache(maxsize=16)
+def load_task(name: str, planner_grid: int | None = None) -> Task:
+    """The task ``name`` (its planner's grid replaced by ``planner_grid`` nodes per dimension)."""
+    task = _resolve(name)
+    if planner_grid is not None and isinstance(task, ContinuousTask):
+        shape = (int(planner_grid),) * len(task.planner.grid_shape)
+        task = replace(task, planner=replace(task.planner, grid_shape=shape))
+    return task
+
+
+def list_cells(config: BenchConfig) -> list[Cell]:
+    """Every cell of ``config`` in the table's order; a method runs on the tasks of its kind."""
+    from irlkit.bench.methods import methods_for
+
+    out = []
+    for name in config.tasks:
+        allowed = methods_for(load_task(name, config.planner_grid))
+        for dem in config.demonstrators:
+            for size in config.sizes:
+                for seed in config.seeds:
+                    out += [Cell(name, dem, size, seed, m) for m in config.methods if m in allowed]
+    return out
+
+
+@lru_cache(maxsize=8)
+def _judge(job: CellJob) -> Any:
+    from irlkit.bench.judge import make_judge
+
+    task = load_task(job.cell.task, job.planner_grid)
+    seed = derived_seed(job.seed, "judge", job.cell.task)
+    if isinstance(task, FiniteTask):
+        return make_judge(task, n_random=job.n_random, seed=seed)
+    return make_judge(
+        task, n_random=job.n_random, seed=seed, n_starts=job.n_starts, n_boot=job.n_boot
+    )
+
+
+def _judge_key(job: CellJob) -> CellJob:
+    """The judge depends on the task and the judging settings, not on the rest of the cell."""
+    return replace(job, cell=Cell(job.cell.task, "", 0, 0, ""))
+
+
+@lru_cache(maxsize=8)
+def _demonstrations(job: CellJob) -> tuple[Any, Any]:
+    """``(demonstrations, clone)`` of the cell's demonstrator, size and seed."""
+    from irlkit.bench.methods import clone
+    from irlkit.tasks import demonstrate
+
+    c = job.cell
+    task = load_task(c.task, job.planner_grid)
+    seed = derived_seed(job.seed, "demonstrations", c.task, c.demonstrator, c.n_episodes, c.seed)
+    demos = demonstrate(task, c.demonstrator, c.n_episodes, seed)
+    return demos, clone(task, demos, derived_seed(seed, "clone"))
+
+
+def _demos_key(job: CellJob) -> CellJob:
+    c = job.cell
+    return replace(job, cell=Cell(c.task, c.demonstrator, c.n_episodes, c.seed, ""))
+
+
+def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
+    """A task's kind, description, whether its truth is in the basis, and its references (the
+    optimum's and the constant null's true return, and how far apart they are)."""
+    job = CellJob.of(config, Cell(name, "", 0, 0, ""))
+    task = load_task(name, config.planner_grid)
+    j = _judge(job).judge(task.true_reward, epic=False)
+    opt, const = j.scores["optimum"].mean_return, j.scores["constant"].mean_return
+    return {
+        "kind": j.kind,
+        "description": task.description,
+        "truth_in_basis": task.truth_in_basis,
+        "optimum_return": opt,
+        "constant_return": const,
+        "separation": (opt - const) / abs(opt) if opt != 0 else None,
+        "transfer": bool(j.transfer),
+    }
+
+
+def run_cell(job: CellJob) -> dict[str, Any]:
+    """Fit the cell's method and judge its reward: the cell's metrics (``status`` ``failed``
+    and the error where the method could not fit; ``seconds`` holds the wall times)."""
+    from irlkit.bench.methods import fit
+
+    c = job.cell
+    out: dict[str, Any] = {"cell": c.key, **c.__dict__}
+    t0 = time.perf_counter()
+    judge = _judge(_judge_key(job))
+    t1 = time.perf_counter()
+    demos, cloned = _demonstrations(_demos_key(job))
+    t2 = time.perf_counter()
+    task = load_task(c.task, job.planner_grid)
+    plans = getattr(judge, "plans", None)
+    try:
+        reward = fit(c.method, task, demos, derived_seed(job.seed, "fit", c.key), plans=plans)
+    except Exception as exc:  # a method that cannot fit is a result: say so
+        out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        out["seconds"] = {"judge_setup": t1 - t0, "demonstrations": t2 - t1}
+        return out
+    t3 = time.perf_counter()
+    out.update(status="ok", error=None, judgement=judge.judge(reward, cloned).to_dict())
+    out["seconds"] = {
+        "judge_setup": t1 - t0,
+        "demonstrations": t2 - t1,
+        "fit": t3 - t2,
+        "judge": time.perf_counter() - t3,
+    }
+    return out

@@ -1,0 +1,137 @@
+"""What ``irlkit bench`` runs: :class:`BenchConfig` (a frozen value, ``config.json``), its cells
+(tasks x demonstrators x demonstration sizes x demonstration seeds x methods) and their seeds.
+
+A cell's seeds are derived from the config's ``seed`` and the cell's coordinates alone
+(:func:`derived_seed`), never from the order the cells run in or the worker that runs them: the
+demonstrations of ``(task, demonstrator, size, seed)`` are the same for every method, the
+judge's starts the same for every cell of a task.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from irlkit.bench.methods import CONTINUOUS_METHODS, FINITE_METHODS
+
+__all__ = ["ALL_METHODS", "DEMONSTRATORS", "BenchConfig", "Cell", "derived_seed"]
+
+#: Every method name a task of either kind takes (each task runs those of its kind).
+ALL_METHODS = tuple(dict.fromkeys((*CONTINUOUS_METHODS, *FINITE_METHODS)))
+#: The demonstrators of :func:`irlkit.tasks.demonstrate`.
+DEMONSTRATORS = ("planner", "boltzmann", "human")
+
+
+def derived_seed(seed: int, *coordinates: object) -> int:
+    """A 31-bit seed (what every seeded library takes) from ``seed`` and the coordinates (their
+    text, by CRC-32): the same in every process, whatever ran before."""
+    words = [int(seed) & 0xFFFFFFFF, *(zlib.crc32(str(c).encode()) for c in coordinates)]
+    return int(np.random.SeedSequence(words).generate_state(1, np.uint32)[0] >> np.uint32(1))
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One fit and its judgement: ``method`` on ``n_episodes`` demonstrations of
+    ``demonstrator`` (demonstration seed ``seed``) on ``task``."""
+
+    task: str
+    demonstrator: str
+    n_episodes: int
+    seed: int
+    method: str
+
+    @property
+    def key(self) -> str:
+        """The cell's folder name under ``cells/``."""
+        return (
+            f"{self.task}--{self.demonstrator}--n{self.n_episodes}--seed{self.seed}--{self.method}"
+        )
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Settings of ``irlkit bench``.
+
+    Attributes:
+        tasks: task names (:data:`irlkit.tasks.TASK_NAMES`, or ``module:attribute`` naming a
+            task of your own, or a function returning one); empty: every named task.
+        demonstrators: demonstrators of :func:`irlkit.tasks.demonstrate` (planner, boltzmann,
+            human).
+        methods: methods to fit; each task runs those of its kind (continuous: lp,
+            trajectory-lp, likelihood, mce, mlirl; finite: lp, mce, maxent).
+        sizes: demonstrated episodes per fit.
+        seeds: demonstration seeds.
+        n_starts: start states every policy is judged from.
+        n_random: centred random rewards among the nulls.
+        n_boot: bootstrap resamples of the gap closed's interval.
+        planner_grid: nodes per dimension of every task's planner; none: the task's own.
+        workers: worker processes running the cells (1: this process).
+        seed: seeds everything (the cells' seeds are derived from it and their coordinates).
+    """
+
+    tasks: tuple[str, ...] = ()
+    demonstrators: tuple[str, ...] = DEMONSTRATORS
+    methods: tuple[str, ...] = ALL_METHODS
+    sizes: tuple[int, ...] = (20,)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    n_starts: int = 1000
+    n_random: int = 5
+    n_boot: int = 1000
+    planner_grid: int | None = None
+    workers: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("tasks", "demonstrators", "methods", "sizes", "seeds"):
+            value = tuple(getattr(self, name))
+            if len(set(value)) != len(value):
+                raise ValueError(f"{name} names an entry twice: {list(value)}")
+            object.__setattr__(self, name, value)
+        if not self.tasks:
+            from irlkit.tasks import TASK_NAMES
+
+            object.__setattr__(self, "tasks", tuple(TASK_NAMES))
+        unknown = [m for m in self.methods if m not in ALL_METHODS]
+        if unknown:
+            raise ValueError(f"methods: unknown {unknown}; known: {', '.join(ALL_METHODS)}")
+        bad = [d for d in self.demonstrators if d not in DEMONSTRATORS]
+        if bad:
+            raise ValueError(f"demonstrators: unknown {bad}; known: {', '.join(DEMONSTRATORS)}")
+        for name in ("demonstrators", "methods", "sizes", "seeds"):
+            if not getattr(self, name):
+                raise ValueError(f"{name} must name at least one entry")
+        if min(self.sizes) < 1:
+            raise ValueError(f"sizes must be >= 1; got {list(self.sizes)}")
+        for name in ("n_starts", "n_boot", "workers"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.n_random < 0:
+            raise ValueError(f"n_random must be >= 0; got {self.n_random}")
+        if self.planner_grid is not None and self.planner_grid < 2:
+            raise ValueError(f"planner_grid must be >= 2; got {self.planner_grid}")
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> BenchConfig:
+        """The CI variant (``--quick``): one demonstrator, one seed, the quicker methods, a
+        coarser planner."""
+        base: dict[str, Any] = {
+            "tasks": QUICK_TASKS,
+            "demonstrators": ("planner",),
+            "methods": ("lp", "likelihood", "mlirl", "mce", "maxent"),
+            "sizes": (10,),
+            "seeds": (0,),
+            "n_random": 2,
+            "n_boot": 500,
+            "planner_grid": 60,
+        }
+        return cls(**{**base, **overrides})
+
+    def with_tasks(self, tasks: tuple[str, ...]) -> BenchConfig:
+        return replace(self, tasks=tasks)
+
+
+#: The tasks of ``--quick``.
+QUICK_TASKS: tuple[str, ...] = ("mountaincar-pothole", "gridworld")

@@ -1,0 +1,222 @@
+"""The bench's summary: one row per task, demonstrator, size and method over the seeds (the
+table of the console and of report.md), and the figure of the gap closed with its intervals."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["HEADER", "cell_summary", "gap_figure", "report_lines", "summary_rows", "table_rows"]
+
+HEADER = [
+    "task",
+    "demonstrator",
+    "episodes",
+    "method",
+    "gap closed: mean (each seed [95% interval])",
+    "beats the null",
+    "below the null",
+    "EPIC",
+    "clone",
+    "transfer: method / clone",
+    "verdict",
+]
+
+
+def _gap(score: dict[str, Any] | None) -> tuple[float, float, float] | None:
+    if score is None:
+        return None
+    g = score["gap"]
+    return (g["estimate"], g["lower"], g["upper"])
+
+
+def cell_summary(m: dict[str, Any]) -> dict[str, Any]:
+    """The few numbers of one cell the table and the figure use."""
+    out: dict[str, Any] = {k: m[k] for k in ("task", "demonstrator", "n_episodes", "seed")}
+    out.update(method=m["method"], status=m["status"], error=m.get("error"))
+    j = m.get("judgement")
+    if j is None:
+        return out
+    s, t = j["scores"], j["transfer"]
+    out.update(
+        gap=_gap(s["method"]),
+        epic=j["epic"],
+        evd=j["evd"],
+        clone=_gap(s.get("clone")),
+        negated=_gap(s["negated"]),
+        random_mean=j["random_gap_mean"],
+        transfer=_gap(t.get("method")),
+        transfer_clone=_gap(t.get("clone")),
+        mean_return=s["method"]["mean_return"],
+        interval=j["interval"],
+    )
+    return out
+
+
+def _mean(values: Sequence[float | None]) -> float | None:
+    v = [x for x in values if x is not None and np.isfinite(x)]
+    return float(np.mean(v)) if v else None
+
+
+def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per ``(task, demonstrator, n_episodes, method)``, the seeds in order."""
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for c in cells:
+        key = (c["task"], c["demonstrator"], c["n_episodes"], c["method"])
+        groups.setdefault(key, []).append(c)
+    rows = []
+    for (task, dem, n, method), cs in groups.items():
+        ok = [c for c in cs if c["status"] == "ok"]
+        gaps = [c["gap"] for c in ok]
+        above = sum(1 for g in gaps if g[1] > 0)
+        below = sum(1 for g in gaps if g[2] < 0)
+        mean = _mean([g[0] for g in gaps])
+        if not ok:
+            verdict = "every fit failed"
+        elif mean is None:
+            verdict = "the task does not separate rewards"
+        elif above == 0:
+            verdict = "falls short of the null"
+        else:
+            verdict = f"beats the null on {above} of {len(cs)} seeds"
+        rows.append(
+            {
+                "task": task,
+                "demonstrator": dem,
+                "n_episodes": n,
+                "method": method,
+                "seeds": [c["seed"] for c in cs],
+                "failed": [c["seed"] for c in cs if c["status"] != "ok"],
+                "gap_each": gaps,
+                "gap_mean": mean,
+                "seeds_above_null": above,
+                "seeds_below_null": below,
+                "epic_mean": _mean([c["epic"] for c in ok]),
+                "clone_gap_mean": _mean([c["clone"][0] for c in ok if c["clone"]]),
+                "transfer_gap_mean": _mean([c["transfer"][0] for c in ok if c["transfer"]]),
+                "transfer_clone_gap_mean": _mean(
+                    [c["transfer_clone"][0] for c in ok if c["transfer_clone"]]
+                ),
+                "verdict": verdict,
+            }
+        )
+    return rows
+
+
+def _f(x: float | None, digits: int = 2) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def table_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    """The table's text cells (:data:`HEADER`)."""
+    out = []
+    for r in rows:
+        each = "; ".join(f"{g[0]:.2f} [{g[1]:.2f}, {g[2]:.2f}]" for g in r["gap_each"])
+        if r["failed"]:
+            each += ("; " if each else "") + f"failed: seeds {r['failed']}"
+        n = len(r["seeds"])
+        transfer = "n/a"
+        if r["transfer_gap_mean"] is not None:
+            transfer = f"{_f(r['transfer_gap_mean'])} / {_f(r['transfer_clone_gap_mean'])}"
+        out.append(
+            [
+                r["task"],
+                r["demonstrator"],
+                str(r["n_episodes"]),
+                r["method"],
+                f"{_f(r['gap_mean'])} ({each})",
+                f"{r['seeds_above_null']}/{n}",
+                f"{r['seeds_below_null']}/{n}",
+                _f(r["epic_mean"]),
+                _f(r["clone_gap_mean"]),
+                transfer,
+                r["verdict"],
+            ]
+        )
+    return out
+
+
+def report_lines(
+    title: str, tasks: dict[str, dict[str, Any]], rows: list[dict[str, Any]], command: str
+) -> list[str]:
+    """report.md: the tasks' references, the table and how to read it."""
+    from irlkit.experiments.report import markdown_table
+
+    lines = [f"# {title}", "", f"Command: `{command}`", "", "## Tasks", ""]
+    head = ["task", "kind", "truth in basis", "optimum", "constant null", "separation", "transfer"]
+    body = [
+        [
+            name,
+            t["kind"],
+            "yes" if t["truth_in_basis"] else "no",
+            _f(t["optimum_return"], 3),
+            _f(t["constant_return"], 3),
+            "n/a" if t["separation"] is None else f"{t['separation']:.1%}",
+            "yes" if t["transfer"] else "no",
+        ]
+        for name, t in tasks.items()
+    ]
+    lines += markdown_table(head, body)
+    lines += [
+        "",
+        "Optimum: the true return of the planner under the true reward; constant null: under "
+        "the constant reward (-1 per step where the episode ends at the goal; on a fixed "
+        "horizon every action ties, ties to the lowest); separation: (optimum - constant) / "
+        "|optimum|. Finite tasks: exact discounted values from the start distribution.",
+        "",
+        "## Gap closed",
+        "",
+    ]
+    lines += markdown_table(HEADER, table_rows(rows))
+    lines += [
+        "",
+        "Gap closed: (method - constant) / (optimum - constant), scored by the true reward from "
+        "the same starts; 0 is the constant reward, 1 the truth. Its 95% interval is a seeded "
+        "paired bootstrap over the starts of the ratio of mean differences (finite tasks: exact "
+        "values, the interval degenerate). Beats (below) the null: seeds whose interval lies "
+        "above (below) 0. EPIC: to the true reward; with absorbing goals it depends on the "
+        "ratio of the step cost to the extra cost, so read it beside the gap closed, not "
+        "alone. Clone: behaviour cloning's own gap closed (the imitation baseline). Transfer: "
+        "the reward re-planned under the task's changed dynamics, and the clone run there, "
+        "against the truth re-planned there.",
+        "",
+    ]
+    return lines
+
+
+def gap_figure(rows: list[dict[str, Any]]) -> Figure:
+    """The gap closed per task (a panel each) and method, every seed with its interval, one
+    colour per demonstrator and size; 0 is the constant null, 1 the truth."""
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    fig = Figure(figsize=(max(5.0, 4.2 * len(tasks)), 3.8), layout="constrained")
+    axes = fig.subplots(1, max(1, len(tasks)), squeeze=False)[0]
+    series = list(dict.fromkeys((r["demonstrator"], r["n_episodes"]) for r in rows))
+    colours = [f"C{i % 10}" for i in range(len(series))]
+    for ax, task in zip(axes, tasks, strict=False):
+        mine = [r for r in rows if r["task"] == task]
+        methods = list(dict.fromkeys(r["method"] for r in mine))
+        width = 0.8 / max(1, len(series))
+        for r in mine:
+            k = series.index((r["demonstrator"], r["n_episodes"]))
+            x0 = methods.index(r["method"]) - 0.4 + width * (k + 0.5)
+            g = np.asarray(r["gap_each"], dtype=np.float64).reshape(-1, 3)
+            if g.size == 0:
+                continue
+            xs = x0 + np.linspace(-0.3, 0.3, g.shape[0]) * width
+            err = np.abs(np.stack([g[:, 0] - g[:, 1], g[:, 2] - g[:, 0]]))
+            ax.errorbar(xs, g[:, 0], yerr=err, fmt="o", ms=3, color=colours[k], capsize=2)
+        ax.axhline(0.0, color="grey", lw=0.8, ls="--")
+        ax.axhline(1.0, color="black", lw=0.8, ls=":")
+        ax.set_xticks(range(len(methods)), methods, rotation=30, fontsize=8)
+        ax.set_title(task, fontsize=10)
+        ax.set_ylabel("gap closed")
+    handles = [
+        axes[0].plot([], [], "o", color=c, label=f"{d}, {n} episodes")[0]
+        for (d, n), c in zip(series, colours, strict=True)
+    ]
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(4, len(handles)))
+    return fig

@@ -1,0 +1,81 @@
+"""`irlkit bench`: tasks x demonstrators x methods x demonstration seeds (and sizes), every
+recovered reward judged against the task's true reward, into one run folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from irlkit.cli._options import config_command
+
+__all__ = ["app"]
+
+app = typer.Typer()
+
+RAY_HELP = (
+    "Run the cells as Ray tasks on the existing cluster at this address (host:port of its "
+    "head; needs the ray extra), with the same metrics as a local run."
+)
+
+
+def _execute(config: Any, out: Path | None, overwrite: bool, ray: str | None = None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from irlkit._io import replacing_dir
+    from irlkit.bench import report, runner
+    from irlkit.runs import default_run_dir
+
+    out_dir = out or default_run_dir("bench")
+    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+        result = runner.run(config, stage, progress=True, ray_address=ray)
+    console = Console()
+    table = Table(title="irlkit bench: the gap closed between the constant reward and the truth")
+    for name in report.HEADER:
+        table.add_column(name)
+    for row in report.table_rows(result.summary["rows"]):
+        table.add_row(*row)
+    console.print(table)
+    failed = result.summary["n_failed"]
+    console.print(
+        f"{result.summary['n_cells']} cells ({failed} could not fit); run folder: {out_dir}"
+    )
+
+
+def _intercept(
+    extras: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
+) -> bool:
+    """``--ray ADDRESS``: build the config here and run it on the cluster."""
+    from irlkit.bench.config import BenchConfig
+
+    address = extras.get("ray")
+    if address is None:
+        return False
+    chosen = {k: v for k, v in given.items() if v is not None}
+    try:
+        config = BenchConfig.quick(**chosen) if quick else BenchConfig(**chosen)
+    except (TypeError, ValueError) as err:
+        raise typer.BadParameter(str(err)) from None
+    _execute(config, out, overwrite, ray=address)
+    return True
+
+
+def _register() -> None:
+    from irlkit.bench.config import BenchConfig
+
+    config_command(
+        app,
+        "bench",
+        BenchConfig,
+        _execute,
+        doc="Judge every method's recovered reward against each task's true reward: the share "
+        "of the gap closed between the constant reward and the truth, beside the nulls.",
+        flags={"tasks": "--task", "demonstrators": "--demonstrator", "methods": "--method"},
+        extras={"ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP))},
+        intercept=_intercept,
+    )
+
+
+_register()

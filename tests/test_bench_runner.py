@@ -1,0 +1,247 @@
+"""`irlkit bench`: the cells, the run folder, repeating it byte for byte, worker processes, the
+command line, and a real Ray head started here on free local ports."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from irlkit.bench.cells import CellJob, list_cells, load_task, run_cell
+from irlkit.bench.config import BenchConfig, Cell, derived_seed
+from irlkit.bench.runner import command_of, run, run_cells
+from irlkit.runs import load_run_config, repeat_run
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: A small grid: a continuous task and the finite one, two methods each (the finite LP fails on
+#: demonstrations that miss states, which the table reports; MCE on the continuous task is the
+#: slow one, run by the CLI's test on the finite task only).
+SMALL: dict[str, Any] = {
+    "tasks": ("mountaincar-pothole", "gridworld"),
+    "demonstrators": ("planner",),
+    "methods": ("lp", "mlirl", "maxent"),
+    "sizes": (4,),
+    "seeds": (0, 1),
+    "n_starts": 100,
+    "n_random": 1,
+    "n_boot": 50,
+    "planner_grid": 40,
+}
+
+
+def strip(cells: list[dict[str, Any]]) -> str:
+    """The cells' metrics without their wall times, as the JSON written (NaN as null)."""
+    from irlkit._io import to_json
+
+    return to_json([{k: v for k, v in c.items() if k != "seconds"} for c in cells])
+
+
+@pytest.fixture(scope="module")
+def small() -> BenchConfig:
+    return BenchConfig(**{**SMALL, "methods": ("lp", "mlirl")})
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bench") / "run"
+    run(BenchConfig(**SMALL), out)
+    return out
+
+
+def test_config_checks_and_cells() -> None:
+    cfg = BenchConfig(**SMALL)
+    cells = list_cells(cfg)
+    # mountaincar runs lp and mlirl; the grid world lp and maxent; two seeds each
+    assert len(cells) == 8
+    assert {c.method for c in cells if c.task == "gridworld"} == {"lp", "maxent"}
+    assert "maxent" not in {c.method for c in cells if c.task == "mountaincar-pothole"}
+    for bad, match in (
+        ({"methods": ("nope",)}, "methods: unknown"),
+        ({"demonstrators": ("robot",)}, "demonstrators: unknown"),
+        ({"seeds": (0, 0)}, "twice"),
+        ({"sizes": (0,)}, "sizes must be >= 1"),
+        ({"workers": 0}, "workers must be >= 1"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            BenchConfig(**{**SMALL, **bad})
+    assert BenchConfig().tasks  # every named task by default, written out in config.json
+    assert load_task("mountaincar-pothole", 25).planner.grid_shape == (25, 25)
+    assert load_task("mountaincar-pothole").planner.grid_shape == (150, 150)
+
+
+def test_derived_seeds_depend_on_the_coordinates_only() -> None:
+    assert derived_seed(0, "a", 1) == derived_seed(0, "a", 1)
+    assert derived_seed(0, "a", 1) != derived_seed(0, "a", 2)
+    assert derived_seed(0, "a", 1) != derived_seed(1, "a", 1)
+    assert 0 <= derived_seed(123, "x") < 2**31
+
+
+def test_unknown_method_and_task_are_named() -> None:
+    from irlkit.bench.methods import fit
+
+    task = load_task("gridworld")
+    with pytest.raises(ValueError, match="unknown method 'mlirl' for the finite task"):
+        fit("mlirl", task, None, 0)
+    with pytest.raises(ValueError, match="cannot import"):
+        load_task("no_such_module_xyz:task")
+
+
+def test_run_folder(folder: Path) -> None:
+    summary = json.loads((folder / "metrics.json").read_text())
+    assert summary["n_cells"] == 8
+    assert (folder / "report.md").read_text().count("| mountaincar-pothole |") >= 3
+    assert (folder / "figures" / "gap_closed.png").stat().st_size > 0
+    assert (folder / "timings.json").exists()
+    cells = sorted(p.name for p in (folder / "cells").iterdir())
+    assert len(cells) == 8
+    one = json.loads((folder / "cells" / cells[0] / "metrics.json").read_text())
+    assert "seconds" not in one and (folder / "cells" / cells[0] / "timings.json").exists()
+    lp = [c for c in summary["cells"].values() if c["task"] == "gridworld" and c["method"] == "lp"]
+    # the finite LP needs the expert's action in every state: four episodes leave some out
+    assert all(c["status"] == "failed" and "never act" in c["error"] for c in lp)
+    rows = {(r["task"], r["method"]): r for r in summary["rows"]}
+    assert rows[("gridworld", "lp")]["verdict"] == "every fit failed"
+    tasks = summary["tasks"]
+    assert (
+        tasks["mountaincar-pothole"]["optimum_return"]
+        > tasks["mountaincar-pothole"]["constant_return"]
+    )
+    assert tasks["gridworld"]["kind"] == "finite"
+    name, cfg = load_run_config(folder)
+    assert name == "bench" and cfg == BenchConfig(**SMALL)
+
+
+def test_repeating_gives_the_same_metrics_byte_for_byte(folder: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again"
+    repeat_run(folder / "config.json", again)
+    assert (again / "metrics.json").read_bytes() == (folder / "metrics.json").read_bytes()
+    for cell in (folder / "cells").iterdir():
+        mine = (again / "cells" / cell.name / "metrics.json").read_bytes()
+        assert mine == (cell / "metrics.json").read_bytes(), cell.name
+
+
+def test_a_cell_does_not_depend_on_what_ran_before(small: BenchConfig) -> None:
+    from irlkit.bench import cells as mod
+
+    cells = list_cells(small)
+    first = run_cell(CellJob.of(small, cells[-1]))
+    mod._judge.cache_clear()
+    mod._demonstrations.cache_clear()
+    alone = run_cell(CellJob.of(small, cells[-1]))
+    assert strip([first]) == strip([alone])
+
+
+def test_workers_give_the_metrics_of_one_process(small: BenchConfig) -> None:
+    cells = list_cells(small)[:4]
+    here = run_cells(small, cells)
+    pooled = run_cells(BenchConfig(**{**SMALL, "methods": small.methods, "workers": 2}), cells)
+    assert strip(pooled) == strip(here)
+    assert [c["cell"] for c in pooled] == [c.key for c in cells]
+
+
+def test_cli_quick_small_grid(tmp_path: Path) -> None:
+    from irlkit.cli import app
+
+    out = tmp_path / "cli"
+    args = ["bench", "--quick", "--task", "gridworld", "--method", "mce", "--method", "maxent"]
+    args += ["--seeds", "0,1", "--sizes", "3", "--out", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "gap closed" in res.output and "run folder" in res.output
+    cfg = json.loads((out / "config.json").read_text())["config"]
+    assert cfg["tasks"] == ["gridworld"] and cfg["seeds"] == [0, 1]
+    assert "--task gridworld" in command_of(load_run_config(out)[1])
+    bad = CliRunner().invoke(app, ["bench", "--method", "nope", "--out", str(tmp_path / "x")])
+    assert bad.exit_code != 0 and "unknown" in bad.output
+
+
+def _free_ports(n: int) -> list[int]:
+    socks = []
+    for _ in range(n):
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        socks.append(s)
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+@pytest.fixture
+def ray_head() -> Any:
+    """A Ray head on free local ports, in a session of its own; stopped (that process group
+    only) at the end, even on failure."""
+    pytest.importorskip("ray")
+    ray_bin = Path(sys.executable).with_name("ray")
+    temp = Path(tempfile.mkdtemp(prefix="rb", dir="/tmp"))
+    gcs, node, obj, client, agent, metrics, grpc, renv = _free_ports(8)
+    cmd = [
+        str(ray_bin), "start", "--head", "--block", f"--port={gcs}", "--num-cpus=2",
+        "--include-dashboard=false", f"--temp-dir={temp}", f"--node-manager-port={node}",
+        f"--object-manager-port={obj}", f"--ray-client-server-port={client}",
+        f"--dashboard-agent-listen-port={agent}", f"--metrics-export-port={metrics}",
+        f"--dashboard-agent-grpc-port={grpc}", f"--runtime-env-agent-port={renv}",
+        "--disable-usage-stats",
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    env["RAY_USAGE_STATS_ENABLED"] = "0"
+    log = open(temp / "head.log", "w")
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)  # fmt: skip
+    try:
+        address = f"127.0.0.1:{gcs}"
+        deadline = time.monotonic() + 120
+        import ray
+
+        while True:  # the head is up when a driver can connect
+            try:
+                ray.init(address=address, log_to_driver=False, include_dashboard=False)
+                ray.shutdown()
+                break
+            except Exception:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError((temp / "head.log").read_text()) from None
+                time.sleep(2)
+        yield address
+    finally:
+        import ray
+
+        if ray.is_initialized():
+            ray.shutdown()
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=60)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            pass
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        log.close()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_ray_gives_the_metrics_of_the_local_run(small: BenchConfig, ray_head: str) -> None:
+    cells = [c for c in list_cells(small) if c.seed == 0][:3]
+    here = run_cells(small, cells)
+    remote = run_cells(small, cells, ray_address=ray_head)
+    assert strip(remote) == strip(here)
+    assert all(isinstance(c["cell"], str) for c in remote)
+    assert np.isfinite(remote[0]["judgement"]["scores"]["method"]["mean_return"])
+
+
+def test_cell_key() -> None:
+    assert Cell("t", "planner", 20, 3, "mce").key == "t--planner--n20--seed3--mce"
