@@ -37,6 +37,11 @@ def pothole(states: np.ndarray) -> np.ndarray:
     return -1.0 - 4.0 * (cell == POTHOLE)
 
 
+def pothole_value() -> float:
+    """Not a task (tests/test_bench_runner.py names it to see it refused)."""
+    return -4.0
+
+
 @dataclass(frozen=True)
 class WeakMountainCar(MountainCar):
     """MountainCar with a weaker engine (force 0.0008 instead of 0.001): changed dynamics."""

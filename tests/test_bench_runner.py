@@ -97,6 +97,11 @@ def test_unknown_method_and_task_are_named() -> None:
         fit("mlirl", task, None, 0)
     with pytest.raises(ValueError, match="cannot import"):
         load_task("no_such_module_xyz:task")
+    # a task of one's own, named module:attribute (a function returning it, or the task)
+    own = load_task("test_bench_judge:gridworld_task")
+    assert own.name == "grid-test"
+    with pytest.raises(ValueError, match="not a task"):
+        load_task("test_bench_judge:pothole_value")
 
 
 def test_run_folder(folder: Path) -> None:
@@ -181,20 +186,19 @@ def _free_ports(n: int) -> list[int]:
 
 
 @pytest.fixture
-def ray_head() -> Any:
-    """A Ray head on free local ports, in a session of its own; stopped (that process group
-    only) at the end, even on failure."""
+def ray_head(monkeypatch: pytest.MonkeyPatch) -> Any:
+    """A Ray head on free loopback ports, in a session of its own; stopped (that process group
+    only) at the end, even on failure. Its token authentication is off (``RAY_AUTH_MODE``, for
+    the head and this driver alike): the cluster lives for one test on 127.0.0.1."""
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # before Ray is imported: it reads it once
     pytest.importorskip("ray")
     ray_bin = Path(sys.executable).with_name("ray")
     temp = Path(tempfile.mkdtemp(prefix="rb", dir="/tmp"))
-    gcs, node, obj, client, agent, metrics, grpc, renv = _free_ports(8)
+    gcs, agent = _free_ports(2)  # the other ports are the OS's choice (Ray's default 0)
     cmd = [
         str(ray_bin), "start", "--head", "--block", f"--port={gcs}", "--num-cpus=2",
-        "--include-dashboard=false", f"--temp-dir={temp}", f"--node-manager-port={node}",
-        f"--object-manager-port={obj}", f"--ray-client-server-port={client}",
-        f"--dashboard-agent-listen-port={agent}", f"--metrics-export-port={metrics}",
-        f"--dashboard-agent-grpc-port={grpc}", f"--runtime-env-agent-port={renv}",
-        "--disable-usage-stats",
+        "--include-dashboard=false", f"--temp-dir={temp}",
+        f"--dashboard-agent-listen-port={agent}", "--disable-usage-stats",
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     env["RAY_USAGE_STATS_ENABLED"] = "0"
@@ -206,24 +210,19 @@ def ray_head() -> Any:
         deadline = time.monotonic() + 120
         import ray
 
-        while True:  # the head is up when a driver can connect
-            try:
-                ray.init(address=address, log_to_driver=False, include_dashboard=False)
-                ray.shutdown()
-                break
-            except Exception:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError((temp / "head.log").read_text()) from None
-                time.sleep(2)
+        while "Ray runtime started" not in (temp / "head.log").read_text():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError((temp / "head.log").read_text())
+            time.sleep(1)
         yield address
     finally:
         import ray
 
         if ray.is_initialized():
             ray.shutdown()
-        try:
+        try:  # the head's process group; its workers exit when its raylet does
             os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=60)
+            proc.wait(timeout=90)
         except (ProcessLookupError, subprocess.TimeoutExpired):
             pass
         try:
