@@ -133,7 +133,8 @@ def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
         "optimum_return": opt,
         "constant_return": const,
         "separation": (opt - const) / abs(opt) if opt != 0 else None,
-        "transfer": bool(j.transfer),
+        "transfer_optimum_return": j.transfer["optimum"].mean_return if j.transfer else None,
+        "transfer_constant_return": j.transfer["constant"].mean_return if j.transfer else None,
     }
 
 

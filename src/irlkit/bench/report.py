@@ -146,7 +146,8 @@ def report_lines(
     from irlkit.experiments.report import markdown_table
 
     lines = [f"# {title}", "", f"Command: `{command}`", "", "## Tasks", ""]
-    head = ["task", "kind", "truth in basis", "optimum", "constant null", "separation", "transfer"]
+    head = ["task", "kind", "truth in basis", "optimum", "constant null", "separation"]
+    head += ["changed dynamics: optimum", "constant null"]
     body = [
         [
             name,
@@ -155,7 +156,8 @@ def report_lines(
             _f(t["optimum_return"], 3),
             _f(t["constant_return"], 3),
             "n/a" if t["separation"] is None else f"{t['separation']:.1%}",
-            "yes" if t["transfer"] else "no",
+            _f(t["transfer_optimum_return"], 3),
+            _f(t["transfer_constant_return"], 3),
         ]
         for name, t in tasks.items()
     ]
@@ -165,7 +167,8 @@ def report_lines(
         "Optimum: the true return of the planner under the true reward; constant null: under "
         "the constant reward (-1 per step where the episode ends at the goal; on a fixed "
         "horizon every action ties, ties to the lowest); separation: (optimum - constant) / "
-        "|optimum|. Finite tasks: exact discounted values from the start distribution.",
+        "|optimum|; changed dynamics: the same under the task's changed dynamics (n/a: none). "
+        "Finite tasks: exact discounted values from the start distribution.",
         "",
         "## Gap closed",
         "",
@@ -211,6 +214,7 @@ def gap_figure(rows: list[dict[str, Any]]) -> Figure:
         ax.axhline(0.0, color="grey", lw=0.8, ls="--")
         ax.axhline(1.0, color="black", lw=0.8, ls=":")
         ax.set_xticks(range(len(methods)), methods, rotation=30, fontsize=8)
+        ax.set_xlim(-0.6, len(methods) - 0.4)
         ax.set_title(task, fontsize=10)
         ax.set_ylabel("gap closed")
     handles = [
