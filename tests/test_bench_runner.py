@@ -244,3 +244,19 @@ def test_ray_gives_the_metrics_of_the_local_run(small: BenchConfig, ray_head: st
 
 def test_cell_key() -> None:
     assert Cell("t", "planner", 20, 3, "mce").key == "t--planner--n20--seed3--mce"
+
+
+def test_a_demonstrator_that_does_not_apply_is_reported() -> None:
+    from irlkit.bench.report import cell_summary, summary_rows
+
+    cells = [Cell("gridworld", "human", 3, s, "mce") for s in (0, 1)]
+    out = [run_cell(CellJob(c, 100, 1, 50, None, 0)) for c in cells]
+    assert all(m["status"] == "no-demonstrations" and "human" in m["error"] for m in out)
+    (row,) = summary_rows([cell_summary(m) for m in out])
+    assert row["verdict"].startswith("no demonstrations") and row["failed"] == []
+
+
+def test_a_cell_records_the_demonstrations_true_return() -> None:
+    m = run_cell(CellJob(Cell("gridworld", "planner", 3, 0, "maxent"), 100, 1, 50, None, 0))
+    assert m["status"] == "ok" and m["demonstrations"]["n_episodes"] == 3
+    assert m["demonstrations"]["mean_true_return"] > 0  # the goal pays 1 per step spent there

@@ -15,6 +15,8 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
+import numpy as np
+
 from irlkit.bench.config import BenchConfig, Cell, derived_seed
 from irlkit.tasks import ContinuousTask, FiniteTask
 
@@ -138,9 +140,21 @@ def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
     }
 
 
+def _demo_facts(demos: Any) -> dict[str, Any]:
+    """The demonstrations' own undiscounted true return (they record the task's true reward as
+    their rewards; from their own starts, not the judge's) and length."""
+    returns = [float(np.sum(t.rewards)) for t in demos if t.rewards is not None]
+    return {
+        "n_episodes": len(demos),
+        "mean_true_return": float(np.mean(returns)) if returns else None,
+        "mean_length": float(np.mean([len(t) for t in demos])),
+    }
+
+
 def run_cell(job: CellJob) -> dict[str, Any]:
-    """Fit the cell's method and judge its reward: the cell's metrics (``status`` ``failed``
-    and the error where the method could not fit; ``seconds`` holds the wall times)."""
+    """Fit the cell's method and judge its reward: the cell's metrics (``status`` ``ok``;
+    ``failed`` and the error where the method could not fit; ``no-demonstrations`` where the
+    demonstrator does not apply to the task; ``seconds`` holds the wall times)."""
     from irlkit.bench.methods import fit
 
     c = job.cell
@@ -148,10 +162,16 @@ def run_cell(job: CellJob) -> dict[str, Any]:
     t0 = time.perf_counter()
     judge = _judge(_judge_key(job))
     t1 = time.perf_counter()
-    demos, cloned = _demonstrations(_demos_key(job))
+    try:
+        demos, cloned = _demonstrations(_demos_key(job))
+    except ValueError as exc:  # a demonstrator that does not apply to the task (human, finite)
+        out.update(status="no-demonstrations", error=f"{type(exc).__name__}: {exc}")
+        out["seconds"] = {"judge_setup": t1 - t0}
+        return out
     t2 = time.perf_counter()
     task = load_task(c.task, job.planner_grid)
     plans = getattr(judge, "plans", None)
+    out["demonstrations"] = _demo_facts(demos)
     try:
         reward = fit(c.method, task, demos, derived_seed(job.seed, "fit", c.key), plans=plans)
     except Exception as exc:  # a method that cannot fit is a result: say so

@@ -74,7 +74,9 @@ def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
         above = sum(1 for g in gaps if g[1] > 0)
         below = sum(1 for g in gaps if g[2] < 0)
         mean = _mean([g[0] for g in gaps])
-        if not ok:
+        if all(c["status"] == "no-demonstrations" for c in cs):
+            verdict = "no demonstrations: the demonstrator does not apply to the task"
+        elif not ok:
             verdict = "every fit failed"
         elif mean is None:
             verdict = "the task does not separate rewards"
@@ -89,7 +91,7 @@ def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "n_episodes": n,
                 "method": method,
                 "seeds": [c["seed"] for c in cs],
-                "failed": [c["seed"] for c in cs if c["status"] != "ok"],
+                "failed": [c["seed"] for c in cs if c["status"] == "failed"],
                 "gap_each": gaps,
                 "gap_mean": mean,
                 "seeds_above_null": above,
