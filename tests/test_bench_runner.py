@@ -233,13 +233,25 @@ def ray_head(monkeypatch: pytest.MonkeyPatch) -> Any:
         shutil.rmtree(temp, ignore_errors=True)
 
 
-def test_ray_gives_the_metrics_of_the_local_run(small: BenchConfig, ray_head: str) -> None:
+def test_ray_gives_the_metrics_of_the_local_run(
+    small: BenchConfig, ray_head: str, tmp_path: Path
+) -> None:
+    from irlkit.cli import app
+
     cells = [c for c in list_cells(small) if c.seed == 0][:3]
     here = run_cells(small, cells)
     remote = run_cells(small, cells, ray_address=ray_head)
     assert strip(remote) == strip(here)
     assert all(isinstance(c["cell"], str) for c in remote)
     assert np.isfinite(remote[0]["judgement"]["scores"]["method"]["mean_return"])
+    # the command line's --ray: the same metrics.json as the run in this process
+    args = ["bench", "--task", "gridworld", "--method", "maxent", "--seeds", "0,1"]
+    args += ["--sizes", "3", "--n-random", "1"]
+    for name, extra in (("local", []), ("ray", ["--ray", ray_head])):
+        res = CliRunner().invoke(app, [*args, *extra, "--out", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+    local, on_ray = ((tmp_path / n / "metrics.json").read_bytes() for n in ("local", "ray"))
+    assert local == on_ray
 
 
 def test_cell_key() -> None:
