@@ -272,3 +272,23 @@ def test_a_cell_records_the_demonstrations_true_return() -> None:
     m = run_cell(CellJob(Cell("gridworld", "planner", 3, 0, "maxent"), 100, 1, 50, None, 0))
     assert m["status"] == "ok" and m["demonstrations"]["n_episodes"] == 3
     assert m["demonstrations"]["mean_true_return"] > 0  # the goal pays 1 per step spent there
+
+
+def test_the_table_says_when_a_task_does_not_separate() -> None:
+    from irlkit.bench.report import summary_rows, table_rows
+
+    cell = {
+        "task": "t", "demonstrator": "planner", "n_episodes": 5, "seed": 0, "method": "mce",
+        "status": "ok", "gap": (0.5, 0.4, 0.6), "epic": 0.3, "clone": (0.2, 0.1, 0.3),
+        "transfer": (2.0, 1.0, 3.0), "transfer_clone": (0.1, 0.0, 0.2),
+    }  # fmt: skip
+    good = {"t": {"separation": 0.2, "transfer_separation": 0.15}}
+    bad = {"t": {"separation": 0.05, "transfer_separation": -0.01}}
+    (row,) = table_rows(summary_rows([cell], good))
+    assert row[-1] == "beats the null on 1 of 1 seeds" and "not a test" not in row[-2]
+    (row,) = table_rows(summary_rows([cell], bad))
+    assert "separates by 0.05, under 10%" in row[-1]
+    assert "changed dynamics separate by -0.01: not a test" in row[-2]
+    below = {**cell, "gap": (-0.3, -0.4, -0.2)}
+    (row,) = table_rows(summary_rows([below], good))
+    assert row[-1] == "falls short of the null" and row[6] == "1/1"

@@ -128,6 +128,8 @@ def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
     task = load_task(name, config.planner_grid)
     j = _judge(job).judge(task.true_reward, epic=False)
     opt, const = j.scores["optimum"].mean_return, j.scores["constant"].mean_return
+    t_opt = j.transfer["optimum"].mean_return if j.transfer else None
+    t_const = j.transfer["constant"].mean_return if j.transfer else None
     return {
         "kind": j.kind,
         "description": task.description,
@@ -135,8 +137,9 @@ def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
         "optimum_return": opt,
         "constant_return": const,
         "separation": (opt - const) / abs(opt) if opt != 0 else None,
-        "transfer_optimum_return": j.transfer["optimum"].mean_return if j.transfer else None,
-        "transfer_constant_return": j.transfer["constant"].mean_return if j.transfer else None,
+        "transfer_optimum_return": t_opt,
+        "transfer_constant_return": t_const,
+        "transfer_separation": (t_opt - t_const) / abs(t_opt) if t_opt else None,
     }
 
 

@@ -61,8 +61,22 @@ def _mean(values: Sequence[float | None]) -> float | None:
     return float(np.mean(v)) if v else None
 
 
-def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per ``(task, demonstrator, n_episodes, method)``, the seeds in order."""
+#: The least share of the optimum by which the constant null must fall short for a task (or its
+#: changed dynamics) to separate rewards (the issue's target); below it the table says so.
+SEPARATION = 0.10
+
+
+def _separates(share: float | None) -> bool:
+    return share is not None and share >= SEPARATION
+
+
+def summary_rows(
+    cells: list[dict[str, Any]], tasks: dict[str, dict[str, Any]] | None = None
+) -> list[dict[str, Any]]:
+    """One row per ``(task, demonstrator, n_episodes, method)``, the seeds in order;
+    ``tasks`` (:func:`irlkit.bench.cells.task_facts` by name) flags the tasks, and the changed
+    dynamics, that do not separate rewards (:data:`SEPARATION`)."""
+    tasks = tasks or {}
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for c in cells:
         key = (c["task"], c["demonstrator"], c["n_episodes"], c["method"])
@@ -84,6 +98,10 @@ def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
             verdict = "falls short of the null"
         else:
             verdict = f"beats the null on {above} of {len(cs)} seeds"
+        facts = tasks.get(task, {})
+        sep = facts.get("separation")
+        if ok and "separation" in facts and not _separates(sep):
+            verdict += f" (the task separates by {_f(sep)}, under {SEPARATION:.0%})"
         rows.append(
             {
                 "task": task,
@@ -103,6 +121,7 @@ def summary_rows(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     [c["transfer_clone"][0] for c in ok if c["transfer_clone"]]
                 ),
                 "verdict": verdict,
+                "transfer_separation": facts.get("transfer_separation"),
             }
         )
     return rows
@@ -123,6 +142,9 @@ def table_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
         transfer = "n/a"
         if r["transfer_gap_mean"] is not None:
             transfer = f"{_f(r['transfer_gap_mean'])} / {_f(r['transfer_clone_gap_mean'])}"
+            share = r.get("transfer_separation")
+            if share is not None and not _separates(share):
+                transfer += f" (changed dynamics separate by {_f(share)}: not a test)"
         out.append(
             [
                 r["task"],
@@ -149,7 +171,7 @@ def report_lines(
 
     lines = [f"# {title}", "", f"Command: `{command}`", "", "## Tasks", ""]
     head = ["task", "kind", "truth in basis", "optimum", "constant null", "separation"]
-    head += ["changed dynamics: optimum", "constant null"]
+    head += ["changed dynamics: optimum", "constant null", "separation"]
     body = [
         [
             name,
@@ -160,6 +182,7 @@ def report_lines(
             "n/a" if t["separation"] is None else f"{t['separation']:.1%}",
             _f(t["transfer_optimum_return"], 3),
             _f(t["transfer_constant_return"], 3),
+            "n/a" if t["transfer_separation"] is None else f"{t['transfer_separation']:.1%}",
         ]
         for name, t in tasks.items()
     ]
@@ -170,7 +193,9 @@ def report_lines(
         "the constant reward (-1 per step where the episode ends at the goal; on a fixed "
         "horizon every action ties, ties to the lowest); separation: (optimum - constant) / "
         "|optimum|; changed dynamics: the same under the task's changed dynamics (n/a: none). "
-        "Finite tasks: exact discounted values from the start distribution.",
+        f"Below {SEPARATION:.0%} the task (or its changed dynamics) does not tell rewards apart "
+        "and the table says so. Finite tasks: exact discounted values from the start "
+        "distribution.",
         "",
         "## Gap closed",
         "",

@@ -106,9 +106,10 @@ def _summary(config: BenchConfig, cells: list[dict[str, Any]]) -> dict[str, Any]
     from irlkit.bench.report import cell_summary, summary_rows
 
     summaries = [cell_summary(c) for c in cells]
+    tasks = {name: task_facts(config, name) for name in config.tasks}
     return {
-        "tasks": {name: task_facts(config, name) for name in config.tasks},
-        "rows": summary_rows(summaries),
+        "tasks": tasks,
+        "rows": summary_rows(summaries, tasks),
         "cells": {c["cell"]: s for c, s in zip(cells, summaries, strict=True)},
         "n_cells": len(cells),
         "n_failed": sum(1 for c in cells if c["status"] != "ok"),
