@@ -165,7 +165,7 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     args += ["--seeds", "0,1", "--sizes", "3", "--out", str(out)]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
-    assert "gap closed" in res.output and "run folder" in res.output
+    assert "gap closed" in res.output and "report.md" in res.output
     cfg = json.loads((out / "config.json").read_text())["config"]
     assert cfg["tasks"] == ["gridworld"] and cfg["seeds"] == [0, 1]
     assert "--task gridworld" in command_of(load_run_config(out)[1])

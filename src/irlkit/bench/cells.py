@@ -126,7 +126,8 @@ def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
     optimum's and the constant null's true return, and how far apart they are)."""
     job = CellJob.of(config, Cell(name, "", 0, 0, ""))
     task = load_task(name, config.planner_grid)
-    j = _judge(job).judge(task.true_reward, epic=False)
+    with _blas().limit(limits=1, user_api="blas"):
+        j = _judge(job).judge(task.true_reward, epic=False)
     opt, const = j.scores["optimum"].mean_return, j.scores["constant"].mean_return
     t_opt = j.transfer["optimum"].mean_return if j.transfer else None
     t_const = j.transfer["constant"].mean_return if j.transfer else None
@@ -154,10 +155,27 @@ def _demo_facts(demos: Any) -> dict[str, Any]:
     }
 
 
+@lru_cache(maxsize=1)
+def _blas() -> Any:
+    """One threadpoolctl controller for the process (creating one inspects every library)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 def run_cell(job: CellJob) -> dict[str, Any]:
     """Fit the cell's method and judge its reward: the cell's metrics (``status`` ``ok``;
     ``failed`` and the error where the method could not fit; ``no-demonstrations`` where the
-    demonstrator does not apply to the task; ``seconds`` holds the wall times)."""
+    demonstrator does not apply to the task; ``seconds`` holds the wall times).
+
+    BLAS runs one thread inside a cell: its sums' order, and so their last bits (EPIC's), would
+    otherwise depend on the threads of the process the cell runs in (Ray gives its tasks one).
+    """
+    with _blas().limit(limits=1, user_api="blas"):
+        return _run_cell(job)
+
+
+def _run_cell(job: CellJob) -> dict[str, Any]:
     from irlkit.bench.methods import fit
 
     c = job.cell

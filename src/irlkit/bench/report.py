@@ -9,7 +9,16 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["HEADER", "cell_summary", "gap_figure", "report_lines", "summary_rows", "table_rows"]
+__all__ = [
+    "CONSOLE_HEADER",
+    "HEADER",
+    "cell_summary",
+    "console_rows",
+    "gap_figure",
+    "report_lines",
+    "summary_rows",
+    "table_rows",
+]
 
 HEADER = [
     "task",
@@ -157,6 +166,33 @@ def table_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
                 _f(r["epic_mean"]),
                 _f(r["clone_gap_mean"]),
                 transfer,
+                r["verdict"],
+            ]
+        )
+    return out
+
+
+#: The console's narrower table: report.md has every seed's interval.
+CONSOLE_HEADER = ["task", "demonstrator", "n", "method", "gap closed", "beats null", "EPIC"]
+CONSOLE_HEADER += ["verdict"]
+
+
+def console_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    """The console table's cells (:data:`CONSOLE_HEADER`): the mean gap closed over the seeds
+    and its range."""
+    out = []
+    for r in rows:
+        est = [g[0] for g in r["gap_each"] if np.isfinite(g[0])]
+        spread = f" [{min(est):.2f}, {max(est):.2f}]" if len(est) > 1 else ""
+        out.append(
+            [
+                r["task"],
+                r["demonstrator"],
+                str(r["n_episodes"]),
+                r["method"],
+                _f(r["gap_mean"]) + spread,
+                f"{r['seeds_above_null']}/{len(r['seeds'])}",
+                _f(r["epic_mean"]),
                 r["verdict"],
             ]
         )

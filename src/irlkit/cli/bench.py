@@ -33,14 +33,15 @@ def _execute(config: Any, out: Path | None, overwrite: bool, ray: str | None = N
         result = runner.run(config, stage, progress=True, ray_address=ray)
     console = Console()
     table = Table(title="irlkit bench: the gap closed between the constant reward and the truth")
-    for name in report.HEADER:
+    for name in report.CONSOLE_HEADER:
         table.add_column(name)
-    for row in report.table_rows(result.summary["rows"]):
+    for row in report.console_rows(result.summary["rows"]):
         table.add_row(*row)
     console.print(table)
     failed = result.summary["n_failed"]
     console.print(
-        f"{result.summary['n_cells']} cells ({failed} could not fit); run folder: {out_dir}"
+        f"{result.summary['n_cells']} cells ({failed} could not fit); every seed's interval, "
+        f"the clone and transfer: {out_dir / 'report.md'}"
     )
 
 
