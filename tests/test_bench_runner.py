@@ -292,3 +292,8 @@ def test_the_table_says_when_a_task_does_not_separate() -> None:
     below = {**cell, "gap": (-0.3, -0.4, -0.2)}
     (row,) = table_rows(summary_rows([below], good))
     assert row[-1] == "falls short of the null" and row[6] == "1/1"
+
+
+def test_the_clone_methods_fit_on_a_stochastic_task() -> None:
+    m = run_cell(CellJob(Cell("continuous-grid", "planner", 3, 0, "lp"), 100, 1, 50, 20, 0))
+    assert m["status"] == "ok", m.get("error")

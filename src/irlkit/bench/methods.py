@@ -106,7 +106,8 @@ def fit(
 
 
 def _fit_on_clone(method: str, task: ContinuousTask, demos: Any, seed: int) -> LinearReward:
-    """``lp`` or ``likelihood``: the value basis of the clone at the demonstrated states."""
+    """``lp`` or ``likelihood``: the value basis of the clone at the demonstrated states (on a
+    stochastic env each successor sampled as often as the task's planner samples one)."""
     from irlkit.irl.demo_methods import DemoPairs, demonstrated_pairs
     from irlkit.values import successor_values
 
@@ -126,6 +127,7 @@ def _fit_on_clone(method: str, task: ContinuousTask, demos: Any, seed: int) -> L
         pairs.states,
         gamma=gamma,
         horizon=task.horizon,
+        n_samples=None if task.env.deterministic else task.planner.n_samples,
         rng=None if task.env.deterministic else rng,
     )
     if method == "lp":
