@@ -35,6 +35,7 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "gym": ("irlkit.experiments.gym", "GymConfig"),
     "mountaincar-demos": ("irlkit.experiments.demos", "DemoRunConfig"),
     "acrobot-demos": ("irlkit.experiments.demos", "DemoRunConfig"),
+    "bench": ("irlkit.bench.runner", "BenchConfig"),
 }
 
 
