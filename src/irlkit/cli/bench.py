@@ -24,12 +24,12 @@ def _execute(config: Any, out: Path | None, overwrite: bool, ray: str | None = N
     from rich.console import Console
     from rich.table import Table
 
-    from irlkit._io import replacing_dir
+    from irlkit._run_folder import replacing_run
     from irlkit.bench import report, runner
     from irlkit.runs import default_run_dir
 
     out_dir = out or default_run_dir("bench")
-    with replacing_dir(out_dir, overwrite=overwrite) as stage:  # checked before the work
+    with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = runner.run(config, stage, progress=True, ray_address=ray)
     console = Console()
     table = Table(title="irlkit bench: the gap closed between the constant reward and the truth")
@@ -39,7 +39,7 @@ def _execute(config: Any, out: Path | None, overwrite: bool, ray: str | None = N
         table.add_row(*row)
     console.print(table)
     failed = result.summary["n_failed"]
-    console.print(
+    typer.echo(  # not wrapped: the path stays whole to copy
         f"{result.summary['n_cells']} cells ({failed} could not fit); every seed's interval, "
         f"the clone and transfer: {out_dir / 'report.md'}"
     )
