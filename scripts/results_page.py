@@ -26,21 +26,49 @@ START = "<!-- results:start -->"
 END = "<!-- results:end -->"
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_specs import SPECS  # noqa: E402  (beside this script, not a package)
+from results_specs import SPECS, Table  # noqa: E402  (beside this script, not a package)
+
+#: The functions a field may apply to a path's values (a list, from ``[*]``): ``sum(rows[*].x)``;
+#: the smallest and largest of none are None, shown as ``n/a``.
+FUNCTIONS: dict[str, Any] = {
+    "sum": sum,
+    "len": len,
+    "min": lambda v: min(v, default=None),
+    "max": lambda v: max(v, default=None),
+}
 
 
 class _PathFormatter(string.Formatter):
-    """A formatter whose fields are paths into a record's result (see :class:`Spec`)."""
+    """A formatter whose fields are paths into a record's result (see :class:`Spec`), or one of
+    :data:`FUNCTIONS` of a path; a value that is None is shown as ``n/a``."""
 
     def get_field(self, field_name: str, args: Sequence[Any], kwargs: Mapping[str, Any]) -> Any:
+        name, paren, inner = field_name.partition("(")
+        if paren and name in FUNCTIONS and inner.endswith(")"):
+            return FUNCTIONS[name](lookup(kwargs, inner[:-1])), field_name
         return lookup(kwargs, field_name), field_name
+
+    def format_field(self, value: Any, format_spec: str) -> Any:
+        return "n/a" if value is None else super().format_field(value, format_spec)
 
 
 def lookup(obj: Any, path: str) -> Any:
-    """The value at ``path`` (``a.b``, ``a[2]``, ``a[label=auto]``) in ``obj``; KeyError if none."""
-    for part in path.replace("[", ".[").split("."):
-        if not part:
-            continue
+    """The value at ``path`` (``a.b``, ``a[2]``, ``a[label=auto]``) in ``obj``; KeyError if none.
+
+    ``a[*].b`` is the list of every item's ``b`` (each ``[*]`` after the first joins the lists).
+    """
+    parts = [p for p in path.replace("[", ".[").split(".") if p]
+    for i, part in enumerate(parts):
+        if part == "[*]":
+            if not isinstance(obj, list):
+                raise KeyError(f"{path}: [*] of something that is not a list")
+            rest = ".".join(parts[i + 1 :]).replace(".[", "[")
+            if not rest:
+                return list(obj)
+            values = [lookup(item, rest) for item in obj]
+            if "[*]" in rest:
+                return [v for vs in values for v in vs]
+            return values
         if part.startswith("["):
             inner = part[1:-1]
             if "=" in inner:
@@ -136,6 +164,24 @@ def headline_table(records: list[dict[str, Any]]) -> str:
     return "\n".join([*rows, "", note])
 
 
+def rows_table(table: Table, result: Mapping[str, Any], name: str) -> list[str]:
+    """The markdown table of ``table``: a row per item of the list at ``table.rows`` in
+    ``result``, a column per ``(header, template)``, each template filled from the item."""
+    items = lookup(result, table.rows)
+    if not isinstance(items, list):
+        raise KeyError(f"benchmarks/results/{name}.json: {table.rows} is not a list")
+    lines = [table.caption, ""] if table.caption else []
+    lines += ["| " + " | ".join(_cell(h) for h, _ in table.columns) + " |"]
+    lines += ["|" + "---|" * len(table.columns)]
+    for i, item in enumerate(items):
+        try:
+            cells = [_cell(fill(t, item, name)) for _, t in table.columns]
+        except KeyError as exc:
+            raise KeyError(f"{exc.args[0]} (in {table.rows}[{i}])") from None
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def _machine(m: Mapping[str, Any]) -> str:
     mem = f", {m['memory_gb']:g} GB" if m.get("memory_gb") is not None else ""
     return f"{m['cpu']} ({m['cores']} cores{mem})"
@@ -163,6 +209,8 @@ def record_section(rec: dict[str, Any]) -> list[str]:
         lines += ["| value | measured |", "|---|---|"]
         lines += [f"| {k} | {_cell(fill(t, rec['result'], rec['name']))} |" for k, t in spec.keys]
         lines.append("")
+    if spec and spec.table:
+        lines += [*rows_table(spec.table, rec["result"], rec["name"]), ""]
     leaves = flatten(rec["result"])
     lines += [f'??? note "All {len(leaves)} values of this record"', ""]
     lines += ["    | key | value |", "    |---|---|"]

@@ -9,22 +9,36 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["SPECS", "Spec"]
+__all__ = ["SPECS", "Spec", "Table"]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A list of objects in a record's result shown as a table: ``rows`` is the list's path, and
+    each column a ``(header, template)`` whose fields are paths into one item."""
+
+    rows: str
+    columns: tuple[tuple[str, str], ...]
+    caption: str = ""
 
 
 @dataclass(frozen=True)
 class Spec:
-    """How one record is shown: its title, what it measures, its headline and its key values.
+    """How one record is shown: its title, what it measures, its headline, its key values and
+    (optionally) a table of one of its lists.
 
     ``headline`` and the second item of each ``keys`` pair are format strings whose fields are
-    paths into the record's result: ``a.b`` for nested keys, ``a[2]`` for a list's item and
-    ``a[label=auto]`` for the item of a list of objects whose ``label`` is ``auto``.
+    paths into the record's result: ``a.b`` for nested keys, ``a[2]`` for a list's item,
+    ``a[label=auto]`` for the item of a list of objects whose ``label`` is ``auto`` and
+    ``a[*].b`` for the list of every item's ``b``, which ``sum(...)``, ``len(...)``, ``min(...)``
+    and ``max(...)`` reduce (``scripts/results_page.py``); a value that is None shows as n/a.
     """
 
     title: str
     what: str
     headline: str
     keys: tuple[tuple[str, str], ...]
+    table: Table | None = None
 
 
 _SAMPLED = (
@@ -89,6 +103,33 @@ _TASKS = (
     ("objectworld", "objectworld"),
     ("gridworld", "NR00 grid world"),
     ("continuous-grid", "NR00 continuous grid"),
+)
+
+#: The columns of the bench's rows (``irlkit.bench.report.summary_rows``).
+_BENCH_ROWS = Table(
+    "rows",
+    (
+        ("task", "{task}"),
+        ("demonstrator", "{demonstrator}"),
+        ("n", "{n_episodes}"),
+        ("method", "{method}"),
+        ("gap closed: mean", "{gap_mean:.2f}"),
+        (
+            "95% interval (lowest lower, highest upper end over the seeds)",
+            "[{min(gap_each[*][1]):.2f}, {max(gap_each[*][2]):.2f}]",
+        ),
+        ("beats the null (seeds)", "{seeds_above_null}/{len(seeds)}"),
+        ("EPIC", "{epic_mean:.3f}"),
+        ("clone: gap closed", "{clone_gap_mean:.2f}"),
+        ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
+        ("changed dynamics: separation", "{transfer_separation:.2f}"),
+        ("verdict", "{verdict}"),
+    ),
+    "One row per task, demonstrator, number of demonstrated episodes and method (the run "
+    "folder's `report.md` has every seed's interval); n/a: no value (a failed fit, or EPIC "
+    "on a finite task). Transfer is a test only where the changed dynamics separate rewards "
+    "(their separation, the share of the optimum the constant null loses, is at least "
+    "`irlkit.bench.report.SEPARATION`).",
 )
 
 SPECS: dict[str, Spec] = {
@@ -336,6 +377,34 @@ SPECS: dict[str, Spec] = {
                 "{acrobot_irlkit_steps_per_s:.3g}, {acrobot_gym_steps_per_s:.3g}",
             ),
         ),
+    ),
+    "bench-quick": Spec(
+        "Reward recovery, the quick bench",
+        "The reward-recovery benchmark's small variant (`docs/bench.md`): two tasks, the "
+        "planner's 10 demonstrated episodes, one seed, every method of the task's kind; each "
+        "recovered reward is re-optimised by the planner and scored by the task's true reward "
+        "from 1,000 starts as the share of the gap closed between the constant reward and the "
+        "truth, with a paired bootstrap 95% interval over the starts.",
+        "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null (95% "
+        "interval above 0); below it: {sum(rows[*].seeds_below_null)}; failed: {n_failed}",
+        (
+            ("cells, of which failed", "{n_cells}, {n_failed}"),
+            (
+                "cells whose interval lies above the constant null",
+                "{sum(rows[*].seeds_above_null)}",
+            ),
+            ("cells whose interval lies below it", "{sum(rows[*].seeds_below_null)}"),
+            *(
+                (
+                    f"{task}: optimum, constant (mean return); separation, under the changed "
+                    "dynamics",
+                    f"{{tasks.{task}.optimum_return:.4g}}, {{tasks.{task}.constant_return:.4g}}; "
+                    f"{{tasks.{task}.separation:.2f}}, {{tasks.{task}.transfer_separation:.2f}}",
+                )
+                for task in ("mountaincar-pothole", "gridworld")
+            ),
+        ),
+        _BENCH_ROWS,
     ),
     "bench-lp": Spec(
         "Structured LP solver against HiGHS",

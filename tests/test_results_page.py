@@ -61,6 +61,9 @@ def test_every_spec_reads_its_own_record() -> None:
         assert page.fill(spec.headline, rec["result"], rec["name"])
         for _, template in spec.keys:
             assert page.fill(template, rec["result"], rec["name"])
+        if spec.table is not None:
+            lines = page.rows_table(spec.table, rec["result"], rec["name"])
+            assert len(lines) > 2
 
 
 def test_lookup_paths() -> None:
@@ -73,6 +76,39 @@ def test_lookup_paths() -> None:
         page.lookup(obj, "r[label=7].x")
     with pytest.raises(KeyError, match=r"benchmarks/results/x\.json: .*no key 'zz'"):
         page.fill("{zz:.1f}", obj, "x")
+
+
+def test_lookup_every_item_and_the_functions() -> None:
+    obj = {"rows": [{"n": 2, "g": [[0.5, 0.1, 0.9]]}, {"n": 3, "g": [[1.0, 0.2, 1.5], [2, 1, 3]]}]}
+    assert page.lookup(obj, "rows[*].n") == [2, 3]
+    assert page.lookup(obj, "rows[*].g[*][2]") == [0.9, 1.5, 3]
+    assert page.lookup(obj, "rows[1].g[*]") == [[1.0, 0.2, 1.5], [2, 1, 3]]
+    with pytest.raises(KeyError, match="not a list"):
+        page.lookup({"a": {"b": 1}}, "a[*].b")
+    assert page.fill("{sum(rows[*].n)} of {len(rows)}", obj, "x") == "5 of 2"
+    assert page.fill("{min(rows[*].g[*][1]):.1f}..{max(rows[*].g[*][2])}", obj, "x") == "0.1..3"
+    assert page.fill("[{min(e[*]):.2f}, {v:.2f}]", {"e": [], "v": None}, "x") == "[n/a, n/a]"
+
+
+def test_rows_table() -> None:
+    table = page.Table(
+        "rows", (("task", "{task}"), ("gap | mean", "{gap:.2f}"), ("seeds", "{len(s)}")), "Rows."
+    )
+    result = {
+        "rows": [{"task": "a", "gap": 0.25, "s": [0, 1]}, {"task": "b", "gap": None, "s": []}]
+    }
+    assert page.rows_table(table, result, "x") == [
+        "Rows.",
+        "",
+        "| task | gap \\| mean | seeds |",
+        "|---|---|---|",
+        "| a | 0.25 | 2 |",
+        "| b | n/a | 0 |",
+    ]
+    with pytest.raises(KeyError, match=r"benchmarks/results/x\.json: .*no key 'task'.*rows\[1\]"):
+        page.rows_table(table, {"rows": [result["rows"][0], {"gap": 1.0, "s": []}]}, "x")
+    with pytest.raises(KeyError, match="rows is not a list"):
+        page.rows_table(table, {"rows": {"task": "a"}}, "x")
 
 
 def test_readme_block_needs_its_markers() -> None:
