@@ -15,6 +15,7 @@ nav:
   - Results: results.md
   - Demonstrations: demonstrations.md
   - Tasks: tasks.md
+  - Benchmark: bench.md
   - Acrobot: acrobot.md
   - Recording: recording.md
   - Metrics: metrics.md
