@@ -129,6 +129,19 @@ def test_run_folder(folder: Path) -> None:
     assert name == "bench" and cfg == BenchConfig(**SMALL)
 
 
+def test_irlkit_run_config_repeats_a_bench_and_prints_its_table(
+    folder: Path, tmp_path: Path
+) -> None:
+    from irlkit.cli import app
+
+    again = tmp_path / "cli-again"
+    res = CliRunner().invoke(app, ["run", "--config", str(folder), "--out", str(again)])
+    assert res.exit_code == 0, res.output
+    assert "internal error" not in res.output and "gap closed" in res.output
+    assert str(again / "report.md") in res.output
+    assert (again / "metrics.json").read_bytes() == (folder / "metrics.json").read_bytes()
+
+
 def test_repeating_gives_the_same_metrics_byte_for_byte(folder: Path, tmp_path: Path) -> None:
     again = tmp_path / "again"
     repeat_run(folder / "config.json", again)

@@ -21,16 +21,24 @@ RAY_HELP = (
 
 
 def _execute(config: Any, out: Path | None, overwrite: bool, ray: str | None = None) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     from irlkit._run_folder import replacing_run
-    from irlkit.bench import report, runner
+    from irlkit.bench import runner
     from irlkit.runs import default_run_dir
 
     out_dir = out or default_run_dir("bench")
     with replacing_run(out_dir, overwrite=overwrite) as stage:  # checked before the work
         result = runner.run(config, stage, progress=True, ray_address=ray)
+    print_summary(result, out_dir)
+
+
+def print_summary(result: Any, out_dir: Path) -> None:
+    """The bench's console table (the gap closed per task, demonstrator, size and method) and
+    where its report is; also what ``irlkit run --config`` prints after repeating a bench."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from irlkit.bench import report
+
     console = Console()
     table = Table(title="irlkit bench: the gap closed between the constant reward and the truth")
     for name in report.CONSOLE_HEADER:

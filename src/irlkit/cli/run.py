@@ -62,6 +62,11 @@ def _run(
     with replacing_run(target, overwrite=overwrite) as stage:  # checked before the work
         result = repeat_run(config, stage, progress=True)
     typer.echo(f"repeated {config}:")
+    if name == "bench":  # a bench's result is its summary of cells, not one run's metrics
+        from irlkit.cli.bench import print_summary
+
+        print_summary(result, target)
+        return
     _print_summary(name, loaded, result.metrics, target)
 
 
