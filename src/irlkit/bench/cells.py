@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from irlkit.bench.config import BenchConfig, Cell, derived_seed
+from irlkit.bench.config import BenchConfig, Cell, derived_seed, is_file
 from irlkit.tasks import ContinuousTask, FiniteTask
 
 __all__ = ["CellJob", "list_cells", "load_task", "run_cell", "task_facts"]
@@ -112,8 +112,33 @@ def _demonstrations(job: CellJob) -> tuple[Any, Any]:
     c = job.cell
     task = load_task(c.task, job.planner_grid)
     seed = derived_seed(job.seed, "demonstrations", c.task, c.demonstrator, c.n_episodes, c.seed)
-    demos = demonstrate(task, c.demonstrator, c.n_episodes, seed)
+    if is_file(c.demonstrator):
+        demos = _file_demonstrations(task, c.demonstrator[len("file:") :], c.n_episodes)
+    else:
+        demos = demonstrate(task, c.demonstrator, c.n_episodes, seed)
     return demos, clone(task, demos, derived_seed(seed, "clone"))
+
+
+def _file_demonstrations(task: Task, path: str, n_episodes: int) -> Any:
+    """The first ``n_episodes`` episodes of the demonstrations file ``path`` (all of them if it
+    has fewer), refused (``ValueError``) when they are of another env than the task's; their
+    rewards become the task's true reward on the states they visited (a file records its env's
+    own)."""
+    from irlkit.data import Demonstrations, load_demonstrations
+
+    if not isinstance(task, ContinuousTask):
+        raise ValueError(f"task {task.name!r} is finite: a demonstrations file is of a batched env")
+    demos = load_demonstrations(path)
+    gym_id = task.env.gym_id
+    if demos.env_id is not None and gym_id is not None and demos.env_id != gym_id:
+        raise ValueError(
+            f"{path} holds {demos.env_id} demonstrations; task {task.name!r} is on {gym_id}"
+        )
+    trajs = []
+    for t in list(demos.trajectories)[:n_episodes]:
+        states = task.env.obs_to_state(np.asarray(t.observations[:-1], dtype=np.float64))
+        trajs.append(replace(t, rewards=np.asarray(task.true_reward(states), dtype=np.float64)))
+    return Demonstrations(tuple(trajs), env_id=demos.env_id, metadata=demos.metadata)
 
 
 def _demos_key(job: CellJob) -> CellJob:

@@ -9,20 +9,28 @@ judge's starts the same for every cell of a task.
 
 from __future__ import annotations
 
+import re
 import zlib
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from irlkit.bench.methods import CONTINUOUS_METHODS, FINITE_METHODS
 
-__all__ = ["ALL_METHODS", "DEMONSTRATORS", "BenchConfig", "Cell", "derived_seed"]
+__all__ = ["ALL_METHODS", "DEMONSTRATORS", "BenchConfig", "Cell", "derived_seed", "is_file"]
 
 #: Every method name a task of either kind takes (each task runs those of its kind).
 ALL_METHODS = tuple(dict.fromkeys((*CONTINUOUS_METHODS, *FINITE_METHODS)))
 #: The demonstrators of :func:`irlkit.tasks.demonstrate`.
 DEMONSTRATORS = ("planner", "boltzmann", "human")
+
+
+def is_file(demonstrator: str) -> bool:
+    """Whether ``demonstrator`` names a demonstrations file (``file:PATH``) rather than one of
+    :data:`DEMONSTRATORS`."""
+    return demonstrator.startswith("file:") and len(demonstrator) > len("file:")
 
 
 def derived_seed(seed: int, *coordinates: object) -> int:
@@ -45,10 +53,11 @@ class Cell:
 
     @property
     def key(self) -> str:
-        """The cell's folder name under ``cells/``."""
-        return (
-            f"{self.task}--{self.demonstrator}--n{self.n_episodes}--seed{self.seed}--{self.method}"
-        )
+        """The cell's folder name under ``cells/`` (a file demonstrator by its file's name)."""
+        who = self.demonstrator
+        if is_file(who):
+            who = "file-" + re.sub(r"[^A-Za-z0-9._-]", "_", Path(who[len("file:") :]).name)
+        return f"{self.task}--{who}--n{self.n_episodes}--seed{self.seed}--{self.method}"
 
 
 @dataclass(frozen=True)
@@ -97,9 +106,12 @@ class BenchConfig:
         unknown = [m for m in self.methods if m not in ALL_METHODS]
         if unknown:
             raise ValueError(f"methods: unknown {unknown}; known: {', '.join(ALL_METHODS)}")
-        bad = [d for d in self.demonstrators if d not in DEMONSTRATORS]
+        bad = [d for d in self.demonstrators if d not in DEMONSTRATORS and not is_file(d)]
         if bad:
-            raise ValueError(f"demonstrators: unknown {bad}; known: {', '.join(DEMONSTRATORS)}")
+            raise ValueError(
+                f"demonstrators: unknown {bad}; known: {', '.join(DEMONSTRATORS)}, or "
+                "file:PATH (a demonstrations file: a recording, or any npz or Minari dataset)"
+            )
         for name in ("demonstrators", "methods", "sizes", "seeds"):
             if not getattr(self, name):
                 raise ValueError(f"{name} must name at least one entry")

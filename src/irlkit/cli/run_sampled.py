@@ -101,6 +101,15 @@ DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "force": (bool, typer.Option(False, help=FORCE_HELP)),
     "mlirl_first_key": (str | None, typer.Option(None, help=MLIRL_FIRST_KEY_HELP)),
     "mlirl_goal": (str | None, typer.Option(None, help=MLIRL_GOAL_HELP)),
+    "task": (
+        str | None,
+        typer.Option(
+            None,
+            help="With --demos: judge the recovered rewards against this task's true reward "
+            "(irlkit.tasks, e.g. mountaincar-pothole; module:attribute for your own), beside "
+            "its constant null, as one irlkit bench cell per method.",
+        ),
+    ),
 }
 #: The Gymnasium id of the demonstrations each ``irlkit run ENV --demos`` takes.
 DEMO_ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
@@ -118,9 +127,11 @@ def _run_demos(
     out: Path | None,
     overwrite: bool = False,
     mlirl: dict[str, str] | None = None,
+    task: str | None = None,
 ) -> None:
     """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`); ``mlirl``: the
-    given mlirl options (:data:`MLIRL_FLAGS`), by field."""
+    given mlirl options (:data:`MLIRL_FLAGS`), by field; ``task``: judged against that task's
+    true reward instead (:func:`_judge_on_task`)."""
     from irlkit.data import load_demonstrations
     from irlkit.experiments import demos as exp
 
@@ -163,9 +174,48 @@ def _run_demos(
             "--force to run anyway)",
             param_hint="--demos",
         )
+    if task is not None:
+        methods = config.resolved().methods
+        _judge_on_task(env, demos, len(loaded), task, methods, seed, target, overwrite)
+        return
     with replacing_run(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
     print_demos_summary(env, res.metrics, target)
+
+
+def _judge_on_task(
+    env: str,
+    demos: str,
+    n_episodes: int,
+    task: str,
+    methods: tuple[str, ...],
+    seed: int | None,
+    target: Path,
+    overwrite: bool = False,
+) -> None:
+    """``--demos D --task NAME``: an ``irlkit bench`` of one task and one demonstrator, the file
+    ``D`` (all its episodes), one cell per method, judged by the task's true reward."""
+    from irlkit.bench.cells import load_task
+    from irlkit.bench.config import BenchConfig
+    from irlkit.cli.bench import _execute
+    from irlkit.tasks import ContinuousTask
+
+    try:
+        named = load_task(task)
+    except ValueError as err:
+        raise typer.BadParameter(str(err), param_hint="--task") from None
+    if not isinstance(named, ContinuousTask) or named.env.name != env:
+        on = named.env.name if isinstance(named, ContinuousTask) else "a finite MDP"
+        raise typer.BadParameter(f"task {task!r} is on {on}, not {env}", param_hint="--task")
+    config = BenchConfig(
+        tasks=(task,),
+        demonstrators=(f"file:{Path(demos).resolve()}",),
+        methods=methods,
+        sizes=(n_episodes,),
+        seeds=(0,),
+        seed=0 if seed is None else seed,
+    )
+    _execute(config, target, overwrite)
 
 
 def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path) -> None:
@@ -207,6 +257,8 @@ def _demos_intercept(
         if given.get("demos") is None and extra["method"] is None:
             if mlirl:
                 raise ValueError(f"{MLIRL_FLAGS[next(iter(mlirl))]} needs --demos")
+            if extra.get("task") is not None:
+                raise ValueError("--task needs --demos")
             return False
         _run_demos(
             env,
@@ -218,6 +270,7 @@ def _demos_intercept(
             out,
             overwrite,
             mlirl,
+            extra.get("task"),
         )
         return True
 
