@@ -82,3 +82,17 @@ def test_a_task_of_another_env_or_unknown_is_refused(
 def test_task_needs_demos(tmp_path: Path) -> None:
     res = runner.invoke(app, ["run", "mountaincar", "--task", "mountaincar-pothole"])
     assert res.exit_code == 2 and "--task needs --demos" in res.output
+
+
+def test_quick_uses_the_quick_benchs_judging_settings(pothole_file: Path, tmp_path: Path) -> None:
+    from irlkit.runs import load_run_config
+
+    out = tmp_path / "quick"
+    args = ["run", "mountaincar", "--demos", str(pothole_file), "--task", "mountaincar-pothole"]
+    res = runner.invoke(app, [*args, "--method", "mlirl", "--quick", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    name, cfg = load_run_config(out)
+    quick = BenchConfig.quick()
+    assert name == "bench" and cfg.planner_grid == quick.planner_grid
+    assert (cfg.n_boot, cfg.n_random) == (quick.n_boot, quick.n_random)
+    assert cfg.tasks == ("mountaincar-pothole",) and cfg.methods == ("mlirl",)

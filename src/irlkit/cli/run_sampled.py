@@ -176,7 +176,7 @@ def _run_demos(
         )
     if task is not None:
         methods = config.resolved().methods
-        _judge_on_task(env, demos, len(loaded), task, methods, seed, target, overwrite)
+        _judge_on_task(env, demos, len(loaded), task, methods, seed, target, overwrite, quick)
         return
     with replacing_run(target, overwrite=overwrite) as stage:
         res = exp.run_demos(config, stage, progress=True)
@@ -192,9 +192,11 @@ def _judge_on_task(
     seed: int | None,
     target: Path,
     overwrite: bool = False,
+    quick: bool = False,
 ) -> None:
     """``--demos D --task NAME``: an ``irlkit bench`` of one task and one demonstrator, the file
-    ``D`` (all its episodes), one cell per method, judged by the task's true reward."""
+    ``D`` (all its episodes), one cell per method, judged by the task's true reward (``quick``:
+    with ``irlkit bench --quick``'s judging settings)."""
     from irlkit.bench.cells import load_task
     from irlkit.bench.config import BenchConfig
     from irlkit.cli.bench import _execute
@@ -207,14 +209,15 @@ def _judge_on_task(
     if not isinstance(named, ContinuousTask) or named.env.name != env:
         on = named.env.name if isinstance(named, ContinuousTask) else "a finite MDP"
         raise typer.BadParameter(f"task {task!r} is on {on}, not {env}", param_hint="--task")
-    config = BenchConfig(
-        tasks=(task,),
-        demonstrators=(f"file:{Path(demos).resolve()}",),
-        methods=methods,
-        sizes=(n_episodes,),
-        seeds=(0,),
-        seed=0 if seed is None else seed,
-    )
+    given: dict[str, Any] = {
+        "tasks": (task,),
+        "demonstrators": (f"file:{Path(demos).resolve()}",),
+        "methods": methods,
+        "sizes": (n_episodes,),
+        "seeds": (0,),
+        "seed": 0 if seed is None else seed,
+    }
+    config = BenchConfig.quick(**given) if quick else BenchConfig(**given)
     _execute(config, target, overwrite)
 
 
