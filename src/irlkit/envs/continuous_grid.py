@@ -50,18 +50,20 @@ def continuous_grid_reward(states: FloatArray) -> FloatArray:
 
 
 def continuous_grid_step(
-    states: FloatArray, actions: IntArray, rng: np.random.Generator
+    states: FloatArray, actions: IntArray, rng: np.random.Generator, noise: float = NOISE
 ) -> FloatArray:
-    """``(B, 2)`` next positions: the move of ``STEP_SIZE``, plus U[-0.1, 0.1] noise, clipped.
+    """``(B, 2)`` next positions: the move of ``STEP_SIZE``, plus U[-noise, noise] noise
+    (NR00's 0.1 by default), clipped.
 
     Args:
         states: ``(B, 2)`` positions in ``[0, 1]^2``.
         actions: ``(B,)`` int in {0, 1, 2, 3} (north, east, south, west).
         rng: draws the ``(B, 2)`` noise, row by row, x before y.
+        noise: half-width of each coordinate's uniform noise.
     """
-    noise = rng.uniform(-NOISE, NOISE, size=states.shape)
+    drawn = rng.uniform(-noise, noise, size=states.shape)
     nxt = states + STEP_SIZE * MOVES[actions]
-    nxt += noise
+    nxt += drawn
     np.clip(nxt, 0.0, 1.0, out=nxt)
     return nxt
 
@@ -101,6 +103,9 @@ class ContinuousGrid:
     #: The grid planner's default: 50 x 50 nodes as in NR00 section 5, gamma 0.9, each node's
     #: successors averaged over 16 samples of the noise.
     planner: PlannerSpec = field(default=PlannerSpec(grid_shape=(50, 50), gamma=0.9, n_samples=16))
+    #: Half-width of each coordinate's uniform noise (NR00's 0.1; the changed-dynamics variant
+    #: of :mod:`irlkit.tasks` widens it).
+    noise: float = NOISE
 
     def step(
         self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
@@ -112,7 +117,7 @@ class ContinuousGrid:
             )
         states = check_states(states, self.state_dim, self.name)
         actions = check_actions(actions, states.shape[0], self.n_actions, self.name)
-        nxt = continuous_grid_step(states, actions, rng)
+        nxt = continuous_grid_step(states, actions, rng, self.noise)
         return StepResult(
             nxt, np.zeros(states.shape[0], dtype=np.bool_), continuous_grid_reward(states)
         )

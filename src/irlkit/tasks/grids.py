@@ -13,8 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irlkit.envs import ContinuousGrid
-from irlkit.envs.base import FloatArray, IntArray, StepResult, check_actions, check_states
-from irlkit.envs.continuous_grid import MOVES, STEP_SIZE, continuous_grid_reward
+from irlkit.envs.continuous_grid import continuous_grid_reward
 from irlkit.envs.gridworld import nr00_gridworld
 from irlkit.features import GaussianGrid
 from irlkit.planning.spec import PlannerSpec
@@ -55,19 +54,6 @@ class NoisyContinuousGrid(ContinuousGrid):
     (the changed-dynamics variant; ``noise=0.1`` steps as :class:`ContinuousGrid`)."""
 
     noise: float = field(default=CHANGED_CONTINUOUS_NOISE)
-
-    def step(
-        self, states: FloatArray, actions: IntArray, rng: np.random.Generator | None = None
-    ) -> StepResult:
-        if rng is None:
-            raise ValueError(
-                f"{self.name} is stochastic: step needs rng (a numpy.random.Generator)"
-            )
-        x = check_states(states, self.state_dim, self.name)
-        a = check_actions(actions, x.shape[0], self.n_actions, self.name)
-        nxt = x + STEP_SIZE * MOVES[a] + rng.uniform(-self.noise, self.noise, size=x.shape)
-        np.clip(nxt, 0.0, 1.0, out=nxt)
-        return StepResult(nxt, np.zeros(x.shape[0], dtype=bool), continuous_grid_reward(x))
 
 
 def continuous_grid_task() -> ContinuousTask:
