@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pytest
 
-from irlkit.envs.base import StepResult
+from chain_env import N_CHAIN
+from chain_env import Chain as _Chain
 from irlkit.features import Tabular
 from irlkit.irl import FiniteLPIRL, MaxCausalEntIRL, MaxEntIRL, SampledLPIRL, TrajectoryLPIRL
 from irlkit.irl._estimator import Estimator, FeatureTable, finite_basis, state_rows
@@ -20,39 +20,6 @@ from irlkit.irl.maxent import transition_counts
 from irlkit.mdp import FiniteMDP, value_iteration
 from irlkit.planning import GridModel, plan
 from irlkit.rewards import LinearReward
-
-N_CHAIN = 5
-
-
-@dataclass(frozen=True)
-class _Chain:
-    """A deterministic chain of 5 states 0..4 (held as floats): action 0 left, 1 right."""
-
-    name: str = "chain"
-    gym_id: str | None = None
-    state_dim: int = 1
-    n_actions: int = 2
-    state_low: np.ndarray = field(default_factory=lambda: np.zeros(1))
-    state_high: np.ndarray = field(default_factory=lambda: np.full(1, N_CHAIN - 1.0))
-    max_episode_steps: int | None = None
-    deterministic: bool = True
-
-    def step(self, states, actions, rng=None) -> StepResult:
-        nxt = np.clip(states + np.where(actions == 1, 1.0, -1.0)[:, None], 0, N_CHAIN - 1)
-        n = states.shape[0]
-        return StepResult(nxt, np.zeros(n, dtype=bool), np.zeros(n))
-
-    def reset(self, rng, n):
-        return rng.integers(0, N_CHAIN, size=(n, 1)).astype(np.float64)
-
-    def is_terminal(self, states):
-        return np.zeros(states.shape[0], dtype=bool)
-
-    def obs_to_state(self, obs):
-        return np.asarray(obs, dtype=np.float64)
-
-    def state_to_obs(self, states):
-        return np.asarray(states, dtype=np.float64)
 
 
 def _right(states: np.ndarray) -> np.ndarray:
