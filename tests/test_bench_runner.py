@@ -89,6 +89,30 @@ def test_derived_seeds_depend_on_the_coordinates_only() -> None:
     assert 0 <= derived_seed(123, "x") < 2**31
 
 
+def test_methods_fit_on_the_runs_grids() -> None:
+    """The bench fits mce and mlirl on the grids ``irlkit run ENV --demos`` uses (mce: 60 per
+    dimension on a 2-D task, 9 beyond; mlirl on Acrobot at most 15), never finer than the
+    planner's, and the planner's own model when the shapes agree."""
+    from irlkit.bench.methods import method_grid, method_model, planner_of
+    from irlkit.experiments.demos import MLIRL_MAX_GRID, DemoRunConfig
+
+    mc, acrobot = load_task("mountaincar-pothole"), load_task("acrobot-swingup")
+    run_mc = DemoRunConfig(env="mountaincar", demos="x").resolved()
+    run_ac = DemoRunConfig(env="acrobot", demos="x").resolved()
+    assert method_grid(mc, "mce") == (run_mc.mce_grid,) * 2
+    assert method_grid(acrobot, "mce") == (run_ac.mce_grid,) * 4
+    assert method_grid(acrobot, "mlirl") == (MLIRL_MAX_GRID["acrobot"],) * 4
+    assert method_grid(mc, "mlirl") == (150, 150)
+    assert method_grid(load_task("continuous-grid"), "mce") == (50, 50)  # the planner's: coarser
+    assert method_grid(load_task("seals-cartpole"), "mce") == (9, 9, 9, 9)
+    small = load_task("mountaincar-pothole", 25)
+    plans = planner_of(small)
+    assert method_model(small, "mce", plans) is plans.model
+    assert method_model(small, "lp", plans) is plans.model
+    coarse = method_model(load_task("mountaincar-pothole", 80), "mce", plans)
+    assert coarse.grid.shape == (60, 60)
+
+
 def test_unknown_method_and_task_are_named() -> None:
     from irlkit.bench.methods import fit
 

@@ -13,6 +13,7 @@ This module is the one place that knows the estimators' signatures.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,17 @@ from irlkit.planning import GridModel, PlanCache
 from irlkit.rewards import LinearReward
 from irlkit.tasks import ContinuousTask, FiniteTask
 
-__all__ = ["CONTINUOUS_METHODS", "FINITE_METHODS", "clone", "fit", "methods_for", "planner_of"]
+__all__ = [
+    "CONTINUOUS_METHODS",
+    "FINITE_METHODS",
+    "MCE_GRID",
+    "clone",
+    "fit",
+    "method_grid",
+    "method_model",
+    "methods_for",
+    "planner_of",
+]
 
 #: The methods of a continuous task (those of ``irlkit run ENV --demos D --method all``).
 CONTINUOUS_METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
@@ -33,6 +44,9 @@ FINITE_METHODS = ("lp", "mce", "maxent")
 N_STATES = 3000
 #: Iterations of the trajectory LP (``irlkit run``'s default).
 TRAJECTORY_ITERATIONS = 10
+#: Nodes per dimension of MCE's grid model on a 2-D task and beyond (``irlkit run``'s
+#: ``mce_grid`` defaults: 60 on MountainCar, 9 on Acrobot).
+MCE_GRID = (60, 9)
 
 
 def methods_for(task: ContinuousTask | FiniteTask) -> tuple[str, ...]:
@@ -94,13 +108,43 @@ def fit(
             gamma=gamma, n_iterations=TRAJECTORY_ITERATIONS, horizon=task.horizon
         )
         return est.fit(task.env, demos, features, planner=lambda r: plans.plan(r).policy).reward_
+    model = method_model(task, method, plans, seed)
     if method == "mlirl":
         from irlkit.irl.likelihood import GridLikelihoodIRL
 
-        return GridLikelihoodIRL(gamma=gamma).fit(plans.model, demos, features).reward_
+        return GridLikelihoodIRL(gamma=gamma).fit(model, demos, features).reward_
     from irlkit.irl.demo_methods import GridMCEIRL
 
-    return GridMCEIRL(gamma=gamma).fit(plans.model, demos, features).reward_
+    return GridMCEIRL(gamma=gamma).fit(model, demos, features).reward_
+
+
+def method_grid(task: ContinuousTask, method: str) -> tuple[int, ...]:
+    """Nodes per dimension of the grid model ``method`` fits on: ``irlkit run ENV --demos``'s
+    rule (:class:`~irlkit.experiments.demos.DemoRunConfig`), so the bench fits the methods as
+    the run does. ``mce``: :data:`MCE_GRID` per dimension (60 on a 2-D task, 9 beyond), never
+    more than the planner's; ``mlirl``: the planner's, at most
+    :data:`~irlkit.experiments.demos.MLIRL_MAX_GRID` of its env; the others: the planner's."""
+    from irlkit.experiments.demos import MLIRL_MAX_GRID
+
+    shape = task.planner.grid_shape
+    if method == "mce":
+        n = MCE_GRID[0] if len(shape) <= 2 else MCE_GRID[1]
+    elif method == "mlirl":
+        n = MLIRL_MAX_GRID.get(task.env.name, max(shape))
+    else:
+        return shape
+    return tuple(min(int(s), n) for s in shape)
+
+
+def method_model(task: ContinuousTask, method: str, plans: PlanCache, seed: int = 0) -> GridModel:
+    """The grid model ``method`` fits on (:func:`method_grid`): the planner's own when the
+    shapes agree, else one built from the task's planner settings on the smaller grid (its
+    successors sampled from ``seed`` on a stochastic env, as :func:`planner_of`'s)."""
+    shape = method_grid(task, method)
+    if shape == tuple(task.planner.grid_shape):
+        return plans.model
+    spec = replace(task.planner, grid_shape=shape)
+    return GridModel.from_spec(task.env, spec, rng=seed)
 
 
 def _fit_on_clone(method: str, task: ContinuousTask, demos: Any, seed: int) -> LinearReward:
