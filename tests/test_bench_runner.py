@@ -113,6 +113,20 @@ def test_methods_fit_on_the_runs_grids() -> None:
     assert coarse.grid.shape == (60, 60)
 
 
+def test_default_method_is_the_runs() -> None:
+    from irlkit.bench.methods import FINITE_DEFAULT, default_method, methods_for
+    from irlkit.experiments.demos import DEFAULT_METHOD
+
+    for name in ("mountaincar-pothole", "acrobot-swingup", "gridworld", "continuous-grid"):
+        task = load_task(name)
+        chosen = default_method(task)
+        assert chosen in methods_for(task)
+        env = getattr(task, "env", None)
+        if env is not None and env.name in DEFAULT_METHOD:
+            assert chosen == DEFAULT_METHOD[env.name]
+    assert default_method(load_task("gridworld")) == FINITE_DEFAULT
+
+
 def test_unknown_method_and_task_are_named() -> None:
     from irlkit.bench.methods import fit
 

@@ -25,9 +25,11 @@ from irlkit.tasks import ContinuousTask, FiniteTask
 
 __all__ = [
     "CONTINUOUS_METHODS",
+    "FINITE_DEFAULT",
     "FINITE_METHODS",
     "MCE_GRID",
     "clone",
+    "default_method",
     "fit",
     "method_grid",
     "method_model",
@@ -40,6 +42,8 @@ CONTINUOUS_METHODS = ("lp", "trajectory-lp", "likelihood", "mce", "mlirl")
 #: The methods of a finite task: ``lp`` (:class:`~irlkit.irl.FiniteLPIRL`), ``mce``
 #: (:class:`~irlkit.irl.MaxCausalEntIRL`), ``maxent`` (:class:`~irlkit.irl.MaxEntIRL`).
 FINITE_METHODS = ("lp", "mce", "maxent")
+#: The method a finite task's table marks as the default (:func:`default_method`).
+FINITE_DEFAULT = "mce"
 #: Demonstrated states of the value basis of ``lp`` and ``likelihood`` (``irlkit run``'s).
 N_STATES = 3000
 #: Iterations of the trajectory LP (``irlkit run``'s default).
@@ -52,6 +56,17 @@ MCE_GRID = (60, 9)
 def methods_for(task: ContinuousTask | FiniteTask) -> tuple[str, ...]:
     """The method names :func:`fit` takes for ``task``."""
     return FINITE_METHODS if isinstance(task, FiniteTask) else CONTINUOUS_METHODS
+
+
+def default_method(task: ContinuousTask | FiniteTask) -> str:
+    """The method irlkit uses when none is named: on a continuous task ``irlkit run ENV
+    --demos``'s default for its env (:data:`~irlkit.experiments.demos.DEFAULT_METHOD`; ``mce``
+    for an env without one), on a finite task :data:`FINITE_DEFAULT`."""
+    if isinstance(task, FiniteTask):
+        return FINITE_DEFAULT
+    from irlkit.experiments.demos import DEFAULT_METHOD
+
+    return DEFAULT_METHOD.get(task.env.name, "mce")
 
 
 def planner_of(task: ContinuousTask, seed: int = 0) -> PlanCache:
