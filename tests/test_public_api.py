@@ -68,8 +68,10 @@ def test_finite_estimators_accept_demonstrations() -> None:
     b = irlkit.MaxCausalEntIRL(features=phi, max_iter=50).fit(mdp, counts)
     np.testing.assert_allclose(a.alpha_, b.alpha_)
     short = Demonstrations((Trajectory(np.array([[0], [1]]), np.array([0])),))
-    with pytest.raises(ValueError, match="never act in state"):
-        irlkit.FiniteLPIRL().fit(mdp, short)
+    partial = irlkit.FiniteLPIRL().fit(mdp, short)  # only state 0 is demonstrated
+    np.testing.assert_array_equal(partial.free_states_, np.arange(1, mdp.n_states))
+    with pytest.raises(ValueError, match="the demonstrations hold no episode"):
+        irlkit.FiniteLPIRL().fit(mdp, Demonstrations(()))
 
 
 def test_sampled_lp_takes_demonstrations_and_clones_them() -> None:

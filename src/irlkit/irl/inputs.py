@@ -6,7 +6,8 @@ expert's behaviour, and the reward basis, in that order. The expert may be
 method needs:
 
 - finite MDPs (observations are state indices, actions action indices):
-  :func:`finite_policy` (the most frequent action in each state, for the finite LP) and
+  :func:`finite_policy` (the most frequent action in each state, -1 where they never act, for
+  the finite LP) and
   :func:`finite_counts` (``N(s, a, s')``, for MaxEnt and MCE);
 - batched envs: :func:`behaviour_policy` clones them (:class:`irlkit.cloning.ClonedPolicy`,
   an MLP on Gymnasium observations) into a policy on internal states.
@@ -66,6 +67,8 @@ def _finite_steps(expert: Any, n_states: int, n_actions: int) -> tuple[NDArray[n
         s_all.append(states[:-1])
         a_all.append(acts.astype(np.int64))
         t_all.append(states[1:])
+    if not s_all:
+        raise ValueError("the demonstrations hold no episode")
     return np.concatenate(s_all), np.concatenate(a_all), np.concatenate(t_all)
 
 
@@ -78,19 +81,14 @@ def finite_counts(expert: Any, n_states: int, n_actions: int) -> NDArray[np.floa
 
 
 def finite_policy(expert: Any, n_states: int, n_actions: int) -> NDArray[np.int64]:
-    """``(S,)`` the demonstrated action in every state: the most frequent one (lowest index on
-    ties). ``ValueError`` naming the states the demonstrations never visit (the finite LP needs
-    the expert's action everywhere)."""
+    """``(S,)`` the demonstrated action in every state the demonstrations act in: the most
+    frequent one (lowest index on ties); ``-1`` (the finite LP's ``FREE``) in the states they
+    never act in. ``ValueError`` when they hold no episode (every episode has an action)."""
     s, a, _ = _finite_steps(expert, n_states, n_actions)
     counts = np.zeros((n_states, n_actions))
     np.add.at(counts, (s, a), 1.0)
-    unseen = np.flatnonzero(counts.sum(axis=1) == 0)
-    if unseen.size:
-        raise ValueError(
-            f"the demonstrations never act in state(s) {unseen.tolist()}; the finite LP needs "
-            "the expert's action in every state (pass a policy array instead)"
-        )
-    return np.argmax(counts, axis=1).astype(np.int64)
+    seen = counts.sum(axis=1) > 0
+    return np.where(seen, np.argmax(counts, axis=1), -1).astype(np.int64)
 
 
 def behaviour_policy(env: Any, expert: Any, *, seed: int = 0) -> Any:

@@ -20,27 +20,51 @@ the margin it finds is bought with that tolerance and is proportional to it.
 
 A reward basis ``R = Phi alpha`` (``Phi`` a ``(S, d)`` table) gives the same LP in ``alpha``,
 with ``M Phi`` for ``M`` and the bounds on ``alpha``.
+
+**A partial policy** (demonstrations that never act in some states, or a policy with
+:data:`FREE` there): only the states with a known action are constrained (each one's rows and
+its ``t_s``); the free states hold no constraint and no term of the objective. ``G`` still
+needs an action in every state; a free state takes the recovered reward's own greedy action:
+start from action 0, solve, set each free state's action to the best one under the reward's
+values of that policy, and solve again until the actions stop changing (at most
+:data:`COMPLETION_ROUNDS` solves). At that fixed point the completed policy is greedy for its
+own values everywhere (by the constraints where the action is known, by construction where it
+is not), so it is optimal under the reward and the known actions are optimal actions. Where
+the actions cycle instead (or the rounds run out), the round whose reward makes the most known
+actions optimal (value iteration) is taken, and one more solve holds the free states to its
+completion (their rows become constraints, their margins stay out of the objective), which
+makes every known action optimal; it is kept unless its reward is degenerate or makes fewer
+known actions optimal. The result names the free states, the completed policy, whether the
+fixed point was reached and whether the free states were held.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from irlkit._arrays import FloatArray
 from irlkit.irl._estimator import Estimator, finite_basis, learned
-from irlkit.irl._lp import LPSolution, solve_lp
-from irlkit.mdp import FiniteMDP, check_policy, policy_transitions
+from irlkit.irl._lp_finite_core import (
+    DEGENERATE_MARGIN,
+    FACE_RTOL,
+    ZERO_REWARD_NORM,
+    ZERO_ROW,
+    FiniteLPResult,
+    _solve,
+    margin_matrix,
+)
+from irlkit.mdp import FiniteMDP, q_of_policy, value_iteration
 from irlkit.rewards import LinearReward
 
 __all__ = [
+    "COMPLETION_ROUNDS",
     "DEGENERATE_MARGIN",
     "FACE_RTOL",
+    "FREE",
     "ZERO_REWARD_NORM",
     "ZERO_ROW",
     "FiniteLPIRL",
@@ -49,95 +73,129 @@ __all__ = [
     "PhaseTransition",
     "find_phase_transition",
     "margin_matrix",
+    "partial_policy",
     "solve_finite_lp",
 ]
 
-
-#: Rewards with an L1 norm at or below this count as zero (the phase transition's "R = 0").
-ZERO_REWARD_NORM = 1e-8
-#: A solution is degenerate when its summed minimum margin is at most this times ``r_max * S``:
-#: no state then prefers the expert's action strictly (a constant reward, under which every
-#: policy is optimal, is the typical case), so the reward says nothing about the policy.
-DEGENERATE_MARGIN = 1e-7
-#: The most-margin LP keeps the first LP's objective within this times ``|optimum|`` of its
-#: optimum (HiGHS's own feasibility tolerance, 1e-7, comes on top).
-FACE_RTOL = 1e-6
-#: A row of ``M`` whose largest entry is at most this times the largest of all is a tie of the
-#: dynamics (the deviation's transitions equal the expert's): no reward separates it.
-ZERO_ROW = 1e-12
+#: A partial policy's entry for a state whose action is unknown (never demonstrated).
+FREE = -1
+#: At most this many LP solves complete the free states' actions (see the module docstring).
+COMPLETION_ROUNDS = 20
 
 
-def margin_matrix(
-    mdp: FiniteMDP, policy: NDArray[np.int64]
-) -> tuple[FloatArray, NDArray[np.int64]]:
-    """The NR00 constraint rows ``M`` (K, S) and the state each row belongs to (K,).
+def partial_policy(
+    policy: NDArray[np.int64], mdp: FiniteMDP
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """``(policy, free)``: ``policy`` ``(S,)`` checked (actions, or :data:`FREE` where unknown)
+    and the mask of its free states. ``ValueError`` naming the first bad entry, or when no
+    state has an action."""
+    pi = np.asarray(policy)
+    if pi.shape != (mdp.n_states,):
+        raise ValueError(f"policy has {pi.size} entries; the MDP has {mdp.n_states} states")
+    if pi.size and not np.issubdtype(pi.dtype, np.integer):
+        if not np.all(np.equal(np.mod(pi, 1), 0)):
+            raise ValueError("policy must hold integer actions")
+    pi = pi.astype(np.int64)
+    bad = (pi < FREE) | (pi >= mdp.n_actions)
+    if bad.any():
+        s = int(np.argmax(bad))
+        raise ValueError(
+            f"policy[{s}] = {pi[s]} is not an action; the MDP has actions "
+            f"0..{mdp.n_actions - 1} ({FREE} marks a state whose action is unknown)"
+        )
+    free = pi == FREE
+    if free.all():
+        raise ValueError(
+            f"no state has a known action (every entry is {FREE}): the finite LP needs the "
+            "expert's action in at least one state"
+        )
+    return pi, free
 
-    Row ``k`` is ``(P_a1(s) - P_a(s)) (I - gamma P_a1)^-1`` for one state ``s`` and one non-expert
-    action ``a``, so ``M @ R`` holds every margin of the expert over a deviation.
-    """
-    pi = check_policy(policy, mdp)
-    S, A = mdp.n_states, mdp.n_actions
-    if A < 2:
-        raise ValueError("the MDP has a single action; there is nothing to be optimal against")
-    P_pi = policy_transitions(mdp, pi)  # (S, S)
-    # D[a, s] = P_pi[s] - P_a[s], kept only for a != pi(s).
-    D = P_pi[None, :, :] - mdp.P  # (A, S, S)
-    mask = np.arange(A)[:, None] != pi[None, :]  # (A, S)
-    rows = D[mask]  # (K, S), ordered by action then state
-    owner = np.broadcast_to(np.arange(S)[None, :], (A, S))[mask].astype(np.int64)
-    # rows @ G = solve(G^-T, rows^T)^T with G^-1 = I - gamma P_pi.
-    lhs = (np.eye(S) - mdp.gamma * P_pi).T
-    M = scipy.linalg.solve(lhs, rows.T).T
-    return np.asarray(M, dtype=np.float64), owner
+
+def _greedy_free(
+    mdp: FiniteMDP, reward: FloatArray, current: NDArray[np.int64], free: NDArray[np.bool_]
+) -> NDArray[np.int64]:
+    """``current`` with each free state's action replaced by the best one under ``reward``'s
+    values of ``current`` (the current action kept when it is within 1e-9 of the best)."""
+    Q = q_of_policy(mdp, current, reward)  # (S, A)
+    best = Q.max(axis=1)
+    tol = 1e-9 * max(1.0, float(np.abs(Q).max()))
+    keep = Q[np.arange(mdp.n_states), current] >= best - tol
+    out = np.where(free & ~keep, np.argmax(Q, axis=1), current)
+    return out.astype(np.int64)
 
 
-@dataclass(frozen=True)
-class FiniteLPResult:
-    """One solve of the NR00 section 3 LP, with the most-margin point of its optimal face.
+def _share_optimal(mdp: FiniteMDP, reward: FloatArray, pi: NDArray[np.int64], known: Any) -> float:
+    """The share of the ``known`` states whose action in ``pi`` is optimal under ``reward``
+    (value iteration; within 1e-9 relative of the state's best Q)."""
+    Q = value_iteration(mdp, reward).Q
+    tol = 1e-9 * max(1.0, float(np.abs(Q).max()))
+    ok = Q[np.arange(mdp.n_states), pi] >= Q.max(axis=1) - tol
+    return float(np.mean(ok[known]))
 
-    Attributes:
-        reward: ``(S,)`` recovered reward (``table @ alpha``).
-        lam: the L1 weight used.
-        objective: the LP objective at the returned point (sum of minimum margins minus
-            lam * ||alpha||_1); within ``face_tolerance`` (and the solver's feasibility
-            tolerance) of ``first_objective``.
-        sum_min_margin: the first term of the objective alone.
-        l1_norm: ``||alpha||_1`` (``||R||_1`` for the tabular basis).
-        status: HiGHS's status message of the last LP solved.
-        max_violation: the certificate of the returned point: the largest violation of any
-            constraint or bound of the LP solved last (the face LP holds every constraint of
-            the first LP).
-        min_margin: ``(S,)`` the expert's smallest margin over a deviation in each state.
-        degenerate: True when no state prefers the expert's action strictly (summed minimum
-            margin at most ``DEGENERATE_MARGIN * r_max * S``): e.g. a constant or zero reward,
-            under which every policy is optimal. "Optimal" then certifies nothing about the policy.
-        alpha: ``(d,)`` the weights on the basis (the reward itself for the tabular basis).
-        first_objective: the first LP's optimum, ``first_max_violation`` its certificate and
-            ``first_smallest_margin`` the smallest margin of its point.
-        smallest_margin: ``min_{s, a != pi(s)} (M_a R)_s`` over the rows that are not
-            identically zero (a deviation with the expert's own transitions is a tie no reward
-            can break) at the returned point; ``Q(s, pi(s)) - Q(s, a) = gamma (M_a R)_s``.
-        face_tolerance: how far below ``first_objective`` the face LP could go
-            (:data:`FACE_RTOL` ``* |first_objective|``); 0 when the first LP's point is returned
-            (``max_margin=False``, a zero first reward, no row to separate, or a face point whose
-            smallest margin is no larger than the first point's).
-    """
 
-    reward: FloatArray
-    lam: float
-    objective: float
-    sum_min_margin: float
-    l1_norm: float
-    status: str
-    max_violation: float
-    min_margin: FloatArray
-    degenerate: bool = False
-    alpha: FloatArray | None = None
-    first_objective: float = float("nan")
-    first_max_violation: float = float("nan")
-    first_smallest_margin: float = float("nan")
-    smallest_margin: float = float("nan")
-    face_tolerance: float = 0.0
+def _completed_solve(
+    mdp: FiniteMDP,
+    pi: NDArray[np.int64],
+    free: NDArray[np.bool_],
+    *,
+    rounds: int = COMPLETION_ROUNDS,
+    start: NDArray[np.int64] | None = None,
+    **options: Any,
+) -> FiniteLPResult:
+    """The LP constrained in the states with a known action, the free states' actions
+    completed by the reward's own greedy ones from ``start`` (default action 0; see the module
+    docstring). Without a non-degenerate fixed point (a cycle, or ``rounds`` spent) the best
+    round (non-degenerate first, then the most known actions optimal, the latest of equals) or
+    the free states held to its completion is returned."""
+    init = np.zeros_like(pi) if start is None else np.asarray(start, dtype=np.int64)
+    current = np.where(free, init, pi).astype(np.int64)
+    seen: set[bytes] = set()
+    best: tuple[tuple[bool, float], FiniteLPResult] | None = None
+    for k in range(1, rounds + 1):
+        M, owner = margin_matrix(mdp, current, ~free)
+        res = _solve(M, owner, mdp.n_states, **options)
+        if not free.any():
+            return replace(res, policy=current)
+        nxt = _greedy_free(mdp, res.reward, current, free)
+        done = bool(np.array_equal(nxt, current))
+        out = replace(
+            res,
+            free_states=np.flatnonzero(free).astype(np.int64),
+            policy=current,
+            completion_rounds=k,
+            completed=done,
+        )
+        if done and not res.degenerate:
+            return out
+        key = (not res.degenerate, _share_optimal(mdp, res.reward, pi, ~free))
+        if best is None or key >= best[0]:
+            best = (key, out)
+        seen.add(current.tobytes())
+        if done or nxt.tobytes() in seen:  # a degenerate fixed point, or a cycle
+            break
+        current = nxt
+    assert best is not None and best[1].policy is not None
+    held = _held_solve(mdp, best[1].policy, free, **options)
+    if (not held.degenerate, _share_optimal(mdp, held.reward, pi, ~free)) >= best[0]:
+        return replace(
+            held,
+            free_states=best[1].free_states,
+            completion_rounds=k + 1,
+            completed=False,
+            held=True,
+        )
+    return replace(best[1], completion_rounds=k)
+
+
+def _held_solve(
+    mdp: FiniteMDP, policy: NDArray[np.int64], free: NDArray[np.bool_], **options: Any
+) -> FiniteLPResult:
+    """The LP with the free states held to ``policy``'s actions (their rows constraints, their
+    margins not in the objective): the reward then makes ``policy``, and so every known
+    action, optimal."""
+    M, owner = margin_matrix(mdp, policy)
+    return replace(_solve(M, owner, mdp.n_states, scored=~free, **options), policy=policy)
 
 
 def solve_finite_lp(
@@ -149,6 +207,8 @@ def solve_finite_lp(
     method: str = "highs",
     max_margin: bool = True,
     table: FloatArray | None = None,
+    rounds: int = COMPLETION_ROUNDS,
+    start: NDArray[np.int64] | None = None,
 ) -> FiniteLPResult:
     """Solve NR00's section 3 LP for one ``lam`` (see the module docstring).
 
@@ -156,150 +216,35 @@ def solve_finite_lp(
     solutions (its objective held to within :data:`FACE_RTOL` ``* |optimum|``), one that
     maximises the smallest margin of the expert over a deviation, so that the answer does not
     rest on ties. ``table`` ``(S, d)`` is a reward basis (``R = table @ alpha``, ``|alpha_i| <=
-    r_max``); ``None`` is one weight per state, NR00's LP.
+    r_max``); ``None`` is one weight per state, NR00's LP. ``policy`` may be partial
+    (:data:`FREE` where the action is unknown): only the other states are constrained, the free
+    ones' actions completed in at most ``rounds`` solves from ``start`` ``(S,)`` (its entries in
+    the free states; default action 0), see the module docstring.
     """
     if not np.isfinite(lam) or lam < 0:
         raise ValueError(f"lam must be a finite number >= 0; got {lam}")
     if not np.isfinite(r_max) or r_max <= 0:
         raise ValueError(f"r_max must be a finite number > 0; got {r_max}")
-    M, owner = margin_matrix(mdp, policy)
+    if int(rounds) < 1:
+        raise ValueError(f"rounds must be >= 1; got {rounds}")
+    pi, free = partial_policy(policy, mdp)
     if table is not None:
         table = np.asarray(table, dtype=np.float64)
         if table.ndim != 2 or table.shape[0] != mdp.n_states:
             raise ValueError(
                 f"table has shape {table.shape}; expected ({mdp.n_states}, d) state features"
             )
-    return _solve(
-        M,
-        owner,
-        mdp.n_states,
+    return _completed_solve(
+        mdp,
+        pi,
+        free,
+        rounds=int(rounds),
+        start=start,
         lam=float(lam),
         r_max=float(r_max),
         method=method,
         max_margin=max_margin,
         table=table,
-    )
-
-
-def _lp_rows(MF: FloatArray, owner: NDArray[np.int64], S: int) -> sp.csr_matrix:
-    """``A_ub`` of the first LP over ``x = (alpha (d), t (S), u (d))``, with ``b_ub = 0``."""
-    K, d = MF.shape
-    Ms = sp.csr_matrix(MF)
-    sel_t = sp.csr_matrix((np.ones(K), (np.arange(K), owner)), shape=(K, S))
-    eye = sp.identity(d, format="csr")
-    zero_kd = sp.csr_matrix((K, d))
-    zero_ks = sp.csr_matrix((K, S))
-    zero_ds = sp.csr_matrix((d, S))
-    return sp.vstack(
-        [
-            sp.hstack([-Ms, sel_t, zero_kd]),  # t_s <= (M R)_k
-            sp.hstack([-Ms, zero_ks, zero_kd]),  # (M R)_k >= 0
-            sp.hstack([eye, zero_ds, -eye]),  # alpha - u <= 0
-            sp.hstack([-eye, zero_ds, -eye]),  # -alpha - u <= 0
-        ],
-        format="csr",
-    )
-
-
-def _separable_rows(MF: FloatArray) -> NDArray[np.bool_]:
-    """Rows of ``M`` that some reward can make nonzero (the others are ties of the dynamics)."""
-    size = np.abs(MF).max(axis=1) if MF.size else np.zeros(MF.shape[0])
-    return np.asarray(size > ZERO_ROW * max(1.0, float(size.max(initial=0.0))))
-
-
-def _face_lp(
-    c: FloatArray,
-    A_ub: sp.csr_matrix,
-    lower: FloatArray,
-    upper: FloatArray,
-    MF: FloatArray,
-    optimum: float,
-    r_max: float,
-    method: str,
-) -> tuple[LPSolution, float] | None:
-    """The most-margin point of the first LP's optimal face, ``(solution over (x, m), tol)``.
-
-    ``None`` when no row can be separated (every deviation ties with the expert's action)."""
-    rows = _separable_rows(MF)
-    m_max = r_max * float(np.abs(MF[rows]).sum(axis=1).max(initial=0.0))
-    if not rows.any() or m_max <= 0:
-        return None
-    n = c.shape[0]
-    d = MF.shape[1]
-    tol = FACE_RTOL * abs(optimum)
-    k = int(rows.sum())
-    margin_rows = sp.hstack(
-        [-sp.csr_matrix(MF[rows]), sp.csr_matrix((k, n - d)), sp.csr_matrix(np.ones((k, 1)))]
-    )
-    face_row = sp.csr_matrix(np.append(-c, 0.0)[None, :])  # c @ x >= optimum - tol
-    A2 = sp.vstack([sp.hstack([A_ub, sp.csr_matrix((A_ub.shape[0], 1))]), margin_rows, face_row])
-    b2 = np.concatenate([np.zeros(A_ub.shape[0] + k), [tol - optimum]])
-    c2 = np.append(np.zeros(n), 1.0)
-    sol = solve_lp(
-        c2,
-        lower=np.append(lower, 0.0),
-        upper=np.append(upper, m_max),
-        A_ub=A2.tocsr(),
-        b_ub=b2,
-        method=method,
-    )
-    return sol, tol
-
-
-def _solve(
-    M: FloatArray,
-    owner: NDArray[np.int64],
-    S: int,
-    *,
-    lam: float,
-    r_max: float,
-    method: str,
-    max_margin: bool = True,
-    table: FloatArray | None = None,
-) -> FiniteLPResult:
-    MF = M if table is None else M @ table  # margins are MF @ alpha
-    d = MF.shape[1]
-    A_ub = _lp_rows(MF, owner, S)
-    b_ub = np.zeros(A_ub.shape[0])
-    c = np.concatenate([np.zeros(d), np.ones(S), np.full(d, -lam)])
-    lower = np.concatenate([np.full(d, -r_max), np.full(S, -np.inf), np.zeros(d)])
-    upper = np.concatenate([np.full(d, r_max), np.full(S, np.inf), np.full(d, r_max)])
-    first = solve_lp(c, lower=lower, upper=upper, A_ub=A_ub, b_ub=b_ub, method=method)
-    rows = _separable_rows(MF)
-
-    def smallest(alpha: FloatArray) -> float:
-        return float(np.min(MF[rows] @ alpha, initial=np.inf)) if rows.any() else 0.0
-
-    sol, tol = first, 0.0
-    first_alpha = first.x[:d] + 0.0
-    if max_margin and float(np.sum(np.abs(first_alpha))) > ZERO_REWARD_NORM:
-        face = _face_lp(c, A_ub, lower, upper, MF, first.objective, r_max, method)
-        # kept only when it separates the deviations better than the first LP's point did
-        if face is not None and smallest(face[0].x[:d]) > max(smallest(first_alpha), 0.0):
-            sol, tol = face
-    alpha = sol.x[:d] + 0.0  # copy, and turn -0.0 into 0.0
-    R = alpha if table is None else table @ alpha
-    margins = MF @ alpha
-    min_margin = np.full(S, np.inf)
-    np.minimum.at(min_margin, owner, margins)
-    sum_min = float(np.sum(min_margin))
-    degenerate = sum_min <= DEGENERATE_MARGIN * r_max * S
-    return FiniteLPResult(
-        reward=R,
-        lam=lam,
-        objective=float(c @ sol.x[: c.shape[0]]),
-        sum_min_margin=sum_min,
-        l1_norm=float(np.sum(np.abs(alpha))),
-        status=sol.status,
-        max_violation=sol.max_violation,
-        min_margin=min_margin,
-        degenerate=bool(degenerate),
-        alpha=alpha,
-        first_objective=first.objective,
-        first_max_violation=first.max_violation,
-        first_smallest_margin=smallest(first_alpha),
-        smallest_margin=smallest(alpha),
-        face_tolerance=tol,
     )
 
 
@@ -310,6 +255,8 @@ class PhaseTransition:
     lo: float
     hi: float
     evaluations: int
+    #: the policy the rows were built on: a partial policy completed at ``lam = 0``
+    policy: NDArray[np.int64] | None = None
 
     @property
     def lambda0(self) -> float:
@@ -331,11 +278,19 @@ def find_phase_transition(
     The bracket starts at ``[0, 1]`` and doubles its upper end until the reward vanishes, then
     halves until ``hi - lo <= rtol * hi``. Raises ``ValueError`` when even ``lam = 0`` gives a
     degenerate answer (R = 0 or a constant: the expert is optimal for no reward that prefers its
-    actions anywhere, so there is no transition to find), after one solve.
+    actions anywhere, so there is no transition to find), after one solve. A partial policy
+    (:data:`FREE` entries) is completed once at ``lam = 0`` (see the module docstring) and the
+    bisection runs on the rows of its known states under that completion (``policy`` of the
+    result; ``FiniteLPIRL(lam="auto")`` starts its last solve's completion from it).
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1); got {rtol}")
-    M, owner = margin_matrix(mdp, policy)
+    pi, free = partial_policy(policy, mdp)
+    if free.any():
+        done = _completed_solve(mdp, pi, free, lam=0.0, r_max=r_max, method=method)
+        assert done.policy is not None
+        pi = done.policy
+    M, owner = margin_matrix(mdp, pi, ~free)
     S = mdp.n_states
 
     def is_zero(lam: float) -> bool:
@@ -368,7 +323,7 @@ def find_phase_transition(
             lo = mid
         if evaluations >= max_evaluations:
             raise RuntimeError(f"bisection did not converge in {max_evaluations} LP solves")
-    return PhaseTransition(lo=lo, hi=hi, evaluations=evaluations)
+    return PhaseTransition(lo=lo, hi=hi, evaluations=evaluations, policy=pi)
 
 
 @dataclass
@@ -387,6 +342,8 @@ class FiniteLPIRL(Estimator):
             margin of the expert over a deviation (a second LP over the optimal face; default),
             so that the expert is strictly optimal wherever a reward can make it so; False
             returns the first LP's point (a vertex, which may leave ties).
+        rounds: at most this many LP solves complete the actions of the states a partial
+            expert leaves free (:data:`COMPLETION_ROUNDS`; see the module docstring).
 
     Attributes (after ``fit``):
         alpha_: ``(d,)`` the weights (the reward per state for the tabular basis).
@@ -399,6 +356,8 @@ class FiniteLPIRL(Estimator):
         transition_: the :class:`PhaseTransition` of ``lam="auto"`` (else ``None``).
         degenerate_: ``result_.degenerate``: True when the reward makes no state prefer the
             expert's action (a constant reward, say); ``lam="auto"`` raises instead.
+        free_states_: ``(F,)`` the states the expert gives no action in (never demonstrated):
+            they hold no constraint (``result_.free_states``; empty for a full policy).
     """
 
     lam: float | Literal["auto"] = 0.0
@@ -406,6 +365,7 @@ class FiniteLPIRL(Estimator):
     rtol: float = 1e-3
     method: str = "highs"
     max_margin: bool = True
+    rounds: int = COMPLETION_ROUNDS
 
     alpha_: FloatArray = learned()
     reward_: LinearReward = learned()
@@ -415,13 +375,16 @@ class FiniteLPIRL(Estimator):
     result_: FiniteLPResult = learned()
     transition_: PhaseTransition | None = learned()
     degenerate_: bool = learned()
+    free_states_: NDArray[np.int64] = learned()
 
     def fit(self, mdp: FiniteMDP, expert: Any, features: Any = None) -> FiniteLPIRL:
         """Recover a reward under which the expert is optimal in ``mdp``; returns ``self``.
 
-        ``expert`` is a policy ``(S,)`` of action indices, or
-        :class:`~irlkit.data.Demonstrations` whose observations are state indices (their most
-        frequent action per state; every state must be visited). ``features`` is the reward
+        ``expert`` is a policy ``(S,)`` of action indices (:data:`FREE` where unknown), or
+        :class:`~irlkit.data.Demonstrations` whose observations are state indices: the most
+        frequent action of each state they act in; the states they never act in are free, they
+        hold no constraint (``free_states_``; see the module docstring), and ``ValueError`` when
+        they act in none. ``features`` is the reward
         basis: ``None`` (one weight per state, NR00's LP), a state feature table ``(S, d)`` or a
         feature map of the state index (see :func:`irlkit.irl._estimator.finite_basis`).
         """
@@ -436,7 +399,7 @@ class FiniteLPIRL(Estimator):
         policy = (
             finite_policy(expert, mdp.n_states, mdp.n_actions)
             if is_demonstrations(expert)
-            else np.asarray(expert, dtype=np.int64)
+            else np.asarray(expert)
         )
         transition: PhaseTransition | None = None
         if isinstance(self.lam, str):
@@ -458,6 +421,8 @@ class FiniteLPIRL(Estimator):
             method=self.method,
             max_margin=self.max_margin,
             table=None if features is None else table,
+            rounds=self.rounds,
+            start=None if transition is None else transition.policy,
         )
         assert result.alpha is not None
         self.transition_ = transition
@@ -467,5 +432,6 @@ class FiniteLPIRL(Estimator):
         self.reward_ = LinearReward(basis, result.alpha)
         self.reward_table_ = result.reward
         self.degenerate_ = result.degenerate
+        self.free_states_ = result.free_states
         self.lam_ = lam
         return self
