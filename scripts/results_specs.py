@@ -444,3 +444,40 @@ SPECS: dict[str, Spec] = {
         ),
     ),
 }
+
+SPECS["objectworld-evd"] = Spec(
+    "Objectworld: expected value difference of the finite methods",
+    "`scripts/objectworld_evd.py`: objectworld 10x10, 2 colours, 15 objects, layouts 0-2 (the "
+    "demonstrations seeded alike). Each recovered reward's optimal policy (ties to the lowest "
+    "action) is scored exactly by the true reward from the uniform start; EVD = the truth's "
+    "optimum minus that value, averaged over the three layouts. The finite LP (lambda = 0, its "
+    "most-margin optimum) is given the expert's optimal policy, and beside it the first LP's "
+    "vertex alone; lp, mce and maxent are fitted from 8-128 demonstrations of the planner and "
+    "of the Boltzmann demonstrator as the bench fits them (lp constrains only the demonstrated "
+    "states).",
+    "the finite LP given the expert's policy: largest EVD {lp_policy_max_evd:.3f} (target "
+    "{lp_target}); from 128 planner demonstrations lp {mean_evd.planner.lp.128:.3f}, mce "
+    "{mean_evd.planner.mce.128:.3f}; from 128 Boltzmann ones lp "
+    "{mean_evd.boltzmann.lp.128:.3f}, mce {mean_evd.boltzmann.mce.128:.3f}",
+    (
+        (
+            "finite LP given the expert's policy: largest EVD (target); its vertex alone, mean",
+            "{lp_policy_max_evd:.4f} ({lp_target}); {mean_evd.policy.lp-vertex.policy:.3f}",
+        ),
+        *(
+            (
+                f"{dem}, {n} demonstrations: lp, mce, maxent (mean EVD)",
+                f"{{mean_evd.{dem}.lp.{n}:.3f}}, {{mean_evd.{dem}.mce.{n}:.3f}}, "
+                f"{{mean_evd.{dem}.maxent.{n}:.3f}}",
+            )
+            for dem in ("planner", "boltzmann")
+            for n in (8, 16, 32, 64, 128)
+        ),
+        (
+            "lp at or below mce at every count: planner, Boltzmann",
+            "{at_or_below_mce_at_every_count.planner.lp}, "
+            "{at_or_below_mce_at_every_count.boltzmann.lp}",
+        ),
+        ("the finite default (irlkit.bench.methods.FINITE_DEFAULT)", "{finite_default}"),
+    ),
+)
