@@ -69,7 +69,6 @@ def _lp_facts(est: FiniteLPIRL) -> dict[str, Any]:
         "held": r.held,
         "rounds": r.completion_rounds,
         "smallest_margin": r.smallest_margin,
-        "status": r.status,
     }
 
 
@@ -124,8 +123,7 @@ def demo_rows(
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean EVD over the seeds per demonstrator, method and count ("policy" for the LP given
-    the expert's policy), also as a list (``means``, with mce's at the same count beside each);
-    the LP's target; per demonstrator, whether each method's mean is at
+    the expert's policy); the LP's target; per demonstrator, whether each method's mean is at
     or below mce's at every count."""
     evds: dict[tuple[str, str, str], list[float]] = defaultdict(list)
     for r in rows:
@@ -141,15 +139,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         if "mce" in ms
     }
     lp = [r["evd"] for r in rows if r["method"] == "lp-policy"]
-    listed = [
-        {"demonstrator": dem, "method": m, "n": n, "mean_evd": v, "mce": ms.get("mce", {}).get(n)}
-        for dem, ms in mean.items()
-        for m, by in ms.items()
-        for n, v in by.items()
-    ]
     return {
         "mean_evd": mean,
-        "means": listed,
         "lp_policy_max_evd": max(lp) if lp else None,
         "lp_target": LP_TARGET,
         "lp_policy_meets_target": bool(lp) and max(lp) <= LP_TARGET,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from irlkit.irl._lp_finite_core import _solve
-from irlkit.irl.inputs import finite_policy
+from irlkit.irl.inputs import finite_coverage, finite_policy
 from irlkit.irl.lp_finite import (
     FREE,
     FiniteLPIRL,
@@ -139,3 +139,13 @@ def test_a_cycle_of_completions_ends_with_the_free_states_held() -> None:
     assert res.policy is not None
     held_rows, _ = margin_matrix(mdp, res.policy)
     assert (held_rows @ res.reward).min() >= -1e-7  # the completed policy is optimal
+
+
+def test_the_coverage_names_what_the_lp_leaves_free() -> None:
+    task = gridworld_task()
+    demos = demonstrate(task, "planner", 4, 0)
+    cover = finite_coverage(demos, task.mdp.n_states, task.mdp.n_actions)
+    est = FiniteLPIRL().fit(task.mdp, demos)
+    assert cover["free_states"] == est.free_states_.tolist() != []
+    assert cover["states_constrained"] == task.mdp.n_states - len(cover["free_states"])
+    assert "constrains only the demonstrated states" in cover["note"]

@@ -24,6 +24,7 @@ __all__ = [
     "behaviour_policy",
     "demonstrated_states",
     "finite_counts",
+    "finite_coverage",
     "finite_policy",
     "is_demonstrations",
 ]
@@ -89,6 +90,18 @@ def finite_policy(expert: Any, n_states: int, n_actions: int) -> NDArray[np.int6
     np.add.at(counts, (s, a), 1.0)
     seen = counts.sum(axis=1) > 0
     return np.where(seen, np.argmax(counts, axis=1), -1).astype(np.int64)
+
+
+def finite_coverage(expert: Any, n_states: int, n_actions: int) -> dict[str, Any]:
+    """What the finite LP constrains from these demonstrations, for a run's metrics: the
+    number of states they act in and the free states (never acted in: no constraint)."""
+    free = np.flatnonzero(finite_policy(expert, n_states, n_actions) < 0)
+    return {
+        "states_constrained": int(n_states - free.size),
+        "free_states": free.tolist(),
+        "note": "the finite LP constrains only the demonstrated states (their most "
+        "demonstrated action); the free states hold no constraint",
+    }
 
 
 def behaviour_policy(env: Any, expert: Any, *, seed: int = 0) -> Any:
