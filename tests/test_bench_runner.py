@@ -153,10 +153,10 @@ def test_run_folder(folder: Path) -> None:
     one = json.loads((folder / "cells" / cells[0] / "metrics.json").read_text())
     assert "seconds" not in one and (folder / "cells" / cells[0] / "timings.json").exists()
     lp = [c for c in summary["cells"].values() if c["task"] == "gridworld" and c["method"] == "lp"]
-    # the finite LP needs the expert's action in every state: four episodes leave some out
-    assert all(c["status"] == "failed" and "never act" in c["error"] for c in lp)
+    # four episodes leave some states out: the finite LP constrains only the demonstrated ones
+    assert lp and all(c["status"] == "ok" for c in lp)
     rows = {(r["task"], r["method"]): r for r in summary["rows"]}
-    assert rows[("gridworld", "lp")]["verdict"] == "every fit failed"
+    assert rows[("gridworld", "lp")]["verdict"] != "every fit failed"
     tasks = summary["tasks"]
     assert (
         tasks["mountaincar-pothole"]["optimum_return"]
