@@ -44,6 +44,8 @@ class DemoRunConfig:
             ``choice``, ``free`` or ``lapse``).
         mlirl_goal: mlirl's ``goal``: ``prefer`` (default) or ``ignore`` (the held-out score
             alone).
+        alpha_resamples: refits of the bootstrap over episodes that give the intervals on
+            alpha (:mod:`~irlkit.experiments.demos.intervals`; 0: none).
         seed: seeds everything.
     """
 
@@ -61,6 +63,7 @@ class DemoRunConfig:
     n_random: int = 5
     mlirl_first_key: str = "bias"
     mlirl_goal: str = "prefer"
+    alpha_resamples: int = 4
     seed: int = 0
 
     def __post_init__(self) -> None:

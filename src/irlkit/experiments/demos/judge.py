@@ -1,16 +1,86 @@
-"""Judging a recovered reward: its re-optimised behaviour on the true task beside its negation's,
-from the demonstrated starts, held-out satisfaction; and whether it explains that the
-demonstrations reach the goal."""
+"""Judging a recovered reward: its re-optimised behaviour on the true task beside its negation's
+and the constant reward's (:class:`ConstantNull`: per start, paired), from the demonstrated
+starts, held-out satisfaction; and whether it explains that the demonstrations reach the goal."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from irlkit.envs.base import BatchedEnv, FloatArray
+from irlkit.envs.base import BatchedEnv, FloatArray, IntArray, run_episodes
 
-__all__ = ["behaviours", "consistency_warnings", "explains_demonstrated_success", "judge"]
+__all__ = [
+    "ConstantNull",
+    "behaviours",
+    "consistency_warnings",
+    "constant_null",
+    "constant_reward",
+    "explains_demonstrated_success",
+    "judge",
+]
+
+#: The seed of every re-optimised policy's episodes (:func:`irlkit.evaluation.behaviour`'s).
+EPISODE_SEED = 0
+
+
+def constant_reward(states: FloatArray) -> FloatArray:
+    """The constant reward, -1 per step: the null of ``irlkit bench`` and the prior's default
+    (on MountainCar and Acrobot the env's own reward, so here the constant is the truth)."""
+    return np.full(np.asarray(states).shape[0], -1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class ConstantNull:
+    """The constant reward's re-optimised policy run from the run's starts: per start its
+    return (the env's own reward) and length, and the resampled starts of the paired interval
+    ``(n_boot, B)``."""
+
+    returns: FloatArray
+    lengths: IntArray
+    success: Any
+    resamples: IntArray
+    level: float = 0.95
+
+    def metrics(self) -> dict[str, Any]:
+        """The shared ``control_constant_*`` keys."""
+        return {
+            "control_constant_reoptimized_success_rate": float(np.mean(self.success)),
+            "control_constant_reoptimized_mean_length": float(np.mean(self.lengths)),
+            "control_constant_reoptimized_mean_return": float(np.mean(self.returns)),
+        }
+
+
+def constant_null(
+    env: BatchedEnv, plans: Any, starts: FloatArray, rng: np.random.Generator, n_boot: int
+) -> ConstantNull:
+    """:class:`ConstantNull` of the run: the constant reward planned by ``plans``, its episodes
+    from ``starts``; ``n_boot`` paired resamples of the starts drawn from ``rng``."""
+    pol = plans.plan(constant_reward).policy
+    stats = run_episodes(env, pol, starts, rng=np.random.default_rng(EPISODE_SEED))
+    n = stats.lengths.size
+    return ConstantNull(
+        stats.returns.copy(), stats.lengths.copy(), stats.success.copy(),
+        rng.integers(0, n, size=(n_boot, n)),
+    )  # fmt: skip
+
+
+def _against_constant(stats: Any, null: ConstantNull) -> dict[str, Any]:
+    """The recovered reward's episodes against the constant's, start by start."""
+    from irlkit.experiments.demos.intervals import paired_difference
+
+    mean, lo, hi = paired_difference(stats.returns, null.returns, null.resamples, null.level)
+    same = bool(
+        np.array_equal(stats.returns, null.returns) and np.array_equal(stats.lengths, null.lengths)
+    )
+    return {
+        "reoptimized_mean_return": float(np.mean(stats.returns)),
+        "constant_return_difference": mean,
+        "constant_return_difference_interval": [lo, hi],
+        "constant_return_difference_level": null.level,
+        "same_episodes_as_constant": same,
+    }
 
 
 def explains_demonstrated_success(demonstrated: float, planned: float) -> bool | None:
@@ -83,17 +153,22 @@ def judge(
     held: Any,
     progress: bool,
     demo_starts: FloatArray,
+    null: ConstantNull | None = None,
 ) -> dict[str, Any]:
-    """Re-optimised success of ``reward`` and of its negation (planned together), the
-    re-optimised policy's success from the demonstrated starts, and held-out satisfaction; EPIC
-    is added by the caller."""
-    from irlkit.evaluation import behaviour
+    """Re-optimised success of ``reward`` and of its negation (planned together), with ``null``
+    the per-start comparison with the constant reward's episodes (:func:`_against_constant`),
+    the re-optimised policy's success from the demonstrated starts, and held-out satisfaction;
+    EPIC is added by the caller."""
+    from irlkit.evaluation import Behaviour, behaviour
     from irlkit.improve import tied_for_best
 
     out: dict[str, Any] = {}
     mine, negated = plans.plan_many([reward, -reward], progress=progress)
     for prefix, pol in (("", mine.policy), ("control_negated_", negated.policy)):
-        b = behaviour(env, pol, starts)
+        stats = run_episodes(env, pol, starts, rng=np.random.default_rng(EPISODE_SEED))
+        b = Behaviour(stats.success_rate, stats.mean_length, stats.mean_return, stats.success.size)
+        if not prefix and null is not None:
+            out.update(_against_constant(stats, null))
         out[f"{prefix}reoptimized_success_rate"] = b.success_rate
         out[f"{prefix}reoptimized_mean_length"] = b.mean_length
         out[f"{prefix}reoptimized_success_interval"] = list(b.success_interval(0.95))

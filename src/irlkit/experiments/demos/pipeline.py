@@ -1,11 +1,14 @@
-"""The demonstration run: the task's basis and planner, the shared controls, each method fitted
-(:data:`~irlkit.experiments.demos.methods.METHODS`) and judged, EPIC, the run folder."""
+"""The demonstration run: the task's basis and planner, the shared controls (the constant reward
+among them), each method fitted (:data:`~irlkit.experiments.demos.methods.METHODS`) and judged,
+the intervals on its alpha (:mod:`~irlkit.experiments.demos.intervals`), EPIC, the verdict
+(:mod:`~irlkit.experiments.demos.verdict`), the run folder."""
 
 from __future__ import annotations
 
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -15,14 +18,31 @@ from irlkit._io import check_free
 from irlkit.data.trajectory import demonstration_warnings
 from irlkit.envs.base import BatchedEnv
 from irlkit.experiments.demos.config import MLIRL_MAX_GRID, DemoRunConfig
-from irlkit.experiments.demos.judge import behaviours, explains_demonstrated_success, judge
+from irlkit.experiments.demos.intervals import (
+    START_RESAMPLES,
+    bootstrap_alphas,
+    bootstrap_intervals,
+    episode_resamples,
+    is_constant,
+    profile_intervals_of,
+    varying_part,
+)
+from irlkit.experiments.demos.judge import (
+    ConstantNull,
+    behaviours,
+    constant_null,
+    explains_demonstrated_success,
+    judge,
+)
 from irlkit.experiments.demos.methods import (
     CLONE_METHODS,
+    METHODS,
     FitInputs,
     Fitted,
     clone_basis,
     fit_method,
 )
+from irlkit.experiments.demos.verdict import demos_verdict
 
 __all__ = ["DemoRunResult", "run", "run_demos", "task_features", "task_model"]
 
@@ -87,10 +107,13 @@ def _fit_timed(method: str, inputs: FitInputs, cfg: DemoRunConfig) -> tuple[Fitt
     """``(fitted, seconds)``; a grid method's own model is built first when its size is not
     the planner's."""
     t0 = time.perf_counter()
+    return fit_method(method, _own_model(method, inputs, cfg)), time.perf_counter() - t0
+
+
+def _own_model(method: str, inputs: FitInputs, cfg: DemoRunConfig) -> FitInputs:
+    """``inputs`` with the grid model of ``method`` when its size is not the planner's."""
     n = _grid_size(cfg, inputs.env, method)
-    if n != cfg.planner_grid:
-        inputs = replace(inputs, model=task_model(inputs.env, n))
-    return fit_method(method, inputs), time.perf_counter() - t0
+    return inputs if n == cfg.planner_grid else replace(inputs, model=task_model(inputs.env, n))
 
 
 @dataclass
@@ -106,6 +129,7 @@ class _Run:
     rng: np.random.Generator
     progress: bool
     shared: dict[str, Any]
+    null: ConstantNull | None = None
 
 
 def _shared(cfg: DemoRunConfig, env: BatchedEnv, demos: Any, fit: Any, held: Any) -> dict:
@@ -134,6 +158,17 @@ def _controls(run: _Run, st: Any, randoms: list[Any]) -> None:
         float(np.mean([b.success_rate for b in each])) if each else None
     )
     sh["control_random_kind"] = "centred"
+    with st.stage("the constant reward (-1 per step)"):
+        run.null = constant_null(
+            run.env, run.inputs.plans, run.starts, _generator(run.cfg, "starts"), START_RESAMPLES
+        )
+    sh.update(run.null.metrics())
+
+
+def _generator(cfg: DemoRunConfig, what: str, index: int = 0) -> np.random.Generator:
+    """A generator of its own for the intervals (the run's draws stay as they were), seeded by
+    the run's seed, what it draws and (for a method's bootstrap) the method's index."""
+    return np.random.default_rng((cfg.seed, 29, {"starts": 0, "episodes": 1}[what], index))
 
 
 def _fit_and_judge(
@@ -169,15 +204,55 @@ def _fit_and_judge(
         with st.stage(f"judge: {method}"):
             m = judge(
                 run.env, run.inputs.plans, fitted.reward, run.starts, run.held, run.progress,
-                run.demo_starts,
+                run.demo_starts, run.null,
             )  # fmt: skip
         m.update({"method": method, **fitted.info})
         m["alpha"] = np.asarray(fitted.reward.alpha).tolist()
+        m.update(_constant_part(fitted.reward, run.starts))
         m["fit_seconds"] = fit_seconds
         m["judge_seconds"] = time.perf_counter() - t1
         m["seconds"] = fit_seconds + m["judge_seconds"]
         metrics[method] = m
     return metrics, rewards, vb_owner
+
+
+def _constant_part(reward: Any, starts: Any) -> dict[str, Any]:
+    """Whether the reward is the constant (its varying part, its level at the starts)."""
+    alpha = np.asarray(reward.alpha, dtype=np.float64)
+    level = float(np.mean(reward(starts))) if is_constant(alpha) else None
+    return {
+        "alpha_varying": varying_part(alpha).tolist(),
+        "reward_is_constant": is_constant(alpha),
+        "reward_level": level,
+    }
+
+
+def _refit(method: str, inputs: FitInputs) -> Any:
+    return fit_method(method, inputs).reward
+
+
+def _intervals(run: _Run, st: Any, metrics: dict[str, dict[str, Any]], rewards: dict) -> None:
+    """Every method's intervals on alpha: its profile likelihood's if it has one, else the
+    bootstrap over episodes (``alpha_resamples`` refits; none when 0)."""
+    cfg = run.cfg
+    for method, m in metrics.items():
+        t0 = time.perf_counter()
+        iv = profile_intervals_of(m)
+        if iv is None and cfg.alpha_resamples > 0:
+            inputs = _own_model(method, run.inputs, cfg)
+            rs = episode_resamples(
+                _generator(cfg, "episodes", list(METHODS).index(method)),
+                len(inputs.demos), cfg.alpha_resamples,
+            )  # fmt: skip
+            with st.stage(f"bootstrap over episodes: {method}, {cfg.alpha_resamples} refits"):
+                draws, failed = bootstrap_alphas(
+                    partial(_refit, method), inputs, method, rs, progress=run.progress
+                )
+            iv = bootstrap_intervals(rewards[method].alpha, draws, failed=failed)
+            m["alpha_resamples"], m["alpha_resamples_failed"] = cfg.alpha_resamples, failed
+        if iv is not None:
+            m.update(iv.to_metrics())
+        m["alpha_interval_seconds"] = time.perf_counter() - t0
 
 
 def _finish(run: _Run, metrics: dict[str, dict[str, Any]], vb_owner: str) -> None:
@@ -222,6 +297,8 @@ def run_demos(
     from irlkit.planning import PlanCache
 
     check_free(out)
+    if config.alpha_resamples < 0:
+        raise ValueError(f"alpha_resamples must be >= 0; got {config.alpha_resamples}")
     cfg = config.resolved()
     assert cfg.planner_grid is not None and cfg.n_cells is not None
     t_run, cpu_run = time.perf_counter(), time.process_time()
@@ -253,6 +330,7 @@ def run_demos(
         jobs = {m: pool.submit(_fit_timed, m, run.inputs, cfg) for m in own if background}
         _controls(run, st, randoms)
         metrics, rewards, vb_owner = _fit_and_judge(run, st, jobs)
+        _intervals(run, st, metrics, rewards)
     finally:  # an interrupted run does not wait for the fits still queued
         pool.shutdown(wait=False, cancel_futures=True)
         blas.restore_original_limits()
@@ -267,6 +345,8 @@ def run_demos(
     run.shared["run_seconds"] = time.perf_counter() - t_run
     run.shared["run_cpu_seconds"] = time.process_time() - cpu_run
     _finish(run, metrics, vb_owner)
+    for m in metrics.values():
+        m["verdict"] = demos_verdict(m)
     res = DemoRunResult(metrics=metrics, shared=run.shared, rewards=rewards)
     if out is not None:
         from irlkit.experiments.demos.report import write_run

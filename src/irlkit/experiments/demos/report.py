@@ -40,8 +40,36 @@ def _row(method: str, m: dict[str, Any]) -> list[str]:
         f"({', '.join(f'{v:.2f}' for v in rand)})",
         fmt(m.get("epic_true")),
         fmt(m.get("heldout_satisfaction")),
+        against_constant(m),
+        alpha_moved(m),
         f"{m['seconds']:.0f}",
     ]
+
+
+def against_constant(m: dict[str, Any]) -> str:
+    """The table's cell of the reward's episodes against the constant reward's: the mean
+    per-start difference of return and its 95% interval, or that they are the same."""
+    if m.get("same_episodes_as_constant") is True:
+        return "same episodes"
+    d, iv = m.get("constant_return_difference"), m.get("constant_return_difference_interval")
+    if d is None or not iv:
+        return "n/a"
+    return f"{d:+.2f} ({iv[0]:+.2f} to {iv[1]:+.2f})"
+
+
+def alpha_moved(m: dict[str, Any]) -> str:
+    """The table's cell of the intervals on alpha: the cells whose varying part is nonzero
+    within its interval (bootstrap), or whether a constant reward fits every interval."""
+    kind = m.get("alpha_interval_kind")
+    if m.get("reward_is_constant") is True:
+        return "constant"
+    if kind is None:
+        return "n/a"
+    cells = m.get("alpha_cells_moved")
+    if cells is None:
+        zero = m.get("alpha_varying_zero_within_interval")
+        return f"{'a constant fits' if zero else 'no constant fits'} ({kind})"
+    return f"{cells} of {len(m.get('alpha', []))} ({kind})"
 
 
 HEADER = [
@@ -52,6 +80,8 @@ HEADER = [
     "centred random: mean (each)",
     "EPIC",
     "held-out satisfaction",
+    "against the constant: return (95% interval)",
+    "alpha: cells moved (95% interval)",
     "seconds",
 ]
 
@@ -104,6 +134,7 @@ def _report(cfg: Any, metrics: dict[str, dict[str, Any]], sh: dict[str, Any]) ->
         + f" of them, the demonstrations in {sh['demonstrator_success_rate']:.0%}.",
         "",
     ]
+    lines += alpha_lines(metrics)
     lines += [
         "Seconds: each method's fit and judging, wall clock"
         + (
@@ -121,8 +152,45 @@ def _report(cfg: Any, metrics: dict[str, dict[str, Any]], sh: dict[str, Any]) ->
         "",
         "![Re-optimised success of each reward and of its controls](figures/behaviour.png)",
         "",
+        "## Verdict",
+        "",
     ]
-    return "\n".join(lines)
+    lines += [f"- {method}: {m['verdict']}." for method, m in metrics.items() if "verdict" in m]
+    return "\n".join([*lines, ""])
+
+
+#: Weights listed one by one in report.md up to this many (Acrobot's 144 are in metrics.json).
+LISTED_WEIGHTS = 12
+
+
+def alpha_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
+    """report.md's paragraph on the intervals on alpha, and each method's weights with their
+    intervals when there are at most :data:`LISTED_WEIGHTS`."""
+    lines = [
+        "Against the constant: each reward's per-start return on the env's own reward minus "
+        "the constant reward's (-1 per step, planned and run from the same starts), its mean "
+        "and paired bootstrap 95% interval over the starts. Alpha: the cells whose varying "
+        "part (alpha minus its mean) is nonzero within its 95% interval: a bootstrap over "
+        "episodes (the method refitted on resampled episodes), or the profile likelihood "
+        "where the method has one (then whether one constant lies inside every weight's "
+        "interval).",
+        "",
+    ]
+    for method, m in metrics.items():
+        lo, hi = m.get("alpha_interval_lower"), m.get("alpha_interval_upper")
+        alpha = m.get("alpha", [])
+        if lo is None or hi is None or not 0 < len(alpha) <= LISTED_WEIGHTS:
+            continue
+        kind = m.get("alpha_interval_kind", "profile")
+        extra = ""
+        if kind == "bootstrap":
+            extra = f", {m['alpha_resamples']} refits ({m['alpha_resamples_failed']} failed)"
+        each = "; ".join(
+            f"{a:.3g} ({lo_k:.3g} to {hi_k:.3g})"
+            for a, lo_k, hi_k in zip(alpha, lo, hi, strict=True)
+        )
+        lines += [f"{method}'s weights with their 95% {kind} intervals{extra}: {each}.", ""]
+    return lines
 
 
 def reward_figure(env: Any, features: Any, rewards: dict[str, Any], truth: Any) -> Figure:
