@@ -88,13 +88,31 @@ def test_goal_less_tasks_report_return_not_success() -> None:
 
 
 def test_demos_runs_get_one_verdict_per_method() -> None:
+    """Against the constant reward first (irlkit.experiments.demos.verdict), then the
+    controls: never a success rate alone."""
+    moved = {"reward_is_constant": False, "alpha_interval_kind": None}
     metrics = {
-        "lp": _sampled(0.9, 0.0, 0.1),
-        "mce": _sampled(0.1, 0.5, 0.1),
+        "lp": _sampled(0.9, 0.0, 0.1, **moved),
+        "mce": _sampled(0.1, 0.5, 0.1, reward_is_constant=True),
     }
     lines = demos_verdicts(metrics)
-    assert lines[0].startswith("lp: the recovered reward beats its controls")
-    assert lines[1].startswith("mce: the recovered reward does not work: NO better")
+    assert lines[0].startswith("lp: the recovered reward moved from the constant")
+    assert lines[0].endswith("0.90 beats its controls' 0.00 (negated) and 0.10 (random)")
+    assert lines[1].startswith("mce: the demonstrations did not move the reward from the constant")
+    assert lines[1].endswith("0.10 does NOT beat its controls' 0.50 (negated) and 0.10 (random)")
+
+
+def test_a_task_run_gets_one_verdict_per_bench_row_the_default_marked() -> None:
+    from irlkit.cli._verdict import task_verdicts
+
+    rows = [
+        {"method": "mlirl", "default": True, "verdict": "the recovered reward beats it"},
+        {"method": "mce", "default": False, "verdict": "the demonstrations did not move it"},
+    ]
+    assert task_verdicts(rows) == [
+        "mlirl (default): the recovered reward beats it",
+        "mce: the demonstrations did not move it",
+    ]
 
 
 def test_the_gridworld_verdict_reads_each_lambda() -> None:
@@ -173,9 +191,11 @@ def test_a_demos_run_prints_a_terminal_table_and_a_verdict_per_method(
     assert len(rows) == 1, out  # the method's row, its name whole
     assert "0.020 (0.000 to 0.120)" in rows[0], out  # piped: the whole row on one line
     lines = out.strip().splitlines()
-    assert lines[-2].startswith("verdict, lp: the recovered reward beats its controls")
-    assert lines[-1].startswith("verdict, trajectory-lp: the recovered reward")
-    assert "NO better than its controls" in lines[-1]
+    assert lines[-2].startswith("verdict, lp: nothing says whether the recovered reward moved")
+    assert lines[-2].endswith("0.90 beats its controls' 0.00 (negated) and 0.05 (random)")
+    assert lines[-1].startswith("verdict, trajectory-lp: nothing says")
+    assert "does NOT beat its controls'" in lines[-1]
+    assert "n/a" in rows[0]  # no comparison with the constant recorded: the cells say so
 
 
 def test_evaluate_and_generate_report_return_on_a_goal_less_task(tmp_path: Path) -> None:

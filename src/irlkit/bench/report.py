@@ -1,5 +1,14 @@
 """The bench's summary: one row per task, demonstrator, size and method over the seeds (the
-table of the console and of report.md), and the figure of the gap closed with its intervals."""
+table of the console and of report.md), and the figure of the gap closed with its intervals.
+
+The default method's rows (:func:`irlkit.bench.methods.default_method` of the task: the method
+irlkit uses when none is named) are marked ``(default)`` in both tables and ``default`` in
+``metrics.json``. The verdict column speaks the words of ``irlkit run ENV --demos``'s verdict
+(:func:`irlkit.experiments.demos.verdict.seeds_verdict`): beats, falls short of, or does not
+differ significantly from the constant reward by the gap closed with its interval, or the
+demonstrations did not move the reward from the constant; report.md ends with the verdict of
+every row.
+"""
 
 from __future__ import annotations
 
@@ -79,13 +88,42 @@ def _separates(share: float | None) -> bool:
     return share is not None and share >= SEPARATION
 
 
+def default_methods(names: Sequence[str]) -> dict[str, str | None]:
+    """The default method of each task by name (None for a name no task answers to, as in a
+    table built by hand: nothing is marked)."""
+    from irlkit.bench.cells import load_task
+    from irlkit.bench.methods import default_method
+
+    out: dict[str, str | None] = {}
+    for name in names:
+        try:
+            out[name] = default_method(load_task(name))
+        except ValueError:
+            out[name] = None
+    return out
+
+
+def _verdict(cs: list[dict[str, Any]], gaps: list[tuple[float, float, float]]) -> str:
+    from irlkit.experiments.demos.verdict import seeds_verdict
+
+    if all(c["status"] == "no-demonstrations" for c in cs):
+        return "no demonstrations: the demonstrator does not apply to the task"
+    if not gaps:
+        return "every fit failed"
+    text = seeds_verdict(gaps, len(cs))
+    failed = sum(1 for c in cs if c["status"] == "failed")
+    return text + (f"; the fit failed on {failed} of {len(cs)} seeds" if failed else "")
+
+
 def summary_rows(
     cells: list[dict[str, Any]], tasks: dict[str, dict[str, Any]] | None = None
 ) -> list[dict[str, Any]]:
     """One row per ``(task, demonstrator, n_episodes, method)``, the seeds in order;
     ``tasks`` (:func:`irlkit.bench.cells.task_facts` by name) flags the tasks, and the changed
-    dynamics, that do not separate rewards (:data:`SEPARATION`)."""
+    dynamics, that do not separate rewards (:data:`SEPARATION`); ``default`` marks the task's
+    default method (:func:`default_methods`)."""
     tasks = tasks or {}
+    defaults = default_methods(list(dict.fromkeys(c["task"] for c in cells)))
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for c in cells:
         key = (c["task"], c["demonstrator"], c["n_episodes"], c["method"])
@@ -97,16 +135,7 @@ def summary_rows(
         above = sum(1 for g in gaps if g[1] > 0)
         below = sum(1 for g in gaps if g[2] < 0)
         mean = _mean([g[0] for g in gaps])
-        if all(c["status"] == "no-demonstrations" for c in cs):
-            verdict = "no demonstrations: the demonstrator does not apply to the task"
-        elif not ok:
-            verdict = "every fit failed"
-        elif mean is None:
-            verdict = "the task does not separate rewards"
-        elif above == 0:
-            verdict = "falls short of the null"
-        else:
-            verdict = f"beats the null on {above} of {len(cs)} seeds"
+        verdict = _verdict(cs, gaps)
         facts = tasks.get(task, {})
         sep = facts.get("separation")
         if ok and "separation" in facts and not _separates(sep):
@@ -117,6 +146,7 @@ def summary_rows(
                 "demonstrator": dem,
                 "n_episodes": n,
                 "method": method,
+                "default": defaults.get(task) == method,
                 "seeds": [c["seed"] for c in cs],
                 "failed": [c["seed"] for c in cs if c["status"] == "failed"],
                 "gap_each": gaps,
@@ -159,7 +189,7 @@ def table_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
                 r["task"],
                 r["demonstrator"],
                 str(r["n_episodes"]),
-                r["method"],
+                method_cell(r),
                 f"{_f(r['gap_mean'])} ({each})",
                 f"{r['seeds_above_null']}/{n}",
                 f"{r['seeds_below_null']}/{n}",
@@ -177,19 +207,27 @@ CONSOLE_HEADER = ["task", "demonstrator", "n", "method", "gap closed", "beats nu
 CONSOLE_HEADER += ["verdict"]
 
 
+def method_cell(row: dict[str, Any]) -> str:
+    """The method's name, marked ``(default)`` on the default method's rows."""
+    return f"{row['method']} (default)" if row.get("default") else str(row["method"])
+
+
 def console_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
     """The console table's cells (:data:`CONSOLE_HEADER`): the mean gap closed over the seeds
-    and its range."""
+    and its range, or one seed's gap closed with its 95% interval."""
     out = []
     for r in rows:
         est = [g[0] for g in r["gap_each"] if np.isfinite(g[0])]
         spread = f" [{min(est):.2f}, {max(est):.2f}]" if len(est) > 1 else ""
+        if len(r["gap_each"]) == 1 and len(est) == 1:
+            g = r["gap_each"][0]
+            spread = f" (95% interval [{g[1]:.2f}, {g[2]:.2f}])"
         out.append(
             [
                 r["task"],
                 r["demonstrator"],
                 str(r["n_episodes"]),
-                r["method"],
+                method_cell(r),
                 _f(r["gap_mean"]) + spread,
                 f"{r['seeds_above_null']}/{len(r['seeds'])}",
                 _f(r["epic_mean"]),
@@ -247,10 +285,21 @@ def report_lines(
         "ratio of the step cost to the extra cost, so read it beside the gap closed, not "
         "alone. Clone: behaviour cloning's own gap closed (the imitation baseline). Transfer: "
         "the reward re-planned under the task's changed dynamics, and the clone run there, "
-        "against the truth re-planned there.",
+        "against the truth re-planned there. (default): the method irlkit uses on the task "
+        "when none is named. Verdict: beats (falls short of) the constant reward where the "
+        "gap closed's interval lies above (below) 0, does not differ significantly where it "
+        "holds 0; the demonstrations did not move the reward from the constant where the "
+        "re-planned policy earns the constant reward's return from every start.",
+        "",
+        "## Verdict",
         "",
     ]
-    return lines
+    lines += [
+        f"- {r['task']}, {r['demonstrator']}, {r['n_episodes']} episodes, {method_cell(r)}: "
+        f"{r['verdict']}."
+        for r in rows
+    ]
+    return [*lines, ""]
 
 
 def gap_figure(rows: list[dict[str, Any]]) -> Figure:

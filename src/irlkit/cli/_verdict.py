@@ -6,6 +6,11 @@ whose termination is reaching a goal (MountainCar, Acrobot), and its mean return
 task (CartPole, where termination is failure; Pendulum, where it never comes). A recovered
 reward that does not beat every control is flagged, and so is an LP whose objective is zero
 (no margin: the constraints hold for any reward) or a reward that is zero.
+
+A demonstrations run (``irlkit run ENV --demos``) is judged against the constant reward first
+(:mod:`irlkit.experiments.demos.verdict` has the rule: did the demonstrations move the reward
+from the constant, and does its policy beat the constant's), by the gap closed with its interval
+when a task's true reward judges it (``--task``), and never by a success rate alone.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ __all__ = [
     "is_goal_task",
     "run_verdict",
     "task_metrics",
+    "task_verdicts",
 ]
 
 #: The experiments whose task has a goal (success = reaching it).
@@ -116,10 +122,19 @@ def run_verdict(metrics: dict[str, Any]) -> str:
 
 
 def demos_verdicts(metrics: dict[str, dict[str, Any]]) -> list[str]:
-    """One verdict line per method of an ``irlkit run ENV --demos`` run."""
+    """One verdict line per method of an ``irlkit run ENV --demos`` run: against the constant
+    reward first, then the controls (:func:`irlkit.experiments.demos.verdict.demos_verdict`)."""
+    from irlkit.experiments.demos.verdict import demos_verdict
+
+    return [f"{method}: {demos_verdict(m)}" for method, m in metrics.items()]
+
+
+def task_verdicts(rows: list[dict[str, Any]]) -> list[str]:
+    """One verdict line per method of an ``irlkit run ENV --demos D --task NAME`` run, from the
+    bench's rows (one seed each: the gap closed with its interval, :mod:`irlkit.bench.report`),
+    the default method marked."""
     return [
-        f"{method}: " + run_verdict({"experiment": m.get("experiment", "demos"), **m})[9:]
-        for method, m in metrics.items()
+        f"{r['method']}{' (default)' if r.get('default') else ''}: {r['verdict']}" for r in rows
     ]
 
 

@@ -96,11 +96,17 @@ MLIRL_GOAL_HELP = (
     "whose planned policy reaches the goal from the demonstrated starts) or ignore (the "
     "held-out score alone)."
 )
+ALPHA_RESAMPLES_HELP = (
+    "With --demos: refits of the bootstrap over episodes that gives each recovered alpha its "
+    "intervals (the profile likelihood instead where the method has one); 0: none. Default 4 "
+    "(irlkit.experiments.demos.intervals)."
+)
 DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
     "method": (str | None, typer.Option(None, help=METHOD_HELP)),
     "force": (bool, typer.Option(False, help=FORCE_HELP)),
     "mlirl_first_key": (str | None, typer.Option(None, help=MLIRL_FIRST_KEY_HELP)),
     "mlirl_goal": (str | None, typer.Option(None, help=MLIRL_GOAL_HELP)),
+    "alpha_resamples": (int | None, typer.Option(None, help=ALPHA_RESAMPLES_HELP)),
     "task": (
         str | None,
         typer.Option(
@@ -114,7 +120,11 @@ DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {
 #: The Gymnasium id of the demonstrations each ``irlkit run ENV --demos`` takes.
 DEMO_ENV_IDS = {"mountaincar": "MountainCar-v0", "acrobot": "Acrobot-v1"}
 #: The demonstration run's options that are fields of DemoRunConfig, by flag.
-MLIRL_FLAGS = {"mlirl_first_key": "--mlirl-first-key", "mlirl_goal": "--mlirl-goal"}
+MLIRL_FLAGS = {
+    "mlirl_first_key": "--mlirl-first-key",
+    "mlirl_goal": "--mlirl-goal",
+    "alpha_resamples": "--alpha-resamples",
+}
 
 
 def _run_demos(
@@ -130,13 +140,21 @@ def _run_demos(
     task: str | None = None,
 ) -> None:
     """``irlkit run ENV --demos D --method M`` (:mod:`irlkit.experiments.demos`); ``mlirl``: the
-    given mlirl options (:data:`MLIRL_FLAGS`), by field; ``task``: judged against that task's
-    true reward instead (:func:`_judge_on_task`)."""
+    given options of :data:`MLIRL_FLAGS` (mlirl's and ``--alpha-resamples``), by field;
+    ``task``: judged against that task's true reward instead (:func:`_judge_on_task`)."""
     from irlkit.data import load_demonstrations
     from irlkit.experiments import demos as exp
 
     if demos is None:
         raise ValueError("--method needs --demos")
+    resamples = (mlirl or {}).get("alpha_resamples")
+    if resamples is not None and int(resamples) < 0:
+        raise ValueError(f"--alpha-resamples must be >= 0 (0: no intervals); got {resamples}")
+    if resamples is not None and task is not None:
+        raise ValueError(
+            "--alpha-resamples does not apply with --task: the bench's cells fit each method "
+            "once, and judge it by the gap closed with its interval over the starts"
+        )
     kwargs: dict[str, Any] = {"env": env, "demos": demos, "method": method or "default"}
     kwargs.update(mlirl or {})
     if seed is not None:
@@ -199,7 +217,6 @@ def _judge_on_task(
     with ``irlkit bench --quick``'s judging settings)."""
     from irlkit.bench.cells import load_task
     from irlkit.bench.config import BenchConfig
-    from irlkit.cli.bench import _execute
     from irlkit.tasks import ContinuousTask
 
     try:
@@ -218,7 +235,21 @@ def _judge_on_task(
         "seed": 0 if seed is None else seed,
     }
     config = BenchConfig.quick(**given) if quick else BenchConfig(**given)
-    _execute(config, target, overwrite)
+    _execute_task(config, target, overwrite)
+
+
+def _execute_task(config: Any, target: Path, overwrite: bool) -> None:
+    """The bench of ``--task`` run into ``target``, its table, and one verdict per method."""
+    from irlkit.bench import runner
+    from irlkit.cli._verdict import task_verdicts
+    from irlkit.cli.bench import print_summary as print_bench
+
+    with replacing_run(target, overwrite=overwrite) as stage:  # checked before the work
+        result = runner.run(config, stage, progress=True)
+    print_bench(result, target)
+    console = Console()
+    for text in task_verdicts(result.summary["rows"]):
+        console.print(f"verdict, {text}", soft_wrap=True, highlight=False)
 
 
 def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path) -> None:
@@ -239,7 +270,7 @@ def print_demos_summary(env: str, metrics: dict[str, dict[str, Any]], out: Path)
         table.add_row(*row)
     console = Console()
     if not console.is_terminal:  # a file or a pipe: no screen to fit, one line per row
-        console = Console(width=max(console.width, 160))
+        console = Console(width=max(console.width, 220))
     console.print(table)
     for text in exp.consistency_warnings(metrics):
         console.print(f"[bold yellow]warning:[/] {text}")

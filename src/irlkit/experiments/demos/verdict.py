@@ -29,7 +29,8 @@ the same starts, and the verdict reads, in this order:
    (``alpha_varying_zero_within_interval``, :mod:`~irlkit.experiments.demos.intervals`): *the
    demonstrations did not move the reward significantly from the constant (the prior's
    default)*;
-4. otherwise the recovered reward moved; the line says which cells' weights differ.
+4. otherwise the recovered reward moved; the line says which cells' weights differ (and
+   metrics without these keys, from before they were recorded, say that nothing says).
 
 Every branch then says how the reward's episodes compare with the constant's on the env's own
 reward: the mean per-start difference of return with its paired 95% interval (*beats* when it
@@ -91,7 +92,9 @@ def gap_verdict(estimate: float, lower: float, upper: float, level: float = 0.95
     if kind == "separates-not":
         return "the task does not separate rewards: its optimum and the constant reward tie"
     if kind == "unmoved":
-        return f"{UNMOVED}: its re-planned policy earns the constant reward's return"
+        return (
+            f"{UNMOVED}: its re-planned policy earns the constant reward's return from every start"
+        )
     if kind == "beats":
         return f"the recovered reward beats the constant reward by {estimate:.2f} of the gap ({iv})"
     if kind == "falls-short":
@@ -119,6 +122,7 @@ def seeds_verdict(gaps: list[tuple[float, float, float]], n_seeds: int) -> str:
         ("no-difference", "the recovered reward does not differ significantly from the "
          "constant reward", "does not differ significantly"),
         ("unmoved", UNMOVED, "the demonstrations did not move it"),
+        ("separates-not", "the task does not separate rewards", "does not separate them"),
     ]  # fmt: skip
     parts: list[str] = []
     for kind, first, then in words:
@@ -152,6 +156,8 @@ def _difference(m: dict[str, Any]) -> str | None:
 def _moved(m: dict[str, Any]) -> str:
     """Branch 4: which weights moved, as far as the intervals say."""
     kind = m.get("alpha_interval_kind")
+    if m.get("reward_is_constant") is not False:  # metrics of a run that did not look
+        return "nothing says whether the recovered reward moved from the constant"
     if kind is None:
         return "the recovered reward moved from the constant (no interval on alpha)"
     cells = m.get("alpha_cells_moved")
