@@ -336,13 +336,15 @@ def test_the_table_says_when_a_task_does_not_separate() -> None:
     good = {"t": {"separation": 0.2, "transfer_separation": 0.15}}
     bad = {"t": {"separation": 0.05, "transfer_separation": -0.01}}
     (row,) = table_rows(summary_rows([cell], good))
-    assert row[-1] == "beats the null on 1 of 1 seeds" and "not a test" not in row[-2]
+    beats = "the recovered reward beats the constant reward by 0.50 of the gap"
+    assert row[-1] == beats + " (95% interval [0.40, 0.60])" and "not a test" not in row[-2]
     (row,) = table_rows(summary_rows([cell], bad))
     assert "separates by 0.05, under 10%" in row[-1]
     assert "changed dynamics separate by -0.01: not a test" in row[-2]
     below = {**cell, "gap": (-0.3, -0.4, -0.2)}
     (row,) = table_rows(summary_rows([below], good))
-    assert row[-1] == "falls short of the null" and row[6] == "1/1"
+    assert row[-1].startswith("the recovered reward falls short of the constant reward by 0.30")
+    assert row[6] == "1/1"
 
 
 def test_the_clone_methods_fit_on_a_stochastic_task() -> None:

@@ -14,6 +14,7 @@ from irlkit.bench.cells import _file_demonstrations
 from irlkit.bench.config import BenchConfig, Cell
 from irlkit.cli import app
 from irlkit.data import save_demonstrations
+from irlkit.experiments.demos.verdict import gap_verdict
 from irlkit.tasks import demonstrate, get_task
 
 runner = CliRunner()
@@ -55,6 +56,13 @@ def test_run_demos_with_a_task_writes_a_bench_of_one_cell_that_repeats(
     summary = json.loads((out / "metrics.json").read_text())
     (row,) = summary["rows"]
     assert row["task"] == "mountaincar-pothole" and row["method"] == "mlirl"
+    # the run ends with its verdict from the gap closed and its interval, as report.md does
+    (gap,) = row["gap_each"]
+    mark = " (default)" if row["default"] else ""
+    assert res.output.strip().splitlines()[-1] == f"verdict, mlirl{mark}: {gap_verdict(*gap)}"
+    assert f"(95% interval [{gap[1]:.2f}, {gap[2]:.2f}])" in res.output
+    report = (out / "report.md").read_text()
+    assert f"mlirl{mark}: {gap_verdict(*gap)}." in report.split("## Verdict")[1]
     again = tmp_path / "again"
     res = runner.invoke(app, ["run", "--config", str(out), "--out", str(again)])
     assert res.exit_code == 0, res.output

@@ -77,8 +77,9 @@ def test_a_method_alone_is_judged_as_in_all(
         if not same_epic:  # EPIC draws from the run's generator after the methods before it
             keys.remove("epic_true")
         assert {k: both[k] for k in keys} == {k: alone[k] for k in keys}, method
-    # 2 random, 4 methods x (reward, negation), 4 trajectory-LP iterations: each planned or reused
-    n = 2 + 2 * len(METHODS) + 4
+    # 2 random, the constant, 5 methods x (reward, negation), 4 trajectory-LP iterations and as
+    # many in each of its 4 bootstrap refits: each planned or reused
+    n = 2 + 1 + 2 * len(METHODS) + 4 + 4 * 4
     assert res.shared["plans_run"] + res.shared["plans_reused"] == n
     assert res.shared["plans_reused"] >= 1
 
