@@ -45,10 +45,12 @@ def test_the_clone_s_pairs_are_resampled_by_episode() -> None:
     assert b.clone is basis.clone and out.demos is None
 
 
-def test_a_bootstrap_run_records_its_intervals_and_its_verdict(demos: str, tmp_path: Path) -> None:
+def test_a_half_sampling_run_records_its_intervals_and_its_verdict(
+    demos: str, tmp_path: Path
+) -> None:
     cfg = DemoRunConfig.quick(env="mountaincar", demos=demos, method="lp", alpha_resamples=3)
     m = run_demos(cfg, tmp_path / "run").metrics["lp"]
-    assert m["alpha_interval_kind"] == "bootstrap" and m["alpha_resamples"] == 3
+    assert m["alpha_interval_kind"] == "half-sampling" and m["alpha_resamples"] == 3
     n = len(m["alpha"])
     assert len(m["alpha_interval_lower"]) == len(m["alpha_varying_upper"]) == n
     lower, upper = np.array(m["alpha_interval_lower"]), np.array(m["alpha_interval_upper"])
@@ -65,7 +67,7 @@ def test_a_bootstrap_run_records_its_intervals_and_its_verdict(demos: str, tmp_p
     )
     report = (tmp_path / "run" / "report.md").read_text()
     assert f"- lp: {m['verdict']}." in report.split("## Verdict")[1]
-    assert "lp's weights with their 95% bootstrap intervals, 3 refits (0 failed)" in report
+    assert "lp's weights with their 95% half-sampling intervals, 3 refits (0 failed)" in report
     again = run_demos(cfg).metrics["lp"]  # seeded: the same refits
     assert again["alpha_interval_lower"] == m["alpha_interval_lower"]
 
@@ -104,7 +106,7 @@ def test_a_reward_that_is_the_constant_reads_did_not_move(
     assert "constant" in (out / "report.md").read_text().split("## Verdict")[0]
 
 
-def test_no_resamples_no_bootstrap(demos: str) -> None:
+def test_no_resamples_no_refits(demos: str) -> None:
     cfg = DemoRunConfig.quick(env="mountaincar", demos=demos, method="lp", alpha_resamples=0)
     m = run_demos(cfg).metrics["lp"]
     assert "alpha_interval_kind" not in m and "alpha_interval_lower" not in m

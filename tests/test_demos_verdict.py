@@ -10,8 +10,8 @@ import pytest
 
 from irlkit.experiments.demos.intervals import (
     AlphaIntervals,
-    bootstrap_intervals,
-    episode_resamples,
+    episode_halves,
+    half_sample_intervals,
     is_constant,
     paired_difference,
     profile_intervals_of,
@@ -71,7 +71,7 @@ def _run(**extra: Any) -> dict[str, Any]:
         "alpha": [1.0, 2.0, 3.0],
         "reward_is_constant": False,
         "same_episodes_as_constant": False,
-        "alpha_interval_kind": "bootstrap",
+        "alpha_interval_kind": "half-sampling",
         "alpha_interval_level": 0.95,
         "alpha_varying_zero_within_interval": False,
         "alpha_cells_moved": 2,
@@ -100,7 +100,7 @@ def test_a_reward_whose_policy_is_the_constant_s_did_not_move_the_behaviour() ->
 def test_a_varying_part_zero_within_its_interval_did_not_move_it_significantly() -> None:
     line = constant_verdict(_run(alpha_varying_zero_within_interval=True))
     assert line.startswith("the demonstrations did not move the reward significantly from the")
-    assert "zero within its 95% bootstrap interval" in line
+    assert "zero within its 95% half-sampling interval" in line
 
 
 @pytest.mark.parametrize(
@@ -117,7 +117,7 @@ def test_a_moved_reward_says_which_cells_moved_and_how_its_policy_compares(
     m = _run(constant_return_difference=diff, constant_return_difference_interval=interval)
     line = constant_verdict(m)
     assert line.startswith("the recovered reward moved from the constant: the varying part of")
-    assert "nonzero within its 95% bootstrap interval in 2 of 3 cells" in line
+    assert "nonzero within its 95% half-sampling interval in 2 of 3 cells" in line
     assert words in line and "(95% interval [" in line
 
 
@@ -150,25 +150,30 @@ def test_the_varying_part_and_the_constant() -> None:
     assert not is_constant(np.array([0.75, 0.7501]))
 
 
-def test_bootstrap_intervals_are_student_t_around_the_estimate() -> None:
+def test_half_sampling_intervals_are_student_t_with_the_jackknife_s_scale() -> None:
+    """The refits on halves of n episodes: their spread times m / (n - m) (the delete-half
+    jackknife) is the whole estimate's variance; Student's t with B - 1 degrees of freedom."""
     from scipy.stats import t
 
     alpha = np.array([1.0, 1.0, 4.0])
     draws = alpha + 0.1 * np.random.default_rng(0).standard_normal((6, 3))
-    iv = bootstrap_intervals(alpha, draws, failed=1)
-    assert iv is not None and iv.kind == "bootstrap" and (iv.n_resamples, iv.n_failed) == (7, 1)
-    half = t.ppf(0.975, 5) * draws.std(axis=0, ddof=1)
+    iv = half_sample_intervals(alpha, draws, 9, failed=1)
+    assert iv is not None and iv.kind == "half-sampling" and (iv.n_resamples, iv.n_failed) == (7, 1)
+    half = t.ppf(0.975, 5) * np.sqrt(4 / 5) * draws.std(axis=0, ddof=1)  # halves of 4 of 9
     np.testing.assert_allclose(iv.lower, alpha - half)
     np.testing.assert_allclose(iv.upper, alpha + half)
+    even = half_sample_intervals(alpha, draws, 10)
+    assert even is not None
+    np.testing.assert_allclose(even.upper - alpha, t.ppf(0.975, 5) * draws.std(axis=0, ddof=1))
     assert iv.varying_lower is not None and iv.varying_upper is not None
     assert iv.varying_lower[2] > 0.0 and iv.varying_upper[0] < 0.0 and iv.cells_moved() == 3
     assert not iv.varying_zero()
     m = iv.to_metrics()
-    assert m["alpha_interval_kind"] == "bootstrap" and m["alpha_cells_moved"] == iv.cells_moved()
-    assert bootstrap_intervals(alpha, draws[:1]) is None  # one refit: no interval
-    flat = bootstrap_intervals(
-        np.ones(3), np.ones((4, 3)) + np.array([[0.1], [0.0], [-0.1], [0.2]])
-    )
+    assert m["alpha_interval_kind"] == "half-sampling" and m["alpha_cells_moved"] == 3
+    assert (m["alpha_resamples"], m["alpha_resamples_failed"]) == (7, 1)
+    assert half_sample_intervals(alpha, draws[:1], 9) is None  # one refit: no interval
+    levels = np.array([[0.1], [0.0], [-0.1], [0.2]])  # the level moves, the shape does not
+    flat = half_sample_intervals(np.ones(3), np.ones((4, 3)) + levels, 8)
     assert flat is not None and flat.varying_zero() and flat.cells_moved() == 0
 
 
@@ -182,7 +187,7 @@ def test_profile_intervals_fit_a_constant_when_they_share_a_point() -> None:
     assert profile_intervals_of({}) is None
 
 
-def test_paired_difference_and_episode_resamples() -> None:
+def test_paired_difference_and_episode_halves() -> None:
     rng = np.random.default_rng(0)
     mine = np.array([-90.0, -100.0, -110.0, -95.0])
     const = mine + 5.0
@@ -194,9 +199,11 @@ def test_paired_difference_and_episode_resamples() -> None:
     assert mean == pytest.approx(0.625) and lo < mean < hi
     with pytest.raises(ValueError, match="one non-empty row"):
         paired_difference(np.zeros(0), np.zeros(0), None)
-    idx = episode_resamples(np.random.default_rng(1), 5, 3)
-    assert idx.shape == (3, 5) and idx.min() >= 0 and idx.max() < 5
-    again = episode_resamples(np.random.default_rng(1), 5, 3)
-    np.testing.assert_array_equal(idx, again)
+    idx = episode_halves(np.random.default_rng(1), 9, 50)
+    assert idx.shape == (50, 4) and idx.min() >= 0 and idx.max() < 9
+    assert all(np.unique(row).size == 4 for row in idx)  # each episode once in a half
+    assert np.all(np.diff(idx, axis=1) > 0)
+    assert np.unique(idx).size == 9  # every episode in some half
+    np.testing.assert_array_equal(idx, episode_halves(np.random.default_rng(1), 9, 50))
     with pytest.raises(ValueError, match="n_episodes"):
-        episode_resamples(rng, 0, 3)
+        episode_halves(rng, 1, 3)

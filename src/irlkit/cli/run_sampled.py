@@ -97,7 +97,7 @@ MLIRL_GOAL_HELP = (
     "held-out score alone)."
 )
 ALPHA_RESAMPLES_HELP = (
-    "With --demos: refits of the bootstrap over episodes that gives each recovered alpha its "
+    "With --demos: refits on random halves of the episodes that give each recovered alpha its "
     "intervals (the profile likelihood instead where the method has one); 0: none. Default 4 "
     "(irlkit.experiments.demos.intervals)."
 )

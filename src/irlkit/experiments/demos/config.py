@@ -44,7 +44,7 @@ class DemoRunConfig:
             ``choice``, ``free`` or ``lapse``).
         mlirl_goal: mlirl's ``goal``: ``prefer`` (default) or ``ignore`` (the held-out score
             alone).
-        alpha_resamples: refits of the bootstrap over episodes that give the intervals on
+        alpha_resamples: refits on halves of the episodes that give the intervals on
             alpha (:mod:`~irlkit.experiments.demos.intervals`; 0: none).
         seed: seeds everything.
     """

@@ -3,26 +3,34 @@ reward against the constant reward from the same starts.
 
 **Intervals on alpha.** Where the method has a profile likelihood (``likelihood`` with at most 40
 features, :mod:`irlkit.irl.profile`), its likelihood-ratio intervals are used as they are
-(``alpha_interval_kind`` ``profile``). Every other method gets a bootstrap over episodes
-(``bootstrap``): the fitted episodes are drawn with replacement (``alpha_resamples`` times, a
-seeded :class:`numpy.random.Generator`), the method is fitted again on each resample exactly as
-on the data (same basis, planner and grid model; a resample's repeated episode counts as an
-episode of its own), and the interval of weight ``k`` is
-``alpha_k +- t * sd_k``: ``sd_k`` the standard deviation of the refitted ``alpha_k`` (the
-bootstrap's standard error) and ``t`` Student's quantile at the level with ``B - 1`` degrees of
-freedom for ``B`` refits. A refit costs a whole fit, so ``B`` is small (5 by default: the
-default run stays within about twice its time), and percentile intervals, which need hundreds
-of resamples, would be no more than the range of five numbers. The clone's methods (``lp``, and
-``likelihood`` beyond 40 features) keep the cloned expert and its value basis: their resamples
-draw the demonstrated pairs of the value basis by episode. A refit that raises is counted
-(``alpha_resamples_failed``) and left out; with fewer than 2 refits there is no interval.
+(``alpha_interval_kind`` ``profile``). Every other method gets a resampling interval over
+episodes (``half-sampling``, the delete-half jackknife of Shao and Wu 1989): ``B``
+(``alpha_resamples``) random halves of the fitted episodes, ``m = floor(n / 2)`` of the ``n``
+drawn without replacement by a seeded :class:`numpy.random.Generator`, the method fitted again
+on each half exactly as on the data (same basis, planner and grid model). The spread of the
+half-sample estimates about their mean estimates the whole estimate's variance:
+``v_k = m / (n - m) * var_k`` (``var_k`` the refits' sample variance of ``alpha_k``), and the
+interval of weight ``k`` is ``alpha_k +- t * sqrt(v_k)`` with ``t`` Student's quantile at the
+level with ``B - 1`` degrees of freedom.
+
+Why halves and not the bootstrap's draws with replacement: a resample that repeats an episode
+puts its copies in different folds of the methods' own cross-validation over episodes (mlirl's
+prior), which then scores the fit on an episode it was trained on and picks a weaker prior than
+the data's: on MountainCar from 20 episodes such refits chose ridges 10 to 1e5 times weaker
+than the fit's and took up to four times as long. A half holds each episode once. Why Student's
+``t`` and not percentiles: a refit costs a whole fit, so ``B`` is small (4 by default: a default
+MountainCar run stays within about twice its time), and percentiles of four numbers are their
+range. The clone's methods (``lp``, and ``likelihood`` beyond 40 features) keep the cloned expert
+and its value basis: their halves take the demonstrated pairs of the value basis by episode. A
+refit that raises is counted (``alpha_resamples_failed``) and left out; with fewer than 2 refits,
+or fewer than 4 episodes, there is no interval.
 
 **The varying part.** The run's basis is step functions (one cell each, 0 inside and -1
 outside), so a constant reward is one whose weights are all equal: the reward's *varying part*
 is ``alpha - mean(alpha)``. The reward *is* the constant when that part is zero to rounding
 (:data:`CONSTANT_RTOL` of ``max |alpha|``). It is *zero within its interval* when a constant
-reward is inside every weight's interval: with the bootstrap, every cell's varying-part
-interval (the same ``+- t * sd`` of the refitted varying parts) covers 0; with the profile
+reward is inside every weight's interval: with half-sampling, every cell's varying-part
+interval (the same ``+- t * sqrt(v)`` of the refitted varying parts) covers 0; with the profile
 intervals, which are of the weights alone, the intervals share a common point
 (``max lower <= min upper``).
 
@@ -46,14 +54,16 @@ from irlkit.envs.base import FloatArray, IntArray
 
 __all__ = [
     "CONSTANT_RTOL",
+    "HALF_SAMPLING",
+    "MIN_EPISODES",
     "START_RESAMPLES",
     "AlphaIntervals",
-    "bootstrap_alphas",
-    "bootstrap_intervals",
-    "episode_resamples",
+    "episode_halves",
+    "half_sample_intervals",
     "is_constant",
     "paired_difference",
     "profile_intervals_of",
+    "refit_alphas",
     "resampled_inputs",
     "varying_part",
 ]
@@ -62,6 +72,10 @@ __all__ = [
 CONSTANT_RTOL = 1e-9
 #: Resamples of the starts in the paired interval against the constant reward.
 START_RESAMPLES = 1000
+#: The interval kind of the refits on halves of the episodes.
+HALF_SAMPLING = "half-sampling"
+#: The fewest fitted episodes the half-sampling intervals are drawn from (halves of 2).
+MIN_EPISODES = 4
 
 
 def varying_part(alpha: FloatArray) -> FloatArray:
@@ -79,9 +93,9 @@ def is_constant(alpha: FloatArray) -> bool:
 
 @dataclass(frozen=True)
 class AlphaIntervals:
-    """Intervals ``[lower[k], upper[k]]`` on the weights (module docstring), and for the
-    bootstrap the same on the varying part; ``n_resamples`` refits drawn, ``n_failed`` of them
-    raised."""
+    """Intervals ``[lower[k], upper[k]]`` on the weights (module docstring), and for
+    half-sampling the same on the varying part; ``n_resamples`` refits drawn, ``n_failed`` of
+    them raised."""
 
     kind: str
     level: float
@@ -99,7 +113,7 @@ class AlphaIntervals:
         return bool(np.max(self.lower) <= np.min(self.upper))
 
     def cells_moved(self) -> int | None:
-        """Cells whose varying part is nonzero within its interval (bootstrap only)."""
+        """Cells whose varying part is nonzero within its interval (half-sampling only)."""
         if self.varying_lower is None or self.varying_upper is None:
             return None
         return int(np.sum((self.varying_lower > 0.0) | (self.varying_upper < 0.0)))
@@ -115,7 +129,7 @@ class AlphaIntervals:
         if self.varying_lower is not None and self.varying_upper is not None:
             out["alpha_varying_lower"] = self.varying_lower.tolist()
             out["alpha_varying_upper"] = self.varying_upper.tolist()
-        if self.kind == "bootstrap":
+        if self.kind == HALF_SAMPLING:
             out["alpha_resamples"] = self.n_resamples
             out["alpha_resamples_failed"] = self.n_failed
         out["alpha_varying_zero_within_interval"] = self.varying_zero()
@@ -123,17 +137,20 @@ class AlphaIntervals:
         return out
 
 
-def episode_resamples(rng: np.random.Generator, n_episodes: int, n_resamples: int) -> IntArray:
-    """``(n_resamples, n_episodes)`` episode indices drawn with replacement, one resample a row."""
-    if n_episodes < 1 or n_resamples < 0:
-        raise ValueError(f"need n_episodes >= 1, n_resamples >= 0; got {n_episodes}, {n_resamples}")
-    return rng.integers(0, n_episodes, size=(n_resamples, n_episodes))
+def episode_halves(rng: np.random.Generator, n_episodes: int, n_resamples: int) -> IntArray:
+    """``(n_resamples, n_episodes // 2)`` episode indices, each row a random half drawn without
+    replacement, in order."""
+    if n_episodes < 2 or n_resamples < 0:
+        raise ValueError(f"need n_episodes >= 2, n_resamples >= 0; got {n_episodes}, {n_resamples}")
+    order = np.argsort(rng.random((n_resamples, n_episodes)), axis=1)
+    return np.sort(order[:, : n_episodes // 2], axis=1)
 
 
 def resampled_inputs(inputs: Any, method: str, episodes: IntArray) -> Any:
     """``inputs`` (:class:`~irlkit.experiments.demos.methods.FitInputs`) on the resampled
     ``episodes``: the demonstrations drawn so, or for a clone method (its ``basis`` given) the
-    value basis's pairs of those episodes, each copy an episode of its own."""
+    value basis's pairs of those episodes (a repeated episode's copies each an episode of its
+    own)."""
     from irlkit.data import Demonstrations
     from irlkit.experiments.demos.methods import CLONE_METHODS, CloneBasis
     from irlkit.irl.demo_methods import DemoPairs
@@ -153,7 +170,7 @@ def resampled_inputs(inputs: Any, method: str, episodes: IntArray) -> Any:
     return replace(inputs, basis=basis)
 
 
-def bootstrap_alphas(
+def refit_alphas(
     fit: Callable[[Any], Any],
     inputs: Any,
     method: str,
@@ -162,12 +179,13 @@ def bootstrap_alphas(
     progress: bool = False,
 ) -> tuple[FloatArray, int]:
     """``(alphas (B', d), failed)``: ``fit`` (inputs to a fitted reward with ``.alpha``) on each
-    resample of episodes (:func:`resampled_inputs`); the refits that raise are counted."""
+    row of ``resamples`` (episode indices, :func:`resampled_inputs`); the refits that raise are
+    counted."""
     from irlkit._progress import ProgressBar
 
     draws: list[FloatArray] = []
     failed = 0
-    bar = ProgressBar(progress, f"bootstrap over episodes: {method}", total=len(resamples))
+    bar = ProgressBar(progress, f"refits on halves of the episodes: {method}", total=len(resamples))
     try:
         for row in resamples:
             try:
@@ -181,25 +199,34 @@ def bootstrap_alphas(
     return (np.stack(draws) if draws else np.zeros((0, d))), failed
 
 
-def _t_interval(centre: FloatArray, draws: FloatArray, level: float) -> tuple[FloatArray, ...]:
-    half = student_t.ppf(0.5 * (1.0 + level), draws.shape[0] - 1) * draws.std(axis=0, ddof=1)
+def _t_interval(
+    centre: FloatArray, draws: FloatArray, level: float, scale: float
+) -> tuple[FloatArray, FloatArray]:
+    sd = np.sqrt(scale) * draws.std(axis=0, ddof=1)
+    half = student_t.ppf(0.5 * (1.0 + level), draws.shape[0] - 1) * sd
     return centre - half, centre + half
 
 
-def bootstrap_intervals(
-    alpha: FloatArray, draws: FloatArray, level: float = 0.95, failed: int = 0
+def half_sample_intervals(
+    alpha: FloatArray,
+    draws: FloatArray,
+    n_episodes: int,
+    level: float = 0.95,
+    failed: int = 0,
 ) -> AlphaIntervals | None:
-    """The bootstrap's intervals (module docstring) around ``alpha`` from the refits ``draws``
-    ``(B, d)``; None with fewer than 2 refits."""
+    """The half-sampling intervals (module docstring) around ``alpha`` from the refits
+    ``draws`` ``(B, d)`` on halves of ``n_episodes`` episodes; None with fewer than 2 refits."""
     a = np.asarray(alpha, dtype=np.float64)
     draws = np.asarray(draws, dtype=np.float64).reshape(-1, a.size)
     if draws.shape[0] < 2:
         return None
-    lo, hi = _t_interval(a, draws, level)
+    m = n_episodes // 2
+    scale = m / (n_episodes - m)
+    lo, hi = _t_interval(a, draws, level, scale)
     vd = draws - draws.mean(axis=1, keepdims=True)
-    vlo, vhi = _t_interval(varying_part(a), vd, level)
+    vlo, vhi = _t_interval(varying_part(a), vd, level, scale)
     n = draws.shape[0] + failed
-    return AlphaIntervals("bootstrap", level, lo, hi, vlo, vhi, n, failed)
+    return AlphaIntervals(HALF_SAMPLING, level, lo, hi, vlo, vhi, n, failed)
 
 
 def profile_intervals_of(info: dict[str, Any]) -> AlphaIntervals | None:

@@ -19,12 +19,13 @@ from irlkit.data.trajectory import demonstration_warnings
 from irlkit.envs.base import BatchedEnv
 from irlkit.experiments.demos.config import MLIRL_MAX_GRID, DemoRunConfig
 from irlkit.experiments.demos.intervals import (
+    MIN_EPISODES,
     START_RESAMPLES,
-    bootstrap_alphas,
-    bootstrap_intervals,
-    episode_resamples,
+    episode_halves,
+    half_sample_intervals,
     is_constant,
     profile_intervals_of,
+    refit_alphas,
     varying_part,
 )
 from irlkit.experiments.demos.judge import (
@@ -167,7 +168,7 @@ def _controls(run: _Run, st: Any, randoms: list[Any]) -> None:
 
 def _generator(cfg: DemoRunConfig, what: str, index: int = 0) -> np.random.Generator:
     """A generator of its own for the intervals (the run's draws stay as they were), seeded by
-    the run's seed, what it draws and (for a method's bootstrap) the method's index."""
+    the run's seed, what it draws and (for a method's refits) the method's index."""
     return np.random.default_rng((cfg.seed, 29, {"starts": 0, "episodes": 1}[what], index))
 
 
@@ -232,23 +233,24 @@ def _refit(method: str, inputs: FitInputs) -> Any:
 
 
 def _intervals(run: _Run, st: Any, metrics: dict[str, dict[str, Any]], rewards: dict) -> None:
-    """Every method's intervals on alpha: its profile likelihood's if it has one, else the
-    bootstrap over episodes (``alpha_resamples`` refits; none when 0)."""
+    """Every method's intervals on alpha: its profile likelihood's if it has one, else
+    ``alpha_resamples`` refits on halves of the fitted episodes (none when 0, or with fewer
+    than :data:`~irlkit.experiments.demos.intervals.MIN_EPISODES`)."""
     cfg = run.cfg
+    n = len(run.inputs.demos)
     for method, m in metrics.items():
         t0 = time.perf_counter()
         iv = profile_intervals_of(m)
-        if iv is None and cfg.alpha_resamples > 0:
-            inputs = _own_model(method, run.inputs, cfg)
-            rs = episode_resamples(
-                _generator(cfg, "episodes", list(METHODS).index(method)),
-                len(inputs.demos), cfg.alpha_resamples,
-            )  # fmt: skip
-            with st.stage(f"bootstrap over episodes: {method}, {cfg.alpha_resamples} refits"):
-                draws, failed = bootstrap_alphas(
-                    partial(_refit, method), inputs, method, rs, progress=run.progress
-                )
-            iv = bootstrap_intervals(rewards[method].alpha, draws, failed=failed)
+        if iv is None and cfg.alpha_resamples > 0 and n >= MIN_EPISODES:
+            rs = episode_halves(
+                _generator(cfg, "episodes", list(METHODS).index(method)), n, cfg.alpha_resamples
+            )
+            with st.stage(f"{cfg.alpha_resamples} refits on halves of the episodes: {method}"):
+                draws, failed = refit_alphas(
+                    partial(_refit, method), _own_model(method, run.inputs, cfg), method, rs,
+                    progress=run.progress,
+                )  # fmt: skip
+            iv = half_sample_intervals(rewards[method].alpha, draws, n, failed=failed)
             m["alpha_resamples"], m["alpha_resamples_failed"] = cfg.alpha_resamples, failed
         if iv is not None:
             m.update(iv.to_metrics())

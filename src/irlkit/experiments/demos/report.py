@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 
 from irlkit._io import atomic_write_text, write_json
 from irlkit._run_folder import run_folder
+from irlkit.experiments.demos.intervals import HALF_SAMPLING
 from irlkit.experiments.demos.judge import consistency_warnings
 from irlkit.experiments.report import markdown_table
 
@@ -59,7 +60,7 @@ def against_constant(m: dict[str, Any]) -> str:
 
 def alpha_moved(m: dict[str, Any]) -> str:
     """The table's cell of the intervals on alpha: the cells whose varying part is nonzero
-    within its interval (bootstrap), or whether a constant reward fits every interval."""
+    within its interval (half-sampling), or whether a constant reward fits every interval."""
     kind = m.get("alpha_interval_kind")
     if m.get("reward_is_constant") is True:
         return "constant"
@@ -170,8 +171,9 @@ def alpha_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
         "Against the constant: each reward's per-start return on the env's own reward minus "
         "the constant reward's (-1 per step, planned and run from the same starts), its mean "
         "and paired bootstrap 95% interval over the starts. Alpha: the cells whose varying "
-        "part (alpha minus its mean) is nonzero within its 95% interval: a bootstrap over "
-        "episodes (the method refitted on resampled episodes), or the profile likelihood "
+        "part (alpha minus its mean) is nonzero within its 95% interval: half-sampling over "
+        "episodes (the method refitted on random halves of the episodes), or the profile "
+        "likelihood "
         "where the method has one (then whether one constant lies inside every weight's "
         "interval).",
         "",
@@ -183,7 +185,7 @@ def alpha_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
             continue
         kind = m.get("alpha_interval_kind", "profile")
         extra = ""
-        if kind == "bootstrap":
+        if kind == HALF_SAMPLING:
             extra = f", {m['alpha_resamples']} refits ({m['alpha_resamples_failed']} failed)"
         each = "; ".join(
             f"{a:.3g} ({lo_k:.3g} to {hi_k:.3g})"
