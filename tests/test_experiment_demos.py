@@ -62,6 +62,25 @@ def test_every_method_beats_its_controls_on_mountaincar(run_all: tuple[Any, Path
     assert res.shared["control_random_kind"] == "centred"
 
 
+def test_every_method_has_intervals_on_alpha_and_a_verdict(run_all: tuple[Any, Path]) -> None:
+    """The likelihood's profile intervals; every other method's from refits on halves of the
+    episodes; each judged against the constant reward, in metrics.json and report.md."""
+    res, out = run_all
+    report = (out / "report.md").read_text().split("## Verdict")[1]
+    for method, m in res.metrics.items():
+        kind = "profile" if method == "likelihood" else "half-sampling"
+        assert m["alpha_interval_kind"] == kind, method
+        assert len(m["alpha_interval_lower"]) == len(m["alpha"]), method
+        assert isinstance(m["alpha_varying_zero_within_interval"], bool), method
+        if kind == "half-sampling":
+            assert (
+                m["alpha_resamples"]
+                == DemoRunConfig.quick(env="mountaincar", demos="x").alpha_resamples
+            )
+        assert m["constant_return_difference_interval"][0] <= m["constant_return_difference"]
+        assert f"- {method}: {m['verdict']}." in report, method
+
+
 def test_a_method_alone_is_judged_as_in_all(
     run_all: tuple[Any, Path], mountaincar_demos: str
 ) -> None:
@@ -78,8 +97,8 @@ def test_a_method_alone_is_judged_as_in_all(
             keys.remove("epic_true")
         assert {k: both[k] for k in keys} == {k: alone[k] for k in keys}, method
     # 2 random, the constant, 5 methods x (reward, negation), 4 trajectory-LP iterations and as
-    # many in each of its 4 bootstrap refits: each planned or reused
-    n = 2 + 1 + 2 * len(METHODS) + 4 + 4 * 4
+    # many in each of its refits for the intervals on alpha: each planned or reused
+    n = 2 + 1 + 2 * len(METHODS) + 4 * (1 + res.metrics["trajectory-lp"]["alpha_resamples"])
     assert res.shared["plans_run"] + res.shared["plans_reused"] == n
     assert res.shared["plans_reused"] >= 1
 
@@ -274,6 +293,12 @@ def test_demonstrated_starts_are_the_first_states_of_the_episodes() -> None:
         demonstrated_starts([], env)
 
 
+def metrics_of(run: Path) -> dict[str, Any]:
+    """The one method's metrics of a run folder."""
+    (m,) = json.loads((run / "metrics.json").read_text())["methods"].values()
+    return dict(m)
+
+
 def test_a_demos_run_repeats_from_its_config(tmp_path: Path) -> None:
     """``irlkit run --config RUN/config.json`` on a ``--demos`` run gives the same
     ``metrics.json``, byte for byte (wall-clock times in ``timings.json``), and the run folder
@@ -296,6 +321,8 @@ def test_a_demos_run_repeats_from_its_config(tmp_path: Path) -> None:
     assert config["config"]["method"] == "trajectory-lp" and config["config"]["n_eval"] == 100
     again = runner.invoke(app, ["run", "--config", str(one / "config.json"), "--out", str(two)])
     assert again.exit_code == 0, again.output + repr(again.exception)
+    verdicts = [line for line in again.output.splitlines() if line.startswith("verdict")]
+    assert verdicts == [f"verdict, trajectory-lp: {metrics_of(one)['verdict']}"]  # as the run's
     assert (one / "metrics.json").read_bytes() == (two / "metrics.json").read_bytes()
     metrics = json.loads((one / "metrics.json").read_text())
     (m,) = metrics["methods"].values()

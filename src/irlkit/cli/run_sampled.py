@@ -30,9 +30,15 @@ app = typer.Typer()
 
 def print_summary(title: str, metrics: dict[str, Any], out: Path | None) -> None:
     """The run's metrics table (success rates left out on a goal-less task), its folder, and
-    the verdict from its controls last."""
+    the verdict from its controls last; a repeated ``--demos`` run's (``ENV-demos``, metrics by
+    method) as that run printed it (:func:`print_demos_summary`)."""
     from irlkit.cli._verdict import run_verdict, task_metrics
     from irlkit.experiments.report import metrics_table
+
+    env = title.removesuffix("-demos")
+    if env != title and env in DEMO_ENV_IDS and out is not None:
+        print_demos_summary(env, metrics, out)
+        return
 
     table = Table(title=title)
     table.add_column("metric")
@@ -98,7 +104,7 @@ MLIRL_GOAL_HELP = (
 )
 ALPHA_RESAMPLES_HELP = (
     "With --demos: refits on random halves of the episodes that give each recovered alpha its "
-    "intervals (the profile likelihood instead where the method has one); 0: none. Default 4 "
+    "intervals (the profile likelihood instead where the method has one); 0: none. Default 3 "
     "(irlkit.experiments.demos.intervals)."
 )
 DEMO_OPTIONS: dict[str, tuple[Any, Any]] = {

@@ -63,7 +63,7 @@ class DemoRunConfig:
     n_random: int = 5
     mlirl_first_key: str = "bias"
     mlirl_goal: str = "prefer"
-    alpha_resamples: int = 4
+    alpha_resamples: int = 3
     seed: int = 0
 
     def __post_init__(self) -> None:

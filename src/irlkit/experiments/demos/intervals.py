@@ -15,15 +15,19 @@ level with ``B - 1`` degrees of freedom.
 
 Why halves and not the bootstrap's draws with replacement: a resample that repeats an episode
 puts its copies in different folds of the methods' own cross-validation over episodes (mlirl's
-prior), which then scores the fit on an episode it was trained on and picks a weaker prior than
-the data's: on MountainCar from 20 episodes such refits chose ridges 10 to 1e5 times weaker
-than the fit's and took up to four times as long. A half holds each episode once. Why Student's
-``t`` and not percentiles: a refit costs a whole fit, so ``B`` is small (4 by default: a default
-MountainCar run stays within about twice its time), and percentiles of four numbers are their
-range. The clone's methods (``lp``, and ``likelihood`` beyond 40 features) keep the cloned expert
-and its value basis: their halves take the demonstrated pairs of the value basis by episode. A
-refit that raises is counted (``alpha_resamples_failed``) and left out; with fewer than 2 refits,
-or fewer than 4 episodes, there is no interval.
+prior), which then scores the fit on an episode it was trained on: on MountainCar from 20
+episodes such refits chose ridges 10 to 1e5 times weaker than the fit's. A half holds each
+episode once, so its cross-validation is honest (on fewer episodes: it too may choose another
+prior, which is part of the estimator's spread). Why Student's ``t`` and not percentiles: a
+refit costs about a whole fit (the planning on the grid dominates), so ``B`` is small, and
+percentiles of three numbers are their range. ``B = 3`` by default: on MountainCar from 20
+episodes a default run (mlirl) took 5 CPU s without refits and 12.4 with 3 (a half's weaker
+prior makes mlirl iterate longer: a refit costs 1.2 to 2 fits); 2 would keep the run within
+twice its time, but with one degree of freedom ``t`` is 12.7 and every interval holds the
+constant. The clone's methods (``lp``, and ``likelihood`` beyond 40 features) keep the cloned
+expert and its value basis: their halves take the demonstrated pairs of the value basis by
+episode. A refit that raises is counted (``alpha_resamples_failed``) and left out; with fewer
+than 2 refits, or fewer than 4 episodes, there is no interval.
 
 **The varying part.** The run's basis is step functions (one cell each, 0 inside and -1
 outside), so a constant reward is one whose weights are all equal: the reward's *varying part*
