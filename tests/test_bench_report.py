@@ -61,6 +61,7 @@ def test_the_verdict_column_speaks_the_run_s_words() -> None:
         "the recovered reward beats the constant reward on 1 of 3 seeds; falls short on 1 of 3 "
         "seeds (mean 0.35 of the gap); the fit failed on 1 of 3 seeds"
     )
+    assert row["verdict_short"] == row["verdict"].replace(" (mean 0.35 of the gap)", "")
 
 
 def test_one_seed_shows_its_interval_on_the_console_and_report_md_ends_with_verdicts() -> None:
@@ -68,6 +69,9 @@ def test_one_seed_shows_its_interval_on_the_console_and_report_md_ends_with_verd
     rows = summary_rows([_cell(default, 0, (0.9, 0.8, 1.0))])
     (console,) = console_rows(rows)
     assert console[4] == "0.90 (95% interval [0.80, 1.00])"
+    assert console[-1] == "the recovered reward beats the constant reward"  # numbers beside it
+    unmoved = console_rows(summary_rows([_cell(other, 0, (0.0, 0.0, 0.0))]))[0][-1]
+    assert unmoved == UNMOVED
     two = summary_rows([_cell(other, s, (0.1 * s, 0.0, 0.3)) for s in range(2)])
     assert console_rows(two)[0][4] == "0.05 [0.00, 0.10]"  # several seeds: their range
     lines = report_lines("t", {}, rows + two, "irlkit bench")

@@ -6,8 +6,9 @@ irlkit uses when none is named) are marked ``(default)`` in both tables and ``de
 ``metrics.json``. The verdict column speaks the words of ``irlkit run ENV --demos``'s verdict
 (:func:`irlkit.experiments.demos.verdict.seeds_verdict`): beats, falls short of, or does not
 differ significantly from the constant reward by the gap closed with its interval, or the
-demonstrations did not move the reward from the constant; report.md ends with the verdict of
-every row.
+demonstrations did not move the reward from the constant (in full in report.md, which ends
+with every row's verdict; in few words on the console, beside the gap closed and its interval:
+``verdict_short``).
 """
 
 from __future__ import annotations
@@ -103,14 +104,16 @@ def default_methods(names: Sequence[str]) -> dict[str, str | None]:
     return out
 
 
-def _verdict(cs: list[dict[str, Any]], gaps: list[tuple[float, float, float]]) -> str:
+def _verdict(
+    cs: list[dict[str, Any]], gaps: list[tuple[float, float, float]], short: bool = False
+) -> str:
     from irlkit.experiments.demos.verdict import seeds_verdict
 
     if all(c["status"] == "no-demonstrations" for c in cs):
         return "no demonstrations: the demonstrator does not apply to the task"
     if not gaps:
         return "every fit failed"
-    text = seeds_verdict(gaps, len(cs))
+    text = seeds_verdict(gaps, len(cs), short=short)
     failed = sum(1 for c in cs if c["status"] == "failed")
     return text + (f"; the fit failed on {failed} of {len(cs)} seeds" if failed else "")
 
@@ -135,11 +138,12 @@ def summary_rows(
         above = sum(1 for g in gaps if g[1] > 0)
         below = sum(1 for g in gaps if g[2] < 0)
         mean = _mean([g[0] for g in gaps])
-        verdict = _verdict(cs, gaps)
+        verdict, short = _verdict(cs, gaps), _verdict(cs, gaps, short=True)
         facts = tasks.get(task, {})
         sep = facts.get("separation")
         if ok and "separation" in facts and not _separates(sep):
-            verdict += f" (the task separates by {_f(sep)}, under {SEPARATION:.0%})"
+            note = f" (the task separates by {_f(sep)}, under {SEPARATION:.0%})"
+            verdict, short = verdict + note, short + note
         rows.append(
             {
                 "task": task,
@@ -160,6 +164,7 @@ def summary_rows(
                     [c["transfer_clone"][0] for c in ok if c["transfer_clone"]]
                 ),
                 "verdict": verdict,
+                "verdict_short": short,
                 "transfer_separation": facts.get("transfer_separation"),
             }
         )
@@ -214,7 +219,8 @@ def method_cell(row: dict[str, Any]) -> str:
 
 def console_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
     """The console table's cells (:data:`CONSOLE_HEADER`): the mean gap closed over the seeds
-    and its range, or one seed's gap closed with its 95% interval."""
+    and its range, or one seed's gap closed with its 95% interval, and the verdict in few words
+    (``verdict_short``: the numbers stand beside it)."""
     out = []
     for r in rows:
         est = [g[0] for g in r["gap_each"] if np.isfinite(g[0])]
@@ -231,7 +237,7 @@ def console_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
                 _f(r["gap_mean"]) + spread,
                 f"{r['seeds_above_null']}/{len(r['seeds'])}",
                 _f(r["epic_mean"]),
-                r["verdict"],
+                r.get("verdict_short", r["verdict"]),
             ]
         )
     return out

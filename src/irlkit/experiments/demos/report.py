@@ -82,7 +82,7 @@ HEADER = [
     "EPIC",
     "held-out satisfaction",
     "against the constant: return (95% interval)",
-    "alpha: cells moved (95% interval)",
+    "alpha: cells moved (interval)",
     "seconds",
 ]
 
@@ -171,11 +171,10 @@ def alpha_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
         "Against the constant: each reward's per-start return on the env's own reward minus "
         "the constant reward's (-1 per step, planned and run from the same starts), its mean "
         "and paired bootstrap 95% interval over the starts. Alpha: the cells whose varying "
-        "part (alpha minus its mean) is nonzero within its 95% interval: half-sampling over "
-        "episodes (the method refitted on random halves of the episodes), or the profile "
-        "likelihood "
-        "where the method has one (then whether one constant lies inside every weight's "
-        "interval).",
+        "part (alpha minus its mean) is nonzero within its 95% interval from half-sampling "
+        "over episodes (the method refitted on random halves of the episodes), or, where the "
+        "method has a profile likelihood, whether one constant lies inside every weight's "
+        "profile interval (at the method's own level).",
         "",
     ]
     for method, m in metrics.items():
@@ -191,7 +190,8 @@ def alpha_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
             f"{a:.3g} ({lo_k:.3g} to {hi_k:.3g})"
             for a, lo_k, hi_k in zip(alpha, lo, hi, strict=True)
         )
-        lines += [f"{method}'s weights with their 95% {kind} intervals{extra}: {each}.", ""]
+        level = m.get("alpha_interval_level", 0.95)
+        lines += [f"{method}'s weights with their {level:.0%} {kind} intervals{extra}: {each}.", ""]
     return lines
 
 

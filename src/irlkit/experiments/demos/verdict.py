@@ -46,6 +46,7 @@ from typing import Any
 
 __all__ = [
     "MOVED",
+    "SHORT",
     "constant_verdict",
     "demos_verdict",
     "gap_kind",
@@ -108,11 +109,25 @@ def gap_verdict(estimate: float, lower: float, upper: float, level: float = 0.95
     )
 
 
-def seeds_verdict(gaps: list[tuple[float, float, float]], n_seeds: int) -> str:
-    """The verdict of a bench row: one seed's :func:`gap_verdict`, or how many of the
-    ``n_seeds`` seeds fall in each branch and the mean gap closed."""
+#: The verdict of each kind in a few words, where the gap closed and its interval stand beside
+#: it (the bench's console table).
+SHORT = {
+    "beats": "the recovered reward beats the constant reward",
+    "falls-short": "the recovered reward falls short of the constant reward",
+    "no-difference": "the recovered reward does not differ significantly from the constant reward",
+    "unmoved": UNMOVED,
+    "separates-not": "the task does not separate rewards",
+}
+
+
+def seeds_verdict(
+    gaps: list[tuple[float, float, float]], n_seeds: int, *, short: bool = False
+) -> str:
+    """The verdict of a bench row: one seed's :func:`gap_verdict` (``short``: its words alone,
+    :data:`SHORT`), or how many of the ``n_seeds`` seeds fall in each branch and the mean gap
+    closed (``short``: without the mean)."""
     if len(gaps) == 1 and n_seeds == 1:
-        return gap_verdict(*gaps[0])
+        return SHORT[gap_kind(*gaps[0])] if short else gap_verdict(*gaps[0])
     kinds = [gap_kind(*g) for g in gaps]
     if kinds and all(k == "separates-not" for k in kinds):
         return gap_verdict(*gaps[0])
@@ -130,7 +145,7 @@ def seeds_verdict(gaps: list[tuple[float, float, float]], n_seeds: int) -> str:
         if k:
             parts.append(f"{first if not parts else then} on {k} of {n_seeds} seeds")
     est = [g[0] for g in gaps if _finite(g[0])]
-    mean = f" (mean {sum(est) / len(est):.2f} of the gap)" if est else ""
+    mean = f" (mean {sum(est) / len(est):.2f} of the gap)" if est and not short else ""
     return "; ".join(parts) + mean
 
 
