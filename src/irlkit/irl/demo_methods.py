@@ -359,11 +359,15 @@ class GridMCEIRL(Estimator):
     message_: str = learned()
     demo_features_: FloatArray = learned()
 
-    def fit(self, problem: Any, expert: Any, features: Any) -> GridMCEIRL:
+    def fit(
+        self, problem: Any, expert: Any, features: Any, *, progress: bool = False
+    ) -> GridMCEIRL:
         """Fit from a ``GridModel`` (the ``problem``) and :class:`~irlkit.data.Demonstrations`
-        of its env (the ``expert``); returns ``self``."""
+        of its env (the ``expert``); returns ``self``. ``progress``: a progress bar over the
+        L-BFGS iterations (:class:`irlkit._progress.ProgressBar`)."""
         from scipy.optimize import minimize
 
+        from irlkit._progress import ProgressBar
         from irlkit.rewards import LinearReward
 
         model = check_grid_model(problem)
@@ -379,13 +383,18 @@ class GridMCEIRL(Estimator):
             value = float(mu0 @ V - alpha @ f_demo + 0.5 * self.l2 * alpha @ alpha)
             return value, Phi.T @ D - f_demo + self.l2 * alpha
 
-        res = minimize(
-            objective,
-            np.zeros(Phi.shape[1]),
-            jac=True,
-            method="L-BFGS-B",
-            options={"maxiter": self.max_iter, "gtol": 1e-12, "ftol": 1e-14},
-        )
+        bar = ProgressBar(progress, "maximum causal entropy IRL", total=self.max_iter)
+        try:
+            res = minimize(
+                objective,
+                np.zeros(Phi.shape[1]),
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": self.max_iter, "gtol": 1e-12, "ftol": 1e-14},
+                callback=lambda _x: bar.step(),
+            )
+        finally:
+            bar.close()
         alpha = np.asarray(res.x, dtype=np.float64)
         _, grad = objective(alpha)
         scale = max(1e-12, float(np.max(np.abs(f_demo))))
@@ -425,16 +434,37 @@ class _SoftPolicyIteration:
         self.pi: FloatArray = np.full((A, N), 1.0 / A)
         self.solves = 0
         self.evaluations = 0
+        self.factorizations = 0
+        self.reused = 0
+        self._ref: Any = None  # the last system factored by its LU
 
     def _evaluate(self, pi: FloatArray, r: FloatArray) -> tuple[Any, FloatArray]:
         """Soft policy evaluation ``V = r + H(pi) + gamma P_pi V`` (0 at terminal nodes), by the
-        one policy-evaluation solve (:class:`irlkit.planning.evaluation.PolicyEvaluation`): the
-        system and ``V``."""
+        one policy-evaluation system (:class:`irlkit.planning.evaluation.PolicyEvaluation`),
+        solved by :meth:`_solve`: the system and ``V``."""
         from irlkit.planning.evaluation import PolicyEvaluation
 
         system = PolicyEvaluation(self.model, pi, self.gamma)
         ent = -np.sum(pi * np.log(np.maximum(pi, 1e-300)), axis=0)
-        return system, system.solve(np.where(self.terminal, 0.0, r + ent))
+        return system, self._solve(system, np.where(self.terminal, 0.0, r + ent))
+
+    def _solve(self, system: Any, b: FloatArray, transpose: bool = False) -> FloatArray:
+        """``system``'s solution for ``b``: where the system is solved by the sparse LU, first
+        by GMRES preconditioned with the LU of the last policy factored
+        (:func:`irlkit.irl._reused_lu.preconditioned_solve`), else by the system's own LU,
+        which becomes the one reused. The soft policies of successive iterations differ
+        little, and on a 4-D grid one LU costs a hundred of its triangular solves."""
+        if system.solver == "lu" and self._ref is not None and self._ref is not system:
+            from irlkit.irl._reused_lu import preconditioned_solve
+
+            x = preconditioned_solve(system.matrix, self._ref._factor(), b, transpose)
+            if x is not None:
+                self.reused += 1
+                return x
+        if system.solver == "lu":
+            self._ref = system
+            self.factorizations += 1
+        return np.asarray(system.solve(b, transpose=transpose), dtype=np.float64)
 
     def solve(self, alpha: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(V, D)`` under ``alpha``; ``D = mu0 + gamma P_pi^T D``."""
@@ -455,4 +485,4 @@ class _SoftPolicyIteration:
         system, V = self._evaluate(pi, r)
         self.pi = pi
         self.evaluations += 1
-        return V, system.solve(self.mu0, transpose=True)
+        return V, self._solve(system, self.mu0, transpose=True)

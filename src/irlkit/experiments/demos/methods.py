@@ -66,6 +66,7 @@ class FitInputs:
         model: the grid model ``mce`` and ``mlirl`` fit on (None: ``plans.model``).
         basis: the clone's value basis, needed by :data:`CLONE_METHODS` (None otherwise).
         settings: the methods' settings.
+        progress: a progress bar over the grid methods' iterations (``mce``, ``mlirl``).
     """
 
     env: BatchedEnv
@@ -75,6 +76,7 @@ class FitInputs:
     model: Any = None
     basis: CloneBasis | None = None
     settings: MethodSettings = field(default_factory=MethodSettings)
+    progress: bool = False
 
     @property
     def grid_model(self) -> Any:
@@ -216,7 +218,7 @@ def fit_mlirl(inputs: FitInputs) -> Fitted:
 
     s, model = inputs.settings, inputs.grid_model
     ml = GridLikelihoodIRL(gamma=s.gamma, first_key=s.first_key, goal=s.goal)
-    ml.fit(model, inputs.demos, inputs.features)
+    ml.fit(model, inputs.demos, inputs.features, progress=inputs.progress)
     info = {
         "converged": ml.converged_,
         "settled": ml.settled_,
@@ -240,7 +242,9 @@ def fit_mce(inputs: FitInputs) -> Fitted:
     from irlkit.irl.demo_methods import GridMCEIRL
 
     model = inputs.grid_model
-    est = GridMCEIRL(gamma=inputs.settings.gamma).fit(model, inputs.demos, inputs.features)
+    est = GridMCEIRL(gamma=inputs.settings.gamma).fit(
+        model, inputs.demos, inputs.features, progress=inputs.progress
+    )
     info = {
         "converged": est.converged_,
         "grad_norm": est.grad_norm_,

@@ -240,7 +240,10 @@ def run_demos(
     box = box[~np.asarray(env.is_terminal(box), dtype=bool)]
     randoms = centred_random_rewards(features, cfg.n_random, rng, box)
     run = _Run(
-        cfg, env, FitInputs(env, fit_demos, features, plans, settings=cfg.settings()), held,
+        cfg, env, FitInputs(
+            env, fit_demos, features, plans, settings=cfg.settings(),
+            progress=progress and len(cfg.methods) == 1,  # one bar: one method in the front
+        ), held,
         starts, demonstrated_starts(demos, env), rng, progress,
         {**_shared(cfg, env, demos, fit_demos, held), "n_features": features.n_features},
     )  # fmt: skip

@@ -1,0 +1,107 @@
+"""Benchmark: the wall-clock time of the ``--demos`` default's fit on Acrobot demonstrations.
+
+By default the demonstrations are those of ``irlkit demos generate acrobot --expert human
+--episodes 20 --seed 0`` (:func:`irlkit.experts.human_trajectories`, seeded), fitted on the
+grid model and the basis ``irlkit run acrobot --demos`` gives the default method
+(:data:`irlkit.experiments.demos.DEFAULT_METHOD`; ``mce`` on 9^4 nodes, ``mlirl`` on at most
+:data:`~irlkit.experiments.demos.MLIRL_MAX_GRID`). ``--task acrobot-swingup`` takes the task's
+demonstrations instead (:func:`irlkit.tasks.demonstrate`, which plans the truth on the task's
+21^4 planner first: minutes) and its basis. Only the fit is timed (``time.perf_counter``;
+the demonstrations and the grid model are built before the clock starts). The issue's target
+is under 30 s on two cores.
+
+    python benchmarks/bench_default_fit.py                    # human-readable
+    python benchmarks/bench_default_fit.py --method mlirl     # another method
+    python benchmarks/bench_default_fit.py --progress         # with the fit's progress bar
+    python benchmarks/bench_default_fit.py --json             # one JSON object
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from typing import Any
+
+from irlkit.data import Demonstrations
+from irlkit.envs import make
+from irlkit.experiments.demos import (
+    DEFAULT_METHOD,
+    MLIRL_MAX_GRID,
+    DemoRunConfig,
+    FitInputs,
+    fit_method,
+    task_features,
+    task_model,
+)
+
+
+def _inputs(args: argparse.Namespace, method: str) -> FitInputs:
+    """The demonstrations, basis and grid model of the fit (untimed)."""
+    if args.task is None:
+        from irlkit.experts import human_trajectories
+
+        env = make(args.env)
+        trajs, meta = human_trajectories(env, args.episodes, seed=args.seed)
+        demos: Any = Demonstrations(trajs, env_id=env.gym_id, metadata=meta)
+        cfg = DemoRunConfig(env=args.env, demos="-").resolved()
+        assert cfg.planner_grid is not None and cfg.mce_grid is not None
+        n = cfg.mce_grid if method == "mce" else cfg.planner_grid
+        if method == "mlirl":
+            n = min(n, MLIRL_MAX_GRID.get(args.env, n))
+        features = task_features(env, cfg.n_cells)
+        return FitInputs(
+            env, demos, features, None, model=task_model(env, n), progress=args.progress
+        )
+    from irlkit.bench.methods import method_model, planner_of
+    from irlkit.tasks import ContinuousTask, demonstrate, get_task
+
+    task = get_task(args.task)
+    if not isinstance(task, ContinuousTask):
+        raise SystemExit(f"--task {args.task!r}: a continuous task is needed")
+    demos = demonstrate(task, "human", args.episodes, seed=args.seed)
+    plans = planner_of(task, args.seed)
+    model = method_model(task, method, plans, args.seed)
+    return FitInputs(task.env, demos, task.features, plans, model=model, progress=args.progress)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="acrobot", choices=sorted(DEFAULT_METHOD))
+    ap.add_argument("--task", default=None, help="a task's demonstrations instead (slow)")
+    ap.add_argument("--method", default=None, help="default: the env's --demos default")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--progress", action="store_true", help="the fit's progress bar")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    method = args.method or DEFAULT_METHOD[args.env]
+    inputs = _inputs(args, method)
+    start = time.perf_counter()
+    fitted = fit_method(method, inputs)
+    seconds = time.perf_counter() - start
+    shape = list(inputs.grid_model.grid.shape)
+    row = {
+        "source": args.task or f"irlkit demos generate {args.env} --expert human",
+        "method": method,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "grid": shape,
+        "fit_seconds": round(seconds, 2),
+        "load_average": round(os.getloadavg()[0], 2),
+        "cpus": os.cpu_count(),
+        "converged": fitted.info.get("converged"),
+    }
+    if args.json:
+        print(json.dumps(row))
+    else:
+        print(
+            f"{method} from {args.episodes} episodes ({row['source']}, seed {args.seed}), grid "
+            f"{'x'.join(map(str, shape))}: fit {seconds:.1f} s "
+            f"(load average {row['load_average']}, {row['cpus']} CPUs)"
+        )
+
+
+if __name__ == "__main__":
+    main()
