@@ -9,8 +9,15 @@ from irlkit.experiments.demos.methods import METHODS, MethodSettings
 
 __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 
-#: The method ``--demos`` uses when none is named, per task.
-DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
+#: The method ``--demos`` uses when none is named, per task. MountainCar: ``mce``, which on the
+#: bench's MountainCar tasks whose truth is in the basis closes the gap between the constant
+#: reward and the truth on 5 of 5 seeds from the planner's and the human-like player's 20
+#: episodes, where ``mlirl`` falls below the constant on 2 seeds from the planner's and returns
+#: it on 2 from the human-like player's (README, "the default method"; the records
+#: ``benchmarks/results/bench-recover*.json``). Acrobot: ``mlirl`` (``mce``'s reward level on
+#: the terminating Acrobot fits the coarse model's early terminations: it pays every step so
+#: much that the planner never swings up).
+DEFAULT_METHOD = {"mountaincar": "mce", "acrobot": "mlirl"}
 
 
 #: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
