@@ -15,8 +15,8 @@ __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 #: episodes, where ``mlirl`` falls below the constant on 2 seeds from the planner's and returns
 #: it on 2 from the human-like player's (README, "the default method"; the records
 #: ``benchmarks/results/bench-recover*.json``). Acrobot: ``mlirl`` (``mce``'s reward level on
-#: the terminating Acrobot fits the coarse model's early terminations: it pays every step so
-#: much that the planner never swings up).
+#: the terminating Acrobot fits the coarse model's early terminations: it pays every state more
+#: than the goal, so its plan stays away from it).
 DEFAULT_METHOD = {"mountaincar": "mce", "acrobot": "mlirl"}
 
 
