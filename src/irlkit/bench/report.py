@@ -60,6 +60,7 @@ def cell_summary(m: dict[str, Any]) -> dict[str, Any]:
         transfer=_gap(t.get("method")),
         transfer_clone=_gap(t.get("clone")),
         mean_return=s["method"]["mean_return"],
+        success_rate=s["method"].get("success_rate"),  # the re-optimised policy's, at the goal
         interval=j["interval"],
     )
     return out
