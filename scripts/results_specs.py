@@ -444,3 +444,70 @@ SPECS: dict[str, Spec] = {
         ),
     ),
 }
+
+
+# Reward recovery by the --demos default on the continuous tasks whose truth is in the basis
+# (issue 29): MountainCar's pothole and seals' fixed-horizon MountainCar, 20 episodes; the pothole
+# from 100 human-like episodes; the Acrobot swing-up.
+_RECOVER_WHAT = (
+    "The reward-recovery benchmark (`docs/bench.md`) on {tasks}, from {who}, {n} episodes per "
+    "demonstration seed (0-4), judged on a {grid} planner grid: each recovered reward is "
+    "re-optimised by the planner and scored by the task's true reward from 1,000 starts as the "
+    "share of the gap closed between the constant reward and the truth, with a paired bootstrap "
+    "95% interval over the starts."
+)
+_RECOVER_KEYS = (
+    ("cells, of which failed", "{n_cells}, {n_failed}"),
+    ("cells whose interval lies above the constant null", "{sum(rows[*].seeds_above_null)}"),
+    ("cells whose interval lies below it", "{sum(rows[*].seeds_below_null)}"),
+)
+SPECS["bench-recover"] = Spec(
+    "Reward recovery by the MountainCar default (mce), 20 episodes",
+    _RECOVER_WHAT.format(
+        tasks="mountaincar-pothole and seals-mountaincar",
+        who="the planner's and the human-like player's demonstrations",
+        n=20,
+        grid="60x60",
+    ),
+    "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null; mean gap "
+    "closed per task and demonstrator {min(rows[*].gap_mean):.2f} to {max(rows[*].gap_mean):.2f}",
+    (
+        *_RECOVER_KEYS,
+        *(
+            (
+                f"seals-mountaincar, {who}: re-optimised success, seeds 0-4",
+                ", ".join(
+                    f"{{cells.seals-mountaincar--{who}--n20--seed{s}--mce.success_rate:.3f}}"
+                    for s in range(5)
+                ),
+            )
+            for who in ("planner", "human")
+        ),
+    ),
+    _BENCH_ROWS,
+)
+SPECS["bench-recover-100"] = Spec(
+    "Reward recovery by the MountainCar default (mce), 100 human-like episodes",
+    _RECOVER_WHAT.format(
+        tasks="mountaincar-pothole",
+        who="the human-like player's demonstrations",
+        n=100,
+        grid="60x60",
+    ),
+    "{rows[0].gap_mean:.2f} of the gap closed; {rows[0].seeds_above_null} of 5 seeds beat "
+    "the constant null",
+    _RECOVER_KEYS,
+    _BENCH_ROWS,
+)
+SPECS["bench-recover-acrobot"] = Spec(
+    "Reward recovery on the Acrobot swing-up: mce and mlirl",
+    _RECOVER_WHAT.format(
+        tasks="acrobot-swingup",
+        who="the planner's and the human-like player's demonstrations",
+        n=20,
+        grid="9^4",
+    ),
+    "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null",
+    _RECOVER_KEYS,
+    _BENCH_ROWS,
+)
