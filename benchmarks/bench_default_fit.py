@@ -14,6 +14,7 @@ is under 30 s on two cores.
     python benchmarks/bench_default_fit.py --method mlirl     # another method
     python benchmarks/bench_default_fit.py --progress         # with the fit's progress bar
     python benchmarks/bench_default_fit.py --json             # one JSON object
+    python benchmarks/bench_default_fit.py --method mlirl --grid 9   # on another grid
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ def _inputs(args: argparse.Namespace, method: str) -> FitInputs:
         n = cfg.mce_grid if method == "mce" else cfg.planner_grid
         if method == "mlirl":
             n = min(n, MLIRL_MAX_GRID.get(args.env, n))
+        n = args.grid or n
         features = task_features(env, cfg.n_cells)
         return FitInputs(
             env, demos, features, None, model=task_model(env, n), progress=args.progress
@@ -74,6 +76,12 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--progress", action="store_true", help="the fit's progress bar")
+    ap.add_argument(
+        "--grid",
+        type=int,
+        default=None,
+        help="nodes per dimension of the fit's grid, without --task (default: the run's)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     method = args.method or DEFAULT_METHOD[args.env]
