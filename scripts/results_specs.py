@@ -471,19 +471,7 @@ SPECS["bench-recover"] = Spec(
     ),
     "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null; mean gap "
     "closed per task and demonstrator {min(rows[*].gap_mean):.2f} to {max(rows[*].gap_mean):.2f}",
-    (
-        *_RECOVER_KEYS,
-        *(
-            (
-                f"seals-mountaincar, {who}: re-optimised success, seeds 0-4",
-                ", ".join(
-                    f"{{cells.seals-mountaincar--{who}--n20--seed{s}--mce.success_rate:.3f}}"
-                    for s in range(5)
-                ),
-            )
-            for who in ("planner", "human")
-        ),
-    ),
+    _RECOVER_KEYS,
     _BENCH_ROWS,
 )
 SPECS["bench-recover-100"] = Spec(
@@ -509,5 +497,31 @@ SPECS["bench-recover-acrobot"] = Spec(
     ),
     "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null",
     _RECOVER_KEYS,
+    _BENCH_ROWS,
+)
+SPECS["bench-recover-seals"] = Spec(
+    "Reward recovery by the MountainCar default (mce) on seals' fixed horizon, human-like player",
+    _RECOVER_WHAT.format(
+        tasks="seals-mountaincar (no termination to lean on: the goal absorbs, worth 0)",
+        who="the human-like player's demonstrations",
+        n=20,
+        grid="60x60",
+    )
+    + " Success: the share of the starts from which the re-optimised policy reaches the goal.",
+    "re-optimised success, seeds 0-4: "
+    + ", ".join(
+        f"{{cells.seals-mountaincar--human--n20--seed{s}--mce.success_rate:.3f}}" for s in range(5)
+    ),
+    (
+        *_RECOVER_KEYS,
+        *(
+            (
+                f"seed {s}: re-optimised success; gap closed",
+                f"{{cells.seals-mountaincar--human--n20--seed{s}--mce.success_rate:.3f}}; "
+                f"{{cells.seals-mountaincar--human--n20--seed{s}--mce.gap[0]:.2f}}",
+            )
+            for s in range(5)
+        ),
+    ),
     _BENCH_ROWS,
 )
