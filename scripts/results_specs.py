@@ -446,9 +446,9 @@ SPECS: dict[str, Spec] = {
 }
 
 
-# Reward recovery by the --demos default on the continuous tasks whose truth is in the basis
-# (issue 29): MountainCar's pothole and seals' fixed-horizon MountainCar, 20 episodes; the pothole
-# from 100 human-like episodes; the Acrobot swing-up.
+# Reward recovery by mce, the candidate --demos default, on the continuous tasks whose truth is
+# in the basis (issue 29): MountainCar's pothole and seals' fixed-horizon MountainCar, 20
+# episodes; the pothole from 100 human-like episodes; the Acrobot swing-up.
 _RECOVER_WHAT = (
     "The reward-recovery benchmark (`docs/bench.md`) on {tasks}, from {who}, {n} episodes per "
     "demonstration seed (0-4), judged on a {grid} planner grid: each recovered reward is "
@@ -462,7 +462,7 @@ _RECOVER_KEYS = (
     ("cells whose interval lies below it", "{sum(rows[*].seeds_below_null)}"),
 )
 SPECS["bench-recover"] = Spec(
-    "Reward recovery by the MountainCar default (mce), 20 episodes",
+    "Reward recovery by mce on MountainCar, 20 episodes",
     _RECOVER_WHAT.format(
         tasks="mountaincar-pothole and seals-mountaincar",
         who="the planner's and the human-like player's demonstrations",
@@ -475,7 +475,7 @@ SPECS["bench-recover"] = Spec(
     _BENCH_ROWS,
 )
 SPECS["bench-recover-100"] = Spec(
-    "Reward recovery by the MountainCar default (mce), 100 human-like episodes",
+    "Reward recovery by mce on MountainCar, 100 human-like episodes",
     _RECOVER_WHAT.format(
         tasks="mountaincar-pothole",
         who="the human-like player's demonstrations",
@@ -500,7 +500,7 @@ SPECS["bench-recover-acrobot"] = Spec(
     _BENCH_ROWS,
 )
 SPECS["bench-recover-seals"] = Spec(
-    "Reward recovery by the MountainCar default (mce) on seals' fixed horizon, human-like player",
+    "Reward recovery by mce on seals' fixed-horizon MountainCar, human-like player",
     _RECOVER_WHAT.format(
         tasks="seals-mountaincar (no termination to lean on: the goal absorbs, worth 0)",
         who="the human-like player's demonstrations",

@@ -9,15 +9,12 @@ from irlkit.experiments.demos.methods import METHODS, MethodSettings
 
 __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 
-#: The method ``--demos`` uses when none is named, per task. MountainCar: ``mce``, which on the
-#: bench's MountainCar tasks whose truth is in the basis closes the gap between the constant
-#: reward and the truth on 5 of 5 seeds from the planner's and the human-like player's 20
-#: episodes, where ``mlirl`` falls below the constant on 2 seeds from the planner's and returns
-#: it on 2 from the human-like player's (README, "the default method"; the records
-#: ``benchmarks/results/bench-recover*.json``). Acrobot: ``mlirl`` (``mce``'s reward level on
-#: the terminating Acrobot fits the coarse model's early terminations: it pays every state more
-#: than the goal, so its plan stays away from it).
-DEFAULT_METHOD = {"mountaincar": "mce", "acrobot": "mlirl"}
+#: The method ``--demos`` uses when none is named, per task: ``mlirl`` on both. ``mce`` closes
+#: more of the gap to the truth on the bench's MountainCar tasks judged on its own 60x60 grid,
+#: but its reward does not carry to the 150x150 planner ``irlkit run mountaincar --demos``
+#: re-plans on (README, "the default method"), and on the terminating Acrobot its reward level
+#: pays every state more than the goal.
+DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 
 #: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
