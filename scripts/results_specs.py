@@ -448,7 +448,7 @@ SPECS: dict[str, Spec] = {
 
 # Reward recovery by mce, the candidate --demos default, on the continuous tasks whose truth is
 # in the basis (issue 29): MountainCar's pothole and seals' fixed-horizon MountainCar, 20
-# episodes; the pothole from 100 human-like episodes; the Acrobot swing-up.
+# episodes; the pothole from 100 human-like episodes.
 _RECOVER_WHAT = (
     "The reward-recovery benchmark (`docs/bench.md`) on {tasks}, from {who}, {n} episodes per "
     "demonstration seed (0-4), judged on a {grid} planner grid: each recovered reward is "
@@ -484,18 +484,6 @@ SPECS["bench-recover-100"] = Spec(
     ),
     "{rows[0].gap_mean:.2f} of the gap closed; {rows[0].seeds_above_null} of 5 seeds beat "
     "the constant null",
-    _RECOVER_KEYS,
-    _BENCH_ROWS,
-)
-SPECS["bench-recover-acrobot"] = Spec(
-    "Reward recovery on the Acrobot swing-up: mce and mlirl",
-    _RECOVER_WHAT.format(
-        tasks="acrobot-swingup",
-        who="the planner's and the human-like player's demonstrations",
-        n=20,
-        grid="9^4",
-    ),
-    "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null",
     _RECOVER_KEYS,
     _BENCH_ROWS,
 )
