@@ -9,7 +9,11 @@ from irlkit.experiments.demos.methods import METHODS, MethodSettings
 
 __all__ = ["DEFAULT_METHOD", "MLIRL_MAX_GRID", "DemoRunConfig"]
 
-#: The method ``--demos`` uses when none is named, per task.
+#: The method ``--demos`` uses when none is named, per task: ``mlirl`` on both. ``mce`` closes
+#: more of the gap to the truth on the bench's MountainCar tasks judged on its own 60x60 grid,
+#: but its reward does not carry to the 150x150 planner ``irlkit run mountaincar --demos``
+#: re-plans on (README, "the default method"), and on the terminating Acrobot its reward level
+#: pays every state more than the goal.
 DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 
