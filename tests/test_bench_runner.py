@@ -224,6 +224,42 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     assert bad.exit_code != 0 and "unknown" in bad.output
 
 
+def test_cli_list_options_take_comma_separated_lists(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--method mce,mlirl`` is ``--method mce --method mlirl`` (and so for --task and
+    --demonstrator, mixed with repeated flags); a file: demonstrator's path stays whole."""
+    from irlkit.bench import runner
+    from irlkit.cli import app
+    from irlkit.cli._options import split_list
+
+    seen: list[BenchConfig] = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(config: BenchConfig, *args: Any, **kwargs: Any) -> None:
+        seen.append(config)
+        raise Stop
+
+    monkeypatch.setattr(runner, "run", capture)
+    args = ["bench", "--task", "gridworld,objectworld", "--task", "mountaincar-pothole"]
+    args += ["--demonstrator", "planner, boltzmann", "--method", "mce,mlirl,"]
+    args += ["--method", "lp", "--out", str(tmp_path / "x")]
+    res = CliRunner().invoke(app, args)
+    assert len(seen) == 1 and "Stop" in res.output, res.output  # the config reached the run
+    assert seen[0].tasks == ("gridworld", "objectworld", "mountaincar-pothole")
+    assert seen[0].demonstrators == ("planner", "boltzmann")
+    assert seen[0].methods == ("mce", "mlirl", "lp")
+    assert split_list(["file:my,demos.npz", "planner,human"]) == (
+        "file:my,demos.npz",
+        "planner",
+        "human",
+    )
+    bad = CliRunner().invoke(app, ["bench", "--method", "mce,nope", "--out", str(tmp_path / "y")])
+    assert bad.exit_code != 0 and "unknown ['nope']" in bad.output
+
+
 def _free_ports(n: int) -> list[int]:
     socks = []
     for _ in range(n):

@@ -17,7 +17,14 @@ from typing import Any
 
 import typer
 
-__all__ = ["OVERWRITE_HELP", "config_command", "field_docs", "first_sentence", "option_help"]
+__all__ = [
+    "OVERWRITE_HELP",
+    "config_command",
+    "field_docs",
+    "first_sentence",
+    "option_help",
+    "split_list",
+]
 
 #: The help of every command's ``--overwrite`` that writes a run folder.
 OVERWRITE_HELP = "Replace an existing --out run folder written by irlkit (never a file)."
@@ -167,8 +174,20 @@ def _convert(kind: str, value: Any, flag: str) -> Any:
                 f"{value!r} is not a comma-separated list of integers", param_hint=flag
             ) from None
     if kind == "tuple-str":
-        return tuple(value) if value else None
+        return split_list(value) or None
     return value
+
+
+def split_list(values: list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """The entries of a repeated list option, each value also split at its commas
+    (``--method mce,mlirl`` as ``--method mce --method mlirl``), empty entries dropped; a value
+    starting ``file:`` is a path and is kept whole (a path may hold a comma)."""
+    out: list[str] = []
+    for value in values or ():
+        text = str(value)
+        parts = [text] if text.strip().startswith("file:") else text.split(",")
+        out += [p.strip() for p in parts if p.strip()]
+    return tuple(out)
 
 
 def _keyword(name: str, info: Any, annotation: Any) -> inspect.Parameter:
