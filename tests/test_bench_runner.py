@@ -152,6 +152,9 @@ def test_run_folder(folder: Path) -> None:
     assert len(cells) == 8
     one = json.loads((folder / "cells" / cells[0] / "metrics.json").read_text())
     assert "seconds" not in one and (folder / "cells" / cells[0] / "timings.json").exists()
+    for name in cells:  # every cell's CPU seconds beside its wall times, for estimates
+        spent = json.loads((folder / "cells" / name / "timings.json").read_text())["seconds"]
+        assert spent["cpu"] > 0 and "judge_setup" in spent
     lp = [c for c in summary["cells"].values() if c["task"] == "gridworld" and c["method"] == "lp"]
     # the finite LP needs the expert's action in every state: four episodes leave some out
     assert all(c["status"] == "failed" and "never act" in c["error"] for c in lp)
@@ -258,6 +261,33 @@ def test_cli_list_options_take_comma_separated_lists(
     )
     bad = CliRunner().invoke(app, ["bench", "--method", "mce,nope", "--out", str(tmp_path / "y")])
     assert bad.exit_code != 0 and "unknown ['nope']" in bad.output
+
+
+def test_default_grid_is_the_planners_and_full_is_one_flag_away(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The default grid: the planner's demonstrations, seeds 0-2; ``--full``: every
+    demonstrator, seeds 0-4 (five times the cells), other flags still applied."""
+    from irlkit.bench import runner
+    from irlkit.bench.config import DEMONSTRATORS
+    from irlkit.cli import app
+
+    default, full = BenchConfig(), BenchConfig.full()
+    assert default.demonstrators == ("planner",) and default.seeds == (0, 1, 2)
+    assert full.demonstrators == DEMONSTRATORS and full.seeds == (0, 1, 2, 3, 4)
+    assert (full.tasks, full.methods, full.sizes) == (default.tasks, default.methods, (20,))
+    assert len(list_cells(full)) == 5 * len(list_cells(default))
+    seen: list[BenchConfig] = []
+    monkeypatch.setattr(runner, "run", lambda config, *a, **k: seen.append(config) or 1 / 0)
+    args = ["bench", "--full", "--task", "gridworld", "--out", str(tmp_path / "f")]
+    res = CliRunner().invoke(app, args)
+    assert len(seen) == 1, res.output
+    assert seen[0] == BenchConfig.full(tasks=("gridworld",))
+    CliRunner().invoke(app, ["bench", "--task", "gridworld", "--out", str(tmp_path / "d")])
+    assert seen[1] == BenchConfig(tasks=("gridworld",))
+    both = CliRunner().invoke(app, ["bench", "--full", "--quick", "--out", str(tmp_path / "y")])
+    assert both.exit_code != 0 and "--full and --quick exclude each other" in both.output
+    assert len(seen) == 2
 
 
 def _free_ports(n: int) -> list[int]:

@@ -191,13 +191,17 @@ def _blas() -> Any:
 def run_cell(job: CellJob) -> dict[str, Any]:
     """Fit the cell's method and judge its reward: the cell's metrics (``status`` ``ok``;
     ``failed`` and the error where the method could not fit; ``no-demonstrations`` where the
-    demonstrator does not apply to the task; ``seconds`` holds the wall times).
+    demonstrator does not apply to the task; ``seconds`` holds the wall times of its stages and
+    ``cpu``, the CPU seconds of the whole cell, which a busy machine does not inflate).
 
     BLAS runs one thread inside a cell: its sums' order, and so their last bits (EPIC's), would
     otherwise depend on the threads of the process the cell runs in (Ray gives its tasks one).
     """
+    cpu = time.process_time()
     with _blas().limit(limits=1, user_api="blas"):
-        return _run_cell(job)
+        out = _run_cell(job)
+    out["seconds"]["cpu"] = time.process_time() - cpu  # this process's threads, for estimates
+    return out
 
 
 def _run_cell(job: CellJob) -> dict[str, Any]:

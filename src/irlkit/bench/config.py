@@ -19,7 +19,15 @@ import numpy as np
 
 from irlkit.bench.methods import CONTINUOUS_METHODS, FINITE_METHODS
 
-__all__ = ["ALL_METHODS", "DEMONSTRATORS", "BenchConfig", "Cell", "derived_seed", "is_file"]
+__all__ = [
+    "ALL_METHODS",
+    "DEMONSTRATORS",
+    "FULL_GRID",
+    "BenchConfig",
+    "Cell",
+    "derived_seed",
+    "is_file",
+]
 
 #: Every method name a task of either kind takes (each task runs those of its kind).
 ALL_METHODS = tuple(dict.fromkeys((*CONTINUOUS_METHODS, *FINITE_METHODS)))
@@ -68,11 +76,11 @@ class BenchConfig:
         tasks: task names (:data:`irlkit.tasks.TASK_NAMES`, or ``module:attribute`` naming a
             task of your own, or a function returning one); empty: every named task.
         demonstrators: demonstrators of :func:`irlkit.tasks.demonstrate` (planner, boltzmann,
-            human).
+            human; ``--full``: all three), or ``file:PATH``.
         methods: methods to fit; each task runs those of its kind (continuous: lp,
             trajectory-lp, likelihood, mce, mlirl; finite: lp, mce, maxent).
         sizes: demonstrated episodes per fit.
-        seeds: demonstration seeds.
+        seeds: demonstration seeds (``--full``: 0-4).
         n_starts: start states every policy is judged from.
         n_random: centred random rewards among the nulls.
         n_boot: bootstrap resamples of the gap closed's interval.
@@ -82,10 +90,10 @@ class BenchConfig:
     """
 
     tasks: tuple[str, ...] = ()
-    demonstrators: tuple[str, ...] = DEMONSTRATORS
+    demonstrators: tuple[str, ...] = ("planner",)
     methods: tuple[str, ...] = ALL_METHODS
     sizes: tuple[int, ...] = (20,)
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    seeds: tuple[int, ...] = (0, 1, 2)
     n_starts: int = 1000
     n_random: int = 5
     n_boot: int = 1000
@@ -141,9 +149,19 @@ class BenchConfig:
         }
         return cls(**{**base, **overrides})
 
+    @classmethod
+    def full(cls, **overrides: Any) -> BenchConfig:
+        """The whole grid (``--full``): every demonstrator of :data:`DEMONSTRATORS` and five
+        demonstration seeds, every task and method (:data:`FULL_GRID`)."""
+        return cls(**{**FULL_GRID, **overrides})
+
     def with_tasks(self, tasks: tuple[str, ...]) -> BenchConfig:
         return replace(self, tasks=tasks)
 
 
+#: What ``--full`` changes: five times the default's cells (three demonstrators, not the
+#: planner alone; seeds 0-4, not 0-2). The default grid is the planner's demonstrations only
+#: because the whole one takes hours (docs/bench.md gives the measured estimate).
+FULL_GRID: dict[str, Any] = {"demonstrators": DEMONSTRATORS, "seeds": (0, 1, 2, 3, 4)}
 #: The tasks of ``--quick``.
 QUICK_TASKS: tuple[str, ...] = ("mountaincar-pothole", "gridworld")

@@ -53,18 +53,29 @@ def print_summary(result: Any, out_dir: Path) -> None:
     )
 
 
+FULL_HELP = (
+    "The whole grid: every demonstrator (planner, boltzmann, human) x seeds 0-4, five times the "
+    "default's cells (the default: the planner's demonstrations, seeds 0-2); hours on two "
+    "cores. Flags given with it still apply."
+)
+
+
 def _intercept(
     extras: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
 ) -> bool:
-    """``--ray ADDRESS``: build the config here and run it on the cluster."""
+    """``--full`` (the whole grid) and ``--ray ADDRESS`` (the cells on that cluster): build the
+    config here and run it."""
     from irlkit.bench.config import BenchConfig
 
-    address = extras.get("ray")
-    if address is None:
+    address, full = extras.get("ray"), bool(extras.get("full"))
+    if address is None and not full:
         return False
+    if full and quick:
+        raise typer.BadParameter("--full and --quick exclude each other", param_hint="--full")
     chosen = {k: v for k, v in given.items() if v is not None}
+    build = BenchConfig.full if full else BenchConfig.quick if quick else BenchConfig
     try:
-        config = BenchConfig.quick(**chosen) if quick else BenchConfig(**chosen)
+        config = build(**chosen)
     except (TypeError, ValueError) as err:
         raise typer.BadParameter(str(err)) from None
     _execute(config, out, overwrite, ray=address)
@@ -82,7 +93,10 @@ def _register() -> None:
         doc="Judge every method's recovered reward against each task's true reward: the share "
         "of the gap closed between the constant reward and the truth, beside the nulls.",
         flags={"tasks": "--task", "demonstrators": "--demonstrator", "methods": "--method"},
-        extras={"ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP))},
+        extras={
+            "ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP)),
+            "full": (bool, typer.Option(False, "--full", help=FULL_HELP)),
+        },
         intercept=_intercept,
     )
 
