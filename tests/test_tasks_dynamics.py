@@ -100,6 +100,27 @@ def test_noisy_continuous_grid_at_the_old_noise_is_the_continuous_grid() -> None
         NoisyContinuousGrid().step(x, a)
 
 
+def test_current_continuous_grid_moves_the_step_by_its_current() -> None:
+    from irlkit.envs import ContinuousGrid
+    from irlkit.tasks import get_task
+    from irlkit.tasks.grids import CHANGED_CURRENT, CurrentContinuousGrid
+
+    rng = np.random.default_rng(0)
+    x, a = rng.uniform(0, 1, (300, 2)), rng.integers(0, 4, 300)
+    base = ContinuousGrid().step(x, a, np.random.default_rng(1))
+    still = CurrentContinuousGrid(current=(0.0, 0.0)).step(x, a, np.random.default_rng(1))
+    np.testing.assert_array_equal(base.next_states, still.next_states)
+    moved = CurrentContinuousGrid().step(x, a, np.random.default_rng(1))
+    np.testing.assert_array_equal(moved.reward, base.reward)
+    expect = np.clip(base.next_states + np.array(CHANGED_CURRENT), 0.0, 1.0)
+    np.testing.assert_array_equal(moved.next_states, expect)
+    assert CHANGED_CURRENT == (0.0, -0.18) and np.all(
+        moved.next_states[:, 1] <= base.next_states[:, 1]
+    )
+    task = get_task("continuous-grid")
+    assert isinstance(task.changed_env, CurrentContinuousGrid)
+
+
 def test_changed_envs_stay_off_the_compiled_rollouts() -> None:
     """The compiled rollouts hold Gymnasium's constants: a changed car or arm never takes them
     (its backend is numpy), the default ones still do."""

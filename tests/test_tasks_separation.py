@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
@@ -19,6 +20,7 @@ from irlkit.tasks.separation import (
     constant_policy,
     lowest_action,
     separation,
+    transfer,
     true_return,
 )
 
@@ -35,7 +37,7 @@ def _script() -> ModuleType:
 
 def test_script_prints_the_table_and_every_task_given_separates(capsys) -> None:  # type: ignore[no-untyped-def]
     names = ["mountaincar-pothole", "seals-mountaincar", "gridworld", "objectworld"]
-    assert _script().main(["--tasks", *names, "--starts", "200"]) == 0
+    assert _script().main(["--tasks", *names, "--starts", "200", "--no-transfer"]) == 0
     table = json.loads(capsys.readouterr().out)
     assert table["target_share_lost"] == 0.1
     rows = {r["task"]: r for r in table["rows"]}
@@ -51,11 +53,34 @@ def test_script_prints_the_table_and_every_task_given_separates(capsys) -> None:
 
 def test_script_runs_the_four_dimensional_tasks_coarse(capsys) -> None:  # type: ignore[no-untyped-def]
     names = ["seals-cartpole", "acrobot-swingup"]
-    assert _script().main(["--tasks", *names, "--starts", "30", "--max-nodes", "7"]) == 0
+    args = ["--tasks", *names, "--starts", "30", "--max-nodes", "7", "--no-transfer"]
+    assert _script().main(args) == 0
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert [r["task"] for r in rows] == names
     assert all(r["constant"] < r["optimum"] for r in rows)
     assert all(r["constant_policy"].startswith("no episode end") for r in rows)
+
+
+def test_script_checks_the_changed_dynamics_against_the_clone(capsys) -> None:  # type: ignore[no-untyped-def]
+    """The changed dynamics' row: the truth re-planned there against the constant there, and
+    the planner's clone run here and there (the continuous grid's current: the clone loses)."""
+    args = ["--tasks", "continuous-grid", "gridworld", "--starts", "200", "--clone-seeds", "0,1"]
+    assert _script().main(args) == 0
+    rows = {r["task"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    assert "clone_share_lost" not in rows["gridworld"]  # a finite task: no clone measured
+    row = rows["continuous-grid"]
+    moved = transfer(get_task("continuous-grid"), 200, clone_seeds=(0, 1))  # type: ignore[arg-type]
+    assert {k: row[k] for k in moved if k != "task"} == {
+        k: v for k, v in moved.items() if k != "task"
+    }
+    lost = (row["changed_optimum"] - row["changed_constant"]) / abs(row["changed_optimum"])
+    assert row["changed_share_lost"] == pytest.approx(lost)
+    assert row["clone_there"] < row["clone_here"] and row["clone_there"] < row["changed_optimum"]
+    assert row["transfer_separates"] and row["clone_loses"] and row["clone_falls_short"]
+    assert row["transfer_tests"]
+    assert row["clone_share_lost"] >= 0.1 and row["clone_below_optimum"] >= 0.1
+    with pytest.raises(ValueError, match="has no changed variant"):
+        transfer(replace(get_task("continuous-grid"), changed_env=None))  # type: ignore[type-var]
 
 
 def test_script_names_a_bad_task(capsys) -> None:  # type: ignore[no-untyped-def]

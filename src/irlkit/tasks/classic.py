@@ -34,13 +34,14 @@ __all__ = [
     "swingup_reward",
 ]
 
-#: The changed dynamics: seals' CartPole with a pole twice as long (half length 1.0 m, not
-#: 0.5 m); the swing-up with a lower link 50% heavier. Both leave the truth's planner of the
-#: original dynamics nearly as good there as the planner re-planned there (measured, 1,000
-#: starts: 500 and 500 on CartPole, as with a pole of half length 0.15 or mass 1 kg; 313.0
-#: against 320.2 on the swing-up, and at most 5% less with either link's mass halved or doubled
-#: on a 15^4 grid): a closed-loop plan absorbs these changes.
-CHANGED_POLE_LENGTH = 1.0
+#: seals' CartPole's changed dynamics: a pole four times as long (half length 2.0 m, not
+#: 0.5 m). Measured (500 starts, three clones of the planner's 20 episodes): the truth
+#: re-planned there returns 459.4, the constant null 17.7, the clones 19.5 (they balance the
+#: original pole for all 500 steps and lose 96% there). A pole twice as long (the first
+#: variant), a half length of 0.1 or 0.2 m, a pole of 0.5 kg or of 1 kg at 0.25 m do not test a
+#: reward over a policy: the clones lose at most 3% there, the re-planned truth returns 500.
+CHANGED_POLE_LENGTH = 2.0
+#: The swing-up's changed dynamics (see the module).
 CHANGED_LINK_MASS_2 = 1.5
 
 

@@ -52,16 +52,23 @@ from irlkit.tasks.base import ContinuousTask, FiniteTask
 from irlkit.tasks.demonstrate import plan_reward, rollouts, task_model
 
 __all__ = [
+    "CLONE_EPISODES",
+    "CLONE_SEEDS",
     "N_STARTS",
     "best_cell_costs",
     "constant_policy",
     "lowest_action",
     "separation",
+    "transfer",
     "true_return",
 ]
 
 #: Starts every behaviour is scored from.
 N_STARTS = 1000
+#: The clones of :func:`transfer`: each of the planner's demonstrations (the bench's default
+#: size) of one seed.
+CLONE_EPISODES = 20
+CLONE_SEEDS = (0, 1, 2)
 
 
 def lowest_action(states: FloatArray) -> IntArray:
@@ -120,6 +127,58 @@ def separation(
         "share_lost": (optimum - constant) / abs(optimum) if optimum else float("inf"),
         "constant_policy": how,
         "scored_by": scored,
+    }
+
+
+def transfer(
+    task: ContinuousTask,
+    n_starts: int = N_STARTS,
+    seed: int = 0,
+    n_episodes: int = CLONE_EPISODES,
+    clone_seeds: Sequence[int] = CLONE_SEEDS,
+) -> dict[str, Any]:
+    """Does the task's changed dynamics test a reward over a policy? Two measures, both scored
+    by the true reward from the same starts (:func:`true_return`):
+
+    - the truth re-planned under ``task.changed_env`` against the constant null there
+      (``changed_share_lost``, as :func:`separation` on the changed task);
+    - behaviour cloning of the planner's ``n_episodes`` demonstrations (one clone per seed of
+      ``clone_seeds``: demonstrations of ``demonstrate(task, "planner", n_episodes, s)``, the
+      network seeded by ``s``), run on the original dynamics and on the changed ones: the share
+      of its own true return the clone loses there (``clone_share_lost``, the mean over the
+      clones of ``(here - there) / |here|``) and how far below the re-planned truth it falls
+      there (``clone_below_optimum``, ``(optimum there - clone there) / |optimum there|``).
+
+    ``ValueError`` if the task has no changed dynamics.
+    """
+    from irlkit.irl.demo_methods import clone_expert
+    from irlkit.tasks.demonstrate import demonstrate
+    from irlkit.tasks.registry import changed_task
+
+    there = changed_task(task)
+    assert isinstance(there, ContinuousTask)
+    model = task_model(there, seed=seed)
+    best = plan_reward(there, there.true_reward, model).policy
+    optimum = true_return(there, best, n_starts, seed)
+    constant = true_return(there, constant_policy(there, model)[0], n_starts, seed)
+    here_r, there_r = [], []
+    for s in clone_seeds:
+        demos = demonstrate(task, "planner", n_episodes, int(s))
+        policy, _ = clone_expert(demos, task.env, seed=int(s))
+        here_r.append(true_return(task, policy, n_starts, seed))
+        there_r.append(true_return(there, policy, n_starts, seed))
+    here, moved = np.asarray(here_r), np.asarray(there_r)
+    return {
+        "task": task.name,
+        "changed_optimum": optimum,
+        "changed_constant": constant,
+        "changed_share_lost": (optimum - constant) / abs(optimum) if optimum else float("inf"),
+        "clone_here": float(here.mean()),
+        "clone_there": float(moved.mean()),
+        "clone_share_lost": float(np.mean((here - moved) / np.abs(here))),
+        "clone_below_optimum": float(np.mean((optimum - moved) / abs(optimum))),
+        "clones": f"{len(here)} clones of {n_episodes} planner episodes (seeds "
+        f"{', '.join(map(str, clone_seeds))})",
     }
 
 
