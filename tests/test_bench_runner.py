@@ -227,6 +227,13 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     assert bad.exit_code != 0 and "unknown" in bad.output
 
 
+def test_progress_names_the_cells_done(capsys: pytest.CaptureFixture[str]) -> None:
+    config = BenchConfig(tasks=("gridworld",), methods=("maxent", "mce"), seeds=(0,), sizes=(3,))
+    run_cells(config, list_cells(config), progress=True)
+    err = capsys.readouterr().err
+    assert "bench: 2 of 2 cells done, 0 left (last: gridworld--planner--n3--seed0--mce, " in err
+
+
 def test_cli_list_options_take_comma_separated_lists(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

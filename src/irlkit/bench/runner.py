@@ -81,7 +81,8 @@ def run_cells(
 ) -> list[dict[str, Any]]:
     """Every cell's metrics, in the order of ``cells``: run in this process
     (``config.workers == 1``), in ``config.workers`` spawned processes, or as Ray tasks on the
-    cluster at ``ray_address``. The progress bar counts the cells done and left."""
+    cluster at ``ray_address``. The progress bar counts the cells done and left, and names the
+    last cell done and its wall time (a bench stopped early still says what it got to)."""
     jobs = [CellJob.of(config, c) for c in cells]
     source: Callable[[], Iterator[tuple[int, dict[str, Any]]]]
     if ray_address is not None:
@@ -95,7 +96,11 @@ def run_cells(
     try:
         for n, (i, metrics) in enumerate(source(), start=1):
             results[i] = metrics
-            bar.step(f"bench: {n} of {len(jobs)} cells done, {len(jobs) - n} left")
+            spent = metrics.get("seconds", {})
+            bar.step(
+                f"bench: {n} of {len(jobs)} cells done, {len(jobs) - n} left (last: "
+                f"{metrics['cell']}, {sum(v for k, v in spent.items() if k != 'cpu'):.0f} s)"
+            )
     finally:
         bar.close()
     assert all(r is not None for r in results)
