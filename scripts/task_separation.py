@@ -10,11 +10,12 @@ when every policy is optimal), scores both by the true reward from the same ``--
 Where a continuous task has changed dynamics, the row also says whether they test a reward over
 a policy (:func:`irlkit.tasks.separation.transfer`): the truth re-planned there against the
 constant there (``changed_share_lost``, at least 10%: ``transfer_separates``) and the clones of
-the planner's 20 episodes run there (``clone_share_lost``, the share of their own true return
-they lose, at least 10%: ``clone_loses``; how far below the re-planned truth they fall there,
-at least 10%: ``clone_falls_short``). ``transfer_tests`` is all three: only then can a reward
-re-planned there beat the clone by a margin (a clone that loses a share of its return as the
-re-planned truth does is no test). ``--no-transfer`` skips them.
+the planner's 20 episodes run there: how far below the re-planned truth they fall
+(``clone_below_optimum``, at least 10%: ``clone_falls_short``; only then can a reward
+re-planned there beat the clone by a margin) and, for information, the share of their own true
+return they lose (``clone_share_lost``: a clone can lose much of its return where the
+re-planned truth loses as much, and be no test). ``transfer_tests`` is both targets met.
+``--no-transfer`` skips them.
 
     python scripts/task_separation.py                       # every task, 1,000 starts (minutes)
     python scripts/task_separation.py --tasks gridworld --starts 100 --max-nodes 9
@@ -90,17 +91,14 @@ def main(argv: list[str] | None = None) -> int:
             moved = transfer(task, args.starts, args.seed, clone_seeds=args.clone_seeds)
             row.update({k: v for k, v in moved.items() if k != "task"})
             row["transfer_separates"] = bool(moved["changed_share_lost"] >= TARGET)
-            row["clone_loses"] = bool(moved["clone_share_lost"] >= TARGET)
             row["clone_falls_short"] = bool(moved["clone_below_optimum"] >= TARGET)
-            row["transfer_tests"] = all(
-                row[k] for k in ("transfer_separates", "clone_loses", "clone_falls_short")
-            )
+            row["transfer_tests"] = row["transfer_separates"] and row["clone_falls_short"]
         row["seconds"] = round(time.perf_counter() - t0, 2)
         line = f"{task.name}: {row['share_lost']:.1%} lost"
         if "clone_share_lost" in row:
             line += (
-                f"; changed dynamics: {row['changed_share_lost']:.1%} lost, the clone loses "
-                f"{row['clone_share_lost']:.1%}"
+                f"; changed dynamics: {row['changed_share_lost']:.1%} lost, the clone "
+                f"{row['clone_below_optimum']:.1%} below the re-planned truth"
             )
         print(line, file=sys.stderr)
         rows.append(row)

@@ -232,6 +232,7 @@ def test_progress_names_the_cells_done(capsys: pytest.CaptureFixture[str]) -> No
     run_cells(config, list_cells(config), progress=True)
     err = capsys.readouterr().err
     assert "bench: 2 of 2 cells done, 0 left (last: gridworld--planner--n3--seed0--mce, " in err
+    assert " CPU s)" in err
 
 
 def test_cli_list_options_take_comma_separated_lists(

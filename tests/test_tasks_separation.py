@@ -76,8 +76,9 @@ def test_script_checks_the_changed_dynamics_against_the_clone(capsys) -> None:  
     lost = (row["changed_optimum"] - row["changed_constant"]) / abs(row["changed_optimum"])
     assert row["changed_share_lost"] == pytest.approx(lost)
     assert row["clone_there"] < row["clone_here"] and row["clone_there"] < row["changed_optimum"]
-    assert row["transfer_separates"] and row["clone_loses"] and row["clone_falls_short"]
-    assert row["transfer_tests"]
+    assert row["transfer_separates"] and row["clone_falls_short"] and row["transfer_tests"]
+    below = (row["changed_optimum"] - row["clone_there"]) / abs(row["changed_optimum"])
+    assert row["clone_below_optimum"] == pytest.approx(below)  # two clones, one mean
     assert row["clone_share_lost"] >= 0.1 and row["clone_below_optimum"] >= 0.1
     with pytest.raises(ValueError, match="has no changed variant"):
         transfer(replace(get_task("continuous-grid"), changed_env=None))  # type: ignore[type-var]

@@ -82,7 +82,8 @@ def run_cells(
     """Every cell's metrics, in the order of ``cells``: run in this process
     (``config.workers == 1``), in ``config.workers`` spawned processes, or as Ray tasks on the
     cluster at ``ray_address``. The progress bar counts the cells done and left, and names the
-    last cell done and its wall time (a bench stopped early still says what it got to)."""
+    last cell done, its wall time and its CPU seconds (a bench stopped early still says what it
+    got to, and what its cells cost)."""
     jobs = [CellJob.of(config, c) for c in cells]
     source: Callable[[], Iterator[tuple[int, dict[str, Any]]]]
     if ray_address is not None:
@@ -99,7 +100,8 @@ def run_cells(
             spent = metrics.get("seconds", {})
             bar.step(
                 f"bench: {n} of {len(jobs)} cells done, {len(jobs) - n} left (last: "
-                f"{metrics['cell']}, {sum(v for k, v in spent.items() if k != 'cpu'):.0f} s)"
+                f"{metrics['cell']}, {sum(v for k, v in spent.items() if k != 'cpu'):.0f} s, "
+                f"{spent.get('cpu', 0.0):.0f} CPU s)"
             )
     finally:
         bar.close()

@@ -61,8 +61,15 @@ LEFT_HILL_REFERENCE = (3.0, 3.0)
 #: Measured (1,000 starts, seed 0): the truth's planner of the original car, run on it,
 #: returns -150.5 against -139.8 for the planner re-planned there on the pothole (8% less),
 #: -158.4 against -128.5 on the left hill (23%), -119.5 against -111.3 on seals' (7%); the
-#: constant null loses 34%, 29% and 80% of the optimum there. (Gravity 20% stronger, tried
-#: first, leaves the flag out of reach in 200 steps: every policy returns about -205.)
+#: constant null loses 34%, 29% and 80% of the optimum there. The clone of the planner's 20
+#: episodes (three clones, 500 starts) falls 60%, 82% and 23% below the re-planned truth there
+#: (-222 against -139 on the pothole), so the weaker engine tests a reward over a policy on
+#: every MountainCar task (``scripts/task_separation.py``). On the planner's own 150^2 grid
+#: only: on ``irlkit bench --quick``'s 60^2 the re-planned truth misses the flag there (-214
+#: against the constant's -196 on the pothole) and the changed dynamics do not separate. An
+#: engine 20% stronger (0.0012) does not separate either (-99.2 against the constant's -98.8),
+#: nor does one 15% weaker. (Gravity 20% stronger, tried first, leaves the flag out of reach in
+#: 200 steps: every policy returns about -205.)
 CHANGED_FORCE = 0.9 * FORCE
 #: The planner on every MountainCar task (the planner expert's grid, the whole box).
 PLANNER = PlannerSpec(grid_shape=(150, 150), gamma=0.99)

@@ -137,8 +137,10 @@ def transfer(
     n_episodes: int = CLONE_EPISODES,
     clone_seeds: Sequence[int] = CLONE_SEEDS,
 ) -> dict[str, Any]:
-    """Does the task's changed dynamics test a reward over a policy? Two measures, both scored
-    by the true reward from the same starts (:func:`true_return`):
+    """Do the task's changed dynamics test a reward over a policy? They do where the truth
+    re-planned there separates from the constant there and the clone falls clearly below the
+    re-planned truth there (then a reward re-planned there can beat it). Scored by the true
+    reward from the same starts (:func:`true_return`):
 
     - the truth re-planned under ``task.changed_env`` against the constant null there
       (``changed_share_lost``, as :func:`separation` on the changed task);
