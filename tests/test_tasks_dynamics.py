@@ -121,6 +121,30 @@ def test_current_continuous_grid_moves_the_step_by_its_current() -> None:
     assert isinstance(task.changed_env, CurrentContinuousGrid)
 
 
+def test_the_changed_pole_and_arm_are_the_documented_ones() -> None:
+    from irlkit.tasks import get_task
+    from irlkit.tasks.classic import CHANGED_LINK_MASSES, CHANGED_POLE_LENGTH
+
+    pole = get_task("seals-cartpole").changed_env
+    assert pole is not None and pole.length == CHANGED_POLE_LENGTH == 2.0
+    arm = get_task("acrobot-swingup").changed_env
+    assert isinstance(arm, Unterminated) and isinstance(arm.env, Acrobot)
+    assert (arm.env.link_mass_1, arm.env.link_mass_2) == CHANGED_LINK_MASSES == (0.5, 0.5)
+
+
+def test_the_longer_pole_tests_a_reward_over_the_clone() -> None:
+    """On seals' CartPole the clone of the planner balances the original pole and falls far
+    below the truth re-planned for the pole four times as long."""
+    from irlkit.tasks import ContinuousTask, get_task
+    from irlkit.tasks.separation import transfer
+
+    task = get_task("seals-cartpole")
+    assert isinstance(task, ContinuousTask)
+    row = transfer(task, n_starts=60, clone_seeds=(0,))
+    assert row["clone_here"] > 450 and row["changed_optimum"] > 400
+    assert row["clone_below_optimum"] >= 0.5 and row["changed_share_lost"] >= 0.5
+
+
 def test_changed_envs_stay_off_the_compiled_rollouts() -> None:
     """The compiled rollouts hold Gymnasium's constants: a changed car or arm never takes them
     (its backend is numpy), the default ones still do."""

@@ -3,14 +3,16 @@
 - ``seals-cartpole``: seals' ``seals/CartPole-v0`` (:class:`~irlkit.envs.FixedHorizonCartPole`):
   reward 1 while upright, no termination, 500 steps. seals pays the reward of the state a step
   *enters*; a task pays the state occupied (:mod:`irlkit.tasks.base`), so a task's return is
-  seals' with the first state's reward in place of the last one's.
+  seals' with the first state's reward in place of the last one's. Its changed dynamics: a pole
+  four times as long (:data:`CHANGED_POLE_LENGTH`).
 - ``acrobot-swingup``: Acrobot without termination (:class:`~irlkit.tasks.wrappers.Unterminated`)
   for 200 steps, paid the tip's height above its lowest point, ``2 - cos(t1) - cos(t1 + t2)``
   in ``[0, 4]``, taken at the centre of the 12x12 cell of ``(t1, t2)`` the state is in: the
   reward is in the step basis ``irlkit run --demos`` fits on Acrobot. With no episode end to
   reach, the constant reward's policy is the planner's tie rule (the lowest action, torque -1,
   everywhere), which hangs the arm: it earns 14.7 against the optimum's 344.8 (4%;
-  ``scripts/task_separation.py``).
+  ``scripts/task_separation.py``). Its changed dynamics: both links half as heavy
+  (:data:`CHANGED_LINK_MASSES`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from irlkit.tasks.base import ContinuousTask
 from irlkit.tasks.wrappers import Unterminated
 
 __all__ = [
-    "CHANGED_LINK_MASS_2",
+    "CHANGED_LINK_MASSES",
     "CHANGED_POLE_LENGTH",
     "acrobot_cells",
     "acrobot_swingup",
@@ -41,8 +43,16 @@ __all__ = [
 #: variant), a half length of 0.1 or 0.2 m, a pole of 0.5 kg or of 1 kg at 0.25 m do not test a
 #: reward over a policy: the clones lose at most 3% there, the re-planned truth returns 500.
 CHANGED_POLE_LENGTH = 2.0
-#: The swing-up's changed dynamics (see the module).
-CHANGED_LINK_MASS_2 = 1.5
+#: The swing-up's changed dynamics: both links half as heavy (0.5 kg, not 1 kg). Measured (500
+#: starts, three clones of the planner's 20 episodes): the truth re-planned there returns
+#: 416.6, the constant null 34.5 (92% less), the clones 344.6, 17% below the re-planned truth
+#: (each of the three 14-22%): a reward re-planned there can beat the clone. A lower link 50%
+#: heavier (the first variant) leaves the clones within 2% of the re-planned truth; heavier
+#: links (the upper or the lower one at 2 kg, both at 2 kg, the lower at 3 kg) within 4-8%;
+#: the upper link alone at 0.5 kg within 8%; the lower one alone at 0.5 kg 12% below, at 0.25 kg
+#: 26% below but with the constant null only 35% below the optimum (the light arm swings up by
+#: itself).
+CHANGED_LINK_MASSES = (0.5, 0.5)
 
 
 def _cartpole_cells() -> StepGrid:
@@ -112,7 +122,9 @@ def acrobot_swingup() -> ContinuousTask:
         ),
         horizon=200,
         fixed_horizon=True,
-        changed_env=Unterminated(Acrobot(link_mass_2=CHANGED_LINK_MASS_2)),
+        changed_env=Unterminated(
+            Acrobot(link_mass_1=CHANGED_LINK_MASSES[0], link_mass_2=CHANGED_LINK_MASSES[1])
+        ),
         truth_in_basis=True,
         description="Acrobot, no termination, 200 steps, paid the tip's height per cell",
     )
