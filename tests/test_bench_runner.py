@@ -227,6 +227,20 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     assert bad.exit_code != 0 and "unknown" in bad.output
 
 
+def test_task_references_read_from_the_cells_are_the_judges_own(folder: Path) -> None:
+    """The run's task references come from its judged cells; built afresh from the task's
+    judge they are the same (and a task without a judged cell builds its judge)."""
+    from irlkit._io import to_json
+    from irlkit.bench.cells import task_facts
+
+    written = json.loads((folder / "metrics.json").read_text())["tasks"]
+    config = BenchConfig(**SMALL)
+    fresh = {name: task_facts(config, name) for name in config.tasks}
+    assert json.loads(to_json(fresh)) == written
+    failed = [{"task": "gridworld", "status": "failed"}]
+    assert task_facts(config, "gridworld", failed) == fresh["gridworld"]
+
+
 def test_progress_names_the_cells_done(capsys: pytest.CaptureFixture[str]) -> None:
     config = BenchConfig(tasks=("gridworld",), methods=("maxent", "mce"), seeds=(0,), sizes=(3,))
     run_cells(config, list_cells(config), progress=True)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
@@ -146,18 +147,30 @@ def _demos_key(job: CellJob) -> CellJob:
     return replace(job, cell=Cell(c.task, c.demonstrator, c.n_episodes, c.seed, ""))
 
 
-def task_facts(config: BenchConfig, name: str) -> dict[str, Any]:
+def task_facts(
+    config: BenchConfig, name: str, cells: Sequence[dict[str, Any]] = ()
+) -> dict[str, Any]:
     """A task's kind, description, whether its truth is in the basis, and its references (the
-    optimum's and the constant null's true return, and how far apart they are)."""
-    job = CellJob.of(config, Cell(name, "", 0, 0, ""))
+    optimum's and the constant null's true return, and how far apart they are).
+
+    The references are read from a judged cell of the task among ``cells`` where there is one
+    (its worker's judge: the same numbers, as a cell's metrics do not depend on where it ran);
+    else the task's judge is built here (on Acrobot, minutes of planning)."""
     task = load_task(name, config.planner_grid)
-    with _blas().limit(limits=1, user_api="blas"):
-        j = _judge(job).judge(task.true_reward, epic=False)
-    opt, const = j.scores["optimum"].mean_return, j.scores["constant"].mean_return
-    t_opt = j.transfer["optimum"].mean_return if j.transfer else None
-    t_const = j.transfer["constant"].mean_return if j.transfer else None
+    judged = next(
+        (c["judgement"] for c in cells if c.get("task") == name and c.get("status") == "ok"),
+        None,
+    )
+    if judged is None:
+        job = CellJob.of(config, Cell(name, "", 0, 0, ""))
+        with _blas().limit(limits=1, user_api="blas"):
+            judged = _judge(job).judge(task.true_reward, epic=False).to_dict()
+    scores, moved = judged["scores"], judged["transfer"]
+    opt, const = scores["optimum"]["mean_return"], scores["constant"]["mean_return"]
+    t_opt = moved["optimum"]["mean_return"] if moved else None
+    t_const = moved["constant"]["mean_return"] if moved else None
     return {
-        "kind": j.kind,
+        "kind": judged["kind"],
         "description": task.description,
         "truth_in_basis": task.truth_in_basis,
         "optimum_return": opt,

@@ -113,7 +113,7 @@ def _summary(config: BenchConfig, cells: list[dict[str, Any]]) -> dict[str, Any]
     from irlkit.bench.report import cell_summary, summary_rows
 
     summaries = [cell_summary(c) for c in cells]
-    tasks = {name: task_facts(config, name) for name in config.tasks}
+    tasks = {name: task_facts(config, name, cells) for name in config.tasks}
     return {
         "tasks": tasks,
         "rows": summary_rows(summaries, tasks),
