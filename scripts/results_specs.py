@@ -443,4 +443,45 @@ SPECS: dict[str, Spec] = {
             ),
         ),
     ),
+    # irlkit bench's default grid, on two worker processes and on a local Ray cluster.
+    **{
+        name: Spec(
+            f"Reward recovery, the default bench{where}",
+            "`irlkit bench`'s default grid (`docs/bench.md`): every named task and every method "
+            "of its kind on the planner's 20 demonstrated episodes, demonstration seeds 0-2, "
+            f"each task on its own planner grid, judged as the quick bench is; {how}. The wall "
+            "time is the grid's on this machine at the load shown; the CPU seconds are the "
+            "workers' (`cells/KEY/timings.json` has each cell's), what the whole grid "
+            "(`--full`, five times the cells) is estimated from.",
+            "{n_cells} cells: {sum(rows[*].seeds_above_null)} beat the constant null (95% "
+            "interval above 0), {sum(rows[*].seeds_below_null)} fall below it, "
+            "{n_failed} could not fit",
+            (
+                ("cells, of which failed", "{n_cells}, {n_failed}"),
+                (
+                    "cells whose interval lies above the constant null",
+                    "{sum(rows[*].seeds_above_null)}",
+                ),
+                ("cells whose interval lies below it", "{sum(rows[*].seeds_below_null)}"),
+                *(
+                    (
+                        f"{label}: separation, under the changed dynamics",
+                        f"{{tasks.{task}.separation:.2f}}, "
+                        f"{{tasks.{task}.transfer_separation:.2f}}",
+                    )
+                    for task, label in _TASKS
+                ),
+            ),
+            _BENCH_ROWS,
+        )
+        for name, where, how in (
+            ("bench-default", "", "the cells in two worker processes (`--workers 2`)"),
+            (
+                "bench-default-ray",
+                " on Ray",
+                "the cells as Ray tasks (`--ray ADDRESS`) on a local Ray head started with two "
+                "worker CPUs (`ray start --head --num-cpus=2`), the same metrics as the local run",
+            ),
+        )
+    },
 }
