@@ -152,6 +152,9 @@ def test_run_folder(folder: Path) -> None:
     assert len(cells) == 8
     one = json.loads((folder / "cells" / cells[0] / "metrics.json").read_text())
     assert "seconds" not in one and (folder / "cells" / cells[0] / "timings.json").exists()
+    for name in cells:  # every cell's CPU seconds beside its wall times, for estimates
+        spent = json.loads((folder / "cells" / name / "timings.json").read_text())["seconds"]
+        assert spent["cpu"] > 0 and "judge_setup" in spent
     lp = [c for c in summary["cells"].values() if c["task"] == "gridworld" and c["method"] == "lp"]
     # four episodes leave some states out: the finite LP constrains only the demonstrated ones
     assert lp and all(c["status"] == "ok" for c in lp)
@@ -222,6 +225,91 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     assert "--task gridworld" in command_of(load_run_config(out)[1])
     bad = CliRunner().invoke(app, ["bench", "--method", "nope", "--out", str(tmp_path / "x")])
     assert bad.exit_code != 0 and "unknown" in bad.output
+
+
+def test_task_references_read_from_the_cells_are_the_judges_own(folder: Path) -> None:
+    """The run's task references come from its judged cells; built afresh from the task's
+    judge they are the same (and a task without a judged cell builds its judge)."""
+    from irlkit._io import to_json
+    from irlkit.bench.cells import task_facts
+
+    written = json.loads((folder / "metrics.json").read_text())["tasks"]
+    config = BenchConfig(**SMALL)
+    fresh = {name: task_facts(config, name) for name in config.tasks}
+    assert json.loads(to_json(fresh)) == written
+    failed = [{"task": "gridworld", "status": "failed"}]
+    assert task_facts(config, "gridworld", failed) == fresh["gridworld"]
+
+
+def test_progress_names_the_cells_done(capsys: pytest.CaptureFixture[str]) -> None:
+    config = BenchConfig(tasks=("gridworld",), methods=("maxent", "mce"), seeds=(0,), sizes=(3,))
+    run_cells(config, list_cells(config), progress=True)
+    err = capsys.readouterr().err
+    assert "bench: 2 of 2 cells done, 0 left (last: gridworld--planner--n3--seed0--mce, " in err
+    assert " CPU s)" in err
+
+
+def test_cli_list_options_take_comma_separated_lists(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--method mce,mlirl`` is ``--method mce --method mlirl`` (and so for --task and
+    --demonstrator, mixed with repeated flags); a file: demonstrator's path stays whole."""
+    from irlkit.bench import runner
+    from irlkit.cli import app
+    from irlkit.cli._options import split_list
+
+    seen: list[BenchConfig] = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(config: BenchConfig, *args: Any, **kwargs: Any) -> None:
+        seen.append(config)
+        raise Stop
+
+    monkeypatch.setattr(runner, "run", capture)
+    args = ["bench", "--task", "gridworld,objectworld", "--task", "mountaincar-pothole"]
+    args += ["--demonstrator", "planner, boltzmann", "--method", "mce,mlirl,"]
+    args += ["--method", "lp", "--out", str(tmp_path / "x")]
+    res = CliRunner().invoke(app, args)
+    assert len(seen) == 1 and "Stop" in res.output, res.output  # the config reached the run
+    assert seen[0].tasks == ("gridworld", "objectworld", "mountaincar-pothole")
+    assert seen[0].demonstrators == ("planner", "boltzmann")
+    assert seen[0].methods == ("mce", "mlirl", "lp")
+    assert split_list(["file:my,demos.npz", "planner,human"]) == (
+        "file:my,demos.npz",
+        "planner",
+        "human",
+    )
+    bad = CliRunner().invoke(app, ["bench", "--method", "mce,nope", "--out", str(tmp_path / "y")])
+    assert bad.exit_code != 0 and "unknown ['nope']" in bad.output
+
+
+def test_default_grid_is_the_planners_and_full_is_one_flag_away(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The default grid: the planner's demonstrations, seeds 0-2; ``--full``: every
+    demonstrator, seeds 0-4 (five times the cells), other flags still applied."""
+    from irlkit.bench import runner
+    from irlkit.bench.config import DEMONSTRATORS
+    from irlkit.cli import app
+
+    default, full = BenchConfig(), BenchConfig.full()
+    assert default.demonstrators == ("planner",) and default.seeds == (0, 1, 2)
+    assert full.demonstrators == DEMONSTRATORS and full.seeds == (0, 1, 2, 3, 4)
+    assert (full.tasks, full.methods, full.sizes) == (default.tasks, default.methods, (20,))
+    assert len(list_cells(full)) == 5 * len(list_cells(default))
+    seen: list[BenchConfig] = []
+    monkeypatch.setattr(runner, "run", lambda config, *a, **k: seen.append(config) or 1 / 0)
+    args = ["bench", "--full", "--task", "gridworld", "--out", str(tmp_path / "f")]
+    res = CliRunner().invoke(app, args)
+    assert len(seen) == 1, res.output
+    assert seen[0] == BenchConfig.full(tasks=("gridworld",))
+    CliRunner().invoke(app, ["bench", "--task", "gridworld", "--out", str(tmp_path / "d")])
+    assert seen[1] == BenchConfig(tasks=("gridworld",))
+    both = CliRunner().invoke(app, ["bench", "--full", "--quick", "--out", str(tmp_path / "y")])
+    assert both.exit_code != 0 and "--full and --quick exclude each other" in both.output
+    assert len(seen) == 2
 
 
 def _free_ports(n: int) -> list[int]:
