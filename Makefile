@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
 
-.PHONY: run test lint docs clean
+.PHONY: run test lint docs clean peers
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,22 @@ TEST_WORKERS ?= 2
 
 test: lint docs
 	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/pytest -n $(TEST_WORKERS) --dist loadscope
+
+# The peers' own environment (benchmarks/peers/, docs/peers.md): imitation 1.0.1 with seals and
+# torch's CPU build. imitation pins gymnasium 0.29, so it never shares irlkit's .venv; `make test`
+# does not need it.
+PEERS_VENV := .peers-venv
+PEERS_STAMP := $(PEERS_VENV)/.installed
+# torch's CPU-only build (no CUDA packages); PEERS_TORCH=torch==2.13.0 takes the default build.
+PEERS_TORCH ?= torch==2.13.0+cpu
+
+$(PEERS_STAMP): benchmarks/peers/requirements.txt
+	$(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(PEERS_VENV)/bin/python -m pip install --quiet '$(PEERS_TORCH)' -r benchmarks/peers/requirements.txt
+	touch $@
+
+peers: $(PEERS_STAMP)
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .mypy_cache .ruff_cache

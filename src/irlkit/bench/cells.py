@@ -35,12 +35,12 @@ class CellJob:
     n_boot: int
     planner_grid: int | None
     seed: int
+    peers: str | None = None
 
     @classmethod
     def of(cls, config: BenchConfig, cell: Cell) -> CellJob:
-        return cls(
-            cell, config.n_starts, config.n_random, config.n_boot, config.planner_grid, config.seed
-        )
+        c = config
+        return cls(cell, c.n_starts, c.n_random, c.n_boot, c.planner_grid, c.seed, c.peers)
 
 
 def _resolve(name: str) -> Task:
@@ -82,6 +82,22 @@ def list_cells(config: BenchConfig) -> list[Cell]:
             for size in config.sizes:
                 for seed in config.seeds:
                     out += [Cell(name, dem, size, seed, m) for m in config.methods if m in allowed]
+    return _with_peers(config, out)
+
+
+def _with_peers(config: BenchConfig, cells: list[Cell]) -> list[Cell]:
+    """``cells`` and, with ``config.peers``, the peers' cells of the same coordinates, each
+    after the last irlkit cell of its coordinates (:func:`irlkit.bench.peers.peer_cells`)."""
+    if config.peers is None:
+        return cells
+    from irlkit.bench.peers import demos_key, peer_cells
+
+    peers = peer_cells(config, cells, lambda name: load_task(name, config.planner_grid))
+    out: list[Cell] = []
+    for i, c in enumerate(cells):
+        out.append(c)
+        if i + 1 == len(cells) or demos_key(cells[i + 1]) != demos_key(c):
+            out += [p for p in peers if demos_key(p) == demos_key(c)]
     return out
 
 
@@ -218,6 +234,14 @@ def _run_cell(job: CellJob) -> dict[str, Any]:
     task = load_task(c.task, job.planner_grid)
     plans = getattr(judge, "plans", None)
     out["demonstrations"] = _demo_facts(demos)
+    if c.method.startswith("peer-"):  # a peer's file: judged, not fitted
+        from irlkit.bench.peers import run_peer_cell
+
+        out.update(run_peer_cell(job, task, judge, cloned))
+        peer_fit = float(out["peer"]["fit_seconds"])
+        times = {"demonstrations": t2 - t1, "fit": peer_fit, "judge": time.perf_counter() - t2}
+        out["seconds"] = {"judge_setup": t1 - t0, **times}
+        return out
     try:
         reward = fit(c.method, task, demos, derived_seed(job.seed, "fit", c.key), plans=plans)
     except Exception as exc:  # a method that cannot fit is a result: say so

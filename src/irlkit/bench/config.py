@@ -79,6 +79,8 @@ class BenchConfig:
         planner_grid: nodes per dimension of every task's planner; none: the task's own.
         workers: worker processes running the cells (1: this process).
         seed: seeds everything (the cells' seeds are derived from it and their coordinates).
+        peers: a folder of peers' files (:mod:`irlkit.bench.peers`): each one whose cell is
+            among the config's is judged as a cell ``peer-NAME`` beside the methods.
     """
 
     tasks: tuple[str, ...] = ()
@@ -92,6 +94,7 @@ class BenchConfig:
     planner_grid: int | None = None
     workers: int = 1
     seed: int = 0
+    peers: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("tasks", "demonstrators", "methods", "sizes", "seeds"):

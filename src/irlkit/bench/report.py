@@ -46,6 +46,7 @@ def cell_summary(m: dict[str, Any]) -> dict[str, Any]:
     """The few numbers of one cell the table and the figure use."""
     out: dict[str, Any] = {k: m[k] for k in ("task", "demonstrator", "n_episodes", "seed")}
     out.update(method=m["method"], status=m["status"], error=m.get("error"))
+    out["peer"] = _peer_summary(m)
     j = m.get("judgement")
     if j is None:
         return out
@@ -63,6 +64,39 @@ def cell_summary(m: dict[str, Any]) -> dict[str, Any]:
         interval=j["interval"],
     )
     return out
+
+
+def _peer_summary(m: dict[str, Any]) -> dict[str, Any] | None:
+    """A peer cell's budget, fit time and (where its file holds one) its own policy's gap
+    closed (:mod:`irlkit.bench.peers`); ``None`` for irlkit's cells."""
+    meta = m.get("peer")
+    if meta is None:
+        return None
+    pj = m.get("policy_judgement")
+    policy = _gap(pj["scores"]["method"]) if pj else None
+    return {"budget": meta["budget"], "fit_seconds": meta["fit_seconds"], "policy_gap": policy}
+
+
+def _peer_row(cells: list[dict[str, Any]]) -> dict[str, Any] | None:
+    peers = [c["peer"] for c in cells if c.get("peer")]
+    if not peers:
+        return None
+    return {
+        "budget": peers[0]["budget"],
+        "fit_seconds_mean": _mean([p["fit_seconds"] for p in peers]),
+        "policy_gap_mean": _mean([p["policy_gap"][0] for p in peers if p["policy_gap"]]),
+    }
+
+
+def _method_text(r: dict[str, Any]) -> str:
+    """The method's cell of a row: a peer's marked with its budget and mean fit time."""
+    p = r.get("peer")
+    if not p:
+        return str(r["method"])
+    text = f"{r['method']} (peer; {p['budget']}; fit {_f(p['fit_seconds_mean'], 0)} s"
+    if p["policy_gap_mean"] is not None:
+        text += f"; its policy {_f(p['policy_gap_mean'])}"
+    return text + ")"
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -131,6 +165,7 @@ def summary_rows(
                 ),
                 "verdict": verdict,
                 "transfer_separation": facts.get("transfer_separation"),
+                "peer": _peer_row(cs),
             }
         )
     return rows
@@ -159,7 +194,7 @@ def table_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
                 r["task"],
                 r["demonstrator"],
                 str(r["n_episodes"]),
-                r["method"],
+                _method_text(r),
                 f"{_f(r['gap_mean'])} ({each})",
                 f"{r['seeds_above_null']}/{n}",
                 f"{r['seeds_below_null']}/{n}",
@@ -189,7 +224,7 @@ def console_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
                 r["task"],
                 r["demonstrator"],
                 str(r["n_episodes"]),
-                r["method"],
+                _method_text(r),
                 _f(r["gap_mean"]) + spread,
                 f"{r['seeds_above_null']}/{len(r['seeds'])}",
                 _f(r["epic_mean"]),

@@ -53,22 +53,45 @@ def print_summary(result: Any, out_dir: Path) -> None:
     )
 
 
+SAVE_DEMOS_HELP = (
+    "Write the demonstrations of every cell a peer runs on (finite tasks, seals' MountainCar "
+    "and CartPole) into this folder, one folder per task, demonstrator, size and seed, for a "
+    "peer's script (benchmarks/peers/run_peers.py); then --peers FOLDER judges its files. "
+    "Runs no cell."
+)
+
+
 def _intercept(
     extras: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
 ) -> bool:
-    """``--ray ADDRESS``: build the config here and run it on the cluster."""
+    """``--ray ADDRESS``: build the config here and run it on the cluster; ``--save-demos``:
+    write the peers' demonstrations (:func:`_save_demos`)."""
     from irlkit.bench.config import BenchConfig
 
-    address = extras.get("ray")
-    if address is None:
+    address, demos = extras.get("ray"), extras.get("save_demos")
+    if address is None and demos is None:
         return False
     chosen = {k: v for k, v in given.items() if v is not None}
     try:
         config = BenchConfig.quick(**chosen) if quick else BenchConfig(**chosen)
     except (TypeError, ValueError) as err:
         raise typer.BadParameter(str(err)) from None
-    _execute(config, out, overwrite, ray=address)
+    if demos is not None:
+        _save_demos(config, demos)
+    else:
+        _execute(config, out, overwrite, ray=address)
     return True
+
+
+def _save_demos(config: Any, folder: Path) -> None:
+    """``--save-demos FOLDER``: the demonstrations of the config's cells a peer runs on."""
+    from irlkit.bench.peer_demos import save_demonstrations
+
+    try:
+        written = save_demonstrations(config, folder)
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from None
+    typer.echo(f"{len(written)} demonstration folders written under {folder}")
 
 
 def _register() -> None:
@@ -82,7 +105,13 @@ def _register() -> None:
         doc="Judge every method's recovered reward against each task's true reward: the share "
         "of the gap closed between the constant reward and the truth, beside the nulls.",
         flags={"tasks": "--task", "demonstrators": "--demonstrator", "methods": "--method"},
-        extras={"ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP))},
+        extras={
+            "ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP)),
+            "save_demos": (
+                Path | None,
+                typer.Option(None, "--save-demos", help=SAVE_DEMOS_HELP),
+            ),
+        },
         intercept=_intercept,
     )
 
