@@ -16,6 +16,7 @@ nav:
   - Demonstrations: demonstrations.md
   - Tasks: tasks.md
   - Benchmark: bench.md
+  - Peers: peers.md
   - Acrobot: acrobot.md
   - Recording: recording.md
   - Metrics: metrics.md

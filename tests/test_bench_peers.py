@@ -234,3 +234,42 @@ def test_the_command_line_saves_the_demonstrations(tmp_path: Path) -> None:
     bad = ["bench", "--task", "mountaincar-pothole", "--save-demos", str(tmp_path / "e")]
     res = runner.invoke(app, bad)
     assert res.exit_code == 2 and "no task" in res.output
+
+
+def _side_by_side():  # benchmarks/peers/side_by_side.py, a script beside the package
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "benchmarks" / "peers" / "side_by_side.py"
+    spec = importlib.util.spec_from_file_location("side_by_side", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _cell(method: str, gap: float, fit: float, budget: str | None = None) -> dict:
+    score = {"gap": {"estimate": gap}}
+    cell = {"task": "t", "method": method, "status": "ok", "seconds": {"fit": fit}}
+    cell["judgement"] = {"scores": {"method": score}, "transfer": {"method": score}}
+    if budget:
+        cell["peer"] = {"budget": budget}
+    return cell
+
+
+def test_the_comparison_checks_the_targets() -> None:
+    compare = _side_by_side().compare
+    results = [
+        _cell("mce", 0.9, 1.0),
+        _cell("mce", 0.7, 3.0),
+        _cell("peer-imitation-airl", 0.5, 30.0, "10 env steps"),
+        _cell("peer-imitation-airl", 0.9, 50.0, "10 env steps"),
+    ]
+    (row,) = compare(results)
+    assert row["irlkit"]["gap"] == pytest.approx(0.8)
+    assert row["peer-imitation-airl"]["gap"] == pytest.approx(0.7)
+    assert row["peer-imitation-airl"]["fit_ratio"] == pytest.approx(20.0)
+    assert row["at_or_above_airl"] and row["faster_10x"]
+    results[2] = _cell("peer-imitation-airl", 0.9, 30.0, "10 env steps")
+    results[3] = _cell("peer-imitation-airl", 1.0, 5.0, "10 env steps")
+    (row,) = compare(results)  # AIRL 0.95 against 0.8; 17.5 s against 2 s
+    assert not row["at_or_above_airl"] and not row["faster_10x"]
