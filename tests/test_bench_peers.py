@@ -215,6 +215,9 @@ def test_bad_peer_files_are_named(tmp_path: Path) -> None:
     _rewrite(airl, reward=np.full(400, np.nan))
     with pytest.raises(ValueError, match="'reward' has values that are not finite"):
         list_cells(config)
+    _rewrite(airl, reward=np.zeros(400), meta={"cell": [1]})
+    with pytest.raises(ValueError, match=r"meta\.cell must be an object; got list"):
+        list_cells(config)
     _rewrite(airl, meta={"format": "other"})
     with pytest.raises(ValueError, match=r"imitation-airl\.npz: meta\.format"):
         list_cells(config)

@@ -169,6 +169,8 @@ def load_peer(path: str | Path, task: Task | None = None) -> PeerFile:
             path, f"meta.peer must be lower-case letters, digits and '-'; got {meta['peer']!r}"
         )
     cell = meta["cell"]
+    if not isinstance(cell, dict):
+        raise _fail(path, f"meta.cell must be an object; got {type(cell).__name__}")
     missing = [k for k in ("task", "demonstrator", "n_episodes", "seed") if k not in cell]
     if missing:
         raise _fail(path, f"meta.cell has no {missing}")
