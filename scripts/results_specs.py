@@ -444,3 +444,97 @@ SPECS: dict[str, Spec] = {
         ),
     ),
 }
+
+# The peers side by side (benchmarks/peers/side_by_side.py, docs/peers.md).
+_PEER = "comparison[task={task}]"
+SPECS["peers"] = Spec(
+    "Side by side with imitation 1.0.1",
+    "irlkit's default method (`irlkit.bench.methods.default_method`) beside imitation 1.0.1's "
+    "MCE IRL (the finite tasks) and AIRL, with a state-only reward, and GAIL, both with PPO "
+    "for the stated budget of environment steps (seals' MountainCar and CartPole, in seals' "
+    "own env), all fitted on the bench's own demonstrations (the planner's 20 episodes, two "
+    "seeds) and judged by the bench's judge from the same 1,000 starts: the share of the gap "
+    "closed between the constant reward and the truth, and under the changed dynamics; GAIL "
+    "yields no reward, so its policy is run (`docs/peers.md`). Fit times are wall times of "
+    "the same run, torch and BLAS on one thread.",
+    "gap closed, irlkit / AIRL / GAIL: MountainCar "
+    + "{comparison[task=seals-mountaincar].irlkit.gap:.2f} / "
+    + "{comparison[task=seals-mountaincar].peer-imitation-airl.gap:.2f} / "
+    + "{comparison[task=seals-mountaincar].peer-imitation-gail.gap:.2f}, CartPole "
+    + "{comparison[task=seals-cartpole].irlkit.gap:.2f} / "
+    + "{comparison[task=seals-cartpole].peer-imitation-airl.gap:.2f} / "
+    + "{comparison[task=seals-cartpole].peer-imitation-gail.gap:.2f}; AIRL's fit "
+    + "{comparison[task=seals-mountaincar].peer-imitation-airl.fit_ratio:.0f}x and "
+    + "{comparison[task=seals-cartpole].peer-imitation-airl.fit_ratio:.0f}x irlkit's",
+    (
+        ("AIRL's and GAIL's budget (env steps, each fit)", "{steps:,}"),
+        (
+            "versions",
+            "imitation {versions.imitation}, stable-baselines3 "
+            "{versions.stable_baselines3}, torch {versions.torch}, gymnasium {versions.gymnasium}",
+        ),
+        *(
+            (
+                f"{label}: irlkit's default, gap closed (transfer), fit seconds",
+                f"{{{_PEER.format(task=task)}.irlkit_method}}: "
+                f"{{{_PEER.format(task=task)}.irlkit.gap:.2f}} "
+                f"({{{_PEER.format(task=task)}.irlkit.transfer:.2f}}), "
+                f"{{{_PEER.format(task=task)}.irlkit.fit_seconds:.2f}}",
+            )
+            for task, label in (
+                ("gridworld", "NR00 grid world"),
+                ("objectworld", "objectworld"),
+                ("seals-mountaincar", "seals MountainCar"),
+                ("seals-cartpole", "seals CartPole"),
+            )
+        ),
+        *(
+            (
+                f"{label}: imitation's MCE IRL, gap closed (transfer), fit seconds (x irlkit's)",
+                f"{{{_PEER.format(task=task)}.peer-imitation-mce.gap:.2f}} "
+                f"({{{_PEER.format(task=task)}.peer-imitation-mce.transfer:.2f}}), "
+                f"{{{_PEER.format(task=task)}.peer-imitation-mce.fit_seconds:.1f}} "
+                f"({{{_PEER.format(task=task)}.peer-imitation-mce.fit_ratio:.0f}}x)",
+            )
+            for task, label in (("gridworld", "NR00 grid world"), ("objectworld", "objectworld"))
+        ),
+        *(
+            (
+                f"{label}: {name}, gap closed (transfer), fit seconds (x irlkit's)",
+                f"{{{_PEER.format(task=task)}.peer-imitation-{peer}.gap:.2f}} "
+                f"({{{_PEER.format(task=task)}.peer-imitation-{peer}.transfer:.2f}}), "
+                f"{{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_seconds:.0f}} "
+                f"({{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_ratio:.0f}}x)",
+            )
+            for task, label in (
+                ("seals-mountaincar", "seals MountainCar"),
+                ("seals-cartpole", "seals CartPole"),
+            )
+            for peer, name in (("airl", "AIRL (its reward)"), ("gail", "GAIL (its policy)"))
+        ),
+        (
+            "targets: irlkit at or above AIRL's gap closed; its fit 10x faster",
+            "{targets.at_or_above_airl}; {targets.faster_10x}",
+        ),
+    ),
+    Table(
+        "rows",
+        (
+            ("task", "{task}"),
+            ("method (peer-: imitation's)", "{method}"),
+            ("gap closed: mean", "{gap_mean:.2f}"),
+            (
+                "95% interval (lowest lower, highest upper end over the seeds)",
+                "[{min(gap_each[*][1]):.2f}, {max(gap_each[*][2]):.2f}]",
+            ),
+            ("beats the null (seeds)", "{seeds_above_null}/{len(seeds)}"),
+            ("EPIC", "{epic_mean:.3f}"),
+            ("clone: gap closed", "{clone_gap_mean:.2f}"),
+            ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
+            ("verdict", "{verdict}"),
+        ),
+        "One row per task and method over the two seeds: irlkit's default, then imitation's "
+        "(peer-imitation-mce, -airl: the reward re-planned; -gail: its policy run). EPIC n/a: "
+        "a finite task, or GAIL's policy (no reward).",
+    ),
+)
