@@ -58,17 +58,25 @@ FULL_HELP = (
     "default's cells (the default: the planner's demonstrations, seeds 0-2); hours on two "
     "cores. Flags given with it still apply."
 )
+SAVE_DEMOS_HELP = (
+    "Write the demonstrations of every cell a peer runs on (finite tasks, seals' MountainCar "
+    "and CartPole) into this folder, one folder per task, demonstrator, size and seed, for a "
+    "peer's script (benchmarks/peers/run_peers.py); then --peers FOLDER judges its files. "
+    "Runs no cell."
+)
 
 
 def _intercept(
     extras: dict[str, Any], given: dict[str, Any], quick: bool, out: Path | None, overwrite: bool
 ) -> bool:
-    """``--full`` (the whole grid) and ``--ray ADDRESS`` (the cells on that cluster): build the
-    config here and run it."""
+    """``--full`` (the whole grid), ``--ray ADDRESS`` (the cells on that cluster): build the
+    config here and run it; ``--save-demos``: write the peers' demonstrations
+    (:func:`_save_demos`)."""
     from irlkit.bench.config import BenchConfig
 
     address, full = extras.get("ray"), bool(extras.get("full"))
-    if address is None and not full:
+    demos = extras.get("save_demos")
+    if address is None and not full and demos is None:
         return False
     if full and quick:
         raise typer.BadParameter("--full and --quick exclude each other", param_hint="--full")
@@ -78,8 +86,22 @@ def _intercept(
         config = build(**chosen)
     except (TypeError, ValueError) as err:
         raise typer.BadParameter(str(err)) from None
-    _execute(config, out, overwrite, ray=address)
+    if demos is not None:
+        _save_demos(config, demos)
+    else:
+        _execute(config, out, overwrite, ray=address)
     return True
+
+
+def _save_demos(config: Any, folder: Path) -> None:
+    """``--save-demos FOLDER``: the demonstrations of the config's cells a peer runs on."""
+    from irlkit.bench.peer_demos import save_demonstrations
+
+    try:
+        written = save_demonstrations(config, folder)
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from None
+    typer.echo(f"{len(written)} demonstration folders written under {folder}")
 
 
 def _register() -> None:
@@ -96,6 +118,10 @@ def _register() -> None:
         extras={
             "ray": (str | None, typer.Option(None, "--ray", help=RAY_HELP)),
             "full": (bool, typer.Option(False, "--full", help=FULL_HELP)),
+            "save_demos": (
+                Path | None,
+                typer.Option(None, "--save-demos", help=SAVE_DEMOS_HELP),
+            ),
         },
         intercept=_intercept,
     )
