@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -160,6 +161,13 @@ def test_run_folder(folder: Path) -> None:
     assert lp and all(c["status"] == "ok" for c in lp)
     rows = {(r["task"], r["method"]): r for r in summary["rows"]}
     assert rows[("gridworld", "lp")]["verdict"] != "every fit failed"
+    lp_cell = next(n for n in cells if n.startswith("gridworld") and n.endswith("--lp"))
+    coverage = json.loads((folder / "cells" / lp_cell / "metrics.json").read_text())["lp_coverage"]
+    assert (
+        coverage["free_states"]
+        and coverage["states_constrained"] + len(coverage["free_states"])
+        == load_task("gridworld").mdp.n_states
+    )
     tasks = summary["tasks"]
     assert (
         tasks["mountaincar-pothole"]["optimum_return"]
@@ -223,6 +231,8 @@ def test_cli_quick_small_grid(tmp_path: Path) -> None:
     cfg = json.loads((out / "config.json").read_text())["config"]
     assert cfg["tasks"] == ["gridworld"] and cfg["seeds"] == [0, 1]
     assert "--task gridworld" in command_of(load_run_config(out)[1])
+    assert "--peers" not in command_of(load_run_config(out)[1])
+    assert "--peers here" in command_of(replace(load_run_config(out)[1], peers="here"))
     bad = CliRunner().invoke(app, ["bench", "--method", "nope", "--out", str(tmp_path / "x")])
     assert bad.exit_code != 0 and "unknown" in bad.output
 

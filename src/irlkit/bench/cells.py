@@ -267,6 +267,10 @@ def _run_cell(job: CellJob) -> dict[str, Any]:
         return out
     t3 = time.perf_counter()
     out.update(status="ok", error=None, judgement=judge.judge(reward, cloned).to_dict())
+    if c.method == "lp" and isinstance(task, FiniteTask):  # what its constraints covered
+        from irlkit.irl.inputs import finite_coverage
+
+        out["lp_coverage"] = finite_coverage(demos, task.mdp.n_states, task.mdp.n_actions)
     out["seconds"] = {
         "judge_setup": t1 - t0,
         "demonstrations": t2 - t1,
