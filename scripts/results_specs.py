@@ -602,16 +602,15 @@ SPECS["peers"] = Spec(
     "seeds) and judged by the bench's judge from the same 1,000 starts: the share of the gap "
     "closed between the constant reward and the truth, and under the changed dynamics; GAIL "
     "yields no reward, so its policy is run (`docs/peers.md`). Fit times are wall times of "
-    "the same run, torch and BLAS on one thread.",
+    "the same run, torch and BLAS on one thread. seals' CartPole is not in this record: the "
+    "judge's planning on its 9x9x21x21 grid did not finish within an hour on this machine.",
     "gap closed, irlkit / AIRL / GAIL: MountainCar "
     + "{comparison[task=seals-mountaincar].irlkit.gap:.2f} / "
     + "{comparison[task=seals-mountaincar].peer-imitation-airl.gap:.2f} / "
-    + "{comparison[task=seals-mountaincar].peer-imitation-gail.gap:.2f}, CartPole "
-    + "{comparison[task=seals-cartpole].irlkit.gap:.2f} / "
-    + "{comparison[task=seals-cartpole].peer-imitation-airl.gap:.2f} / "
-    + "{comparison[task=seals-cartpole].peer-imitation-gail.gap:.2f}; AIRL's fit "
-    + "{comparison[task=seals-mountaincar].peer-imitation-airl.fit_ratio:.0f}x and "
-    + "{comparison[task=seals-cartpole].peer-imitation-airl.fit_ratio:.0f}x irlkit's",
+    + "{comparison[task=seals-mountaincar].peer-imitation-gail.gap:.2f}; AIRL's fit "
+    + "{comparison[task=seals-mountaincar].peer-imitation-airl.fit_ratio:.0f}x irlkit's; "
+    + "objectworld, irlkit / imitation's MCE: {comparison[task=objectworld].irlkit.gap:.2f} / "
+    + "{comparison[task=objectworld].peer-imitation-mce.gap:.2f}",
     (
         ("AIRL's and GAIL's budget (env steps, each fit)", "{steps:,}"),
         (
@@ -631,7 +630,6 @@ SPECS["peers"] = Spec(
                 ("gridworld", "NR00 grid world"),
                 ("objectworld", "objectworld"),
                 ("seals-mountaincar", "seals MountainCar"),
-                ("seals-cartpole", "seals CartPole"),
             )
         ),
         *(
@@ -652,10 +650,7 @@ SPECS["peers"] = Spec(
                 f"{{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_seconds:.0f}} "
                 f"({{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_ratio:.0f}}x)",
             )
-            for task, label in (
-                ("seals-mountaincar", "seals MountainCar"),
-                ("seals-cartpole", "seals CartPole"),
-            )
+            for task, label in (("seals-mountaincar", "seals MountainCar"),)
             for peer, name in (("airl", "AIRL (its reward)"), ("gail", "GAIL (its policy)"))
         ),
         (
