@@ -132,8 +132,9 @@ def check_reward(reward: FloatArray, n_states: int) -> FloatArray:
     return r
 
 
-def check_policy(policy: IntArray, mdp: FiniteMDP) -> IntArray:
-    """Validate a deterministic policy: ``(S,)`` integers in ``range(A)``."""
+def check_policy(policy: IntArray, mdp: FiniteMDP, *, free: int | None = None) -> IntArray:
+    """Validate a deterministic policy: ``(S,)`` integers in ``range(A)`` (and ``free``, when
+    given, the mark of a state whose action is unknown)."""
     pi = np.asarray(policy)
     if pi.shape != (mdp.n_states,):
         raise ValueError(f"policy has {pi.size} entries; the MDP has {mdp.n_states} states")
@@ -141,11 +142,13 @@ def check_policy(policy: IntArray, mdp: FiniteMDP) -> IntArray:
         if not np.all(np.equal(np.mod(pi, 1), 0)):
             raise ValueError("policy must hold integer actions")
     pi = pi.astype(np.int64)
-    out = (pi < 0) | (pi >= mdp.n_actions)
+    out = ((pi < 0) if free is None else (pi < 0) & (pi != free)) | (pi >= mdp.n_actions)
     if out.any():
         s = int(np.argmax(out))
+        marks = "" if free is None else f" ({free} marks a state whose action is unknown)"
         raise ValueError(
-            f"policy[{s}] = {pi[s]} is not an action; the MDP has actions 0..{mdp.n_actions - 1}"
+            f"policy[{s}] = {pi[s]} is not an action; the MDP has actions "
+            f"0..{mdp.n_actions - 1}{marks}"
         )
     return pi
 

@@ -57,7 +57,7 @@ from irlkit.irl._lp_finite_core import (
     _solve,
     margin_matrix,
 )
-from irlkit.mdp import FiniteMDP, q_of_policy, value_iteration
+from irlkit.mdp import FiniteMDP, check_policy, q_of_policy, value_iteration
 from irlkit.rewards import LinearReward
 
 __all__ = [
@@ -89,20 +89,7 @@ def partial_policy(
     """``(policy, free)``: ``policy`` ``(S,)`` checked (actions, or :data:`FREE` where unknown)
     and the mask of its free states. ``ValueError`` naming the first bad entry, or when no
     state has an action."""
-    pi = np.asarray(policy)
-    if pi.shape != (mdp.n_states,):
-        raise ValueError(f"policy has {pi.size} entries; the MDP has {mdp.n_states} states")
-    if pi.size and not np.issubdtype(pi.dtype, np.integer):
-        if not np.all(np.equal(np.mod(pi, 1), 0)):
-            raise ValueError("policy must hold integer actions")
-    pi = pi.astype(np.int64)
-    bad = (pi < FREE) | (pi >= mdp.n_actions)
-    if bad.any():
-        s = int(np.argmax(bad))
-        raise ValueError(
-            f"policy[{s}] = {pi[s]} is not an action; the MDP has actions "
-            f"0..{mdp.n_actions - 1} ({FREE} marks a state whose action is unknown)"
-        )
+    pi = check_policy(policy, mdp, free=FREE)
     free = pi == FREE
     if free.all():
         raise ValueError(
