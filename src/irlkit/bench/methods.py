@@ -130,7 +130,8 @@ def fit(
         return GridLikelihoodIRL(gamma=gamma).fit(model, demos, features).reward_
     from irlkit.irl.demo_methods import GridMCEIRL
 
-    return GridMCEIRL(gamma=gamma).fit(model, demos, features).reward_
+    mce = GridMCEIRL(gamma=gamma, horizon=task.horizon)  # the task's episodes: at most horizon
+    return mce.fit(model, demos, features).reward_
 
 
 def method_grid(task: ContinuousTask, method: str) -> tuple[int, ...]:

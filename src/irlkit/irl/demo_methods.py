@@ -307,13 +307,9 @@ class GridMCEIRL(Estimator):
     The model is :class:`irlkit.planning.GridModel`: ``N`` nodes, the sparse ``(A N, N)``
     interpolated transition matrix ``T`` (terminating successors leave it: terminal states are
     absorbing and worth 0). The reward is ``R(node) = features(node) @ alpha``. For a given
-    ``alpha`` the soft Bellman equations
-
-        Q(a, i) = R(i) + gamma (T V)(a N + i),   V(i) = log sum_a exp Q(a, i)
-
-    (``V = 0`` at terminal nodes)
-
-    are solved by soft policy iteration (each step one sparse LU of ``I - gamma T_pi``; warm
+    ``alpha`` the soft Bellman equations ``Q(a, i) = R(i) + gamma (T V)(a N + i)``,
+    ``V(i) = log sum_a exp Q(a, i)`` (``V = 0`` at terminal nodes) are solved by soft policy
+    iteration (each step one sparse LU of ``I - gamma T_pi``; warm
     started from the last policy; until the policy moves by at most ``pi_tol``), the soft policy
     ``pi(a | i) = exp(Q - V)`` is run from the demonstrated starts (interpolated onto the nodes)
     to its discounted node visitation ``D`` (``D = mu0 + gamma T_pi^T D``, the same LU), and the
@@ -328,10 +324,15 @@ class GridMCEIRL(Estimator):
     entry of ``f_demo``.
 
     The soft policy iteration is this module's, not
-    :func:`irlkit.irl.soft_bellman.mce_soft_vi`: that one takes a dense ``(A, S, S)`` kernel
-    (1 GB on a 9^4 Acrobot model, 0.3 GB on a 60^2 MountainCar one, against the model's sparse
-    ``T``), has no absorbing terminal nodes outside the kernel, starts from values rather than
-    the last policy and stops on the values' change, so it gives other iterates.
+    :func:`irlkit.irl.soft_bellman.mce_soft_vi` (a dense ``(A, S, S)`` kernel: 1 GB on a 9^4
+    Acrobot model; no absorbing terminal nodes outside it; other iterates).
+
+    **Horizon.** ``horizon=H`` replaces the stationary soft values by the time-indexed recursion
+    over ``H`` steps (:mod:`irlkit.irl._soft_horizon`): the model of demonstrations whose episodes
+    end at a terminal state or after ``H`` steps (every episode must, else ``ValueError``). The
+    stationary model's episodes never stop, so against demonstrations cut at ``H`` (every one on a
+    fixed-horizon task) its objective has no minimum: the reward's level runs off until the prior
+    stops it. ``irlkit bench`` fits with the task's horizon.
 
     Args:
         gamma: discount (0.99: the tasks' goal is a few hundred steps away).
@@ -340,6 +341,7 @@ class GridMCEIRL(Estimator):
         max_policy_iterations: its iteration limit per objective evaluation.
         gtol: convergence tolerance (relative, above).
         max_iter: L-BFGS iterations.
+        horizon: the episodes' step limit (above); None: the stationary model.
     """
 
     gamma: float = 0.99
@@ -348,6 +350,7 @@ class GridMCEIRL(Estimator):
     max_policy_iterations: int = 100
     gtol: float = 1e-4
     max_iter: int = 200
+    horizon: int | None = None
 
     alpha_: FloatArray = learned()
     reward_: LinearReward = learned()
@@ -374,9 +377,16 @@ class GridMCEIRL(Estimator):
         Phi = model.node_features(features)  # (N, d), 0 at terminal nodes
         visits, mu0 = demonstrated_visitation(expert, model.env, model.grid, gamma=self.gamma)
         f_demo = Phi.T @ visits
-        soft = _SoftPolicyIteration(
-            model, Phi, mu0, self.gamma, self.pi_tol, self.max_policy_iterations
-        )
+        soft: Any
+        if self.horizon is None:
+            soft = _SoftPolicyIteration(
+                model, Phi, mu0, self.gamma, self.pi_tol, self.max_policy_iterations
+            )
+        else:
+            from irlkit.irl._soft_horizon import SoftHorizon, check_horizon
+
+            check_horizon(expert, self.horizon)
+            soft = SoftHorizon(model, Phi, mu0, self.gamma, self.horizon)
 
         def objective(alpha: FloatArray) -> tuple[float, FloatArray]:
             V, D = soft.solve(alpha)

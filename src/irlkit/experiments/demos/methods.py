@@ -237,15 +237,30 @@ def fit_mlirl(inputs: FitInputs) -> Fitted:
     return Fitted(ml.reward_, info)
 
 
+def mce_horizon(demos: Any, limit: int | None) -> int | None:
+    """The horizon ``mce`` fits over: the env's step limit when every episode ended at a
+    terminal state or at that limit (the episodes the finite-horizon model describes), else
+    None (the stationary model; e.g. episodes stopped early by the person recording them)."""
+    if limit is None:
+        return None
+    for traj in demos.trajectories:
+        if not traj.terminated and len(traj.actions) != int(limit):
+            return None
+    return int(limit)
+
+
 def fit_mce(inputs: FitInputs) -> Fitted:
-    """``mce``: maximum causal entropy IRL on the grid model (:class:`~irlkit.irl.GridMCEIRL`)."""
+    """``mce``: maximum causal entropy IRL on the grid model (:class:`~irlkit.irl.GridMCEIRL`),
+    over the horizon of :func:`mce_horizon` (``mce_horizon`` in its info; None: stationary)."""
     from irlkit.irl.demo_methods import GridMCEIRL
 
     model = inputs.grid_model
-    est = GridMCEIRL(gamma=inputs.settings.gamma).fit(
+    horizon = mce_horizon(inputs.demos, inputs.env.max_episode_steps)
+    est = GridMCEIRL(gamma=inputs.settings.gamma, horizon=horizon).fit(
         model, inputs.demos, inputs.features, progress=inputs.progress
     )
     info = {
+        "mce_horizon": horizon,
         "converged": est.converged_,
         "grad_norm": est.grad_norm_,
         "lbfgs_iterations": est.n_iter_,
