@@ -98,7 +98,8 @@ def test_the_same_bits_as_the_sparse_lu_of_a_2d_grid() -> None:
 
 def test_the_same_bits_as_the_4d_lu_and_the_4d_krylov_solves() -> None:
     """A 4-D grid of at most LU_MAX_NODES nodes: the LU ordered by minimum degree on A^T + A (as
-    MCE factored it); above: BiCGSTAB per column to rtol 1e-10 (as the grid value basis solved)."""
+    MCE factored it); above: BiCGSTAB per column to rtol 1e-10 (SciPy's, bit for bit, with
+    backend="numpy"; the compiled solver of every column at once to the same tolerance)."""
     env = Acrobot()
     box = {"low": env.planner.low, "high": env.planner.high}
     model, _, probs = _model_and_policies(env, (6, 6, 5, 5), **box)
@@ -119,10 +120,14 @@ def test_the_same_bits_as_the_4d_lu_and_the_4d_krylov_solves() -> None:
     ref = np.zeros_like(Phi)
     ref[:, 0], info = bicgstab(M, Phi[:, 0], x0=guess[:, 0], rtol=1e-10, atol=0.0, maxiter=10 * N)
     assert info == 0
-    system = PolicyEvaluation(big, greedy, 0.99)
+    system = PolicyEvaluation(big, greedy, 0.99, backend="numpy")  # SciPy's, column by column
     assert system.solver == "bicgstab"
     assert np.array_equal(system.solve(Phi, guess=guess), ref)
     np.testing.assert_allclose(system.solve(Phi), ref, rtol=1e-7, atol=1e-9)
+    # the compiled solver (every column at once): SciPy's recurrences, summed in another order
+    fast = PolicyEvaluation(big, greedy, 0.99, backend="numba")
+    np.testing.assert_allclose(fast.solve(Phi, guess=guess), ref, rtol=1e-8, atol=1e-10)
+    assert np.all(fast.solve(Phi)[:, 1] == 0.0)
 
 
 def test_bad_input_and_failed_solves_are_named(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -155,6 +160,12 @@ def test_bad_input_and_failed_solves_are_named(monkeypatch: pytest.MonkeyPatch) 
     )
     with pytest.raises(RuntimeError, match="singular"):
         PolicyEvaluation(stay, greedy, 1.0).solve(np.ones(N))
+    with pytest.raises(ValueError, match="backend must be one of"):
+        PolicyEvaluation(model, greedy, 0.9, backend="cuda")
+    with pytest.raises(RuntimeError, match="BiCGSTAB did not converge for right-hand side 0"):
+        PolicyEvaluation(model, greedy, 0.9, rtol=1e-40, solver="bicgstab").solve(np.ones(N))
     monkeypatch.setattr(ev, "bicgstab", lambda *a, **k: (np.zeros(N), 7))
     with pytest.raises(RuntimeError, match="BiCGSTAB did not converge for right-hand side 1"):
-        PolicyEvaluation(model, greedy, 0.9, solver="bicgstab").solve(np.ones((N, 2)) * [0, 1])
+        PolicyEvaluation(model, greedy, 0.9, solver="bicgstab", backend="numpy").solve(
+            np.ones((N, 2)) * [0, 1]
+        )

@@ -19,7 +19,10 @@ ordering is COLAMD (SuperLU's default) on grids of up to two dimensions and mini
 ``A^T + A`` on grids of more, where it leaves fewer nonzeros in ``L + U``. On larger grids of more
 dimensions each right-hand side is solved by BiCGSTAB (Krylov, matrix-free but for the sparse
 matrix itself) to the relative residual ``rtol``, started from ``guess`` when one is given (e.g.
-the solution under the previous policy); if it does not converge, ``RuntimeError``. The choice is
+the solution under the previous policy); if it does not converge, ``RuntimeError``. The
+right-hand sides are solved together, in groups of columns run in threads, by the compiled
+BiCGSTAB of :mod:`irlkit.planning._bicgstab` (SciPy's recurrences, column by column: the same
+solutions to ``rtol``), or one after another by SciPy's with ``backend="numpy"``. The choice is
 made here only (:func:`solver_for`), for every caller.
 """
 
@@ -31,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import SuperLU, bicgstab, splu
 
+from irlkit._compiled import resolve_backend
 from irlkit.envs.base import FloatArray
 from irlkit.planning.grid import Grid
 from irlkit.planning.model import GridModel, RewardFn
@@ -78,9 +82,13 @@ class PolicyEvaluation:
             (else the system is singular: ``RuntimeError`` from the LU).
         rtol: BiCGSTAB's relative residual (unused by the LU).
         solver: ``"lu"`` or ``"bicgstab"`` to override :func:`solver_for` (tests, comparisons).
+        backend: BiCGSTAB's implementation: ``"numba"`` (the compiled one of
+            :mod:`irlkit.planning._bicgstab`, every right-hand side at once in column groups
+            run in threads) or ``"numpy"`` (SciPy's ``bicgstab``, one right-hand side after
+            another: the reference); None: :func:`irlkit._compiled.resolve_backend`.
 
-    Attributes: ``matrix`` (``(N, N)`` CSR, ``I - gamma T_pi``), ``solver``, ``ordering`` (the
-    LU's ``permc_spec``), ``n_nodes``.
+    Attributes: ``matrix`` (``(N, N)`` CSR, ``I - gamma T_pi``), ``solver``, ``backend``,
+    ``ordering`` (the LU's ``permc_spec``), ``n_nodes``.
     """
 
     def __init__(
@@ -91,6 +99,7 @@ class PolicyEvaluation:
         *,
         rtol: float = 1e-10,
         solver: Solver | None = None,
+        backend: str | None = None,
     ) -> None:
         if not 0.0 < float(gamma) <= 1.0:
             raise ValueError(f"gamma must be in (0, 1]; got {gamma}")
@@ -104,6 +113,7 @@ class PolicyEvaluation:
         self.solver: Solver = solver_for(model.grid) if solver is None else solver
         self.ordering = lu_ordering(model.grid)
         self.rtol = float(rtol)
+        self.backend = resolve_backend(backend)
         self._lu: SuperLU | None = None
 
     def _factor(self) -> SuperLU:
@@ -144,6 +154,18 @@ class PolicyEvaluation:
         M = self.matrix.T.tocsr() if transpose else self.matrix
         cols = rhs.reshape(self.n_nodes, -1)
         start = None if guess is None else np.asarray(guess, np.float64).reshape(cols.shape)
+        if self.backend == "numba":
+            from irlkit.planning._bicgstab import block_bicgstab
+
+            out, info, _ = block_bicgstab(M, cols, start, self.rtol, 10 * self.n_nodes)
+            bad = np.flatnonzero(info != 0)
+            if bad.size:
+                j = int(bad[0])
+                raise RuntimeError(
+                    f"BiCGSTAB did not converge for right-hand side {j} (info {int(info[j])}, "
+                    f"rtol {self.rtol:g})"
+                )
+            return np.asarray(out.reshape(rhs.shape), dtype=np.float64)
         out = np.zeros_like(cols)
         for j in range(cols.shape[1]):  # one Krylov solve per right-hand side
             if not np.any(cols[:, j]):
