@@ -15,6 +15,14 @@ is under 30 s on two cores.
     python benchmarks/bench_default_fit.py --progress         # with the fit's progress bar
     python benchmarks/bench_default_fit.py --json             # one JSON object
     python benchmarks/bench_default_fit.py --method mlirl --grid 9   # on another grid
+    python benchmarks/bench_default_fit.py --method mlirl --reference  # and the old path
+
+``--reference`` (``mlirl``) fits a second time within
+:func:`irlkit.irl.likelihood.cross_validation.reference_computations`, the straightforward
+computations the fast paths replace (one cold logit fit per fold and prior, with BLAS's own
+threads; SciPy's BiCGSTAB one basis function after another), times it the same way, and
+reports the ratio and how far the two answers are apart (the largest difference of ``alpha``
+relative to its largest entry, and whether the selected iteration, prior and lag agree).
 """
 
 from __future__ import annotations
@@ -83,8 +91,13 @@ def main() -> None:
         help="nodes per dimension of the fit's grid, without --task (default: the run's)",
     )
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--reference", action="store_true", help="also time the straightforward path (mlirl)"
+    )
     args = ap.parse_args()
     method = args.method or DEFAULT_METHOD[args.env]
+    if args.reference and method != "mlirl":
+        raise SystemExit(f"--reference: only mlirl has a reference path; got --method {method}")
     inputs = _inputs(args, method)
     start = time.perf_counter()
     fitted = fit_method(method, inputs)
@@ -101,14 +114,44 @@ def main() -> None:
         "cpus": os.cpu_count(),
         "converged": fitted.info.get("converged"),
     }
+    if args.reference:
+        row.update(_reference(inputs, fitted, seconds))
     if args.json:
         print(json.dumps(row))
-    else:
+        return
+    print(
+        f"{method} from {args.episodes} episodes ({row['source']}, seed {args.seed}), grid "
+        f"{'x'.join(map(str, shape))}: fit {seconds:.1f} s "
+        f"(load average {row['load_average']}, {row['cpus']} CPUs)"
+    )
+    if args.reference:
         print(
-            f"{method} from {args.episodes} episodes ({row['source']}, seed {args.seed}), grid "
-            f"{'x'.join(map(str, shape))}: fit {seconds:.1f} s "
-            f"(load average {row['load_average']}, {row['cpus']} CPUs)"
+            f"reference path: fit {row['reference_seconds']:.1f} s, {row['speedup']:.1f} times "
+            f"slower; alpha apart by {row['alpha_rel_diff']:.1e} of its largest entry; the "
+            f"same selected iterate, l2 and lag: {row['same_selection']}"
         )
+
+
+def _reference(inputs: FitInputs, fitted: Any, seconds: float) -> dict[str, Any]:
+    """The reference fit's time, the ratio, and how far its answer is from ``fitted``'s."""
+    import numpy as np
+
+    from irlkit.irl.likelihood.cross_validation import reference_computations
+
+    start = time.perf_counter()
+    with reference_computations():
+        ref = fit_method("mlirl", inputs)
+    ref_seconds = time.perf_counter() - start
+    a, b = np.asarray(fitted.reward.alpha), np.asarray(ref.reward.alpha)
+    keys = ("selected_iteration", "l2", "lag")
+    return {
+        "reference_seconds": round(ref_seconds, 2),
+        "speedup": round(ref_seconds / seconds, 2),
+        "alpha_rel_diff": float(np.max(np.abs(a - b)) / max(1e-300, float(np.max(np.abs(b))))),
+        "same_selection": all(fitted.info[k] == ref.info[k] for k in keys),
+        "selection": {k: fitted.info[k] for k in keys},
+        "reference_selection": {k: ref.info[k] for k in keys},
+    }
 
 
 if __name__ == "__main__":

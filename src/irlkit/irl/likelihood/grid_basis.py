@@ -27,13 +27,18 @@ def grid_basis_values(
     function to relative residual ``rtol`` on large grids of more than two dimensions, started
     from ``guess``, ``(N, d)``, e.g. the basis under the last policy, when given; RuntimeError if
     it fails). ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities. Terminal nodes pay
-    nothing (``phi = 0`` there)."""
+    nothing (``phi = 0`` there). BiCGSTAB solves every basis function at once (the compiled
+    solver of :mod:`irlkit.planning._bicgstab`), or one after another by SciPy's within
+    :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`."""
+    from irlkit.irl.likelihood.cross_validation import using_reference
     from irlkit.planning.evaluation import PolicyEvaluation
 
     Phi = model.node_features(features)
     if guess is not None and np.shape(guess) != Phi.shape:
         raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
-    return PolicyEvaluation(model, policy, gamma, rtol=rtol).solve(Phi, guess=guess)
+    backend = "numpy" if using_reference() else None
+    system = PolicyEvaluation(model, policy, gamma, rtol=rtol, backend=backend)
+    return system.solve(Phi, guess=guess)
 
 
 def grid_basis_q(
