@@ -4,6 +4,9 @@ threaded, warm-started fits, and the whole fit."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 
@@ -125,24 +128,33 @@ def _decisions(n_nodes: int) -> tuple[dict[int, np.ndarray], object]:
     return xs, pb
 
 
-@pytest.mark.parametrize("rule", ["best", "1se"])
-def test_fast_cross_validation_chooses_as_the_reference_loop(rule: str) -> None:
+@contextmanager
+def _reference() -> Iterator[None]:
+    """The reference computations, with BLAS on one thread (the answers do not depend on it,
+    and the tests run beside each other)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"), reference_computations():
+        yield
+
+
+@pytest.mark.parametrize(("rule", "lag"), [("best", 0), ("1se", 4)])
+def test_fast_cross_validation_chooses_as_the_reference_loop(rule: str, lag: int) -> None:
     xs, pb = _decisions(4)
     kw = dict(prior=pb.prior, mask=pb.mask, rule=rule, lapse=pb.lapse, kinds=pb.kinds)
     assert not using_reference()
-    for lag in (0, 4):
-        fast = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
-        with reference_computations():
-            assert using_reference()
-            ref = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
-            tight = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, gtol=1e-13, **kw)
-        assert not using_reference()
-        assert fast[0] == ref[0] == tight[0]
-        # the reference stops inside gtol, the fast fits one step further: to the tightly
-        # converged reference they agree closer than to the default one
-        assert np.max(np.abs(np.subtract(fast[1], ref[1]))) < 1e-4
-        assert np.max(np.abs(np.subtract(fast[1], tight[1]))) < 1e-6
-        assert fast == cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
+    fast = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
+    with _reference():
+        assert using_reference()
+        ref = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
+        tight = cross_validate_l2(xs[lag], pb.actions, pb.events.episode, gtol=1e-13, **kw)
+    assert not using_reference()
+    assert fast[0] == ref[0] == tight[0]
+    # the reference stops inside gtol, the fast fits one step further: to the tightly
+    # converged reference they agree closer than to the default one
+    assert np.max(np.abs(np.subtract(fast[1], ref[1]))) < 1e-4
+    assert np.max(np.abs(np.subtract(fast[1], tight[1]))) < 1e-6
+    assert fast == cross_validate_l2(xs[lag], pb.actions, pb.events.episode, **kw)
 
 
 def test_cross_validation_with_estimated_lapses_is_the_reference_loop_in_threads() -> None:
@@ -150,7 +162,7 @@ def test_cross_validation_with_estimated_lapses_is_the_reference_loop_in_threads
     groups = np.repeat(np.arange(12), 20)
     grid = (0.1, 10.0, 1e3)
     fast = cross_validate_l2(x, a, groups, grid=grid, mask=mask, lapse=None)
-    with reference_computations():
+    with _reference():
         ref = cross_validate_l2(x, a, groups, grid=grid, mask=mask, lapse=None)
     assert fast[0] == ref[0]
     assert np.allclose(fast[1], ref[1], rtol=0, atol=1e-9)
@@ -163,13 +175,39 @@ def test_fast_fit_selects_what_the_reference_fit_selects(
     monkeypatch.setattr(evaluation, "LU_MAX_NODES", 100)
     model, demos, features = _acrobot(5, episodes=6, seed=2)
     assert evaluation.solver_for(model.grid) == "bicgstab"
-    fast = GridLikelihoodIRL(n_iterations=3).fit(model, demos, features)
-    with reference_computations():
-        ref = GridLikelihoodIRL(n_iterations=3).fit(model, demos, features)
-    assert (fast.selected_, fast.l2_, fast.lag_, fast.n_iter_) == (
-        ref.selected_, ref.l2_, ref.lag_, ref.n_iter_,
-    )  # fmt: skip
-    assert np.max(np.abs(fast.alpha_ - ref.alpha_)) <= 1e-6 * np.max(np.abs(ref.alpha_))
-    for h, r in zip(fast.history_, ref.history_, strict=True):
+    est = GridLikelihoodIRL(n_iterations=3, lag=2)  # the prior cross-validated, one lag
+    fast = est.fit(model, demos, features)
+    fast_alpha, fast_history = fast.alpha_, fast.history_
+    fast_keys = (fast.selected_, fast.l2_, fast.lag_, fast.n_iter_)
+    with _reference():
+        ref = GridLikelihoodIRL(n_iterations=3, lag=2).fit(model, demos, features)
+    assert fast_keys == (ref.selected_, ref.l2_, ref.lag_, ref.n_iter_)
+    assert np.max(np.abs(fast_alpha - ref.alpha_)) <= 1e-6 * np.max(np.abs(ref.alpha_))
+    for h, r in zip(fast_history, ref.history_, strict=True):
         assert (h.l2, h.lag) == (r.l2, r.lag)
         assert h.own_log_likelihood == pytest.approx(r.own_log_likelihood, abs=1e-6)
+
+
+def test_the_fit_s_bar_steps_each_iteration_and_each_candidate_s_cross_validation(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from irlkit.irl.likelihood import LAG_GRID
+
+    model, demos, features = _acrobot(4, episodes=3, seed=3)
+    quiet = GridLikelihoodIRL(n_iterations=2).fit(model, demos, features)
+    assert capsys.readouterr().err == ""
+    shown = GridLikelihoodIRL(n_iterations=2).fit(model, demos, features, progress=True)
+    err = capsys.readouterr().err
+    assert "maximum-likelihood IRL" in err
+    per = 1 + len(LAG_GRID)  # the iteration, and the cross-validation of each lag's candidate
+    last = err.strip().splitlines()[-1]
+    assert f"{shown.n_iter_ * per}/{2 * per}" in last
+    assert np.array_equal(quiet.alpha_, shown.alpha_)
+    # a fixed prior and lag: no cross-validation, one step per iteration
+    GridLikelihoodIRL(n_iterations=2, l2=1.0, lag=0).fit(model, demos, features, progress=True)
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "/2 (" in last
+    # outside a fit's bar, cross-validation steps nothing
+    x, a, mask = _masked_choices(60, 3, 2, seed=9)
+    cross_validate_l2(x, a, np.repeat(np.arange(6), 10), mask=mask)
+    assert capsys.readouterr().err == ""

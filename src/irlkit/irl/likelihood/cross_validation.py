@@ -20,7 +20,9 @@ of the tests and of ``benchmarks/bench_default_fit.py --reference``).
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterator
+import os
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -32,9 +34,36 @@ from irlkit._arrays import FloatArray, IntArray
 from irlkit.irl.likelihood.lapse import fit_lapse_logit, lapse_log_likelihood
 from irlkit.irl.likelihood.logit import L2_GRID, BoolArray, logsumexp
 
-__all__ = ["cross_validate_l2", "reference_computations", "using_reference"]
+__all__ = ["FitProgress", "cross_validate_l2", "reference_computations", "using_reference"]
 
 _REFERENCE: ContextVar[bool] = ContextVar("irlkit_likelihood_reference", default=False)
+#: The step of the progress bar of the fit in this thread (:class:`FitProgress`), or None.
+_STEP: ContextVar[Callable[[], object] | None] = ContextVar("irlkit_cv_step", default=None)
+
+
+class FitProgress:
+    """The progress bar of :class:`~irlkit.irl.likelihood.GridLikelihoodIRL`'s fit (shown when
+    ``show``): one step per iteration and, while it is open, one per call of
+    :func:`cross_validate_l2` in this thread (each cross-validated candidate, one per lag), out
+    of ``est.n_iterations`` times both (the bar stops short when the iterations settle).
+    ``step`` and ``close`` as :class:`irlkit._progress.ProgressBar`'s."""
+
+    def __init__(self, show: bool, est: Any, pb: Any) -> None:
+        from irlkit._progress import ProgressBar
+
+        cv = isinstance(est.l2, str) or len(pb.lags) > 1  # as score_candidates decides
+        total = int(est.n_iterations) * (1 + (len(pb.lags) if cv else 0))
+        self.bar = ProgressBar(show, "maximum-likelihood IRL", total)
+        self._token: Any = _STEP.set(self.bar.step if show else None)
+
+    def step(self, description: str | None = None) -> None:
+        self.bar.step(description)
+
+    def close(self) -> None:
+        if self._token is not None:
+            _STEP.reset(self._token)
+            self._token = None
+        self.bar.close()
 
 
 @contextmanager
@@ -60,6 +89,24 @@ def _blas_controller() -> Any:
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
+
+
+_pools: dict[int, ThreadPoolExecutor] = {}
+_pool_lock = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The process's pool of :func:`irlkit._compiled.thread_count` threads for the folds (one
+    per process: after a ``fork`` a new one). Its jobs never wait on other jobs, so callers in
+    several threads share it: their folds queue."""
+    from irlkit._compiled import thread_count
+
+    pid = os.getpid()
+    with _pool_lock:
+        if pid not in _pools:
+            _pools.clear()
+            _pools[pid] = ThreadPoolExecutor(thread_count(), "irlkit-cv")
+        return _pools[pid]
 
 
 def cross_validate_l2(
@@ -92,7 +139,8 @@ def cross_validate_l2(
     ``lapse``, ``kinds``: the logit with lapses (:func:`fit_lapse_logit`: None estimates a rate
     on each fold's training episodes, a number holds it fixed; 0, the default, is the plain
     logit), scored by its own held-out log-likelihood. The fits run as the module docstring
-    says (threads, warm starts), or one after another with :func:`reference_computations`."""
+    says (threads, warm starts), or one after another with :func:`reference_computations`.
+    Inside a shown :class:`FitProgress` each call steps its bar once."""
     if rule not in ("best", "1se"):
         raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
     uniq, rank = np.unique(groups, return_inverse=True)
@@ -110,8 +158,10 @@ def cross_validate_l2(
         from irlkit._compiled import thread_count
 
         with _blas_controller().limit(limits=1, user_api="blas"):
-            with ThreadPoolExecutor(min(thread_count(), k), "irlkit-cv") as pool:
-                held = list(pool.map(lambda j: _fold_scores(j, *args), range(k)))
+            if min(thread_count(), k) == 1:
+                held = [_fold_scores(j, *args) for j in range(k)]
+            else:
+                held = list(_pool().map(lambda j: _fold_scores(j, *args), range(k)))
     counts = np.array([max(1, int(np.sum(fold == j))) for j in range(k)], dtype=np.float64)
     total = np.array(held, dtype=np.float64)  # (k, len(grid)): each fold's held-out sum
     scores = [float(s) for s in total.sum(axis=0) / n]
@@ -121,6 +171,9 @@ def cross_validate_l2(
     if rule == "1se":
         ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
         best = max(ok, key=lambda i: grid[i])
+    step = _STEP.get()
+    if step is not None:
+        step()
     return float(grid[best]), scores
 
 

@@ -208,14 +208,14 @@ class GridLikelihoodIRL(Estimator):
     def _iterate(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], bool]:
         """The iterations (class docstring), each scored under its own planned policy; and
         whether ``alpha`` settled."""
-        from irlkit._progress import ProgressBar
+        from irlkit.irl.likelihood.cross_validation import FitProgress
 
         A, N = pb.model.n_actions, pb.model.grid.n_nodes
         node_policy: FloatArray = np.full((A, N), 1.0 / A)
         history: list[GridIterate] = []
         settled = False
         values: FloatArray | None = None  # the last value basis: the next solve's warm start
-        bar = ProgressBar(progress, "maximum-likelihood IRL")
+        bar = FitProgress(progress, self, pb)  # the iterations and each candidate's CV
         try:
             for it in range(1, self.n_iterations + 1):
                 xs, values = logit_features(pb, node_policy, self.gamma, values)
