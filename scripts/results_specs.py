@@ -679,3 +679,20 @@ SPECS["peers"] = Spec(
         "a finite task, or GAIL's policy (no reward).",
     ),
 )
+
+SPECS["bench-default-fit"] = Spec(
+    "The --demos default's fit on Acrobot",
+    "`benchmarks/bench_default_fit.py --method mlirl`: mlirl (`GridLikelihoodIRL`, the "
+    "`--demos` default) fitted on 20 episodes of `irlkit demos generate acrobot --expert human "
+    "--seed 0` on its 15^4 grid model, as `irlkit run acrobot --demos` fits it; only the fit is "
+    "timed (wall clock, the demonstrations and the grid model built before). The issue's target "
+    "is under 30 s on two cores.",
+    "fit {fit_seconds:.1f} s on {grid[0]}^4 nodes (target under 30 s)",
+    (
+        ("fit seconds (wall)", "{fit_seconds:.2f}"),
+        ("grid", "{grid}"),
+        ("episodes, seed", "{episodes}, {seed}"),
+        ("converged", "{converged}"),
+        ("load average at the end, CPUs", "{load_average}, {cpus}"),
+    ),
+)
