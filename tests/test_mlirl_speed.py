@@ -211,3 +211,22 @@ def test_the_fit_s_bar_steps_each_iteration_and_each_candidate_s_cross_validatio
     x, a, mask = _masked_choices(60, 3, 2, seed=9)
     cross_validate_l2(x, a, np.repeat(np.arange(6), 10), mask=mask)
     assert capsys.readouterr().err == ""
+
+
+def test_the_compiled_basis_backup_is_the_numpy_expression_bit_for_bit() -> None:
+    from irlkit.irl.likelihood import grid_basis_q
+    from irlkit.planning._basis_q import basis_backup
+
+    model, _, features = _acrobot(5)
+    V = np.random.default_rng(1).normal(size=(model.n_nodes, features.n_features))
+    greedy = _greedy(model)
+    fast = grid_basis_q(model, features, greedy, gamma=0.99, values=V)
+    with reference_computations():
+        ref = grid_basis_q(model, features, greedy, gamma=0.99, values=V)
+    Phi = model.node_features(features)
+    numpy_ = Phi[None] + 0.99 * (model.transitions @ V).reshape(model.n_actions, -1, V.shape[1])
+    assert fast.shape == (model.n_actions, model.n_nodes, features.n_features)
+    assert np.array_equal(fast, ref) and np.array_equal(fast, numpy_)
+    T = model.transitions.tocsr()  # one basis function, another discount
+    one = Phi[None, :, :1] + 0.5 * (T @ V[:, :1]).reshape(model.n_actions, -1, 1)
+    assert np.array_equal(basis_backup(T, V[:, :1], Phi[:, :1], 0.5), one)

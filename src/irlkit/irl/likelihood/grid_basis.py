@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 
 from irlkit._arrays import FloatArray
+from irlkit._compiled import resolve_backend
+from irlkit.irl.likelihood.cross_validation import using_reference
 
 __all__ = ["grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
 
@@ -30,7 +32,6 @@ def grid_basis_values(
     nothing (``phi = 0`` there). BiCGSTAB solves every basis function at once (the compiled
     solver of :mod:`irlkit.planning._bicgstab`), or one after another by SciPy's within
     :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`."""
-    from irlkit.irl.likelihood.cross_validation import using_reference
     from irlkit.planning.evaluation import PolicyEvaluation
 
     Phi = model.node_features(features)
@@ -54,7 +55,9 @@ def grid_basis_q(
     node policy, ``Q_b(a, i) = phi(i) + gamma * (T V_b)(a N + i)``, ``V_b`` from
     :func:`grid_basis_values` (or ``values``, already computed for that policy). Terminal nodes
     pay nothing, so ``Q_b @ alpha`` is the planner's ``Q`` of the reward ``features @ alpha``
-    under that policy."""
+    under that policy. The compiled backup of :mod:`irlkit.planning._basis_q` computes it in
+    threads, the same bits as the numpy expression (``IRLKIT_KERNELS=numpy``, or within
+    :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`)."""
     Vb = (
         grid_basis_values(model, features, policy, gamma=gamma, rtol=rtol)
         if values is None
@@ -62,6 +65,10 @@ def grid_basis_q(
     )
     Phi = model.node_features(features)
     A, N = model.n_actions, model.grid.n_nodes
+    if resolve_backend() == "numba" and not using_reference():
+        from irlkit.planning._basis_q import basis_backup
+
+        return basis_backup(model.transitions.tocsr(), np.asarray(Vb), Phi, gamma)
     return np.asarray(Phi[None] + gamma * (model.transitions @ Vb).reshape(A, N, -1))
 
 
