@@ -276,3 +276,30 @@ def test_the_comparison_checks_the_targets() -> None:
     results[3] = _cell("peer-imitation-airl", 1.0, 5.0, "10 env steps")
     (row,) = compare(results)  # AIRL 0.95 against 0.8; 17.5 s against 2 s
     assert not row["at_or_above_airl"] and not row["faster_10x"]
+
+
+def test_the_comparison_takes_comma_lists_and_the_bench_s_seeds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sbs = _side_by_side()
+    args = sbs._parser().parse_args(["--task", "gridworld,objectworld", "--task", "seals-cartpole"])
+    config = sbs._config(args, None)
+    assert config.tasks == ("gridworld", "objectworld", "seals-cartpole")
+    assert config.seeds == BenchConfig.__dataclass_fields__["seeds"].default == (0, 1, 2)
+    assert sbs._config(sbs._parser().parse_args(["--seeds", "2, 0"]), None).seeds == (2, 0)
+    assert sbs._config(sbs._parser().parse_args([]), None).tasks == sbs.TASKS
+    keep = tmp_path / "demos"
+    (keep / "KEY").mkdir(parents=True)
+    (keep / "KEY" / "cell.json").write_text("{}")
+    for bad, said in (
+        (["--seeds", "0,x"], "'x' is not an integer"),
+        (["--task", "gridworld,nope"], "unknown task 'nope'"),
+        (["--task", "gridworld", "--task", "gridworld"], "names an entry twice"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            sbs.main([*bad, "--folder", str(keep)])
+        assert exc.value.code == 2, bad
+        assert said in capsys.readouterr().err
+        assert (keep / "KEY" / "cell.json").is_file()  # refused before anything was cleared
+    with pytest.raises(ValueError, match="'x' is not an integer"):
+        sbs._seeds("1,x")

@@ -2,7 +2,7 @@
 demonstrations, judged by the same judge, in one run (``docs/peers.md``).
 
     make peers                                   # .peers-venv: imitation 1.0.1, seals, torch
-    python benchmarks/peers/side_by_side.py --steps 200000 --seeds 0,1 --json
+    python benchmarks/peers/side_by_side.py --steps 163840 --seeds 0,1,2 --json
 
 1. writes the bench's demonstrations of every cell (``irlkit bench --save-demos``);
 2. runs ``benchmarks/peers/run_peers.py`` on them with the peers' Python (imitation's MCE IRL
@@ -41,19 +41,33 @@ SPEEDUP = 10.0
 
 def _config(args: argparse.Namespace, peers: str | None) -> Any:
     from irlkit.bench.config import BenchConfig
+    from irlkit.cli._options import split_list
 
     return BenchConfig(
-        tasks=tuple(args.task or TASKS),
+        tasks=split_list(args.task) or TASKS,
         demonstrators=(args.demonstrator,),
         methods=("mce",),  # a method of both kinds: every task has its cells
         sizes=(args.size,),
-        seeds=tuple(int(s) for s in args.seeds.split(",")),
+        seeds=_seeds(args.seeds),
         n_starts=args.n_starts,
         n_boot=args.n_boot,
         n_random=args.n_random,
         planner_grid=args.planner_grid,
         peers=peers,
     )
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    """The demonstration seeds of ``--seeds`` (a comma list); ``ValueError`` naming the bad one."""
+    from irlkit.cli._options import split_list
+
+    out = []
+    for part in split_list([text]):
+        try:
+            out.append(int(part))
+        except ValueError:
+            raise ValueError(f"--seeds: {part!r} is not an integer (in {text!r})") from None
+    return tuple(out)
 
 
 def _cells(config: Any) -> list[Any]:
@@ -116,13 +130,22 @@ def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    from irlkit.bench.config import BenchConfig
+
+    seeds = ",".join(str(s) for s in BenchConfig.__dataclass_fields__["seeds"].default)
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--task", action="append", help=f"tasks (default: {', '.join(TASKS)})")
+    parser.add_argument(
+        "--task",
+        action="append",
+        help=f"tasks, comma lists or repeated (default: {','.join(TASKS)})",
+    )
     parser.add_argument("--demonstrator", default="planner")
     parser.add_argument("--size", type=int, default=20, help="demonstrated episodes")
-    parser.add_argument("--seeds", default="0,1", help="demonstration seeds, comma list")
-    parser.add_argument("--steps", type=int, default=200_000, help="AIRL's and GAIL's env steps")
+    parser.add_argument(
+        "--seeds", default=seeds, help=f"demonstration seeds, comma list (the bench's: {seeds})"
+    )
+    parser.add_argument("--steps", type=int, default=163_840, help="AIRL's and GAIL's env steps")
     parser.add_argument("--n-starts", type=int, default=1000)
     parser.add_argument("--n-boot", type=int, default=1000)
     parser.add_argument("--n-random", type=int, default=5)
@@ -130,14 +153,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--folder", type=Path, default=ROOT / "runs" / "peers-demos")
     parser.add_argument("--bench-out", type=Path, default=None, help="the bench's run folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object last")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
+    from irlkit.bench.cells import load_task
+
+    try:
+        first = _config(args, None)
+        for name in first.tasks:
+            load_task(name, first.planner_grid)
+    except ValueError as exc:  # a seed that is not an integer, a task unknown or named twice
+        parser.error(str(exc))
     if not PEER_PYTHON.exists():
         parser.error(f"{PEER_PYTHON}: no peers' environment; make it with `make peers`")
     from irlkit.bench.peer_demos import save_demonstrations
 
     _clear(args.folder)
     t0 = time.perf_counter()
-    folders = save_demonstrations(_config(args, None), args.folder)
+    folders = save_demonstrations(first, args.folder)
     t1 = time.perf_counter()
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [str(PEER_PYTHON), str(ROOT / "benchmarks" / "peers" / "run_peers.py"), str(args.folder)]
