@@ -252,7 +252,8 @@ def _side_by_side():  # benchmarks/peers/side_by_side.py, a script beside the pa
 
 def _cell(method: str, gap: float, fit: float, budget: str | None = None) -> dict:
     score = {"gap": {"estimate": gap}}
-    cell = {"task": "t", "method": method, "status": "ok", "seconds": {"fit": fit}}
+    seconds = {"fit": fit, "judge": 2 * fit}
+    cell = {"task": "t", "method": method, "status": "ok", "seconds": seconds}
     cell["judgement"] = {"scores": {"method": score}, "transfer": {"method": score}}
     if budget:
         cell["peer"] = {"budget": budget}
@@ -271,6 +272,8 @@ def test_the_comparison_checks_the_targets() -> None:
     assert row["irlkit"]["gap"] == pytest.approx(0.8)
     assert row["peer-imitation-airl"]["gap"] == pytest.approx(0.7)
     assert row["peer-imitation-airl"]["fit_ratio"] == pytest.approx(20.0)
+    assert row["irlkit"]["judge_seconds"] == pytest.approx(4.0)
+    assert row["peer-imitation-airl"]["judge_seconds"] == pytest.approx(80.0)
     assert row["at_or_above_airl"] and row["faster_10x"]
     results[2] = _cell("peer-imitation-airl", 0.9, 30.0, "10 env steps")
     results[3] = _cell("peer-imitation-airl", 1.0, 5.0, "10 env steps")

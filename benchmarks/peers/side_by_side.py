@@ -91,7 +91,8 @@ def _mean(values: list[float]) -> float | None:
 
 
 def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per task: irlkit's default's and each peer's mean gap closed, transfer and fit time."""
+    """Per task: irlkit's default's and each peer's mean gap closed, transfer, fit time and
+    judging time (the same judge: a peer's reward is planned as irlkit's is)."""
     out = []
     for task in dict.fromkeys(r["task"] for r in results):
         mine = [r for r in results if r["task"] == task and not r["method"].startswith("peer-")]
@@ -112,6 +113,8 @@ def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     ]
                 ),
                 "fit_seconds": _mean([c["seconds"]["fit"] for c in ok]),
+                # the judging of the cell's reward or policy (planning, rollouts, EPIC, transfer)
+                "judge_seconds": _mean([c["seconds"].get("judge") for c in ok]),
                 "budget": cells[0].get("peer", {}).get("budget") if cells else None,
                 "failed": len(cells) - len(ok),
             }
