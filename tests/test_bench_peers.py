@@ -289,6 +289,8 @@ def test_the_comparison_takes_comma_lists_and_the_bench_s_seeds(
     config = sbs._config(args, None)
     assert config.tasks == ("gridworld", "objectworld", "seals-cartpole")
     assert config.seeds == BenchConfig.__dataclass_fields__["seeds"].default == (0, 1, 2)
+    assert config.workers == 1
+    assert sbs._config(sbs._parser().parse_args(["--workers", "2"]), None).workers == 2
     assert sbs._config(sbs._parser().parse_args(["--seeds", "2, 0"]), None).seeds == (2, 0)
     assert sbs._config(sbs._parser().parse_args([]), None).tasks == sbs.TASKS
     keep = tmp_path / "demos"
@@ -298,6 +300,7 @@ def test_the_comparison_takes_comma_lists_and_the_bench_s_seeds(
         (["--seeds", "0,x"], "'x' is not an integer"),
         (["--task", "gridworld,nope"], "unknown task 'nope'"),
         (["--task", "gridworld", "--task", "gridworld"], "names an entry twice"),
+        (["--workers", "0"], "workers must be >= 1"),
     ):
         with pytest.raises(SystemExit) as exc:
             sbs.main([*bad, "--folder", str(keep)])

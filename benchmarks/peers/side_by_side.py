@@ -53,6 +53,7 @@ def _config(args: argparse.Namespace, peers: str | None) -> Any:
         n_boot=args.n_boot,
         n_random=args.n_random,
         planner_grid=args.planner_grid,
+        workers=args.workers,
         peers=peers,
     )
 
@@ -153,6 +154,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-boot", type=int, default=1000)
     parser.add_argument("--n-random", type=int, default=5)
     parser.add_argument("--planner-grid", type=int, default=None)
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes running the bench's cells (as bench's)"
+    )
     parser.add_argument("--folder", type=Path, default=ROOT / "runs" / "peers-demos")
     parser.add_argument("--bench-out", type=Path, default=None, help="the bench's run folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object last")
