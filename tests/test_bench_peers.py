@@ -309,3 +309,36 @@ def test_the_comparison_takes_comma_lists_and_the_bench_s_seeds(
         assert (keep / "KEY" / "cell.json").is_file()  # refused before anything was cleared
     with pytest.raises(ValueError, match="'x' is not an integer"):
         sbs._seeds("1,x")
+
+
+FAKE_PEERS = """
+import json, sys
+folder, shard = sys.argv[1], sys.argv[sys.argv.index("--shard") + 1]
+k, n = (int(x) for x in shard.split("/"))
+names = sorted(p for p in __import__("os").listdir(folder))[k::n]
+if "fail" in names:
+    sys.exit(3)
+print("progress", file=sys.stderr)
+print(json.dumps({"written": [{"file": x, "shard": shard} for x in names], "versions": {"v": 1}}))
+"""
+
+
+def test_the_peers_script_runs_in_shards(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    sbs = _side_by_side()
+    script = tmp_path / "fake_peers.py"
+    script.write_text(FAKE_PEERS)
+    monkeypatch.setattr(sbs, "PEER_PYTHON", Path(sys.executable))
+    monkeypatch.setattr(sbs, "PEER_SCRIPT", script)
+    folder = tmp_path / "demos"
+    for name in ("a", "b", "c"):
+        (folder / name).mkdir(parents=True)
+    out = sbs.run_peers(folder, 10, 2)
+    assert sorted(w["file"] for w in out["written"]) == ["a", "b", "c"]  # each folder once
+    assert {w["shard"] for w in out["written"]} == {"0/2", "1/2"}
+    assert out["versions"] == {"v": 1}
+    assert [w["shard"] for w in sbs.run_peers(folder, 10, 1)["written"]] == ["0/1"] * 3
+    (folder / "fail").mkdir()
+    with pytest.raises(SystemExit, match="shard 1/2, exit 3"):
+        sbs.run_peers(folder, 10, 2)  # sorted a, b, c, fail: shard 1 holds b and fail

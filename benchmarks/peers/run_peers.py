@@ -292,7 +292,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mce-iter", type=int, default=MCE_MAX_ITER, help="MCE's steps at most")
     parser.add_argument("--n-envs", type=int, default=N_ENVS, help="seals envs PPO steps at once")
     parser.add_argument("--only", default="", help="only the folders whose name holds this")
+    parser.add_argument(
+        "--shard", default="0/1", help="K/N: every N-th folder from the K-th (N processes at once)"
+    )
     args = parser.parse_args(argv)
+    try:
+        k, n = (int(x) for x in args.shard.split("/"))
+        if not 0 <= k < n:
+            raise ValueError
+    except ValueError:
+        parser.error(f"--shard must be K/N with 0 <= K < N; got {args.shard!r}")
     methods = [m for m in args.methods.split(",") if m]
     bad = [m for m in methods if m not in ("mce", "airl", "gail")]
     if bad or not methods:
@@ -304,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     folders = sorted(
         p.parent for p in args.folder.glob("*/cell.json") if args.only in p.parent.name
-    )
+    )[k::n]
     if not folders:
         parser.error(f"{args.folder}: no KEY/cell.json (write them with irlkit bench --save-demos)")
     made = []

@@ -34,6 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 PEER_PYTHON = ROOT / ".peers-venv" / "bin" / "python"
+PEER_SCRIPT = ROOT / "benchmarks" / "peers" / "run_peers.py"
 TASKS = ("gridworld", "objectworld", "seals-mountaincar", "seals-cartpole")
 #: The target: irlkit's fit at least this many times faster than AIRL's.
 SPEEDUP = 10.0
@@ -182,14 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     folders = save_demonstrations(first, args.folder)
     t1 = time.perf_counter()
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [str(PEER_PYTHON), str(ROOT / "benchmarks" / "peers" / "run_peers.py"), str(args.folder)]
-    cmd += ["--steps", str(args.steps)]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        sys.stderr.write(done.stderr[-4000:])
-        raise SystemExit(f"error: the peers' script failed (exit {done.returncode})")
-    peers_out = json.loads(done.stdout.strip().splitlines()[-1])
+    peers_out = run_peers(args.folder, args.steps, min(args.workers, len(folders)))
     t2 = time.perf_counter()
     config = _config(args, str(args.folder))
     result = _bench(config, _cells(config), args.bench_out)
@@ -225,6 +219,34 @@ def main(argv: list[str] | None = None) -> int:
         for r in cmp_:
             print(json.dumps(r, default=float))
     return 0
+
+
+def run_peers(folder: Path, steps: int, n: int = 1) -> dict[str, Any]:
+    """``benchmarks/peers/run_peers.py`` on ``folder`` in ``n`` processes at once (each every
+    ``n``-th folder, ``--shard``; torch and BLAS one thread each), their outputs merged: the
+    files written and the versions. ``SystemExit`` naming the shard that failed."""
+    import tempfile
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [str(PEER_PYTHON), str(PEER_SCRIPT), str(folder), "--steps", str(steps)]
+    n = max(1, int(n))
+    with tempfile.TemporaryDirectory(prefix="peers-out-") as tmp:
+        logs = [(Path(tmp) / f"{k}.out", Path(tmp) / f"{k}.err") for k in range(n)]
+        procs = []
+        for k, (out, err) in enumerate(logs):
+            with open(out, "w") as fo, open(err, "w") as fe:  # the child keeps its own handles
+                shard = [*cmd, "--shard", f"{k}/{n}"]
+                procs.append(subprocess.Popen(shard, env=env, stdout=fo, stderr=fe, text=True))
+        codes = [p.wait() for p in procs]
+        merged: dict[str, Any] = {"written": [], "versions": None}
+        for k, ((out, err), code) in enumerate(zip(logs, codes, strict=True)):
+            if code != 0:
+                sys.stderr.write(err.read_text()[-4000:])
+                raise SystemExit(f"error: the peers' script failed (shard {k}/{n}, exit {code})")
+            last = json.loads(out.read_text().strip().splitlines()[-1])
+            merged["written"] += last["written"]
+            merged["versions"] = merged["versions"] or last["versions"]
+    return merged
 
 
 def _clear(folder: Path) -> None:
