@@ -23,6 +23,9 @@ Each folder ``runs/peers/KEY/`` (written by ``--save-demos``: ``demos.npz``, ``t
   (AIRL's and GAIL's examples on seals' CartPole); a policy is written as its MLP's layers
   (``policy_w0``, ``policy_b0``, ...: tanh between layers, the largest output the action).
 
+``--shard K/N`` takes every N-th folder from the K-th, for N processes at once (as
+``benchmarks/peers/side_by_side.py --workers N`` runs it).
+
 torch and BLAS run one thread (``torch.set_num_threads(1)``, ``OMP_NUM_THREADS=1``). Every
 file holds ``meta`` (JSON text): the peer, the versions, the settings, the budget, the wall
 time of the fit (``fit_seconds``) and the cell's coordinates. The last line printed is one JSON

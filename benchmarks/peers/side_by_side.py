@@ -2,12 +2,12 @@
 demonstrations, judged by the same judge, in one run (``docs/peers.md``).
 
     make peers                                   # .peers-venv: imitation 1.0.1, seals, torch
-    python benchmarks/peers/side_by_side.py --steps 163840 --seeds 0,1,2 --json
+    python benchmarks/peers/side_by_side.py --steps 163840 --seeds 0,1,2 --workers 2 --json
 
 1. writes the bench's demonstrations of every cell (``irlkit bench --save-demos``);
 2. runs ``benchmarks/peers/run_peers.py`` on them with the peers' Python (imitation's MCE IRL
    on the finite tasks; AIRL, state-only reward, and GAIL, with PPO for ``--steps`` environment
-   steps, on seals' MountainCar and CartPole);
+   steps, on seals' MountainCar and CartPole), in ``--workers`` processes at once;
 3. runs the bench's cells of irlkit's default method (:func:`irlkit.bench.methods.default_method`
    of each task) and the peers' cells (``--peers``): the same judge, starts and nulls; the run
    folder (``--out``) is the bench's, with every cell's judgement.
