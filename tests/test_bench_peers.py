@@ -252,7 +252,8 @@ def _side_by_side():  # benchmarks/peers/side_by_side.py, a script beside the pa
 
 def _cell(method: str, gap: float, fit: float, budget: str | None = None) -> dict:
     score = {"gap": {"estimate": gap}}
-    cell = {"task": "t", "method": method, "status": "ok", "seconds": {"fit": fit}}
+    seconds = {"fit": fit, "judge": 2 * fit}
+    cell = {"task": "t", "method": method, "status": "ok", "seconds": seconds}
     cell["judgement"] = {"scores": {"method": score}, "transfer": {"method": score}}
     if budget:
         cell["peer"] = {"budget": budget}
@@ -271,8 +272,73 @@ def test_the_comparison_checks_the_targets() -> None:
     assert row["irlkit"]["gap"] == pytest.approx(0.8)
     assert row["peer-imitation-airl"]["gap"] == pytest.approx(0.7)
     assert row["peer-imitation-airl"]["fit_ratio"] == pytest.approx(20.0)
+    assert row["irlkit"]["judge_seconds"] == pytest.approx(4.0)
+    assert row["peer-imitation-airl"]["judge_seconds"] == pytest.approx(80.0)
     assert row["at_or_above_airl"] and row["faster_10x"]
     results[2] = _cell("peer-imitation-airl", 0.9, 30.0, "10 env steps")
     results[3] = _cell("peer-imitation-airl", 1.0, 5.0, "10 env steps")
     (row,) = compare(results)  # AIRL 0.95 against 0.8; 17.5 s against 2 s
     assert not row["at_or_above_airl"] and not row["faster_10x"]
+
+
+def test_the_comparison_takes_comma_lists_and_the_bench_s_seeds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sbs = _side_by_side()
+    args = sbs._parser().parse_args(["--task", "gridworld,objectworld", "--task", "seals-cartpole"])
+    config = sbs._config(args, None)
+    assert config.tasks == ("gridworld", "objectworld", "seals-cartpole")
+    assert config.seeds == BenchConfig.__dataclass_fields__["seeds"].default == (0, 1, 2)
+    assert config.workers == 1
+    assert sbs._config(sbs._parser().parse_args(["--workers", "2"]), None).workers == 2
+    assert sbs._config(sbs._parser().parse_args(["--seeds", "2, 0"]), None).seeds == (2, 0)
+    assert sbs._config(sbs._parser().parse_args([]), None).tasks == sbs.TASKS
+    keep = tmp_path / "demos"
+    (keep / "KEY").mkdir(parents=True)
+    (keep / "KEY" / "cell.json").write_text("{}")
+    for bad, said in (
+        (["--seeds", "0,x"], "'x' is not an integer"),
+        (["--task", "gridworld,nope"], "unknown task 'nope'"),
+        (["--task", "gridworld", "--task", "gridworld"], "names an entry twice"),
+        (["--workers", "0"], "workers must be >= 1"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            sbs.main([*bad, "--folder", str(keep)])
+        assert exc.value.code == 2, bad
+        assert said in capsys.readouterr().err
+        assert (keep / "KEY" / "cell.json").is_file()  # refused before anything was cleared
+    with pytest.raises(ValueError, match="'x' is not an integer"):
+        sbs._seeds("1,x")
+
+
+FAKE_PEERS = """
+import json, sys
+folder, shard = sys.argv[1], sys.argv[sys.argv.index("--shard") + 1]
+k, n = (int(x) for x in shard.split("/"))
+names = sorted(p for p in __import__("os").listdir(folder))[k::n]
+if "fail" in names:
+    sys.exit(3)
+print("progress", file=sys.stderr)
+print(json.dumps({"written": [{"file": x, "shard": shard} for x in names], "versions": {"v": 1}}))
+"""
+
+
+def test_the_peers_script_runs_in_shards(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    sbs = _side_by_side()
+    script = tmp_path / "fake_peers.py"
+    script.write_text(FAKE_PEERS)
+    monkeypatch.setattr(sbs, "PEER_PYTHON", Path(sys.executable))
+    monkeypatch.setattr(sbs, "PEER_SCRIPT", script)
+    folder = tmp_path / "demos"
+    for name in ("a", "b", "c"):
+        (folder / name).mkdir(parents=True)
+    out = sbs.run_peers(folder, 10, 2)
+    assert sorted(w["file"] for w in out["written"]) == ["a", "b", "c"]  # each folder once
+    assert {w["shard"] for w in out["written"]} == {"0/2", "1/2"}
+    assert out["versions"] == {"v": 1}
+    assert [w["shard"] for w in sbs.run_peers(folder, 10, 1)["written"]] == ["0/1"] * 3
+    (folder / "fail").mkdir()
+    with pytest.raises(SystemExit, match="shard 1/2, exit 3"):
+        sbs.run_peers(folder, 10, 2)  # sorted a, b, c, fail: shard 1 holds b and fail

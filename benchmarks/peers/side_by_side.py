@@ -2,12 +2,12 @@
 demonstrations, judged by the same judge, in one run (``docs/peers.md``).
 
     make peers                                   # .peers-venv: imitation 1.0.1, seals, torch
-    python benchmarks/peers/side_by_side.py --steps 200000 --seeds 0,1 --json
+    python benchmarks/peers/side_by_side.py --steps 163840 --seeds 0,1,2 --workers 2 --json
 
 1. writes the bench's demonstrations of every cell (``irlkit bench --save-demos``);
 2. runs ``benchmarks/peers/run_peers.py`` on them with the peers' Python (imitation's MCE IRL
    on the finite tasks; AIRL, state-only reward, and GAIL, with PPO for ``--steps`` environment
-   steps, on seals' MountainCar and CartPole);
+   steps, on seals' MountainCar and CartPole), in ``--workers`` processes at once;
 3. runs the bench's cells of irlkit's default method (:func:`irlkit.bench.methods.default_method`
    of each task) and the peers' cells (``--peers``): the same judge, starts and nulls; the run
    folder (``--out``) is the bench's, with every cell's judgement.
@@ -34,6 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 PEER_PYTHON = ROOT / ".peers-venv" / "bin" / "python"
+PEER_SCRIPT = ROOT / "benchmarks" / "peers" / "run_peers.py"
 TASKS = ("gridworld", "objectworld", "seals-mountaincar", "seals-cartpole")
 #: The target: irlkit's fit at least this many times faster than AIRL's.
 SPEEDUP = 10.0
@@ -41,19 +42,34 @@ SPEEDUP = 10.0
 
 def _config(args: argparse.Namespace, peers: str | None) -> Any:
     from irlkit.bench.config import BenchConfig
+    from irlkit.cli._options import split_list
 
     return BenchConfig(
-        tasks=tuple(args.task or TASKS),
+        tasks=split_list(args.task) or TASKS,
         demonstrators=(args.demonstrator,),
         methods=("mce",),  # a method of both kinds: every task has its cells
         sizes=(args.size,),
-        seeds=tuple(int(s) for s in args.seeds.split(",")),
+        seeds=_seeds(args.seeds),
         n_starts=args.n_starts,
         n_boot=args.n_boot,
         n_random=args.n_random,
         planner_grid=args.planner_grid,
+        workers=args.workers,
         peers=peers,
     )
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    """The demonstration seeds of ``--seeds`` (a comma list); ``ValueError`` naming the bad one."""
+    from irlkit.cli._options import split_list
+
+    out = []
+    for part in split_list([text]):
+        try:
+            out.append(int(part))
+        except ValueError:
+            raise ValueError(f"--seeds: {part!r} is not an integer (in {text!r})") from None
+    return tuple(out)
 
 
 def _cells(config: Any) -> list[Any]:
@@ -77,7 +93,8 @@ def _mean(values: list[float]) -> float | None:
 
 
 def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per task: irlkit's default's and each peer's mean gap closed, transfer and fit time."""
+    """Per task: irlkit's default's and each peer's mean gap closed, transfer, fit time and
+    judging time (the same judge: a peer's reward is planned as irlkit's is)."""
     out = []
     for task in dict.fromkeys(r["task"] for r in results):
         mine = [r for r in results if r["task"] == task and not r["method"].startswith("peer-")]
@@ -98,6 +115,8 @@ def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     ]
                 ),
                 "fit_seconds": _mean([c["seconds"]["fit"] for c in ok]),
+                # the judging of the cell's reward or policy (planning, rollouts, EPIC, transfer)
+                "judge_seconds": _mean([c["seconds"].get("judge") for c in ok]),
                 "budget": cells[0].get("peer", {}).get("budget") if cells else None,
                 "failed": len(cells) - len(ok),
             }
@@ -116,37 +135,55 @@ def compare(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    from irlkit.bench.config import BenchConfig
+
+    seeds = ",".join(str(s) for s in BenchConfig.__dataclass_fields__["seeds"].default)
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--task", action="append", help=f"tasks (default: {', '.join(TASKS)})")
+    parser.add_argument(
+        "--task",
+        action="append",
+        help=f"tasks, comma lists or repeated (default: {','.join(TASKS)})",
+    )
     parser.add_argument("--demonstrator", default="planner")
     parser.add_argument("--size", type=int, default=20, help="demonstrated episodes")
-    parser.add_argument("--seeds", default="0,1", help="demonstration seeds, comma list")
-    parser.add_argument("--steps", type=int, default=200_000, help="AIRL's and GAIL's env steps")
+    parser.add_argument(
+        "--seeds", default=seeds, help=f"demonstration seeds, comma list (the bench's: {seeds})"
+    )
+    parser.add_argument("--steps", type=int, default=163_840, help="AIRL's and GAIL's env steps")
     parser.add_argument("--n-starts", type=int, default=1000)
     parser.add_argument("--n-boot", type=int, default=1000)
     parser.add_argument("--n-random", type=int, default=5)
     parser.add_argument("--planner-grid", type=int, default=None)
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes running the bench's cells (as bench's)"
+    )
     parser.add_argument("--folder", type=Path, default=ROOT / "runs" / "peers-demos")
     parser.add_argument("--bench-out", type=Path, default=None, help="the bench's run folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object last")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
+    from irlkit.bench.cells import load_task
+
+    try:
+        first = _config(args, None)
+        for name in first.tasks:
+            load_task(name, first.planner_grid)
+    except ValueError as exc:  # a seed that is not an integer, a task unknown or named twice
+        parser.error(str(exc))
     if not PEER_PYTHON.exists():
         parser.error(f"{PEER_PYTHON}: no peers' environment; make it with `make peers`")
     from irlkit.bench.peer_demos import save_demonstrations
 
     _clear(args.folder)
     t0 = time.perf_counter()
-    folders = save_demonstrations(_config(args, None), args.folder)
+    folders = save_demonstrations(first, args.folder)
     t1 = time.perf_counter()
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [str(PEER_PYTHON), str(ROOT / "benchmarks" / "peers" / "run_peers.py"), str(args.folder)]
-    cmd += ["--steps", str(args.steps)]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        sys.stderr.write(done.stderr[-4000:])
-        raise SystemExit(f"error: the peers' script failed (exit {done.returncode})")
-    peers_out = json.loads(done.stdout.strip().splitlines()[-1])
+    peers_out = run_peers(args.folder, args.steps, min(args.workers, len(folders)))
     t2 = time.perf_counter()
     config = _config(args, str(args.folder))
     result = _bench(config, _cells(config), args.bench_out)
@@ -182,6 +219,34 @@ def main(argv: list[str] | None = None) -> int:
         for r in cmp_:
             print(json.dumps(r, default=float))
     return 0
+
+
+def run_peers(folder: Path, steps: int, n: int = 1) -> dict[str, Any]:
+    """``benchmarks/peers/run_peers.py`` on ``folder`` in ``n`` processes at once (each every
+    ``n``-th folder, ``--shard``; torch and BLAS one thread each), their outputs merged: the
+    files written and the versions. ``SystemExit`` naming the shard that failed."""
+    import tempfile
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [str(PEER_PYTHON), str(PEER_SCRIPT), str(folder), "--steps", str(steps)]
+    n = max(1, int(n))
+    with tempfile.TemporaryDirectory(prefix="peers-out-") as tmp:
+        logs = [(Path(tmp) / f"{k}.out", Path(tmp) / f"{k}.err") for k in range(n)]
+        procs = []
+        for k, (out, err) in enumerate(logs):
+            with open(out, "w") as fo, open(err, "w") as fe:  # the child keeps its own handles
+                shard = [*cmd, "--shard", f"{k}/{n}"]
+                procs.append(subprocess.Popen(shard, env=env, stdout=fo, stderr=fe, text=True))
+        codes = [p.wait() for p in procs]
+        merged: dict[str, Any] = {"written": [], "versions": None}
+        for k, ((out, err), code) in enumerate(zip(logs, codes, strict=True)):
+            if code != 0:
+                sys.stderr.write(err.read_text()[-4000:])
+                raise SystemExit(f"error: the peers' script failed (shard {k}/{n}, exit {code})")
+            last = json.loads(out.read_text().strip().splitlines()[-1])
+            merged["written"] += last["written"]
+            merged["versions"] = merged["versions"] or last["versions"]
+    return merged
 
 
 def _clear(folder: Path) -> None:
