@@ -272,7 +272,7 @@ def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
     ("kwargs", "match"),
     [
         ({"l2": -1.0}, "l2"),
-        ({"l2": "aic"}, "l2"),
+        ({"l2": "bic"}, "l2"),
         ({"lag": -1}, "lag"),
         ({"lag": "auto"}, "lag"),
         ({"l2_rule": "min"}, "l2_rule"),

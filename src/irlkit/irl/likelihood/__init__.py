@@ -43,7 +43,8 @@ by the one-standard-error rule (:func:`cross_validate_l2`).
 
 The package's modules: :mod:`~irlkit.irl.likelihood.logit` (the logit and Newton's method),
 :mod:`~irlkit.irl.likelihood.lapse` (the logit with lapses), :mod:`~irlkit.irl.likelihood.priors`,
-:mod:`~irlkit.irl.likelihood.cross_validation`, :mod:`~irlkit.irl.likelihood.grid_basis` (the
+:mod:`~irlkit.irl.likelihood.cross_validation`, :mod:`~irlkit.irl.likelihood.unit_level` (the
+reward in units of its level), :mod:`~irlkit.irl.likelihood.grid_basis` (the
 value basis on the grid model), :mod:`~irlkit.irl.likelihood.events` (the decisions),
 :mod:`~irlkit.irl.likelihood.likelihood_irl` (:class:`LikelihoodIRL`),
 :mod:`~irlkit.irl.likelihood.grid_steps` and :mod:`~irlkit.irl.likelihood.grid_irl`
@@ -63,6 +64,7 @@ from irlkit.irl.likelihood.grid_irl import (
     FIRST_KEYS,
     GOAL_SHARE,
     GOALS,
+    GRID_PRIORS,
     LAG_GRID,
     GridLikelihoodIRL,
 )
@@ -76,13 +78,27 @@ from irlkit.irl.likelihood.lapse import (
     mean_log_likelihood,
 )
 from irlkit.irl.likelihood.likelihood_irl import LikelihoodIRL
-from irlkit.irl.likelihood.logit import L2_GRID, LogitFit, fit_logit, logit_objective, logsumexp
+from irlkit.irl.likelihood.logit import (
+    L2_GRID,
+    LogitFit,
+    fit_logit,
+    logit_effective_df,
+    logit_objective,
+    logsumexp,
+)
 from irlkit.irl.likelihood.priors import (
     KEY_BIAS_PRIOR,
     PRIORS,
     SMOOTH_RIDGE,
     level_free_prior,
     prior_matrix,
+)
+from irlkit.irl.likelihood.unit_level import (
+    UnitLevel,
+    cross_validate_unit,
+    fit_unit_level,
+    unit_effective_df,
+    unit_level,
 )
 
 #: ``mlirl`` (``--method mlirl``) is :class:`GridLikelihoodIRL`.
@@ -93,6 +109,7 @@ __all__ = [
     "FIRST_KEYS",
     "GOALS",
     "GOAL_SHARE",
+    "GRID_PRIORS",
     "KEY_BIAS_PRIOR",
     "L2_GRID",
     "LAG_GRID",
@@ -105,19 +122,25 @@ __all__ = [
     "LapseFit",
     "LikelihoodIRL",
     "LogitFit",
+    "UnitLevel",
     "cross_validate_l2",
+    "cross_validate_unit",
     "decision_events",
     "fit_lapse_logit",
     "fit_logit",
+    "fit_unit_level",
     "grid_basis_q",
     "grid_basis_values",
     "interpolate_basis_q",
     "lapse_log_likelihood",
     "lapse_objective",
     "level_free_prior",
+    "logit_effective_df",
     "logit_objective",
     "logsumexp",
     "mean_log_likelihood",
     "mlirl",
     "prior_matrix",
+    "unit_effective_df",
+    "unit_level",
 ]

@@ -24,12 +24,15 @@ from irlkit.irl.likelihood.grid_steps import (
     select_iterate,
     with_own_scores,
 )
+from irlkit.irl.likelihood.logit import L2_GRID
 from irlkit.rewards import LinearReward
 
-__all__ = ["FIRST_KEYS", "GOALS", "GOAL_SHARE", "LAG_GRID", "GridLikelihoodIRL"]
+__all__ = ["FIRST_KEYS", "GOALS", "GOAL_SHARE", "GRID_PRIORS", "LAG_GRID", "GridLikelihoodIRL"]
 
 #: How :class:`GridLikelihoodIRL` takes each episode's first key.
 FIRST_KEYS = ("bias", "choice", "free", "lapse")
+#: The priors of :class:`GridLikelihoodIRL` (its ``prior``).
+GRID_PRIORS = ("level-free", "ridge", "unit-level")
 #: How :class:`GridLikelihoodIRL` weighs reaching the goal (its ``goal``).
 GOALS = ("prefer", "ignore")
 
@@ -71,7 +74,23 @@ class GridLikelihoodIRL(Estimator):
 
     **Prior.** ``prior="level-free"`` (default, :func:`level_free_prior`): a ridge on the part of
     ``alpha`` that varies the reward between states, the level (the intercept) almost free, as in
-    a regression; ``"ridge"``: the whole of ``alpha``.
+    a regression; ``"ridge"``: the whole of ``alpha``; ``"unit-level"``
+    (:mod:`~irlkit.irl.likelihood.unit_level`): on demonstrations that mostly reach the goal
+    (more than :data:`GOAL_SHARE` of their episodes end by the env's termination or, on a fixed
+    horizon, in a terminal state), the reward written as a scale times ``-1`` per step plus a
+    contrast in units of that step cost, the ridge on the contrast: the ends fix the level's
+    sign (a level that pays makes the planner never finish), and a sharp demonstrator's pothole
+    costs no more prior than a noisy one's. Elsewhere, and with lapses (which it does not
+    model), ``"unit-level"`` fits the level-free prior (``prior_`` says which).
+
+    **Choosing l2 by Akaike's criterion** (``l2="aic"``). The iterations are run at every
+    precision of :data:`L2_GRID` in turn, and the iterate kept is the one of the highest own
+    mean log-likelihood less its effective number of parameters per decision
+    (``tr(H (H + prior)^-1)``: Akaike's criterion with the ridge's degrees of freedom), among
+    those that reach the goal. Unlike the cross-validation of step 2, which scores every ``l2``
+    on the features of the policy of the current iterate (exact only at that iterate's own
+    reward), each precision is here scored under its own planned policy: the iterations at a
+    strong prior settle on a near-constant reward whose policy favours the same reward again.
 
     **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
     probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
@@ -103,12 +122,13 @@ class GridLikelihoodIRL(Estimator):
 
     Args:
         gamma: discount of the planner and of the values.
-        l2: prior precision on the total log-likelihood, or ``"cv"`` (from :data:`L2_GRID`).
+        l2: prior precision on the total log-likelihood, or ``"cv"`` or ``"aic"`` (from
+            :data:`L2_GRID`, above).
         lag: the reaction delay in steps, or ``"cv"`` (from :data:`LAG_GRID`).
         choices: ``"switches"`` or ``"all"`` (above).
         l2_rule: how cross-validation picks ``l2``: ``"1se"`` (default), the largest within one
             standard error of the best held-out score, or ``"best"`` (:func:`cross_validate_l2`).
-        prior: ``"level-free"`` or ``"ridge"`` (above).
+        prior: ``"level-free"``, ``"ridge"`` or ``"unit-level"`` (above).
         cv_folds: folds of the cross-validation over episodes.
         n_iterations: at most this many logit fits (each followed by one plan).
         alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
@@ -120,7 +140,8 @@ class GridLikelihoodIRL(Estimator):
     Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
     ``history_``), ``history_`` (a :class:`~irlkit.irl.likelihood.grid_steps.GridIterate` per
     iteration), ``demonstrated_goal_share_``, ``converged_`` (True exactly when the selected
-    logit fit converged and ``alpha`` settled), ``settled_``, ``l2_``, ``lag_``, ``lapse_`` (the
+    logit fit converged and ``alpha`` settled), ``settled_``, ``l2_``, ``prior_`` (the
+    prior fitted), ``lag_``, ``lapse_`` (the
     decisions' lapse rate), ``first_key_lapse_`` (the first keys', or None), ``key_bias_``
     (``(A,)`` the first keys' key biases with ``first_key="bias"``, else None),
     ``mean_log_likelihood_``, ``accuracy_``, ``n_iter_``, ``pairs_``, ``events_``.
@@ -149,6 +170,7 @@ class GridLikelihoodIRL(Estimator):
     converged_: bool = learned()
     settled_: bool = learned()
     l2_: float = learned()
+    prior_: str = learned()
     lag_: int = learned()
     lapse_: float = learned()
     first_key_lapse_: float | None = learned()
@@ -163,8 +185,8 @@ class GridLikelihoodIRL(Estimator):
         if self.goal not in GOALS:
             raise ValueError(f"goal must be one of {GOALS}; got {self.goal!r}")
         if isinstance(self.l2, str):
-            if self.l2 != "cv":
-                raise ValueError(f"l2 must be a number > 0 or 'cv'; got {self.l2!r}")
+            if self.l2 not in ("cv", "aic"):
+                raise ValueError(f"l2 must be a number > 0, 'cv' or 'aic'; got {self.l2!r}")
         elif not self.l2 > 0:
             raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
         if not self.alpha_tol > 0:
@@ -180,8 +202,9 @@ class GridLikelihoodIRL(Estimator):
             raise ValueError(f"l2_rule must be 'best' or '1se'; got {self.l2_rule!r}")
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1); got {self.gamma}")
-        if self.prior not in ("level-free", "ridge"):
-            raise ValueError(f"prior must be 'level-free' or 'ridge'; got {self.prior!r}")
+        if self.prior not in GRID_PRIORS:
+            raise ValueError(f"prior must be one of {GRID_PRIORS}; got {self.prior!r}")
+
         if self.n_iterations < 1:
             raise ValueError(f"n_iterations must be >= 1; got {self.n_iterations}")
         if self.first_key not in FIRST_KEYS:
@@ -199,11 +222,29 @@ class GridLikelihoodIRL(Estimator):
         of its env (the ``expert``); returns ``self``."""
         self._check()
         pb = grid_problem(self, problem, expert, features)
-        history, settled = self._iterate(pb, progress)
+        if self.l2 == "aic":
+            history, settled = self._path(pb, progress)
+        else:
+            history, done = self._iterate(pb, progress)
+            settled = [done] * len(history)
         self.history_ = history
-        self.selected_ = select_iterate(pb, history)
-        self._keep(pb, history[self.selected_], settled)
+        self.selected_ = select_iterate(pb, history, aic=self.l2 == "aic")
+        self._keep(pb, history[self.selected_], settled[self.selected_])
         return self
+
+    def _path(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], list[bool]]:
+        """``l2="aic"``: the iterations at each prior precision of :data:`L2_GRID`, one run
+        after the other (each from the uniformly random policy); every iterate, and whether
+        its run settled."""
+        from dataclasses import replace
+
+        history: list[GridIterate] = []
+        settled: list[bool] = []
+        for l2 in L2_GRID:
+            run, done = replace(self, l2=l2)._iterate(pb, progress)
+            history += run
+            settled += [done] * len(run)
+        return history, settled
 
     def _iterate(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], bool]:
         """The iterations (class docstring), each scored under its own planned policy; and
@@ -247,6 +288,10 @@ class GridLikelihoodIRL(Estimator):
         self.alpha_ = np.asarray(h.alpha, dtype=np.float64)
         self.reward_ = LinearReward(pb.features, self.alpha_)
         self.l2_ = float(h.l2)
+        # "unit-level" where it applies (the class docstring), else the prior matrix's
+        self.prior_ = "unit-level" if pb.unit is not None else "level-free"
+        if self.prior == "ridge":
+            self.prior_ = "ridge"
         self.lag_ = int(h.lag)
         self.lapse_ = float(h.lapse[0])
         self.first_key_lapse_ = float(h.lapse[1]) if pb.kinds is not None else None

@@ -22,8 +22,15 @@ from irlkit.irl.likelihood.cross_validation import cross_validate_l2
 from irlkit.irl.likelihood.events import DecisionEvents, decision_events
 from irlkit.irl.likelihood.grid_basis import grid_basis_q, grid_basis_values, interpolate_basis_q
 from irlkit.irl.likelihood.lapse import LapseFit, fit_lapse_logit, mean_log_likelihood
-from irlkit.irl.likelihood.logit import L2_GRID, BoolArray
+from irlkit.irl.likelihood.logit import L2_GRID, BoolArray, logit_effective_df
 from irlkit.irl.likelihood.priors import KEY_BIAS_PRIOR, level_free_prior
+from irlkit.irl.likelihood.unit_level import (
+    UnitLevel,
+    cross_validate_unit,
+    fit_unit_level,
+    unit_effective_df,
+    unit_level,
+)
 from irlkit.rewards import LinearReward
 
 __all__ = [
@@ -65,6 +72,8 @@ class GridProblem:
         demonstrated_goal_share: the share of the demonstrated episodes that reach the goal.
         check_goal: whether candidates are checked for reaching the goal.
         starts: the demonstrated episodes' starts ``(E, n)``.
+        unit: the unit-level parametrisation (``prior="unit-level"`` on demonstrations that
+            mostly reach the goal), or None (the prior matrix ``prior``).
     """
 
     model: Any
@@ -82,6 +91,7 @@ class GridProblem:
     demonstrated_goal_share: float
     check_goal: bool
     starts: FloatArray
+    unit: UnitLevel | None = None
 
     @property
     def n_features(self) -> int:
@@ -98,11 +108,8 @@ class GridProblem:
 
 def _prior(est: Any, problem_model: Any, features: Any, n_bias: int) -> FloatArray | None:
     """The prior matrix of ``alpha`` (and of the key biases after it)."""
-    grid = problem_model.grid
-    live = grid.nodes()
-    if problem_model.terminal_nodes is not None:
-        live = live[~np.asarray(problem_model.terminal_nodes, dtype=bool)]
-    P = level_free_prior(features, live) if est.prior == "level-free" else None
+    live = _live_nodes(problem_model)
+    P = level_free_prior(features, live) if est.prior != "ridge" else None
     if not n_bias:
         return P
     # first_key="bias": the first keys' logit gets one column per key, 1 for that key on an
@@ -143,14 +150,35 @@ def grid_problem(est: Any, model: Any, demos: Any, features: Any) -> GridProblem
             "choosing l2 or lag by cross-validation needs decisions from at least 2 "
             "episodes; give l2 and lag values"
         )
-    share = float(np.mean([t.terminated for t in demos.trajectories]))
+    share = reached_goal_share(demos, model.env)
+    unit = None
+    if est.prior == "unit-level" and share > GOAL_SHARE and lapse == 0.0 and kinds is None:
+        unit = unit_level(features, _live_nodes(model))
     return GridProblem(
         model=model, features=features, pairs=pairs, events=events, actions=events.actions,
         mask=events.mask(A), lags=lags, prior=_prior(est, model, features, n_bias),
         n_bias=n_bias, first_rows=first_rows, kinds=kinds, lapse=lapse,
         demonstrated_goal_share=share, check_goal=est.goal == "prefer" and share > GOAL_SHARE,
-        starts=demonstrated_starts(demos.trajectories, model.env),
+        starts=demonstrated_starts(demos.trajectories, model.env), unit=unit,
     )  # fmt: skip
+
+
+def reached_goal_share(demos: Any, env: Any) -> float:
+    """The share of the demonstrated episodes that reach the goal: that end by the env's
+    termination, or (on a fixed horizon, where the goal absorbs) whose last state is terminal."""
+    ends = []
+    for t in demos.trajectories:
+        last = env.obs_to_state(np.asarray(t.observations[-1:], dtype=np.float64))
+        ends.append(bool(t.terminated) or bool(np.asarray(env.is_terminal(last))[0]))
+    return float(np.mean(ends))
+
+
+def _live_nodes(model: Any) -> FloatArray:
+    """The grid's nodes that are not terminal."""
+    live = model.grid.nodes()
+    if model.terminal_nodes is not None:
+        live = live[~np.asarray(model.terminal_nodes, dtype=bool)]
+    return np.asarray(live, dtype=np.float64)
 
 
 def logit_features(
@@ -182,6 +210,14 @@ def score_candidates(
     for lag in pb.lags:
         if isinstance(est.l2, str) or len(pb.lags) > 1:
             grid_l2 = L2_GRID if isinstance(est.l2, str) else (float(est.l2),)
+            if pb.unit is not None:
+                l2c, scores = cross_validate_unit(
+                    xs[lag], pb.actions, pb.events.episode, grid=grid_l2, unit=pb.unit,
+                    folds=est.cv_folds, gtol=est.gtol, max_iter=est.max_iter, mask=pb.mask,
+                    rule=est.l2_rule,
+                )  # fmt: skip
+                found.append((max(scores), l2c, lag))
+                continue
             l2c, scores = cross_validate_l2(
                 xs[lag], pb.actions, pb.events.episode, grid=grid_l2, folds=est.cv_folds,
                 prior=pb.prior, gtol=est.gtol, max_iter=est.max_iter, mask=pb.mask,
@@ -220,10 +256,7 @@ def choose_candidate(
     first: Candidate | None = None
     for tried, i in enumerate(sorted(range(len(found)), key=lambda i: -found[i][0]), start=1):
         cv_score, l2, lag = found[i]
-        fit = fit_lapse_logit(
-            xs[lag], pb.actions, l2=l2, prior=pb.prior, lapse=pb.lapse, kinds=pb.kinds,
-            gtol=est.gtol, max_iter=est.max_iter, mask=pb.mask,
-        )  # fmt: skip
+        fit = _fit(est, pb, xs[lag], l2)
         planned = plan(pb.model, LinearReward(pb.features, fit.alpha[:d]), gamma=est.gamma)
         cand = Candidate(cv_score, l2, lag, fit, planned, pb.reaches(planned.policy), tried)
         if not pb.check_goal or cand.reach > GOAL_SHARE:
@@ -234,6 +267,19 @@ def choose_candidate(
     return Candidate(
         first.cv_score, first.l2, first.lag, first.fit, first.planned, first.reach, len(found)
     )
+
+
+def _fit(est: Any, pb: GridProblem, x: FloatArray, l2: float) -> LapseFit:
+    """The logit (unit-level or with lapses) fitted on ``x`` at prior precision ``l2``."""
+    if pb.unit is not None:
+        return fit_unit_level(
+            x, pb.actions, l2=l2, unit=pb.unit, gtol=est.gtol, max_iter=est.max_iter,
+            mask=pb.mask,
+        )  # fmt: skip
+    return fit_lapse_logit(
+        x, pb.actions, l2=l2, prior=pb.prior, lapse=pb.lapse, kinds=pb.kinds, gtol=est.gtol,
+        max_iter=est.max_iter, mask=pb.mask,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -257,6 +303,8 @@ class GridIterate:
         goal_share: the share of the demonstrated starts from which its planned policy reaches
             the goal (NaN when not checked).
         candidates_tried: candidates fitted and planned in this iteration.
+        effective_df: the effective number of parameters of its logit on the features of its
+            own ``Q*`` (None until they are computed): ``l2="aic"`` charges it.
     """
 
     iteration: int
@@ -273,6 +321,7 @@ class GridIterate:
     own_accuracy: float | None
     goal_share: float
     candidates_tried: int
+    effective_df: float | None = None
 
     def coefficients(self) -> FloatArray:
         """The logit's coefficients: ``alpha``, then the key biases when there are any."""
@@ -317,16 +366,23 @@ def with_own_scores(pb: GridProblem, h: GridIterate, xs: dict[int, FloatArray]) 
     """``h`` scored on ``xs``, the logit features under its own planned policy (its ``Q*``)."""
     from dataclasses import replace
 
-    ll, acc = mean_log_likelihood(
-        xs[h.lag], pb.actions, h.coefficients(), pb.mask, h.lapse, pb.kinds
-    )
-    return replace(h, own_log_likelihood=ll, own_accuracy=acc)
+    x, coef = xs[h.lag], h.coefficients()
+    ll, acc = mean_log_likelihood(x, pb.actions, coef, pb.mask, h.lapse, pb.kinds)
+    if pb.unit is not None:
+        df = unit_effective_df(x, pb.actions, coef, l2=h.l2, unit=pb.unit, mask=pb.mask)
+    else:  # with lapses: the plain logit's count at the same coefficients
+        df = logit_effective_df(x, pb.actions, coef, l2=h.l2, prior=pb.prior, mask=pb.mask)
+    return replace(h, own_log_likelihood=ll, own_accuracy=acc, effective_df=df)
 
 
-def select_iterate(pb: GridProblem, history: list[GridIterate]) -> int:
-    """The index of the iterate of the highest own likelihood, among those that reach the goal
-    when the goal is checked and any does."""
+def select_iterate(pb: GridProblem, history: list[GridIterate], aic: bool = False) -> int:
+    """The index of the iterate of the highest own likelihood (with ``aic``: the highest own
+    mean log-likelihood less its effective number of parameters per decision, Akaike's
+    criterion over ``-2 n``), among those that reach the goal when the goal is checked and any
+    does."""
     own = np.array([h.own_log_likelihood for h in history], dtype=np.float64)
+    if aic:
+        own = own - np.array([h.effective_df for h in history], dtype=np.float64) / len(pb.events)
     if pb.check_goal:
         ok = np.array([h.goal_share > GOAL_SHARE for h in history])
         if ok.any():

@@ -19,7 +19,14 @@ from irlkit._arrays import FloatArray, IntArray
 
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["L2_GRID", "LogitFit", "fit_logit", "logit_objective", "logsumexp"]
+__all__ = [
+    "L2_GRID",
+    "LogitFit",
+    "fit_logit",
+    "logit_effective_df",
+    "logit_objective",
+    "logsumexp",
+]
 
 
 def logsumexp(z: FloatArray, axis: int = -1, keepdims: bool = False) -> FloatArray:
@@ -150,3 +157,22 @@ def fit_logit(
         f, g, H = _with_hessian(objective(alpha))
     gn = float(np.max(np.abs(g)) / scale)
     return LogitFit(alpha=alpha, nll=f, grad_norm=gn, n_iter=it, converged=bool(gn <= gtol))
+
+
+def logit_effective_df(
+    x: FloatArray,
+    actions: IntArray,
+    alpha: FloatArray,
+    *,
+    l2: float,
+    prior: FloatArray | None = None,
+    mask: BoolArray | None = None,
+) -> float:
+    """The effective number of parameters of the penalised logit at ``alpha``:
+    ``tr(H (H + l2 P)^-1)`` with ``H`` the Hessian of the negative log-likelihood and ``P`` the
+    prior matrix (the ridge's degrees of freedom; Hastie, Tibshirani & Friedman 2009, eq. 7.34):
+    ``d`` without a prior, less the more the prior holds the coefficients back."""
+    d = x.shape[2]
+    P = np.eye(d) if prior is None else prior
+    H = _with_hessian(logit_objective(x, actions, alpha, 0.0, None, mask=mask))[2]
+    return float(np.trace(np.linalg.solve(H + l2 * P, H)))
