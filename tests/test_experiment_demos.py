@@ -221,8 +221,10 @@ def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> No
     assert m["mlirl_grid"] == cfg.planner_grid  # MountainCar fits on the planner's own grid
     assert 0 < m["n_decisions"] < m["demonstrator_mean_length"] * m["n_fit_episodes"]
     assert 1 <= m["selected_iteration"] <= m["iterations"] == len(m["history"])
-    own = [h["own_log_likelihood"] for h in m["history"]]
-    assert m["mean_log_likelihood"] == max(own)
+    # the selected iterate: Akaike's criterion (mlirl's default l2="aic") over its own Q*
+    aic = [h["own_log_likelihood"] - h["effective_df"] / m["n_decisions"] for h in m["history"]]
+    best = m["history"][int(np.argmax(aic))]
+    assert m["mean_log_likelihood"] == best["own_log_likelihood"]
     assert not m["converged"] or m["settled"]
     assert m["first_key"] == "bias" and len(m["key_bias"]) == 3  # the default
     assert all(h["goal_share"] > 0.5 for h in m["history"])  # goal="prefer" checked each

@@ -172,6 +172,11 @@ def test_grid_basis_q_is_the_planners_q_under_its_policy() -> None:
         grid_basis_q(model, feats, greedy[:5], gamma=0.99)
 
 
+#: The cross-validated fit of the level-free reward (the defaults before the unit-level prior
+#: and Akaike's criterion), for the tests of the cross-validation's candidates.
+CV: dict[str, Any] = {"l2": "cv", "prior": "level-free"}
+
+
 @pytest.fixture(scope="module")
 def human_play() -> Demonstrations:
     from irlkit.experts import human_trajectories
@@ -189,9 +194,12 @@ def test_recovers_a_reward_that_reaches_the_goal_from_human_play(
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     est = GridLikelihoodIRL(n_iterations=4).fit(model, human_play, feats)
     assert len(est.events_) < len(demonstrated_pairs(human_play, env)) // 5  # keys are held
+    assert est.prior_ == "unit-level"
     own = [h.own_log_likelihood for h in est.history_]
     assert all(v is not None and v <= 0 for v in own)
-    assert est.selected_ == int(np.argmax(own))
+    aic = [v - h.effective_df / len(est.events_) for v, h in zip(own, est.history_, strict=True)]  # type: ignore[operator]
+    reach = [h.goal_share > 0.5 for h in est.history_]
+    assert est.selected_ == max((a, i) for i, a in enumerate(aic) if reach[i])[1]
     assert np.array_equal(est.alpha_, est.history_[est.selected_].alpha)
     assert est.mean_log_likelihood_ > np.log(0.5)  # better than a coin between the open keys
     assert not est.converged_ or est.settled_
@@ -224,8 +232,8 @@ def test_a_fit_whose_candidates_reach_the_goal_is_what_it_was(
     env = make("mountaincar")
     model = GridModel.build(env, (30, 30))
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
-    prefer = GridLikelihoodIRL(n_iterations=2).fit(model, human_play, feats)
-    ignore = GridLikelihoodIRL(n_iterations=2, goal="ignore").fit(model, human_play, feats)
+    prefer = GridLikelihoodIRL(n_iterations=2, **CV).fit(model, human_play, feats)
+    ignore = GridLikelihoodIRL(n_iterations=2, goal="ignore", **CV).fit(model, human_play, feats)
     assert prefer.demonstrated_goal_share_ > 0.5  # 15 of the 16 episodes
     assert all(h.candidates_tried == 1 and h.goal_share > 0.5 for h in prefer.history_)
     assert all(np.isnan(h.goal_share) for h in ignore.history_)
@@ -246,7 +254,7 @@ def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
     feats = StepGrid.from_bounds((-1.2,), (0.6,), 9, dims=(0,))
     lags = (0, 3, 6)
     monkeypatch.setattr(likelihood, "LAG_GRID", lags)
-    ignore = GridLikelihoodIRL(n_iterations=1, goal="ignore").fit(model, human_play, feats)
+    ignore = GridLikelihoodIRL(n_iterations=1, goal="ignore", **CV).fit(model, human_play, feats)
     calls: list[int] = []
     real = likelihood.run_episodes
 
@@ -258,7 +266,7 @@ def test_a_candidate_that_misses_the_goal_gives_way_to_the_next(
         return stats
 
     monkeypatch.setattr(likelihood, "run_episodes", fake)
-    est = GridLikelihoodIRL(n_iterations=1).fit(model, human_play, feats)
+    est = GridLikelihoodIRL(n_iterations=1, **CV).fit(model, human_play, feats)
     (h,) = est.history_
     if passes_after is None:
         assert h.candidates_tried == len(lags) and h.goal_share == 0.0

@@ -38,8 +38,10 @@ activity analysis computes them).
 **Under the planner's values.** :class:`GridLikelihoodIRL` (``--method mlirl``) takes ``Q`` from
 the planner's grid model under the reward being fitted instead of the clone's (maximum-likelihood
 IRL, Babes-Vroman et al. 2011), the demonstrated key changes as the choices, a reaction delay, the
-level of the reward left free by the prior (:func:`level_free_prior`) and the prior's precision
-by the one-standard-error rule (:func:`cross_validate_l2`).
+reward in units of its level, a cost per step where the demonstrations end at the goal
+(:func:`fit_unit_level`; elsewhere the level left free by :func:`level_free_prior`), and the
+prior's precision by Akaike's criterion, each precision scored under its own planned policy
+(``l2="aic"``; ``l2="cv"``: :func:`cross_validate_l2`'s one-standard-error rule).
 
 The package's modules: :mod:`~irlkit.irl.likelihood.logit` (the logit and Newton's method),
 :mod:`~irlkit.irl.likelihood.lapse` (the logit with lapses), :mod:`~irlkit.irl.likelihood.priors`,

@@ -72,10 +72,10 @@ class GridLikelihoodIRL(Estimator):
     cross-validation can alternate between a smooth and a detailed reward, each best under the
     other's policy; the own likelihood then decides.
 
-    **Prior.** ``prior="level-free"`` (default, :func:`level_free_prior`): a ridge on the part of
+    **Prior.** ``prior="level-free"`` (:func:`level_free_prior`): a ridge on the part of
     ``alpha`` that varies the reward between states, the level (the intercept) almost free, as in
-    a regression; ``"ridge"``: the whole of ``alpha``; ``"unit-level"``
-    (:mod:`~irlkit.irl.likelihood.unit_level`): on demonstrations that mostly reach the goal
+    a regression; ``"ridge"``: the whole of ``alpha``; ``"unit-level"`` (the default,
+    :mod:`~irlkit.irl.likelihood.unit_level`): on demonstrations that mostly reach the goal
     (more than :data:`GOAL_SHARE` of their episodes end by the env's termination or, on a fixed
     horizon, in a terminal state), the reward written as a scale times ``-1`` per step plus a
     contrast in units of that step cost, the ridge on the contrast: the ends fix the level's
@@ -83,9 +83,9 @@ class GridLikelihoodIRL(Estimator):
     costs no more prior than a noisy one's. Elsewhere, and with lapses (which it does not
     model), ``"unit-level"`` fits the level-free prior (``prior_`` says which).
 
-    **Choosing l2 by Akaike's criterion** (``l2="aic"``). The iterations are run at every
-    precision of :data:`L2_GRID` in turn, and the iterate kept is the one of the highest own
-    mean log-likelihood less its effective number of parameters per decision
+    **Choosing l2 by Akaike's criterion** (``l2="aic"``, the default). The iterations are run
+    at every precision of :data:`L2_GRID` in turn, and the iterate kept is the one of the
+    highest own mean log-likelihood less its effective number of parameters per decision
     (``tr(H (H + prior)^-1)``: Akaike's criterion with the ridge's degrees of freedom), among
     those that reach the goal. Unlike the cross-validation of step 2, which scores every ``l2``
     on the features of the policy of the current iterate (exact only at that iterate's own
@@ -126,7 +126,8 @@ class GridLikelihoodIRL(Estimator):
             :data:`L2_GRID`, above).
         lag: the reaction delay in steps, or ``"cv"`` (from :data:`LAG_GRID`).
         choices: ``"switches"`` or ``"all"`` (above).
-        l2_rule: how cross-validation picks ``l2``: ``"1se"`` (default), the largest within one
+        l2_rule: how cross-validation (``l2="cv"``) picks ``l2``: ``"1se"`` (default), the
+            largest within one
             standard error of the best held-out score, or ``"best"`` (:func:`cross_validate_l2`).
         prior: ``"level-free"``, ``"ridge"`` or ``"unit-level"`` (above).
         cv_folds: folds of the cross-validation over episodes.
@@ -148,11 +149,11 @@ class GridLikelihoodIRL(Estimator):
     """
 
     gamma: float = 0.99
-    l2: float | str = "cv"
+    l2: float | str = "aic"
     lag: int | str = "cv"
     l2_rule: str = "1se"
     choices: str = "switches"
-    prior: str = "level-free"
+    prior: str = "unit-level"
     cv_folds: int = 5
     n_iterations: int = 8
     alpha_tol: float = 1e-3
