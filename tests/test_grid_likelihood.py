@@ -342,8 +342,7 @@ def test_the_demonstration_estimators_are_in_irlkit_irl() -> None:
 def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
     """A demonstrator that stays away from the flag (the planner for a reward that pays for
     every step, most in the leftmost cell) gives a reward whose planned policy stays away too:
-    the level-free prior and the one-standard-error rule do not turn any demonstrations into
-    "every step costs"."""
+    the defaults do not turn any demonstrations into "every step costs"."""
     from irlkit.data.synthetic import expert_trajectories
     from irlkit.evaluation import behaviour
 
@@ -361,6 +360,7 @@ def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
     demos = Demonstrations(tuple(expert_trajectories(env, planned, 16, rng=0)), env_id=env.gym_id)
     assert not any(t.terminated for t in demos.trajectories)  # the demonstrator never finishes
     est = GridLikelihoodIRL(n_iterations=4).fit(model, demos, feats)
+    assert est.prior_ == "level-free"  # no end to fix the level's sign: the level left free
     starts = env.reset(np.random.default_rng(1), 100)
     found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
     assert found.success_rate <= 0.1
