@@ -679,3 +679,44 @@ SPECS["peers"] = Spec(
         "a finite task, or GAIL's policy (no reward).",
     ),
 )
+
+# The --demos default (mlirl) on the bench's MountainCar tasks, judged on the task's own planner.
+_DEFAULT_CELL = "cells.{task}--{dem}--n20--seed{seed}--mlirl"
+SPECS["bench-recover-default"] = Spec(
+    "Reward recovery by the default (mlirl) on MountainCar, 20 episodes",
+    _RECOVER_WHAT.format(
+        tasks="mountaincar-pothole and seals-mountaincar (fixed horizon: the goal absorbs)",
+        who="the planner's and the human-like player's demonstrations",
+        n=20,
+        grid="150x150 (the tasks' own)",
+    )
+    + " mlirl is fitted as `irlkit run --demos` fits it: on the planner's grid, the reward in "
+    "units of its level (a cost per step, as the demonstrations' ends require), the prior by "
+    "Akaike's criterion under each precision's own planned policy. Targets (issue 29): from the "
+    "planner, at least 0.90 of the gap with the lower end above the null on 5 of 5 seeds; from "
+    "the human-like player, at least 0.50 on 4 of 5 seeds, never significantly below the null.",
+    "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null, "
+    "{sum(rows[*].seeds_below_null)} fall below it; mean gap closed per task and demonstrator "
+    "{min(rows[*].gap_mean):.2f} to {max(rows[*].gap_mean):.2f}",
+    (
+        *_RECOVER_KEYS,
+        *(
+            (
+                f"{task} from the {who}: gap closed, seeds 0-4 (lower ends)",
+                ", ".join(
+                    "{" + _DEFAULT_CELL.format(task=task, dem=dem, seed=s) + ".gap[0]:.2f}"
+                    for s in range(5)
+                )
+                + " ("
+                + ", ".join(
+                    "{" + _DEFAULT_CELL.format(task=task, dem=dem, seed=s) + ".gap[1]:.2f}"
+                    for s in range(5)
+                )
+                + ")",
+            )
+            for task in ("mountaincar-pothole", "seals-mountaincar")
+            for dem, who in (("planner", "planner"), ("human", "human-like player"))
+        ),
+    ),
+    _BENCH_ROWS,
+)
