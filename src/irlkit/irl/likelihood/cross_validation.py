@@ -34,7 +34,13 @@ from irlkit._arrays import FloatArray, IntArray
 from irlkit.irl.likelihood.lapse import fit_lapse_logit, lapse_log_likelihood
 from irlkit.irl.likelihood.logit import L2_GRID, BoolArray, logsumexp
 
-__all__ = ["FitProgress", "cross_validate_l2", "reference_computations", "using_reference"]
+__all__ = [
+    "FitProgress",
+    "cross_validate_l2",
+    "reference_computations",
+    "step_fit_progress",
+    "using_reference",
+]
 
 _REFERENCE: ContextVar[bool] = ContextVar("irlkit_likelihood_reference", default=False)
 #: The step of the progress bar of the fit in this thread (:class:`FitProgress`), or None.
@@ -45,14 +51,16 @@ class FitProgress:
     """The progress bar of :class:`~irlkit.irl.likelihood.GridLikelihoodIRL`'s fit (shown when
     ``show``): one step per iteration and, while it is open, one per call of
     :func:`cross_validate_l2` in this thread (each cross-validated candidate, one per lag), out
-    of ``est.n_iterations`` times both (the bar stops short when the iterations settle).
+    of ``est.n_iterations`` times both, for each of ``runs`` runs (``l2="aic"``: one per
+    precision of the prior grid; the bar stops short when the iterations settle).
     ``step`` and ``close`` as :class:`irlkit._progress.ProgressBar`'s."""
 
-    def __init__(self, show: bool, est: Any, pb: Any) -> None:
+    def __init__(self, show: bool, est: Any, pb: Any, runs: int = 1) -> None:
         from irlkit._progress import ProgressBar
 
-        cv = isinstance(est.l2, str) or len(pb.lags) > 1  # as score_candidates decides
-        total = int(est.n_iterations) * (1 + (len(pb.lags) if cv else 0))
+        # as score_candidates decides; l2="aic" runs the iterations at fixed precisions
+        cv = (isinstance(est.l2, str) and est.l2 != "aic") or len(pb.lags) > 1
+        total = int(runs) * int(est.n_iterations) * (1 + (len(pb.lags) if cv else 0))
         self.bar = ProgressBar(show, "maximum-likelihood IRL", total)
         self._token: Any = _STEP.set(self.bar.step if show else None)
 
@@ -171,10 +179,16 @@ def cross_validate_l2(
     if rule == "1se":
         ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
         best = max(ok, key=lambda i: grid[i])
+    step_fit_progress()
+    return float(grid[best]), scores
+
+
+def step_fit_progress() -> None:
+    """One step of the open :class:`FitProgress` bar of this thread, if any: each
+    cross-validation of a candidate (:func:`cross_validate_l2`, and the unit-level logit's)."""
     step = _STEP.get()
     if step is not None:
         step()
-    return float(grid[best]), scores
 
 
 def _reference_scores(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -239,17 +240,26 @@ class GridLikelihoodIRL(Estimator):
         its run settled."""
         from dataclasses import replace
 
+        from irlkit.irl.likelihood.cross_validation import FitProgress
+
         history: list[GridIterate] = []
         settled: list[bool] = []
-        for l2 in L2_GRID:
-            run, done = replace(self, l2=l2)._iterate(pb, progress)
-            history += run
-            settled += [done] * len(run)
+        bar = FitProgress(progress, self, pb, runs=len(L2_GRID))  # one bar over every run
+        try:
+            for l2 in L2_GRID:
+                run, done = replace(self, l2=l2)._iterate(pb, progress, bar)
+                history += run
+                settled += [done] * len(run)
+        finally:
+            bar.close()
         return history, settled
 
-    def _iterate(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], bool]:
+    def _iterate(
+        self, pb: GridProblem, progress: bool, shared: Any = None
+    ) -> tuple[list[GridIterate], bool]:
         """The iterations (class docstring), each scored under its own planned policy; and
-        whether ``alpha`` settled."""
+        whether ``alpha`` settled. ``shared``: the caller's bar (``l2="aic"``'s, over its runs),
+        else one of its own."""
         from irlkit.irl.likelihood.cross_validation import FitProgress
 
         A, N = pb.model.n_actions, pb.model.grid.n_nodes
@@ -257,7 +267,7 @@ class GridLikelihoodIRL(Estimator):
         history: list[GridIterate] = []
         settled = False
         values: FloatArray | None = None  # the last value basis: the next solve's warm start
-        bar = FitProgress(progress, self, pb)  # the iterations and each candidate's CV
+        bar = FitProgress(progress, self, pb) if shared is None else shared
         try:
             for it in range(1, self.n_iterations + 1):
                 xs, values = logit_features(pb, node_policy, self.gamma, values)
@@ -279,7 +289,8 @@ class GridLikelihoodIRL(Estimator):
                 xs, _ = logit_features(pb, node_policy, self.gamma, values)
                 history[-1] = with_own_scores(pb, history[-1], xs)
         finally:
-            bar.close()
+            if shared is None:
+                bar.close()
         return history, settled
 
     def _keep(self, pb: GridProblem, h: GridIterate, settled: bool) -> None:

@@ -222,6 +222,9 @@ def cross_validate_unit(
     if rule == "1se":
         ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
         best = max(ok, key=lambda i: grid[i])
+    from irlkit.irl.likelihood.cross_validation import step_fit_progress
+
+    step_fit_progress()
     return float(grid[best]), scores
 
 
