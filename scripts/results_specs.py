@@ -475,12 +475,20 @@ SPECS: dict[str, Spec] = {
             _BENCH_ROWS,
         )
         for name, where, how in (
-            ("bench-default", "", "the cells in two worker processes (`--workers 2`)"),
+            (
+                "bench-default",
+                "",
+                "the cells in two worker processes (`--workers 2`), with other work on the "
+                "machine held at the lowest priority (nice 19), which the load average counts",
+            ),
             (
                 "bench-default-ray",
                 " on Ray",
                 "the cells as Ray tasks (`--ray ADDRESS`) on a local Ray head started with two "
-                "worker CPUs (`ray start --head --num-cpus=2`), the same metrics as the local run",
+                "worker CPUs (`ray start --head --num-cpus=2`), on the local run's code: every "
+                "cell's metrics equal the local run's. Other measurements ran beside it at nice "
+                "5 for most of its run, so its wall time is not the grid's on idle cores, and "
+                "its CPU seconds are the driver's alone (Ray's workers are not its children)",
             ),
         )
     },
