@@ -36,7 +36,9 @@ from irlkit.irl.likelihood.logit import L2_GRID, BoolArray, logsumexp
 
 __all__ = [
     "FitProgress",
+    "chosen_l2",
     "cross_validate_l2",
+    "episode_folds",
     "reference_computations",
     "step_fit_progress",
     "using_reference",
@@ -149,15 +151,7 @@ def cross_validate_l2(
     logit), scored by its own held-out log-likelihood. The fits run as the module docstring
     says (threads, warm starts), or one after another with :func:`reference_computations`.
     Inside a shown :class:`FitProgress` each call steps its bar once."""
-    if rule not in ("best", "1se"):
-        raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
-    uniq, rank = np.unique(groups, return_inverse=True)
-    k = min(int(folds), uniq.size)
-    if k < 2:
-        raise ValueError(
-            f"cross-validating l2 needs at least 2 episodes; got {uniq.size} (give l2 a value)"
-        )
-    fold = rank % k
+    k, fold = episode_folds(groups, folds, rule)
     n = x.shape[0]
     args = (x, actions, fold, tuple(grid), prior, gtol, max_iter, mask, lapse, kinds)
     if using_reference():
@@ -175,12 +169,33 @@ def cross_validate_l2(
     scores = [float(s) for s in total.sum(axis=0) / n]
     per_fold = total / counts[:, None]
     ses = [float(np.std(per_fold[:, i], ddof=1) / np.sqrt(k)) for i in range(len(grid))]
+    step_fit_progress()
+    return chosen_l2(grid, scores, ses, rule), scores
+
+
+def episode_folds(groups: Any, folds: int, rule: str) -> tuple[int, Any]:
+    """``(k, fold)``: ``k = min(folds, episodes)`` folds and each choice's fold, whole
+    episodes (``groups``) held out together; ValueError for an unknown ``rule`` or fewer than
+    two episodes (the checks of every cross-validation of ``l2``)."""
+    if rule not in ("best", "1se"):
+        raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
+    uniq, rank = np.unique(groups, return_inverse=True)
+    k = min(int(folds), uniq.size)
+    if k < 2:
+        raise ValueError(
+            f"cross-validating l2 needs at least 2 episodes; got {uniq.size} (give l2 a value)"
+        )
+    return k, rank % k
+
+
+def chosen_l2(grid: Any, scores: list[float], ses: list[float], rule: str) -> float:
+    """The ``l2`` of ``grid`` that ``rule`` picks from the held-out ``scores`` and their
+    standard errors ``ses`` (:func:`cross_validate_l2`'s docstring; ties to the larger)."""
     best = max(range(len(grid)), key=lambda i: (scores[i], grid[i]))
     if rule == "1se":
         ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
         best = max(ok, key=lambda i: grid[i])
-    step_fit_progress()
-    return float(grid[best]), scores
+    return float(grid[best])
 
 
 def step_fit_progress() -> None:

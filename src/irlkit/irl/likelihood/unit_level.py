@@ -193,15 +193,13 @@ def cross_validate_unit(
     """:func:`~irlkit.irl.likelihood.cross_validate_l2` for the unit-level logit: ``(chosen
     l2, held-out mean log-likelihood per grid value)``, whole groups held out, the same folds
     and the same rules (``"best"``, ``"1se"``)."""
-    if rule not in ("best", "1se"):
-        raise ValueError(f"rule must be 'best' or '1se'; got {rule!r}")
-    uniq, rank = np.unique(groups, return_inverse=True)
-    k = min(int(folds), uniq.size)
-    if k < 2:
-        raise ValueError(
-            f"cross-validating l2 needs at least 2 episodes; got {uniq.size} (give l2 a value)"
-        )
-    fold = rank % k
+    from irlkit.irl.likelihood.cross_validation import (
+        chosen_l2,
+        episode_folds,
+        step_fit_progress,
+    )
+
+    k, fold = episode_folds(groups, folds, rule)
     scores, ses = [], []
     for l2 in grid:
         total, per_fold = 0.0, []
@@ -218,14 +216,8 @@ def cross_validate_unit(
             per_fold.append(held / max(1, int(test.sum())))
         scores.append(total / x.shape[0])
         ses.append(float(np.std(per_fold, ddof=1) / np.sqrt(k)))
-    best = max(range(len(grid)), key=lambda i: (scores[i], grid[i]))
-    if rule == "1se":
-        ok = [i for i in range(len(grid)) if scores[i] >= scores[best] - ses[best]]
-        best = max(ok, key=lambda i: grid[i])
-    from irlkit.irl.likelihood.cross_validation import step_fit_progress
-
     step_fit_progress()
-    return float(grid[best]), scores
+    return chosen_l2(grid, scores, ses, rule), scores
 
 
 def unit_effective_df(
