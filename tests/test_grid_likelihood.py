@@ -364,7 +364,9 @@ def test_the_reward_follows_the_demonstrations_not_the_prior() -> None:
     starts = env.reset(np.random.default_rng(1), 100)
     found = behaviour(env, plan(model, est.reward_, gamma=0.99).policy, starts)
     assert found.success_rate <= 0.1
-    assert float(np.mean(est.reward_(x))) > 0  # a step is worth having, as demonstrated
+    # a step is worth having where the demonstrator goes (its planned policy stays there)
+    visited = np.concatenate([t.observations for t in demos.trajectories])
+    assert float(np.mean(est.reward_(visited))) > 0
 
 
 def _lapsing(

@@ -235,11 +235,88 @@ def test_l2_by_akaike_runs_every_precision_of_the_grid(human_play: Demonstration
     feats, _ = _cells()
     est = GridLikelihoodIRL(l2="aic", prior="unit-level", n_iterations=1, lag=4)
     est.fit(model, human_play, feats)
-    assert [h.l2 for h in est.history_] == list(L2_GRID)
+    assert [h.l2 for h in est.history_] == sorted(L2_GRID, reverse=True)  # strong to weak
     m = len(est.events_)
     score = [h.own_log_likelihood - h.effective_df / m for h in est.history_]  # type: ignore[operator]
     ok = [h.goal_share > 0.5 for h in est.history_]
     assert any(ok)
     best = max((s, i) for i, s in enumerate(score) if ok[i])[1]
-    assert est.selected_ == best and est.l2_ == L2_GRID[best]
+    assert est.selected_ == best and est.l2_ == sorted(L2_GRID, reverse=True)[best]
     assert all(h.effective_df is not None and 0 < h.effective_df <= 12 for h in est.history_)
+
+
+def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
+    human_play: Demonstrations, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """l2="aic"'s continuation path: the first run from the uniformly random policy, every
+    later run's first features under the greedy policy of the run before's last plan, those
+    the run before scored its last iterate on (reused, not solved again)."""
+    from irlkit.irl.likelihood import grid_irl, grid_steps
+
+    calls: list[tuple[np.ndarray, bool]] = []
+    solves: list[int] = []
+    planned: list[np.ndarray] = []
+    real_under, real_choose = grid_steps.features_under, grid_steps.choose_candidate
+    real_features = grid_steps.logit_features
+
+    def under(pb, policy, gamma, last):  # type: ignore[no-untyped-def]
+        out, same = real_under(pb, policy, gamma, last)
+        calls.append((np.array(policy, copy=True), same))
+        return out, same
+
+    def features(pb, policy, gamma, guess):  # type: ignore[no-untyped-def]
+        solves.append(1)
+        return real_features(pb, policy, gamma, guess)
+
+    def choose(est, pb, xs, found):  # type: ignore[no-untyped-def]
+        cand = real_choose(est, pb, xs, found)
+        planned.append(np.argmax(cand.planned.q, axis=0))
+        return cand
+
+    monkeypatch.setattr(grid_irl, "features_under", under)
+    monkeypatch.setattr(grid_steps, "logit_features", features)
+    monkeypatch.setattr(grid_irl, "choose_candidate", choose)
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats, _ = _cells()
+    est = GridLikelihoodIRL(l2="aic", n_iterations=3, lag=4, ll_tol=0.0)
+    est.fit(model, human_play, feats)
+    its = [h.iteration for h in est.history_]
+    firsts = [i for i, it in enumerate(its) if it == 1]
+    assert len(firsts) == 7 and firsts[0] == 0 and len(planned) == len(its)
+    assert calls[0][0].shape == (3, model.n_nodes) and np.allclose(calls[0][0], 1 / 3)
+    assert not calls[0][1]
+    # one call per iterate and one after each run's last (its own scores)
+    bounds = np.cumsum([0] + [its[j - 1] + 1 for j in firsts[1:]])
+    for k, j in enumerate(firsts[1:], start=1):
+        policy, same = calls[bounds[k]]
+        assert np.array_equal(policy, planned[j - 1]) and same  # the run before's last plan
+        assert np.array_equal(calls[bounds[k] - 1][0], policy)  # which it scored on
+    assert len(solves) == sum(not same for _, same in calls)
+
+
+def test_a_run_stops_when_its_own_likelihood_stalls(human_play: Demonstrations) -> None:
+    from irlkit.irl.likelihood.grid_steps import stalled
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats, _ = _cells()
+    # no iterate can beat the one before by 10 nats per decision: each run stops at its second
+    est = GridLikelihoodIRL(l2=1.0, n_iterations=5, lag=4, ll_tol=10.0)
+    est.fit(model, human_play, feats)
+    assert len(est.history_) == 2 and not est.settled_ and not est.converged_
+    free = GridLikelihoodIRL(l2=1.0, n_iterations=3, lag=4, ll_tol=0.0, alpha_tol=1e-12)
+    free.fit(model, human_play, feats)
+    own = [h.own_log_likelihood for h in free.history_]
+    # with ll_tol=0 a run goes on while every iterate is better than the best before it
+    assert len(own) == 3 or own[len(own) - 1] <= max(own[:-1])  # type: ignore[type-var]
+
+    def it(v: float | None):  # type: ignore[no-untyped-def]
+        return type("H", (), {"own_log_likelihood": v})()
+
+    assert not stalled([it(-0.5)], 1e-3)
+    assert stalled([it(-0.5), it(-0.4995)], 1e-3)
+    assert not stalled([it(-0.5), it(-0.498)], 1e-3)
+    assert stalled([it(-0.5), it(-0.4), it(-0.45)], 0.0)
+    with pytest.raises(ValueError, match="ll_tol"):
+        GridLikelihoodIRL(ll_tol=-1.0).fit(model, human_play, feats)

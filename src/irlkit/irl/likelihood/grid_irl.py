@@ -17,12 +17,14 @@ from irlkit.irl.likelihood.grid_steps import (
     LAG_GRID,
     GridIterate,
     GridProblem,
+    Under,
     choose_candidate,
+    features_under,
     grid_problem,
     iterate_record,
-    logit_features,
     score_candidates,
     select_iterate,
+    stalled,
     with_own_scores,
 )
 from irlkit.irl.likelihood.logit import L2_GRID
@@ -68,8 +70,10 @@ class GridLikelihoodIRL(Estimator):
     Under ``pi_k = plan(alpha_k)`` those features give ``Q*_{alpha_k}`` exactly, so the mean
     log-likelihood of ``alpha_k`` on them is the model's own likelihood of ``alpha_k``. The
     iterations stop when ``alpha`` settles (no entry moves by more than ``alpha_tol`` times its
-    largest entry) or after ``n_iterations``; the reward returned is the iterate of the highest
-    own likelihood (``selected_``). The iterations need not settle: the prior chosen by
+    largest entry), when they stall (an iterate's own likelihood beats the best earlier one by
+    less than ``ll_tol`` per decision: the policy changes at a few nodes back and forth and
+    ``alpha`` with it) or after ``n_iterations``; the reward returned is the iterate of the
+    highest own likelihood (``selected_``). The iterations need not settle: the prior chosen by
     cross-validation can alternate between a smooth and a detailed reward, each best under the
     other's policy; the own likelihood then decides.
 
@@ -84,14 +88,17 @@ class GridLikelihoodIRL(Estimator):
     costs no more prior than a noisy one's. Elsewhere, and with lapses (which it does not
     model), ``"unit-level"`` fits the level-free prior (``prior_`` says which).
 
-    **Choosing l2 by Akaike's criterion** (``l2="aic"``, the default). The iterations are run
-    at every precision of :data:`L2_GRID` in turn, and the iterate kept is the one of the
-    highest own mean log-likelihood less its effective number of parameters per decision
-    (``tr(H (H + prior)^-1)``: Akaike's criterion with the ridge's degrees of freedom), among
-    those that reach the goal. Unlike the cross-validation of step 2, which scores every ``l2``
-    on the features of the policy of the current iterate (exact only at that iterate's own
-    reward), each precision is here scored under its own planned policy: the iterations at a
-    strong prior settle on a near-constant reward whose policy favours the same reward again.
+    **Choosing l2 by Akaike's criterion** (``l2="aic"``, the default). The iterations are run at
+    every precision of :data:`L2_GRID` in turn, from the largest (a reward close to the
+    constant) to the smallest, each run started from the policy the run before ended on (a
+    continuation path: a nearby precision's fixed point is a few iterations away), and the
+    iterate kept is the one of the highest own mean log-likelihood less its effective number of
+    parameters per decision (``tr(H (H + prior)^-1)``: Akaike's criterion with the ridge's
+    degrees of freedom), among those that reach the goal. Unlike the cross-validation of step 2,
+    which scores every ``l2`` on the features of the policy of the current iterate (exact only
+    at that iterate's own reward), each precision is here scored under its own planned policy:
+    the iterations at a strong prior settle on a near-constant reward whose policy favours the
+    same reward again.
 
     **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
     probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
@@ -134,6 +141,9 @@ class GridLikelihoodIRL(Estimator):
         cv_folds: folds of the cross-validation over episodes.
         n_iterations: at most this many logit fits (each followed by one plan).
         alpha_tol: the iterations stop when ``alpha`` moves by less (relative, above).
+        ll_tol: the iterations also stop (stalled, not settled) when an iterate's own mean
+            log-likelihood beats the best earlier one of its run by less than this (0: only
+            when it is no better).
         gtol, max_iter: the Newton solver's tolerance and iteration limit.
         lapse: the lapse rate of the decisions, in ``[0, 1)`` (default 0: none), or ``"ml"``.
         first_key: ``"bias"``, ``"choice"``, ``"free"`` or ``"lapse"`` (above).
@@ -142,7 +152,8 @@ class GridLikelihoodIRL(Estimator):
     Attributes (after ``fit``): ``alpha_``, ``reward_``, ``selected_`` (index into
     ``history_``), ``history_`` (a :class:`~irlkit.irl.likelihood.grid_steps.GridIterate` per
     iteration), ``demonstrated_goal_share_``, ``converged_`` (True exactly when the selected
-    logit fit converged and ``alpha`` settled), ``settled_``, ``l2_``, ``prior_`` (the
+    logit fit converged and ``alpha`` settled), ``settled_`` (whether the selected iterate's
+    run settled; a stalled run has not), ``l2_``, ``prior_`` (the
     prior fitted), ``lag_``, ``lapse_`` (the
     decisions' lapse rate), ``first_key_lapse_`` (the first keys', or None), ``key_bias_``
     (``(A,)`` the first keys' key biases with ``first_key="bias"``, else None),
@@ -158,6 +169,7 @@ class GridLikelihoodIRL(Estimator):
     cv_folds: int = 5
     n_iterations: int = 8
     alpha_tol: float = 1e-3
+    ll_tol: float = 1e-3
     gtol: float = 1e-8
     max_iter: int = 100
     lapse: float | str = 0.0
@@ -193,6 +205,8 @@ class GridLikelihoodIRL(Estimator):
             raise ValueError(f"l2 must be > 0 (it keeps the optimum finite); got {self.l2}")
         if not self.alpha_tol > 0:
             raise ValueError(f"alpha_tol must be > 0; got {self.alpha_tol}")
+        if not self.ll_tol >= 0:
+            raise ValueError(f"ll_tol must be >= 0; got {self.ll_tol}")
         if isinstance(self.lag, str):
             if self.lag != "cv":
                 raise ValueError(f"lag must be an integer >= 0 or 'cv'; got {self.lag!r}")
@@ -227,7 +241,7 @@ class GridLikelihoodIRL(Estimator):
         if self.l2 == "aic":
             history, settled = self._path(pb, progress)
         else:
-            history, done = self._iterate(pb, progress)
+            history, done, _ = self._iterate(pb, progress)
             settled = [done] * len(history)
         self.history_ = history
         self.selected_ = select_iterate(pb, history, aic=self.l2 == "aic")
@@ -235,9 +249,10 @@ class GridLikelihoodIRL(Estimator):
         return self
 
     def _path(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], list[bool]]:
-        """``l2="aic"``: the iterations at each prior precision of :data:`L2_GRID`, one run
-        after the other (each from the uniformly random policy); every iterate, and whether
-        its run settled."""
+        """``l2="aic"``: the iterations at each prior precision of :data:`L2_GRID`, from the
+        largest to the smallest, each run started from the policy (and value basis) the run
+        before ended on (the first from the uniformly random policy): a continuation path;
+        every iterate, and whether its run settled."""
         from dataclasses import replace
 
         from irlkit.irl.likelihood.cross_validation import FitProgress
@@ -245,9 +260,10 @@ class GridLikelihoodIRL(Estimator):
         history: list[GridIterate] = []
         settled: list[bool] = []
         bar = FitProgress(progress, self, pb, runs=len(L2_GRID))  # one bar over every run
+        start: Under | None = None
         try:
-            for l2 in L2_GRID:
-                run, done = replace(self, l2=l2)._iterate(pb, progress, bar)
+            for l2 in sorted(L2_GRID, reverse=True):
+                run, done, start = replace(self, l2=l2)._iterate(pb, progress, bar, start)
                 history += run
                 settled += [done] * len(run)
         finally:
@@ -255,26 +271,34 @@ class GridLikelihoodIRL(Estimator):
         return history, settled
 
     def _iterate(
-        self, pb: GridProblem, progress: bool, shared: Any = None
-    ) -> tuple[list[GridIterate], bool]:
-        """The iterations (class docstring), each scored under its own planned policy; and
-        whether ``alpha`` settled. ``shared``: the caller's bar (``l2="aic"``'s, over its runs),
-        else one of its own."""
+        self,
+        pb: GridProblem,
+        progress: bool,
+        shared: Any = None,
+        start: Under | None = None,
+    ) -> tuple[list[GridIterate], bool, Under]:
+        """The iterations (class docstring), each scored under its own planned policy; whether
+        ``alpha`` settled; and the features under the last node policy (the next run's
+        ``start``, whose policy it starts from: without one, the uniformly random policy).
+        ``shared``: the caller's bar (``l2="aic"``'s, over its runs), else one of its own."""
         from irlkit.irl.likelihood.cross_validation import FitProgress
 
         A, N = pb.model.n_actions, pb.model.grid.n_nodes
-        node_policy: FloatArray = np.full((A, N), 1.0 / A)
+        node_policy: Any = np.full((A, N), 1.0 / A) if start is None else start[0]
+        under = start  # the features under the last policy (their values: the next warm start)
         history: list[GridIterate] = []
         settled = False
-        values: FloatArray | None = None  # the last value basis: the next solve's warm start
         bar = FitProgress(progress, self, pb) if shared is None else shared
         try:
             for it in range(1, self.n_iterations + 1):
-                xs, values = logit_features(pb, node_policy, self.gamma, values)
+                under, same = features_under(pb, node_policy, self.gamma, under)
                 if history:
-                    history[-1] = with_own_scores(pb, history[-1], xs)
-                    if settled:
+                    history[-1] = with_own_scores(pb, history[-1], under[1])
+                    # the policy the last iterate was fitted under, again: a fixed point
+                    settled = settled or same
+                    if settled or stalled(history, self.ll_tol):
                         break
+                xs = under[1]
                 cand = choose_candidate(self, pb, xs, score_candidates(self, pb, xs))
                 greedy = np.argmax(cand.planned.q, axis=0).astype(np.int64)
                 changed = 1.0 if node_policy.ndim == 2 else float(np.mean(greedy != node_policy))
@@ -286,12 +310,13 @@ class GridLikelihoodIRL(Estimator):
                 node_policy = greedy
                 bar.step(f"maximum-likelihood IRL: iteration {it}")
             if history[-1].own_log_likelihood is None:
-                xs, _ = logit_features(pb, node_policy, self.gamma, values)
-                history[-1] = with_own_scores(pb, history[-1], xs)
+                under, _ = features_under(pb, node_policy, self.gamma, under)
+                history[-1] = with_own_scores(pb, history[-1], under[1])
         finally:
             if shared is None:
                 bar.close()
-        return history, settled
+        assert under is not None  # computed at the first iteration
+        return history, settled, under
 
     def _keep(self, pb: GridProblem, h: GridIterate, settled: bool) -> None:
         """The learned results of the selected iterate ``h``."""

@@ -39,12 +39,15 @@ __all__ = [
     "Candidate",
     "GridIterate",
     "GridProblem",
+    "Under",
     "choose_candidate",
+    "features_under",
     "grid_problem",
     "iterate_record",
     "logit_features",
     "score_candidates",
     "select_iterate",
+    "stalled",
     "with_own_scores",
 ]
 
@@ -199,6 +202,23 @@ def logit_features(
             x = np.concatenate([x, keys], axis=2)
         out[lag] = x - x.mean(axis=1, keepdims=True)
     return out, Vb
+
+
+#: The logit features under one node policy: ``(policy, {lag: x}, V_b)``.
+Under = tuple[Any, dict[int, FloatArray], FloatArray]
+
+
+def features_under(
+    pb: GridProblem, policy: Any, gamma: float, last: Under | None
+) -> tuple[Under, bool]:
+    """The logit features under ``policy`` (:func:`logit_features`, its solve started from the
+    value basis of ``last``), and whether they are ``last``'s: reused, not solved again, when
+    ``policy`` is ``last``'s exactly."""
+    if last is not None and np.shape(policy) == np.shape(last[0]):
+        if np.array_equal(policy, last[0]):
+            return last, True
+    xs, values = logit_features(pb, policy, gamma, None if last is None else last[2])
+    return (policy, xs, values), False
 
 
 def score_candidates(
@@ -373,6 +393,15 @@ def with_own_scores(pb: GridProblem, h: GridIterate, xs: dict[int, FloatArray]) 
     else:  # with lapses: the plain logit's count at the same coefficients
         df = logit_effective_df(x, pb.actions, coef, l2=h.l2, prior=pb.prior, mask=pb.mask)
     return replace(h, own_log_likelihood=ll, own_accuracy=acc, effective_df=df)
+
+
+def stalled(history: list[GridIterate], tol: float) -> bool:
+    """Whether the newest iterate of a run (``history``, all scored) beats the best earlier one
+    by less than ``tol`` in own mean log-likelihood (False with fewer than two)."""
+    if len(history) < 2:
+        return False
+    own = [float(np.nan if h.own_log_likelihood is None else h.own_log_likelihood) for h in history]
+    return bool(own[-1] < max(own[:-1]) + tol)
 
 
 def select_iterate(pb: GridProblem, history: list[GridIterate], aic: bool = False) -> int:
