@@ -6,7 +6,8 @@
   (left to right over the ``2**n`` corners), so the values are the numpy reference's bit for bit.
 - :func:`value_sweep_kernel`: one sweep of the planner's value iteration, fused (the CSR
   products, the backup, the max over actions and the change), the values of
-  :func:`irlkit.planning.plan`'s numpy sweep bit for bit.
+  :func:`irlkit.planning.plan`'s numpy sweep bit for bit; :func:`value_sweep_slices` the same
+  sweep over slices of the nodes in threads (:class:`ValueSweep`), the same bits.
 - :func:`race_kernel`: :meth:`irlkit.improve.RolloutExpert.finish_times` for a ``GridPolicy``
   base on MountainCar or Acrobot: each state's ``n_actions`` rollouts of the planner run side by
   side, one state after another, with the compiled env steps of :mod:`irlkit.envs.acrobot`,
@@ -25,6 +26,7 @@ from typing import Any, cast
 import numpy as np
 from numba import njit
 
+from irlkit.envs._threads import finish_slice, run_counted_slices, slice_bounds, take_slice
 from irlkit.envs.acrobot import acrobot_row, acrobot_torque
 from irlkit.envs.mountaincar import mountaincar_row
 
@@ -267,6 +269,36 @@ def grid_q(args: tuple[np.ndarray, ...], points: np.ndarray) -> tuple[np.ndarray
 
 
 @njit(cache=True, nogil=True)
+def _sweep_nodes(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, reward: np.ndarray, gamma: float,
+    V: np.ndarray, TV: np.ndarray, V_new: np.ndarray, lo: int, hi: int,
+) -> float:  # fmt: skip
+    """:func:`value_sweep_kernel` on the nodes ``lo:hi`` alone: their rows ``a*N + i`` of every
+    action into ``TV``, action by action (each a run of consecutive rows, read in stored
+    order), then their max over the actions into ``V_new[lo:hi]``; returns the slice's
+    ``max |V_new - V|`` (NaN wins). A node's arithmetic does not depend on the slice."""
+    A, N = reward.shape
+    for a in range(A):
+        for r in range(a * N + lo, a * N + hi):
+            acc = 0.0
+            for jj in range(indptr[r], indptr[r + 1]):
+                acc += data[jj] * V[indices[jj]]
+            TV[r] = acc
+    delta = 0.0
+    for i in range(lo, hi):
+        best = reward[0, i] + gamma * TV[i]
+        for a in range(1, A):
+            qa = reward[a, i] + gamma * TV[a * N + i]
+            if not (best >= qa or best != best):
+                best = qa
+        V_new[i] = best
+        d = abs(best - V[i])
+        if d > delta or (d != d and delta == delta):
+            delta = d
+    return delta
+
+
+@njit(cache=True, nogil=True)
 def value_sweep_kernel(
     indptr: np.ndarray,
     indices: np.ndarray,
@@ -287,31 +319,49 @@ def value_sweep_kernel(
     first of equal values, NaN wins) and the change (NaN wins): the values of
     ``bellman_backup(...).max(axis=0)`` bit for bit.
     """
-    A, N = reward.shape
-    for r in range(A * N):
-        acc = 0.0
-        for jj in range(indptr[r], indptr[r + 1]):
-            acc += data[jj] * V[indices[jj]]
-        TV[r] = acc
-    delta = 0.0
-    for i in range(N):
-        best = reward[0, i] + gamma * TV[i]
-        for a in range(1, A):
-            qa = reward[a, i] + gamma * TV[a * N + i]
-            if not (best >= qa or best != best):
-                best = qa
-        V_new[i] = best
-        d = abs(best - V[i])
-        if d > delta or (d != d and delta == delta):
-            delta = d
-    return delta
+    return _sweep_nodes(indptr, indices, data, reward, gamma, V, TV, V_new, 0, reward.shape[1])
+
+
+@njit(cache=True, nogil=True)
+def value_sweep_slices(
+    table: np.ndarray, counter: np.ndarray, results: np.ndarray, indptr: np.ndarray,
+    indices: np.ndarray, data: np.ndarray, reward: np.ndarray, gamma: float, V: np.ndarray,
+    TV: np.ndarray, V_new: np.ndarray, deltas: np.ndarray,
+) -> None:  # fmt: skip
+    """The slice loop of :func:`irlkit.envs._threads.run_counted_slices` of one sweep: slice
+    ``k`` the nodes ``table[k, 0]:table[k, 1]`` (:func:`_sweep_nodes`), its change into
+    ``deltas[k]``. The slices write disjoint parts of ``TV`` and ``V_new`` and read ``V``."""
+    while True:
+        k = take_slice(counter)
+        if k >= table.shape[0]:
+            return
+        deltas[k] = _sweep_nodes(
+            indptr, indices, data, reward, gamma, V, TV, V_new, table[k, 0], table[k, 1]
+        )
+        finish_slice(counter)
+
+
+#: Nodes per slice of a threaded sweep, at least (:func:`irlkit.envs._threads.slice_bounds`'
+#: ``min_rows``): a grid below twice this is swept in one thread, where waking a pool thread
+#: would cost about as much as its share of the sweep.
+SWEEP_MIN_NODES = 4096
 
 
 class ValueSweep:
     """``V -> (V_new, max |V_new - V|)`` by :func:`value_sweep_kernel` for one CSR matrix
-    ``T (A*N, N)`` and reward ``(N,)`` or ``(A, N)`` (the kernel releases the GIL)."""
+    ``T (A*N, N)`` and reward ``(N,)`` or ``(A, N)``.
 
-    def __init__(self, T: object, reward: np.ndarray, gamma: float, n_actions: int) -> None:
+    The nodes are cut into slices (:func:`irlkit.envs._threads.slice_bounds` with
+    ``min_nodes``, default :data:`SWEEP_MIN_NODES`) run in ``threads`` threads (default
+    :func:`irlkit._compiled.thread_count`) by :func:`value_sweep_slices`: every node's
+    arithmetic is the kernel's, and the change is the max of the slices' (exact, NaN wins), so
+    the split changes no bit. A single slice is the kernel itself, in the calling thread. The
+    kernels release the GIL."""
+
+    def __init__(
+        self, T: object, reward: np.ndarray, gamma: float, n_actions: int,
+        threads: int | None = None, min_nodes: int | None = None,
+    ) -> None:  # fmt: skip
         N = int(T.shape[1])  # type: ignore[attr-defined]
         self.reward = np.ascontiguousarray(
             np.broadcast_to(np.asarray(reward, dtype=np.float64), (n_actions, N))
@@ -320,15 +370,28 @@ class ValueSweep:
         self.indices = np.asarray(T.indices, dtype=np.uint32)  # type: ignore[attr-defined]
         self.data = np.ascontiguousarray(T.data, dtype=np.float64)  # type: ignore[attr-defined]
         self.gamma = float(gamma)
+        self.threads = threads
+        self.bounds = slice_bounds(N, SWEEP_MIN_NODES if min_nodes is None else min_nodes, threads)
         self.TV = np.empty(n_actions * N)
 
     def __call__(self, V: np.ndarray) -> tuple[np.ndarray, float]:
+        V = np.ascontiguousarray(V, dtype=np.float64)
         V_new = np.empty(V.shape[0])
-        delta = value_sweep_kernel(
-            self.indptr, self.indices, self.data, self.reward, self.gamma,
-            np.ascontiguousarray(V, dtype=np.float64), self.TV, V_new,
-        )  # fmt: skip
-        return V_new, float(delta)
+        if len(self.bounds) == 1:
+            delta = value_sweep_kernel(
+                self.indptr, self.indices, self.data, self.reward, self.gamma, V, self.TV, V_new
+            )
+            return V_new, float(delta)
+        deltas = np.empty(len(self.bounds))
+
+        def kernel(table: np.ndarray, counter: np.ndarray, results: np.ndarray) -> None:
+            value_sweep_slices(
+                table, counter, results, self.indptr, self.indices, self.data, self.reward,
+                self.gamma, V, self.TV, V_new, deltas,
+            )  # fmt: skip
+
+        run_counted_slices(kernel, self.bounds, self.threads)
+        return V_new, float(np.max(deltas))  # numpy's max: NaN wins
 
 
 @njit(cache=True, nogil=True)

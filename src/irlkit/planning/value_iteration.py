@@ -52,6 +52,7 @@ def plan(
     tol: float = 1e-6,
     max_iterations: int = 100_000,
     progress: bool = False,
+    initial_values: FloatArray | None = None,
 ) -> PlanResult:
     """Optimal values and the greedy policy of ``model`` under ``reward`` by value iteration.
 
@@ -64,9 +65,21 @@ def plan(
         tol: stop when a sweep changes no value by more than ``tol`` (sup norm).
         max_iterations: sweeps allowed; ``RuntimeError`` if not converged by then.
         progress: show a rich progress bar.
+        initial_values: ``(N,)`` finite values to start value iteration from (zeroed at the
+            terminal nodes, as the reward is), e.g. the values of the plan of a nearby reward;
+            None starts from 0. Value iteration converges to the same fixed point ``V*`` from
+            any start (for ``gamma < 1`` the sweep is a contraction in the sup norm; with
+            ``gamma = 1`` under the same condition as from 0) and stops at the same test, a
+            sweep that changes no value by more than ``tol``, so either way the values are
+            within ``gamma * tol / (1 - gamma)`` of ``V*`` (for ``gamma < 1``), and within twice
+            that of each other; a start close to ``V*`` takes fewer sweeps. The sweeps are
+            deterministic, so the same start gives the same plan, bit for bit.
     """
     _check_plan_args(gamma, tol, max_iterations)
-    return _plan_rewards(model, _node_reward(model, reward), gamma, tol, max_iterations, progress)
+    return _plan_rewards(
+        model, _node_reward(model, reward), gamma, tol, max_iterations, progress,
+        initial_values=initial_values,
+    )  # fmt: skip
 
 
 def _check_plan_args(gamma: float, tol: float, max_iterations: int) -> None:
@@ -91,6 +104,28 @@ def _node_reward(model: GridModel, reward: RewardFn | Literal["task"]) -> FloatA
     return R
 
 
+def _start_values(model: GridModel, initial_values: FloatArray | None) -> FloatArray:
+    """``(N,)`` the first values of value iteration: 0, or a checked copy of ``initial_values``
+    with 0 at the terminal nodes."""
+    N = model.n_nodes
+    if initial_values is None:
+        return np.zeros(N)
+    V = np.array(initial_values, dtype=np.float64)  # a copy: the caller's array is left alone
+    if V.shape != (N,):
+        raise ValueError(
+            f"initial_values has shape {V.shape}; the model has {N} nodes, so ({N},) is expected"
+        )
+    bad = np.flatnonzero(~np.isfinite(V))
+    if bad.size:
+        raise ValueError(
+            f"initial_values must be finite; {bad.size} entries are not (the first at node "
+            f"{int(bad[0])}: {V[bad[0]]})"
+        )
+    if model.terminal_nodes is not None:
+        V[np.asarray(model.terminal_nodes, dtype=bool)] = 0.0
+    return V
+
+
 def _plan_rewards(
     model: GridModel,
     R: FloatArray,
@@ -98,15 +133,17 @@ def _plan_rewards(
     tol: float,
     max_iterations: int,
     progress: bool,
+    initial_values: FloatArray | None = None,
 ) -> PlanResult:
-    """:func:`plan`'s value iteration for the node rewards ``R`` of :func:`_node_reward`."""
+    """:func:`plan`'s value iteration for the node rewards ``R`` of :func:`_node_reward`, from
+    ``initial_values`` (:func:`_start_values`)."""
     T, A = model.transitions, model.n_actions
-    sweep = None  # the compiled sweep (the same bits), or None: the numpy one below
+    V = _start_values(model, initial_values)
+    sweep = None  # the compiled sweep, threaded (the same bits), or None: the numpy one below
     if resolve_backend() == "numba" and model.n_nodes < 2**32:
         from irlkit._planning_kernels import ValueSweep
 
         sweep = ValueSweep(T, R, gamma, A)
-    V = np.zeros(model.n_nodes)
     it, delta = 0, np.inf
     converged = False
     bar = ProgressBar(progress, "value iteration")
