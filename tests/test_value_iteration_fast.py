@@ -11,7 +11,7 @@ from irlkit._planning_kernels import ValueSweep, value_sweep_kernel
 from irlkit.envs import Acrobot, MountainCar
 from irlkit.features import StepGrid
 from irlkit.planning import GridModel, bellman_backup, plan
-from irlkit.planning.value_iteration import _node_reward, _start_values
+from irlkit.planning.value_iteration import _node_reward, _plan_rewards, _start_values
 
 ACROBOT_BOX = {"low": (-np.pi, -np.pi, -8, -16), "high": (np.pi, np.pi, 8, 16)}
 
@@ -195,3 +195,26 @@ def test_bad_initial_values(make, match: str, models: dict[str, GridModel]) -> N
     with pytest.raises(ValueError, match="initial_values") as err:
         plan(model, "task", initial_values=make(model.n_nodes))
     assert err.match(match)
+
+
+def test_plan_rewards_threads(
+    models: dict[str, GridModel], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """_plan_rewards' threads: one slice with 1, several with more, the same plan."""
+    model = models["acrobot"]
+    splits: list[int] = []
+
+    class Spy(ValueSweep):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            splits.append(len(self.bounds))
+
+    monkeypatch.setattr(kernels, "ValueSweep", Spy)
+    monkeypatch.setattr(kernels, "SWEEP_MIN_NODES", 256)
+    monkeypatch.setenv("IRLKIT_KERNELS", "numba")
+    R = _node_reward(model, "task")
+    one = _plan_rewards(model, R, 0.99, 1e-6, 10_000, False, threads=1)
+    many = _plan_rewards(model, R, 0.99, 1e-6, 10_000, False, threads=3)
+    assert splits[0] == 1 and splits[1] > 1
+    assert one.iterations == many.iterations
+    assert _same_bits(one.values, many.values) and _same_bits(one.q, many.q)

@@ -134,16 +134,19 @@ def _plan_rewards(
     max_iterations: int,
     progress: bool,
     initial_values: FloatArray | None = None,
+    threads: int | None = None,
 ) -> PlanResult:
     """:func:`plan`'s value iteration for the node rewards ``R`` of :func:`_node_reward`, from
-    ``initial_values`` (:func:`_start_values`)."""
+    ``initial_values`` (:func:`_start_values`), the compiled sweeps in ``threads`` threads
+    (default :func:`irlkit._compiled.thread_count`; 1 for a caller that is one of several
+    threads planning at once, such as :func:`~irlkit.planning.plan_many`'s), the same bits."""
     T, A = model.transitions, model.n_actions
     V = _start_values(model, initial_values)
     sweep = None  # the compiled sweep, threaded (the same bits), or None: the numpy one below
     if resolve_backend() == "numba" and model.n_nodes < 2**32:
         from irlkit._planning_kernels import ValueSweep
 
-        sweep = ValueSweep(T, R, gamma, A)
+        sweep = ValueSweep(T, R, gamma, A, threads=threads)
     it, delta = 0, np.inf
     converged = False
     bar = ProgressBar(progress, "value iteration")
