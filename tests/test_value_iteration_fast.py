@@ -69,6 +69,13 @@ def _check_sweeps(model: GridModel, R: np.ndarray, V: np.ndarray) -> None:
         got, d_got = sweep(V)
         assert _same_bits(got, want)
         assert d_got == d_want or (np.isnan(d_got) and np.isnan(d_want))
+        out = np.full_like(V, 3.0)  # into a given buffer: the same bits
+        into, d_into = sweep(V, out=out)
+        assert (
+            into is out
+            and _same_bits(out, want)
+            and _same_bits(np.float64(d_into), np.float64(d_got))
+        )
 
 
 @pytest.mark.parametrize("name", ["mountaincar", "acrobot"])
@@ -218,3 +225,14 @@ def test_plan_rewards_threads(
     assert splits[0] == 1 and splits[1] > 1
     assert one.iterations == many.iterations
     assert _same_bits(one.values, many.values) and _same_bits(one.q, many.q)
+
+
+def test_sweep_out_checked(models: dict[str, GridModel]) -> None:
+    model = models["mountaincar"]
+    sweep = ValueSweep(model.transitions, _node_reward(model, "task"), 0.99, model.n_actions)
+    V = np.zeros(model.n_nodes)
+    for bad in (V, np.zeros(model.n_nodes - 1), np.zeros(model.n_nodes, np.float32)):
+        with pytest.raises(ValueError, match="out must be"):
+            sweep(V, out=bad)
+    with pytest.raises(ValueError, match="out must be"):
+        sweep(V, out=np.zeros(2 * model.n_nodes)[::2])

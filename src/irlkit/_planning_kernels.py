@@ -374,9 +374,17 @@ class ValueSweep:
         self.bounds = slice_bounds(N, SWEEP_MIN_NODES if min_nodes is None else min_nodes, threads)
         self.TV = np.empty(n_actions * N)
 
-    def __call__(self, V: np.ndarray) -> tuple[np.ndarray, float]:
+    def __call__(self, V: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """One sweep from ``V`` into ``out`` (a new array when None; not ``V`` itself)."""
         V = np.ascontiguousarray(V, dtype=np.float64)
-        V_new = np.empty(V.shape[0])
+        if out is not None and (
+            out is V
+            or out.shape != V.shape
+            or out.dtype != np.float64
+            or not out.flags.c_contiguous
+        ):
+            raise ValueError("out must be a C-contiguous float64 array of V's shape, not V itself")
+        V_new = np.empty(V.shape[0]) if out is None else out
         if len(self.bounds) == 1:
             delta = value_sweep_kernel(
                 self.indptr, self.indices, self.data, self.reward, self.gamma, V, self.TV, V_new

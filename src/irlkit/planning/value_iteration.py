@@ -150,10 +150,12 @@ def _plan_rewards(
     it, delta = 0, np.inf
     converged = False
     bar = ProgressBar(progress, "value iteration")
+    spare = np.empty_like(V) if sweep is not None else None  # the compiled sweeps' two buffers
     try:
         for it in range(1, max_iterations + 1):  # noqa: B007 - the sweep count is reported
             if sweep is not None:
-                V_new, delta = sweep(V)
+                V_new, delta = sweep(V, out=spare)
+                spare = V  # the last values, written over by the sweep after this one
             else:
                 V_new = bellman_backup(T, R, V, gamma, A).max(axis=0)
                 delta = float(np.max(np.abs(V_new - V)))
