@@ -12,7 +12,9 @@ threads, ``$IRLKIT_THREADS``; from zero or from the warm start) runs :func:`irlk
 ``--repeat`` times, the cases taking turns, and its fastest wall-clock time
 (``time.perf_counter``) is taken, as is its fastest CPU time (``time.process_time``: on a
 loaded machine a one-thread run's CPU time is the smaller); the compiled kernels are loaded
-before the clock starts.
+before the clock starts. A grid below twice
+:data:`irlkit._planning_kernels.SWEEP_MIN_NODES` nodes (8,192; 9^4 is 6,561) is swept in one
+thread whatever ``$IRLKIT_THREADS`` says, so there the two thread counts time the same code.
 
 The answers are checked as well: the threaded plans' values and q are the one-thread plans'
 bit for bit, the warm plan's values lie within ``2 gamma tol / (1 - gamma)`` of the cold
@@ -149,9 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         f"plan on the Acrobot {'x'.join(map(str, row['grid']))} grid ({row['nodes']} nodes): "
         f"from zero {s['cold_1']:.3f} s on one thread, {s[f'cold_{n}']:.3f} s on {n} "
         f"(one thread over threaded: {row['threaded_ratio_cold']:.2f}); warm-started "
-        f"{s['warm_1']:.3f} s / {s[f'warm_{n}']:.3f} s ({row['iterations_warm']} sweeps against "
-        f"{row['iterations_cold']}: {row['warm_ratio_one_thread']:.2f} times faster on one "
-        f"thread, {row['warm_threaded_ratio']:.2f} times with both)"
+        f"{s['warm_1']:.3f} s / {s[f'warm_{n}']:.3f} s in {row['iterations_warm']} sweeps against "
+        f"{row['iterations_cold']} (cold over warm: {row['warm_ratio_one_thread']:.2f} on one "
+        f"thread; one-thread cold over threaded warm: {row['warm_threaded_ratio']:.2f})"
     )
     print(
         f"threaded plans the one-thread plans bit for bit: {row['threaded_same_bits']}; warm "
