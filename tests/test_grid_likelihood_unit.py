@@ -268,9 +268,14 @@ def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
         solves.append(1)
         return real_features(pb, policy, gamma, guess)
 
-    def choose(est, pb, xs, found):  # type: ignore[no-untyped-def]
-        cand = real_choose(est, pb, xs, found)
+    warms: list[object] = []
+    values: list[np.ndarray] = []
+
+    def choose(est, pb, xs, found, warm=None):  # type: ignore[no-untyped-def]
+        cand = real_choose(est, pb, xs, found, warm)
         planned.append(np.argmax(cand.planned.q, axis=0))
+        warms.append(warm)
+        values.append(cand.planned.values)
         return cand
 
     monkeypatch.setattr(grid_irl, "features_under", under)
@@ -293,6 +298,9 @@ def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
         assert np.array_equal(policy, planned[j - 1]) and same  # the run before's last plan
         assert np.array_equal(calls[bounds[k] - 1][0], policy)  # which it scored on
     assert len(solves) == sum(not same for _, same in calls)
+    # each plan's value iteration starts from the last kept plan's values, across the runs too
+    assert warms[0] is None
+    assert all(w is v for w, v in zip(warms[1:], values[:-1], strict=True))
 
 
 def test_a_run_stops_when_its_own_likelihood_stalls(human_play: Demonstrations) -> None:

@@ -72,10 +72,17 @@ class PlanCache:
         return None
 
     def _run(
-        self, key: bytes, same: FloatArray, R: FloatArray, progress: bool = False
+        self,
+        key: bytes,
+        same: FloatArray,
+        R: FloatArray,
+        progress: bool = False,
+        threads: int | None = None,
     ) -> PlanResult:
         t0 = time.perf_counter()
-        res = _plan_rewards(self.model, R, self.gamma, self.tol, self.max_iterations, progress)
+        res = _plan_rewards(
+            self.model, R, self.gamma, self.tol, self.max_iterations, progress, threads=threads
+        )
         with self._lock:
             self._plans.setdefault(key, (same, res))
             self.planned += 1
@@ -121,7 +128,8 @@ class PlanCache:
                 from concurrent.futures import ThreadPoolExecutor, as_completed
 
                 with ThreadPoolExecutor(max_workers=n) as pool:
-                    futures = {pool.submit(self._run, k, *v): k for k, v in todo.items()}
+                    # one plan per thread, each sweeping in its own thread alone
+                    futures = {pool.submit(self._run, k, *v, threads=1): k for k, v in todo.items()}
                     for fut in as_completed(futures):
                         found[futures[fut]] = fut.result()
                         bar.step()

@@ -241,7 +241,7 @@ class GridLikelihoodIRL(Estimator):
         if self.l2 == "aic":
             history, settled = self._path(pb, progress)
         else:
-            history, done, _ = self._iterate(pb, progress)
+            history, done, _, _ = self._iterate(pb, progress)
             settled = [done] * len(history)
         self.history_ = history
         self.selected_ = select_iterate(pb, history, aic=self.l2 == "aic")
@@ -261,9 +261,11 @@ class GridLikelihoodIRL(Estimator):
         settled: list[bool] = []
         bar = FitProgress(progress, self, pb, runs=len(L2_GRID))  # one bar over every run
         start: Under | None = None
+        warm: FloatArray | None = None
         try:
             for l2 in sorted(L2_GRID, reverse=True):
-                run, done, start = replace(self, l2=l2)._iterate(pb, progress, bar, start)
+                est = replace(self, l2=l2)
+                run, done, start, warm = est._iterate(pb, progress, bar, start, warm)
                 history += run
                 settled += [done] * len(run)
         finally:
@@ -276,10 +278,12 @@ class GridLikelihoodIRL(Estimator):
         progress: bool,
         shared: Any = None,
         start: Under | None = None,
-    ) -> tuple[list[GridIterate], bool, Under]:
+        warm: FloatArray | None = None,
+    ) -> tuple[list[GridIterate], bool, Under, FloatArray | None]:
         """The iterations (class docstring), each scored under its own planned policy; whether
-        ``alpha`` settled; and the features under the last node policy (the next run's
-        ``start``, whose policy it starts from: without one, the uniformly random policy).
+        ``alpha`` settled; the features under the last node policy (the next run's ``start``,
+        whose policy it starts from: without one, the uniformly random policy); and the last
+        plan's values (each plan starts from the one before's, from ``warm`` at first).
         ``shared``: the caller's bar (``l2="aic"``'s, over its runs), else one of its own."""
         from irlkit.irl.likelihood.cross_validation import FitProgress
 
@@ -299,7 +303,8 @@ class GridLikelihoodIRL(Estimator):
                     if settled or stalled(history, self.ll_tol):
                         break
                 xs = under[1]
-                cand = choose_candidate(self, pb, xs, score_candidates(self, pb, xs))
+                cand = choose_candidate(self, pb, xs, score_candidates(self, pb, xs), warm)
+                warm = cand.planned.values
                 greedy = np.argmax(cand.planned.q, axis=0).astype(np.int64)
                 changed = 1.0 if node_policy.ndim == 2 else float(np.mean(greedy != node_policy))
                 history.append(iterate_record(pb, it, cand, xs, changed))
@@ -316,7 +321,7 @@ class GridLikelihoodIRL(Estimator):
             if shared is None:
                 bar.close()
         assert under is not None  # computed at the first iteration
-        return history, settled, under
+        return history, settled, under, warm
 
     def _keep(self, pb: GridProblem, h: GridIterate, settled: bool) -> None:
         """The learned results of the selected iterate ``h``."""

@@ -265,11 +265,16 @@ class Candidate:
 
 
 def choose_candidate(
-    est: Any, pb: GridProblem, xs: dict[int, FloatArray], found: list[tuple[float, float, int]]
+    est: Any,
+    pb: GridProblem,
+    xs: dict[int, FloatArray],
+    found: list[tuple[float, float, int]],
+    warm: FloatArray | None = None,
 ) -> Candidate:
     """The candidates in the order of their held-out scores (ties to the smaller lag, as
     listed): the first whose planned policy reaches the goal (any, when not checked), or the
-    best-scored when none does."""
+    best-scored when none does. ``warm``: values to start each plan's value iteration from
+    (the last kept candidate's: the same fixed point within the same stopping test)."""
     from irlkit.planning import plan
 
     d = pb.n_features
@@ -277,7 +282,8 @@ def choose_candidate(
     for tried, i in enumerate(sorted(range(len(found)), key=lambda i: -found[i][0]), start=1):
         cv_score, l2, lag = found[i]
         fit = _fit(est, pb, xs[lag], l2)
-        planned = plan(pb.model, LinearReward(pb.features, fit.alpha[:d]), gamma=est.gamma)
+        reward = LinearReward(pb.features, fit.alpha[:d])
+        planned = plan(pb.model, reward, gamma=est.gamma, initial_values=warm)
         cand = Candidate(cv_score, l2, lag, fit, planned, pb.reaches(planned.policy), tried)
         if not pb.check_goal or cand.reach > GOAL_SHARE:
             return cand
