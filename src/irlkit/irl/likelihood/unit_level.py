@@ -17,7 +17,17 @@ In ``theta = (s, beta, key biases)`` the logits ``z = s * (x @ a1 + x @ B @ beta
 are bilinear, so the problem is convex in ``beta`` for each ``s`` but not jointly: Newton's
 method on the exact gradient and Hessian (the Fisher matrix where the Hessian is not positive
 definite), with a backtracking line search that keeps ``s > 0``, started from ``s = 1``,
-``beta = 0``.
+``beta = 0`` (or from a given fit).
+
+**The fast path** (:mod:`~irlkit.irl.likelihood._unit_fast`): the Newton steps by a Cholesky
+solve, the objective evaluated without its waste (the line search takes the value alone, the
+Fisher matrix summed over the pairs of open actions), and in :func:`cross_validate_unit` the
+folds in threads with BLAS on one thread, each fold's fits down the grid from the largest
+``l2``, each from the one before: the plain logit's fast path of
+:mod:`~irlkit.irl.likelihood.cross_validation`. Every fit takes one Newton step more once inside
+``gtol``, so the fits agree with the cold ones to the stopping test and the held-out scores to
+rounding. :func:`~irlkit.irl.likelihood.cross_validation.reference_computations` turns it off:
+cold fits one after another, ``lstsq`` steps on :func:`_objective`'s straightforward formulas.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from irlkit._arrays import FloatArray, IntArray
+from irlkit.irl.likelihood._unit_fast import UnitProblem, coefficients, fit_theta, fold_scores
 from irlkit.irl.likelihood.lapse import LapseFit, lapse_log_likelihood
 from irlkit.irl.likelihood.logit import BoolArray, logsumexp
 from irlkit.irl.likelihood.priors import KEY_BIAS_PRIOR
@@ -87,7 +98,9 @@ def _objective(
     hessian: bool,
 ) -> tuple[float, FloatArray, tuple[FloatArray, FloatArray] | None]:
     """The penalised negative log-likelihood in ``theta = (s, beta, kb)``, its gradient and
-    (with ``hessian``) its exact Hessian and its Fisher matrix (positive definite)."""
+    (with ``hessian``) its exact Hessian and its Fisher matrix (positive definite): the
+    straightforward formulas, the reference's (the fast path's are
+    :class:`~irlkit.irl.likelihood._unit_fast.UnitProblem`'s)."""
     n, A = xa.shape
     k = xb.shape[2]
     s, beta, kb = theta[0], theta[1 : 1 + k], theta[1 + k :]
@@ -135,18 +148,63 @@ def fit_unit_level(
     gtol: float = 1e-8,
     max_iter: int = 100,
     mask: BoolArray | None = None,
+    start: FloatArray | None = None,
 ) -> LapseFit:
     """Penalised maximum likelihood of the unit-level logit (module docstring) on the logit
     features ``x`` ``(n, A, d + b)`` (the reward's ``d``, then ``b`` key-bias columns). Returns
     a :class:`LapseFit` whose ``alpha`` is ``(alpha, key biases)`` in the features' own
-    coordinates (so every scorer of the plain logit scores it) and whose lapse rate is 0."""
-    n, _, dd = x.shape
+    coordinates (so every scorer of the plain logit scores it) and whose lapse rate is 0.
+
+    ``start``: the coefficients to start from, as this function returns them (default ``s =
+    1``, ``beta = 0``, no key biases); their level must be a cost (``s > 0``). The Newton steps
+    are Cholesky solves with BLAS on one thread, to ``gtol`` and one step more
+    (:mod:`~irlkit.irl.likelihood._unit_fast`); within
+    :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`, the straightforward
+    reference: ``lstsq`` steps on :func:`_objective`, stopped at ``gtol``."""
+    from irlkit.irl.likelihood.cross_validation import _blas_controller, using_reference
+
+    dd = x.shape[2]
+    theta0 = None if start is None else _start_theta(start, unit, dd)
+    if using_reference():
+        theta, f, gn, it = _reference_newton(x, actions, l2, unit, gtol, max_iter, mask, theta0)
+    else:
+        with _blas_controller().limit(limits=1, user_api="blas"):  # small matrices: 1 thread
+            problem = UnitProblem(x, actions, unit, mask)
+            theta, f, gn, it = fit_theta(problem, l2, theta0, gtol, max_iter)
+    coef = coefficients(unit, theta)
+    assert coef.size == dd
+    return LapseFit(coef, np.zeros(1), f, gn, it, bool(gn <= gtol))
+
+
+def _start_theta(start: FloatArray, unit: UnitLevel, dd: int) -> FloatArray:
+    """``theta = (s, beta, kb)`` of the coefficients ``start``; ValueError unless they are
+    ``dd`` finite numbers whose level is a cost (``s > 0``)."""
+    c = np.asarray(start, dtype=np.float64)
+    if c.shape != (dd,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"start: expected {dd} finite coefficients; got shape {c.shape}")
+    d = unit.a1.size
+    s = float(c[:d] @ unit.a1 / (unit.a1 @ unit.a1))
+    if not s > 0:
+        raise ValueError(f"start: the reward's level must be a cost (scale s > 0); got s = {s}")
+    return np.r_[s, unit.theta(c[:d])[1], c[d:]]
+
+
+def _reference_newton(
+    x: FloatArray, actions: IntArray, l2: float, unit: UnitLevel, gtol: float, max_iter: int,
+    mask: BoolArray | None, theta0: FloatArray | None,
+) -> tuple[FloatArray, float, float, int]:  # fmt: skip
+    """``(theta, value, scaled gradient, iterations)``: the reference fit, damped Newton with
+    ``lstsq`` on :func:`_newton_matrix`, from ``theta0`` (default ``s = 1``, the rest 0)."""
+    n = x.shape[0]
     d = unit.a1.size
     xa = x[..., :d] @ unit.a1
     xb = x[..., :d] @ unit.B
     keys = x[..., d:]
-    theta = np.zeros(1 + xb.shape[2] + keys.shape[2])
-    theta[0] = 1.0
+    if theta0 is None:
+        theta = np.zeros(1 + xb.shape[2] + keys.shape[2])
+        theta[0] = 1.0
+    else:
+        theta = np.array(theta0, dtype=np.float64)
 
     def objective(t: FloatArray, hessian: bool = True) -> tuple[float, FloatArray, Any]:
         return _objective(t, xa, xb, keys, actions, l2, mask, hessian)
@@ -170,11 +228,7 @@ def fit_unit_level(
             break
         theta = cand
         f, g, H = objective(theta)
-    gn = float(np.max(np.abs(g)) / scale)
-    k = xb.shape[2]
-    coef = np.r_[unit.alpha(float(theta[0]), theta[1 : 1 + k]), theta[1 + k :]]
-    assert coef.size == dd
-    return LapseFit(coef, np.zeros(1), f, gn, it, bool(gn <= gtol))
+    return theta, f, float(np.max(np.abs(g)) / scale), it
 
 
 def cross_validate_unit(
@@ -192,17 +246,49 @@ def cross_validate_unit(
 ) -> tuple[float, list[float]]:
     """:func:`~irlkit.irl.likelihood.cross_validate_l2` for the unit-level logit: ``(chosen
     l2, held-out mean log-likelihood per grid value)``, whole groups held out, the same folds
-    and the same rules (``"best"``, ``"1se"``)."""
+    and the same rules (``"best"``, ``"1se"``). As ``cross_validate_l2``'s fast path, the folds
+    run in threads with BLAS on one thread, each fold's fits down the grid from the largest
+    ``l2``, each from the one before (:func:`~irlkit.irl.likelihood._unit_fast.fold_scores`);
+    within :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`, one cold
+    reference fit per fold and grid value, one after another."""
+    from irlkit._compiled import thread_count
     from irlkit.irl.likelihood.cross_validation import (
+        _blas_controller,
+        _pool,
         chosen_l2,
         episode_folds,
         step_fit_progress,
+        using_reference,
     )
 
     k, fold = episode_folds(groups, folds, rule)
-    scores, ses = [], []
-    for l2 in grid:
-        total, per_fold = 0.0, []
+    grid = tuple(grid)
+    args = (x, actions, fold, grid, unit, gtol, max_iter, mask)
+    if using_reference():
+        held = _reference_held(k, *args)
+    else:
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            if min(thread_count(), k) == 1:
+                held = [fold_scores(j, *args) for j in range(k)]
+            else:
+                held = list(_pool().map(lambda j: fold_scores(j, *args), range(k)))
+    counts = np.array([max(1, int(np.sum(fold == j))) for j in range(k)], dtype=np.float64)
+    total = np.array(held, dtype=np.float64)  # (k, len(grid)): each fold's held-out sum
+    scores = [float(s) for s in total.sum(axis=0) / x.shape[0]]
+    per_fold = total / counts[:, None]
+    ses = [float(np.std(per_fold[:, i], ddof=1) / np.sqrt(k)) for i in range(len(grid))]
+    step_fit_progress()
+    return chosen_l2(grid, scores, ses, rule), scores
+
+
+def _reference_held(
+    k: int, x: FloatArray, actions: IntArray, fold: IntArray, grid: tuple[float, ...],
+    unit: UnitLevel, gtol: float, max_iter: int, mask: BoolArray | None,
+) -> list[list[float]]:  # fmt: skip
+    """``[fold][grid value]``: the held-out log-likelihood sums, one cold
+    :func:`fit_unit_level` per fold and grid value, one after another (the reference)."""
+    held = [[0.0] * len(grid) for _ in range(k)]
+    for i, l2 in enumerate(grid):
         for j in range(k):
             test = fold == j
             fit = fit_unit_level(
@@ -211,13 +297,8 @@ def cross_validate_unit(
             )  # fmt: skip
             held_mask = None if mask is None else mask[test]
             logp = lapse_log_likelihood(x[test], actions[test], fit.alpha, 0.0, held_mask)
-            held = float(np.sum(logp))
-            total += held
-            per_fold.append(held / max(1, int(test.sum())))
-        scores.append(total / x.shape[0])
-        ses.append(float(np.std(per_fold, ddof=1) / np.sqrt(k)))
-    step_fit_progress()
-    return chosen_l2(grid, scores, ses, rule), scores
+            held[j][i] = float(np.sum(logp))
+    return held
 
 
 def unit_effective_df(
