@@ -294,3 +294,29 @@ def test_on_acrobot_decisions_the_fast_path_chooses_as_the_reference() -> None:
     # only) 1e-3 from the optimum; the fast fit's step more lands a thousand times closer
     assert _rel(f.alpha, tight.alpha) < 1e-8
     assert _rel(f.alpha, r.alpha) < 1e-5
+
+
+def test_a_fold_restarts_cold_after_a_stalled_fit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A fit that does not converge is no start: the next grid value starts cold; and a
+    warm-started fit that does not converge is run again cold."""
+    unit = _unit()
+    x, a, _ = _choices(unit, 200, 9)
+    fold = np.arange(200) % 2
+    calls: list[tuple[float, bool]] = []
+    real = _unit_fast.fit_theta
+
+    def stalling(problem: Any, l2: float, theta0: Any, gtol: float, max_iter: int) -> Any:
+        calls.append((l2, theta0 is not None))
+        theta, f, gn, it = real(problem, l2, theta0, gtol, max_iter)
+        if l2 == 1e3 or (l2 == 1.0 and theta0 is not None):  # as if stalled
+            gn = 10 * gtol
+        return theta, f, gn, it
+
+    monkeypatch.setattr(_unit_fast, "fit_theta", stalling)
+    held = _unit_fast.fold_scores(0, x, a, fold, GRID, unit, 1e-8, 100, None)
+    # 1e3 stalls: 100 cold; 10 warm; 1.0 warm stalls, again cold (converged): 0.1 warm
+    assert calls == [
+        (1e3, False), (100.0, False), (10.0, True), (1.0, True), (1.0, False), (0.1, True)
+    ]  # fmt: skip
+    monkeypatch.setattr(_unit_fast, "fit_theta", real)
+    assert np.allclose(held, _unit_fast.fold_scores(0, x, a, fold, GRID, unit, 1e-8, 100, None))
