@@ -23,7 +23,7 @@ definite), with a backtracking line search that keeps ``s > 0``, started from ``
 solve, the objective evaluated without its waste (the line search takes the value alone, the
 Fisher matrix summed over the pairs of open actions), and in :func:`cross_validate_unit` the
 folds in threads with BLAS on one thread, each fold's fits down the grid from the largest
-``l2``, each from the one before: the plain logit's fast path of
+``l2``, each from the one before when that one converged: the plain logit's fast path of
 :mod:`~irlkit.irl.likelihood.cross_validation`. Every fit takes one Newton step more once inside
 ``gtol``, so the fits agree with the cold ones to the stopping test and the held-out scores to
 rounding. :func:`~irlkit.irl.likelihood.cross_validation.reference_computations` turns it off:
