@@ -32,31 +32,15 @@ import argparse
 import json
 import os
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
-from irlkit._compiled import THREADS_VAR, thread_count
+from irlkit._compiled import thread_count, threads_set
 from irlkit.envs import make
 from irlkit.experiments.demos import task_features, task_model
 from irlkit.planning import PlanResult, plan
 from irlkit.rewards import LinearReward
-
-
-@contextmanager
-def _threads(n: int) -> Iterator[None]:
-    """``$IRLKIT_THREADS = n`` for the block (:func:`irlkit._compiled.thread_count` reads it)."""
-    old = os.environ.get(THREADS_VAR)
-    os.environ[THREADS_VAR] = str(n)
-    try:
-        yield
-    finally:
-        if old is None:
-            del os.environ[THREADS_VAR]
-        else:
-            os.environ[THREADS_VAR] = old
 
 
 def _timed(
@@ -70,7 +54,7 @@ def _timed(
     out: dict[str, PlanResult] = {}
     for _ in range(repeat):
         for name, (n, run) in cases.items():
-            with _threads(n):
+            with threads_set(n):
                 t0, c0 = time.perf_counter(), time.process_time()
                 out[name] = run()
                 wall[name] = min(wall[name], time.perf_counter() - t0)

@@ -48,14 +48,12 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from irlkit._compiled import THREADS_VAR, thread_count
+from irlkit._compiled import thread_count, threads_set
 from irlkit.envs.mountaincar import MountainCar
 from irlkit.features import GaussianGrid
 from irlkit.policies import MountainCarEnergyPolicy
@@ -155,20 +153,6 @@ def replay_gymnasium(
     )
 
 
-@contextmanager
-def _threads(n: int) -> Iterator[None]:
-    """``$IRLKIT_THREADS = n`` for the block (:func:`irlkit._compiled.thread_count` reads it)."""
-    old = os.environ.get(THREADS_VAR)
-    os.environ[THREADS_VAR] = str(n)
-    try:
-        yield
-    finally:
-        if old is None:
-            del os.environ[THREADS_VAR]
-        else:
-            os.environ[THREADS_VAR] = old
-
-
 def run(
     n_states: int, subsample: int, expert_kind: str, seed: int, repeat: int = 3
 ) -> dict[str, Any]:
@@ -191,7 +175,7 @@ def run(
         V = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
         irlkit_cpu = min(irlkit_cpu, time.process_time() - t0)
         irlkit_wall = min(irlkit_wall, time.perf_counter() - w0)
-        with _threads(1):
+        with threads_set(1):
             t0 = time.process_time()
             V1 = successor_values(env, policy, features, states, gamma=GAMMA, eps=EPS)
             one_cpu = min(one_cpu, time.process_time() - t0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 from typing import Any
 
 import numpy as np
@@ -572,3 +573,19 @@ def test_the_merged_sincos_gives_the_bits_of_sin_and_cos() -> None:
     assert calls(separate, "sincos") == 0 and calls(separate, "sin") > 0
     assert np.array_equal(c1.view(np.int64), c2.view(np.int64))
     assert np.array_equal(s1.view(np.int64), s2.view(np.int64))
+
+
+def test_threads_set_holds_the_count_for_the_block_and_restores_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from irlkit._compiled import THREADS_VAR, thread_count, threads_set
+
+    monkeypatch.delenv(THREADS_VAR, raising=False)
+    with threads_set(1):
+        assert thread_count() == 1
+    assert THREADS_VAR not in os.environ
+    monkeypatch.setenv(THREADS_VAR, "3")
+    with pytest.raises(RuntimeError), threads_set(2):
+        assert thread_count() == 2
+        raise RuntimeError("inside")
+    assert os.environ[THREADS_VAR] == "3"

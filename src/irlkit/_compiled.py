@@ -19,6 +19,8 @@ so results do not depend on the number of threads.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Literal
 
 Backend = Literal["numba", "numpy"]
@@ -63,3 +65,18 @@ def thread_count() -> int:
     except AttributeError:  # pragma: no cover - not Linux
         n = os.cpu_count() or 1
     return max(1, min(n, 8))
+
+
+@contextmanager
+def threads_set(n: int) -> Iterator[None]:
+    """``$IRLKIT_THREADS = n`` for the block (:func:`thread_count` reads it), then as before
+    (benchmarks time one thread against several this way)."""
+    old = os.environ.get(THREADS_VAR)
+    os.environ[THREADS_VAR] = str(n)
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[THREADS_VAR]
+        else:
+            os.environ[THREADS_VAR] = old
