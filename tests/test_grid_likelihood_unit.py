@@ -245,17 +245,19 @@ def test_l2_by_akaike_runs_every_precision_of_the_grid(human_play: Demonstration
     assert all(h.effective_df is not None and 0 < h.effective_df <= 12 for h in est.history_)
 
 
-def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
+def test_every_precision_starts_from_the_uniform_policy_solved_once(
     human_play: Demonstrations, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """l2="aic"'s continuation path: the first run from the uniformly random policy, every
-    later run's first features under the greedy policy of the run before's last plan, those
-    the run before scored its last iterate on (reused, not solved again)."""
+    """l2="aic": every run from the uniformly random policy, whose features are solved once
+    and shared; each later feature solve under the greedy policy of the plan before; each
+    plan's value iteration from the last kept plan's values, across the runs too."""
     from irlkit.irl.likelihood import grid_irl, grid_steps
 
     calls: list[tuple[np.ndarray, bool]] = []
-    solves: list[int] = []
+    solves: list[np.ndarray] = []
     planned: list[np.ndarray] = []
+    warms: list[object] = []
+    values: list[np.ndarray] = []
     real_under, real_choose = grid_steps.features_under, grid_steps.choose_candidate
     real_features = grid_steps.logit_features
 
@@ -265,11 +267,8 @@ def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
         return out, same
 
     def features(pb, policy, gamma, guess):  # type: ignore[no-untyped-def]
-        solves.append(1)
+        solves.append(np.array(policy, copy=True))
         return real_features(pb, policy, gamma, guess)
-
-    warms: list[object] = []
-    values: list[np.ndarray] = []
 
     def choose(est, pb, xs, found, warm=None):  # type: ignore[no-untyped-def]
         cand = real_choose(est, pb, xs, found, warm)
@@ -289,16 +288,18 @@ def test_each_precision_starts_from_the_policy_the_run_before_ended_on(
     its = [h.iteration for h in est.history_]
     firsts = [i for i, it in enumerate(its) if it == 1]
     assert len(firsts) == 7 and firsts[0] == 0 and len(planned) == len(its)
-    assert calls[0][0].shape == (3, model.n_nodes) and np.allclose(calls[0][0], 1 / 3)
-    assert not calls[0][1]
-    # one call per iterate and one after each run's last (its own scores)
-    bounds = np.cumsum([0] + [its[j - 1] + 1 for j in firsts[1:]])
-    for k, j in enumerate(firsts[1:], start=1):
-        policy, same = calls[bounds[k]]
-        assert np.array_equal(policy, planned[j - 1]) and same  # the run before's last plan
-        assert np.array_equal(calls[bounds[k] - 1][0], policy)  # which it scored on
-    assert len(solves) == sum(not same for _, same in calls)
-    # each plan's value iteration starts from the last kept plan's values, across the runs too
+    assert all(est.history_[i].policy_changed == 1.0 for i in firsts)  # from the uniform policy
+    uniform = [p.ndim == 2 for p in solves]
+    assert uniform[0] and sum(uniform) == 1  # solved once for all seven runs
+    assert np.allclose(solves[0], 1 / 3)
+    # every other solve is under the greedy policy of the plan just before it
+    k = 0
+    for p in solves[1:]:
+        while not np.array_equal(p, planned[k]):
+            k += 1
+        assert k < len(planned)
+    assert len(solves) == sum(not same for _, same in calls)  # a reused call solves nothing
+    assert sum(same and p.ndim == 2 for p, same in calls) == 7  # each run's start: reused
     assert warms[0] is None
     assert all(w is v for w, v in zip(warms[1:], values[:-1], strict=True))
 

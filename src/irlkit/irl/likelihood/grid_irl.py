@@ -89,9 +89,9 @@ class GridLikelihoodIRL(Estimator):
     model), ``"unit-level"`` fits the level-free prior (``prior_`` says which).
 
     **Choosing l2 by Akaike's criterion** (``l2="aic"``, the default). The iterations are run at
-    every precision of :data:`L2_GRID` in turn, from the largest (a reward close to the
-    constant) to the smallest, each run started from the policy the run before ended on (a
-    continuation path: a nearby precision's fixed point is a few iterations away), and the
+    every precision of :data:`L2_GRID` in turn, each from the uniformly random policy (a run
+    started from a stronger precision's end instead, a continuation path, is faster but stays
+    near that end, and missed the pothole from some of the planner's demonstrations), and the
     iterate kept is the one of the highest own mean log-likelihood less its effective number of
     parameters per decision (``tr(H (H + prior)^-1)``: Akaike's criterion with the ridge's
     degrees of freedom), among those that reach the goal. Unlike the cross-validation of step 2,
@@ -250,9 +250,8 @@ class GridLikelihoodIRL(Estimator):
 
     def _path(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], list[bool]]:
         """``l2="aic"``: the iterations at each prior precision of :data:`L2_GRID`, from the
-        largest to the smallest, each run started from the policy (and value basis) the run
-        before ended on (the first from the uniformly random policy): a continuation path;
-        every iterate, and whether its run settled."""
+        largest to the smallest, each run from the uniformly random policy (whose features are
+        solved once for all runs); every iterate, and whether its run settled."""
         from dataclasses import replace
 
         from irlkit.irl.likelihood.cross_validation import FitProgress
@@ -260,12 +259,13 @@ class GridLikelihoodIRL(Estimator):
         history: list[GridIterate] = []
         settled: list[bool] = []
         bar = FitProgress(progress, self, pb, runs=len(L2_GRID))  # one bar over every run
-        start: Under | None = None
+        A, N = pb.model.n_actions, pb.model.grid.n_nodes
+        start, _ = features_under(pb, np.full((A, N), 1.0 / A), self.gamma, None)
         warm: FloatArray | None = None
         try:
             for l2 in sorted(L2_GRID, reverse=True):
                 est = replace(self, l2=l2)
-                run, done, start, warm = est._iterate(pb, progress, bar, start, warm)
+                run, done, _, warm = est._iterate(pb, progress, bar, start, warm)
                 history += run
                 settled += [done] * len(run)
         finally:
@@ -281,10 +281,11 @@ class GridLikelihoodIRL(Estimator):
         warm: FloatArray | None = None,
     ) -> tuple[list[GridIterate], bool, Under, FloatArray | None]:
         """The iterations (class docstring), each scored under its own planned policy; whether
-        ``alpha`` settled; the features under the last node policy (the next run's ``start``,
-        whose policy it starts from: without one, the uniformly random policy); and the last
-        plan's values (each plan starts from the one before's, from ``warm`` at first).
-        ``shared``: the caller's bar (``l2="aic"``'s, over its runs), else one of its own."""
+        ``alpha`` settled; the features under the last node policy; and the last plan's values
+        (each plan starts from the one before's, from ``warm`` at first). ``start``: the
+        features under the policy to start from (default: the uniformly random policy's,
+        solved here). ``shared``: the caller's bar (``l2="aic"``'s, over its runs), else one
+        of its own."""
         from irlkit.irl.likelihood.cross_validation import FitProgress
 
         A, N = pb.model.n_actions, pb.model.grid.n_nodes
