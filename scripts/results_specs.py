@@ -705,21 +705,45 @@ SPECS["bench-default-fit"] = Spec(
     ),
 )
 
-# The --demos default (mlirl) on the bench's MountainCar tasks, judged on the task's own planner.
-_DEFAULT_CELL = "cells.{task}--{dem}--n20--seed{seed}--mlirl"
+# The --demos default (mlirl) on the bench's MountainCar and Acrobot tasks, judged on each
+# task's own planner.
+_DEFAULT_CELL = "cells.{task}--{dem}--n{n}--seed{seed}--mlirl"
+_DEFAULT_TASKS = (
+    "mountaincar-pothole",
+    "mountaincar-lefthill",
+    "seals-mountaincar",
+    "acrobot-swingup",
+)
+
+
+def _per_seed(task: str, dem: str, n: int, field: str, fmt: str = ".2f") -> str:
+    """A row's value: ``field`` of the default's cell at every seed 0-4, comma-separated."""
+    return ", ".join(
+        "{" + _DEFAULT_CELL.format(task=task, dem=dem, n=n, seed=s) + f".{field}:{fmt}}}"
+        for s in range(5)
+    )
+
+
 SPECS["bench-recover-default"] = Spec(
-    "Reward recovery by the default (mlirl) on MountainCar, 20 episodes",
+    "Reward recovery by the default (mlirl) on MountainCar and Acrobot, 20 episodes",
     _RECOVER_WHAT.format(
-        tasks="mountaincar-pothole and seals-mountaincar (fixed horizon: the goal absorbs)",
+        tasks="mountaincar-pothole, mountaincar-lefthill (its truth is not in the basis: the "
+        "best reward in it closes about half of the gap), seals-mountaincar (fixed horizon: the "
+        "goal absorbs) and acrobot-swingup",
         who="the planner's and the human-like player's demonstrations",
         n=20,
-        grid="150x150 (the tasks' own)",
+        grid="the task's own (150x150, Acrobot 21^4)",
     )
-    + " mlirl is fitted as `irlkit run --demos` fits it: on the planner's grid, the reward in "
-    "units of its level (a cost per step, as the demonstrations' ends require), the prior by "
-    "Akaike's criterion under each precision's own planned policy. Targets (issue 29): from the "
-    "planner, at least 0.90 of the gap with the lower end above the null on 5 of 5 seeds; from "
-    "the human-like player, at least 0.50 on 4 of 5 seeds, never significantly below the null.",
+    + " mlirl is fitted as `irlkit run --demos` fits it: on the planner's grid (Acrobot: on a "
+    "15^4 grid model), the reward in units of its level (a cost per step, as the "
+    "demonstrations' ends require), the prior by Akaike's criterion under each precision's own "
+    "planned policy, the precisions run as a path from the strongest to the weakest. Targets "
+    "(issue 29), on the tasks whose truth is in the basis: from the planner, at least 0.90 of "
+    "the gap with the lower end above the null on 5 of 5 seeds; from the human-like player, at "
+    "least 0.50 on 4 of 5 seeds, never significantly below the null; on seals' MountainCar "
+    "from the human-like player, re-optimised success at least 0.95; under the changed "
+    "dynamics, the recovered reward re-planned above the clone wherever the clone loses at "
+    "least 10% of its return (the table's transfer column).",
     "{sum(rows[*].seeds_above_null)} of {n_cells} cells beat the constant null, "
     "{sum(rows[*].seeds_below_null)} fall below it; mean gap closed per task and demonstrator "
     "{min(rows[*].gap_mean):.2f} to {max(rows[*].gap_mean):.2f}",
@@ -728,19 +752,14 @@ SPECS["bench-recover-default"] = Spec(
         *(
             (
                 f"{task} from the {who}: gap closed, seeds 0-4 (lower ends)",
-                ", ".join(
-                    "{" + _DEFAULT_CELL.format(task=task, dem=dem, seed=s) + ".gap[0]:.2f}"
-                    for s in range(5)
-                )
-                + " ("
-                + ", ".join(
-                    "{" + _DEFAULT_CELL.format(task=task, dem=dem, seed=s) + ".gap[1]:.2f}"
-                    for s in range(5)
-                )
-                + ")",
+                f"{_per_seed(task, dem, 20, 'gap[0]')} ({_per_seed(task, dem, 20, 'gap[1]')})",
             )
-            for task in ("mountaincar-pothole", "seals-mountaincar")
+            for task in _DEFAULT_TASKS
             for dem, who in (("planner", "planner"), ("human", "human-like player"))
+        ),
+        (
+            "seals-mountaincar from the human-like player: re-optimised success, seeds 0-4",
+            _per_seed("seals-mountaincar", "human", 20, "success_rate", ".3f"),
         ),
     ),
     _BENCH_ROWS,
