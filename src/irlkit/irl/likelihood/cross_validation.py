@@ -39,6 +39,7 @@ __all__ = [
     "chosen_l2",
     "cross_validate_l2",
     "episode_folds",
+    "folds_chosen",
     "reference_computations",
     "step_fit_progress",
     "using_reference",
@@ -152,21 +153,40 @@ def cross_validate_l2(
     says (threads, warm starts), or one after another with :func:`reference_computations`.
     Inside a shown :class:`FitProgress` each call steps its bar once."""
     k, fold = episode_folds(groups, folds, rule)
-    n = x.shape[0]
     args = (x, actions, fold, tuple(grid), prior, gtol, max_iter, mask, lapse, kinds)
-    if using_reference():
-        held = _reference_scores(k, *args)
-    else:
-        from irlkit._compiled import thread_count
+    return folds_chosen(
+        fold, tuple(grid), rule, lambda j: _fold_scores(j, *args),
+        lambda: _reference_scores(k, *args),
+    )  # fmt: skip
 
+
+def folds_chosen(
+    fold: IntArray,
+    grid: tuple[float, ...],
+    rule: str,
+    fast: Callable[[int], list[float]],
+    reference: Callable[[], list[list[float]]],
+) -> tuple[float, list[float]]:
+    """``(chosen l2, held-out mean log-likelihood per grid value)`` of a cross-validation
+    over the folds ``fold`` (each choice's, from :func:`episode_folds`): each fold's held-out
+    log-likelihood sums per grid value by ``fast(j)``, in threads with BLAS on one thread (the
+    module docstring), or all of them by ``reference()`` within :func:`reference_computations`;
+    then the rule's choice (:func:`chosen_l2`) from the scores and their standard errors over
+    the folds. Steps the open :class:`FitProgress` bar once."""
+    from irlkit._compiled import thread_count
+
+    k = int(fold.max()) + 1
+    if using_reference():
+        held = reference()
+    else:
         with _blas_controller().limit(limits=1, user_api="blas"):
             if min(thread_count(), k) == 1:
-                held = [_fold_scores(j, *args) for j in range(k)]
+                held = [fast(j) for j in range(k)]
             else:
-                held = list(_pool().map(lambda j: _fold_scores(j, *args), range(k)))
+                held = list(_pool().map(fast, range(k)))
     counts = np.array([max(1, int(np.sum(fold == j))) for j in range(k)], dtype=np.float64)
     total = np.array(held, dtype=np.float64)  # (k, len(grid)): each fold's held-out sum
-    scores = [float(s) for s in total.sum(axis=0) / n]
+    scores = [float(s) for s in total.sum(axis=0) / fold.size]
     per_fold = total / counts[:, None]
     ses = [float(np.std(per_fold[:, i], ddof=1) / np.sqrt(k)) for i in range(len(grid))]
     step_fit_progress()

@@ -251,34 +251,14 @@ def cross_validate_unit(
     ``l2``, each from the one before (:func:`~irlkit.irl.likelihood._unit_fast.fold_scores`);
     within :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`, one cold
     reference fit per fold and grid value, one after another."""
-    from irlkit._compiled import thread_count
-    from irlkit.irl.likelihood.cross_validation import (
-        _blas_controller,
-        _pool,
-        chosen_l2,
-        episode_folds,
-        step_fit_progress,
-        using_reference,
-    )
+    from irlkit.irl.likelihood.cross_validation import episode_folds, folds_chosen
 
     k, fold = episode_folds(groups, folds, rule)
     grid = tuple(grid)
     args = (x, actions, fold, grid, unit, gtol, max_iter, mask)
-    if using_reference():
-        held = _reference_held(k, *args)
-    else:
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            if min(thread_count(), k) == 1:
-                held = [fold_scores(j, *args) for j in range(k)]
-            else:
-                held = list(_pool().map(lambda j: fold_scores(j, *args), range(k)))
-    counts = np.array([max(1, int(np.sum(fold == j))) for j in range(k)], dtype=np.float64)
-    total = np.array(held, dtype=np.float64)  # (k, len(grid)): each fold's held-out sum
-    scores = [float(s) for s in total.sum(axis=0) / x.shape[0]]
-    per_fold = total / counts[:, None]
-    ses = [float(np.std(per_fold[:, i], ddof=1) / np.sqrt(k)) for i in range(len(grid))]
-    step_fit_progress()
-    return chosen_l2(grid, scores, ses, rule), scores
+    return folds_chosen(
+        fold, grid, rule, lambda j: fold_scores(j, *args), lambda: _reference_held(k, *args)
+    )
 
 
 def _reference_held(
