@@ -84,16 +84,18 @@ RECOVER_SPECS["peers"] = Spec(
     "irlkit's default method (`irlkit.bench.methods.default_method`) beside imitation 1.0.1's "
     "MCE IRL (the finite tasks) and AIRL, with a state-only reward, and GAIL, both with PPO "
     "for the stated budget of environment steps (seals' MountainCar and CartPole, in seals' "
-    "own env), all fitted on the bench's own demonstrations (the planner's 20 episodes, two "
-    "seeds) and judged by the bench's judge from the same 1,000 starts: the share of the gap "
+    "own env), all fitted on the bench's own demonstrations (the planner's 20 episodes, seeds "
+    "0-2) and judged by the bench's judge from the same 1,000 starts: the share of the gap "
     "closed between the constant reward and the truth, and under the changed dynamics; GAIL "
-    "yields no reward, so its policy is run (`docs/peers.md`). Fit times are wall times of "
-    "the same run, torch and BLAS on one thread. seals' CartPole is not in this record: the "
-    "judge's planning on its 9x9x21x21 grid did not finish within an hour on this machine.",
+    "yields no reward, so its policy is run (`docs/peers.md`). Fit and judging times are wall "
+    "times of the same run, torch and BLAS on one thread.",
     "gap closed, irlkit / AIRL / GAIL: MountainCar "
     + "{comparison[task=seals-mountaincar].irlkit.gap:.2f} / "
     + "{comparison[task=seals-mountaincar].peer-imitation-airl.gap:.2f} / "
-    + "{comparison[task=seals-mountaincar].peer-imitation-gail.gap:.2f}; AIRL's fit "
+    + "{comparison[task=seals-mountaincar].peer-imitation-gail.gap:.2f}, CartPole "
+    + "{comparison[task=seals-cartpole].irlkit.gap:.2f} / "
+    + "{comparison[task=seals-cartpole].peer-imitation-airl.gap:.2f} / "
+    + "{comparison[task=seals-cartpole].peer-imitation-gail.gap:.2f}; AIRL's fit "
     + "{comparison[task=seals-mountaincar].peer-imitation-airl.fit_ratio:.0f}x irlkit's; "
     + "objectworld, irlkit / imitation's MCE: {comparison[task=objectworld].irlkit.gap:.2f} / "
     + "{comparison[task=objectworld].peer-imitation-mce.gap:.2f}",
@@ -106,16 +108,18 @@ RECOVER_SPECS["peers"] = Spec(
         ),
         *(
             (
-                f"{label}: irlkit's default, gap closed (transfer), fit seconds",
+                f"{label}: irlkit's default, gap closed (transfer), fit / judging seconds",
                 f"{{{_PEER.format(task=task)}.irlkit_method}}: "
                 f"{{{_PEER.format(task=task)}.irlkit.gap:.2f}} "
                 f"({{{_PEER.format(task=task)}.irlkit.transfer:.2f}}), "
-                f"{{{_PEER.format(task=task)}.irlkit.fit_seconds:.2f}}",
+                f"{{{_PEER.format(task=task)}.irlkit.fit_seconds:.2f}} / "
+                f"{{{_PEER.format(task=task)}.irlkit.judge_seconds:.1f}}",
             )
             for task, label in (
                 ("gridworld", "NR00 grid world"),
                 ("objectworld", "objectworld"),
                 ("seals-mountaincar", "seals MountainCar"),
+                ("seals-cartpole", "seals CartPole"),
             )
         ),
         *(
@@ -136,7 +140,10 @@ RECOVER_SPECS["peers"] = Spec(
                 f"{{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_seconds:.0f}} "
                 f"({{{_PEER.format(task=task)}.peer-imitation-{peer}.fit_ratio:.0f}}x)",
             )
-            for task, label in (("seals-mountaincar", "seals MountainCar"),)
+            for task, label in (
+                ("seals-mountaincar", "seals MountainCar"),
+                ("seals-cartpole", "seals CartPole"),
+            )
             for peer, name in (("airl", "AIRL (its reward)"), ("gail", "GAIL (its policy)"))
         ),
         (
@@ -160,7 +167,7 @@ RECOVER_SPECS["peers"] = Spec(
             ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
             ("verdict", "{verdict}"),
         ),
-        "One row per task and method over the two seeds: irlkit's default, then imitation's "
+        "One row per task and method over the three seeds: irlkit's default, then imitation's "
         "(peer-imitation-mce, -airl: the reward re-planned; -gail: its policy run). EPIC n/a: "
         "a finite task, or GAIL's policy (no reward).",
     ),
