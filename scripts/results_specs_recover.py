@@ -249,3 +249,26 @@ RECOVER_SPECS["bench-recover-default"] = Spec(
     ),
     BENCH_ROWS,
 )
+RECOVER_SPECS["bench-recover-default-100"] = Spec(
+    "Reward recovery by the default (mlirl) on MountainCar, 100 human-like episodes",
+    _RECOVER_WHAT.format(
+        tasks="mountaincar-pothole",
+        who="the human-like player's demonstrations",
+        n=100,
+        grid="the task's own 150x150",
+    )
+    + " mlirl is fitted as in the 20-episode record. Target (issue 29): at least 0.80 of the "
+    "gap from 100 episodes.",
+    "gap closed per seed 0-4: "
+    + _per_seed("mountaincar-pothole", "human", 100, "gap[0]")
+    + "; {sum(rows[*].seeds_above_null)} of 5 seeds beat the constant null",
+    (
+        *_RECOVER_KEYS,
+        (
+            "gap closed, seeds 0-4 (lower ends)",
+            f"{_per_seed('mountaincar-pothole', 'human', 100, 'gap[0]')} "
+            f"({_per_seed('mountaincar-pothole', 'human', 100, 'gap[1]')})",
+        ),
+    ),
+    BENCH_ROWS,
+)
