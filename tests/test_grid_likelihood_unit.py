@@ -228,21 +228,44 @@ def test_akaike_selection_charges_the_parameters_and_keeps_to_the_goal() -> None
 
 
 def test_l2_by_akaike_runs_every_precision_of_the_grid(human_play: Demonstrations) -> None:
-    from irlkit.irl.likelihood import L2_GRID
+    from irlkit.irl.likelihood import AIC_L2_GRID
 
     env = make("mountaincar")
     model = GridModel.build(env, (30, 30))
     feats, _ = _cells()
     est = GridLikelihoodIRL(l2="aic", prior="unit-level", n_iterations=1, lag=4)
     est.fit(model, human_play, feats)
-    assert [h.l2 for h in est.history_] == sorted(L2_GRID, reverse=True)  # strong to weak
+    assert [h.l2 for h in est.history_] == sorted(AIC_L2_GRID, reverse=True)  # strong to weak
     m = len(est.events_)
     score = [h.own_log_likelihood - h.effective_df / m for h in est.history_]  # type: ignore[operator]
     ok = [h.goal_share > 0.5 for h in est.history_]
     assert any(ok)
     best = max((s, i) for i, s in enumerate(score) if ok[i])[1]
-    assert est.selected_ == best and est.l2_ == sorted(L2_GRID, reverse=True)[best]
+    assert est.selected_ == best and est.l2_ == sorted(AIC_L2_GRID, reverse=True)[best]
     assert all(h.effective_df is not None and 0 < h.effective_df <= 12 for h in est.history_)
+
+
+def test_l2_by_akaike_with_the_lag_cross_validated_also_runs_each_precision_undelayed(
+    human_play: Demonstrations,
+) -> None:
+    """lag="cv": at each precision the run with the lag cross-validated, then one at lag 0 (no
+    cross-validation: one candidate per iteration); Akaike's criterion over both."""
+    from irlkit.irl.likelihood import AIC_L2_GRID
+
+    env = make("mountaincar")
+    model = GridModel.build(env, (30, 30))
+    feats, _ = _cells()
+    est = GridLikelihoodIRL(l2="aic", prior="unit-level", n_iterations=1)
+    est.fit(model, human_play, feats)
+    runs = [(h.l2, h.lag, h.cv_score) for h in est.history_]
+    assert [r[0] for r in runs] == [x for x in sorted(AIC_L2_GRID, reverse=True) for _ in (0, 1)]
+    delayed, undelayed = runs[0::2], runs[1::2]
+    assert all(r[1] == 0 and r[2] is None for r in undelayed)  # fixed lag: not cross-validated
+    assert all(r[2] is not None for r in delayed) and any(r[1] != 0 for r in delayed)
+    m = len(est.events_)
+    score = [h.own_log_likelihood - h.effective_df / m for h in est.history_]  # type: ignore[operator]
+    ok = [h.goal_share > 0.5 for h in est.history_]
+    assert est.selected_ == max((s, i) for i, s in enumerate(score) if ok[i])[1]
 
 
 def test_every_precision_starts_from_the_uniform_policy_solved_once(
@@ -251,7 +274,7 @@ def test_every_precision_starts_from_the_uniform_policy_solved_once(
     """l2="aic": every run from the uniformly random policy, whose features are solved once
     and shared; each later feature solve under the greedy policy of the plan before; each
     plan's value iteration from the last kept plan's values, across the runs too."""
-    from irlkit.irl.likelihood import grid_irl, grid_steps
+    from irlkit.irl.likelihood import AIC_L2_GRID, grid_irl, grid_steps
 
     calls: list[tuple[np.ndarray, bool]] = []
     solves: list[np.ndarray] = []
@@ -287,10 +310,10 @@ def test_every_precision_starts_from_the_uniform_policy_solved_once(
     est.fit(model, human_play, feats)
     its = [h.iteration for h in est.history_]
     firsts = [i for i, it in enumerate(its) if it == 1]
-    assert len(firsts) == 7 and firsts[0] == 0 and len(planned) == len(its)
+    assert len(firsts) == len(AIC_L2_GRID) and firsts[0] == 0 and len(planned) == len(its)
     assert all(est.history_[i].policy_changed == 1.0 for i in firsts)  # from the uniform policy
     uniform = [p.ndim == 2 for p in solves]
-    assert uniform[0] and sum(uniform) == 1  # solved once for all seven runs
+    assert uniform[0] and sum(uniform) == 1  # solved once for all the runs
     assert np.allclose(solves[0], 1 / 3)
     # every other solve is under the greedy policy of the plan just before it
     k = 0
@@ -299,7 +322,7 @@ def test_every_precision_starts_from_the_uniform_policy_solved_once(
             k += 1
         assert k < len(planned)
     assert len(solves) == sum(not same for _, same in calls)  # a reused call solves nothing
-    assert sum(same and p.ndim == 2 for p, same in calls) == 7  # each run's start: reused
+    assert sum(same and p.ndim == 2 for p, same in calls) == len(AIC_L2_GRID)  # each start
     assert warms[0] is None
     assert all(w is v for w, v in zip(warms[1:], values[:-1], strict=True))
 

@@ -191,7 +191,7 @@ def test_fast_fit_selects_what_the_reference_fit_selects(
 def test_the_fit_s_bar_steps_each_iteration_and_each_candidate_s_cross_validation(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from irlkit.irl.likelihood import L2_GRID, LAG_GRID
+    from irlkit.irl.likelihood import AIC_L2_GRID, LAG_GRID
 
     model, demos, features = _acrobot(4, episodes=3, seed=3)
     quiet = GridLikelihoodIRL(n_iterations=2, l2="cv").fit(model, demos, features)
@@ -203,10 +203,13 @@ def test_the_fit_s_bar_steps_each_iteration_and_each_candidate_s_cross_validatio
     last = err.strip().splitlines()[-1]
     assert f"{shown.n_iter_ * per}/{2 * per}" in last
     assert np.array_equal(quiet.alpha_, shown.alpha_)
-    # l2="aic" (the default): one bar over the runs at every precision of the prior grid
+    # l2="aic" (the default): one bar over the runs at every precision of the prior grid, each
+    # precision's run with the lag cross-validated and its run at lag 0 (a step per iteration)
     aic = GridLikelihoodIRL(n_iterations=2).fit(model, demos, features, progress=True)
     lines = capsys.readouterr().err.strip().splitlines()
-    assert f"{len(aic.history_) * per}/{len(L2_GRID) * 2 * per}" in lines[-1]
+    run = np.cumsum([h.iteration == 1 for h in aic.history_]) - 1  # the run of each iterate
+    done = sum(per if r % 2 == 0 else 1 for r in run)
+    assert f"{done}/{len(AIC_L2_GRID) * 2 * (per + 1)}" in lines[-1]
     assert sum("/" in ln and ln.split("/")[0].endswith(" 0") for ln in lines) <= 1
     # a fixed prior and lag: no cross-validation, one step per iteration
     GridLikelihoodIRL(n_iterations=2, l2=1.0, lag=0).fit(model, demos, features, progress=True)

@@ -63,6 +63,7 @@ from irlkit.irl.likelihood.grid_basis import (
     interpolate_basis_q,
 )
 from irlkit.irl.likelihood.grid_irl import (
+    AIC_L2_GRID,
     FIRST_KEYS,
     GOAL_SHARE,
     GOALS,
@@ -107,6 +108,7 @@ from irlkit.irl.likelihood.unit_level import (
 mlirl = GridLikelihoodIRL
 
 __all__ = [
+    "AIC_L2_GRID",
     "CHOICES",
     "FIRST_KEYS",
     "GOALS",

@@ -55,15 +55,16 @@ class FitProgress:
     ``show``): one step per iteration and, while it is open, one per call of
     :func:`cross_validate_l2` in this thread (each cross-validated candidate, one per lag), out
     of ``est.n_iterations`` times both, for each of ``runs`` runs (``l2="aic"``: one per
-    precision of the prior grid; the bar stops short when the iterations settle).
+    precision of the prior grid; the bar stops short when the iterations settle), and
+    ``extra`` steps more (runs without cross-validation).
     ``step`` and ``close`` as :class:`irlkit._progress.ProgressBar`'s."""
 
-    def __init__(self, show: bool, est: Any, pb: Any, runs: int = 1) -> None:
+    def __init__(self, show: bool, est: Any, pb: Any, runs: int = 1, extra: int = 0) -> None:
         from irlkit._progress import ProgressBar
 
         # as score_candidates decides; l2="aic" runs the iterations at fixed precisions
         cv = (isinstance(est.l2, str) and est.l2 != "aic") or len(pb.lags) > 1
-        total = int(runs) * int(est.n_iterations) * (1 + (len(pb.lags) if cv else 0))
+        total = int(runs) * int(est.n_iterations) * (1 + (len(pb.lags) if cv else 0)) + extra
         self.bar = ProgressBar(show, "maximum-likelihood IRL", total)
         self._token: Any = _STEP.set(self.bar.step if show else None)
 

@@ -30,7 +30,15 @@ from irlkit.irl.likelihood.grid_steps import (
 from irlkit.irl.likelihood.logit import L2_GRID
 from irlkit.rewards import LinearReward
 
-__all__ = ["FIRST_KEYS", "GOALS", "GOAL_SHARE", "GRID_PRIORS", "LAG_GRID", "GridLikelihoodIRL"]
+__all__ = [
+    "AIC_L2_GRID",
+    "FIRST_KEYS",
+    "GOALS",
+    "GOAL_SHARE",
+    "GRID_PRIORS",
+    "LAG_GRID",
+    "GridLikelihoodIRL",
+]
 
 #: How :class:`GridLikelihoodIRL` takes each episode's first key.
 FIRST_KEYS = ("bias", "choice", "free", "lapse")
@@ -38,6 +46,10 @@ FIRST_KEYS = ("bias", "choice", "free", "lapse")
 GRID_PRIORS = ("level-free", "ridge", "unit-level")
 #: How :class:`GridLikelihoodIRL` weighs reaching the goal (its ``goal``).
 GOALS = ("prefer", "ignore")
+#: The prior precisions ``l2="aic"`` runs: :data:`L2_GRID` and one ten times weaker, for a
+#: basis as large as Acrobot's 144 cells, where at 0.1 a delayed reward far from the truth can
+#: still beat the undelayed one by Akaike's criterion from the planner's demonstrations.
+AIC_L2_GRID = (0.01, *L2_GRID)
 
 
 @dataclass
@@ -89,7 +101,7 @@ class GridLikelihoodIRL(Estimator):
     model), ``"unit-level"`` fits the level-free prior (``prior_`` says which).
 
     **Choosing l2 by Akaike's criterion** (``l2="aic"``, the default). The iterations are run at
-    every precision of :data:`L2_GRID` in turn, each from the uniformly random policy (a run
+    every precision of :data:`AIC_L2_GRID` in turn, each from the uniformly random policy (a run
     started from a stronger precision's end instead, a continuation path, is faster but stays
     near that end, and missed the pothole from some of the planner's demonstrations), and the
     iterate kept is the one of the highest own mean log-likelihood less its effective number of
@@ -98,7 +110,13 @@ class GridLikelihoodIRL(Estimator):
     which scores every ``l2`` on the features of the policy of the current iterate (exact only
     at that iterate's own reward), each precision is here scored under its own planned policy:
     the iterations at a strong prior settle on a near-constant reward whose policy favours the
-    same reward again.
+    same reward again. With ``lag="cv"`` each precision is run twice: with the lag
+    cross-validated at every iteration, and with no reaction delay (lag 0, the textbook model);
+    Akaike's criterion chooses among the iterates of both. The lag cross-validated under the
+    first iterations' policies, which are not yet the reward's own, can settle on a delay the
+    demonstrator does not have: from the planner's Acrobot swing-up demonstrations it chose a
+    delay of a few steps and a reward whose plan hangs the arm, where the undelayed runs recover
+    the swing-up (the results' "Reward recovery by the default").
 
     **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
     probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
@@ -131,7 +149,7 @@ class GridLikelihoodIRL(Estimator):
     Args:
         gamma: discount of the planner and of the values.
         l2: prior precision on the total log-likelihood, or ``"cv"`` or ``"aic"`` (from
-            :data:`L2_GRID`, above).
+            :data:`L2_GRID`, with "aic" :data:`AIC_L2_GRID`, above).
         lag: the reaction delay in steps, or ``"cv"`` (from :data:`LAG_GRID`).
         choices: ``"switches"`` or ``"all"`` (above).
         l2_rule: how cross-validation (``l2="cv"``) picks ``l2``: ``"1se"`` (default), the
@@ -249,25 +267,33 @@ class GridLikelihoodIRL(Estimator):
         return self
 
     def _path(self, pb: GridProblem, progress: bool) -> tuple[list[GridIterate], list[bool]]:
-        """``l2="aic"``: the iterations at each prior precision of :data:`L2_GRID`, from the
-        largest to the smallest, each run from the uniformly random policy (whose features are
-        solved once for all runs); every iterate, and whether its run settled."""
+        """``l2="aic"``: the iterations at each prior precision of :data:`AIC_L2_GRID`, from
+        the largest to the smallest, each run from the uniformly random policy (whose features
+        are solved once for all runs), and with ``lag="cv"`` a second run at each precision
+        with no reaction delay (lag 0); every iterate, and whether its run settled."""
         from dataclasses import replace
 
         from irlkit.irl.likelihood.cross_validation import FitProgress
 
         history: list[GridIterate] = []
         settled: list[bool] = []
-        bar = FitProgress(progress, self, pb, runs=len(L2_GRID))  # one bar over every run
+        # lag="cv": the textbook model (no delay) as a run of its own at every precision
+        undelayed = replace(pb, lags=(0,)) if len(pb.lags) > 1 and 0 in pb.lags else None
+        runs = len(AIC_L2_GRID)
+        extra = runs * self.n_iterations if undelayed is not None else 0
+        bar = FitProgress(progress, self, pb, runs=runs, extra=extra)  # one bar over every run
         A, N = pb.model.n_actions, pb.model.grid.n_nodes
         start, _ = features_under(pb, np.full((A, N), 1.0 / A), self.gamma, None)
         warm: FloatArray | None = None
         try:
-            for l2 in sorted(L2_GRID, reverse=True):
-                est = replace(self, l2=l2)
-                run, done, _, warm = est._iterate(pb, progress, bar, start, warm)
-                history += run
-                settled += [done] * len(run)
+            for l2 in sorted(AIC_L2_GRID, reverse=True):
+                paths = [(replace(self, l2=l2), pb)]
+                if undelayed is not None:
+                    paths.append((replace(self, l2=l2, lag=0), undelayed))
+                for est, problem in paths:
+                    run, done, _, warm = est._iterate(problem, progress, bar, start, warm)
+                    history += run
+                    settled += [done] * len(run)
         finally:
             bar.close()
         return history, settled
