@@ -113,6 +113,8 @@ def main() -> None:
         "load_average": round(os.getloadavg()[0], 2),
         "cpus": os.cpu_count(),
         "converged": fitted.info.get("converged"),
+        # mlirl's: the iterates fitted (over every run) and the kept one's precision and lag
+        **{k: fitted.info[k] for k in ("iterations", "l2", "lag") if k in fitted.info},
     }
     if args.reference:
         row.update(_reference(inputs, fitted, seconds))

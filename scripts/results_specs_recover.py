@@ -186,6 +186,7 @@ RECOVER_SPECS["bench-default-fit"] = Spec(
         ("grid", "{grid}"),
         ("episodes, seed", "{episodes}, {seed}"),
         ("converged", "{converged}"),
+        ("iterates fitted (every run), the kept one's l2 and lag", "{iterations}, {l2:g}, {lag}"),
         ("load average at the end, CPUs", "{load_average}, {cpus}"),
     ),
 )
@@ -217,12 +218,13 @@ RECOVER_SPECS["bench-recover-default"] = Spec(
         "goal absorbs) and acrobot-swingup",
         who="the planner's and the human-like player's demonstrations",
         n=20,
-        grid="the task's own (150x150, Acrobot 21^4)",
+        grid="150x150 (Acrobot: 21^4; each task's own)",
     )
     + " mlirl is fitted as `irlkit run --demos` fits it: on the planner's grid (Acrobot: on a "
     "15^4 grid model), the reward in units of its level (a cost per step, as the "
     "demonstrations' ends require), the prior by Akaike's criterion under each precision's own "
-    "planned policy, the precisions run as a path from the strongest to the weakest. Targets "
+    "planned policy, the precisions run from the strongest to the weakest, each with the "
+    "reaction delay cross-validated and once more with none. Targets "
     "(issue 29), on the tasks whose truth is in the basis: from the planner, at least 0.90 of "
     "the gap with the lower end above the null on 5 of 5 seeds; from the human-like player, at "
     "least 0.50 on 4 of 5 seeds, never significantly below the null; on seals' MountainCar "
@@ -255,10 +257,10 @@ RECOVER_SPECS["bench-recover-default-100"] = Spec(
         tasks="mountaincar-pothole",
         who="the human-like player's demonstrations",
         n=100,
-        grid="the task's own 150x150",
+        grid="150x150 (the task's own)",
     )
-    + " mlirl is fitted as in the 20-episode record. Target (issue 29): at least 0.80 of the "
-    "gap from 100 episodes.",
+    + " mlirl is fitted as in the 20-episode record of the default. Target (issue 29): at "
+    "least 0.80 of the gap from 100 episodes.",
     "gap closed per seed 0-4: "
     + _per_seed("mountaincar-pothole", "human", 100, "gap[0]")
     + "; {sum(rows[*].seeds_above_null)} of 5 seeds beat the constant null",

@@ -221,15 +221,17 @@ def test_mlirl_run_records_its_fit(mountaincar_demos: str, tmp_path: Path) -> No
     assert m["mlirl_grid"] == cfg.planner_grid  # MountainCar fits on the planner's own grid
     assert 0 < m["n_decisions"] < m["demonstrator_mean_length"] * m["n_fit_episodes"]
     assert 1 <= m["selected_iteration"] <= m["iterations"] == len(m["history"])
-    # the selected iterate: Akaike's criterion (mlirl's default l2="aic") over its own Q*
+    # the selected iterate: Akaike's criterion (mlirl's default l2="aic") over its own Q*,
+    # among the iterates that reach the goal (goal="prefer": every iterate's share recorded)
     aic = [h["own_log_likelihood"] - h["effective_df"] / m["n_decisions"] for h in m["history"]]
-    best = m["history"][int(np.argmax(aic))]
-    assert m["mean_log_likelihood"] == best["own_log_likelihood"]
+    assert all(0.0 <= h["goal_share"] <= 1.0 for h in m["history"])
+    reach = [h["goal_share"] > 0.5 for h in m["history"]]
+    assert any(reach)
+    index = max((a, i) for i, a in enumerate(aic) if reach[i])[1]
+    assert m["selected_iteration"] - 1 == index
+    assert m["mean_log_likelihood"] == m["history"][index]["own_log_likelihood"]
     assert not m["converged"] or m["settled"]
     assert m["first_key"] == "bias" and len(m["key_bias"]) == 3  # the default
-    # goal="prefer" checked each (the share recorded); the iterate kept reaches the goal
-    assert all(0.0 <= h["goal_share"] <= 1.0 for h in m["history"])
-    assert best["goal_share"] > 0.5
 
 
 def test_mlirl_options_reach_the_fit_and_the_config(mountaincar_demos: str, tmp_path: Path) -> None:

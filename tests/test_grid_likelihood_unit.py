@@ -266,6 +266,8 @@ def test_l2_by_akaike_with_the_lag_cross_validated_also_runs_each_precision_unde
     score = [h.own_log_likelihood - h.effective_df / m for h in est.history_]  # type: ignore[operator]
     ok = [h.goal_share > 0.5 for h in est.history_]
     assert est.selected_ == max((s, i) for i, s in enumerate(score) if ok[i])[1]
+    kept = est.history_[est.selected_]
+    assert (est.lag_, est.l2_) == (kept.lag, kept.l2)
 
 
 def test_every_precision_starts_from_the_uniform_policy_solved_once(

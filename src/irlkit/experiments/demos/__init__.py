@@ -18,8 +18,9 @@ Methods (``--method``):
 - ``mce``: maximum causal entropy IRL on the planner's grid model
   (:class:`irlkit.irl.demo_methods.GridMCEIRL`).
 - ``mlirl``: maximum-likelihood IRL on the planner's grid model, the demonstrated key changes as
-  Boltzmann choices under the planned action values, a reaction delay and the prior chosen by
-  cross-validation (:class:`irlkit.irl.likelihood.GridLikelihoodIRL`).
+  Boltzmann choices under the planned action values, a reaction delay (cross-validated, or
+  none) and the prior chosen by Akaike's criterion
+  (:class:`irlkit.irl.likelihood.GridLikelihoodIRL`).
 
 Every recovered reward is judged the same way: the planner optimises a policy under it, which
 runs on the true task from ``n_eval`` starts (success with its Wilson interval, mean length);

@@ -116,7 +116,9 @@ class GridLikelihoodIRL(Estimator):
     first iterations' policies, which are not yet the reward's own, can settle on a delay the
     demonstrator does not have: from the planner's Acrobot swing-up demonstrations it chose a
     delay of a few steps and a reward whose plan hangs the arm, where the undelayed runs recover
-    the swing-up (the results' "Reward recovery by the default").
+    the swing-up (the results' "Reward recovery by the default"). The criterion charges an
+    iterate its reward's effective parameters, not the choice of its lag: a cross-validated
+    run's iterates pay nothing more for the lag they were chosen among eleven for.
 
     **Lapses and first keys** (options; the defaults are the model above). ``lapse``: with that
     probability a decision is a lapse, uniform over its open keys, otherwise the Boltzmann
