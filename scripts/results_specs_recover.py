@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from spec_types import BENCH_ROWS, Spec, Table
+from spec_types import BENCH_ROWS, JUDGED_COLUMNS, Spec, Table
 
 __all__ = ["RECOVER_SPECS"]
 
@@ -156,15 +156,7 @@ RECOVER_SPECS["peers"] = Spec(
         (
             ("task", "{task}"),
             ("method (peer-: imitation's)", "{method}"),
-            ("gap closed: mean", "{gap_mean:.2f}"),
-            (
-                "95% interval (lowest lower, highest upper end over the seeds)",
-                "[{min(gap_each[*][1]):.2f}, {max(gap_each[*][2]):.2f}]",
-            ),
-            ("beats the null (seeds)", "{seeds_above_null}/{len(seeds)}"),
-            ("EPIC", "{epic_mean:.3f}"),
-            ("clone: gap closed", "{clone_gap_mean:.2f}"),
-            ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
+            *JUDGED_COLUMNS,
             ("verdict", "{verdict}"),
         ),
         "One row per task and method over the three seeds: irlkit's default, then imitation's "

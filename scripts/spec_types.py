@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["BENCH_ROWS", "Spec", "Table"]
+__all__ = ["BENCH_ROWS", "JUDGED_COLUMNS", "Spec", "Table"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,20 @@ class Spec:
     table: Table | None = None
 
 
+#: The judgement's columns of a bench row (``irlkit.bench.report.summary_rows``): the gap
+#: closed and its interval, the seeds above the null, EPIC, the clone's gap and the transfer.
+JUDGED_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("gap closed: mean", "{gap_mean:.2f}"),
+    (
+        "95% interval (lowest lower, highest upper end over the seeds)",
+        "[{min(gap_each[*][1]):.2f}, {max(gap_each[*][2]):.2f}]",
+    ),
+    ("beats the null (seeds)", "{seeds_above_null}/{len(seeds)}"),
+    ("EPIC", "{epic_mean:.3f}"),
+    ("clone: gap closed", "{clone_gap_mean:.2f}"),
+    ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
+)
+
 #: The columns of the bench's rows (``irlkit.bench.report.summary_rows``).
 BENCH_ROWS = Table(
     "rows",
@@ -45,15 +59,7 @@ BENCH_ROWS = Table(
         ("demonstrator", "{demonstrator}"),
         ("n", "{n_episodes}"),
         ("method", "{method}"),
-        ("gap closed: mean", "{gap_mean:.2f}"),
-        (
-            "95% interval (lowest lower, highest upper end over the seeds)",
-            "[{min(gap_each[*][1]):.2f}, {max(gap_each[*][2]):.2f}]",
-        ),
-        ("beats the null (seeds)", "{seeds_above_null}/{len(seeds)}"),
-        ("EPIC", "{epic_mean:.3f}"),
-        ("clone: gap closed", "{clone_gap_mean:.2f}"),
-        ("transfer: method / clone", "{transfer_gap_mean:.2f} / {transfer_clone_gap_mean:.2f}"),
+        *JUDGED_COLUMNS,
         ("changed dynamics: separation", "{transfer_separation:.2f}"),
         ("verdict", "{verdict}"),
     ),
