@@ -266,3 +266,61 @@ RECOVER_SPECS["bench-recover-default-100"] = Spec(
     ),
     BENCH_ROWS,
 )
+
+# What was tried for the Acrobot fit's time (issue 29): the fit on a coarser grid model, its time
+# and what it recovers; and the planner's seed 3, the one the default misses, on the planner's
+# own grid.
+RECOVER_SPECS["bench-default-fit-9"] = Spec(
+    "The --demos default's fit on Acrobot on a 9^4 grid",
+    "`benchmarks/bench_default_fit.py --method mlirl --grid 9`: the fit of the record above on "
+    "a 9^4 grid model instead of the default's 15^4 (the value basis solved by BiCGSTAB, as on "
+    "every grid of more than two dimensions); only the fit is timed. What it recovers on that "
+    "grid is the next record's.",
+    "fit {fit_seconds:.1f} s on {grid[0]}^4 nodes (target under 30 s)",
+    RECOVER_SPECS["bench-default-fit"].keys,
+)
+_ACROBOT = "acrobot-swingup"
+RECOVER_SPECS["bench-fit-grid-9"] = Spec(
+    "Reward recovery by the default on Acrobot, fitted on a 9^4 grid",
+    _RECOVER_WHAT.format(
+        tasks=_ACROBOT,
+        who="the planner's and the human-like player's demonstrations",
+        n=20,
+        grid="21^4 (the task's own)",
+    )
+    + " mlirl is fitted as in the record of the default, but on a 9^4 grid model "
+    "(`--fit-grid 9`) instead of 15^4: the grid on which the fit meets the 30 s target.",
+    "gap closed from the planner, seeds 0-4: "
+    + _per_seed(_ACROBOT, "planner", 20, "gap[0]")
+    + "; from the human-like player: "
+    + _per_seed(_ACROBOT, "human", 20, "gap[0]"),
+    (
+        *_RECOVER_KEYS,
+        *(
+            (
+                f"from the {who}: gap closed, seeds 0-4 (lower ends)",
+                f"{_per_seed(_ACROBOT, dem, 20, 'gap[0]')} "
+                f"({_per_seed(_ACROBOT, dem, 20, 'gap[1]')})",
+            )
+            for dem, who in (("planner", "planner"), ("human", "human-like player"))
+        ),
+    ),
+    BENCH_ROWS,
+)
+_SEED3 = f"cells.{_ACROBOT}--planner--n20--seed3--mlirl"
+RECOVER_SPECS["bench-fit-grid-21"] = Spec(
+    "Reward recovery by the default on Acrobot, planner seed 3, fitted on the planner's grid",
+    _RECOVER_WHAT.format(
+        tasks=_ACROBOT,
+        who="the planner's demonstrations",
+        n=20,
+        grid="21^4 (the task's own)",
+    ).replace("demonstration seed (0-4)", "demonstration seed (3 only)")
+    + " mlirl is fitted as in the record of the default, but on the planner's own 21^4 grid "
+    "(`--fit-grid 21`) instead of 15^4, on the one seed where the default misses the 0.90 "
+    "target.",
+    "gap closed " + "{" + _SEED3 + ".gap[0]:.2f} (" + "{" + _SEED3 + ".gap[1]:.2f} to "
+    "{" + _SEED3 + ".gap[2]:.2f})",
+    _RECOVER_KEYS,
+    BENCH_ROWS,
+)

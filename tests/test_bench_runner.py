@@ -75,6 +75,7 @@ def test_config_checks_and_cells() -> None:
         ({"seeds": (0, 0)}, "twice"),
         ({"sizes": (0,)}, "sizes must be >= 1"),
         ({"workers": 0}, "workers must be >= 1"),
+        ({"fit_grid": 1}, "fit_grid must be >= 2"),
     ):
         with pytest.raises(ValueError, match=match):
             BenchConfig(**{**SMALL, **bad})
@@ -112,6 +113,37 @@ def test_methods_fit_on_the_runs_grids() -> None:
     assert method_model(small, "lp", plans) is plans.model
     coarse = method_model(load_task("mountaincar-pothole", 80), "mce", plans)
     assert coarse.grid.shape == (60, 60)
+
+
+def test_fit_grid_replaces_the_grid_methods_rule(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--fit-grid N``: mce and mlirl fit on N nodes per dimension (never more than the
+    planner's), the other methods are untouched, the command line repeats it, and a cell's fit
+    is given it."""
+    from irlkit.bench import cells as cells_mod
+    from irlkit.bench import methods
+    from irlkit.bench.methods import method_grid, method_model, planner_of
+
+    acrobot, mc = load_task("acrobot-swingup"), load_task("mountaincar-pothole", 25)
+    assert method_grid(acrobot, "mlirl", 9) == (9,) * 4
+    assert method_grid(acrobot, "mce", 11) == (11,) * 4
+    assert method_grid(acrobot, "mlirl", 40) == acrobot.planner.grid_shape  # the planner's
+    assert method_grid(acrobot, "lp", 9) == acrobot.planner.grid_shape
+    plans = planner_of(mc)
+    assert method_model(mc, "mlirl", plans, fit_grid=12).grid.shape == (12, 12)
+    assert method_model(mc, "mlirl", plans, fit_grid=25) is plans.model
+    cfg = BenchConfig(**{**SMALL, "fit_grid": 12})
+    assert "--fit-grid 12" in command_of(cfg)
+    assert "--fit-grid" not in command_of(BenchConfig(**SMALL))
+    seen: list[object] = []
+
+    def spy(*args: object, **kwargs: object) -> object:
+        seen.append(kwargs.get("fit_grid"))
+        raise ValueError("stop after the call")
+
+    monkeypatch.setattr(methods, "fit", spy)
+    cell = next(c for c in list_cells(cfg) if c.method == "mlirl")
+    out = cells_mod.run_cell(cells_mod.CellJob.of(cfg, cell))
+    assert seen == [12] and out["status"] == "failed"
 
 
 def test_default_method_is_the_runs() -> None:

@@ -329,6 +329,25 @@ def test_grid_basis_q_iterative_solver_agrees_with_the_lu(monkeypatch: pytest.Mo
         lik.grid_basis_values(model, feats, pol, gamma=0.99, guess=guess[:3])
 
 
+def test_the_value_basis_is_solved_iteratively_on_a_small_4d_grid() -> None:
+    """On a 4-D grid small enough for the LU (solver_for's choice), the value basis, with a
+    right-hand side per basis function, is solved by BiCGSTAB, to the LU's answer."""
+    import irlkit.irl.likelihood.grid_basis as lik
+    from irlkit.experiments.demos import task_features, task_model
+    from irlkit.planning.evaluation import PolicyEvaluation, solver_for
+
+    env = make("acrobot")
+    model = task_model(env, 5)
+    feats = task_features(env, 4)
+    assert solver_for(model.grid) == "lu"
+    assert lik.basis_solver(model.grid) == "bicgstab"
+    assert lik.basis_solver(GridModel.build(make("mountaincar"), (10, 10)).grid) == "lu"
+    pol = np.random.default_rng(1).integers(0, model.n_actions, model.n_nodes)
+    lu = PolicyEvaluation(model, pol, 0.99, solver="lu").solve(model.node_features(feats))
+    got = lik.grid_basis_values(model, feats, pol, gamma=0.99)
+    assert np.allclose(got, lu, rtol=0, atol=1e-6 * np.max(np.abs(lu)))
+
+
 def test_the_demonstration_estimators_are_in_irlkit_irl() -> None:
     import irlkit.irl as irl
     from irlkit.irl import demo_methods, likelihood

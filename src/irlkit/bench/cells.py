@@ -37,11 +37,14 @@ class CellJob:
     planner_grid: int | None
     seed: int
     peers: str | None = None
+    fit_grid: int | None = None
 
     @classmethod
     def of(cls, config: BenchConfig, cell: Cell) -> CellJob:
         c = config
-        return cls(cell, c.n_starts, c.n_random, c.n_boot, c.planner_grid, c.seed, c.peers)
+        return cls(
+            cell, c.n_starts, c.n_random, c.n_boot, c.planner_grid, c.seed, c.peers, c.fit_grid
+        )
 
 
 def _resolve(name: str) -> Task:
@@ -260,7 +263,8 @@ def _run_cell(job: CellJob) -> dict[str, Any]:
         out["seconds"] = {"judge_setup": t1 - t0, **times}
         return out
     try:
-        reward = fit(c.method, task, demos, derived_seed(job.seed, "fit", c.key), plans=plans)
+        seed = derived_seed(job.seed, "fit", c.key)
+        reward = fit(c.method, task, demos, seed, plans=plans, fit_grid=job.fit_grid)
     except Exception as exc:  # a method that cannot fit is a result: say so
         out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
         out["seconds"] = {"judge_setup": t1 - t0, "demonstrations": t2 - t1}

@@ -85,6 +85,10 @@ class BenchConfig:
         n_random: centred random rewards among the nulls.
         n_boot: bootstrap resamples of the gap closed's interval.
         planner_grid: nodes per dimension of every task's planner; none: the task's own.
+        fit_grid: nodes per dimension of the grid model the grid methods (mce, mlirl) fit on
+            a continuous task, at most its planner's; none: each method's own
+            (``irlkit run --demos``'s rule: mce 60 on a 2-D task and 9 beyond, mlirl the
+            planner's grid, on Acrobot at most 15).
         workers: worker processes running the cells (1: this process).
         seed: seeds everything (the cells' seeds are derived from it and their coordinates).
         peers: a folder of peers' files (:mod:`irlkit.bench.peers`): each one whose cell is
@@ -100,6 +104,7 @@ class BenchConfig:
     n_random: int = 5
     n_boot: int = 1000
     planner_grid: int | None = None
+    fit_grid: int | None = None
     workers: int = 1
     seed: int = 0
     peers: str | None = None
@@ -135,6 +140,8 @@ class BenchConfig:
             raise ValueError(f"n_random must be >= 0; got {self.n_random}")
         if self.planner_grid is not None and self.planner_grid < 2:
             raise ValueError(f"planner_grid must be >= 2; got {self.planner_grid}")
+        if self.fit_grid is not None and self.fit_grid < 2:
+            raise ValueError(f"fit_grid must be >= 2; got {self.fit_grid}")
 
     @classmethod
     def quick(cls, **overrides: Any) -> BenchConfig:

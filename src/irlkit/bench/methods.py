@@ -98,10 +98,12 @@ def fit(
     seed: int,
     *,
     plans: PlanCache | None = None,
+    fit_grid: int | None = None,
 ) -> LinearReward | FloatArray:
     """The reward ``method`` recovers from ``demos`` on ``task`` (a :class:`LinearReward` on a
     continuous task, ``(S,)`` on a finite one). ``seed`` seeds the clone and any subsample;
-    ``plans`` is the task's planner (:func:`planner_of`) when the caller has it built."""
+    ``plans`` is the task's planner (:func:`planner_of`) when the caller has it built;
+    ``fit_grid``: the grid methods' nodes per dimension (:func:`method_grid`)."""
     allowed = methods_for(task)
     if method not in allowed:
         kind = "finite" if isinstance(task, FiniteTask) else "continuous"
@@ -123,7 +125,7 @@ def fit(
             gamma=gamma, n_iterations=TRAJECTORY_ITERATIONS, horizon=task.horizon
         )
         return est.fit(task.env, demos, features, planner=lambda r: plans.plan(r).policy).reward_
-    model = method_model(task, method, plans, seed)
+    model = method_model(task, method, plans, seed, fit_grid)
     if method == "mlirl":
         from irlkit.irl.likelihood import GridLikelihoodIRL
 
@@ -134,16 +136,20 @@ def fit(
     return mce.fit(model, demos, features).reward_
 
 
-def method_grid(task: ContinuousTask, method: str) -> tuple[int, ...]:
+def method_grid(task: ContinuousTask, method: str, fit_grid: int | None = None) -> tuple[int, ...]:
     """Nodes per dimension of the grid model ``method`` fits on: ``irlkit run ENV --demos``'s
     rule (:class:`~irlkit.experiments.demos.DemoRunConfig`), so the bench fits the methods as
     the run does. ``mce``: :data:`MCE_GRID` per dimension (60 on a 2-D task, 9 beyond), never
     more than the planner's; ``mlirl``: the planner's, at most
-    :data:`~irlkit.experiments.demos.MLIRL_MAX_GRID` of its env; the others: the planner's."""
+    :data:`~irlkit.experiments.demos.MLIRL_MAX_GRID` of its env; the others: the planner's.
+    ``fit_grid`` (the bench's ``--fit-grid``) replaces the rule of mce and mlirl: that many
+    nodes per dimension, never more than the planner's."""
     from irlkit.experiments.demos import MLIRL_MAX_GRID
 
     shape = task.planner.grid_shape
-    if method == "mce":
+    if method in ("mce", "mlirl") and fit_grid is not None:
+        n = int(fit_grid)
+    elif method == "mce":
         n = MCE_GRID[0] if len(shape) <= 2 else MCE_GRID[1]
     elif method == "mlirl":
         n = MLIRL_MAX_GRID.get(task.env.name, max(shape))
@@ -152,11 +158,18 @@ def method_grid(task: ContinuousTask, method: str) -> tuple[int, ...]:
     return tuple(min(int(s), n) for s in shape)
 
 
-def method_model(task: ContinuousTask, method: str, plans: PlanCache, seed: int = 0) -> GridModel:
-    """The grid model ``method`` fits on (:func:`method_grid`): the planner's own when the
-    shapes agree, else one built from the task's planner settings on the smaller grid (its
-    successors sampled from ``seed`` on a stochastic env, as :func:`planner_of`'s)."""
-    shape = method_grid(task, method)
+def method_model(
+    task: ContinuousTask,
+    method: str,
+    plans: PlanCache,
+    seed: int = 0,
+    fit_grid: int | None = None,
+) -> GridModel:
+    """The grid model ``method`` fits on (:func:`method_grid`, with ``fit_grid``): the
+    planner's own when the shapes agree, else one built from the task's planner settings on the
+    smaller grid (its successors sampled from ``seed`` on a stochastic env, as
+    :func:`planner_of`'s)."""
+    shape = method_grid(task, method, fit_grid)
     if shape == tuple(task.planner.grid_shape):
         return plans.model
     spec = replace(task.planner, grid_shape=shape)

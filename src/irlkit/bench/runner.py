@@ -131,7 +131,8 @@ def command_of(config: BenchConfig) -> str:
         parts += [f"{flag} {v}" for v in getattr(config, name)]
     parts += [f"--sizes {','.join(map(str, config.sizes))}"]
     parts += [f"--seeds {','.join(map(str, config.seeds))}"]
-    for name in ("n_starts", "n_random", "n_boot", "planner_grid", "workers", "seed", "peers"):
+    names = ("n_starts", "n_random", "n_boot", "planner_grid", "fit_grid", "workers", "seed")
+    for name in (*names, "peers"):
         value = getattr(config, name)
         if value is not None:
             parts.append(f"--{name.replace('_', '-')} {value}")

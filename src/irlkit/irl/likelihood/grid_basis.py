@@ -11,7 +11,20 @@ from irlkit._arrays import FloatArray
 from irlkit._compiled import resolve_backend
 from irlkit.irl.likelihood.cross_validation import using_reference
 
-__all__ = ["grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
+__all__ = ["basis_solver", "grid_basis_q", "grid_basis_values", "interpolate_basis_q"]
+
+
+def basis_solver(grid: Any) -> str:
+    """How :func:`grid_basis_values` solves on ``grid``: BiCGSTAB on every grid of more than
+    :data:`~irlkit.planning.evaluation.LU_MAX_DIMS` dimensions, whatever its size, else
+    :func:`~irlkit.planning.evaluation.solver_for`'s choice (the sparse LU). The value basis
+    has a right-hand side per basis function (144 on Acrobot), started from the last policy's
+    basis, and on a 4-D grid the LU's factorisation alone, one per policy, takes longer than
+    those iterative solves even on the small grids where :func:`solver_for` picks it
+    (``benchmarks/bench_default_fit.py --grid 9``)."""
+    from irlkit.planning.evaluation import LU_MAX_DIMS, solver_for
+
+    return "bicgstab" if len(grid.shape) > LU_MAX_DIMS else solver_for(grid)
 
 
 def grid_basis_values(
@@ -25,12 +38,13 @@ def grid_basis_values(
 ) -> FloatArray:
     """``(N, d)``: the value basis ``V_b = phi + gamma T_pi V_b`` at the nodes of a
     ``GridModel`` under a node policy, by the one policy-evaluation solve of
-    :class:`irlkit.planning.evaluation.PolicyEvaluation` (a sparse LU, or BiCGSTAB per basis
-    function to relative residual ``rtol`` on large grids of more than two dimensions, started
-    from ``guess``, ``(N, d)``, e.g. the basis under the last policy, when given; RuntimeError if
-    it fails). ``policy`` is ``(N,)`` actions or ``(A, N)`` probabilities. Terminal nodes pay
-    nothing (``phi = 0`` there). BiCGSTAB solves every basis function at once (the compiled
-    solver of :mod:`irlkit.planning._bicgstab`), or one after another by SciPy's within
+    :class:`irlkit.planning.evaluation.PolicyEvaluation`: a sparse LU, or on grids of more than
+    two dimensions (:func:`basis_solver`) BiCGSTAB per basis function to relative residual
+    ``rtol``, started from ``guess`` (``(N, d)``, e.g. the basis under the last policy) when
+    given; RuntimeError if it fails. ``policy`` is ``(N,)`` actions or ``(A, N)``
+    probabilities. Terminal nodes pay nothing (``phi = 0`` there). BiCGSTAB solves every basis
+    function at once (the compiled solver of :mod:`irlkit.planning._bicgstab`), or one after
+    another by SciPy's within
     :func:`~irlkit.irl.likelihood.cross_validation.reference_computations`."""
     from irlkit.planning.evaluation import PolicyEvaluation
 
@@ -38,7 +52,8 @@ def grid_basis_values(
     if guess is not None and np.shape(guess) != Phi.shape:
         raise ValueError(f"guess has shape {np.shape(guess)}; expected {Phi.shape}")
     backend = "numpy" if using_reference() else None
-    system = PolicyEvaluation(model, policy, gamma, rtol=rtol, backend=backend)
+    solver: Any = basis_solver(model.grid)
+    system = PolicyEvaluation(model, policy, gamma, rtol=rtol, solver=solver, backend=backend)
     return system.solve(Phi, guess=guess)
 
 
