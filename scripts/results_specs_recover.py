@@ -289,7 +289,7 @@ RECOVER_SPECS["bench-fit-grid-9"] = Spec(
         grid="21^4 (the task's own)",
     )
     + " mlirl is fitted as in the record of the default, but on a 9^4 grid model "
-    "(`--fit-grid 9`) instead of 15^4: the grid on which the fit meets the 30 s target.",
+    "(`--fit-grid 9`) instead of 15^4: the grid of the previous record's fit time.",
     "gap closed from the planner, seeds 0-4: "
     + _per_seed(_ACROBOT, "planner", 20, "gap[0]")
     + "; from the human-like player: "

@@ -19,7 +19,10 @@ DEFAULT_METHOD = {"mountaincar": "mlirl", "acrobot": "mlirl"}
 
 #: The largest grid (nodes per dimension) ``mlirl`` fits on, per task; the recovered reward is
 #: judged on the planner's grid as every other. On Acrobot the value basis is solved
-#: iteratively on the 4-D grid, whose cost grows with its nodes.
+#: iteratively on the 4-D grid, whose cost grows with its nodes: on 9^4 the fit is several times
+#: faster, but the reward recovered from the planner's demonstrations no longer swings the arm
+#: up, and on the planner's own 21^4 it recovers the seed 15^4 misses, at many times the time (the
+#: results' records bench-fit-grid-9, bench-default-fit-9 and bench-fit-grid-21).
 MLIRL_MAX_GRID: dict[str, int] = {"acrobot": 15}
 
 
